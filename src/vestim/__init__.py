@@ -1,0 +1,40 @@
+"""vestim: vehicle state estimation (vx, vy, yaw rate) from ESP sensors.
+
+The public API::
+
+    from vestim import load_vehicle, default_vehicle, run_scenario, SlidingModeObserver
+"""
+
+from vestim.errors import InputError, ParameterError, VestimError
+from vestim.params import AxleTyres, ObserverGains, Vehicle, default_vehicle, load_vehicle
+from vestim.tyre import TyreCurve
+
+__version__ = "0.1.0"
+
+__all__ = [
+    "AxleTyres",
+    "InputError",
+    "ObserverGains",
+    "ParameterError",
+    "TyreCurve",
+    "Vehicle",
+    "VestimError",
+    "default_vehicle",
+    "load_vehicle",
+    "run_scenario",
+    "SlidingModeObserver",
+    "SMOEstimate",
+]
+
+
+def __getattr__(name):
+    # heavier modules are imported on first use so that `import vestim` stays quick
+    if name == "run_scenario":
+        from vestim.simulation import run_scenario
+
+        return run_scenario
+    if name in ("SlidingModeObserver", "SMOEstimate"):
+        from vestim.estimators import smo
+
+        return getattr(smo, name)
+    raise AttributeError(f"module 'vestim' has no attribute {name!r}")

@@ -1,0 +1,132 @@
+"""The ``vestim`` command line: each subcommand parses, calls one library function, writes files.
+
+Errors a user can cause print one line (``vestim: error: ...``) and exit with code 2.
+"""
+
+from __future__ import annotations
+
+import sys
+from pathlib import Path
+
+import click
+
+from vestim.errors import VestimError
+
+#: Runs expected to take longer than this [plant steps] show a progress bar (about 2 s).
+PROGRESS_MIN_STEPS = 400_000
+
+
+def _fail(message: str) -> None:
+    click.echo(f"vestim: error: {message}", err=True)
+    sys.exit(2)
+
+
+@click.group(context_settings={"help_option_names": ["-h", "--help"]})
+@click.version_option(package_name="vestim")
+def cli():
+    """vestim: vehicle state estimation (vx, vy, yaw rate) from ESP sensors.
+
+    \b
+    Example:
+      vestim run paper          # the paper's simulation study, files in runs/paper
+      vestim scenarios          # what can be run
+      vestim vehicle > car.toml # a vehicle file to edit
+    """
+
+
+@cli.command("scenarios")
+def scenarios_command():
+    """List the scenarios, one line each.
+
+    \b
+    Example:
+      vestim scenarios
+    """
+    from vestim.scenarios import SCENARIOS
+
+    width = max(len(name) for name in SCENARIOS)
+    for scenario in SCENARIOS.values():
+        click.echo(f"{scenario.name:<{width}}  {scenario.summary}")
+
+
+@cli.command("vehicle")
+def vehicle_command():
+    """Print the default vehicle file (a valid file to copy and edit).
+
+    \b
+    Example:
+      vestim vehicle > my_car.toml
+      vestim run paper --vehicle my_car.toml
+    """
+    from vestim.params import default_vehicle_text
+
+    click.echo(default_vehicle_text(), nl=False)
+
+
+@cli.command("run")
+@click.argument("scenario")
+@click.option("--out", "out_dir", type=click.Path(file_okay=False, path_type=Path), default=None,
+              help="Output folder [default: runs/SCENARIO].")
+@click.option("--vehicle", "vehicle_path", type=click.Path(path_type=Path), default=None,
+              help="Vehicle file (TOML) of the truth; its [observer] gains, if any, replace the scenario's.")
+@click.option("--dt", type=float, default=None, help="Plant step [s], RK4 [default: 5e-6, the paper's].")
+@click.option("--observer-rate", type=float, default=None,
+              help="Run the observer at this sensor rate [Hz], samples held in between [default: every plant step].")
+@click.option("--no-plots", is_flag=True, help="Do not write the figures.")
+def run_command(scenario, out_dir, vehicle_path, dt, observer_rate, no_plots):
+    """Simulate SCENARIO with the truth plant and the sliding mode observer.
+
+    Writes timeseries.csv (1 ms rows), metrics.json (errors for t >= 2 s) and the
+    paper-style figures into the output folder.
+
+    \b
+    Examples:
+      vestim run paper
+      vestim run paper-mu --observer-rate 1000 --out runs/mu-1khz
+      vestim run paper --vehicle my_car.toml --dt 1e-5 --no-plots
+    """
+    from vestim.workflows import run_and_write
+
+    def make_progress(total_steps):
+        if total_steps < PROGRESS_MIN_STEPS:
+            return None, None
+        from rich.progress import BarColumn, Progress, TextColumn, TimeRemainingColumn
+
+        bar = Progress(TextColumn(f"simulating {scenario}"), BarColumn(), TextColumn("{task.percentage:>3.0f}%"),
+                       TimeRemainingColumn(), transient=True, console=_stderr_console())
+        task = bar.add_task("run", total=1.0)
+        return bar, lambda fraction: bar.update(task, completed=fraction)
+
+    summary = run_and_write(scenario, out_dir=out_dir, vehicle_path=vehicle_path, dt=dt,
+                            observer_rate=observer_rate, plots=not no_plots, make_progress=make_progress)
+    click.echo(summary)
+
+
+def _stderr_console():
+    from rich.console import Console
+
+    return Console(stderr=True)
+
+
+def main(argv=None):
+    """Entry point of the ``vestim`` console script."""
+    try:
+        cli.main(args=argv, prog_name="vestim", standalone_mode=False)
+    except click.exceptions.Abort:
+        click.echo("vestim: aborted", err=True)
+        sys.exit(130)
+    except click.ClickException as error:
+        error.show()
+        sys.exit(2 if error.exit_code in (1, 2) else error.exit_code)
+    except VestimError as error:
+        _fail(str(error))
+    except OSError as error:
+        where = f"{error.filename}: " if error.filename else ""
+        _fail(f"{where}{error.strerror or error}")
+    except KeyboardInterrupt:
+        click.echo("vestim: interrupted", err=True)
+        sys.exit(130)
+
+
+if __name__ == "__main__":
+    main()

@@ -1,0 +1,17 @@
+"""Errors vestim raises on bad input.
+
+Every error a user can cause is a :class:`VestimError` whose message is one line that
+names the problem (file, key, column, row).  The CLI prints it and exits with code 2.
+"""
+
+
+class VestimError(Exception):
+    """Base class of the errors a user can cause; the message is one line."""
+
+
+class ParameterError(VestimError, ValueError):
+    """A vehicle, tyre or observer parameter is missing, unknown or not physical."""
+
+
+class InputError(VestimError, ValueError):
+    """An input file or argument cannot be used."""

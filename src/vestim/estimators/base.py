@@ -1,0 +1,138 @@
+"""The shape every estimator shares.
+
+- constructed valid from a vehicle (no attribute to set afterwards);
+- ``step(sample)`` for streaming, one :class:`Sample` in, one :class:`StateEstimate` out;
+- a batch function for a whole log, returning an :class:`EstimateResult` with
+  ``.to_pandas()`` and ``.plot()``.
+
+Measurements reach the compiled kernels as one flat row per sample, in the layout of
+the ``M_*`` constants below.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+
+from vestim.errors import InputError
+
+# --- layout of one measurement row (what the ESP sensors give, plus road friction) ---
+M_AX = 0  # m/s^2, longitudinal acceleration of the CG
+M_AY = 1  # m/s^2, lateral acceleration of the CG
+M_YAW_RATE = 2  # rad/s
+M_OMEGA = 3  # 4 entries: wheel spin rates fl, fr, rl, rr [rad/s]
+M_STEER = 7  # rad, front road-wheel angle
+M_MU = 8  # 4 entries: road friction known to the estimator (paper: Assumption 2)
+MEASUREMENT_SIZE = 12
+
+# --- layout of an estimate ---
+E_VX = 0  # m/s
+E_VY = 1  # m/s
+E_YAW_RATE = 2  # rad/s
+ESTIMATE_SIZE = 3
+
+
+@dataclass(frozen=True)
+class Sample:
+    """One sample of the sensors (ISO 8855, SI), and the road friction per wheel."""
+
+    t: float  # s
+    ax: float  # m/s^2
+    ay: float  # m/s^2
+    yaw_rate: float  # rad/s
+    omega_fl: float  # rad/s
+    omega_fr: float  # rad/s
+    omega_rl: float  # rad/s
+    omega_rr: float  # rad/s
+    steer: float  # rad, front road-wheel angle
+    mu_fl: float = 1.0  # -
+    mu_fr: float = 1.0  # -
+    mu_rl: float = 1.0  # -
+    mu_rr: float = 1.0  # -
+
+    def to_row(self) -> np.ndarray:
+        """The measurement row in the kernels' layout."""
+        return np.array(
+            [
+                self.ax, self.ay, self.yaw_rate,
+                self.omega_fl, self.omega_fr, self.omega_rl, self.omega_rr,
+                self.steer,
+                self.mu_fl, self.mu_fr, self.mu_rl, self.mu_rr,
+            ],
+            dtype=float,
+        )
+
+
+@dataclass(frozen=True)
+class StateEstimate:
+    """An estimate of the chassis state at time ``t``."""
+
+    t: float  # s
+    vx: float  # m/s
+    vy: float  # m/s
+    yaw_rate: float  # rad/s
+
+    @property
+    def sideslip(self) -> float:
+        """Sideslip angle ``atan2(vy, vx)`` [rad]."""
+        return math.atan2(self.vy, self.vx)
+
+
+def initial_from_measurement(row: np.ndarray, wheel_radius: float) -> np.ndarray:
+    """Default initial estimate from a measurement row: vx from the mean wheel speed, vy = 0, r measured."""
+    return np.array([float(np.mean(row[M_OMEGA : M_OMEGA + 4])) * wheel_radius, 0.0, float(row[M_YAW_RATE])])
+
+
+def check_initial(initial) -> np.ndarray:
+    """An initial estimate ``(vx, vy, yaw_rate)`` as a float array, or an :class:`InputError`."""
+    values = np.asarray(initial, dtype=float).reshape(-1)
+    if values.shape != (ESTIMATE_SIZE,) or not np.all(np.isfinite(values)):
+        raise InputError(f"initial state must be three finite numbers vx, vy, yaw_rate, got {initial!r}")
+    return values
+
+
+@dataclass(frozen=True)
+class EstimateResult:
+    """Estimates over a whole log (arrays of equal length)."""
+
+    estimator: str  # name, e.g. "smo"
+    t: np.ndarray  # s
+    vx: np.ndarray  # m/s
+    vy: np.ndarray  # m/s
+    yaw_rate: np.ndarray  # rad/s
+
+    @property
+    def sideslip(self) -> np.ndarray:
+        """Sideslip angle ``atan2(vy, vx)`` [rad]."""
+        return np.arctan2(self.vy, self.vx)
+
+    def to_pandas(self):
+        """A DataFrame with columns ``t, vx_hat, vy_hat, yaw_rate_hat, beta_hat``."""
+        import pandas as pd
+
+        return pd.DataFrame(
+            {
+                "t": self.t,
+                "vx_hat": self.vx,
+                "vy_hat": self.vy,
+                "yaw_rate_hat": self.yaw_rate,
+                "beta_hat": self.sideslip,
+            }
+        )
+
+    def plot(self, reference=None, path=None):
+        """Figure of the estimates (against ``reference``, a DataFrame with t, vx, vy, yaw_rate, if given)."""
+        from vestim.plots import plot_estimates
+
+        return plot_estimates(self, reference=reference, path=path)
+
+
+__all__ = [name for name in dir() if name.isupper()] + [
+    "EstimateResult",
+    "Sample",
+    "StateEstimate",
+    "check_initial",
+    "initial_from_measurement",
+]

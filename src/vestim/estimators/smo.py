@@ -1,0 +1,207 @@
+"""The sliding mode observer of Ben Moussa & Bakhti (2024), eqs 42-44 with eq 50.
+
+Reads top to bottom like the paper.  With the measured yaw rate ``r`` in the coupling
+terms, the approximate sign ``sat(x, eta) = x / (|x| + eta)`` (eq 50) and the force
+resultants ``F_x = m a_x``, ``F_y = m a_y`` (eqs 36-37)::
+
+    d vx_hat/dt = vy_hat r + a_x - k_vx sat(F_x - F_x_hat, eta_force)       (42)
+    d vy_hat/dt = -vx_hat r + a_y - k_vy sat(F_y - F_y_hat, eta_force)      (43)
+    d r_hat/dt  = M_z_hat / I_z + k_r sat(r - r_hat, eta_yaw)              (44)
+
+``F_x_hat, F_y_hat, M_z_hat`` come from the one model (:mod:`vestim.model`) evaluated
+at the estimate ``(vx_hat, vy_hat, r_hat)``, the measured wheel speeds and steering,
+the road friction known to the observer (Assumption 2) and normal loads from the
+measured accelerations.  The observer's vehicle parameters are its own (they may
+differ from the truth's).  Integration is explicit Euler with each sample's own step,
+the measurements held between samples (zero-order hold).
+"""
+
+from __future__ import annotations
+
+import numpy as np
+from numba import njit
+
+from vestim.estimators.base import (
+    E_VX,
+    E_VY,
+    E_YAW_RATE,
+    ESTIMATE_SIZE,
+    M_AX,
+    M_AY,
+    M_MU,
+    M_OMEGA,
+    M_STEER,
+    M_YAW_RATE,
+    MEASUREMENT_SIZE,
+    EstimateResult,
+    Sample,
+    StateEstimate,
+    check_initial,
+    initial_from_measurement,
+)
+from vestim.model import MASS, UNIT_SIZE, YAW_INERTIA, kernel_parameters, resultant_forces, unit_forces
+from vestim.params import DEFAULT_GAINS, ObserverGains, Vehicle
+
+# --- layout of the gains array ---
+G_K_VX = 0  # m/s^2
+G_K_VY = 1  # m/s^2
+G_K_R = 2  # rad/s^2
+G_ETA_FORCE = 3  # N
+G_ETA_YAW = 4  # rad/s
+GAINS_SIZE = 5
+
+
+def gains_array(gains: ObserverGains) -> np.ndarray:
+    """Observer gains in the kernel's layout."""
+    return np.array([gains.k_vx, gains.k_vy, gains.k_r, gains.eta_force, gains.eta_yaw])
+
+
+@njit(cache=True)
+def approximate_sign(value, boundary_layer):
+    """``x / (|x| + eta)`` (eq 50)."""
+    return value / (abs(value) + boundary_layer)
+
+
+@njit(cache=True)
+def smo_rates(vehicle, tyre, gains, estimate, measurement, unit):
+    """Right-hand side of eqs 42-44: ``(d vx_hat/dt, d vy_hat/dt, d r_hat/dt)``.
+
+    Parameters
+    ----------
+    vehicle, tyre : the observer's kernel arrays (:func:`vestim.model.kernel_parameters`)
+    gains : float64[GAINS_SIZE]
+    estimate : float64[ESTIMATE_SIZE]
+        ``vx_hat, vy_hat, r_hat`` [m/s, m/s, rad/s].
+    measurement : float64[MEASUREMENT_SIZE]
+    unit : float64[4, UNIT_SIZE]
+        Scratch space.
+    """
+    vx_hat = estimate[E_VX]
+    vy_hat = estimate[E_VY]
+    yaw_rate_hat = estimate[E_YAW_RATE]
+    ax = measurement[M_AX]
+    ay = measurement[M_AY]
+    yaw_rate = measurement[M_YAW_RATE]
+    unit_forces(
+        vehicle, tyre, vx_hat, vy_hat, yaw_rate_hat,
+        measurement[M_OMEGA : M_OMEGA + 4], measurement[M_STEER], measurement[M_MU : M_MU + 4], unit,
+    )
+    force_x_hat, force_y_hat, moment_z_hat = resultant_forces(vehicle, unit, ax, ay)
+    force_x = vehicle[MASS] * ax  # eq 36
+    force_y = vehicle[MASS] * ay  # eq 37
+    rate_vx = vy_hat * yaw_rate + ax - gains[G_K_VX] * approximate_sign(force_x - force_x_hat, gains[G_ETA_FORCE])  # 42
+    rate_vy = -vx_hat * yaw_rate + ay - gains[G_K_VY] * approximate_sign(force_y - force_y_hat, gains[G_ETA_FORCE])  # 43
+    rate_r = moment_z_hat / vehicle[YAW_INERTIA] + gains[G_K_R] * approximate_sign(yaw_rate - yaw_rate_hat, gains[G_ETA_YAW])  # 44
+    return rate_vx, rate_vy, rate_r
+
+
+@njit(cache=True)
+def smo_step(vehicle, tyre, gains, estimate, measurement, dt, unit):
+    """Advance ``estimate`` in place by one explicit Euler step of ``dt`` [s]."""
+    rate_vx, rate_vy, rate_r = smo_rates(vehicle, tyre, gains, estimate, measurement, unit)
+    estimate[E_VX] += dt * rate_vx
+    estimate[E_VY] += dt * rate_vy
+    estimate[E_YAW_RATE] += dt * rate_r
+
+
+@njit(cache=True)
+def _smo_batch(vehicle, tyre, gains, times, measurements, initial, out):
+    """Estimates at every sample time into ``out`` (n, 3); sample k's step is ``t[k+1] - t[k]``."""
+    unit = np.empty((4, UNIT_SIZE))
+    estimate = initial.copy()
+    count = times.shape[0]
+    for k in range(count):
+        for i in range(ESTIMATE_SIZE):
+            out[k, i] = estimate[i]
+        if k + 1 < count:
+            smo_step(vehicle, tyre, gains, estimate, measurements[k], times[k + 1] - times[k], unit)
+
+
+def run_smo(
+    vehicle: Vehicle,
+    times: np.ndarray,
+    measurements: np.ndarray,
+    gains: ObserverGains = DEFAULT_GAINS,
+    initial=None,
+) -> EstimateResult:
+    """Run the observer over a whole log.
+
+    Parameters
+    ----------
+    vehicle : Vehicle
+        The observer's vehicle.
+    times : float64[n]
+        Sample times [s], strictly increasing (irregular steps allowed).
+    measurements : float64[n, MEASUREMENT_SIZE]
+        One row per sample in the layout of :mod:`vestim.estimators.base`.
+    gains : ObserverGains
+    initial : (vx, vy, yaw_rate), optional
+        Initial estimate; by default from the first sample (mean wheel speed, 0, measured r).
+
+    Returns
+    -------
+    EstimateResult
+        The estimate at each sample time, before that sample is used.
+    """
+    times = np.ascontiguousarray(times, dtype=float)
+    measurements = np.ascontiguousarray(measurements, dtype=float)
+    if measurements.ndim != 2 or measurements.shape[1] != MEASUREMENT_SIZE or measurements.shape[0] != times.shape[0]:
+        raise ValueError(f"measurements must have shape ({times.shape[0]}, {MEASUREMENT_SIZE}), got {measurements.shape}")
+    params = kernel_parameters(vehicle)
+    start = initial_from_measurement(measurements[0], vehicle.wheel_radius) if initial is None else check_initial(initial)
+    out = np.empty((times.shape[0], ESTIMATE_SIZE))
+    _smo_batch(params.vehicle, params.tyre, gains_array(gains), times, measurements, start, out)
+    return EstimateResult(estimator="smo", t=times, vx=out[:, E_VX], vy=out[:, E_VY], yaw_rate=out[:, E_YAW_RATE])
+
+
+class SlidingModeObserver:
+    """The paper's observer for streaming use, one sample at a time.
+
+    Examples
+    --------
+    >>> from vestim import default_vehicle
+    >>> from vestim.estimators import Sample, SlidingModeObserver
+    >>> observer = SlidingModeObserver(default_vehicle())
+    >>> sample = Sample(t=0.0, ax=0.0, ay=0.0, yaw_rate=0.0, omega_fl=80.0, omega_fr=80.0,
+    ...                 omega_rl=80.0, omega_rr=80.0, steer=0.0)
+    >>> round(observer.step(sample).vx, 3)
+    24.8
+    """
+
+    def __init__(self, vehicle: Vehicle, gains: ObserverGains = DEFAULT_GAINS, initial=None):
+        if not isinstance(vehicle, Vehicle):
+            raise TypeError("vehicle must be a vestim.Vehicle")
+        if not isinstance(gains, ObserverGains):
+            raise TypeError("gains must be a vestim.ObserverGains")
+        self.vehicle = vehicle
+        self.gains = gains
+        self._params = kernel_parameters(vehicle)
+        self._gains = gains_array(gains)
+        self._unit = np.empty((4, UNIT_SIZE))
+        self._initial = None if initial is None else check_initial(initial)
+        self._estimate = None  # set by the first sample
+        self._held = np.empty(MEASUREMENT_SIZE)
+        self._time = float("nan")
+
+    def step(self, sample: Sample) -> StateEstimate:
+        """Take one sample; return the estimate at ``sample.t``.
+
+        The estimate is advanced from the previous sample's time with the previous
+        sample's measurements held (zero-order hold), then ``sample`` is held.
+        """
+        row = sample.to_row()
+        if self._estimate is None:
+            self._estimate = (
+                initial_from_measurement(row, self.vehicle.wheel_radius) if self._initial is None else self._initial.copy()
+            )
+        else:
+            dt = sample.t - self._time
+            if not dt > 0.0:
+                raise ValueError(f"sample time {sample.t} s is not after the previous one ({self._time} s)")
+            params = self._params
+            smo_step(params.vehicle, params.tyre, self._gains, self._estimate, self._held, dt, self._unit)
+        self._held[:] = row
+        self._time = sample.t
+        return StateEstimate(
+            t=sample.t, vx=float(self._estimate[E_VX]), vy=float(self._estimate[E_VY]), yaw_rate=float(self._estimate[E_YAW_RATE])
+        )

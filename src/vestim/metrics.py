@@ -1,0 +1,50 @@
+"""Error metrics of an estimate against the truth: RMSE, max error, convergence time."""
+
+from __future__ import annotations
+
+import numpy as np
+
+#: Error bands that define convergence, per state (m/s, m/s, rad/s).
+CONVERGENCE_BAND = {"vx": 0.1, "vy": 0.05, "yaw_rate": 0.01}
+#: Default start of the error window [s] (the observer's initial transient is excluded).
+T_FROM = 2.0
+
+
+def convergence_time(t: np.ndarray, error: np.ndarray, band: float) -> float | None:
+    """First time after which ``|error|`` stays within ``band`` to the end; None if never."""
+    outside = np.flatnonzero(~(np.abs(error) <= band))
+    if outside.size == 0:
+        return float(t[0])
+    if outside[-1] == t.size - 1:
+        return None
+    return float(t[outside[-1] + 1])
+
+
+def estimation_metrics(columns, t_from: float = T_FROM) -> dict:
+    """Metrics of ``vx_hat, vy_hat, yaw_rate_hat`` against ``vx, vy, yaw_rate``.
+
+    Parameters
+    ----------
+    columns : mapping of column name to array
+        Needs ``t`` and the truth and ``_hat`` columns.
+    t_from : float
+        RMSE and max error use the samples with ``t >= t_from`` [s].
+
+    Returns
+    -------
+    dict
+        ``{"t_from": .., "rmse": {...}, "max_abs_error": {...}, "convergence_time": {...}}``
+        keyed by ``vx``, ``vy``, ``yaw_rate`` (SI units); a convergence time is None
+        when the error never settles in its band (:data:`CONVERGENCE_BAND`).
+    """
+    t = np.asarray(columns["t"], dtype=float)
+    window = t >= t_from
+    if not np.any(window):
+        raise ValueError(f"no samples at t >= {t_from} s")
+    result = {"t_from": float(t_from), "rmse": {}, "max_abs_error": {}, "convergence_time": {}}
+    for name in ("vx", "vy", "yaw_rate"):
+        error = np.asarray(columns[f"{name}_hat"], dtype=float) - np.asarray(columns[name], dtype=float)
+        result["rmse"][name] = float(np.sqrt(np.mean(error[window] ** 2)))
+        result["max_abs_error"][name] = float(np.max(np.abs(error[window])))
+        result["convergence_time"][name] = convergence_time(t, error, CONVERGENCE_BAND[name])
+    return result

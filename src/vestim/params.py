@@ -1,0 +1,321 @@
+"""Vehicle, tyre and observer parameters: frozen dataclasses, loaded from TOML.
+
+Values are validated once, here, at the boundary.  The kernels never see these
+objects: :func:`vestim.model.kernel_parameters` converts a :class:`Vehicle` once into
+the flat arrays the compiled functions take.
+
+The vehicle file (TOML, SI units)::
+
+    [vehicle]
+    mass = 1500.0          # kg
+    yaw_inertia = 2500.0   # kg m^2
+    lf = 1.1               # m, CG to front axle
+    lr = 1.6               # m, CG to rear axle
+    track_front = 1.5      # m
+    track_rear = 1.5       # m
+    cg_height = 0.55       # m
+    wheel_radius = 0.31    # m
+    wheel_inertia = 1.2    # kg m^2
+    [tyre]                 # longitudinal curve; also lateral unless [tyre.lateral] is given
+    mu = 1.0               # either mu, mu_slide, slip_peak ...
+    mu_slide = 0.8
+    slip_peak = 0.17
+    # ... or B, C, D, E
+    [tyre.lateral]         # optional, same two forms
+    # optional per-axle overrides: [tyre.front], [tyre.front.lateral], [tyre.rear], [tyre.rear.lateral]
+    [observer]             # optional: k_vx, k_vy, k_r, eta_force, eta_yaw
+
+Which curve an axle uses, most specific first:
+
+- longitudinal: ``[tyre.<axle>]``, then ``[tyre]``;
+- lateral: ``[tyre.<axle>.lateral]``, then ``[tyre.lateral]``, then ``[tyre.<axle>]``, then ``[tyre]``.
+"""
+
+from __future__ import annotations
+
+import math
+import tomllib
+from dataclasses import dataclass, fields, replace
+from importlib import resources
+from pathlib import Path
+
+from vestim.errors import ParameterError
+from vestim.tyre import TyreCurve
+
+#: Standard gravity [m/s^2].
+GRAVITY = 9.80665
+
+_VEHICLE_KEYS = (
+    "mass",
+    "yaw_inertia",
+    "lf",
+    "lr",
+    "track_front",
+    "track_rear",
+    "cg_height",
+    "wheel_radius",
+    "wheel_inertia",
+)
+_PEAK_KEYS = ("mu", "mu_slide", "slip_peak")
+_PACEJKA_KEYS = ("B", "C", "D", "E")
+_AXLES = ("front", "rear")
+_DEFAULT_VEHICLE_RESOURCE = "default_vehicle.toml"
+
+
+@dataclass(frozen=True)
+class AxleTyres:
+    """The two curves of the tyres on one axle."""
+
+    longitudinal: TyreCurve  # force/load against slip ratio (paper: f(lambda_x), eq 13)
+    lateral: TyreCurve  # force/load against sin(slip angle) (paper: f(lambda_y), eq 14)
+
+
+@dataclass(frozen=True)
+class Vehicle:
+    """A four-wheel, front-steered car (paper section 2, Table 1).
+
+    All fields are SI.  Construct directly or with :func:`load_vehicle`; invalid values
+    raise :class:`~vestim.errors.ParameterError`.
+    """
+
+    mass: float  # kg, total mass (paper: m)
+    yaw_inertia: float  # kg m^2, yaw moment of inertia (paper: I_z)
+    lf: float  # m, CG to front axle (paper: l_f)
+    lr: float  # m, CG to rear axle (paper: l_r)
+    track_front: float  # m, front track width (paper: b_f)
+    track_rear: float  # m, rear track width (paper: b_r)
+    cg_height: float  # m, CG height above ground (paper: h)
+    wheel_radius: float  # m, effective rolling radius (paper: R_w)
+    wheel_inertia: float  # kg m^2, spin inertia of one wheel (paper: I_z in eq 35, erratum 4: I_w)
+    tyre_front: AxleTyres  # curves of the front tyres
+    tyre_rear: AxleTyres  # curves of the rear tyres
+    nominal_mu: float = 1.0  # -, road friction the curves describe; wheel i uses curves * mu_i / nominal_mu
+
+    def __post_init__(self):
+        for name in _VEHICLE_KEYS + ("nominal_mu",):
+            value = getattr(self, name)
+            if not isinstance(value, (int, float)) or isinstance(value, bool) or not math.isfinite(value):
+                raise ParameterError(f"vehicle.{name} must be a finite number, got {value!r}")
+            if value <= 0.0:
+                raise ParameterError(f"vehicle.{name} must be > 0, got {value}")
+            object.__setattr__(self, name, float(value))
+        for name in ("tyre_front", "tyre_rear"):
+            if not isinstance(getattr(self, name), AxleTyres):
+                raise ParameterError(f"vehicle.{name} must be an AxleTyres")
+        static_front = self.mass * GRAVITY * self.lr / self.wheelbase
+        if self.cg_height >= self.wheelbase or self.cg_height >= min(self.track_front, self.track_rear):
+            raise ParameterError(
+                f"vehicle.cg_height = {self.cg_height} m is not below the wheelbase and the tracks"
+            )
+        if self.wheel_radius > 1.5 or static_front <= 0.0:
+            raise ParameterError(f"vehicle.wheel_radius = {self.wheel_radius} m is not a car's wheel")
+
+    @property
+    def wheelbase(self) -> float:
+        """``lf + lr`` [m]."""
+        return self.lf + self.lr
+
+    def replace(self, **changes) -> "Vehicle":
+        """A copy with some fields changed (validated again)."""
+        return replace(self, **changes)
+
+
+@dataclass(frozen=True)
+class ObserverGains:
+    """Gains of the sliding mode observer (paper eqs 42-44, 50).
+
+    The switching functions use the approximate sign of eq (50),
+    ``x / (|x| + eta)``, with a boundary layer per channel.
+    """
+
+    k_vx: float  # m/s^2, gain of the longitudinal correction (paper: k_vx, eq 42)
+    k_vy: float  # m/s^2, gain of the lateral correction (paper: k_vy, eq 43)
+    k_r: float  # rad/s^2, gain of the yaw correction (paper: k_r, eq 44)
+    eta_force: float  # N, boundary layer of the force channels (paper: eta, eq 50)
+    eta_yaw: float  # rad/s, boundary layer of the yaw channel (paper: eta, eq 50)
+
+    def __post_init__(self):
+        for item in fields(self):
+            value = getattr(self, item.name)
+            if not isinstance(value, (int, float)) or isinstance(value, bool) or not math.isfinite(value):
+                raise ParameterError(f"observer.{item.name} must be a finite number, got {value!r}")
+            if value <= 0.0:
+                raise ParameterError(f"observer.{item.name} must be > 0, got {value}")
+            object.__setattr__(self, item.name, float(value))
+
+    def replace(self, **changes) -> "ObserverGains":
+        """A copy with some gains changed (validated again)."""
+        return replace(self, **changes)
+
+
+#: Gains tuned for the default vehicle on the `paper` scenario (see docs/scenarios.md).
+DEFAULT_GAINS = ObserverGains(k_vx=10.0, k_vy=5.0, k_r=5.0, eta_force=400.0, eta_yaw=0.01)
+
+
+@dataclass(frozen=True)
+class VehicleFile:
+    """What a vehicle file holds: the vehicle and, if given, observer gains."""
+
+    vehicle: Vehicle
+    gains: ObserverGains | None
+    source: str  # where it was read from (a path, or "<default>")
+
+
+def _curve_from_table(table: dict, source: str, name: str) -> TyreCurve | None:
+    """The curve a tyre table gives, or None if it gives none (only subtables)."""
+    curve_keys = {k for k in table if not isinstance(table[k], dict)}
+    if not curve_keys:
+        return None
+    unknown = sorted(curve_keys - set(_PEAK_KEYS) - set(_PACEJKA_KEYS))
+    if unknown:
+        raise ParameterError(f"{source}: unknown key '{name}.{unknown[0]}'")
+    has_peak = curve_keys & set(_PEAK_KEYS)
+    has_pacejka = curve_keys & set(_PACEJKA_KEYS)
+    if has_peak and has_pacejka:
+        raise ParameterError(
+            f"{source}: [{name}] gives either mu, mu_slide, slip_peak or B, C, D, E, not both "
+            f"(found {', '.join(sorted(curve_keys))})"
+        )
+    keys = _PEAK_KEYS if has_peak else _PACEJKA_KEYS
+    missing = [k for k in keys if k not in table]
+    if missing:
+        raise ParameterError(f"{source}: missing key '{name}.{missing[0]}'")
+    values = {}
+    for key in keys:
+        value = table[key]
+        if isinstance(value, bool) or not isinstance(value, (int, float)):
+            raise ParameterError(f"{source}: key '{name}.{key}' must be a number, got {value!r}")
+        values[key] = float(value)
+    try:
+        if has_peak:
+            return TyreCurve.from_peak(values["mu"], values["mu_slide"], values["slip_peak"])
+        return TyreCurve(**values)
+    except ParameterError as error:
+        raise ParameterError(f"{source}: [{name}] {error}") from None
+
+
+def _check_subtables(table: dict, allowed: tuple[str, ...], where: str, name: str):
+    for key, value in table.items():
+        if isinstance(value, dict) and key not in allowed:
+            raise ParameterError(f"{where}: unknown table '{name}.{key}'")
+
+
+def vehicle_from_dict(data: dict, source: str = "<dict>") -> VehicleFile:
+    """Validate a parsed vehicle file and build the :class:`VehicleFile`.
+
+    Raises :class:`~vestim.errors.ParameterError` with a one-line message naming
+    ``source`` and the offending key.
+    """
+    unknown = sorted(set(data) - {"vehicle", "tyre", "observer"})
+    if unknown:
+        raise ParameterError(f"{source}: unknown table or key '{unknown[0]}'")
+    for table_name in ("vehicle", "tyre"):
+        if table_name not in data:
+            raise ParameterError(f"{source}: missing table [{table_name}]")
+        if not isinstance(data[table_name], dict):
+            raise ParameterError(f"{source}: '{table_name}' must be a table")
+
+    body = data["vehicle"]
+    unknown = sorted(set(body) - set(_VEHICLE_KEYS))
+    if unknown:
+        raise ParameterError(f"{source}: unknown key 'vehicle.{unknown[0]}'")
+    missing = [k for k in _VEHICLE_KEYS if k not in body]
+    if missing:
+        raise ParameterError(f"{source}: missing key 'vehicle.{missing[0]}'")
+    for key in _VEHICLE_KEYS:
+        value = body[key]
+        if isinstance(value, bool) or not isinstance(value, (int, float)):
+            raise ParameterError(f"{source}: key 'vehicle.{key}' must be a number, got {value!r}")
+
+    tyre = data["tyre"]
+    _check_subtables(tyre, ("lateral",) + _AXLES, source, "tyre")
+    base = _curve_from_table(tyre, source, "tyre")
+    if base is None:
+        raise ParameterError(f"{source}: [tyre] must give a curve (mu, mu_slide, slip_peak or B, C, D, E)")
+    base_lateral = None
+    if "lateral" in tyre:
+        _check_subtables(tyre["lateral"], (), source, "tyre.lateral")
+        base_lateral = _curve_from_table(tyre["lateral"], source, "tyre.lateral")
+    axles = {}
+    for axle in _AXLES:
+        table = tyre.get(axle, {})
+        _check_subtables(table, ("lateral",), source, f"tyre.{axle}")
+        axle_curve = _curve_from_table(table, source, f"tyre.{axle}") if table else None
+        axle_lateral = None
+        if "lateral" in table:
+            _check_subtables(table["lateral"], (), source, f"tyre.{axle}.lateral")
+            axle_lateral = _curve_from_table(table["lateral"], source, f"tyre.{axle}.lateral")
+        longitudinal = axle_curve or base
+        lateral = axle_lateral or base_lateral or axle_curve or base
+        axles[axle] = AxleTyres(longitudinal=longitudinal, lateral=lateral)
+
+    try:
+        vehicle = Vehicle(
+            **{k: float(body[k]) for k in _VEHICLE_KEYS},
+            tyre_front=axles["front"],
+            tyre_rear=axles["rear"],
+            nominal_mu=base.D,
+        )
+    except ParameterError as error:
+        raise ParameterError(f"{source}: {error}") from None
+
+    gains = None
+    if "observer" in data:
+        table = data["observer"]
+        if not isinstance(table, dict):
+            raise ParameterError(f"{source}: 'observer' must be a table")
+        names = [item.name for item in fields(ObserverGains)]
+        unknown = sorted(set(table) - set(names))
+        if unknown:
+            raise ParameterError(f"{source}: unknown key 'observer.{unknown[0]}'")
+        for key, value in table.items():
+            if isinstance(value, bool) or not isinstance(value, (int, float)):
+                raise ParameterError(f"{source}: key 'observer.{key}' must be a number, got {value!r}")
+        try:
+            gains = DEFAULT_GAINS.replace(**{k: float(v) for k, v in table.items()})
+        except ParameterError as error:
+            raise ParameterError(f"{source}: {error}") from None
+    return VehicleFile(vehicle=vehicle, gains=gains, source=source)
+
+
+def load_vehicle_file(path: str | Path) -> VehicleFile:
+    """Read and validate a vehicle file (TOML).
+
+    Raises :class:`~vestim.errors.ParameterError` naming the file and the key.
+    """
+    path = Path(path)
+    try:
+        text = path.read_bytes().decode("utf-8")
+    except FileNotFoundError:
+        raise ParameterError(f"{path}: vehicle file not found") from None
+    except IsADirectoryError:
+        raise ParameterError(f"{path}: is a directory, not a vehicle file") from None
+    except UnicodeDecodeError:
+        raise ParameterError(f"{path}: not a UTF-8 text file") from None
+    except OSError as error:
+        raise ParameterError(f"{path}: cannot read ({error.strerror})") from None
+    try:
+        data = tomllib.loads(text)
+    except tomllib.TOMLDecodeError as error:
+        raise ParameterError(f"{path}: not valid TOML ({error})") from None
+    return vehicle_from_dict(data, source=str(path))
+
+
+def load_vehicle(path: str | Path) -> Vehicle:
+    """The :class:`Vehicle` of a vehicle file (TOML); see :func:`load_vehicle_file`."""
+    return load_vehicle_file(path).vehicle
+
+
+def default_vehicle_text() -> str:
+    """The default vehicle file, as shipped (a valid file to copy and edit)."""
+    return resources.files("vestim.data").joinpath(_DEFAULT_VEHICLE_RESOURCE).read_text(encoding="utf-8")
+
+
+def default_vehicle_file() -> VehicleFile:
+    """The default vehicle file, parsed."""
+    return vehicle_from_dict(tomllib.loads(default_vehicle_text()), source="<default vehicle>")
+
+
+def default_vehicle() -> Vehicle:
+    """The default vehicle: a mid-size passenger car (sources in the shipped file)."""
+    return default_vehicle_file().vehicle

@@ -1,0 +1,79 @@
+"""Truth plant: scenario inputs and the fixed-step RK4 integrator, compiled.
+
+The plant state is ``vx, vy, yaw_rate, omega_fl..rr`` (layout in :mod:`vestim.model`),
+its derivative is :func:`vestim.model.plant_derivative`.  Inputs (steer, wheel torques,
+road friction per wheel) come from a table sampled on a uniform time grid and are
+interpolated linearly.
+"""
+
+from __future__ import annotations
+
+from numba import njit
+
+from vestim.model import STATE_SIZE, plant_derivative
+
+# --- layout of one row of the input table ---
+IN_STEER = 0  # rad, front road-wheel angle
+IN_TORQUE = 1  # 4 entries: wheel torque fl, fr, rl, rr [N m], > 0 drives
+IN_MU = 5  # 4 entries: road friction under fl, fr, rl, rr [-]
+INPUT_SIZE = 9
+
+# rows of the RK4 work array
+_K2, _K3, _K4, _STAGE = 0, 1, 2, 3
+WORK_ROWS = 4
+
+
+@njit(cache=True)
+def interpolate_inputs(table, table_dt, t, out):
+    """Inputs at time ``t`` [s], linear between the rows of ``table`` (row k at ``k * table_dt``)."""
+    last = table.shape[0] - 1
+    position = t / table_dt
+    if position <= 0.0:
+        index, fraction = 0, 0.0
+    elif position >= last:
+        index, fraction = last - 1, 1.0
+    else:
+        index = int(position)
+        fraction = position - index
+    for column in range(INPUT_SIZE):
+        low = table[index, column]
+        out[column] = low + fraction * (table[index + 1, column] - low)
+
+
+@njit(cache=True)
+def plant_rates(vehicle, tyre, table, table_dt, t, state, inputs, unit, out):
+    """Inputs at ``t`` into ``inputs`` and the plant derivative into ``out``; returns ``(ax, ay)``."""
+    interpolate_inputs(table, table_dt, t, inputs)
+    return plant_derivative(
+        vehicle, tyre, state, inputs[IN_STEER], inputs[IN_TORQUE : IN_TORQUE + 4], inputs[IN_MU : IN_MU + 4], unit, out
+    )
+
+
+@njit(cache=True)
+def rk4_step(vehicle, tyre, table, table_dt, t, dt, state, k1, work, inputs, unit):
+    """Advance ``state`` in place by one classical Runge-Kutta step of ``dt`` [s].
+
+    ``k1`` is the derivative at ``(t, state)``, already computed by the caller (it also
+    gives the sensor outputs at ``t``).  ``work`` is float64[WORK_ROWS, STATE_SIZE]
+    scratch, ``inputs`` float64[INPUT_SIZE] and ``unit`` float64[4, UNIT_SIZE] too.
+    """
+    k2 = work[_K2]
+    k3 = work[_K3]
+    k4 = work[_K4]
+    stage = work[_STAGE]
+    half = 0.5 * dt
+    for i in range(STATE_SIZE):
+        stage[i] = state[i] + half * k1[i]
+    plant_rates(vehicle, tyre, table, table_dt, t + half, stage, inputs, unit, k2)
+    for i in range(STATE_SIZE):
+        stage[i] = state[i] + half * k2[i]
+    plant_rates(vehicle, tyre, table, table_dt, t + half, stage, inputs, unit, k3)
+    for i in range(STATE_SIZE):
+        stage[i] = state[i] + dt * k3[i]
+    plant_rates(vehicle, tyre, table, table_dt, t + dt, stage, inputs, unit, k4)
+    sixth = dt / 6.0
+    for i in range(STATE_SIZE):
+        state[i] += sixth * (k1[i] + 2.0 * k2[i] + 2.0 * k3[i] + k4[i])
+
+
+__all__ = ["IN_MU", "IN_STEER", "IN_TORQUE", "INPUT_SIZE", "WORK_ROWS", "interpolate_inputs", "plant_rates", "rk4_step"]

@@ -1,0 +1,106 @@
+"""Figures: the paper's Figs 4-10 for a scenario run, and estimates against a reference."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import numpy as np
+
+from vestim.io import atomic_path
+from vestim.model import WHEELS
+
+#: Figure size [inch] and resolution [dpi] of the written PNGs.
+FIGURE_SIZE = (8.0, 6.0)
+DPI = 110
+
+
+def _pyplot():
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    return plt
+
+
+def _save(figure, path: Path) -> Path:
+    with atomic_path(path) as temporary:
+        figure.savefig(temporary, dpi=DPI, format="png")
+    _pyplot().close(figure)
+    return path
+
+
+def _wheel_panels(plt, t, series, ylabel, title):
+    figure, axes = plt.subplots(2, 2, figsize=FIGURE_SIZE, sharex=True, sharey=True)
+    for axis, wheel in zip(axes.flat, WHEELS):
+        axis.plot(t, series[wheel], lw=1.2)
+        axis.set_title(wheel)
+        axis.grid(True, alpha=0.3)
+    for axis in axes[1]:
+        axis.set_xlabel("time [s]")
+    for axis in axes[:, 0]:
+        axis.set_ylabel(ylabel)
+    figure.suptitle(title)
+    figure.tight_layout()
+    return figure
+
+
+def plot_simulation(result, directory) -> list[Path]:
+    """Write steering, torques, friction, accelerations and estimates figures (paper Figs 4-10)."""
+    plt = _pyplot()
+    directory = Path(directory)
+    c = result.columns
+    t = c["t"]
+    paths = []
+    steer_deg = np.rad2deg(c["steer"])
+    steering = {"fl": steer_deg, "fr": steer_deg, "rl": 0.0 * steer_deg, "rr": 0.0 * steer_deg}
+    paths.append(_save(_wheel_panels(plt, t, steering, "road-wheel angle [deg]", f"{result.scenario}: steering (Fig 4)"), directory / "steering.png"))
+    torques = {wheel: c[f"torque_{wheel}"] for wheel in WHEELS}
+    paths.append(_save(_wheel_panels(plt, t, torques, "torque [N m]", f"{result.scenario}: wheel torques (Fig 5)"), directory / "torques.png"))
+    friction = {wheel: c[f"mu_{wheel}"] for wheel in WHEELS}
+    paths.append(_save(_wheel_panels(plt, t, friction, "road friction [-]", f"{result.scenario}: friction (Fig 6)"), directory / "friction.png"))
+
+    figure, axes = plt.subplots(2, 1, figsize=FIGURE_SIZE, sharex=True)
+    for axis, name, label in zip(axes, ("ax", "ay"), ("ax [m/s^2]", "ay [m/s^2]")):
+        axis.plot(t, c[name], lw=1.2)
+        axis.set_ylabel(label)
+        axis.grid(True, alpha=0.3)
+    axes[-1].set_xlabel("time [s]")
+    figure.suptitle(f"{result.scenario}: accelerations (Fig 7)")
+    figure.tight_layout()
+    paths.append(_save(figure, directory / "accelerations.png"))
+
+    figure, axes = plt.subplots(3, 2, figsize=(11.0, 7.5), sharex=True)
+    for row, (name, label) in enumerate((("vx", "vx [m/s]"), ("vy", "vy [m/s]"), ("yaw_rate", "yaw rate [rad/s]"))):
+        axes[row, 0].plot(t, c[name], lw=1.6, label="truth")
+        axes[row, 0].plot(t, c[f"{name}_hat"], lw=1.0, ls="--", label="SMO")
+        axes[row, 0].set_ylabel(label)
+        axes[row, 1].plot(t, c[f"{name}_hat"] - c[name], lw=1.0, color="tab:red")
+        axes[row, 1].set_ylabel(f"error {label}")
+        for axis in axes[row]:
+            axis.grid(True, alpha=0.3)
+    axes[0, 0].legend(loc="best")
+    for axis in axes[-1]:
+        axis.set_xlabel("time [s]")
+    figure.suptitle(f"{result.scenario}: state estimates and errors (Figs 8-10)")
+    figure.tight_layout()
+    paths.append(_save(figure, directory / "estimates.png"))
+    return paths
+
+
+def plot_estimates(estimate, reference=None, path=None):
+    """Figure of an :class:`~vestim.estimators.base.EstimateResult`, optionally against a reference."""
+    plt = _pyplot()
+    figure, axes = plt.subplots(3, 1, figsize=FIGURE_SIZE, sharex=True)
+    for axis, name, label in zip(axes, ("vx", "vy", "yaw_rate"), ("vx [m/s]", "vy [m/s]", "yaw rate [rad/s]")):
+        if reference is not None and name in reference:
+            axis.plot(reference["t"], reference[name], lw=1.6, label="reference")
+        axis.plot(estimate.t, getattr(estimate, name), lw=1.0, ls="--", label=estimate.estimator)
+        axis.set_ylabel(label)
+        axis.grid(True, alpha=0.3)
+    axes[0].legend(loc="best")
+    axes[-1].set_xlabel("time [s]")
+    figure.tight_layout()
+    if path is not None:
+        _save(figure, Path(path))
+    return figure

@@ -1,0 +1,220 @@
+"""Truth plant and observer together: the paper's simulation study.
+
+The time loop runs compiled (:func:`_simulate_chunk`): each plant step evaluates the
+derivative at the step's start (which also gives the sensor signals at that time),
+feeds the observer when a sensor sample is due (at every plant step by default, as
+in the paper, or at ``observer_rate`` with the samples held in between), records a
+row when one is due, then advances the plant by RK4.  Recording is decimated into a
+preallocated array, so logging does not slow the loop.
+"""
+
+from __future__ import annotations
+
+import math
+import time
+from dataclasses import dataclass
+from typing import Callable
+
+import numpy as np
+from numba import njit
+
+from vestim.errors import InputError
+from vestim.estimators.base import E_VX, E_VY, E_YAW_RATE, M_AX, M_AY, M_MU, M_OMEGA, M_STEER, M_YAW_RATE, MEASUREMENT_SIZE
+from vestim.estimators.smo import gains_array, smo_step
+from vestim.model import OMEGA, STATE_SIZE, UNIT_SIZE, VX, VY, YAW_RATE, kernel_parameters
+from vestim.params import ObserverGains, Vehicle, default_vehicle
+from vestim.plant import IN_MU, IN_STEER, IN_TORQUE, INPUT_SIZE, WORK_ROWS, plant_rates, rk4_step
+from vestim.scenarios import INPUT_TABLE_STEP, Scenario
+
+#: The paper's integration step [s] (section 4.2).
+PAPER_STEP = 5e-6
+#: Default spacing of the recorded rows [s].
+RECORD_INTERVAL = 1e-3
+#: Simulated time per compiled chunk [s]: the progress bar moves between chunks.
+CHUNK_DURATION = 0.25
+
+#: Columns of the recorded time series, in order.
+COLUMNS = (
+    "t", "steer",
+    "torque_fl", "torque_fr", "torque_rl", "torque_rr",
+    "mu_fl", "mu_fr", "mu_rl", "mu_rr",
+    "ax", "ay", "yaw_rate",
+    "omega_fl", "omega_fr", "omega_rl", "omega_rr",
+    "vx", "vy", "vx_hat", "vy_hat", "yaw_rate_hat",
+)  # fmt: skip
+_C = {name: index for index, name in enumerate(COLUMNS)}
+C_T, C_STEER, C_TORQUE, C_MU, C_AX, C_AY, C_YAW_RATE = (
+    _C["t"], _C["steer"], _C["torque_fl"], _C["mu_fl"], _C["ax"], _C["ay"], _C["yaw_rate"]
+)  # fmt: skip
+C_OMEGA, C_VX, C_VY, C_VX_HAT, C_VY_HAT, C_YAW_RATE_HAT = (
+    _C["omega_fl"], _C["vx"], _C["vy"], _C["vx_hat"], _C["vy_hat"], _C["yaw_rate_hat"]
+)  # fmt: skip
+RECORD_SIZE = len(COLUMNS)
+
+
+@njit(cache=True)
+def _simulate_chunk(
+    truth, observer, gains, table, table_dt, observer_friction,
+    state, estimate, first_step, step_count, dt, observer_every, record_every, records, record_index,
+):  # fmt: skip
+    """Run ``step_count`` plant steps from step ``first_step``; return the next record index.
+
+    ``truth`` and ``observer`` are (vehicle, tyre) kernel-array pairs.  ``state`` and
+    ``estimate`` are advanced in place.
+    """
+    truth_vehicle, truth_tyre = truth
+    observer_vehicle, observer_tyre = observer
+    k1 = np.empty(STATE_SIZE)
+    work = np.empty((WORK_ROWS, STATE_SIZE))
+    inputs = np.empty(INPUT_SIZE)
+    stage_inputs = np.empty(INPUT_SIZE)
+    unit = np.empty((4, UNIT_SIZE))
+    observer_unit = np.empty((4, UNIT_SIZE))
+    measurement = np.empty(MEASUREMENT_SIZE)
+    observer_dt = observer_every * dt
+    for step in range(first_step, first_step + step_count):
+        t = step * dt
+        ax, ay = plant_rates(truth_vehicle, truth_tyre, table, table_dt, t, state, inputs, unit, k1)
+        if step % record_every == 0 and record_index < records.shape[0]:
+            row = records[record_index]
+            row[C_T] = t
+            row[C_STEER] = inputs[IN_STEER]
+            for wheel in range(4):
+                row[C_TORQUE + wheel] = inputs[IN_TORQUE + wheel]
+                row[C_MU + wheel] = inputs[IN_MU + wheel]
+                row[C_OMEGA + wheel] = state[OMEGA + wheel]
+            row[C_AX] = ax
+            row[C_AY] = ay
+            row[C_YAW_RATE] = state[YAW_RATE]
+            row[C_VX] = state[VX]
+            row[C_VY] = state[VY]
+            row[C_VX_HAT] = estimate[E_VX]
+            row[C_VY_HAT] = estimate[E_VY]
+            row[C_YAW_RATE_HAT] = estimate[E_YAW_RATE]
+            record_index += 1
+        if step % observer_every == 0:
+            measurement[M_AX] = ax
+            measurement[M_AY] = ay
+            measurement[M_YAW_RATE] = state[YAW_RATE]
+            for wheel in range(4):
+                measurement[M_OMEGA + wheel] = state[OMEGA + wheel]
+                measurement[M_MU + wheel] = observer_friction * inputs[IN_MU + wheel]
+            measurement[M_STEER] = inputs[IN_STEER]
+            smo_step(observer_vehicle, observer_tyre, gains, estimate, measurement, observer_dt, observer_unit)
+        rk4_step(truth_vehicle, truth_tyre, table, table_dt, t, dt, state, k1, work, stage_inputs, unit)
+    return record_index
+
+
+@dataclass(frozen=True)
+class SimulationResult:
+    """Recorded time series of a scenario run (truth, sensors, estimates)."""
+
+    scenario: str
+    columns: dict  # column name -> float64 array, in the order of COLUMNS
+    dt: float  # plant step [s]
+    observer_rate: float | None  # Hz, None: at every plant step
+    wall_time: float  # s, simulation only
+
+    def to_pandas(self):
+        """The time series as a DataFrame (columns as in :data:`COLUMNS`)."""
+        import pandas as pd
+
+        return pd.DataFrame(self.columns)
+
+    def metrics(self, t_from: float = 2.0) -> dict:
+        """RMSE, max abs error and convergence time of the estimates (see :mod:`vestim.metrics`)."""
+        from vestim.metrics import estimation_metrics
+
+        return estimation_metrics(self.columns, t_from=t_from)
+
+    def plot(self, directory):
+        """Write the paper-style figures into ``directory``; returns their paths."""
+        from vestim.plots import plot_simulation
+
+        return plot_simulation(self, directory)
+
+
+def _steps_per(interval: float, dt: float, what: str) -> int:
+    ratio = interval / dt
+    count = int(round(ratio))
+    if count < 1 or abs(ratio - count) > 1e-6 * max(1.0, ratio):
+        raise InputError(f"{what} ({interval:g} s) must be a whole multiple of the plant step dt = {dt:g} s")
+    return count
+
+
+def run_scenario(
+    scenario: Scenario,
+    vehicle: Vehicle | None = None,
+    gains: ObserverGains | None = None,
+    dt: float = PAPER_STEP,
+    observer_rate: float | None = None,
+    record_interval: float = RECORD_INTERVAL,
+    progress: Callable[[float], None] | None = None,
+) -> SimulationResult:
+    """Simulate ``scenario`` with the truth plant and the sliding mode observer.
+
+    Parameters
+    ----------
+    scenario : Scenario
+        See :mod:`vestim.scenarios`.
+    vehicle : Vehicle, optional
+        The truth vehicle (default :func:`vestim.params.default_vehicle`).  The observer's
+        vehicle is ``scenario.observer_vehicle(vehicle)``.
+    gains : ObserverGains, optional
+        Observer gains (default: the scenario's).
+    dt : float
+        Plant step [s] (default the paper's 5 us), RK4.
+    observer_rate : float, optional
+        Sensor rate [Hz] at which the observer runs, measurements held in between.
+        ``1 / observer_rate`` must be a whole number of plant steps.  Default: every step.
+    record_interval : float
+        Spacing of the recorded rows [s], a whole number of plant steps.
+    progress : callable, optional
+        Called with the fraction done (0..1) between compiled chunks.
+    """
+    if not (isinstance(dt, (int, float)) and math.isfinite(dt) and 0.0 < dt <= 0.01):
+        raise InputError(f"plant step dt must be in (0, 0.01] s, got {dt!r}")
+    if dt > INPUT_TABLE_STEP:
+        raise InputError(f"plant step dt = {dt:g} s must not exceed the input table step {INPUT_TABLE_STEP:g} s")
+    vehicle = default_vehicle() if vehicle is None else vehicle
+    gains = scenario.gains if gains is None else gains
+    record_every = _steps_per(record_interval, dt, "record interval")
+    if observer_rate is None:
+        observer_every = 1
+    else:
+        if not (isinstance(observer_rate, (int, float)) and math.isfinite(observer_rate) and observer_rate > 0):
+            raise InputError(f"observer rate must be a positive number of Hz, got {observer_rate!r}")
+        observer_every = _steps_per(1.0 / observer_rate, dt, "observer period 1/rate")
+    truth = kernel_parameters(vehicle)
+    observer = kernel_parameters(scenario.observer_vehicle(vehicle))
+    table = scenario.input_table()
+    step_total = int(round(scenario.duration / dt))
+    records = np.full((step_total // record_every + 1, RECORD_SIZE), np.nan)
+    state = np.zeros(STATE_SIZE)
+    state[VX], state[VY], state[YAW_RATE] = scenario.truth_initial
+    state[OMEGA : OMEGA + 4] = scenario.truth_initial[0] / vehicle.wheel_radius  # free rolling
+    estimate = np.array(scenario.observer_initial, dtype=float)
+    gains_flat = gains_array(gains)
+    chunk_steps = max(1, int(round(CHUNK_DURATION / dt)))  # record and observer timing use the absolute step
+    started = time.perf_counter()
+    record_index = 0
+    step = 0
+    while step <= step_total:
+        count = min(chunk_steps, step_total + 1 - step)
+        record_index = _simulate_chunk(
+            (truth.vehicle, truth.tyre), (observer.vehicle, observer.tyre), gains_flat, table, INPUT_TABLE_STEP,
+            scenario.observer_friction, state, estimate, step, count, dt, observer_every, record_every,
+            records, record_index,
+        )  # fmt: skip
+        step += count
+        if progress is not None:
+            progress(min(step / (step_total + 1), 1.0))
+    wall_time = time.perf_counter() - started
+    records = records[:record_index]
+    return SimulationResult(
+        scenario=scenario.name,
+        columns={name: np.ascontiguousarray(records[:, index]) for index, name in enumerate(COLUMNS)},
+        dt=dt,
+        observer_rate=observer_rate,
+        wall_time=wall_time,
+    )

@@ -1,0 +1,148 @@
+"""Magic Formula tyre curves (paper eqs 13-18, corrected).
+
+A curve maps a slip (longitudinal slip ratio, or lateral slip ``sin(alpha)``) to a
+force per unit normal load::
+
+    f(s) = D sin(C atan(B s - E (B s - atan(B s))))          (eq 15)
+
+It is given either by Pacejka's coefficients ``B, C, D, E`` or by the paper's three
+numbers: the peak friction ``mu`` reached at ``slip_peak`` and the sliding friction
+``mu_slide`` approached as the slip grows without bound.  The paper's eq (16)
+``C = (2/pi) asin(mu_slide/mu)`` gives ``C < 1``, a curve without a peak; the relation
+that puts the peak ``mu`` at ``slip_peak`` and the asymptote at ``mu_slide`` is
+``C = 2 - (2/pi) asin(mu_slide/mu)`` so that ``sin(C pi / 2) = mu_slide / mu``
+(erratum 1 of ``docs/deviations.md``).  Eqs (17) and (18) are used as printed.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+from numba import njit
+
+from vestim.errors import ParameterError
+
+#: Largest curvature factor of a physical curve: beyond it the force changes sign.
+E_MAX = 1.0
+#: Shape factor bounds: C >= 2 turns the asymptote negative.
+C_MAX = 2.0
+
+
+@njit(cache=True)
+def magic_formula(slip, stiffness_b, shape_c, peak_d, curvature_e):
+    """Force per unit normal load of one Magic Formula curve (eq 15).
+
+    Parameters
+    ----------
+    slip : float
+        Slip ratio [-] (longitudinal) or ``sin(alpha)`` [-] (lateral).
+    stiffness_b, shape_c, peak_d, curvature_e : float
+        Pacejka's B, C, D, E.
+
+    Returns
+    -------
+    float
+        Friction force divided by normal load [-].
+    """
+    bs = stiffness_b * slip
+    return peak_d * math.sin(shape_c * math.atan(bs - curvature_e * (bs - math.atan(bs))))
+
+
+@dataclass(frozen=True)
+class TyreCurve:
+    """One Magic Formula curve, force per unit load against slip.
+
+    Construct with Pacejka's coefficients, or with :meth:`from_peak` from the
+    paper's three numbers.  The constructor validates; an invalid curve raises
+    :class:`~vestim.errors.ParameterError`.
+    """
+
+    B: float  # stiffness factor [-]                     (paper: B, eq 17)
+    C: float  # shape factor [-], 0 < C < 2               (paper: C, eq 16 corrected)
+    D: float  # peak value [-], the peak friction coefficient (paper: mu)
+    E: float  # curvature factor [-], E <= 1               (paper: E, eq 18)
+
+    def __post_init__(self):
+        for name in ("B", "C", "D", "E"):
+            value = getattr(self, name)
+            if not isinstance(value, (int, float)) or isinstance(value, bool) or not math.isfinite(value):
+                raise ParameterError(f"tyre coefficient {name} must be a finite number, got {value!r}")
+            object.__setattr__(self, name, float(value))
+        if self.B <= 0.0:
+            raise ParameterError(f"tyre coefficient B must be > 0, got {self.B}")
+        if not 0.0 < self.C < C_MAX:
+            raise ParameterError(f"tyre coefficient C must be in (0, 2), got {self.C} (C >= 2 reverses the force)")
+        if self.D <= 0.0:
+            raise ParameterError(f"tyre coefficient D must be > 0, got {self.D}")
+        if self.E > E_MAX:
+            raise ParameterError(f"tyre coefficient E must be <= 1, got {self.E} (E > 1 reverses the force at large slip)")
+
+    @classmethod
+    def from_peak(cls, mu: float, mu_slide: float, slip_peak: float) -> "TyreCurve":
+        """Curve with peak ``mu`` at ``slip_peak`` and asymptote ``mu_slide`` (eqs 16-18 corrected).
+
+        Parameters
+        ----------
+        mu : float
+            Peak friction coefficient [-] (paper: mu).
+        mu_slide : float
+            Sliding friction coefficient [-], the limit at large slip, ``0 < mu_slide < mu``
+            (paper: mu_s).
+        slip_peak : float
+            Slip at which the peak is reached [-], ``0 < slip_peak <= 1`` (paper: lambda_m).
+        """
+        for name, value in (("mu", mu), ("mu_slide", mu_slide), ("slip_peak", slip_peak)):
+            if not isinstance(value, (int, float)) or isinstance(value, bool) or not math.isfinite(value):
+                raise ParameterError(f"tyre {name} must be a finite number, got {value!r}")
+        if mu <= 0.0:
+            raise ParameterError(f"tyre mu must be > 0, got {mu}")
+        if not 0.0 < mu_slide < mu:
+            raise ParameterError(f"tyre mu_slide must satisfy 0 < mu_slide < mu, got mu_slide={mu_slide}, mu={mu}")
+        if not 0.0 < slip_peak <= 1.0:
+            raise ParameterError(f"tyre slip_peak must be in (0, 1], got {slip_peak}")
+        shape_c = 2.0 - (2.0 / math.pi) * math.asin(mu_slide / mu)  # eq 16, corrected
+        stiffness_b = mu / (slip_peak * shape_c)  # eq 17
+        b_peak = stiffness_b * slip_peak
+        curvature_e = (b_peak - math.tan(math.pi / (2.0 * shape_c))) / (b_peak - math.atan(b_peak))  # eq 18
+        return cls(B=stiffness_b, C=shape_c, D=mu, E=curvature_e)
+
+    def __call__(self, slip):
+        """Force per unit load at ``slip`` (float or array)."""
+        import numpy as np
+
+        bs = self.B * np.asarray(slip, dtype=float)
+        value = self.D * np.sin(self.C * np.arctan(bs - self.E * (bs - np.arctan(bs))))
+        return value if value.ndim else float(value)
+
+    @property
+    def slope_at_zero(self) -> float:
+        """Initial slope ``B C D`` [-] (force per unit load per unit slip)."""
+        return self.B * self.C * self.D
+
+    @property
+    def asymptote(self) -> float:
+        """Limit of the force per unit load as the slip grows without bound [-]."""
+        return self.D * math.sin(self.C * math.pi / 2.0)
+
+    @property
+    def slip_at_peak(self) -> float:
+        """Slip where the curve peaks [-]; ``inf`` if it has no peak (``C <= 1``)."""
+        if self.C <= 1.0:
+            return math.inf
+        target = math.tan(math.pi / (2.0 * self.C))
+        # the inner argument B s - E (B s - atan(B s)) is increasing for E <= 1: bisect on x = B s
+        low, high = 0.0, 1.0
+        while high - self.E * (high - math.atan(high)) < target:
+            high *= 2.0
+        for _ in range(200):
+            mid = 0.5 * (low + high)
+            if mid - self.E * (mid - math.atan(mid)) < target:
+                low = mid
+            else:
+                high = mid
+        return 0.5 * (low + high) / self.B
+
+    def scaled(self, factor: float) -> "TyreCurve":
+        """The same curve with its peak ``D`` multiplied by ``factor`` (a friction change)."""
+        return TyreCurve(B=self.B, C=self.C, D=self.D * factor, E=self.E)
