@@ -60,11 +60,21 @@ def write_json(path: str | Path, data) -> Path:
 
 
 def write_table(path: str | Path, frame) -> Path:
-    """Write a DataFrame to ``path`` atomically: Parquet for ``.parquet``, else CSV."""
+    """Write a DataFrame to ``path`` atomically: Parquet for ``.parquet``, else CSV.
+
+    Floats are written in their shortest round-trip form (pyarrow), so a CSV reads back exactly.
+    """
+    import pyarrow as pa
+    import pyarrow.csv
+    import pyarrow.parquet
+
     path = Path(path)
+    table = pa.Table.from_pandas(frame, preserve_index=False)
     with atomic_path(path) as temporary:
         if path.suffix.lower() == ".parquet":
-            frame.to_parquet(temporary, index=False)
+            pyarrow.parquet.write_table(table, temporary)
         else:
-            frame.to_csv(temporary, index=False, float_format="%.10g")
+            with open(temporary, "wb") as sink:
+                sink.write((",".join(table.column_names) + "\n").encode("utf-8"))
+                pyarrow.csv.write_csv(table, sink, pyarrow.csv.WriteOptions(include_header=False, quoting_style="none"))
     return path

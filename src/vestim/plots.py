@@ -14,6 +14,14 @@ FIGURE_SIZE = (8.0, 6.0)
 DPI = 110
 
 
+#: Most points drawn per line; longer series are decimated for drawing (files keep every row).
+MAX_POINTS = 3000
+
+
+def _every(count: int) -> int:
+    return max(1, count // MAX_POINTS)
+
+
 def _pyplot():
     import matplotlib
 
@@ -49,7 +57,8 @@ def plot_simulation(result, directory) -> list[Path]:
     """Write steering, torques, friction, accelerations and estimates figures (paper Figs 4-10)."""
     plt = _pyplot()
     directory = Path(directory)
-    c = result.columns
+    stride = _every(result.columns["t"].size)
+    c = {name: values[::stride] for name, values in result.columns.items()}
     t = c["t"]
     paths = []
     steer_deg = np.rad2deg(c["steer"])

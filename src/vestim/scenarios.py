@@ -17,7 +17,8 @@ sane (no spin-out, no locked wheel, vx above 10 m/s).  See ``docs/scenarios.md``
 ``paper-params``
     As ``paper``; the observer's mass, yaw inertia, lf, lr, track widths and CG height
     are 15% larger than the truth's (the wheel radius and the tyre are not perturbed:
-    a 15% radius error biases vx by 15% by construction), gains retuned.
+    a 15% radius error biases vx by 15% by construction), gains retuned
+    (:data:`PAPER_PARAMS_GAINS`).
 ``paper-mu``
     As ``paper``; the friction the observer assumes is 20% lower on all wheels.
 """
@@ -109,7 +110,7 @@ class Scenario:
 
 
 #: Gains retuned for a 15% parameter error (the paper's Table 2 idea): see docs/scenarios.md.
-PAPER_PARAMS_GAINS = DEFAULT_GAINS
+PAPER_PARAMS_GAINS = DEFAULT_GAINS.replace(k_vx=20.0, k_vy=10.0, eta_force=200.0, eta_yaw=0.005)
 
 SCENARIOS: dict[str, Scenario] = {
     scenario.name: scenario

@@ -1,0 +1,5 @@
+"""``python -m vestim`` runs the command line."""
+
+from vestim.cli import main
+
+main()

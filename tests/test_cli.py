@@ -1,0 +1,84 @@
+"""The command line, through a subprocess as a user runs it."""
+
+import json
+import subprocess
+import sys
+
+import pytest
+
+from vestim.params import load_vehicle_file
+
+
+def vestim(*args, cwd=None):
+    return subprocess.run([sys.executable, "-m", "vestim", *args], capture_output=True, text=True, cwd=cwd)
+
+
+@pytest.mark.parametrize("command", [[], ["run"], ["scenarios"], ["vehicle"]])
+def test_every_help_shows_an_example(command):
+    result = vestim(*command, "--help")
+    assert result.returncode == 0
+    assert "Example" in result.stdout
+
+
+def test_scenarios_one_line_each():
+    result = vestim("scenarios")
+    assert result.returncode == 0
+    lines = result.stdout.strip().splitlines()
+    assert [line.split()[0] for line in lines][:3] == ["paper", "paper-params", "paper-mu"]
+
+
+def test_vehicle_prints_a_valid_file(tmp_path):
+    result = vestim("vehicle")
+    assert result.returncode == 0
+    path = tmp_path / "car.toml"
+    path.write_text(result.stdout)
+    assert load_vehicle_file(path).vehicle.mass == 1500.0
+
+
+def test_run_writes_the_files(tmp_path):
+    out = tmp_path / "out"
+    result = vestim("run", "paper", "--dt", "1e-4", "--out", str(out))
+    assert result.returncode == 0, result.stderr
+    names = {p.name for p in out.iterdir()}
+    assert {"timeseries.csv", "metrics.json", "steering.png", "torques.png", "friction.png", "accelerations.png", "estimates.png"} <= names
+    assert not [n for n in names if n.startswith(".")]  # no temporary file left
+    metrics = json.loads((out / "metrics.json").read_text())
+    assert metrics["t_from"] == 2.0
+    assert set(metrics["rmse"]) == {"vx", "vy", "yaw_rate"}
+    assert "paper: RMSE" in result.stdout
+
+
+def test_run_no_plots(tmp_path):
+    result = vestim("run", "paper-mu", "--dt", "1e-4", "--observer-rate", "1000", "--no-plots", "--out", str(tmp_path))
+    assert result.returncode == 0, result.stderr
+    assert not list(tmp_path.glob("*.png"))
+
+
+def _assert_clean_failure(result, fragment, out_dir):
+    assert result.returncode == 2
+    assert "Traceback" not in result.stderr
+    lines = result.stderr.strip().splitlines()
+    assert len(lines) == 1, result.stderr
+    assert fragment in lines[0]
+    assert not out_dir.exists()
+
+
+def test_bad_vehicle_file_is_one_line_and_exit_2(tmp_path):
+    bad = tmp_path / "bad.toml"
+    bad.write_text(vestim("vehicle").stdout.replace("mu_slide = 0.8", "mu_slide = 1.3"))
+    out = tmp_path / "out"
+    result = vestim("run", "paper", "--vehicle", str(bad), "--out", str(out))
+    _assert_clean_failure(result, "mu_slide", out)
+    assert str(bad) in result.stderr
+    unknown = tmp_path / "unknown.toml"
+    unknown.write_text(vestim("vehicle").stdout.replace("[vehicle]\n", "[vehicle]\nspoiler = 1\n"))
+    _assert_clean_failure(vestim("run", "paper", "--vehicle", str(unknown), "--out", str(out)), "vehicle.spoiler", out)
+    _assert_clean_failure(vestim("run", "paper", "--vehicle", str(tmp_path / "none.toml"), "--out", str(out)), "not found", out)
+
+
+def test_bad_arguments_are_one_line_and_exit_2(tmp_path):
+    out = tmp_path / "out"
+    _assert_clean_failure(vestim("run", "nowhere", "--out", str(out)), "unknown scenario", out)
+    _assert_clean_failure(vestim("run", "paper", "--dt", "3e-5", "--out", str(out)), "record interval", out)
+    result = vestim("run", "paper", "--dt", "fast", "--out", str(out))
+    assert result.returncode == 2 and "Traceback" not in result.stderr and not out.exists()

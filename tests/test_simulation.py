@@ -1,0 +1,69 @@
+"""The simulation loop: options, recording, and the whole loop compiled == interpreted."""
+
+import json
+import os
+import subprocess
+import sys
+
+import numpy as np
+import pytest
+
+from vestim.errors import InputError
+from vestim.scenarios import SCENARIOS
+from vestim.simulation import COLUMNS, run_scenario
+
+PAPER = SCENARIOS["paper"]
+
+
+def test_records_every_millisecond_with_all_columns():
+    result = run_scenario(PAPER, dt=1e-4)
+    c = result.columns
+    assert tuple(c) == COLUMNS
+    assert c["t"].size == 15001
+    assert np.allclose(np.diff(c["t"]), 1e-3)
+    assert all(np.all(np.isfinite(c[name])) for name in COLUMNS)
+    frame = result.to_pandas()
+    assert list(frame.columns) == list(COLUMNS)
+
+
+@pytest.mark.parametrize(
+    "kwargs, message",
+    [
+        (dict(dt=0.0), "plant step"),
+        (dict(dt=float("nan")), "plant step"),
+        (dict(dt=3e-5), "record interval"),
+        (dict(dt=1e-4, observer_rate=3000.0), "observer period"),
+        (dict(dt=1e-4, observer_rate=-5.0), "positive"),
+        (dict(dt=5e-3), "input table step"),
+    ],
+)
+def test_bad_options_are_input_errors(kwargs, message):
+    with pytest.raises(InputError, match=message):
+        run_scenario(PAPER, **kwargs)
+
+
+def test_progress_is_reported_to_the_end():
+    seen = []
+    run_scenario(PAPER, dt=1e-3, progress=seen.append)
+    assert seen[-1] == 1.0 and all(b >= a for a, b in zip(seen, seen[1:]))
+
+
+SCRIPT = """
+import json, dataclasses
+from vestim.scenarios import SCENARIOS
+from vestim.simulation import run_scenario
+scenario = dataclasses.replace(SCENARIOS["paper-mu"], duration=0.3)
+c = run_scenario(scenario, dt=1e-3, observer_rate=500.0).columns
+print(json.dumps({k: list(map(float, v)) for k, v in c.items()}))
+"""
+
+
+def test_whole_loop_compiled_equals_interpreted():
+    """The same run with NUMBA_DISABLE_JIT=1 (every kernel as plain Python) gives the same numbers."""
+    compiled = subprocess.run([sys.executable, "-c", SCRIPT], capture_output=True, text=True, check=True)
+    environment = dict(os.environ, NUMBA_DISABLE_JIT="1")
+    interpreted = subprocess.run([sys.executable, "-c", SCRIPT], capture_output=True, text=True, check=True, env=environment)
+    a, b = json.loads(compiled.stdout), json.loads(interpreted.stdout)
+    assert a.keys() == b.keys()
+    for name in a:
+        assert np.allclose(a[name], b[name], rtol=1e-11, atol=1e-11), name
