@@ -14,6 +14,8 @@ FIGURE_SIZE = (8.0, 6.0)
 DPI = 110
 
 
+#: Error panels are scaled to the errors from this time on [s] (the initial transient runs off the axis).
+ERROR_AXIS_FROM = 2.0
 #: Most points drawn per line; longer series are decimated for drawing (files keep every row).
 MAX_POINTS = 3000
 
@@ -84,14 +86,19 @@ def plot_simulation(result, directory) -> list[Path]:
         axes[row, 0].plot(t, c[name], lw=1.6, label="truth")
         axes[row, 0].plot(t, c[f"{name}_hat"], lw=1.0, ls="--", label="SMO")
         axes[row, 0].set_ylabel(label)
-        axes[row, 1].plot(t, c[f"{name}_hat"] - c[name], lw=1.0, color="tab:red")
+        error = c[f"{name}_hat"] - c[name]
+        axes[row, 1].plot(t, error, lw=1.0, color="tab:red")
         axes[row, 1].set_ylabel(f"error {label}")
+        settled = np.abs(error[t >= ERROR_AXIS_FROM])
+        if settled.size and np.isfinite(settled).all() and settled.max() > 0:
+            limit = 1.2 * settled.max()
+            axes[row, 1].set_ylim(-limit, limit)  # the initial transient runs off the axis
         for axis in axes[row]:
             axis.grid(True, alpha=0.3)
     axes[0, 0].legend(loc="best")
     for axis in axes[-1]:
         axis.set_xlabel("time [s]")
-    figure.suptitle(f"{result.scenario}: state estimates and errors (Figs 8-10)")
+    figure.suptitle(f"{result.scenario}: state estimates and errors (Figs 8-10); error axes scaled to t >= {ERROR_AXIS_FROM:g} s")
     figure.tight_layout()
     paths.append(_save(figure, directory / "estimates.png"))
     return paths
