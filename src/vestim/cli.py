@@ -102,6 +102,35 @@ def run_command(scenario, out_dir, vehicle_path, dt, observer_rate, no_plots):
     click.echo(summary)
 
 
+@cli.command("stability")
+@click.option("--vehicle", "vehicle_path", type=click.Path(path_type=Path), default=None,
+              help="Vehicle file (TOML); its [observer] gains and boundary layers are analysed [default: the default vehicle].")
+@click.option("--gains", "gains_text", default=None, metavar="K_VX,K_VY,K_R",
+              help="Gains to analyse instead of the vehicle file's, e.g. 10,5,5.")
+@click.option("--envelope", "envelope_path", type=click.Path(path_type=Path), default=None,
+              help="Envelope file (TOML: [envelope] ranges, [error] bounds, [sampling]); see docs/stability.md.")
+@click.option("--json", "json_path", type=click.Path(dir_okay=False, path_type=Path), default=None, help="Write the results as JSON.")
+@click.option("--plot", "plot_path", type=click.Path(dir_okay=False, path_type=Path), default=None,
+              help="Write the certified-region figure (PNG).")
+@click.option("--trials", type=click.IntRange(0, 100_000), default=200, show_default=True,
+              help="Simulated trials checking that the Lyapunov function decreases (0: skip).")
+def stability_command(vehicle_path, gains_text, envelope_path, json_path, plot_path, trials):
+    """The paper's Lyapunov / Sylvester gain conditions (section 3), computed.
+
+    Prints the constants c1..c9 (eqs 55-57), Q (eq 59), its leading minors, the verdict,
+    the smallest k_r, the corrected eq 62 and the certified region.
+
+    \b
+    Examples:
+      vestim stability
+      vestim stability --gains 10,5,0.5 --json stability.json
+      vestim stability --vehicle my_car.toml --envelope envelope.toml --plot region.png
+    """
+    from vestim.workflows import stability_and_write
+
+    click.echo(stability_and_write(vehicle_path, gains_text, envelope_path, json_path, plot_path, trials))
+
+
 def _stderr_console():
     from rich.console import Console
 

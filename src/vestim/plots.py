@@ -120,3 +120,34 @@ def plot_estimates(estimate, reference=None, path=None):
     if path is not None:
         _save(figure, Path(path))
     return figure
+
+
+def plot_stability_region(region: dict, envelope, path) -> Path:
+    """Where the guarantee holds: pointwise c1 over slip ratio x speed and c5 over slip angle x speed."""
+    plt = _pyplot()
+    from matplotlib.colors import ListedColormap
+    from matplotlib.patches import Rectangle
+
+    speeds = np.asarray(region["speeds"])
+    figure, axes = plt.subplots(1, 2, figsize=(11.0, 4.6), sharey=True)
+    panels = (
+        ("c1_map", "slip_ratio", "slip ratio [-]", "c1 = -dFx/dvx > 0 (eq 55)", envelope.slip_ratio, 1.0),
+        ("c5_map", "slip_angle", "slip angle [deg]", "c5 = -dFy/dvy > 0 (eq 56)", envelope.slip_angle, 180.0 / np.pi),
+    )
+    colours = ListedColormap(["#e8a0a0", "#a8d8a8"])
+    for axis, (key, coordinate, label, title, box, scale) in zip(axes, panels):
+        values = np.asarray(region[key])
+        x = np.asarray(region[coordinate]) * scale
+        axis.pcolormesh(x, speeds, (values > 0).astype(float), cmap=colours, vmin=0, vmax=1, shading="nearest")
+        contours = axis.contour(x, speeds, values / np.abs(values).max(), levels=[0.1, 0.3, 0.6], colors="k", linewidths=0.6)
+        axis.clabel(contours, fmt="%.1f", fontsize=7)
+        axis.add_patch(Rectangle((box[0] * scale, envelope.speed[0]), (box[1] - box[0]) * scale, envelope.speed[1] - envelope.speed[0],
+                                 fill=False, lw=1.8, ls="--", ec="tab:blue", label="envelope"))
+        axis.set_xlabel(label)
+        axis.set_title(title, fontsize=10)
+    axes[0].set_ylabel("speed [m/s]")
+    axes[0].legend(loc="upper left", fontsize=8)
+    figure.suptitle("Certified region (green): the force error is monotonic in the velocity error; red: beyond the tyre peak\n"
+                    "contours: the constant relative to its largest value", fontsize=10)
+    figure.tight_layout()
+    return _save(figure, Path(path))

@@ -62,3 +62,44 @@ def run_and_write(
         f"yaw rate {rmse['yaw_rate']:.3g} rad/s; max |error| vx {worst['vx']:.3g} m/s, vy {worst['vy']:.3g} m/s, "
         f"yaw rate {worst['yaw_rate']:.3g} rad/s; {elapsed:.1f} s; files in {out_dir}"
     )
+
+
+def parse_gains(text: str | None, base):
+    """``"k_vx,k_vy,k_r"`` (three numbers) replacing the gains of ``base``; None keeps ``base``."""
+    from vestim.errors import InputError
+
+    if text is None:
+        return base
+    parts = text.split(",")
+    try:
+        values = [float(part) for part in parts]
+    except ValueError:
+        values = []
+    if len(values) != 3:
+        raise InputError(f"--gains must be three numbers k_vx,k_vy,k_r, got {text!r}")
+    return base.replace(k_vx=values[0], k_vy=values[1], k_r=values[2])
+
+
+def stability_and_write(
+    vehicle_path: Path | None = None,
+    gains_text: str | None = None,
+    envelope_path: Path | None = None,
+    json_path: Path | None = None,
+    plot_path: Path | None = None,
+    trials: int = 200,
+) -> str:
+    """Run the stability analysis; write the JSON and the figure if asked; return the report text."""
+    from vestim.params import DEFAULT_GAINS
+    from vestim.stability import Envelope, analyse_stability, load_envelope, report_text
+
+    vehicle_file = default_vehicle_file() if vehicle_path is None else load_vehicle_file(vehicle_path)
+    gains = parse_gains(gains_text, vehicle_file.gains or DEFAULT_GAINS)
+    envelope = Envelope() if envelope_path is None else load_envelope(envelope_path)
+    report = analyse_stability(vehicle_file.vehicle, gains, envelope, trials=trials, region=plot_path is not None or json_path is not None)
+    if json_path is not None:
+        write_json(json_path, report.to_json())
+    if plot_path is not None:
+        from vestim.plots import plot_stability_region
+
+        plot_stability_region(report.certified_region, envelope, plot_path)
+    return report_text(report)

@@ -63,6 +63,20 @@ def approximate_sign(value, boundary_layer):
 
 
 @njit(cache=True)
+def estimated_forces(vehicle, tyre, estimate, measurement, unit):
+    """The model's ``(F_x_hat, F_y_hat, M_z_hat)`` at an estimate, loads from the measured accelerations.
+
+    Evaluated at ``(vx_hat, vy_hat, r_hat)`` with the measured wheel speeds, steering and
+    friction; ``unit`` is float64[4, UNIT_SIZE] scratch.
+    """
+    unit_forces(
+        vehicle, tyre, estimate[E_VX], estimate[E_VY], estimate[E_YAW_RATE],
+        measurement[M_OMEGA : M_OMEGA + 4], measurement[M_STEER], measurement[M_MU : M_MU + 4], unit,
+    )
+    return resultant_forces(vehicle, unit, measurement[M_AX], measurement[M_AY])
+
+
+@njit(cache=True)
 def smo_rates(vehicle, tyre, gains, estimate, measurement, unit):
     """Right-hand side of eqs 42-44: ``(d vx_hat/dt, d vy_hat/dt, d r_hat/dt)``.
 
@@ -82,11 +96,7 @@ def smo_rates(vehicle, tyre, gains, estimate, measurement, unit):
     ax = measurement[M_AX]
     ay = measurement[M_AY]
     yaw_rate = measurement[M_YAW_RATE]
-    unit_forces(
-        vehicle, tyre, vx_hat, vy_hat, yaw_rate_hat,
-        measurement[M_OMEGA : M_OMEGA + 4], measurement[M_STEER], measurement[M_MU : M_MU + 4], unit,
-    )
-    force_x_hat, force_y_hat, moment_z_hat = resultant_forces(vehicle, unit, ax, ay)
+    force_x_hat, force_y_hat, moment_z_hat = estimated_forces(vehicle, tyre, estimate, measurement, unit)
     force_x = vehicle[MASS] * ax  # eq 36
     force_y = vehicle[MASS] * ay  # eq 37
     rate_vx = vy_hat * yaw_rate + ax - gains[G_K_VX] * approximate_sign(force_x - force_x_hat, gains[G_ETA_FORCE])  # 42
