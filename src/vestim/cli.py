@@ -102,6 +102,37 @@ def run_command(scenario, out_dir, vehicle_path, dt, observer_rate, no_plots):
     click.echo(summary)
 
 
+@cli.command("estimate")
+@click.argument("log", type=click.Path(path_type=Path))
+@click.option("--vehicle", "vehicle_path", type=click.Path(path_type=Path), required=True, help="Vehicle file (TOML).")
+@click.option("--out", "out_path", type=click.Path(dir_okay=False, path_type=Path), default=None,
+              help="Estimate file, .csv or .parquet [default: LOG stem + _estimate.csv next to LOG].")
+@click.option("--columns", "columns_path", type=click.Path(path_type=Path), default=None,
+              help="Column map (TOML) for logs not in vestim's schema (names, units, signs, steering ratio).")
+@click.option("--init", "initial_text", default=None, metavar="VX,VY,R",
+              help="Initial estimate [default: vx from the wheel speeds, vy = 0, r measured].")
+@click.option("--metrics", "metrics_path", type=click.Path(dir_okay=False, path_type=Path), default=None,
+              help="Write RMSE and max error against the log's reference vx, vy (JSON).")
+@click.option("--max-missing", type=click.FloatRange(0.0, 1.0), default=None,
+              help="Largest fraction of samples that may miss a measurement [default: 0.2].")
+def estimate_command(log, vehicle_path, out_path, columns_path, initial_text, metrics_path, max_missing):
+    """Estimate vx, vy, yaw rate and sideslip of a recorded drive (CSV, Parquet, MF4).
+
+    LOG has vestim's columns (t, ax, ay, yaw_rate, omega_fl..rr, steer; optional
+    mu_fl..rr and a reference vx, vy; SI, ISO 8855), or any layout with --columns.
+    Writes t, vx_hat, vy_hat, yaw_rate_hat, beta_hat, status.
+
+    \b
+    Examples:
+      vestim estimate drive.csv --vehicle car.toml
+      vestim estimate drive.mf4 --vehicle car.toml --columns can.toml --out est.parquet
+      vestim estimate drive.parquet --vehicle car.toml --init 25,0,0 --metrics errors.json
+    """
+    from vestim.workflows import estimate_and_write
+
+    click.echo(estimate_and_write(log, vehicle_path, out_path, columns_path, initial_text, metrics_path, max_missing))
+
+
 @cli.command("stability")
 @click.option("--vehicle", "vehicle_path", type=click.Path(path_type=Path), default=None,
               help="Vehicle file (TOML); its [observer] gains and boundary layers are analysed [default: the default vehicle].")

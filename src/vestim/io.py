@@ -60,7 +60,7 @@ def write_json(path: str | Path, data) -> Path:
 
 
 def write_table(path: str | Path, frame) -> Path:
-    """Write a DataFrame to ``path`` atomically: Parquet for ``.parquet``, else CSV.
+    """Write a DataFrame or pyarrow Table to ``path`` atomically: Parquet for ``.parquet``, else CSV.
 
     Floats are written in their shortest round-trip form (pyarrow), so a CSV reads back exactly.
     """
@@ -69,7 +69,9 @@ def write_table(path: str | Path, frame) -> Path:
     import pyarrow.parquet
 
     path = Path(path)
-    table = pa.Table.from_pandas(frame, preserve_index=False)
+    table = frame if isinstance(frame, pa.Table) else pa.Table.from_pandas(frame, preserve_index=False)
+    if path.suffix.lower() != ".parquet":  # CSV has no dictionary type: write the text
+        table = pa.table({name: (column.cast(pa.string()) if pa.types.is_dictionary(column.type) else column) for name, column in zip(table.column_names, table.columns)})
     with atomic_path(path) as temporary:
         if path.suffix.lower() == ".parquet":
             pyarrow.parquet.write_table(table, temporary)

@@ -40,6 +40,7 @@ from importlib import resources
 from pathlib import Path
 
 from vestim.errors import ParameterError
+from vestim.tomlfile import read_toml
 from vestim.tyre import TyreCurve
 
 #: Standard gravity [m/s^2].
@@ -283,21 +284,7 @@ def load_vehicle_file(path: str | Path) -> VehicleFile:
 
     Raises :class:`~vestim.errors.ParameterError` naming the file and the key.
     """
-    path = Path(path)
-    try:
-        text = path.read_bytes().decode("utf-8")
-    except FileNotFoundError:
-        raise ParameterError(f"{path}: vehicle file not found") from None
-    except IsADirectoryError:
-        raise ParameterError(f"{path}: is a directory, not a vehicle file") from None
-    except UnicodeDecodeError:
-        raise ParameterError(f"{path}: not a UTF-8 text file") from None
-    except OSError as error:
-        raise ParameterError(f"{path}: cannot read ({error.strerror})") from None
-    try:
-        data = tomllib.loads(text)
-    except tomllib.TOMLDecodeError as error:
-        raise ParameterError(f"{path}: not valid TOML ({error})") from None
+    data = read_toml(path, "vehicle file", ParameterError)
     return vehicle_from_dict(data, source=str(path))
 
 

@@ -31,7 +31,6 @@ Method (see ``docs/stability.md``):
 from __future__ import annotations
 
 import math
-import tomllib
 from dataclasses import asdict, dataclass, field
 from pathlib import Path
 
@@ -51,6 +50,7 @@ from vestim.model import (
     unit_forces,
 )
 from vestim.params import ObserverGains, Vehicle
+from vestim.tomlfile import read_toml
 
 #: Central-difference steps of the Jacobian: m/s for vx, vy; rad/s for r.
 JACOBIAN_STEP_VELOCITY = 1e-5
@@ -113,14 +113,7 @@ _SAMPLING_KEYS = {"points", "seed"}
 def load_envelope(path: str | Path) -> Envelope:
     """Read an envelope file (TOML, tables ``[envelope]``, ``[error]``, ``[sampling]``, all optional)."""
     path = Path(path)
-    try:
-        data = tomllib.loads(path.read_bytes().decode("utf-8"))
-    except FileNotFoundError:
-        raise InputError(f"{path}: envelope file not found") from None
-    except (UnicodeDecodeError, tomllib.TOMLDecodeError) as error:
-        raise InputError(f"{path}: not a valid TOML file ({error})") from None
-    except OSError as error:
-        raise InputError(f"{path}: cannot read ({error.strerror})") from None
+    data = read_toml(path, "envelope file")
     values = {}
     for table, keys, prefix in (("envelope", _ENVELOPE_KEYS, ""), ("error", _ERROR_KEYS, "error_"), ("sampling", _SAMPLING_KEYS, "")):
         content = data.pop(table, {})

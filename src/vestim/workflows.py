@@ -2,8 +2,11 @@
 
 from __future__ import annotations
 
+import math
 import time
 from pathlib import Path
+
+import numpy as np
 
 from vestim.io import write_json, write_table
 from vestim.params import default_vehicle_file, load_vehicle_file
@@ -103,3 +106,64 @@ def stability_and_write(
 
         plot_stability_region(report.certified_region, envelope, plot_path)
     return report_text(report)
+
+
+def parse_initial(text: str | None):
+    """``"vx,vy,r"`` as three floats, or None."""
+    from vestim.errors import InputError
+
+    if text is None:
+        return None
+    try:
+        values = [float(part) for part in text.split(",")]
+    except ValueError:
+        values = []
+    if len(values) != 3 or not all(map(math.isfinite, values)):
+        raise InputError(f"--init must be three numbers vx,vy,r (m/s, m/s, rad/s), got {text!r}")
+    return values
+
+
+def default_estimate_path(log_path: Path) -> Path:
+    """``LOG`` stem + ``_estimate.csv``, next to the log."""
+    log_path = Path(log_path)
+    name = log_path.name if log_path.is_dir() else log_path.stem
+    return log_path.parent / f"{name}_estimate.csv"
+
+
+def estimate_and_write(
+    log_path: Path,
+    vehicle_path: Path,
+    out_path: Path | None = None,
+    columns_path: Path | None = None,
+    initial_text: str | None = None,
+    metrics_path: Path | None = None,
+    max_missing: float | None = None,
+) -> str:
+    """Read a log, estimate its state with the SMO, write the estimate (and metrics); return a summary."""
+    from vestim.errors import InputError
+    from vestim.estimation import estimate
+    from vestim.logs import MAX_MISSING, load_column_map, read_log
+
+    vehicle_file = load_vehicle_file(vehicle_path)
+    column_map = None if columns_path is None else load_column_map(columns_path)
+    initial = parse_initial(initial_text)
+    out_path = default_estimate_path(log_path) if out_path is None else Path(out_path)
+    if out_path.suffix.lower() not in (".csv", ".parquet"):
+        raise InputError(f"{out_path}: the estimate is written as .csv or .parquet")
+    log = read_log(log_path, column_map, vehicle=vehicle_file.vehicle)
+    started = time.perf_counter()
+    outcome = estimate(log, vehicle_file.vehicle, vehicle_file.gains, initial, MAX_MISSING if max_missing is None else max_missing)
+    elapsed = time.perf_counter() - started
+    write_table(out_path, outcome.result.to_arrow())
+    held = int(np.count_nonzero(outcome.result.status != "ok"))
+    lines = [f"{log_path}: {len(log)} samples estimated in {elapsed:.2f} s ({1e9 * elapsed / len(log):.0f} ns/sample); {held} held samples; estimate in {out_path}"]
+    if outcome.metrics is not None:
+        rmse, worst = outcome.metrics["rmse"], outcome.metrics["max_abs_error"]
+        units = {"vx": "m/s", "vy": "m/s", "beta": "rad"}
+        lines.append("against the reference: " + "; ".join(f"{k} RMSE {rmse[k]:.4g} {units[k]}, max {worst[k]:.4g} {units[k]}" for k in rmse))
+        if metrics_path is not None:
+            write_json(metrics_path, outcome.metrics)
+            lines.append(f"metrics in {metrics_path}")
+    elif metrics_path is not None:
+        lines.append(f"no reference vx/vy in the log: {metrics_path} not written")
+    return "\n".join(lines)

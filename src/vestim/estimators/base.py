@@ -102,6 +102,7 @@ class EstimateResult:
     vx: np.ndarray  # m/s
     vy: np.ndarray  # m/s
     yaw_rate: np.ndarray  # rad/s
+    status: object = None  # per sample: "ok" or why it is degraded (array or pandas.Categorical; None: not tracked)
 
     @property
     def sideslip(self) -> np.ndarray:
@@ -109,10 +110,10 @@ class EstimateResult:
         return np.arctan2(self.vy, self.vx)
 
     def to_pandas(self):
-        """A DataFrame with columns ``t, vx_hat, vy_hat, yaw_rate_hat, beta_hat``."""
+        """A DataFrame with columns ``t, vx_hat, vy_hat, yaw_rate_hat, beta_hat`` (and ``status``)."""
         import pandas as pd
 
-        return pd.DataFrame(
+        frame = pd.DataFrame(
             {
                 "t": self.t,
                 "vx_hat": self.vx,
@@ -121,6 +122,29 @@ class EstimateResult:
                 "beta_hat": self.sideslip,
             }
         )
+        if self.status is not None:
+            frame["status"] = self.status
+        return frame
+
+    def to_arrow(self):
+        """The same table as :meth:`to_pandas` as a pyarrow Table (no copy of the float columns)."""
+        import pandas as pd
+        import pyarrow as pa
+
+        table = pa.table(
+            {
+                "t": np.ascontiguousarray(self.t),
+                "vx_hat": np.ascontiguousarray(self.vx),
+                "vy_hat": np.ascontiguousarray(self.vy),
+                "yaw_rate_hat": np.ascontiguousarray(self.yaw_rate),
+                "beta_hat": self.sideslip,
+            }
+        )
+        if self.status is not None:
+            categories = self.status if isinstance(self.status, pd.Categorical) else pd.Categorical(self.status)
+            status = pa.DictionaryArray.from_arrays(categories.codes, pa.array(list(categories.categories), pa.string()))
+            table = table.append_column("status", status)
+        return table
 
     def plot(self, reference=None, path=None):
         """Figure of the estimates (against ``reference``, a DataFrame with t, vx, vy, yaw_rate, if given)."""

@@ -115,16 +115,20 @@ def smo_step(vehicle, tyre, gains, estimate, measurement, dt, unit):
 
 
 @njit(cache=True)
-def _smo_batch(vehicle, tyre, gains, times, measurements, initial, out):
-    """Estimates at every sample time into ``out`` (n, 3); sample k's step is ``t[k+1] - t[k]``."""
+def _smo_batch(vehicle, tyre, gains, times, measurements, estimate, out, next_time):
+    """Estimates at every sample time into ``out`` (n, 3), ``estimate`` advanced in place.
+
+    Sample k's step is ``t[k+1] - t[k]``; the last sample's step goes to ``next_time``
+    (the first time of the next chunk of a long log), or is not taken if it is NaN.
+    """
     unit = np.empty((4, UNIT_SIZE))
-    estimate = initial.copy()
     count = times.shape[0]
     for k in range(count):
         for i in range(ESTIMATE_SIZE):
             out[k, i] = estimate[i]
-        if k + 1 < count:
-            smo_step(vehicle, tyre, gains, estimate, measurements[k], times[k + 1] - times[k], unit)
+        following = times[k + 1] if k + 1 < count else next_time
+        if following == following:  # not NaN
+            smo_step(vehicle, tyre, gains, estimate, measurements[k], following - times[k], unit)
 
 
 def run_smo(
@@ -160,7 +164,7 @@ def run_smo(
     params = kernel_parameters(vehicle)
     start = initial_from_measurement(measurements[0], vehicle.wheel_radius) if initial is None else check_initial(initial)
     out = np.empty((times.shape[0], ESTIMATE_SIZE))
-    _smo_batch(params.vehicle, params.tyre, gains_array(gains), times, measurements, start, out)
+    _smo_batch(params.vehicle, params.tyre, gains_array(gains), times, measurements, start.copy(), out, np.nan)
     return EstimateResult(estimator="smo", t=times, vx=out[:, E_VX], vy=out[:, E_VY], yaw_rate=out[:, E_YAW_RATE])
 
 

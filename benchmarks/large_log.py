@@ -1,0 +1,86 @@
+"""A 1 h drive at 1 kHz (3.6 million rows) through `vestim estimate`: wall time and peak memory.
+
+The log is the `paper` scenario's 15 s of sensor rows (1 kHz) repeated 240 times on one
+continuous time axis (the speed jumps back at each repetition; the estimator copes).  Run:
+
+    python benchmarks/large_log.py [--format csv|parquet|both] [--keep DIR]
+
+It prints one line per format: rows, file size, wall time and peak resident memory of the
+`vestim estimate` process (from /usr/bin/time when present, else from the resource module).
+"""
+
+from __future__ import annotations
+
+import argparse
+import resource
+import subprocess
+import sys
+import tempfile
+import time
+from pathlib import Path
+
+import numpy as np
+import pandas as pd
+
+from vestim.logs import OPTIONAL, REQUIRED
+from vestim.params import default_vehicle_text
+from vestim.scenarios import SCENARIOS
+from vestim.simulation import run_scenario
+
+REPEATS = 240  # 240 x 15 s = 1 h
+
+
+def build(folder: Path, formats) -> dict:
+    columns = run_scenario(SCENARIOS["paper"], dt=1e-3).columns
+    rows = columns["t"].size - 1  # drop the last row: the next repetition starts there
+    frame = pd.DataFrame({name: np.tile(columns[name][:rows], REPEATS) for name in REQUIRED + OPTIONAL})
+    frame["t"] = np.arange(len(frame)) * 1e-3
+    paths = {}
+    if "parquet" in formats:
+        paths["parquet"] = folder / "hour.parquet"
+        frame.to_parquet(paths["parquet"], index=False)
+    if "csv" in formats:
+        import pyarrow as pa
+        import pyarrow.csv
+
+        paths["csv"] = folder / "hour.csv"
+        pyarrow.csv.write_csv(pa.Table.from_pandas(frame, preserve_index=False), paths["csv"])
+    return paths
+
+
+def measure(log: Path, vehicle: Path) -> tuple[float, float]:
+    command = [sys.executable, "-m", "vestim", "estimate", str(log), "--vehicle", str(vehicle), "--out", str(log.with_suffix(".est.parquet"))]
+    time_tool = Path("/usr/bin/time")
+    started = time.perf_counter()
+    if time_tool.exists():
+        result = subprocess.run([str(time_tool), "-f", "%M", *command], capture_output=True, text=True)
+        wall = time.perf_counter() - started
+        peak_kib = float(result.stderr.strip().splitlines()[-1])
+    else:
+        result = subprocess.run(command, capture_output=True, text=True)
+        wall = time.perf_counter() - started
+        peak_kib = resource.getrusage(resource.RUSAGE_CHILDREN).ru_maxrss
+    if result.returncode != 0:
+        raise SystemExit(result.stderr)
+    return wall, peak_kib / 1024.0
+
+
+def main():
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--format", choices=("csv", "parquet", "both"), default="both")
+    parser.add_argument("--keep", type=Path, default=None, help="folder for the files (default: a temporary one)")
+    args = parser.parse_args()
+    formats = ("csv", "parquet") if args.format == "both" else (args.format,)
+    with tempfile.TemporaryDirectory() as scratch:
+        folder = args.keep or Path(scratch)
+        folder.mkdir(parents=True, exist_ok=True)
+        vehicle = folder / "car.toml"
+        vehicle.write_text(default_vehicle_text())
+        for name, path in build(folder, formats).items():
+            wall, peak = measure(path, vehicle)
+            rows = 15000 * REPEATS
+            print(f"{name}: {rows} rows, {path.stat().st_size / 1e6:.0f} MB, vestim estimate {wall:.1f} s wall, peak memory {peak:.0f} MiB")
+
+
+if __name__ == "__main__":
+    main()

@@ -1,0 +1,63 @@
+"""Cross-validation on a model nobody here wrote: CommonRoad's multi-body vehicle model.
+
+29 states, suspension and roll, PAC2002 combined-slip tyres; vestim's observer knows only its
+mass, geometry and pure-slip tyre coefficients (examples/vehicles/commonroad_vehicle2.toml).
+The logs (ideal sensors, 1 kHz) go through `vestim estimate` as a user's logs would.
+"""
+
+import json
+import subprocess
+import sys
+from pathlib import Path
+
+import numpy as np
+import pandas as pd
+import pytest
+
+pytest.importorskip("vehiclemodels", reason="commonroad-vehicle-models is a test dependency (pip install '.[test]')")
+
+import commonroad_drives  # noqa: E402
+
+VEHICLE = Path(__file__).resolve().parents[1] / "examples" / "vehicles" / "commonroad_vehicle2.toml"
+
+
+@pytest.fixture(scope="module", params=list(commonroad_drives.DRIVES))
+def drive(request, tmp_path_factory):
+    import warnings
+
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", RuntimeWarning)  # the model divides by zero in its own clamps
+        frame = commonroad_drives.DRIVES[request.param]()
+    folder = tmp_path_factory.mktemp(request.param)
+    log = folder / "drive.csv"
+    frame.to_csv(log, index=False)
+    result = subprocess.run(
+        [sys.executable, "-m", "vestim", "estimate", str(log), "--vehicle", str(VEHICLE), "--metrics", str(folder / "metrics.json")],
+        capture_output=True, text=True,
+    )  # fmt: skip
+    assert result.returncode == 0, result.stderr
+    return request.param, frame, pd.read_csv(folder / "drive_estimate.csv"), json.loads((folder / "metrics.json").read_text())
+
+
+def test_the_drive_is_a_real_manoeuvre(drive):
+    name, frame, _, _ = drive
+    assert np.abs(frame["ay"]).max() > 3.5
+    assert np.abs(frame["vy"]).max() > 0.1
+    assert frame["vx"].min() > 10.0
+    assert np.all(np.isfinite(frame.to_numpy()))
+
+
+def test_lateral_velocity_within_bounds(drive):
+    name, frame, estimate, metrics = drive
+    error = estimate["vy_hat"] - frame["vy"]
+    rmse = float(np.sqrt(np.mean(error**2)))
+    zero_vy = float(np.sqrt(np.mean(frame["vy"] ** 2)))
+    assert rmse <= 0.10, (name, rmse)
+    assert rmse <= 0.6 * zero_vy, (name, rmse, zero_vy)
+    assert rmse == pytest.approx(metrics["rmse"]["vy"], rel=1e-9)
+
+
+def test_longitudinal_velocity_within_bounds(drive):
+    name, frame, estimate, _ = drive
+    rmse = float(np.sqrt(np.mean((estimate["vx_hat"] - frame["vx"]) ** 2)))
+    assert rmse <= 0.25, (name, rmse)

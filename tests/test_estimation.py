@@ -1,0 +1,163 @@
+"""`vestim estimate` and `estimation.estimate`: results, missing samples, and every bad input."""
+
+import json
+import subprocess
+import sys
+
+import numpy as np
+import pandas as pd
+import pytest
+
+from vestim.errors import InputError
+from vestim.estimation import estimate
+from vestim.estimators import run_smo
+from vestim.logs import REQUIRED, read_log
+from vestim.params import default_vehicle_text
+from vestim.scenarios import SCENARIOS
+from vestim.simulation import run_scenario
+
+from test_smo import measurements_from
+
+
+@pytest.fixture(scope="module")
+def drive():
+    columns = run_scenario(SCENARIOS["paper"], dt=1e-4).columns
+    keep = list(REQUIRED) + ["mu_fl", "mu_fr", "mu_rl", "mu_rr", "vx", "vy"]
+    return pd.DataFrame({name: columns[name] for name in keep})
+
+
+@pytest.fixture()
+def files(tmp_path, drive):
+    vehicle = tmp_path / "car.toml"
+    vehicle.write_text(default_vehicle_text())
+    return tmp_path, vehicle
+
+
+def vestim(*args):
+    return subprocess.run([sys.executable, "-m", "vestim", *args], capture_output=True, text=True)
+
+
+def test_estimate_equals_the_observer_on_the_same_samples(drive, tmp_path, vehicle):
+    path = tmp_path / "drive.csv"
+    drive.to_csv(path, index=False)
+    outcome = estimate(read_log(path), vehicle)
+    c = {name: drive[name].to_numpy() for name in drive.columns}
+    direct = run_smo(vehicle, c["t"], measurements_from(c))
+    assert np.array_equal(outcome.result.vx, direct.vx) and np.array_equal(outcome.result.vy, direct.vy)
+    assert set(outcome.result.status) == {"ok"}
+    assert outcome.metrics["rmse"]["vy"] < 0.01 and outcome.metrics["rmse"]["vx"] < 0.01
+    assert set(outcome.metrics["rmse"]) == {"vx", "vy", "beta"}
+
+
+def test_cli_writes_the_estimate_and_metrics(drive, files):
+    folder, vehicle = files
+    log = folder / "drive.csv"
+    drive.to_csv(log, index=False)
+    result = vestim("estimate", str(log), "--vehicle", str(vehicle), "--metrics", str(folder / "m.json"))
+    assert result.returncode == 0, result.stderr
+    out = pd.read_csv(folder / "drive_estimate.csv")
+    assert list(out.columns) == ["t", "vx_hat", "vy_hat", "yaw_rate_hat", "beta_hat", "status"]
+    assert np.allclose(out["beta_hat"], np.arctan2(out["vy_hat"], out["vx_hat"]))
+    metrics = json.loads((folder / "m.json").read_text())
+    assert metrics["rmse"]["vx"] < 0.01
+    assert "RMSE" in result.stdout
+    parquet = folder / "est.parquet"
+    result = vestim("estimate", str(log), "--vehicle", str(vehicle), "--out", str(parquet), "--init", "20,0.5,0.1")
+    assert result.returncode == 0, result.stderr
+    frame = pd.read_parquet(parquet)
+    assert frame["vx_hat"].iloc[0] == 20.0 and frame["vy_hat"].iloc[0] == 0.5
+
+
+def test_five_percent_nan_runs_flagged_and_finite(drive, files):
+    folder, vehicle = files
+    rng = np.random.default_rng(11)
+    broken = drive.copy()
+    rows = rng.choice(len(broken), int(0.05 * len(broken)), replace=False)
+    columns = rng.choice(["ax", "ay", "yaw_rate", "omega_fl", "omega_rr", "steer"], rows.size)
+    for row, column in zip(rows, columns):
+        broken.loc[row, column] = np.nan
+    log = folder / "gaps.csv"
+    broken.to_csv(log, index=False)
+    result = vestim("estimate", str(log), "--vehicle", str(vehicle), "--out", str(folder / "gaps_est.csv"))
+    assert result.returncode == 0, result.stderr
+    out = pd.read_csv(folder / "gaps_est.csv")
+    assert len(out) == len(drive)
+    assert np.all(np.isfinite(out[["vx_hat", "vy_hat", "yaw_rate_hat", "beta_hat"]].to_numpy()))
+    flagged = out["status"] != "ok"
+    assert flagged.sum() == len(set(rows))
+    assert set(np.flatnonzero(flagged)) == set(rows)
+    assert all(s.startswith("held:") for s in out["status"][flagged])
+    late = drive["t"] > 2.0
+    assert np.sqrt(np.mean((out["vy_hat"][late] - drive["vy"][late]) ** 2)) < 0.05
+
+
+def _assert_refused(result, fragment, *absent):
+    assert result.returncode == 2, result.stdout + result.stderr
+    assert "Traceback" not in result.stderr
+    lines = result.stderr.strip().splitlines()
+    assert len(lines) == 1, result.stderr
+    assert fragment in lines[0], lines[0]
+    for path in absent:
+        assert not path.exists()
+
+
+def _write(frame, path):
+    frame.to_csv(path, index=False)
+    return path
+
+
+BAD = {
+    "missing column": (lambda d: d.drop(columns=["omega_rr"]), "missing column 'omega_rr'"),
+    "non-numeric": (lambda d: d.astype({"ax": object}).assign(ax=lambda f: f["ax"].where(f.index != 16, "fast")), "column 'ax', row 17: 'fast' is not a number"),
+    "time not increasing": (lambda d: d.assign(t=lambda f: f["t"].where(f.index != 100, f["t"].iloc[99])), "column 't', row 101"),
+    "steer in degrees": (lambda d: d.assign(steer=np.rad2deg(d["steer"])), "column 'steer'"),
+    "steering-wheel angle": (lambda d: d.assign(steer=d["steer"] * 15.8), "steering-wheel angle"),
+    "yaw rate in deg/s": (lambda d: d.assign(yaw_rate=np.rad2deg(d["yaw_rate"])), "deg/s"),
+    "wheel speeds in m/s": (lambda d: d.assign(**{f"omega_{w}": d[f"omega_{w}"] * 0.31 for w in ("fl", "fr", "rl", "rr")}), "look like m/s"),
+    "wheel speeds in km/h": (lambda d: d.assign(**{f"omega_{w}": d[f"omega_{w}"] * 0.31 * 3.6 for w in ("fl", "fr", "rl", "rr")}), "look like km/h"),
+    "wheel speeds in m/s, no reference": (lambda d: d.drop(columns=["vx", "vy"]).assign(**{f"omega_{w}": d[f"omega_{w}"] * 0.31 for w in ("fl", "fr", "rl", "rr")}), "look like m/s"),
+    "yaw rate with SAE sign": (lambda d: d.assign(yaw_rate=-d["yaw_rate"]), "opposite signs"),
+    "too many gaps": (lambda d: d.assign(ax=d["ax"].where(d.index % 4 != 0)), "25.0% of the samples miss a measurement"),
+}
+
+
+@pytest.mark.parametrize("case", list(BAD))
+def test_bad_logs_are_refused_in_one_line(case, drive, files):
+    folder, vehicle = files
+    change, fragment = BAD[case]
+    log = _write(change(drive.copy()), folder / "bad.csv")
+    out = folder / "bad_estimate.csv"
+    _assert_refused(vestim("estimate", str(log), "--vehicle", str(vehicle)), fragment, out)
+    assert str(log) in vestim("estimate", str(log), "--vehicle", str(vehicle)).stderr
+
+
+def test_other_bad_inputs(drive, files):
+    folder, vehicle = files
+    out = folder / "x_estimate.csv"
+    empty = folder / "empty.csv"
+    empty.write_text("")
+    _assert_refused(vestim("estimate", str(empty), "--vehicle", str(vehicle), "--out", str(out)), "empty file", out)
+    header = folder / "header.csv"
+    header.write_text(",".join(REQUIRED) + "\n")
+    _assert_refused(vestim("estimate", str(header), "--vehicle", str(vehicle), "--out", str(out)), "no data rows", out)
+    _assert_refused(vestim("estimate", str(folder / "none.csv"), "--vehicle", str(vehicle), "--out", str(out)), "log file not found", out)
+    garbage = folder / "garbage.parquet"
+    garbage.write_bytes(b"\x00\x01 not parquet at all")
+    _assert_refused(vestim("estimate", str(garbage), "--vehicle", str(vehicle), "--out", str(out)), "not a readable Parquet file", out)
+    log = _write(drive, folder / "good.csv")
+    bad_vehicle = folder / "bad.toml"
+    bad_vehicle.write_text(default_vehicle_text().replace("mass = 1500.0", "mass = -1500.0"))
+    _assert_refused(vestim("estimate", str(log), "--vehicle", str(bad_vehicle), "--out", str(out)), "vehicle.mass must be > 0", out)
+    _assert_refused(vestim("estimate", str(log), "--vehicle", str(vehicle), "--init", "1,2", "--out", str(out)), "--init must be three numbers", out)
+    _assert_refused(vestim("estimate", str(log), "--vehicle", str(vehicle), "--columns", str(folder / "none.toml"), "--out", str(out)), "column map not found", out)
+    duplicated = folder / "dup.csv"
+    duplicated.write_text("t,ax,ax\n0,1,2\n")
+    _assert_refused(vestim("estimate", str(duplicated), "--vehicle", str(vehicle), "--out", str(out)), "appears more than once", out)
+
+
+def test_missing_values_library_errors(drive, tmp_path, vehicle):
+    broken = drive.copy()
+    broken["ay"] = np.nan
+    path = _write(broken, tmp_path / "noay.csv")
+    with pytest.raises(InputError, match="no valid sample"):
+        estimate(read_log(path), vehicle)
