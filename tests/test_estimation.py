@@ -161,3 +161,14 @@ def test_missing_values_library_errors(drive, tmp_path, vehicle):
     path = _write(broken, tmp_path / "noay.csv")
     with pytest.raises(InputError, match="no valid sample"):
         estimate(read_log(path), vehicle)
+
+
+def test_estimate_takes_a_dataframe(drive, vehicle, tmp_path):
+    from_frame = estimate(drive, vehicle)
+    path = _write(drive, tmp_path / "d.csv")
+    from_file = estimate(read_log(path), vehicle)
+    assert np.array_equal(from_frame.result.vy, from_file.result.vy)
+    with pytest.raises(InputError, match="missing column 'steer'"):
+        estimate(drive.drop(columns=["steer"]), vehicle)
+    with pytest.raises(InputError, match="column 'ax', row 3"):
+        estimate(drive.astype({"ax": object}).assign(ax=lambda f: f["ax"].where(f.index != 2, "x")), vehicle)

@@ -157,8 +157,8 @@ def estimate(
 
     Parameters
     ----------
-    log : Log
-        From :func:`vestim.logs.read_log`.
+    log : Log or pandas.DataFrame
+        From :func:`vestim.logs.read_log`, or a DataFrame in vestim's schema.
     vehicle : Vehicle
     gains : ObserverGains, optional
         Default :data:`vestim.params.DEFAULT_GAINS`.
@@ -173,6 +173,8 @@ def estimate(
         ``.result`` (an :class:`~vestim.estimators.base.EstimateResult` with ``status``) and
         ``.metrics`` against the reference, if the log has one.
     """
+    if not isinstance(log, Log):
+        log = Log.from_pandas(log)
     if not 0.0 <= max_missing <= 1.0:
         raise InputError(f"max_missing must be a fraction in [0, 1], got {max_missing!r}")
     check_consistency(log, vehicle)

@@ -313,6 +313,33 @@ class Log:
 
         return pd.DataFrame(self.columns)
 
+    @classmethod
+    def from_pandas(cls, frame, source: str = "<DataFrame>") -> "Log":
+        """A log from a DataFrame in vestim's schema (checked like a file)."""
+        missing = [name for name in REQUIRED if name not in frame.columns]
+        if missing:
+            raise InputError(f"{source}: missing column '{missing[0]}'")
+        columns = {}
+        for name in REQUIRED + OPTIONAL:
+            if name in frame.columns:
+                values = frame[name]
+                try:
+                    columns[name] = values.to_numpy(dtype=float)
+                except (TypeError, ValueError):
+                    row = int(np.flatnonzero(pd_to_numeric_failures(values))[0])
+                    raise InputError(f"{source}: column '{name}', row {row + 1}: {values.iloc[row]!r} is not a number") from None
+        log = cls(columns=columns, source=source)
+        check_log(log)
+        return log
+
+
+def pd_to_numeric_failures(values) -> np.ndarray:
+    """Mask of the entries of a pandas Series that are not numbers (and not empty)."""
+    import pandas as pd
+
+    numbers = pd.to_numeric(values, errors="coerce")
+    return (numbers.isna() & values.notna()).to_numpy()
+
 
 def read_log(path: str | Path, columns: ColumnMap | None = None, wheel_radius: float | None = None, vehicle=None) -> Log:
     """Read a log file (CSV, Parquet, MF4/MDF, or a folder of signal files) into our schema.
