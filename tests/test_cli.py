@@ -82,3 +82,12 @@ def test_bad_arguments_are_one_line_and_exit_2(tmp_path):
     _assert_clean_failure(vestim("run", "paper", "--dt", "3e-5", "--out", str(out)), "record interval", out)
     result = vestim("run", "paper", "--dt", "fast", "--out", str(out))
     assert result.returncode == 2 and "Traceback" not in result.stderr and not out.exists()
+
+
+@pytest.mark.parametrize("observer", ["ekf", "ukf"])
+def test_run_with_a_kalman_filter(tmp_path, observer):
+    result = vestim("run", "paper-mu", "--dt", "1e-4", "--no-plots", "--observer", observer, "--out", str(tmp_path))
+    assert result.returncode == 0, result.stderr
+    metrics = json.loads((tmp_path / "metrics.json").read_text())
+    assert metrics["observer"] == observer
+    assert metrics["rmse"]["vy"] < 0.3

@@ -73,7 +73,9 @@ def vehicle_command():
 @click.option("--observer-rate", type=float, default=None,
               help="Run the observer at this sensor rate [Hz], samples held in between [default: every plant step].")
 @click.option("--no-plots", is_flag=True, help="Do not write the figures.")
-def run_command(scenario, out_dir, vehicle_path, dt, observer_rate, no_plots):
+@click.option("--observer", type=click.Choice(["smo", "ekf", "ukf"]), default="smo", show_default=True,
+              help="Estimator: the paper's SMO (at the plant step or --observer-rate), or a Kalman filter on the 1 kHz sensors.")
+def run_command(scenario, out_dir, vehicle_path, dt, observer_rate, no_plots, observer):
     """Simulate SCENARIO with the truth plant and the sliding mode observer.
 
     Writes timeseries.csv (1 ms rows), metrics.json (errors for t >= 2 s) and the
@@ -84,6 +86,7 @@ def run_command(scenario, out_dir, vehicle_path, dt, observer_rate, no_plots):
       vestim run paper
       vestim run paper-mu --observer-rate 1000 --out runs/mu-1khz
       vestim run paper --vehicle my_car.toml --dt 1e-5 --no-plots
+      vestim run paper --observer ukf --dt 1e-4
     """
     from vestim.workflows import run_and_write
 
@@ -98,7 +101,7 @@ def run_command(scenario, out_dir, vehicle_path, dt, observer_rate, no_plots):
         return bar, lambda fraction: bar.update(task, completed=fraction)
 
     summary = run_and_write(scenario, out_dir=out_dir, vehicle_path=vehicle_path, dt=dt,
-                            observer_rate=observer_rate, plots=not no_plots, make_progress=make_progress)
+                            observer_rate=observer_rate, plots=not no_plots, make_progress=make_progress, observer=observer)
     click.echo(summary)
 
 
@@ -115,7 +118,8 @@ def run_command(scenario, out_dir, vehicle_path, dt, observer_rate, no_plots):
               help="Write RMSE and max error against the log's reference vx, vy (JSON).")
 @click.option("--max-missing", type=click.FloatRange(0.0, 1.0), default=None,
               help="Largest fraction of samples that may miss a measurement [default: 0.2].")
-def estimate_command(log, vehicle_path, out_path, columns_path, initial_text, metrics_path, max_missing):
+@click.option("--observer", type=click.Choice(["smo", "ekf", "ukf"]), default="smo", show_default=True, help="Estimator.")
+def estimate_command(log, vehicle_path, out_path, columns_path, initial_text, metrics_path, max_missing, observer):
     """Estimate vx, vy, yaw rate and sideslip of a recorded drive (CSV, Parquet, MF4).
 
     LOG has vestim's columns (t, ax, ay, yaw_rate, omega_fl..rr, steer; optional
@@ -127,10 +131,41 @@ def estimate_command(log, vehicle_path, out_path, columns_path, initial_text, me
       vestim estimate drive.csv --vehicle car.toml
       vestim estimate drive.mf4 --vehicle car.toml --columns can.toml --out est.parquet
       vestim estimate drive.parquet --vehicle car.toml --init 25,0,0 --metrics errors.json
+      vestim estimate drive.csv --vehicle car.toml --observer ukf
     """
     from vestim.workflows import estimate_and_write
 
-    click.echo(estimate_and_write(log, vehicle_path, out_path, columns_path, initial_text, metrics_path, max_missing))
+    click.echo(estimate_and_write(log, vehicle_path, out_path, columns_path, initial_text, metrics_path, max_missing, observer))
+
+
+@cli.command("compare")
+@click.argument("source", metavar="SCENARIO_OR_LOG")
+@click.option("--vehicle", "vehicle_path", type=click.Path(path_type=Path), default=None,
+              help="Vehicle file (TOML) [default for scenarios: the default vehicle; required for logs].")
+@click.option("--sensors", "sensors_spec", default=None, metavar="FILE|esp",
+              help="Sensor model: 'esp' (ESP-like noise) or a sensor file (TOML) [default: ideal sensors].")
+@click.option("--out", "out_dir", type=click.Path(file_okay=False, path_type=Path), default=None,
+              help="Output folder [default: runs/compare-NAME].")
+@click.option("--columns", "columns_path", type=click.Path(path_type=Path), default=None, help="Column map (TOML) for a foreign log.")
+@click.option("--dt", type=float, default=1e-4, show_default=True, help="Plant step of a scenario [s]; sensors are sampled at 1 kHz.")
+@click.option("--init", "initial_text", default=None, metavar="log|scenario|VX,VY,R",
+              help="Common initial state: from the first sample (default), the scenario's observer state, or given.")
+def compare_command(source, vehicle_path, sensors_spec, out_dir, columns_path, dt, initial_text):
+    """Run every estimator (smo, ekf, ukf and references) on the same data, side by side.
+
+    Writes comparison.csv, comparison.md, estimates.png and errors.png.  Errors are over
+    t >= 2 s for scenarios, over the whole log for logs (which need a reference vx, vy).
+
+    \b
+    Examples:
+      vestim compare paper
+      vestim compare paper --sensors esp --out runs/compare-noisy
+      vestim compare paper --init scenario        # from the paper's initial error
+      vestim compare drive.csv --vehicle car.toml
+    """
+    from vestim.workflows import compare_and_write
+
+    click.echo(compare_and_write(source, vehicle_path, sensors_spec, out_dir, columns_path, dt, initial_text))
 
 
 @cli.command("stability")

@@ -152,6 +152,7 @@ def estimate(
     gains: ObserverGains | None = None,
     initial=None,
     max_missing: float = MAX_MISSING,
+    observer: str = "smo",
 ) -> LogEstimate:
     """Run the sliding mode observer over a whole recorded drive.
 
@@ -166,6 +167,8 @@ def estimate(
         Default from the log: vx from the mean wheel speed, vy = 0, r measured.
     max_missing : float
         Largest fraction of samples allowed to miss a measurement (held, flagged).
+    observer : {"smo", "ekf", "ukf"}
+        The estimator (the Kalman filters with their default tuning).
 
     Returns
     -------
@@ -177,8 +180,16 @@ def estimate(
         log = Log.from_pandas(log)
     if not 0.0 <= max_missing <= 1.0:
         raise InputError(f"max_missing must be a fraction in [0, 1], got {max_missing!r}")
+    from vestim.estimators import ESTIMATORS
+
+    if observer not in ESTIMATORS:
+        raise InputError(f"unknown observer '{observer}' (known: {', '.join(ESTIMATORS)})")
     check_consistency(log, vehicle)
     signals, status = held_signals(log, vehicle, max_missing)
+    if observer != "smo":
+        filtered = ESTIMATORS[observer](vehicle, log.columns["t"], measurement_rows(signals, vehicle, 0, len(log)), initial=initial)
+        result = EstimateResult(estimator=observer, t=filtered.t, vx=filtered.vx, vy=filtered.vy, yaw_rate=filtered.yaw_rate, status=status)
+        return LogEstimate(result=result, metrics=reference_metrics(log, result))
     times = np.ascontiguousarray(log.columns["t"], dtype=float)
     first = measurement_rows(signals, vehicle, 0, 1)[0]
     state = initial_from_measurement(first, vehicle.wheel_radius) if initial is None else check_initial(initial)

@@ -8,7 +8,7 @@ from pathlib import Path
 
 import numpy as np
 
-from vestim.io import write_json, write_table
+from vestim.io import write_json, write_table, write_text
 from vestim.params import default_vehicle_file, load_vehicle_file
 from vestim.scenarios import get_scenario
 from vestim.simulation import PAPER_STEP, run_scenario
@@ -25,6 +25,7 @@ def run_and_write(
     observer_rate: float | None = None,
     plots: bool = True,
     make_progress=None,
+    observer: str = "smo",
 ) -> str:
     """Run a scenario and write ``timeseries.csv``, ``metrics.json`` and figures into ``out_dir``.
 
@@ -35,6 +36,11 @@ def run_and_write(
     str
         A short human-readable summary (errors and where the files are).
     """
+    from vestim.estimators import ESTIMATORS
+    from vestim.errors import InputError
+
+    if observer not in ESTIMATORS:
+        raise InputError(f"unknown observer '{observer}' (known: {', '.join(ESTIMATORS)})")
     started = time.perf_counter()
     scenario = get_scenario(scenario_name)
     vehicle_file = default_vehicle_file() if vehicle_path is None else load_vehicle_file(vehicle_path)
@@ -49,7 +55,10 @@ def run_and_write(
     else:
         result = run_scenario(scenario, vehicle_file.vehicle, gains, dt=dt, observer_rate=observer_rate)
 
+    if observer != "smo":
+        result = replace_estimates(result, scenario, vehicle_file.vehicle, observer)
     metrics = result.metrics()
+    metrics["observer"] = observer
     metrics["scenario"] = scenario.name
     metrics["dt"] = dt
     metrics["observer_rate"] = observer_rate
@@ -65,6 +74,20 @@ def run_and_write(
         f"yaw rate {rmse['yaw_rate']:.3g} rad/s; max |error| vx {worst['vx']:.3g} m/s, vy {worst['vy']:.3g} m/s, "
         f"yaw rate {worst['yaw_rate']:.3g} rad/s; {elapsed:.1f} s; files in {out_dir}"
     )
+
+
+def replace_estimates(result, scenario, vehicle, observer: str):
+    """The run with the SMO's estimates replaced by a Kalman filter's, run on the recorded 1 kHz sensors."""
+    import dataclasses
+
+    from vestim.compare import measurement_rows_from_columns
+    from vestim.estimators import ESTIMATORS
+
+    columns = dict(result.columns)
+    rows = measurement_rows_from_columns(columns, scenario.observer_friction)
+    estimate = ESTIMATORS[observer](scenario.observer_vehicle(vehicle), columns["t"], rows, initial=scenario.observer_initial)
+    columns.update(vx_hat=estimate.vx, vy_hat=estimate.vy, yaw_rate_hat=estimate.yaw_rate)
+    return dataclasses.replace(result, columns=columns)
 
 
 def parse_gains(text: str | None, base):
@@ -138,6 +161,7 @@ def estimate_and_write(
     initial_text: str | None = None,
     metrics_path: Path | None = None,
     max_missing: float | None = None,
+    observer: str = "smo",
 ) -> str:
     """Read a log, estimate its state with the SMO, write the estimate (and metrics); return a summary."""
     from vestim.errors import InputError
@@ -152,7 +176,7 @@ def estimate_and_write(
         raise InputError(f"{out_path}: the estimate is written as .csv or .parquet")
     log = read_log(log_path, column_map, vehicle=vehicle_file.vehicle)
     started = time.perf_counter()
-    outcome = estimate(log, vehicle_file.vehicle, vehicle_file.gains, initial, MAX_MISSING if max_missing is None else max_missing)
+    outcome = estimate(log, vehicle_file.vehicle, vehicle_file.gains, initial, MAX_MISSING if max_missing is None else max_missing, observer)
     elapsed = time.perf_counter() - started
     write_table(out_path, outcome.result.to_arrow())
     held = int(np.count_nonzero(outcome.result.status != "ok"))
@@ -167,3 +191,45 @@ def estimate_and_write(
     elif metrics_path is not None:
         lines.append(f"no reference vx/vy in the log: {metrics_path} not written")
     return "\n".join(lines)
+
+
+def compare_and_write(
+    source: str,
+    vehicle_path: Path | None = None,
+    sensors_spec: str | None = None,
+    out_dir: Path | None = None,
+    columns_path: Path | None = None,
+    dt: float = 1e-4,
+    initial_text: str | None = None,
+) -> str:
+    """Run every estimator on a scenario or a log; write comparison.csv/.md and figures; return the table."""
+    from vestim.compare import log_data, plot_comparison, run_comparison, scenario_data
+    from vestim.logs import load_column_map, read_log
+    from vestim.params import DEFAULT_GAINS
+    from vestim.scenarios import SCENARIOS
+    from vestim.sensors import load_sensors
+
+    sensors = None if sensors_spec is None else load_sensors(sensors_spec)
+    initial = "log" if initial_text in (None, "log") else ("scenario" if initial_text == "scenario" else parse_initial(initial_text))
+    if source in SCENARIOS:
+        scenario = SCENARIOS[source]
+        vehicle_file = default_vehicle_file() if vehicle_path is None else load_vehicle_file(vehicle_path)
+        gains = vehicle_file.gains if vehicle_path is not None and vehicle_file.gains is not None else scenario.gains
+        data = scenario_data(scenario, vehicle_file.vehicle, gains, sensors, dt=dt, initial=initial)
+        name = scenario.name + ("" if sensors is None else f"-{sensors.name}")
+    else:
+        if vehicle_path is None:
+            from vestim.errors import InputError
+
+            raise InputError(f"'{source}' is not a scenario ({', '.join(SCENARIOS)}); comparing on a log needs --vehicle")
+        vehicle_file = load_vehicle_file(vehicle_path)
+        column_map = None if columns_path is None else load_column_map(columns_path)
+        log = read_log(source, column_map, vehicle=vehicle_file.vehicle)
+        data = log_data(log, vehicle_file.vehicle, vehicle_file.gains or DEFAULT_GAINS, sensors, initial=initial)
+        name = Path(source).stem
+    comparison = run_comparison(data)
+    out_dir = RUNS_DIR / f"compare-{name}" if out_dir is None else Path(out_dir)
+    write_table(out_dir / "comparison.csv", comparison.to_pandas())
+    write_text(out_dir / "comparison.md", comparison.to_markdown())
+    plot_comparison(comparison, out_dir)
+    return f"{data.label}: errors over t >= {data.t_from:g} s\n{comparison.to_markdown()}files in {out_dir}"

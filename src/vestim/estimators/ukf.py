@@ -1,0 +1,79 @@
+"""Unscented Kalman filter on the one vehicle model (baseline for the SMO).
+
+Van der Merwe's scaled sigma points; after the prediction the sigma points are drawn again
+from the predicted mean and covariance (process noise included) for the measurement update.
+That is what filterpy's ``UnscentedKalmanFilter`` does, and ours equals it to rounding on the
+same model and tuning (``tests/test_ukf.py``); on a linear model it is exactly the Kalman
+filter, as the EKF is (``tests/test_kalman.py``).
+"""
+
+from __future__ import annotations
+
+import numpy as np
+from numba import njit
+
+from vestim.estimators.base import ESTIMATE_SIZE, MEASUREMENT_SIZE, EstimateResult, check_initial, initial_from_measurement
+from vestim.estimators.kalman import merwe_sigma_points, merwe_weights, ukf_update, unscented_transform
+from vestim.estimators.process import MEASUREMENT_DIM, measure, measured, transition
+from vestim.estimators.streaming import KalmanStreaming
+from vestim.estimators.tuning import DEFAULT_TUNING, KalmanTuning
+from vestim.model import UNIT_SIZE, kernel_parameters
+from vestim.params import Vehicle
+
+
+@njit(cache=True)
+def ukf_step(vehicle, tyre, Q_density, R, weights, x, P, previous, current, dt, unit):
+    """One UKF cycle from the previous sample (inputs ``previous``) to ``current``; returns x, P in place."""
+    Wm, Wc, lam = weights
+    count = 2 * ESTIMATE_SIZE + 1
+    sigmas = np.empty((count, ESTIMATE_SIZE))
+    merwe_sigma_points(x, P, lam, sigmas)  # sigma points of (x, P)
+    sigmas_f = np.empty((count, ESTIMATE_SIZE))
+    for i in range(count):
+        sigmas_f[i] = transition(vehicle, tyre, sigmas[i], previous, dt, unit) if dt > 0.0 else sigmas[i]  # f(sigma)
+    x, predicted = unscented_transform(sigmas_f, Wm, Wc, Q_density * dt)  # x = sum Wm f, P = sum Wc ... + Q
+    P[:, :] = predicted
+    merwe_sigma_points(x, P, lam, sigmas_f)  # sigma points of the predicted (x, P)
+    sigmas_h = np.empty((count, MEASUREMENT_DIM))
+    for i in range(count):
+        sigmas_h[i] = measure(vehicle, tyre, sigmas_f[i], current, unit)  # h(f(sigma))
+    return ukf_update(x, P, sigmas_f, sigmas_h, Wm, Wc, measured(vehicle, current), R)
+
+
+@njit(cache=True)
+def _ukf_batch(vehicle, tyre, Q_density, R, weights, times, measurements, x, P, out):
+    unit = np.empty((4, UNIT_SIZE))
+    for k in range(times.shape[0]):
+        dt = times[k] - times[k - 1] if k > 0 else 0.0
+        x = ukf_step(vehicle, tyre, Q_density, R, weights, x, P, measurements[k - 1] if k > 0 else measurements[0], measurements[k], dt, unit)
+        out[k] = x
+
+
+def sigma_weights(tuning: KalmanTuning):
+    """``(Wm, Wc, lambda)`` of the tuning's sigma points."""
+    return merwe_weights(ESTIMATE_SIZE, tuning.alpha, tuning.beta, tuning.kappa)
+
+
+def run_ukf(vehicle: Vehicle, times, measurements, tuning: KalmanTuning = DEFAULT_TUNING, initial=None) -> EstimateResult:
+    """The UKF over a whole log (arrays as for :func:`vestim.estimators.smo.run_smo`)."""
+    times = np.ascontiguousarray(times, dtype=float)
+    measurements = np.ascontiguousarray(measurements, dtype=float)
+    if measurements.ndim != 2 or measurements.shape != (times.shape[0], MEASUREMENT_SIZE):
+        raise ValueError(f"measurements must have shape ({times.shape[0]}, {MEASUREMENT_SIZE}), got {measurements.shape}")
+    params = kernel_parameters(vehicle)
+    x = initial_from_measurement(measurements[0], vehicle.wheel_radius) if initial is None else check_initial(initial)
+    out = np.empty((times.shape[0], ESTIMATE_SIZE))
+    _ukf_batch(params.vehicle, params.tyre, tuning.process_density(), tuning.measurement_covariance(), sigma_weights(tuning), times, measurements, x, tuning.initial_covariance(), out)
+    return EstimateResult(estimator="ukf", t=times, vx=out[:, 0], vy=out[:, 1], yaw_rate=out[:, 2])
+
+
+class UnscentedKalmanFilter(KalmanStreaming):
+    """The UKF for streaming use: ``step(sample)`` returns the filtered estimate at ``sample.t``."""
+
+    def __init__(self, vehicle: Vehicle, tuning: KalmanTuning = DEFAULT_TUNING, initial=None):
+        super().__init__(vehicle, tuning, initial)
+        self._weights = sigma_weights(tuning)
+
+    def _cycle(self, previous, current, dt):
+        p = self._params
+        return ukf_step(p.vehicle, p.tyre, self._Q_density, self._R, self._weights, self._x, self._P, previous, current, dt, self._unit)
