@@ -18,7 +18,7 @@ class KalmanTuning:
     ``P0 = diag(initial^2)``.  Defaults tuned on `paper` with ESP-level noise (docs/compare.md).
     """
 
-    process: tuple[float, float, float] = (0.5, 0.5, 0.2)  # m/s^2/sqrt(Hz), m/s^2/sqrt(Hz), rad/s^2/sqrt(Hz)
+    process: tuple[float, float, float] = (0.05, 0.05, 0.02)  # m/s^2/sqrt(Hz), m/s^2/sqrt(Hz), rad/s^2/sqrt(Hz)
     measurement: tuple[float, float, float, float] = (0.3, 0.3, 0.01, 1.0)  # ax, ay [m/s^2], yaw rate [rad/s], wheel speed [m/s]
     initial: tuple[float, float, float] = (6.0, 1.0, 0.5)  # m/s, m/s, rad/s
     alpha: float = 1.0  # UKF sigma-point spread (with kappa = 0: lambda = 0, well-conditioned weights)
