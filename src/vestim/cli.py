@@ -75,7 +75,10 @@ def vehicle_command():
 @click.option("--no-plots", is_flag=True, help="Do not write the figures.")
 @click.option("--observer", type=click.Choice(["smo", "ekf", "ukf"]), default="smo", show_default=True,
               help="Estimator: the paper's SMO (at the plant step or --observer-rate), or a Kalman filter on the 1 kHz sensors.")
-def run_command(scenario, out_dir, vehicle_path, dt, observer_rate, no_plots, observer):
+@click.option("--seed", type=click.IntRange(0), default=None, help="Replay one sweep run: its seed (see vestim sweep).")
+@click.option("--spread", "spread_path", type=click.Path(path_type=Path), default=None,
+              help="With --seed: the sweep's spread file [default: the default spread].")
+def run_command(scenario, out_dir, vehicle_path, dt, observer_rate, no_plots, observer, seed, spread_path):
     """Simulate SCENARIO with the truth plant and the sliding mode observer.
 
     Writes timeseries.csv (1 ms rows), metrics.json (errors for t >= 2 s) and the
@@ -87,8 +90,15 @@ def run_command(scenario, out_dir, vehicle_path, dt, observer_rate, no_plots, ob
       vestim run paper-mu --observer-rate 1000 --out runs/mu-1khz
       vestim run paper --vehicle my_car.toml --dt 1e-5 --no-plots
       vestim run paper --observer ukf --dt 1e-4
+      vestim run paper-mu --spread spread.toml --seed 1234567   # replay a sweep run
     """
-    from vestim.workflows import run_and_write
+    from vestim.workflows import replay_and_write, run_and_write
+
+    if seed is not None:
+        click.echo(replay_and_write(scenario, seed, spread_path, out_dir, vehicle_path, dt, not no_plots, observer))
+        return
+    if spread_path is not None:
+        raise click.UsageError("--spread replays a sweep run and needs --seed")
 
     def make_progress(total_steps):
         if total_steps < PROGRESS_MIN_STEPS:
@@ -166,6 +176,43 @@ def compare_command(source, vehicle_path, sensors_spec, out_dir, columns_path, d
     from vestim.workflows import compare_and_write
 
     click.echo(compare_and_write(source, vehicle_path, sensors_spec, out_dir, columns_path, dt, initial_text))
+
+
+@cli.command("sweep")
+@click.argument("scenario")
+@click.option("--runs", type=click.IntRange(1), required=True, help="Number of runs.")
+@click.option("--spread", "spread_path", type=click.Path(path_type=Path), default=None,
+              help="Spread file (TOML) [default: +-15% vehicle parameters, -20..+10% friction, ESP noise].")
+@click.option("--seed", type=click.IntRange(0), default=0, show_default=True, help="Root seed; each run's seed derives from it.")
+@click.option("--workers", type=click.IntRange(1), default=2, show_default=True, help="Local worker processes.")
+@click.option("--scheduler", default=None, metavar="ADDRESS", help="An existing dask scheduler, e.g. tcp://host:8786, instead of local workers.")
+@click.option("--out", "out_dir", type=click.Path(file_okay=False, path_type=Path), default=None, help="Output folder [default: runs/sweep-SCENARIO].")
+@click.option("--resume", is_flag=True, help="Finish an interrupted sweep in --out without recomputing its runs.")
+@click.option("--vehicle", "vehicle_path", type=click.Path(path_type=Path), default=None, help="Vehicle file (TOML) of the truth.")
+@click.option("--dt", type=float, default=None, help="Plant step of each run [s] [default: 1e-4].")
+@click.option("--observer", type=click.Choice(["smo", "ekf", "ukf"]), default="smo", show_default=True, help="Estimator.")
+def sweep_command(scenario, runs, spread_path, seed, workers, scheduler, out_dir, resume, vehicle_path, dt, observer):
+    """Monte Carlo robustness sweep of SCENARIO on dask.distributed.
+
+    Writes runs.parquet (one row per run), summary.json (percentiles, worst runs),
+    histograms.png and influence.png.  Same seed, same per-run numbers, however scheduled.
+
+    \b
+    Examples:
+      vestim sweep paper-mu --runs 200 --workers 2
+      vestim sweep paper --runs 1000 --spread spread.toml --out runs/big --resume
+      vestim sweep paper-mu --runs 200 --scheduler tcp://127.0.0.1:8786
+    """
+    from rich.progress import BarColumn, MofNCompleteColumn, Progress, TextColumn, TimeRemainingColumn
+
+    from vestim.workflows import sweep_and_write
+
+    with Progress(TextColumn(f"sweep {scenario}"), BarColumn(), MofNCompleteColumn(), TimeRemainingColumn(),
+                  transient=True, console=_stderr_console()) as bar:
+        task = bar.add_task("runs", total=runs)
+        summary = sweep_and_write(scenario, runs, spread_path, seed, workers, scheduler, out_dir, resume, vehicle_path, dt, observer,
+                                  progress=lambda done, total: bar.update(task, completed=done))
+    click.echo(summary)
 
 
 @cli.command("stability")

@@ -233,3 +233,73 @@ def compare_and_write(
     write_text(out_dir / "comparison.md", comparison.to_markdown())
     plot_comparison(comparison, out_dir)
     return f"{data.label}: errors over t >= {data.t_from:g} s\n{comparison.to_markdown()}files in {out_dir}"
+
+
+def sweep_and_write(
+    scenario_name: str,
+    runs: int,
+    spread_path: Path | None = None,
+    seed: int = 0,
+    workers: int = 2,
+    scheduler: str | None = None,
+    out_dir: Path | None = None,
+    resume: bool = False,
+    vehicle_path: Path | None = None,
+    dt: float | None = None,
+    observer: str = "smo",
+    progress=None,
+) -> str:
+    """Run a Monte Carlo sweep; return a summary with the worst runs and how to replay them."""
+    from vestim.scenarios import get_scenario
+    from vestim.sweep import SWEEP_STEP, load_spread, run_sweep
+
+    scenario = get_scenario(scenario_name)
+    spread = None if spread_path is None else load_spread(spread_path)
+    vehicle_file = default_vehicle_file() if vehicle_path is None else load_vehicle_file(vehicle_path)
+    gains = vehicle_file.gains if vehicle_path is not None and vehicle_file.gains is not None else scenario.gains
+    out_dir = RUNS_DIR / f"sweep-{scenario.name}" if out_dir is None else Path(out_dir)
+    result = run_sweep(
+        scenario.name, runs, out_dir, vehicle_file.vehicle, gains, spread, seed, workers, scheduler, resume,
+        SWEEP_STEP if dt is None else dt, observer, progress,
+    )  # fmt: skip
+    summary = result.summary
+    p = summary["percentiles"]
+    lines = [
+        f"{scenario.name}: {summary['runs']} runs ({result.computed} computed now, {summary['failed']} failed) in {result.wall_time:.1f} s"
+        + (f" ({result.computed / result.wall_time:.2f} runs/s)" if result.computed else ""),
+        "RMSE percentiles 50/90/99: " + "; ".join(
+            f"{state} {p[f'rmse_{state}']['p50']:.4g} / {p[f'rmse_{state}']['p90']:.4g} / {p[f'rmse_{state}']['p99']:.4g}"
+            for state in ("vx", "vy", "yaw_rate") if p[f"rmse_{state}"]["p50"] is not None
+        ),
+        "worst runs (vy RMSE), replay one with the command shown:",
+    ]
+    spread_arg = "" if spread_path is None else f" --spread {spread_path}"
+    for worst in summary["worst_runs"]:
+        lines.append(f"  run {worst['run']}: vy RMSE {worst['rmse_vy']:.4g} m/s  ->  vestim run {scenario.name}{spread_arg} --seed {worst['seed']}")
+    lines.append(f"files in {out_dir}")
+    return "\n".join(lines)
+
+
+def replay_and_write(scenario_name: str, seed: int, spread_path: Path | None, out_dir: Path | None, vehicle_path: Path | None, dt: float | None, plots: bool, observer: str) -> str:
+    """One sweep run again, alone (`vestim run SCENARIO --spread FILE --seed S`): its files and errors."""
+    from vestim.scenarios import get_scenario
+    from vestim.simulation import SimulationResult
+    from vestim.sweep import SWEEP_STEP, default_spread, load_spread, setup_run, simulate_run
+
+    scenario = get_scenario(scenario_name)
+    spread = default_spread() if spread_path is None else load_spread(spread_path)
+    vehicle_file = default_vehicle_file() if vehicle_path is None else load_vehicle_file(vehicle_path)
+    gains = vehicle_file.gains if vehicle_path is not None and vehicle_file.gains is not None else scenario.gains
+    dt = SWEEP_STEP if dt is None else dt
+    setup = setup_run(scenario, vehicle_file.vehicle, spread, seed)
+    columns = simulate_run(scenario, vehicle_file.vehicle, gains, setup, dt, observer)
+    result = SimulationResult(scenario=scenario.name, columns=columns, dt=dt, observer_rate=1000.0, wall_time=0.0)
+    metrics = result.metrics()
+    metrics.update(scenario=scenario.name, seed=seed, spread=spread.source, draws=setup.draws, observer=observer, dt=dt)
+    out_dir = RUNS_DIR / f"{scenario.name}-seed{seed}" if out_dir is None else Path(out_dir)
+    write_table(out_dir / "timeseries.csv", result.to_pandas())
+    write_json(out_dir / "metrics.json", metrics)
+    if plots:
+        result.plot(out_dir)
+    rmse = metrics["rmse"]
+    return f"{scenario.name} seed {seed}: RMSE vx {rmse['vx']:.4g} m/s, vy {rmse['vy']:.4g} m/s, yaw rate {rmse['yaw_rate']:.4g} rad/s; files in {out_dir}"

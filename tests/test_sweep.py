@@ -1,0 +1,134 @@
+"""Monte Carlo sweeps: scheduling does not change the numbers, resume does not recompute, failures are kept."""
+
+import json
+import socket
+import subprocess
+import sys
+import time
+
+import numpy as np
+import pandas as pd
+import pytest
+
+from vestim.errors import InputError
+from vestim.sweep import Distribution, Spread, default_spread, load_spread, run_seeds, run_sweep
+
+STEP = 1e-3  # coarse plant step: these tests are about the machinery, not the numbers
+
+
+def _numbers(frame):
+    return frame.drop(columns=["seconds"]).reset_index(drop=True)
+
+
+@pytest.fixture(scope="module")
+def two_workers(tmp_path_factory):
+    return run_sweep("paper-mu", 4, tmp_path_factory.mktemp("two"), seed=11, workers=2, dt=STEP)
+
+
+def test_same_numbers_on_one_and_two_workers(two_workers, tmp_path):
+    one = run_sweep("paper-mu", 4, tmp_path / "one", seed=11, workers=1, dt=STEP)
+    assert _numbers(one.runs).equals(_numbers(two_workers.runs))
+    assert (one.runs["status"] == "ok").all()
+    assert len(set(one.runs["seed"])) == 4
+
+
+def test_outputs(two_workers):
+    summary = two_workers.summary
+    assert summary["runs"] == 4 and summary["failed"] == 0
+    assert set(summary["percentiles"]["rmse_vy"]) == {"p50", "p90", "p99"}
+    assert len(summary["worst_runs"]) == 4
+    assert summary["worst_runs"][0]["rmse_vy"] == two_workers.runs["rmse_vy"].max()
+    assert "friction" in summary["influence_on_rmse_vy"]
+
+
+def test_resume_completes_without_recomputing(two_workers, tmp_path):
+    out = tmp_path / "resumed"
+    first = run_sweep("paper-mu", 2, out, seed=11, workers=1, dt=STEP)  # as if interrupted after 2 runs
+    assert first.computed == 2
+    with pytest.raises(InputError, match="--resume"):
+        run_sweep("paper-mu", 4, out, seed=11, workers=1, dt=STEP)
+    with pytest.raises(InputError, match="another --seed"):
+        run_sweep("paper-mu", 4, out, seed=12, workers=1, dt=STEP, resume=True)
+    finished = run_sweep("paper-mu", 4, out, seed=11, workers=1, dt=STEP, resume=True)
+    assert finished.computed == 2
+    assert _numbers(finished.runs).equals(_numbers(two_workers.runs))
+    again = run_sweep("paper-mu", 4, out, seed=11, workers=1, dt=STEP, resume=True)
+    assert again.computed == 0
+
+
+def test_failing_runs_are_recorded(tmp_path):
+    hopeless = Spread(quantities={"friction": Distribution(kind="uniform", relative=True, low=-1.6, high=0.0)})
+    result = run_sweep("paper", 6, tmp_path, spread=hopeless, seed=3, workers=1, dt=STEP)
+    failed = result.runs[result.runs["status"] != "ok"]
+    assert len(result.runs) == 6
+    assert 0 < len(failed) < 6  # the draws below -1 make the friction negative
+    assert all("friction" in status for status in failed["status"])
+    assert (failed["draw_friction"] < -1).all() and np.isnan(failed["rmse_vy"]).all()
+    assert result.summary["failed"] == len(failed)
+
+
+def test_run_seeds_are_stable_and_independent():
+    assert run_seeds(5, 3) == run_seeds(5, 3)
+    assert run_seeds(5, 4)[:3] == run_seeds(5, 3)
+    assert len(set(run_seeds(5, 100))) == 100
+
+
+def test_spread_files(tmp_path):
+    good = tmp_path / "spread.toml"
+    good.write_text('[spread.mass]\ndistribution = "normal"\nmean = 0.0\nstd = 0.05\n[spread.initial_vx]\ndistribution = "uniform"\nlow = -1.0\nhigh = 1.0\n')
+    spread = load_spread(good)
+    assert spread.quantities["mass"].relative and not spread.quantities["initial_vx"].relative
+    draws = spread.sample(7)
+    assert set(draws) == {"mass", "initial_vx"} and draws == spread.sample(7)
+    for text, message in (
+        ('[spread.colour]\ndistribution = "uniform"\nlow = 0\nhigh = 1\n', "unknown quantity"),
+        ('[spread.mass]\ndistribution = "cauchy"\n', "uniform"),
+        ('[spread.mass]\ndistribution = "uniform"\nlow = 0.2\nhigh = 0.1\n', "low must not exceed high"),
+        ('[spread.mass]\ndistribution = "uniform"\nlow = -1.5\nhigh = 0.1\n', "above -1"),
+        ('[spread.mass]\ndistribution = "normal"\nmean = 0\n', "missing key 'std'"),
+        ('[spread.mass]\ndistribution = "uniform"\nlow = 0\nhigh = 1\nmean = 3\n', "unknown key 'mean'"),
+    ):
+        bad = tmp_path / "bad.toml"
+        bad.write_text(text)
+        with pytest.raises(InputError, match=message):
+            load_spread(bad)
+    assert "wheel_radius" not in default_spread().quantities
+
+
+def _free_port():
+    with socket.socket() as probe:
+        probe.bind(("127.0.0.1", 0))
+        return probe.getsockname()[1]
+
+
+def test_a_separate_scheduler_and_worker_give_the_same_numbers(two_workers, tmp_path):
+    port = _free_port()
+    dask = [sys.executable, "-m", "distributed.cli.dask_scheduler"]
+    scheduler = subprocess.Popen(dask + ["--host", "127.0.0.1", "--port", str(port), "--no-dashboard"], stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+    worker = subprocess.Popen(
+        [sys.executable, "-m", "distributed.cli.dask_worker", f"tcp://127.0.0.1:{port}", "--nworkers", "1", "--nthreads", "1", "--no-dashboard"],
+        stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL,
+    )  # fmt: skip
+    try:
+        time.sleep(3.0)
+        out = tmp_path / "cluster"
+        result = subprocess.run(
+            [sys.executable, "-m", "vestim", "sweep", "paper-mu", "--runs", "4", "--seed", "11", "--dt", str(STEP), "--scheduler", f"tcp://127.0.0.1:{port}", "--out", str(out)],
+            capture_output=True, text=True, timeout=300,
+        )  # fmt: skip
+        assert result.returncode == 0, result.stderr
+        assert _numbers(pd.read_parquet(out / "runs.parquet")).equals(_numbers(two_workers.runs))
+        assert json.loads((out / "summary.json").read_text())["runs"] == 4
+    finally:
+        for process in (worker, scheduler):
+            process.terminate()
+            process.wait(timeout=30)
+
+
+def test_unreachable_scheduler_is_a_one_line_error(tmp_path):
+    result = subprocess.run(
+        [sys.executable, "-m", "vestim", "sweep", "paper", "--runs", "2", "--scheduler", f"tcp://127.0.0.1:{_free_port()}", "--out", str(tmp_path / "x")],
+        capture_output=True, text=True, timeout=120,
+    )  # fmt: skip
+    assert result.returncode == 2 and "Traceback" not in result.stderr
+    assert "cannot reach the dask scheduler" in result.stderr and len(result.stderr.strip().splitlines()) == 1
