@@ -215,6 +215,48 @@ def sweep_command(scenario, runs, spread_path, seed, workers, scheduler, out_dir
     click.echo(summary)
 
 
+@cli.command("fit-tyre")
+@click.argument("log", type=click.Path(path_type=Path))
+@click.option("--vehicle", "vehicle_path", type=click.Path(path_type=Path), required=True, help="Vehicle file (TOML): mass and geometry, starting curves.")
+@click.option("--out", "out_path", type=click.Path(dir_okay=False, path_type=Path), default=None, help="Fitted vehicle file [default: LOG stem + _fitted.toml].")
+@click.option("--plot", "plot_path", type=click.Path(dir_okay=False, path_type=Path), default=None, help="Figure of force against slip with the fitted curves (PNG).")
+@click.option("--columns", "columns_path", type=click.Path(path_type=Path), default=None, help="Column map (TOML).")
+@click.option("--until", type=float, default=None, help="Fit only on samples with t < UNTIL [s] [default: all].")
+def fit_tyre_command(log, vehicle_path, out_path, plot_path, columns_path, until):
+    """Identify the lateral Magic Formula curves (front, rear) from a drive with a velocity reference.
+
+    Axle forces from ay and the yaw acceleration, slip angles from the reference vx, vy;
+    robust least squares; also the yaw inertia and CG position where the data determine them.
+
+    \b
+    Example:
+      vestim fit-tyre ../shared/datasets/stanford-20140222 --vehicle examples/vehicles/stanford_base.toml \\
+          --columns examples/columns/stanford_filtered.toml --until 300 --out fitted.toml --plot fit.png
+    """
+    from vestim.workflows import fit_tyre_and_write
+
+    click.echo(fit_tyre_and_write(log, vehicle_path, out_path, plot_path, columns_path, until))
+
+
+@cli.command("validate")
+@click.argument("log", type=click.Path(path_type=Path))
+@click.option("--vehicle", "vehicle_path", type=click.Path(path_type=Path), required=True, help="Base vehicle file (TOML).")
+@click.option("--split", type=float, required=True, help="Fit on t < SPLIT, score on t >= SPLIT [s].")
+@click.option("--columns", "columns_path", type=click.Path(path_type=Path), default=None, help="Column map (TOML).")
+@click.option("--out", "out_dir", type=click.Path(file_okay=False, path_type=Path), default=None, help="Output folder [default: runs/validate-LOG].")
+def validate_command(log, vehicle_path, split, columns_path, out_dir):
+    """Fit the tyres on the first part of a drive, score every estimator on the rest.
+
+    \b
+    Example (the Stanford protocol: fit on the first 150 s, score on the last 150 s):
+      vestim validate ../shared/datasets/stanford-20140222 --vehicle examples/vehicles/stanford_base.toml \\
+          --columns examples/columns/stanford_filtered.toml --split 300 --out runs/stanford
+    """
+    from vestim.workflows import validate_and_write
+
+    click.echo(validate_and_write(log, vehicle_path, split, out_dir, columns_path))
+
+
 @cli.command("stability")
 @click.option("--vehicle", "vehicle_path", type=click.Path(path_type=Path), default=None,
               help="Vehicle file (TOML); its [observer] gains and boundary layers are analysed [default: the default vehicle].")

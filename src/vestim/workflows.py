@@ -303,3 +303,46 @@ def replay_and_write(scenario_name: str, seed: int, spread_path: Path | None, ou
         result.plot(out_dir)
     rmse = metrics["rmse"]
     return f"{scenario.name} seed {seed}: RMSE vx {rmse['vx']:.4g} m/s, vy {rmse['vy']:.4g} m/s, yaw rate {rmse['yaw_rate']:.4g} rad/s; files in {out_dir}"
+
+
+def fit_tyre_and_write(log_path: Path, vehicle_path: Path, out_path: Path | None, plot_path: Path | None, columns_path: Path | None, until: float | None) -> str:
+    """Fit the lateral tyre curves of a drive; write the fitted vehicle file and the figure."""
+    from vestim.identify import fit_tyres, plot_fit, vehicle_to_toml
+    from vestim.logs import load_column_map, read_log
+
+    vehicle_file = load_vehicle_file(vehicle_path)
+    log = read_log(log_path, None if columns_path is None else load_column_map(columns_path), vehicle=vehicle_file.vehicle)
+    fit = fit_tyres(log, vehicle_file.vehicle, until)
+    out_path = Path(log_path).parent / f"{Path(log_path).stem}_fitted.toml" if out_path is None else Path(out_path)
+    header = f"# vestim fit-tyre {log_path} (t < {fit.until:g} s), from {vehicle_path}\n" + "".join(f"# {line}\n" for line in fit.summary().splitlines())
+    write_text(out_path, vehicle_to_toml(fit.vehicle, vehicle_file.gains, header))
+    if plot_path is not None:
+        plot_fit(fit, plot_path)
+    return fit.summary() + f"\nfitted vehicle in {out_path}"
+
+
+def validate_and_write(log_path: Path, vehicle_path: Path, split: float, out_dir: Path | None, columns_path: Path | None) -> str:
+    """The fit-then-evaluate protocol on a drive; writes the table, the fitted vehicle and figures."""
+    from vestim.identify import plot_fit, vehicle_to_toml
+    from vestim.logs import load_column_map, read_log
+    from vestim.params import DEFAULT_GAINS
+    from vestim.validation import plot_validation, validate
+
+    started = time.perf_counter()
+    vehicle_file = load_vehicle_file(vehicle_path)
+    log = read_log(log_path, None if columns_path is None else load_column_map(columns_path), vehicle=vehicle_file.vehicle)
+    result = validate(log, vehicle_file.vehicle, vehicle_file.gains or DEFAULT_GAINS, split)
+    out_dir = RUNS_DIR / f"validate-{Path(log_path).stem}" if out_dir is None else Path(out_dir)
+    import pandas as pd
+
+    write_table(out_dir / "validation.csv", pd.DataFrame(result.rows))
+    write_text(out_dir / "validation.md", result.to_markdown())
+    write_text(out_dir / "fitted_vehicle.toml", vehicle_to_toml(result.fit.vehicle, vehicle_file.gains, "".join(f"# {line}\n" for line in result.fit.summary().splitlines())))
+    plot_fit(result.fit, out_dir / "tyre_fit.png")
+    plot_validation(result, out_dir / "sideslip.png")
+    linear = result.linear_tuning
+    return (
+        f"{log_path}: fitted on t < {split:g} s, scored on t >= {split:g} s\n{result.fit.summary()}\n"
+        f"linear_kf noise chosen on the fit part: process {linear.process}, ay {linear.measurement[1]}\n"
+        f"{result.to_markdown()}{time.perf_counter() - started:.1f} s; files in {out_dir}"
+    )

@@ -1,0 +1,230 @@
+"""Tyre identification from a drive with a velocity reference: `vestim fit-tyre`.
+
+From the planar equations of the chassis, with the measured lateral acceleration, yaw rate
+(its derivative by a Savitzky-Golay filter) and the reference velocities::
+
+    m ay      = F_yf + F_yr                              (eqs 2, 37)
+    I_z dr/dt = lf F_yf - lr F_yr                        (eq 3, lateral part)
+    alpha_f   = delta - atan((vy + lf r) / vx),   alpha_r = -atan((vy - lr r) / vx)   (eq 26)
+    F_y,axle  = F_z,axle(ax) * mu_axle * f_axle(sin(alpha))   (eq 14; axle loads with longitudinal transfer,
+                                                           mu_axle the axle's mean road friction / nominal, if logged)
+
+the front and rear lateral Magic Formula curves ``(B, C, D, E)`` are fitted by robust least
+squares (scipy ``least_squares``, soft-L1 loss) on both equations at once.  The yaw inertia
+and the CG position (lf, with lf + lr fixed) are fitted too; a value the data do not
+determine (it ends at its bound) keeps the vehicle file's value, and the report says so.
+Only samples with ``t < until`` are used, and only the reference vx and vy, never an
+estimate.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+
+from vestim.errors import InputError
+from vestim.params import GRAVITY, AxleTyres, Vehicle
+from vestim.tyre import TyreCurve
+
+#: Savitzky-Golay window [samples] and order for the yaw acceleration.
+YAW_ACCELERATION_WINDOW = 21
+YAW_ACCELERATION_ORDER = 3
+#: Every how many samples the fit uses (the signals are smooth at 100 Hz).
+FIT_STRIDE = 3
+#: Samples below this speed [m/s] are left out (slip angles are ill-defined).
+FIT_MIN_SPEED = 5.0
+#: Bounds of the fitted values: yaw inertia [kg m^2] as factors of the file's, lf as a fraction of the wheelbase, B, C, D, E.
+INERTIA_BOUNDS = (0.3, 3.0)
+LF_FRACTION_BOUNDS = (0.3, 0.7)
+CURVE_LOWER = (1.0, 0.5, 0.3, -10.0)
+CURVE_UPPER = (60.0, 1.99, 2.5, 1.0)
+#: Robust loss scale [m/s^2] of the residuals.
+LOSS_SCALE = 0.5
+
+
+@dataclass(frozen=True)
+class TyreFit:
+    """The fitted vehicle and how well the curves explain the data."""
+
+    vehicle: Vehicle  # the input vehicle with fitted lateral curves (and Iz, lf where determined)
+    determined: dict  # "yaw_inertia", "lf" -> True if fitted, False if the data did not determine it
+    rms_lateral: float  # m/s^2, RMS of m ay - (F_yf + F_yr) over m on the fit samples
+    rms_yaw: float  # m/s^2, RMS of (I_z dr/dt - lf F_yf + lr F_yr) / (m L)
+    samples: int  # samples used
+    until: float  # s, fit on t < until
+    cornering_stiffness: tuple  # N/rad, front and rear axle: a linear fit F_axle = C alpha on the same samples
+    points: dict  # for the figure: slip angles and axle forces per unit load
+
+    def summary(self) -> str:
+        v = self.vehicle
+        lines = [f"fitted on {self.samples} samples with t < {self.until:g} s; residual RMS: lateral {self.rms_lateral:.3f} m/s^2, yaw {self.rms_yaw:.3f} m/s^2"]
+        for axle, tyres in (("front", v.tyre_front), ("rear", v.tyre_rear)):
+            c = tyres.lateral
+            lines.append(f"  {axle} lateral: B = {c.B:.4g}, C = {c.C:.4g}, D = {c.D:.4g}, E = {c.E:.4g} (slope {c.slope_at_zero:.3g} per unit load, peak at sin(alpha) = {c.slip_at_peak:.3g})")
+        lines.append(f"  linear cornering stiffness (for a linear single-track model): front {self.cornering_stiffness[0]:.4g} N/rad, rear {self.cornering_stiffness[1]:.4g} N/rad")
+        for name, unit in (("yaw_inertia", "kg m^2"), ("lf", "m")):
+            state = "fitted" if self.determined[name] else "not determined by the data (it ran to its bound): kept from the vehicle file"
+            lines.append(f"  {name} = {getattr(v, name):.4g} {unit}, {state}")
+        return "\n".join(lines)
+
+
+def _yaw_acceleration(t: np.ndarray, yaw_rate: np.ndarray) -> np.ndarray:
+    from scipy.signal import savgol_filter
+
+    step = float(np.median(np.diff(t)))
+    return savgol_filter(yaw_rate, YAW_ACCELERATION_WINDOW, YAW_ACCELERATION_ORDER, deriv=1, delta=step)
+
+
+def fit_tyres(log, vehicle: Vehicle, until: float | None = None) -> TyreFit:
+    """Fit the lateral curves (and Iz, lf where determined) on the samples with ``t < until``."""
+    from scipy.optimize import least_squares
+
+    c = log.columns
+    if "vx" not in c or "vy" not in c:
+        raise InputError(f"{log.source}: fitting tyres needs a reference 'vx' and 'vy' in the log")
+    t = c["t"]
+    until = float(t[-1]) + 1.0 if until is None else float(until)
+    yaw_acceleration = _yaw_acceleration(t, c["yaw_rate"])
+    usable = (t < until) & (c["vx"] > FIT_MIN_SPEED)
+    for name in ("ax", "ay", "yaw_rate", "steer", "vx", "vy"):
+        usable &= np.isfinite(c[name])
+    usable &= np.isfinite(yaw_acceleration)
+    index = np.flatnonzero(usable)[::FIT_STRIDE]
+    if index.size < 200:
+        raise InputError(f"{log.source}: only {index.size} usable samples with t < {until:g} s and vx > {FIT_MIN_SPEED:g} m/s (need 200)")
+    ax, ay, r, steer, vx, vy = (c[name][index] for name in ("ax", "ay", "yaw_rate", "steer", "vx", "vy"))
+    # road friction, if the log has it: each axle's curve scaled by its mean mu / nominal mu
+    friction = {}
+    for axle, wheels in (("front", ("fl", "fr")), ("rear", ("rl", "rr"))):
+        if all(f"mu_{w}" in c for w in wheels):
+            friction[axle] = np.mean([c[f"mu_{w}"][index] for w in wheels], axis=0) / vehicle.nominal_mu
+        else:
+            friction[axle] = 1.0
+    rdot = yaw_acceleration[index]
+    mass, length, height = vehicle.mass, vehicle.wheelbase, vehicle.cg_height
+
+    def axle_forces(parameters):
+        inertia, lf, *curves = parameters
+        lr = length - lf
+        front = TyreCurve(*curves[:4])
+        rear = TyreCurve(*curves[4:])
+        alpha_front = steer - np.arctan2(vy + lf * r, vx)
+        alpha_rear = -np.arctan2(vy - lr * r, vx)
+        load_front = mass * (GRAVITY * lr - ax * height) / length * friction["front"]
+        load_rear = mass * (GRAVITY * lf + ax * height) / length * friction["rear"]
+        force_front = load_front * front(np.sin(alpha_front)) * np.cos(steer)
+        force_rear = load_rear * rear(np.sin(alpha_rear))
+        return inertia, lf, lr, force_front, force_rear, alpha_front, alpha_rear, load_front, load_rear
+
+    def residuals(parameters):
+        inertia, lf, lr, force_front, force_rear, *_ = axle_forces(parameters)
+        return np.concatenate(((mass * ay - force_front - force_rear) / mass, (inertia * rdot - lf * force_front + lr * force_rear) / (mass * length)))
+
+    start = [vehicle.yaw_inertia, vehicle.lf]
+    for axle in (vehicle.tyre_front, vehicle.tyre_rear):
+        curve = axle.lateral
+        start += [min(max(curve.B, CURVE_LOWER[0]), CURVE_UPPER[0]), min(max(curve.C, 0.9), 1.9), min(max(curve.D, 0.5), 2.0), min(max(curve.E, -5.0), 0.9)]
+    lower = [vehicle.yaw_inertia * INERTIA_BOUNDS[0], length * LF_FRACTION_BOUNDS[0], *CURVE_LOWER, *CURVE_LOWER]
+    upper = [vehicle.yaw_inertia * INERTIA_BOUNDS[1], length * LF_FRACTION_BOUNDS[1], *CURVE_UPPER, *CURVE_UPPER]
+    free = [True, True] + [True] * 8
+    fixed_values = list(start)
+    determined = {"yaw_inertia": True, "lf": True}
+    for _ in range(3):  # fit; a geometric value at its bound is not determined: fix it and fit again
+        mask = np.array(free)
+
+        def reduced(values):
+            full = np.array(fixed_values, dtype=float)
+            full[mask] = values
+            return residuals(full)
+
+        x0 = np.clip(np.array(fixed_values)[mask], np.array(lower)[mask] + 1e-9, np.array(upper)[mask] - 1e-9)
+        solution = least_squares(reduced, x0, bounds=(np.array(lower)[mask], np.array(upper)[mask]), loss="soft_l1", f_scale=LOSS_SCALE, x_scale="jac")
+        full = np.array(fixed_values, dtype=float)
+        full[mask] = solution.x
+        at_bound = False
+        for position, name in ((0, "yaw_inertia"), (1, "lf")):
+            if free[position] and (math.isclose(full[position], lower[position], rel_tol=1e-3) or math.isclose(full[position], upper[position], rel_tol=1e-3)):
+                free[position] = False
+                determined[name] = False
+                full[position] = start[position]
+                at_bound = True
+        fixed_values = list(full)
+        if not at_bound:
+            break
+    inertia, lf, lr, force_front, force_rear, alpha_front, alpha_rear, load_front, load_rear = axle_forces(fixed_values)
+    fitted = vehicle.replace(
+        yaw_inertia=float(inertia),
+        lf=float(lf),
+        lr=float(lr),
+        tyre_front=AxleTyres(longitudinal=vehicle.tyre_front.longitudinal, lateral=TyreCurve(*fixed_values[2:6])),
+        tyre_rear=AxleTyres(longitudinal=vehicle.tyre_rear.longitudinal, lateral=TyreCurve(*fixed_values[6:10])),
+    )
+    lateral = (mass * ay - force_front - force_rear) / mass
+    yaw = (inertia * rdot - lf * force_front + lr * force_rear) / (mass * length)
+    # axle forces from the equations alone (for the figure): solve the two equations for F_yf, F_yr
+    measured_front = (lr * mass * ay + inertia * rdot) / length
+    measured_rear = (lf * mass * ay - inertia * rdot) / length
+    stiffness = (
+        float(np.sum(measured_front * alpha_front) / np.sum(alpha_front**2)),
+        float(np.sum(measured_rear * alpha_rear) / np.sum(alpha_rear**2)),
+    )  # least squares through the origin: the best linear tyre on these samples
+    points = {
+        "sin_alpha_front": np.sin(alpha_front), "sin_alpha_rear": np.sin(alpha_rear),
+        "force_front": measured_front / load_front, "force_rear": measured_rear / load_rear,
+    }  # fmt: skip
+    return TyreFit(
+        vehicle=fitted,
+        determined=determined,
+        rms_lateral=float(np.sqrt(np.mean(lateral**2))),
+        rms_yaw=float(np.sqrt(np.mean(yaw**2))),
+        samples=int(index.size),
+        until=until,
+        cornering_stiffness=stiffness,
+        points=points,
+    )
+
+
+def plot_fit(fit: TyreFit, path) -> None:
+    """Axle lateral force per unit load against sin(slip angle), with the fitted curves."""
+    from pathlib import Path
+
+    from vestim.plots import _pyplot, _save
+
+    plt = _pyplot()
+    figure, axes = plt.subplots(1, 2, figsize=(11.0, 4.5), sharey=True)
+    for axis, axle, tyres in zip(axes, ("front", "rear"), (fit.vehicle.tyre_front, fit.vehicle.tyre_rear)):
+        x = fit.points[f"sin_alpha_{axle}"]
+        axis.scatter(x, fit.points[f"force_{axle}"], s=2, alpha=0.25, label="from ay and yaw acceleration")
+        grid = np.linspace(min(x.min(), -0.02), max(x.max(), 0.02), 400)
+        axis.plot(grid, tyres.lateral(grid), color="tab:red", lw=2, label="fitted Magic Formula")
+        axis.set_xlabel(f"sin(slip angle), {axle} axle")
+        axis.grid(True, alpha=0.3)
+    axes[0].set_ylabel("lateral force / normal load [-]")
+    axes[0].legend(loc="best", fontsize=8)
+    figure.suptitle(f"Lateral tyre curves fitted on t < {fit.until:g} s ({fit.samples} samples)")
+    figure.tight_layout()
+    _save(figure, Path(path))
+
+
+def vehicle_to_toml(vehicle: Vehicle, gains=None, header: str = "") -> str:
+    """A vehicle file (TOML) that :func:`vestim.params.load_vehicle_file` reads back to ``vehicle``."""
+    def curve(table, c):
+        return f"[{table}]\nB = {c.B!r}\nC = {c.C!r}\nD = {c.D!r}\nE = {c.E!r}\n"
+
+    lines = [header.rstrip() + "\n" if header else ""]
+    lines.append("[vehicle]\n" + "".join(f"{name} = {getattr(vehicle, name)!r}\n" for name in (
+        "mass", "yaw_inertia", "lf", "lr", "track_front", "track_rear", "cg_height", "wheel_radius", "wheel_inertia")))
+    front, rear = vehicle.tyre_front, vehicle.tyre_rear
+    base = front.longitudinal.scaled(vehicle.nominal_mu / front.longitudinal.D)
+    lines.append("\n" + curve("tyre", base))
+    if front.longitudinal != base:
+        lines.append("\n" + curve("tyre.front", front.longitudinal))
+    lines.append("\n" + curve("tyre.front.lateral", front.lateral))
+    if rear.longitudinal != base:
+        lines.append("\n" + curve("tyre.rear", rear.longitudinal))
+    lines.append("\n" + curve("tyre.rear.lateral", rear.lateral))
+    if gains is not None:
+        lines.append("\n[observer]\n" + "".join(f"{name} = {getattr(gains, name)!r}\n" for name in ("k_vx", "k_vy", "k_r", "eta_force", "eta_yaw")))
+    return "".join(lines)

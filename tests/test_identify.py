@@ -1,0 +1,54 @@
+"""Tyre identification: it recovers a known curve from a simulated drive, and writes a readable file."""
+
+import numpy as np
+import pytest
+
+from vestim.identify import fit_tyres, vehicle_to_toml
+from vestim.logs import Log
+from vestim.params import AxleTyres, load_vehicle_file
+from vestim.scenarios import SCENARIOS
+from vestim.simulation import run_scenario
+from vestim.tyre import TyreCurve
+
+
+@pytest.fixture(scope="module")
+def known(vehicle):
+    truth = vehicle.replace(
+        tyre_front=AxleTyres(vehicle.tyre_front.longitudinal, TyreCurve(B=11.0, C=1.35, D=1.0, E=-0.5)),
+        tyre_rear=AxleTyres(vehicle.tyre_rear.longitudinal, TyreCurve(B=13.0, C=1.4, D=1.0, E=0.0)),
+    )
+    columns = run_scenario(SCENARIOS["paper"], truth, dt=1e-4).columns
+    log = Log(columns={name: columns[name] for name in ("t", "ax", "ay", "yaw_rate", "steer", "vx", "vy", "omega_fl", "omega_fr", "omega_rl", "omega_rr", "mu_fl", "mu_fr", "mu_rl", "mu_rr")}, source="sim")
+    return truth, log
+
+
+def test_recovers_a_known_lateral_curve(vehicle, known):
+    """On the part before the mu-split (t < 6 s; on a split the axle-mean friction is only approximate)."""
+    truth, log = known
+    fit = fit_tyres(log, vehicle, until=6.0)
+    for axle in ("tyre_front", "tyre_rear"):
+        fitted, expected = getattr(fit.vehicle, axle).lateral, getattr(truth, axle).lateral
+        used = np.abs(fit.points["sin_alpha_front" if axle == "tyre_front" else "sin_alpha_rear"])
+        slips = np.linspace(-np.percentile(used, 99), np.percentile(used, 99), 21)
+        worst = np.abs(fitted(slips) - expected(slips)).max()
+        assert worst < 0.005, (axle, worst)  # over the range driven
+    assert fit.rms_lateral < 0.01  # the model explains the simulated data
+    assert fit.determined == {"yaw_inertia": True, "lf": True}
+    assert fit.vehicle.yaw_inertia == pytest.approx(vehicle.yaw_inertia, rel=0.03)
+    assert fit.vehicle.lf == pytest.approx(vehicle.lf, rel=0.01)
+
+
+def test_fitted_vehicle_file_reads_back(vehicle, known, tmp_path):
+    _, log = known
+    fit = fit_tyres(log, vehicle, until=10.0)
+    path = tmp_path / "fitted.toml"
+    path.write_text(vehicle_to_toml(fit.vehicle, None, "# test"))
+    assert load_vehicle_file(path).vehicle == fit.vehicle
+    assert fit.until == 10.0 and fit.samples > 1000
+
+
+def test_needs_a_reference(vehicle, known):
+    _, log = known
+    without = Log(columns={k: v for k, v in log.columns.items() if k != "vy"}, source="no-vy")
+    with pytest.raises(Exception, match="reference 'vx' and 'vy'"):
+        fit_tyres(without, vehicle)

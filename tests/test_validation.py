@@ -1,0 +1,31 @@
+"""The real-data protocol on the Stanford drive: fit on the first 150 s, score on the last 150 s."""
+
+import subprocess
+import sys
+from pathlib import Path
+
+import pandas as pd
+import pytest
+
+from conftest import SHARED
+
+DATASET = SHARED / "datasets" / "stanford-20140222"
+ROOT = Path(__file__).resolve().parents[1]
+
+
+@pytest.mark.skipif(not DATASET.is_dir(), reason="../shared/datasets/stanford-20140222 not present (a user's clone has no shared/)")
+def test_stanford_protocol(tmp_path):
+    out = tmp_path / "stanford"
+    result = subprocess.run(
+        [sys.executable, "-m", "vestim", "validate", str(DATASET), "--vehicle", str(ROOT / "examples/vehicles/stanford_base.toml"),
+         "--columns", str(ROOT / "examples/columns/stanford_filtered.toml"), "--split", "300", "--out", str(out)],
+        capture_output=True, text=True,
+    )  # fmt: skip
+    assert result.returncode == 0, result.stderr
+    table = pd.read_csv(out / "validation.csv").set_index("estimator")
+    vestim_best = table.loc[["smo", "ekf", "ukf"], "rmse_beta_deg"].min()
+    assert vestim_best <= 0.45
+    assert vestim_best < table.loc["linear_kf", "rmse_beta_deg"]
+    assert table.loc["zero_vy", "rmse_beta_deg"] > 1.0
+    for name in ("validation.md", "fitted_vehicle.toml", "tyre_fit.png", "sideslip.png"):
+        assert (out / name).exists()
