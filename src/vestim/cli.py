@@ -257,6 +257,22 @@ def validate_command(log, vehicle_path, split, columns_path, out_dir):
     click.echo(validate_and_write(log, vehicle_path, split, out_dir, columns_path))
 
 
+@cli.command("bench")
+@click.option("--json", "json_path", type=click.Path(dir_okay=False, path_type=Path), default=None, help="Write the measurements as JSON.")
+@click.option("--quick", is_flag=True, help="Shorter runs, fewer repetitions of the wall times (about a minute).")
+def bench_command(json_path, quick):
+    """Measure what the compiled kernels cost on this machine (medians of repetitions).
+
+    \b
+    Examples:
+      vestim bench --quick
+      vestim bench --json bench.json
+    """
+    from vestim.bench import bench_and_write
+
+    click.echo(bench_and_write(json_path, quick, progress=lambda text: click.echo(text, err=True)))
+
+
 @cli.command("stability")
 @click.option("--vehicle", "vehicle_path", type=click.Path(path_type=Path), default=None,
               help="Vehicle file (TOML); its [observer] gains and boundary layers are analysed [default: the default vehicle].")
