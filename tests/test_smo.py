@@ -4,6 +4,7 @@ import numpy as np
 import pytest
 
 from vestim.errors import InputError
+from vestim.compare import measurement_rows_from_columns
 from vestim.estimators import Sample, SlidingModeObserver, run_smo
 from vestim.estimators.base import MEASUREMENT_SIZE, M_AX, M_AY, M_MU, M_OMEGA, M_STEER, M_YAW_RATE
 from vestim.estimators.smo import approximate_sign, smo_rates, gains_array
@@ -16,15 +17,7 @@ WHEELS = ("fl", "fr", "rl", "rr")
 
 
 def measurements_from(columns, friction=1.0):
-    rows = np.empty((columns["t"].size, MEASUREMENT_SIZE))
-    rows[:, M_AX] = columns["ax"]
-    rows[:, M_AY] = columns["ay"]
-    rows[:, M_YAW_RATE] = columns["yaw_rate"]
-    rows[:, M_STEER] = columns["steer"]
-    for i, wheel in enumerate(WHEELS):
-        rows[:, M_OMEGA + i] = columns[f"omega_{wheel}"]
-        rows[:, M_MU + i] = friction * columns[f"mu_{wheel}"]
-    return rows
+    return measurement_rows_from_columns(columns, friction)
 
 
 @pytest.fixture(scope="module")

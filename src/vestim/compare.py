@@ -17,7 +17,7 @@ import numpy as np
 
 from vestim.errors import InputError
 from vestim.estimators import ESTIMATORS
-from vestim.estimators.base import MEASUREMENT_SIZE, EstimateResult
+from vestim.estimators.base import MEASUREMENT_SIZE
 from vestim.estimators.references import open_loop_reference, wheel_speed_reference, zero_vy_reference
 from vestim.metrics import CONVERGENCE_BAND, convergence_time
 from vestim.params import ObserverGains, Vehicle

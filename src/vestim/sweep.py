@@ -273,7 +273,6 @@ def run_sweep(
     progress=None,
 ) -> SweepResult:
     """Run (or finish) a sweep and write ``runs.parquet``, ``summary.json`` and figures into ``out_dir``."""
-    import pandas as pd
     from dask.distributed import Client, LocalCluster, as_completed
 
     from vestim.params import default_vehicle

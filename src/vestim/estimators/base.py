@@ -85,6 +85,20 @@ def initial_from_measurement(row: np.ndarray, wheel_radius: float) -> np.ndarray
     return np.array([float(np.mean(row[M_OMEGA : M_OMEGA + 4])) * wheel_radius, 0.0, float(row[M_YAW_RATE])])
 
 
+def batch_inputs(vehicle, times, measurements, initial):
+    """Validated batch inputs: ``(times, measurements, initial state, output array)``.
+
+    ``times`` (n,) and ``measurements`` (n, MEASUREMENT_SIZE) as contiguous floats; the initial
+    state from ``initial`` or, if None, from the first sample (:func:`initial_from_measurement`).
+    """
+    times = np.ascontiguousarray(times, dtype=float)
+    measurements = np.ascontiguousarray(measurements, dtype=float)
+    if measurements.ndim != 2 or measurements.shape != (times.shape[0], MEASUREMENT_SIZE):
+        raise ValueError(f"measurements must have shape ({times.shape[0]}, {MEASUREMENT_SIZE}), got {measurements.shape}")
+    start = initial_from_measurement(measurements[0], vehicle.wheel_radius) if initial is None else check_initial(initial)
+    return times, measurements, start, np.empty((times.shape[0], ESTIMATE_SIZE))
+
+
 def check_initial(initial) -> np.ndarray:
     """An initial estimate ``(vx, vy, yaw_rate)`` as a float array, or an :class:`InputError`."""
     values = np.asarray(initial, dtype=float).reshape(-1)
@@ -157,6 +171,7 @@ __all__ = [name for name in dir() if name.isupper()] + [
     "EstimateResult",
     "Sample",
     "StateEstimate",
+    "batch_inputs",
     "check_initial",
     "initial_from_measurement",
 ]

@@ -36,6 +36,7 @@ from vestim.estimators.base import (
     EstimateResult,
     Sample,
     StateEstimate,
+    batch_inputs,
     check_initial,
     initial_from_measurement,
 )
@@ -157,13 +158,8 @@ def run_smo(
     EstimateResult
         The estimate at each sample time, before that sample is used.
     """
-    times = np.ascontiguousarray(times, dtype=float)
-    measurements = np.ascontiguousarray(measurements, dtype=float)
-    if measurements.ndim != 2 or measurements.shape[1] != MEASUREMENT_SIZE or measurements.shape[0] != times.shape[0]:
-        raise ValueError(f"measurements must have shape ({times.shape[0]}, {MEASUREMENT_SIZE}), got {measurements.shape}")
+    times, measurements, start, out = batch_inputs(vehicle, times, measurements, initial)
     params = kernel_parameters(vehicle)
-    start = initial_from_measurement(measurements[0], vehicle.wheel_radius) if initial is None else check_initial(initial)
-    out = np.empty((times.shape[0], ESTIMATE_SIZE))
     _smo_batch(params.vehicle, params.tyre, gains_array(gains), times, measurements, start.copy(), out, np.nan)
     return EstimateResult(estimator="smo", t=times, vx=out[:, E_VX], vy=out[:, E_VY], yaw_rate=out[:, E_YAW_RATE])
 

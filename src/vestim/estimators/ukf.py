@@ -12,7 +12,7 @@ from __future__ import annotations
 import numpy as np
 from numba import njit
 
-from vestim.estimators.base import ESTIMATE_SIZE, MEASUREMENT_SIZE, EstimateResult, check_initial, initial_from_measurement
+from vestim.estimators.base import ESTIMATE_SIZE, EstimateResult, batch_inputs
 from vestim.estimators.kalman import merwe_sigma_points, merwe_weights, ukf_update, unscented_transform
 from vestim.estimators.process import MEASUREMENT_DIM, measure, measured, transition
 from vestim.estimators.streaming import KalmanStreaming
@@ -56,13 +56,8 @@ def sigma_weights(tuning: KalmanTuning):
 
 def run_ukf(vehicle: Vehicle, times, measurements, tuning: KalmanTuning = DEFAULT_TUNING, initial=None) -> EstimateResult:
     """The UKF over a whole log (arrays as for :func:`vestim.estimators.smo.run_smo`)."""
-    times = np.ascontiguousarray(times, dtype=float)
-    measurements = np.ascontiguousarray(measurements, dtype=float)
-    if measurements.ndim != 2 or measurements.shape != (times.shape[0], MEASUREMENT_SIZE):
-        raise ValueError(f"measurements must have shape ({times.shape[0]}, {MEASUREMENT_SIZE}), got {measurements.shape}")
+    times, measurements, x, out = batch_inputs(vehicle, times, measurements, initial)
     params = kernel_parameters(vehicle)
-    x = initial_from_measurement(measurements[0], vehicle.wheel_radius) if initial is None else check_initial(initial)
-    out = np.empty((times.shape[0], ESTIMATE_SIZE))
     _ukf_batch(params.vehicle, params.tyre, tuning.process_density(), tuning.measurement_covariance(), sigma_weights(tuning), times, measurements, x, tuning.initial_covariance(), out)
     return EstimateResult(estimator="ukf", t=times, vx=out[:, 0], vy=out[:, 1], yaw_rate=out[:, 2])
 
