@@ -179,7 +179,11 @@ def _initial(initial, scenario_initial):
 
 
 def measurement_rows_from_columns(columns: dict, friction: float = 1.0) -> np.ndarray:
-    """Measurement rows from simulation columns (the friction known to the estimators scaled by ``friction``)."""
+    """Measurement rows from simulation columns (the friction known to the estimators scaled by ``friction``).
+
+    Missing samples (NaN, e.g. from a sensor model's dropouts) are held as in
+    :mod:`vestim.estimation`: the last valid value, or the first one before it appears.
+    """
     from vestim.estimators.base import M_AX, M_AY, M_MU, M_OMEGA, M_STEER, M_YAW_RATE
     from vestim.model import WHEELS
 
@@ -191,6 +195,14 @@ def measurement_rows_from_columns(columns: dict, friction: float = 1.0) -> np.nd
     for index, wheel in enumerate(WHEELS):
         rows[:, M_OMEGA + index] = columns[f"omega_{wheel}"]
         rows[:, M_MU + index] = friction * columns[f"mu_{wheel}"]
+    if not np.isfinite(rows).all():
+        from vestim.estimation import _held
+
+        for column in range(MEASUREMENT_SIZE):
+            if not np.isfinite(rows[:, column]).all():
+                if not np.isfinite(rows[:, column]).any():
+                    raise InputError(f"measurement column {column} has no valid sample")
+                rows[:, column] = _held(rows[:, column])
     return rows
 
 

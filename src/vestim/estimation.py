@@ -45,7 +45,7 @@ _SIGNAL_COLUMNS = {
 }  # fmt: skip
 
 
-def _held(values: np.ndarray) -> np.ndarray:
+def _held(values: np.ndarray) -> np.ndarray:  # also used by vestim.compare
     """Forward-fill NaNs with the last valid value; leading NaNs take the first valid value."""
     valid = np.isfinite(values)
     index = np.where(valid, np.arange(values.size), 0)
