@@ -91,3 +91,24 @@ def test_run_with_a_kalman_filter(tmp_path, observer):
     metrics = json.loads((tmp_path / "metrics.json").read_text())
     assert metrics["observer"] == observer
     assert metrics["rmse"]["vy"] < 0.3
+
+
+def test_run_and_estimate_take_a_sensor_model(tmp_path):
+    result = vestim("run", "paper", "--dt", "1e-4", "--no-plots", "--sensors", "esp", "--out", str(tmp_path / "run"))
+    assert result.returncode == 0, result.stderr
+    metrics = json.loads((tmp_path / "run" / "metrics.json").read_text())
+    assert metrics["sensors"] == "esp"
+    assert metrics["rmse"]["vx"] <= 0.3 and metrics["rmse"]["vy"] <= 0.3  # the reliability issue's noisy-paper limits
+    import pandas as pd
+
+    frame = pd.read_csv(tmp_path / "run" / "timeseries.csv")
+    assert "ax_measured" in frame.columns and frame[["vx_hat", "vy_hat", "yaw_rate_hat"]].notna().all().all()
+    faults = tmp_path / "faults.toml"
+    faults.write_text("[[dropout]]\nstart = 3.0\nend = 3.5\n")
+    result = vestim("estimate", str(tmp_path / "run" / "timeseries.csv"), "--vehicle", str(tmp_path / "car.toml"), "--sensors", str(faults), "--out", str(tmp_path / "e.csv"))
+    assert result.returncode == 2 and "vehicle file not found" in result.stderr  # the vehicle is checked first
+    (tmp_path / "car.toml").write_text(vestim("vehicle").stdout)
+    result = vestim("estimate", str(tmp_path / "run" / "timeseries.csv"), "--vehicle", str(tmp_path / "car.toml"), "--sensors", str(faults), "--out", str(tmp_path / "e.csv"))
+    assert result.returncode == 0, result.stderr
+    estimate = pd.read_csv(tmp_path / "e.csv")
+    assert (estimate["status"] != "ok").sum() == 500 and estimate["vy_hat"].notna().all()

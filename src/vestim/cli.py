@@ -75,10 +75,12 @@ def vehicle_command():
 @click.option("--no-plots", is_flag=True, help="Do not write the figures.")
 @click.option("--observer", type=click.Choice(["smo", "ekf", "ukf"]), default="smo", show_default=True,
               help="Estimator: the paper's SMO (at the plant step or --observer-rate), or a Kalman filter on the 1 kHz sensors.")
+@click.option("--sensors", "sensors_spec", default=None, metavar="FILE|esp",
+              help="Sensor model for the estimator's inputs: 'esp' or a sensor file (TOML) [default: ideal sensors at the plant step].")
 @click.option("--seed", type=click.IntRange(0), default=None, help="Replay one sweep run: its seed (see vestim sweep).")
 @click.option("--spread", "spread_path", type=click.Path(path_type=Path), default=None,
               help="With --seed: the sweep's spread file [default: the default spread].")
-def run_command(scenario, out_dir, vehicle_path, dt, observer_rate, no_plots, observer, seed, spread_path):
+def run_command(scenario, out_dir, vehicle_path, dt, observer_rate, no_plots, observer, sensors_spec, seed, spread_path):
     """Simulate SCENARIO with the truth plant and the sliding mode observer.
 
     Writes timeseries.csv (1 ms rows), metrics.json (errors for t >= 2 s) and the
@@ -90,6 +92,7 @@ def run_command(scenario, out_dir, vehicle_path, dt, observer_rate, no_plots, ob
       vestim run paper-mu --observer-rate 1000 --out runs/mu-1khz
       vestim run paper --vehicle my_car.toml --dt 1e-5 --no-plots
       vestim run paper --observer ukf --dt 1e-4
+      vestim run paper --sensors esp --dt 1e-4                  # ESP-level noise on the 1 kHz sensors
       vestim run paper-mu --spread spread.toml --seed 1234567   # replay a sweep run
     """
     from vestim.workflows import replay_and_write, run_and_write
@@ -111,7 +114,8 @@ def run_command(scenario, out_dir, vehicle_path, dt, observer_rate, no_plots, ob
         return bar, lambda fraction: bar.update(task, completed=fraction)
 
     summary = run_and_write(scenario, out_dir=out_dir, vehicle_path=vehicle_path, dt=dt,
-                            observer_rate=observer_rate, plots=not no_plots, make_progress=make_progress, observer=observer)
+                            observer_rate=observer_rate, plots=not no_plots, make_progress=make_progress, observer=observer,
+                            sensors_spec=sensors_spec)
     click.echo(summary)
 
 
@@ -129,7 +133,8 @@ def run_command(scenario, out_dir, vehicle_path, dt, observer_rate, no_plots, ob
 @click.option("--max-missing", type=click.FloatRange(0.0, 1.0), default=None,
               help="Largest fraction of samples that may miss a measurement [default: 0.2].")
 @click.option("--observer", type=click.Choice(["smo", "ekf", "ukf"]), default="smo", show_default=True, help="Estimator.")
-def estimate_command(log, vehicle_path, out_path, columns_path, initial_text, metrics_path, max_missing, observer):
+@click.option("--sensors", "sensors_spec", default=None, metavar="FILE|esp", help="Pass the log's signals through a sensor model first ('esp' or a sensor file).")
+def estimate_command(log, vehicle_path, out_path, columns_path, initial_text, metrics_path, max_missing, observer, sensors_spec):
     """Estimate vx, vy, yaw rate and sideslip of a recorded drive (CSV, Parquet, MF4).
 
     LOG has vestim's columns (t, ax, ay, yaw_rate, omega_fl..rr, steer; optional
@@ -145,7 +150,7 @@ def estimate_command(log, vehicle_path, out_path, columns_path, initial_text, me
     """
     from vestim.workflows import estimate_and_write
 
-    click.echo(estimate_and_write(log, vehicle_path, out_path, columns_path, initial_text, metrics_path, max_missing, observer))
+    click.echo(estimate_and_write(log, vehicle_path, out_path, columns_path, initial_text, metrics_path, max_missing, observer, sensors_spec))
 
 
 @cli.command("compare")

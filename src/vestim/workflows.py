@@ -26,6 +26,7 @@ def run_and_write(
     plots: bool = True,
     make_progress=None,
     observer: str = "smo",
+    sensors_spec: str | None = None,
 ) -> str:
     """Run a scenario and write ``timeseries.csv``, ``metrics.json`` and figures into ``out_dir``.
 
@@ -41,10 +42,13 @@ def run_and_write(
 
     if observer not in ESTIMATORS:
         raise InputError(f"unknown observer '{observer}' (known: {', '.join(ESTIMATORS)})")
+    from vestim.sensors import load_sensors
+
     started = time.perf_counter()
     scenario = get_scenario(scenario_name)
     vehicle_file = default_vehicle_file() if vehicle_path is None else load_vehicle_file(vehicle_path)
     gains = vehicle_file.gains if vehicle_path is not None and vehicle_file.gains is not None else scenario.gains
+    sensors = None if sensors_spec is None else load_sensors(sensors_spec)
     dt = PAPER_STEP if dt is None else dt
     out_dir = RUNS_DIR / scenario.name if out_dir is None else Path(out_dir)
 
@@ -55,10 +59,11 @@ def run_and_write(
     else:
         result = run_scenario(scenario, vehicle_file.vehicle, gains, dt=dt, observer_rate=observer_rate)
 
-    if observer != "smo":
-        result = replace_estimates(result, scenario, vehicle_file.vehicle, observer)
+    if observer != "smo" or sensors is not None:
+        result = replace_estimates(result, scenario, vehicle_file.vehicle, observer, gains, sensors)
     metrics = result.metrics()
     metrics["observer"] = observer
+    metrics["sensors"] = None if sensors is None else sensors.name
     metrics["scenario"] = scenario.name
     metrics["dt"] = dt
     metrics["observer_rate"] = observer_rate
@@ -76,16 +81,25 @@ def run_and_write(
     )
 
 
-def replace_estimates(result, scenario, vehicle, observer: str):
-    """The run with the SMO's estimates replaced by a Kalman filter's, run on the recorded 1 kHz sensors."""
+def replace_estimates(result, scenario, vehicle, observer: str, gains=None, sensors=None):
+    """The run's estimates made again on its recorded 1 kHz sensors: by ``observer``, through ``sensors``.
+
+    With a sensor model the faulty signals are added as ``<signal>_measured`` columns.
+    """
     import dataclasses
 
     from vestim.compare import measurement_rows_from_columns
     from vestim.estimators import ESTIMATORS
 
     columns = dict(result.columns)
-    rows = measurement_rows_from_columns(columns, scenario.observer_friction)
-    estimate = ESTIMATORS[observer](scenario.observer_vehicle(vehicle), columns["t"], rows, initial=scenario.observer_initial)
+    sensed = columns if sensors is None else sensors.apply(columns)
+    rows = measurement_rows_from_columns(sensed, scenario.observer_friction)
+    extra = {"gains": gains} if observer == "smo" and gains is not None else {}
+    estimate = ESTIMATORS[observer](scenario.observer_vehicle(vehicle), columns["t"], rows, initial=scenario.observer_initial, **extra)
+    if sensors is not None:
+        from vestim.sensors import CHANNELS
+
+        columns.update({f"{channel}_measured": sensed[channel] for channel in CHANNELS})
     columns.update(vx_hat=estimate.vx, vy_hat=estimate.vy, yaw_rate_hat=estimate.yaw_rate)
     return dataclasses.replace(result, columns=columns)
 
@@ -162,6 +176,7 @@ def estimate_and_write(
     metrics_path: Path | None = None,
     max_missing: float | None = None,
     observer: str = "smo",
+    sensors_spec: str | None = None,
 ) -> str:
     """Read a log, estimate its state with the SMO, write the estimate (and metrics); return a summary."""
     from vestim.errors import InputError
@@ -175,6 +190,11 @@ def estimate_and_write(
     if out_path.suffix.lower() not in (".csv", ".parquet"):
         raise InputError(f"{out_path}: the estimate is written as .csv or .parquet")
     log = read_log(log_path, column_map, vehicle=vehicle_file.vehicle)
+    if sensors_spec is not None:  # a "what if" on a recorded log: its signals through a sensor model
+        from vestim.logs import Log
+        from vestim.sensors import load_sensors
+
+        log = Log(columns=load_sensors(sensors_spec).apply(log.columns), source=log.source)
     started = time.perf_counter()
     outcome = estimate(log, vehicle_file.vehicle, vehicle_file.gains, initial, MAX_MISSING if max_missing is None else max_missing, observer)
     elapsed = time.perf_counter() - started

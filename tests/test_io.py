@@ -1,0 +1,58 @@
+"""Atomic output: a killed run leaves every output file complete (the previous one or the new one) or absent."""
+
+import json
+import signal
+import subprocess
+import sys
+import time
+
+import pandas as pd
+
+from vestim.io import atomic_path, write_text
+
+PNG_END = b"IEND\xaeB`\x82"
+
+
+def test_atomic_path_keeps_the_old_file_on_error(tmp_path):
+    target = tmp_path / "out.txt"
+    write_text(target, "old\n")
+    try:
+        with atomic_path(target) as temporary:
+            temporary.write_text("half")
+            raise RuntimeError("killed")
+    except RuntimeError:
+        pass
+    assert target.read_text() == "old\n"
+    assert [p.name for p in tmp_path.iterdir()] == ["out.txt"]
+
+
+def _complete(out):
+    """Every output that exists is whole: the CSV has all its rows, the JSON parses, each PNG ends."""
+    for path in out.iterdir():
+        if path.name.startswith("."):
+            continue  # a temporary file the killed process could not remove; never a target name
+        if path.suffix == ".csv":
+            assert len(pd.read_csv(path)) == 15001, path
+        elif path.suffix == ".json":
+            json.loads(path.read_text())
+        elif path.suffix == ".png":
+            assert path.read_bytes().endswith(PNG_END), path
+
+
+def test_killing_vestim_run_never_leaves_a_partial_file(tmp_path):
+    out = tmp_path / "run"
+    command = [sys.executable, "-m", "vestim", "run", "paper", "--dt", "1e-4", "--out", str(out)]
+    assert subprocess.run(command, capture_output=True).returncode == 0
+    started = time.perf_counter()
+    assert subprocess.run(command[:-4] + ["--dt", "5e-5", "--out", str(out)], capture_output=True).returncode == 0
+    duration = time.perf_counter() - started
+    kills = 0
+    for fraction in (0.3, 0.5, 0.6, 0.7, 0.8, 0.85, 0.9, 0.95):
+        process = subprocess.Popen(command[:-4] + ["--dt", "5e-5", "--out", str(out)], stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+        time.sleep(fraction * duration)
+        if process.poll() is None:
+            process.send_signal(signal.SIGKILL)
+            kills += 1
+        process.wait()
+        _complete(out)
+    assert kills >= 4  # most attempts really killed it mid-run
