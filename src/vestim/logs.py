@@ -173,7 +173,12 @@ def _read_csv(path: Path, wanted: set[str]):
         header = head.splitlines()[0].decode("utf-8")
     except UnicodeDecodeError:
         raise InputError(f"{path}: not a UTF-8 text file") from None
-    names = [name.strip().strip('"') for name in header.split(",")]
+    import csv
+
+    try:
+        names = next(csv.reader([header]))
+    except (csv.Error, StopIteration):
+        names = []
     duplicated = sorted({name for name in names if names.count(name) > 1})
     if duplicated:
         raise InputError(f"{path}: column '{duplicated[0]}' appears more than once in the header")
@@ -194,16 +199,16 @@ def _read_csv(path: Path, wanted: set[str]):
         for name in present:
             columns[name] = np.concatenate(chunks.pop(name)) if chunks[name] else np.empty(0)
         return columns, names
-    except (pa.ArrowInvalid, pa.ArrowTypeError) as error:
-        first_error = str(error).splitlines()[0]
+    except pa.ArrowException as error:
+        first_error = (str(error).splitlines() or [type(error).__name__])[0]
     # a value is not a number (or the table is broken): read as text so that _numeric names the row
     try:
         table = pyarrow.csv.read_csv(
             path,
             convert_options=pyarrow.csv.ConvertOptions(include_columns=present, column_types={name: pa.string() for name in present}),
         )
-    except (pa.ArrowInvalid, pa.ArrowTypeError) as error:
-        raise InputError(f"{path}: not a readable CSV table ({str(error).splitlines()[0]})") from None
+    except pa.ArrowException as error:
+        raise InputError(f"{path}: not a readable CSV table ({(str(error).splitlines() or [type(error).__name__])[0]})") from None
     columns = {name: table.column(name) for name in table.column_names}
     columns["__csv_error__"] = first_error
     return columns, names
@@ -228,8 +233,8 @@ def _read_parquet(path: Path, wanted: set[str]):
                     columns[name] = column.to_numpy().astype(float, copy=False)  # may be read-only: columns are not modified
                 else:
                     columns[name] = column
-    except (pa.ArrowInvalid, OSError) as error:
-        raise InputError(f"{path}: not a readable Parquet file ({str(error).splitlines()[0]})") from None
+    except (pa.ArrowException, OSError) as error:
+        raise InputError(f"{path}: not a readable Parquet file ({(str(error).splitlines() or [type(error).__name__])[0]})") from None
     return columns, names
 
 

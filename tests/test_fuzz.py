@@ -1,0 +1,109 @@
+"""Hostile input: random bytes, truncated and mangled files never end in anything but a result or a VestimError.
+
+The default run tries a few hundred inputs per reader; `pytest -m fuzz` tries 10,000 and more
+(reproducible: derandomized hypothesis).  A VestimError is what the CLI prints as one line
+with exit code 2; any other exception would be a traceback.
+"""
+
+import pytest
+from hypothesis import HealthCheck, given, settings
+from hypothesis import strategies as st
+
+from vestim.errors import VestimError
+from vestim.logs import REQUIRED, load_column_map, read_log
+from vestim.params import default_vehicle, default_vehicle_text, load_vehicle_file
+
+FUZZ_EXAMPLES = 3000  # per reader with -m fuzz (4 readers: 12,000 inputs)
+QUICK_EXAMPLES = 150
+
+GOOD_CSV = ",".join(REQUIRED) + "\n" + "\n".join(
+    ",".join(f"{v:.6g}" for v in (k * 0.01, 0.1, 0.2, 0.01, 80, 80, 80, 80, 0.001)) for k in range(60)
+) + "\n"  # fmt: skip
+
+
+TRIED = {"inputs": 0}
+
+
+def _accepts(call):
+    TRIED["inputs"] += 1
+    try:
+        call()
+    except VestimError as error:
+        assert "\n" not in str(error).strip(), str(error)
+
+
+def _mangle(data: bytes, cuts, inserts) -> bytes:
+    for position, payload in zip(cuts, inserts):
+        position = position % (len(data) + 1)
+        data = data[:position] + payload + data[position:]
+    return data
+
+
+mangled_text = st.tuples(
+    st.lists(st.integers(0, 10_000), max_size=4),
+    st.lists(st.sampled_from([b",", b"\n", b"nan", b"1e309", b"-", b"\xff\xfe", b'"', b"abc", b"\x00", b"\xc3\xa9", b"omega_fl", b""]), max_size=4),
+    st.integers(0, 5000),
+)
+
+
+def _fuzz(examples):
+    return settings(max_examples=examples, deadline=None, derandomize=True, suppress_health_check=list(HealthCheck))
+
+
+def _csv_case(tmp_path_factory, case):
+    cuts, inserts, truncate = case
+    data = _mangle(GOOD_CSV.encode(), cuts, inserts)[: max(truncate, 0) or None]
+    path = tmp_path_factory.mktemp("csv") / "log.csv"
+    path.write_bytes(data)
+    _accepts(lambda: read_log(path, vehicle=default_vehicle()))
+
+
+def _vehicle_case(tmp_path_factory, case):
+    cuts, inserts, truncate = case
+    data = _mangle(default_vehicle_text().encode(), cuts, inserts)[: max(truncate, 0) or None]
+    path = tmp_path_factory.mktemp("toml") / "car.toml"
+    path.write_bytes(data)
+    _accepts(lambda: load_vehicle_file(path))
+
+
+def _map_case(tmp_path_factory, case):
+    cuts, inserts, truncate = case
+    text = b'[columns.ax]\nname = "a"\nunit = "g"\nsign = -1\n[columns.steer]\nname = "d"\nunit = "deg"\nsteering_ratio = 15.0\n'
+    path = tmp_path_factory.mktemp("map") / "map.toml"
+    path.write_bytes(_mangle(text, cuts, inserts)[: max(truncate, 0) or None])
+    _accepts(lambda: load_column_map(path))
+
+
+def _bytes_case(tmp_path_factory, data, suffix):
+    path = tmp_path_factory.mktemp("bytes") / f"log{suffix}"
+    path.write_bytes(data)
+    _accepts(lambda: read_log(path, vehicle=default_vehicle()))
+
+
+numbers = st.one_of(st.floats(allow_nan=True, allow_infinity=True), st.integers(-10**30, 10**30), st.text(max_size=5), st.booleans())
+
+
+def _values_case(tmp_path_factory, values):
+    import pandas as pd
+
+    frame = pd.DataFrame({name: [values[i % len(values)] for i in range(3)] for name in REQUIRED})
+    path = tmp_path_factory.mktemp("values") / "log.parquet"
+    try:
+        frame.to_parquet(path)
+    except Exception:  # mixed types pyarrow cannot store: nothing to read
+        return
+    _accepts(lambda: read_log(path))
+
+
+@pytest.mark.parametrize("examples", [pytest.param(QUICK_EXAMPLES, id="quick"), pytest.param(FUZZ_EXAMPLES, id="fuzz", marks=pytest.mark.fuzz)])
+def test_fuzz_readers(tmp_path_factory, examples, capsys):
+    TRIED["inputs"] = 0
+    given(mangled_text)(_fuzz(examples)(lambda case: _csv_case(tmp_path_factory, case)))()
+    given(mangled_text)(_fuzz(examples)(lambda case: _vehicle_case(tmp_path_factory, case)))()
+    given(mangled_text)(_fuzz(examples)(lambda case: _map_case(tmp_path_factory, case)))()
+    given(st.binary(max_size=400), st.sampled_from([".csv", ".parquet", ".mf4", ".txt"]))(_fuzz(examples)(lambda data, suffix: _bytes_case(tmp_path_factory, data, suffix)))()
+    given(st.lists(numbers, min_size=1, max_size=4))(_fuzz(examples)(lambda values: _values_case(tmp_path_factory, values)))()
+    tried = TRIED["inputs"]
+    with capsys.disabled():
+        print(f"\nfuzz: {tried} hostile inputs tried, none ended in anything but a result or a one-line VestimError")
+    assert tried >= (10_000 if examples == FUZZ_EXAMPLES else 300)
