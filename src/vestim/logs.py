@@ -441,8 +441,10 @@ def free_rolling_wheel_speed(vehicle, wheel: str, vx, yaw_rate, steer) -> np.nda
     ``omega_i = V_x,i / R`` with the wheel-frame longitudinal velocity of a free-rolling wheel,
     ``V_x,i = (vx - r y_i) cos(delta_i)`` (the ``vy + r x_i`` term needs vy and is left out).
     """
+    from vestim.model import WHEEL_Y, kernel_parameters
+
     index = WHEELS.index(wheel)
-    lateral_position = (vehicle.track_front if index < 2 else vehicle.track_rear) / 2.0 * (1 if index % 2 == 0 else -1)
+    lateral_position = kernel_parameters(vehicle).vehicle[WHEEL_Y + index]  # the model's wheel positions
     wheel_steer = steer if index < 2 else 0.0
     return (vx - yaw_rate * lateral_position) * np.cos(wheel_steer) / vehicle.wheel_radius
 

@@ -41,6 +41,7 @@ from vestim.errors import InputError
 from vestim.estimators.base import M_AX, M_AY, M_MU, M_OMEGA, M_STEER, M_YAW_RATE, MEASUREMENT_SIZE
 from vestim.estimators.smo import estimated_forces
 from vestim.model import (
+    LOAD_STATIC,
     LOW_SPEED,
     UNIT_SIZE,
     WHEEL_X,
@@ -478,7 +479,7 @@ def simulate_lyapunov(vehicle: Vehicle, gains: ObserverGains, envelope: Envelope
 
     rng = np.random.default_rng(envelope.seed + 2)
     params = kernel_parameters(vehicle)
-    static_loads = params.vehicle[13:17]
+    static_loads = params.vehicle[LOAD_STATIC : LOAD_STATIC + 4]
     gravity = 9.80665
     decreasing = converged = left = inside_decreasing = 0
     worst_rise = 0.0

@@ -49,6 +49,13 @@ def magic_formula(slip, stiffness_b, shape_c, peak_d, curvature_e):
     return peak_d * math.sin(shape_c * math.atan(bs - curvature_e * (bs - math.atan(bs))))
 
 
+@njit(cache=True)
+def magic_formula_array(slips, stiffness_b, shape_c, peak_d, curvature_e, out):
+    """:func:`magic_formula` at every slip of ``slips`` into ``out`` (same shape, 1-D)."""
+    for index in range(slips.shape[0]):
+        out[index] = magic_formula(slips[index], stiffness_b, shape_c, peak_d, curvature_e)
+
+
 @dataclass(frozen=True)
 class TyreCurve:
     """One Magic Formula curve, force per unit load against slip.
@@ -111,9 +118,11 @@ class TyreCurve:
         """Force per unit load at ``slip`` (float or array)."""
         import numpy as np
 
-        bs = self.B * np.asarray(slip, dtype=float)
-        value = self.D * np.sin(self.C * np.arctan(bs - self.E * (bs - np.arctan(bs))))
-        return value if value.ndim else float(value)
+        slips = np.asarray(slip, dtype=float)
+        flat = np.ascontiguousarray(slips.reshape(-1))
+        out = np.empty_like(flat)
+        magic_formula_array(flat, self.B, self.C, self.D, self.E, out)  # the one copy of eq 15
+        return out.reshape(slips.shape) if slips.ndim else float(out[0])
 
     @property
     def slope_at_zero(self) -> float:

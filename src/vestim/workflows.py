@@ -17,6 +17,13 @@ from vestim.simulation import PAPER_STEP, run_scenario
 RUNS_DIR = Path("runs")
 
 
+def _vehicle_and_gains(scenario, vehicle_path):
+    """The truth's vehicle file and the observer gains: the file's [observer] if it has one, else the scenario's."""
+    vehicle_file = default_vehicle_file() if vehicle_path is None else load_vehicle_file(vehicle_path)
+    gains = vehicle_file.gains if vehicle_path is not None and vehicle_file.gains is not None else scenario.gains
+    return vehicle_file, gains
+
+
 def run_and_write(
     scenario_name: str,
     out_dir: Path | None = None,
@@ -46,8 +53,7 @@ def run_and_write(
 
     started = time.perf_counter()
     scenario = get_scenario(scenario_name)
-    vehicle_file = default_vehicle_file() if vehicle_path is None else load_vehicle_file(vehicle_path)
-    gains = vehicle_file.gains if vehicle_path is not None and vehicle_file.gains is not None else scenario.gains
+    vehicle_file, gains = _vehicle_and_gains(scenario, vehicle_path)
     sensors = None if sensors_spec is None else load_sensors(sensors_spec)
     dt = PAPER_STEP if dt is None else dt
     out_dir = RUNS_DIR / scenario.name if out_dir is None else Path(out_dir)
@@ -233,8 +239,7 @@ def compare_and_write(
     initial = "log" if initial_text in (None, "log") else ("scenario" if initial_text == "scenario" else parse_initial(initial_text))
     if source in SCENARIOS:
         scenario = SCENARIOS[source]
-        vehicle_file = default_vehicle_file() if vehicle_path is None else load_vehicle_file(vehicle_path)
-        gains = vehicle_file.gains if vehicle_path is not None and vehicle_file.gains is not None else scenario.gains
+        vehicle_file, gains = _vehicle_and_gains(scenario, vehicle_path)
         data = scenario_data(scenario, vehicle_file.vehicle, gains, sensors, dt=dt, initial=initial)
         name = scenario.name + ("" if sensors is None else f"-{sensors.name}")
     else:
@@ -275,8 +280,7 @@ def sweep_and_write(
 
     scenario = get_scenario(scenario_name)
     spread = None if spread_path is None else load_spread(spread_path)
-    vehicle_file = default_vehicle_file() if vehicle_path is None else load_vehicle_file(vehicle_path)
-    gains = vehicle_file.gains if vehicle_path is not None and vehicle_file.gains is not None else scenario.gains
+    vehicle_file, gains = _vehicle_and_gains(scenario, vehicle_path)
     out_dir = RUNS_DIR / f"sweep-{scenario.name}" if out_dir is None else Path(out_dir)
     result = run_sweep(
         scenario.name, runs, out_dir, vehicle_file.vehicle, gains, spread, seed, workers, scheduler, resume,
@@ -308,8 +312,7 @@ def replay_and_write(scenario_name: str, seed: int, spread_path: Path | None, ou
 
     scenario = get_scenario(scenario_name)
     spread = default_spread() if spread_path is None else load_spread(spread_path)
-    vehicle_file = default_vehicle_file() if vehicle_path is None else load_vehicle_file(vehicle_path)
-    gains = vehicle_file.gains if vehicle_path is not None and vehicle_file.gains is not None else scenario.gains
+    vehicle_file, gains = _vehicle_and_gains(scenario, vehicle_path)
     dt = SWEEP_STEP if dt is None else dt
     setup = setup_run(scenario, vehicle_file.vehicle, spread, seed)
     columns = simulate_run(scenario, vehicle_file.vehicle, gains, setup, dt, observer)
