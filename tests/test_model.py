@@ -13,6 +13,7 @@ from vestim.model import (
     OMEGA,
     STATE_SIZE,
     UNIT_SIZE,
+    brake_torque,
     kernel_parameters,
     normal_load,
     plant_derivative,
@@ -95,7 +96,8 @@ def test_algebraic_loop_is_solved_exactly(params):
     unit = np.empty((4, UNIT_SIZE))
     torque = np.array([300.0, 300.0, -200.0, -200.0])
     mu = np.array([1.0, 0.5, 1.0, 0.5])
-    ax, ay = plant_derivative(params.vehicle, params.tyre, state, 0.04, torque, mu, unit, out)
+    brake = np.array([0.0, 100.0, 0.0, 50.0])
+    ax, ay = plant_derivative(params.vehicle, params.tyre, state, 0.04, torque, brake, mu, unit, out)
     mass = params.vehicle[model.MASS]
     guess_x, guess_y = 0.0, 0.0
     for _ in range(200):
@@ -119,18 +121,22 @@ states = st.tuples(
 
 
 @settings(max_examples=150, deadline=None, derandomize=True)
-@given(states, st.floats(-0.6, 0.6), st.lists(st.floats(-2000, 2000), min_size=4, max_size=4), st.lists(st.floats(0.1, 1.2), min_size=4, max_size=4))
-def test_compiled_kernels_equal_py_func(state, steer, torque, mu):
+@given(
+    states, st.floats(-0.6, 0.6), st.lists(st.floats(-2000, 2000), min_size=4, max_size=4),
+    st.lists(st.floats(0, 3000), min_size=4, max_size=4), st.lists(st.floats(0.1, 1.2), min_size=4, max_size=4),
+)  # fmt: skip
+def test_compiled_kernels_equal_py_func(state, steer, torque, brake, mu):
     from vestim.params import default_vehicle
 
     p = kernel_parameters(default_vehicle())
     state = np.array(state)
     torque = np.array(torque)
+    brake = np.array(brake)
     mu = np.array(mu)
     out_compiled, out_python = np.empty(STATE_SIZE), np.empty(STATE_SIZE)
     unit_compiled, unit_python = np.empty((4, UNIT_SIZE)), np.empty((4, UNIT_SIZE))
-    accel_compiled = plant_derivative(p.vehicle, p.tyre, state, steer, torque, mu, unit_compiled, out_compiled)
-    accel_python = plant_derivative.py_func(p.vehicle, p.tyre, state, steer, torque, mu, unit_python, out_python)
+    accel_compiled = plant_derivative(p.vehicle, p.tyre, state, steer, torque, brake, mu, unit_compiled, out_compiled)
+    accel_python = plant_derivative.py_func(p.vehicle, p.tyre, state, steer, torque, brake, mu, unit_python, out_python)
     assert np.allclose(accel_compiled, accel_python, rtol=1e-12, atol=1e-9)
     assert np.allclose(out_compiled, out_python, rtol=1e-12, atol=1e-9)
     unit_forces.py_func(p.vehicle, p.tyre, state[0], state[1], state[2], state[OMEGA:], steer, mu, unit_python)
@@ -143,3 +149,13 @@ def test_compiled_kernels_equal_py_func(state, steer, torque, mu):
 
 def test_low_speed_floor_is_documented_constant(params):
     assert params.vehicle[model.LOW_SPEED_FLOOR] == LOW_SPEED > 0
+
+
+def test_a_brake_opposes_the_rotation_and_holds_a_stopped_wheel():
+    assert brake_torque(800.0, 50.0) == -800.0
+    assert brake_torque(800.0, -50.0) == 800.0
+    assert brake_torque(800.0, 0.0) == 0.0
+    # below the hold speed it fades linearly: a stopped wheel is held, never turned backwards
+    small = 0.25 * model.BRAKE_HOLD_SPEED
+    assert brake_torque(800.0, small) == pytest.approx(-800.0 * 0.25)
+    assert brake_torque(800.0, -small) == -brake_torque(800.0, small)

@@ -39,6 +39,9 @@ from vestim.tyre import magic_formula
 WHEELS = ("fl", "fr", "rl", "rr")
 #: Speed floor of the slip denominators [m/s] (documented low-speed treatment).
 LOW_SPEED = 0.5
+#: Wheel spin rate below which a brake's torque fades linearly to zero [rad/s]
+#: (a regularised dry friction: the brake holds a stopped wheel, never turns it backwards).
+BRAKE_HOLD_SPEED = 0.5
 
 # --- layout of the flat vehicle array (kernel form of vestim.params.Vehicle) ---
 MASS = 0  # kg
@@ -249,7 +252,17 @@ def consistent_accelerations(vehicle, unit):
 
 
 @njit(cache=True)
-def plant_derivative(vehicle, tyre, state, steer, torque, mu, unit, out):
+def brake_torque(brake, omega):
+    """Torque [N m] of a brake applying ``brake`` >= 0 [N m] to a wheel spinning at ``omega`` [rad/s].
+
+    Opposes the rotation: ``-brake sign(omega)`` above :data:`BRAKE_HOLD_SPEED`, linear in
+    ``omega`` below it, so a brake stops a wheel and holds it rather than reversing it.
+    """
+    return -brake * omega / max(abs(omega), BRAKE_HOLD_SPEED)
+
+
+@njit(cache=True)
+def plant_derivative(vehicle, tyre, state, steer, torque, brake, mu, unit, out):
     """Time derivative of the plant state (eqs 1-3, 35, corrected), into ``out``.
 
     Parameters
@@ -259,8 +272,10 @@ def plant_derivative(vehicle, tyre, state, steer, torque, mu, unit, out):
         ``vx, vy, yaw_rate, omega_fl, omega_fr, omega_rl, omega_rr``.
     steer : float
         Front road-wheel angle [rad].
-    torque, mu : float64[4]
-        Drive (> 0) / brake (< 0) torque per wheel [N m]; road friction per wheel [-].
+    torque, brake, mu : float64[4]
+        Per wheel: drive torque [N m] (> 0 forwards, < 0 backwards, whatever the wheel's
+        rotation: a drivetrain); brake torque [N m] (>= 0, opposes the rotation,
+        :func:`brake_torque`); road friction [-].
     unit : float64[4, UNIT_SIZE]
         Scratch space.
     out : float64[STATE_SIZE]
@@ -284,6 +299,7 @@ def plant_derivative(vehicle, tyre, state, steer, torque, mu, unit, out):
     out[YAW_RATE] = moment_z / vehicle[YAW_INERTIA]  # eq 3, erratum 3
     for wheel in range(4):
         traction = normal_load(vehicle, wheel, ax_loads, ay_loads) * unit[wheel, UNIT_TYRE_LONG]
+        wheel_torque = torque[wheel] + brake_torque(brake[wheel], state[OMEGA + wheel])
         # eq 35, erratum 4: I_w domega/dt = T - R_w F_t
-        out[OMEGA + wheel] = (torque[wheel] - vehicle[WHEEL_RADIUS] * traction) / vehicle[WHEEL_INERTIA]
+        out[OMEGA + wheel] = (wheel_torque - vehicle[WHEEL_RADIUS] * traction) / vehicle[WHEEL_INERTIA]
     return ax, ay

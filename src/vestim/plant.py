@@ -1,8 +1,8 @@
 """Truth plant: scenario inputs and the fixed-step RK4 integrator, compiled.
 
 The plant state is ``vx, vy, yaw_rate, omega_fl..rr`` (layout in :mod:`vestim.model`),
-its derivative is :func:`vestim.model.plant_derivative`.  Inputs (steer, wheel torques,
-road friction per wheel) come from a table sampled on a uniform time grid and are
+its derivative is :func:`vestim.model.plant_derivative`.  Inputs (steer, drive torques,
+road friction and brake torques per wheel) come from a table sampled on a uniform time grid and are
 interpolated linearly.
 """
 
@@ -16,7 +16,8 @@ from vestim.model import STATE_SIZE, plant_derivative
 IN_STEER = 0  # rad, front road-wheel angle
 IN_TORQUE = 1  # 4 entries: wheel torque fl, fr, rl, rr [N m], > 0 drives
 IN_MU = 5  # 4 entries: road friction under fl, fr, rl, rr [-]
-INPUT_SIZE = 9
+IN_BRAKE = 9  # 4 entries: brake torque fl, fr, rl, rr [N m], >= 0, opposes the wheel's rotation
+INPUT_SIZE = 13
 
 # rows of the RK4 work array
 _K2, _K3, _K4, _STAGE = 0, 1, 2, 3
@@ -45,7 +46,8 @@ def plant_rates(vehicle, tyre, table, table_dt, t, state, inputs, unit, out):
     """Inputs at ``t`` into ``inputs`` and the plant derivative into ``out``; returns ``(ax, ay)``."""
     interpolate_inputs(table, table_dt, t, inputs)
     return plant_derivative(
-        vehicle, tyre, state, inputs[IN_STEER], inputs[IN_TORQUE : IN_TORQUE + 4], inputs[IN_MU : IN_MU + 4], unit, out
+        vehicle, tyre, state, inputs[IN_STEER], inputs[IN_TORQUE : IN_TORQUE + 4], inputs[IN_BRAKE : IN_BRAKE + 4],
+        inputs[IN_MU : IN_MU + 4], unit, out,
     )
 
 
@@ -76,4 +78,4 @@ def rk4_step(vehicle, tyre, table, table_dt, t, dt, state, k1, work, inputs, uni
         state[i] += sixth * (k1[i] + 2.0 * k2[i] + 2.0 * k3[i] + k4[i])
 
 
-__all__ = ["IN_MU", "IN_STEER", "IN_TORQUE", "INPUT_SIZE", "WORK_ROWS", "interpolate_inputs", "plant_rates", "rk4_step"]
+__all__ = ["IN_BRAKE", "IN_MU", "IN_STEER", "IN_TORQUE", "INPUT_SIZE", "WORK_ROWS", "interpolate_inputs", "plant_rates", "rk4_step"]

@@ -20,10 +20,10 @@ from numba import njit
 
 from vestim.errors import InputError
 from vestim.estimators.base import E_VX, E_VY, E_YAW_RATE, M_AX, M_AY, M_MU, M_OMEGA, M_STEER, M_YAW_RATE, MEASUREMENT_SIZE
-from vestim.estimators.smo import gains_array, smo_step
+from vestim.estimators.smo import gains_array, guarded_smo_step
 from vestim.model import OMEGA, STATE_SIZE, UNIT_SIZE, VX, VY, YAW_RATE, kernel_parameters
 from vestim.params import ObserverGains, Vehicle, default_vehicle
-from vestim.plant import IN_MU, IN_STEER, IN_TORQUE, INPUT_SIZE, WORK_ROWS, plant_rates, rk4_step
+from vestim.plant import IN_BRAKE, IN_MU, IN_STEER, IN_TORQUE, INPUT_SIZE, WORK_ROWS, plant_rates, rk4_step
 from vestim.scenarios import INPUT_TABLE_STEP, Scenario
 
 #: The paper's integration step [s] (section 4.2).
@@ -38,6 +38,7 @@ COLUMNS = (
     "t", "steer",
     "torque_fl", "torque_fr", "torque_rl", "torque_rr",
     "mu_fl", "mu_fr", "mu_rl", "mu_rr",
+    "brake_fl", "brake_fr", "brake_rl", "brake_rr",
     "ax", "ay", "yaw_rate",
     "omega_fl", "omega_fr", "omega_rl", "omega_rr",
     "vx", "vy", "vx_hat", "vy_hat", "yaw_rate_hat",
@@ -46,6 +47,7 @@ _C = {name: index for index, name in enumerate(COLUMNS)}
 C_T, C_STEER, C_TORQUE, C_MU, C_AX, C_AY, C_YAW_RATE = (
     _C["t"], _C["steer"], _C["torque_fl"], _C["mu_fl"], _C["ax"], _C["ay"], _C["yaw_rate"]
 )  # fmt: skip
+C_BRAKE = _C["brake_fl"]
 C_OMEGA, C_VX, C_VY, C_VX_HAT, C_VY_HAT, C_YAW_RATE_HAT = (
     _C["omega_fl"], _C["vx"], _C["vy"], _C["vx_hat"], _C["vy_hat"], _C["yaw_rate_hat"]
 )  # fmt: skip
@@ -82,6 +84,7 @@ def _simulate_chunk(
             for wheel in range(4):
                 row[C_TORQUE + wheel] = inputs[IN_TORQUE + wheel]
                 row[C_MU + wheel] = inputs[IN_MU + wheel]
+                row[C_BRAKE + wheel] = inputs[IN_BRAKE + wheel]
                 row[C_OMEGA + wheel] = state[OMEGA + wheel]
             row[C_AX] = ax
             row[C_AY] = ay
@@ -100,7 +103,7 @@ def _simulate_chunk(
                 measurement[M_OMEGA + wheel] = state[OMEGA + wheel]
                 measurement[M_MU + wheel] = observer_friction * inputs[IN_MU + wheel]
             measurement[M_STEER] = inputs[IN_STEER]
-            smo_step(observer_vehicle, observer_tyre, gains, estimate, measurement, observer_dt, observer_unit)
+            guarded_smo_step(observer_vehicle, observer_tyre, gains, estimate, measurement, observer_dt, observer_unit)
         rk4_step(truth_vehicle, truth_tyre, table, table_dt, t, dt, state, k1, work, stage_inputs, unit)
     return record_index
 
