@@ -5,6 +5,8 @@ The default run tries a few hundred inputs per reader; `pytest -m fuzz` tries 10
 with exit code 2; any other exception would be a traceback.
 """
 
+from pathlib import Path
+
 import pytest
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
@@ -12,8 +14,11 @@ from hypothesis import strategies as st
 from vestim.errors import VestimError
 from vestim.logs import REQUIRED, load_column_map, read_log
 from vestim.params import default_vehicle, default_vehicle_text, load_vehicle_file
+from vestim.scenarios import load_scenario_file
+from vestim.sensors import load_sensors
 
-FUZZ_EXAMPLES = 3000  # per reader with -m fuzz (4 readers: 12,000 inputs)
+ROOT = Path(__file__).resolve().parents[1]
+FUZZ_EXAMPLES = 3000  # per reader with -m fuzz (7 readers: about 20,000 inputs)
 QUICK_EXAMPLES = 150
 
 GOOD_CSV = ",".join(REQUIRED) + "\n" + "\n".join(
@@ -41,7 +46,7 @@ def _mangle(data: bytes, cuts, inserts) -> bytes:
 
 mangled_text = st.tuples(
     st.lists(st.integers(0, 10_000), max_size=4),
-    st.lists(st.sampled_from([b",", b"\n", b"nan", b"1e309", b"-", b"\xff\xfe", b'"', b"abc", b"\x00", b"\xc3\xa9", b"omega_fl", b""]), max_size=4),
+    st.lists(st.sampled_from([b",", b"\n", b"nan", b"1e309", b"-", b"\xff\xfe", b'"', b"abc", b"\x00", b"\xc3\xa9", b"omega_fl", b"[", b"]", b"=", b"-1e300", b""]), max_size=4),
     st.integers(0, 5000),
 )
 
@@ -74,6 +79,42 @@ def _map_case(tmp_path_factory, case):
     _accepts(lambda: load_column_map(path))
 
 
+SCENARIO_TEXT = (ROOT / "examples" / "scenarios" / "split_brake_turn.toml").read_bytes()
+SENSOR_TEXT = b"""seed = 7
+[noise]
+ax = 0.1
+omega_fl = 0.1
+[bias]
+ay = 0.05
+[quantization]
+steer = 0.001
+[delay]
+yaw_rate = 0.02
+[[dropout]]
+start = 5.0
+end = 5.2
+channels = ["ax", "ay"]
+[stuck]
+omega_rl = 3.0
+[dead]
+omega_fl = 6.0
+"""
+
+
+def _scenario_case(tmp_path_factory, case):
+    cuts, inserts, truncate = case
+    path = tmp_path_factory.mktemp("scenario") / "drive.toml"
+    path.write_bytes(_mangle(SCENARIO_TEXT, cuts, inserts)[: max(truncate, 0) or None])
+    _accepts(lambda: load_scenario_file(path).input_table())
+
+
+def _sensor_case(tmp_path_factory, case):
+    cuts, inserts, truncate = case
+    path = tmp_path_factory.mktemp("sensors") / "sensors.toml"
+    path.write_bytes(_mangle(SENSOR_TEXT, cuts, inserts)[: max(truncate, 0) or None])
+    _accepts(lambda: load_sensors(path))
+
+
 def _bytes_case(tmp_path_factory, data, suffix):
     path = tmp_path_factory.mktemp("bytes") / f"log{suffix}"
     path.write_bytes(data)
@@ -101,6 +142,8 @@ def test_fuzz_readers(tmp_path_factory, examples, capsys):
     given(mangled_text)(_fuzz(examples)(lambda case: _csv_case(tmp_path_factory, case)))()
     given(mangled_text)(_fuzz(examples)(lambda case: _vehicle_case(tmp_path_factory, case)))()
     given(mangled_text)(_fuzz(examples)(lambda case: _map_case(tmp_path_factory, case)))()
+    given(mangled_text)(_fuzz(examples)(lambda case: _scenario_case(tmp_path_factory, case)))()
+    given(mangled_text)(_fuzz(examples)(lambda case: _sensor_case(tmp_path_factory, case)))()
     given(st.binary(max_size=400), st.sampled_from([".csv", ".parquet", ".mf4", ".txt"]))(_fuzz(examples)(lambda data, suffix: _bytes_case(tmp_path_factory, data, suffix)))()
     given(st.lists(numbers, min_size=1, max_size=4))(_fuzz(examples)(lambda values: _values_case(tmp_path_factory, values)))()
     tried = TRIED["inputs"]

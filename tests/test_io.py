@@ -56,3 +56,52 @@ def test_killing_vestim_run_never_leaves_a_partial_file(tmp_path):
         process.wait()
         _complete(out)
     assert kills >= 4  # most attempts really killed it mid-run
+
+
+def _estimate_complete(path, rows):
+    """The estimate file, if it exists, has every row and the status column."""
+    if path.exists():
+        table = pd.read_csv(path)
+        assert len(table) == rows and list(table.columns)[-1] == "status", path
+
+
+def test_killing_vestim_estimate_never_leaves_a_partial_file(tmp_path, vehicle):
+    import numpy as np
+
+    from vestim.params import default_vehicle_text
+
+    rows = 400_000  # 400 s at 1 kHz: writing the CSV takes a noticeable part of the run
+    t = np.arange(rows) * 1e-3
+    speed = 20.0 + np.sin(0.05 * t)
+    frame = pd.DataFrame(
+        {"t": t, "ax": 0.05 * np.cos(0.05 * t), "ay": 0.0, "yaw_rate": 0.0, "steer": 0.0, "vx": speed, "vy": 0.0,
+         **{f"omega_{w}": speed / vehicle.wheel_radius for w in ("fl", "fr", "rl", "rr")}}
+    )  # fmt: skip
+    log = tmp_path / "drive.parquet"
+    frame.to_parquet(log)
+    car = tmp_path / "car.toml"
+    car.write_text(default_vehicle_text())
+    out = tmp_path / "estimate.csv"
+    command = [sys.executable, "-m", "vestim", "estimate", str(log), "--vehicle", str(car), "--out", str(out), "--metrics", str(tmp_path / "m.json")]
+    started = time.perf_counter()
+    result = subprocess.run(command, capture_output=True, text=True)
+    assert result.returncode == 0, result.stderr
+    duration = time.perf_counter() - started
+    _estimate_complete(out, rows)
+    kills = 0
+    for fraction in (0.4, 0.55, 0.7, 0.8, 0.88, 0.94):
+        process = subprocess.Popen(command, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+        time.sleep(fraction * duration)
+        if process.poll() is None:
+            process.send_signal(signal.SIGKILL)
+            kills += 1
+        process.wait()
+        _estimate_complete(out, rows)
+        json.loads((tmp_path / "m.json").read_text())
+    out.unlink()  # a first run killed before its first write leaves nothing
+    process = subprocess.Popen(command, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+    time.sleep(0.5 * duration)
+    process.send_signal(signal.SIGKILL)
+    process.wait()
+    _estimate_complete(out, rows)
+    assert kills >= 3

@@ -48,7 +48,7 @@ def test_streaming_equals_batch(paper_at_1khz, vehicle):
         assert estimate.t == times[k]
         assert (estimate.vx, estimate.vy, estimate.yaw_rate) == (batch.vx[k], batch.vy[k], batch.yaw_rate[k])
     frame = batch.to_pandas()
-    assert list(frame.columns) == ["t", "vx_hat", "vy_hat", "yaw_rate_hat", "beta_hat"]
+    assert list(frame.columns) == ["t", "vx_hat", "vy_hat", "yaw_rate_hat", "beta_hat", "status"]
     assert np.allclose(frame["beta_hat"], np.arctan2(batch.vy, batch.vx))
 
 

@@ -83,8 +83,9 @@ def vehicle_command():
 def run_command(scenario, out_dir, vehicle_path, dt, observer_rate, no_plots, observer, sensors_spec, seed, spread_path):
     """Simulate SCENARIO with the truth plant and the sliding mode observer.
 
-    Writes timeseries.csv (1 ms rows), metrics.json (errors for t >= 2 s) and the
-    paper-style figures into the output folder.
+    SCENARIO is a name from `vestim scenarios` or a scenario file (*.toml, format in
+    docs/scenarios.md).  Writes timeseries.csv (1 ms rows), metrics.json (errors for
+    t >= 2 s) and the paper-style figures into the output folder.
 
     \b
     Examples:
@@ -94,6 +95,8 @@ def run_command(scenario, out_dir, vehicle_path, dt, observer_rate, no_plots, ob
       vestim run paper --observer ukf --dt 1e-4
       vestim run paper --sensors esp --dt 1e-4                  # ESP-level noise on the 1 kHz sensors
       vestim run paper-mu --spread spread.toml --seed 1234567   # replay a sweep run
+      vestim run locked-wheel --dt 1e-4                          # an edge scenario
+      vestim run examples/scenarios/split_brake_turn.toml        # a scenario file
     """
     from vestim.workflows import replay_and_write, run_and_write
 
@@ -305,6 +308,35 @@ def stability_command(vehicle_path, gains_text, envelope_path, json_path, plot_p
     from vestim.workflows import stability_and_write
 
     click.echo(stability_and_write(vehicle_path, gains_text, envelope_path, json_path, plot_path, trials))
+
+
+@cli.command("reliability")
+@click.option("--out", "out_dir", type=click.Path(file_okay=False, path_type=Path), default=None, help="Output folder [default: runs/reliability].")
+@click.option("--case", "names", multiple=True, metavar="NAME", help="Run only this case (repeatable) [default: all].")
+@click.option("--vehicle", "vehicle_path", type=click.Path(path_type=Path), default=None, help="Vehicle file (TOML) [default: the default vehicle].")
+@click.option("--dt", type=float, default=None, help="Plant step [s] [default: 1e-4]; sensors are sampled at 1 kHz.")
+def reliability_command(out_dir, names, vehicle_path, dt):
+    """Every estimator through sensor faults and edge-of-envelope driving.
+
+    Faults (bias, quantisation, delay, dropout, stuck and dead wheel sensors) act on the
+    paper scenario in [7, 9] s; the edge scenarios (standstill, reverse, locked wheel,
+    wheel spin, low-speed steering) each have their own window.  ESP-like noise on every
+    case.  Writes reliability.csv and reliability.md: errors during and after the window
+    and the recovery time (both errors back within 0.5 m/s for good).
+
+    \b
+    Examples:
+      vestim reliability
+      vestim reliability --case locked-wheel --case dropout --out runs/rel
+    """
+    from rich.progress import BarColumn, MofNCompleteColumn, Progress, TextColumn
+
+    from vestim.workflows import reliability_and_write
+
+    with Progress(TextColumn("reliability"), BarColumn(), MofNCompleteColumn(), transient=True, console=_stderr_console()) as bar:
+        task = bar.add_task("cases", total=None)
+        summary = reliability_and_write(out_dir, names or None, vehicle_path, dt, progress=lambda done, total: bar.update(task, completed=done, total=total))
+    click.echo(summary)
 
 
 def _stderr_console():

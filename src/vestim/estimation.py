@@ -2,7 +2,8 @@
 
 Missing samples (NaN or empty cells) inside a log are not fatal: the observer holds the
 last valid value of that signal (the first valid one before it appears) and the output
-``status`` says which signals were held.  A log is refused only when more than
+``status`` says which signals were held; it also says what the estimator's guard did
+(``skipped``, ``reset``, ``clamped``, ``covariance-reset``: :mod:`vestim.estimators.guard`).  A log is refused only when more than
 ``max_missing`` of its samples (default 20%) lack a measurement.
 """
 
@@ -30,6 +31,7 @@ from vestim.estimators.base import (
     check_initial,
     initial_from_measurement,
 )
+from vestim.estimators.guard import status_labels
 from vestim.estimators.smo import _smo_batch, gains_array
 from vestim.logs import MAX_MISSING, Log, check_consistency
 from vestim.model import WHEELS, kernel_parameters
@@ -101,6 +103,18 @@ def held_signals(log: Log, vehicle: Vehicle, max_missing: float = MAX_MISSING):
             codes[row] = labels.setdefault(label, len(labels))
     status = pd.Categorical.from_codes(codes, categories=list(labels))
     return signals, status
+
+
+def combined_status(held, guarded):
+    """Per-sample status from the held signals (``held:...``) and the estimator's guard, joined by ``+``."""
+    if not np.any(np.asarray(guarded) != "ok"):
+        return held
+    if not np.any(np.asarray(held) != "ok"):
+        return guarded
+    labels = [
+        h if g == "ok" else g if h == "ok" else f"{h}+{g}" for h, g in zip(np.asarray(held, dtype=object), np.asarray(guarded, dtype=object))
+    ]
+    return pd.Categorical(labels)
 
 
 def measurement_rows(signals: dict, vehicle: Vehicle, start: int, stop: int, out: np.ndarray | None = None) -> np.ndarray:
@@ -188,7 +202,10 @@ def estimate(
     signals, status = held_signals(log, vehicle, max_missing)
     if observer != "smo":
         filtered = ESTIMATORS[observer](vehicle, log.columns["t"], measurement_rows(signals, vehicle, 0, len(log)), initial=initial)
-        result = EstimateResult(estimator=observer, t=filtered.t, vx=filtered.vx, vy=filtered.vy, yaw_rate=filtered.yaw_rate, status=status)
+        result = EstimateResult(
+            estimator=observer, t=filtered.t, vx=filtered.vx, vy=filtered.vy, yaw_rate=filtered.yaw_rate,
+            status=combined_status(status, filtered.status),
+        )  # fmt: skip
         return LogEstimate(result=result, metrics=reference_metrics(log, result))
     times = np.ascontiguousarray(log.columns["t"], dtype=float)
     first = measurement_rows(signals, vehicle, 0, 1)[0]
@@ -196,11 +213,15 @@ def estimate(
     params = kernel_parameters(vehicle)
     gains_flat = gains_array(DEFAULT_GAINS if gains is None else gains)
     out = np.empty((times.size, ESTIMATE_SIZE))
+    flags = np.zeros(times.size, dtype=np.uint8)
     buffer = np.empty((min(CHUNK_SAMPLES, times.size), MEASUREMENT_SIZE))
     for start in range(0, times.size, CHUNK_SAMPLES):  # bounded memory for logs of any length
         stop = min(start + CHUNK_SAMPLES, times.size)
         rows = measurement_rows(signals, vehicle, start, stop, buffer)
         next_time = times[stop] if stop < times.size else np.nan
-        _smo_batch(params.vehicle, params.tyre, gains_flat, times[start:stop], rows, state, out[start:stop], next_time)
-    result = EstimateResult(estimator="smo", t=times, vx=out[:, E_VX], vy=out[:, E_VY], yaw_rate=out[:, E_YAW_RATE], status=status)
+        _smo_batch(params.vehicle, params.tyre, gains_flat, times[start:stop], rows, state, out[start:stop], flags[start:stop], next_time)
+    result = EstimateResult(
+        estimator="smo", t=times, vx=out[:, E_VX], vy=out[:, E_VY], yaw_rate=out[:, E_YAW_RATE],
+        status=combined_status(status, status_labels(flags)),
+    )  # fmt: skip
     return LogEstimate(result=result, metrics=reference_metrics(log, result))

@@ -206,7 +206,7 @@ def estimate_and_write(
     elapsed = time.perf_counter() - started
     write_table(out_path, outcome.result.to_arrow())
     held = int(np.count_nonzero(outcome.result.status != "ok"))
-    lines = [f"{log_path}: {len(log)} samples estimated in {elapsed:.2f} s ({1e9 * elapsed / len(log):.0f} ns/sample); {held} held samples; estimate in {out_path}"]
+    lines = [f"{log_path}: {len(log)} samples estimated in {elapsed:.2f} s ({1e9 * elapsed / len(log):.0f} ns/sample); {held} samples held or flagged (status column); estimate in {out_path}"]
     if outcome.metrics is not None:
         rmse, worst = outcome.metrics["rmse"], outcome.metrics["max_abs_error"]
         units = {"vx": "m/s", "vy": "m/s", "beta": "rad"}
@@ -237,8 +237,8 @@ def compare_and_write(
 
     sensors = None if sensors_spec is None else load_sensors(sensors_spec)
     initial = "log" if initial_text in (None, "log") else ("scenario" if initial_text == "scenario" else parse_initial(initial_text))
-    if source in SCENARIOS:
-        scenario = SCENARIOS[source]
+    if source in SCENARIOS or source.endswith(".toml"):
+        scenario = get_scenario(source)
         vehicle_file, gains = _vehicle_and_gains(scenario, vehicle_path)
         data = scenario_data(scenario, vehicle_file.vehicle, gains, sensors, dt=dt, initial=initial)
         name = scenario.name + ("" if sensors is None else f"-{sensors.name}")
@@ -369,3 +369,19 @@ def validate_and_write(log_path: Path, vehicle_path: Path, split: float, out_dir
         f"linear_kf noise chosen on the fit part: process {linear.process}, ay {linear.measurement[1]}\n"
         f"{result.to_markdown()}{time.perf_counter() - started:.1f} s; files in {out_dir}"
     )
+
+
+def reliability_and_write(out_dir: Path | None = None, names=None, vehicle_path: Path | None = None, dt: float | None = None, progress=None) -> str:
+    """Run the fault and edge-scenario study; write reliability.csv and reliability.md; return the table."""
+    import pandas as pd
+
+    from vestim.reliability import STUDY_STEP, TABLE_COLUMNS, run_study, to_markdown
+
+    vehicle = None if vehicle_path is None else load_vehicle_file(vehicle_path).vehicle
+    rows = run_study(names, vehicle, STUDY_STEP if dt is None else dt, progress)
+    out_dir = RUNS_DIR / "reliability" if out_dir is None else Path(out_dir)
+    table = to_markdown(rows)
+    write_table(out_dir / "reliability.csv", pd.DataFrame(rows, columns=list(TABLE_COLUMNS)))
+    write_text(out_dir / "reliability.md", table)
+    return f"{table}files in {out_dir}"
+

@@ -73,6 +73,7 @@ class StateEstimate:
     vx: float  # m/s
     vy: float  # m/s
     yaw_rate: float  # rad/s
+    status: str = "ok"  # or what the estimator's guard did with this sample (vestim.estimators.guard)
 
     @property
     def sideslip(self) -> float:
@@ -89,13 +90,21 @@ def batch_inputs(vehicle, times, measurements, initial):
     """Validated batch inputs: ``(times, measurements, initial state, output array)``.
 
     ``times`` (n,) and ``measurements`` (n, MEASUREMENT_SIZE) as contiguous floats; the initial
-    state from ``initial`` or, if None, from the first sample (:func:`initial_from_measurement`).
+    state from ``initial`` or, if None, from the first sample without a NaN or inf
+    (:func:`initial_from_measurement`; zeros if there is none).
     """
     times = np.ascontiguousarray(times, dtype=float)
     measurements = np.ascontiguousarray(measurements, dtype=float)
     if measurements.ndim != 2 or measurements.shape != (times.shape[0], MEASUREMENT_SIZE):
         raise ValueError(f"measurements must have shape ({times.shape[0]}, {MEASUREMENT_SIZE}), got {measurements.shape}")
-    start = initial_from_measurement(measurements[0], vehicle.wheel_radius) if initial is None else check_initial(initial)
+    if times.ndim != 1 or times.size == 0 or not np.isfinite(times).all() or np.any(np.diff(times) <= 0.0):
+        raise ValueError("times must be a non-empty 1-D array of finite, strictly increasing sample times")
+    if initial is None:
+        finite = np.flatnonzero(np.isfinite(measurements).all(axis=1)) if measurements.shape[0] else np.zeros(0, dtype=int)
+        first = measurements[finite[0]] if finite.size else np.zeros(MEASUREMENT_SIZE)
+        start = initial_from_measurement(first, vehicle.wheel_radius)  # from the first complete sample
+    else:
+        start = check_initial(initial)
     return times, measurements, start, np.empty((times.shape[0], ESTIMATE_SIZE))
 
 
@@ -116,7 +125,7 @@ class EstimateResult:
     vx: np.ndarray  # m/s
     vy: np.ndarray  # m/s
     yaw_rate: np.ndarray  # rad/s
-    status: object = None  # per sample: "ok" or why it is degraded (array or pandas.Categorical; None: not tracked)
+    status: object = None  # per sample: "ok" or why it is degraded (array or pandas.Categorical)
 
     @property
     def sideslip(self) -> np.ndarray:

@@ -18,6 +18,8 @@ the measurements held between samples (zero-order hold).
 
 from __future__ import annotations
 
+import math
+
 import numpy as np
 from numba import njit
 
@@ -40,7 +42,23 @@ from vestim.estimators.base import (
     check_initial,
     initial_from_measurement,
 )
-from vestim.model import MASS, UNIT_SIZE, YAW_INERTIA, kernel_parameters, resultant_forces, unit_forces
+from vestim.estimators.guard import (
+    FLAG_SKIPPED,
+    all_finite,
+    flag_label,
+    guard_estimate,
+    plausible,
+    status_labels,
+)
+from vestim.model import (
+    MASS,
+    UNIT_SIZE,
+    WHEEL_RADIUS,
+    YAW_INERTIA,
+    kernel_parameters,
+    resultant_forces,
+    unit_forces,
+)
 from vestim.params import DEFAULT_GAINS, ObserverGains, Vehicle
 
 # --- layout of the gains array ---
@@ -116,20 +134,38 @@ def smo_step(vehicle, tyre, gains, estimate, measurement, dt, unit):
 
 
 @njit(cache=True)
-def _smo_batch(vehicle, tyre, gains, times, measurements, estimate, out, next_time):
+def guarded_smo_step(vehicle, tyre, gains, estimate, measurement, dt, unit):
+    """:func:`smo_step` within the rules of :mod:`vestim.estimators.guard`; returns the status flags.
+
+    A measurement with a NaN or inf is not used (the estimate is held, ``FLAG_SKIPPED``);
+    after the step a non-finite estimate restarts from the measurement and the estimate is
+    clamped to its bounds.
+    """
+    if not plausible(measurement):
+        return FLAG_SKIPPED
+    smo_step(vehicle, tyre, gains, estimate, measurement, dt, unit)
+    return guard_estimate(estimate, measurement, vehicle[WHEEL_RADIUS])
+
+
+@njit(cache=True)
+def _smo_batch(vehicle, tyre, gains, times, measurements, estimate, out, flags, next_time):
     """Estimates at every sample time into ``out`` (n, 3), ``estimate`` advanced in place.
 
     Sample k's step is ``t[k+1] - t[k]``; the last sample's step goes to ``next_time``
     (the first time of the next chunk of a long log), or is not taken if it is NaN.
+    ``flags[k]`` receives what the guard did with sample k (:mod:`vestim.estimators.guard`).
     """
     unit = np.empty((4, UNIT_SIZE))
     count = times.shape[0]
     for k in range(count):
+        flags[k] = 0 if all_finite(estimate) else guard_estimate(estimate, measurements[k], vehicle[WHEEL_RADIUS])
         for i in range(ESTIMATE_SIZE):
             out[k, i] = estimate[i]
         following = times[k + 1] if k + 1 < count else next_time
-        if following == following:  # not NaN
-            smo_step(vehicle, tyre, gains, estimate, measurements[k], following - times[k], unit)
+        if not math.isnan(following):
+            flags[k] |= guarded_smo_step(vehicle, tyre, gains, estimate, measurements[k], following - times[k], unit)
+        elif not plausible(measurements[k]):
+            flags[k] |= FLAG_SKIPPED
 
 
 def run_smo(
@@ -156,12 +192,16 @@ def run_smo(
     Returns
     -------
     EstimateResult
-        The estimate at each sample time, before that sample is used.
+        The estimate at each sample time, before that sample is used; ``status[k]`` says
+        what the guard did with sample k (:mod:`vestim.estimators.guard`).
     """
     times, measurements, start, out = batch_inputs(vehicle, times, measurements, initial)
     params = kernel_parameters(vehicle)
-    _smo_batch(params.vehicle, params.tyre, gains_array(gains), times, measurements, start.copy(), out, np.nan)
-    return EstimateResult(estimator="smo", t=times, vx=out[:, E_VX], vy=out[:, E_VY], yaw_rate=out[:, E_YAW_RATE])
+    flags = np.zeros(times.shape[0], dtype=np.uint8)
+    _smo_batch(params.vehicle, params.tyre, gains_array(gains), times, measurements, start.copy(), out, flags, np.nan)
+    return EstimateResult(
+        estimator="smo", t=times, vx=out[:, E_VX], vy=out[:, E_VY], yaw_rate=out[:, E_YAW_RATE], status=status_labels(flags)
+    )
 
 
 class SlidingModeObserver:
@@ -191,6 +231,7 @@ class SlidingModeObserver:
         self._initial = None if initial is None else check_initial(initial)
         self._estimate = None  # set by the first sample
         self._held = np.empty(MEASUREMENT_SIZE)
+        self._held_finite = True
         self._time = float("nan")
 
     def step(self, sample: Sample) -> StateEstimate:
@@ -200,18 +241,28 @@ class SlidingModeObserver:
         sample's measurements held (zero-order hold), then ``sample`` is held.
         """
         row = sample.to_row()
+        if not math.isfinite(sample.t):
+            raise ValueError(f"sample time must be finite, got {sample.t}")
+        flags = 0
         if self._estimate is None:
-            self._estimate = (
-                initial_from_measurement(row, self.vehicle.wheel_radius) if self._initial is None else self._initial.copy()
-            )
+            if self._initial is not None:
+                self._estimate = self._initial.copy()
+            else:
+                self._estimate = initial_from_measurement(row, self.vehicle.wheel_radius)
+                flags = guard_estimate(self._estimate, row, self.vehicle.wheel_radius)
         else:
             dt = sample.t - self._time
             if not dt > 0.0:
                 raise ValueError(f"sample time {sample.t} s is not after the previous one ({self._time} s)")
             params = self._params
-            smo_step(params.vehicle, params.tyre, self._gains, self._estimate, self._held, dt, self._unit)
+            if self._held_finite:  # else the previous sample is not used: the estimate is held
+                flags = guarded_smo_step(params.vehicle, params.tyre, self._gains, self._estimate, self._held, dt, self._unit)
         self._held[:] = row
+        self._held_finite = plausible(row)
+        if not self._held_finite:
+            flags |= FLAG_SKIPPED
         self._time = sample.t
         return StateEstimate(
-            t=sample.t, vx=float(self._estimate[E_VX]), vy=float(self._estimate[E_VY]), yaw_rate=float(self._estimate[E_YAW_RATE])
+            t=sample.t, vx=float(self._estimate[E_VX]), vy=float(self._estimate[E_VY]), yaw_rate=float(self._estimate[E_YAW_RATE]),
+            status=flag_label(flags),
         )

@@ -2,11 +2,35 @@
 
 from __future__ import annotations
 
-import numpy as np
+import math
 
-from vestim.estimators.base import Sample, StateEstimate, check_initial, initial_from_measurement
-from vestim.model import UNIT_SIZE, kernel_parameters
+import numpy as np
+from numba import njit
+
+from vestim.estimators.base import (
+    Sample,
+    StateEstimate,
+    check_initial,
+    initial_from_measurement,
+)
+from vestim.estimators.guard import (
+    FLAG_RESET,
+    FLAG_SKIPPED,
+    flag_label,
+    guard_estimate,
+    plausible,
+)
+from vestim.model import UNIT_SIZE, WHEEL_RADIUS, kernel_parameters
 from vestim.params import Vehicle
+
+
+@njit(cache=True)
+def guard_kalman(x, P, P0, measurement, vehicle):
+    """The state rules of :mod:`vestim.estimators.guard` after a Kalman cycle; a reset state restarts ``P`` too."""
+    flags = guard_estimate(x, measurement, vehicle[WHEEL_RADIUS])
+    if flags & FLAG_RESET:
+        P[:, :] = P0
+    return flags
 
 
 class KalmanStreaming:
@@ -20,12 +44,14 @@ class KalmanStreaming:
         self._params = kernel_parameters(vehicle)
         self._Q_density = tuning.process_density()
         self._R = tuning.measurement_covariance()
-        self._P = tuning.initial_covariance()
+        self._P0 = tuning.initial_covariance()
+        self._P = self._P0.copy()
         self._unit = np.empty((4, UNIT_SIZE))
         self._initial = None if initial is None else check_initial(initial)
         self._x = None
-        self._previous = None
-        self._time = float("nan")
+        self._previous = None  # the last sample used
+        self._time = float("nan")  # its time
+        self._last_time = float("nan")  # the last sample's time, used or not
 
     @property
     def covariance(self) -> np.ndarray:
@@ -33,20 +59,34 @@ class KalmanStreaming:
         return self._P.copy()
 
     def step(self, sample: Sample) -> StateEstimate:
-        """Predict from the previous sample (its inputs held), update with ``sample``."""
+        """Predict from the previous sample used (its inputs held), update with ``sample``.
+
+        A sample with a NaN or inf is not used (status ``skipped``): the estimate is held
+        and the next good sample predicts over the gap.
+        """
         row = sample.to_row()
-        if self._x is None:
-            self._x = initial_from_measurement(row, self.vehicle.wheel_radius) if self._initial is None else self._initial.copy()
-            dt, previous = 0.0, row
+        if not math.isfinite(sample.t):
+            raise ValueError(f"sample time must be finite, got {sample.t}")
+        if not math.isnan(self._last_time) and not sample.t > self._last_time:
+            raise ValueError(f"sample time {sample.t} s is not after the previous one ({self._last_time} s)")
+        self._last_time = sample.t
+        flags = 0
+        if not plausible(row):
+            flags = FLAG_SKIPPED
+            if self._x is None:  # nothing to hold yet: start from the defaults, with what is finite
+                self._x = self._initial.copy() if self._initial is not None else np.zeros(3)
+                flags |= guard_estimate(self._x, np.nan_to_num(row), self.vehicle.wheel_radius)
         else:
-            dt = sample.t - self._time
-            if not dt > 0.0:
-                raise ValueError(f"sample time {sample.t} s is not after the previous one ({self._time} s)")
-            previous = self._previous
-        self._x = self._cycle(previous, row, dt)
-        self._previous = row
-        self._time = sample.t
-        return StateEstimate(t=sample.t, vx=float(self._x[0]), vy=float(self._x[1]), yaw_rate=float(self._x[2]))
+            if self._previous is None:
+                if self._x is None:
+                    self._x = initial_from_measurement(row, self.vehicle.wheel_radius) if self._initial is None else self._initial.copy()
+                dt, previous = 0.0, row
+            else:
+                dt, previous = sample.t - self._time, self._previous
+            self._x, flags = self._cycle(previous, row, dt)
+            self._previous = row
+            self._time = sample.t
+        return StateEstimate(t=sample.t, vx=float(self._x[0]), vy=float(self._x[1]), yaw_rate=float(self._x[2]), status=flag_label(flags))
 
     def _cycle(self, previous, current, dt):  # pragma: no cover - abstract
         raise NotImplementedError

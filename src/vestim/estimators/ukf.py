@@ -13,9 +13,21 @@ import numpy as np
 from numba import njit
 
 from vestim.estimators.base import ESTIMATE_SIZE, EstimateResult, batch_inputs
-from vestim.estimators.kalman import merwe_sigma_points, merwe_weights, ukf_update, unscented_transform
+from vestim.estimators.guard import (
+    FLAG_COVARIANCE_RESET,
+    FLAG_SKIPPED,
+    is_positive_definite,
+    plausible,
+    status_labels,
+)
+from vestim.estimators.kalman import (
+    merwe_sigma_points,
+    merwe_weights,
+    ukf_update,
+    unscented_transform,
+)
 from vestim.estimators.process import MEASUREMENT_DIM, measure, measured, transition
-from vestim.estimators.streaming import KalmanStreaming
+from vestim.estimators.streaming import KalmanStreaming, guard_kalman
 from vestim.estimators.tuning import DEFAULT_TUNING, KalmanTuning
 from vestim.model import UNIT_SIZE, kernel_parameters
 from vestim.params import Vehicle
@@ -24,7 +36,29 @@ from vestim.params import Vehicle
 @njit(cache=True)
 def ukf_step(vehicle, tyre, Q_density, R, weights, x, P, previous, current, dt, unit):
     """One UKF cycle from the previous sample (inputs ``previous``) to ``current``; returns x, P in place."""
+    x, _ = _ukf_cycle(vehicle, tyre, Q_density, R, weights, x, P, P, previous, current, dt, unit, False)
+    return x
+
+
+@njit(cache=True)
+def guarded_ukf_step(vehicle, tyre, Q_density, R, weights, x, P, P0, previous, current, dt, unit):
+    """:func:`ukf_step` within the rules of :mod:`vestim.estimators.guard`: returns ``(x, flags)``.
+
+    The covariance is checked before each Cholesky factorisation (and restarts from ``P0``
+    if it is not positive definite), the state after the update.
+    """
+    flags = 0
+    if not is_positive_definite(P):
+        P[:, :] = P0
+        flags |= FLAG_COVARIANCE_RESET
+    x, cycle_flags = _ukf_cycle(vehicle, tyre, Q_density, R, weights, x, P, P0, previous, current, dt, unit, True)
+    return x, flags | cycle_flags | guard_kalman(x, P, P0, current, vehicle)
+
+
+@njit(cache=True)
+def _ukf_cycle(vehicle, tyre, Q_density, R, weights, x, P, P0, previous, current, dt, unit, guarded):
     Wm, Wc, lam = weights
+    flags = 0
     count = 2 * ESTIMATE_SIZE + 1
     sigmas = np.empty((count, ESTIMATE_SIZE))
     merwe_sigma_points(x, P, lam, sigmas)  # sigma points of (x, P)
@@ -33,19 +67,32 @@ def ukf_step(vehicle, tyre, Q_density, R, weights, x, P, previous, current, dt, 
         sigmas_f[i] = transition(vehicle, tyre, sigmas[i], previous, dt, unit) if dt > 0.0 else sigmas[i]  # f(sigma)
     x, predicted = unscented_transform(sigmas_f, Wm, Wc, Q_density * dt)  # x = sum Wm f, P = sum Wc ... + Q
     P[:, :] = predicted
+    if guarded:
+        flags |= guard_kalman(x, P, P0, current, vehicle)
+        if not is_positive_definite(P):
+            P[:, :] = P0
+            flags |= FLAG_COVARIANCE_RESET
     merwe_sigma_points(x, P, lam, sigmas_f)  # sigma points of the predicted (x, P)
     sigmas_h = np.empty((count, MEASUREMENT_DIM))
     for i in range(count):
         sigmas_h[i] = measure(vehicle, tyre, sigmas_f[i], current, unit)  # h(f(sigma))
-    return ukf_update(x, P, sigmas_f, sigmas_h, Wm, Wc, measured(vehicle, current), R)
+    return ukf_update(x, P, sigmas_f, sigmas_h, Wm, Wc, measured(vehicle, current), R), flags
 
 
 @njit(cache=True)
-def _ukf_batch(vehicle, tyre, Q_density, R, weights, times, measurements, x, P, out):
+def _ukf_batch(vehicle, tyre, Q_density, R, weights, times, measurements, x, P, out, flags):
     unit = np.empty((4, UNIT_SIZE))
+    P0 = P.copy()
+    last = -1  # the last sample used: its inputs drive the prediction to the next one
     for k in range(times.shape[0]):
-        dt = times[k] - times[k - 1] if k > 0 else 0.0
-        x = ukf_step(vehicle, tyre, Q_density, R, weights, x, P, measurements[k - 1] if k > 0 else measurements[0], measurements[k], dt, unit)
+        if not plausible(measurements[k]):
+            flags[k] = FLAG_SKIPPED  # not used: the estimate and covariance are held
+        else:
+            dt = times[k] - times[last] if last >= 0 else 0.0
+            x, flags[k] = guarded_ukf_step(
+                vehicle, tyre, Q_density, R, weights, x, P, P0, measurements[max(last, 0)], measurements[k], dt, unit
+            )
+            last = k
         out[k] = x
 
 
@@ -58,8 +105,9 @@ def run_ukf(vehicle: Vehicle, times, measurements, tuning: KalmanTuning = DEFAUL
     """The UKF over a whole log (arrays as for :func:`vestim.estimators.smo.run_smo`)."""
     times, measurements, x, out = batch_inputs(vehicle, times, measurements, initial)
     params = kernel_parameters(vehicle)
-    _ukf_batch(params.vehicle, params.tyre, tuning.process_density(), tuning.measurement_covariance(), sigma_weights(tuning), times, measurements, x, tuning.initial_covariance(), out)
-    return EstimateResult(estimator="ukf", t=times, vx=out[:, 0], vy=out[:, 1], yaw_rate=out[:, 2])
+    flags = np.zeros(times.shape[0], dtype=np.uint8)
+    _ukf_batch(params.vehicle, params.tyre, tuning.process_density(), tuning.measurement_covariance(), sigma_weights(tuning), times, measurements, x, tuning.initial_covariance(), out, flags)
+    return EstimateResult(estimator="ukf", t=times, vx=out[:, 0], vy=out[:, 1], yaw_rate=out[:, 2], status=status_labels(flags))
 
 
 class UnscentedKalmanFilter(KalmanStreaming):
@@ -71,4 +119,6 @@ class UnscentedKalmanFilter(KalmanStreaming):
 
     def _cycle(self, previous, current, dt):
         p = self._params
-        return ukf_step(p.vehicle, p.tyre, self._Q_density, self._R, self._weights, self._x, self._P, previous, current, dt, self._unit)
+        return guarded_ukf_step(
+            p.vehicle, p.tyre, self._Q_density, self._R, self._weights, self._x, self._P, self._P0, previous, current, dt, self._unit
+        )

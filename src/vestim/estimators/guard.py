@@ -1,0 +1,162 @@
+"""Bounds and health of every estimate: no NaN or inf ever leaves an estimator.
+
+Every estimator (SMO, EKF, UKF; batch and streaming) applies the same rules at each sample
+and reports what it did in a per-sample ``status``:
+
+``skipped``
+    The sample's measurement row has a NaN or inf, or a value no car can produce
+    (:func:`plausible`: an acceleration beyond ``ACCELERATION_BOUND``, a yaw rate beyond
+    ``YAW_RATE_BOUND``, a wheel speed beyond ``WHEEL_SPEED_BOUND``, a steer angle beyond
+    ``STEER_BOUND``, a friction outside ``[0, FRICTION_BOUND]``): it is not used.  The SMO holds its
+    estimate; the Kalman filters hold theirs and their covariance.  (`vestim estimate` and
+    `vestim compare` hold a missing signal's last value before this, and say ``held:...``.)
+``reset``
+    The estimate became NaN or inf (it cannot with finite inputs of sane size, but huge
+    ones overflow): it restarts from the measurement, as at the first sample (vx from the
+    mean wheel speed, vy = 0, the measured yaw rate), a Kalman filter with its initial
+    covariance too.
+``clamped``
+    The estimate left the bounds below and was put back on them.
+``covariance-reset``
+    A Kalman filter's covariance lost finiteness or positive definiteness (rounding in
+    ``P - K S K^T``): it restarts from the initial covariance, the state kept.
+
+Bounds of the estimate (beyond any road vehicle; documented in docs/reliability.md):
+``|vx| <= VX_BOUND``, ``|vy| <= VY_BOUND``, ``|r| <= YAW_RATE_BOUND``.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+from numba import njit
+
+from vestim.estimators.base import (
+    E_VX,
+    E_VY,
+    E_YAW_RATE,
+    M_AX,
+    M_AY,
+    M_MU,
+    M_OMEGA,
+    M_STEER,
+    M_YAW_RATE,
+)
+
+#: Bound of the longitudinal velocity estimate [m/s] (360 km/h).
+VX_BOUND = 100.0
+#: Bound of the lateral velocity estimate [m/s].
+VY_BOUND = 30.0
+#: Bound of the yaw rate estimate [rad/s].
+YAW_RATE_BOUND = 5.0
+
+#: Plausibility bounds of a measurement row: beyond them a sample is not used.
+ACCELERATION_BOUND = 50.0  # m/s^2, |ax|, |ay| (5 g)
+WHEEL_SPEED_BOUND = 2000.0  # rad/s, |omega| (a 0.3 m wheel at 600 m/s)
+STEER_BOUND = 1.2  # rad, |front road-wheel angle| (69 deg)
+FRICTION_BOUND = 3.0  # -, friction known to the estimator, in [0, FRICTION_BOUND]
+
+# --- status flags, one bit each ---
+FLAG_SKIPPED = 1
+FLAG_RESET = 2
+FLAG_CLAMPED = 4
+FLAG_COVARIANCE_RESET = 8
+#: Status label of each flag, in the order they are joined (``"reset+clamped"``).
+FLAG_LABELS = ((FLAG_SKIPPED, "skipped"), (FLAG_RESET, "reset"), (FLAG_CLAMPED, "clamped"), (FLAG_COVARIANCE_RESET, "covariance-reset"))
+
+
+@njit(cache=True)
+def all_finite(values):
+    """True if every entry of the 1-D array ``values`` is finite."""
+    for value in values:
+        if not math.isfinite(value):
+            return False
+    return True
+
+
+@njit(cache=True)
+def plausible(measurement):
+    """True if the measurement row is finite and within the plausibility bounds of this module."""
+    if not all_finite(measurement):
+        return False
+    if abs(measurement[M_AX]) > ACCELERATION_BOUND or abs(measurement[M_AY]) > ACCELERATION_BOUND:
+        return False
+    if abs(measurement[M_YAW_RATE]) > YAW_RATE_BOUND or abs(measurement[M_STEER]) > STEER_BOUND:
+        return False
+    for wheel in range(4):
+        if abs(measurement[M_OMEGA + wheel]) > WHEEL_SPEED_BOUND:
+            return False
+        if not 0.0 <= measurement[M_MU + wheel] <= FRICTION_BOUND:
+            return False
+    return True
+
+
+@njit(cache=True)
+def _clamp(value, bound):
+    return min(max(value, -bound), bound)
+
+
+@njit(cache=True)
+def guard_estimate(estimate, measurement, wheel_radius):
+    """Restart a non-finite ``estimate`` from ``measurement`` and clamp it to the bounds, in place.
+
+    Returns the flags (:data:`FLAG_RESET`, :data:`FLAG_CLAMPED`) of what was done, 0 if nothing.
+    """
+    flags = 0
+    if not all_finite(estimate):
+        flags |= FLAG_RESET
+        mean_speed = 0.0
+        for wheel in range(4):
+            mean_speed += 0.25 * measurement[M_OMEGA + wheel]
+        estimate[E_VX] = mean_speed * wheel_radius
+        estimate[E_VY] = 0.0
+        estimate[E_YAW_RATE] = measurement[M_YAW_RATE]
+        for i in range(estimate.shape[0]):
+            if not math.isfinite(estimate[i]):
+                estimate[i] = 0.0 if math.isnan(estimate[i]) else estimate[i]  # +-inf is clamped below
+    for index, bound in ((E_VX, VX_BOUND), (E_VY, VY_BOUND), (E_YAW_RATE, YAW_RATE_BOUND)):
+        clamped = _clamp(estimate[index], bound)
+        if clamped != estimate[index]:
+            flags |= FLAG_CLAMPED
+            estimate[index] = clamped
+    return flags
+
+
+@njit(cache=True)
+def is_positive_definite(P):
+    """True if the symmetric matrix ``P`` is finite and positive definite (a Cholesky attempt)."""
+    n = P.shape[0]
+    factor = np.zeros((n, n))
+    for j in range(n):
+        diagonal = P[j, j]
+        for k in range(j):
+            diagonal -= factor[j, k] * factor[j, k]
+        if not diagonal > 0.0 or not math.isfinite(diagonal):
+            return False
+        factor[j, j] = math.sqrt(diagonal)
+        for i in range(j + 1, n):
+            entry = P[i, j]
+            for k in range(j):
+                entry -= factor[i, k] * factor[j, k]
+            if not math.isfinite(entry):
+                return False
+            factor[i, j] = entry / factor[j, j]
+    return True
+
+
+def status_labels(flags: np.ndarray):
+    """Per-sample status (``"ok"`` or flag labels joined by ``+``) as a pandas.Categorical."""
+    import pandas as pd
+
+    flags = np.asarray(flags)
+    values, codes = np.unique(flags, return_inverse=True)
+    return pd.Categorical.from_codes(codes.reshape(-1), categories=[flag_label(int(value)) for value in values])
+
+
+def flag_label(flags: int) -> str:
+    """The status label of a set of flags: ``"ok"`` for none."""
+    return "+".join(label for flag, label in FLAG_LABELS if flags & flag) or "ok"
+
+
+__all__ = [name for name in dir() if name.isupper()] + ["all_finite", "flag_label", "guard_estimate", "is_positive_definite", "plausible", "status_labels"]
