@@ -12,16 +12,44 @@ from vestim.model import WHEELS
 #: Figure size [inch] and resolution [dpi] of the written PNGs.
 FIGURE_SIZE = (8.0, 6.0)
 DPI = 110
+#: zlib level of the PNGs: 1 encodes in ~3/4 of the time of the default 6, files ~13 % larger, the same pixels.
+PNG_COMPRESSION = 1
+#: Panel titles sit at the top of their axes (no tick labels up there): a fixed height spares
+#: matplotlib the search for decorations above each axes at every draw, and draws the same.
+TITLE_HEIGHT = 1.0
+#: What ``Figure.subplots_adjust`` sets.
+SUBPLOT_PARAMETERS = ("left", "right", "bottom", "top", "wspace", "hspace")
 
 
 #: Error panels are scaled to the errors from this time on [s] (the initial transient runs off the axis).
 ERROR_AXIS_FROM = 2.0
 #: Most points drawn per line; longer series are decimated for drawing (files keep every row).
 MAX_POINTS = 3000
+#: A longer series is drawn as the minimum and the maximum of each of this many runs of rows
+#: (a panel is at most ~600 pixels wide, so a run is well under a pixel column: peaks stay).
+ENVELOPE_RUNS = MAX_POINTS // 2
 
 
-def _every(count: int) -> int:
-    return max(1, count // MAX_POINTS)
+def _envelope(t: np.ndarray, values: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """``(t, values)`` reduced to at most ~MAX_POINTS points that draw the same line.
+
+    Each of :data:`ENVELOPE_RUNS` runs of consecutive rows keeps its smallest and its
+    largest value (at their own times, in time order), and the first and last rows are
+    kept, so every peak is drawn.  A nan in a run is kept (the line breaks there).
+    """
+    count = values.size
+    if count <= MAX_POINTS:
+        return t, values
+    width = -(-count // ENVELOPE_RUNS)
+    runs = -(-count // width)
+    padded = np.empty(runs * width)
+    padded[:count] = values
+    padded[count:] = values[-1]  # repeats the last row: no new extreme
+    blocks = padded.reshape(runs, width)
+    starts = np.arange(runs) * width
+    extremes = np.concatenate(([0, count - 1], starts + np.argmin(blocks, axis=1), starts + np.argmax(blocks, axis=1)))
+    indices = np.unique(np.minimum(extremes, count - 1))
+    return t[indices], values[indices]
 
 
 def _pyplot():
@@ -33,61 +61,103 @@ def _pyplot():
     return plt
 
 
-def _save(figure, path: Path) -> Path:
+def _figure(size=FIGURE_SIZE):
+    """A figure drawn by Agg directly: no pyplot (its import and its figure manager cost time)."""
+    from matplotlib.backends.backend_agg import FigureCanvasAgg
+    from matplotlib.figure import Figure
+
+    figure = Figure(figsize=size, dpi=DPI)  # drawn at the dpi it is saved at: one renderer, cached text
+    FigureCanvasAgg(figure)
+    return figure
+
+
+def _tight(figure) -> None:
+    """``tight_layout`` once, then no layout engine: ``savefig`` would otherwise draw the whole figure
+    an extra time for the engine that ``tight_layout`` leaves behind (a placeholder that does nothing)."""
+    figure.tight_layout()
+    figure.set_layout_engine(None)
+
+
+def _write_png(figure, path: Path) -> Path:
     with atomic_path(path) as temporary:
-        figure.savefig(temporary, dpi=DPI, format="png")
-    _pyplot().close(figure)
+        figure.savefig(temporary, dpi=DPI, format="png", pil_kwargs={"compress_level": PNG_COMPRESSION})
     return path
 
 
-def _wheel_panels(plt, t, series, ylabel, title):
-    figure, axes = plt.subplots(2, 2, figsize=FIGURE_SIZE, sharex=True, sharey=True)
-    for axis, wheel in zip(axes.flat, WHEELS):
-        axis.plot(t, series[wheel], lw=1.2)
-        axis.set_title(wheel)
-        axis.grid(True, alpha=0.3)
-    for axis in axes[1]:
-        axis.set_xlabel("time [s]")
-    for axis in axes[:, 0]:
-        axis.set_ylabel(ylabel)
-    figure.suptitle(title)
-    figure.tight_layout()
-    return figure
+def _save(figure, path: Path) -> Path:
+    """Write ``figure`` to ``path`` (PNG, atomically) and release it if pyplot holds it."""
+    _write_png(figure, path)
+    if figure.canvas.manager is not None:  # made by pyplot
+        _pyplot().close(figure)
+    return path
+
+
+class _WheelPanels:
+    """One 2x2 figure of the four wheels, redrawn for each quantity (the axes and their ticks are built once)."""
+
+    def __init__(self):
+        self.figure = _figure()
+        self.axes = self.figure.subplots(2, 2, sharex=True, sharey=True)
+        self.lines = []
+        for axis, wheel in zip(self.axes.flat, WHEELS):
+            self.lines.extend(axis.plot([], [], lw=1.2))
+            axis.set_title(wheel, y=TITLE_HEIGHT)
+            axis.grid(True, alpha=0.3)
+        for axis in self.axes[1]:
+            axis.set_xlabel("time [s]")
+        # tight_layout starts from the current layout and its result depends a little on it
+        self.initial_layout = {name: getattr(self.figure.subplotpars, name) for name in SUBPLOT_PARAMETERS}
+
+    def write(self, t, series, ylabel, title, path: Path) -> Path:
+        for line, wheel in zip(self.lines, WHEELS):
+            line.set_data(*_envelope(t, series[wheel]))
+        for axis in self.axes.flat:
+            axis.relim()
+        for axis in self.axes.flat:
+            axis.autoscale_view()  # shared axes: the union of the four panels
+        for axis in self.axes[:, 0]:
+            axis.set_ylabel(ylabel)
+        self.figure.suptitle(title)
+        self.figure.subplots_adjust(**self.initial_layout)  # as a new figure: the same layout as one
+        _tight(self.figure)
+        return _write_png(self.figure, path)
 
 
 def plot_simulation(result, directory) -> list[Path]:
     """Write steering, torques, friction, accelerations and estimates figures (paper Figs 4-10)."""
-    plt = _pyplot()
     directory = Path(directory)
-    stride = _every(result.columns["t"].size)
-    c = {name: values[::stride] for name, values in result.columns.items()}
+    c = result.columns
     t = c["t"]
     paths = []
     steer_deg = np.rad2deg(c["steer"])
+    panels = _WheelPanels()
     steering = {"fl": steer_deg, "fr": steer_deg, "rl": 0.0 * steer_deg, "rr": 0.0 * steer_deg}
-    paths.append(_save(_wheel_panels(plt, t, steering, "road-wheel angle [deg]", f"{result.scenario}: steering (Fig 4)"), directory / "steering.png"))
-    torques = {wheel: c[f"torque_{wheel}"] for wheel in WHEELS}
-    paths.append(_save(_wheel_panels(plt, t, torques, "torque [N m]", f"{result.scenario}: wheel torques (Fig 5)"), directory / "torques.png"))
+    paths.append(panels.write(t, steering, "road-wheel angle [deg]", f"{result.scenario}: steering (Fig 4)", directory / "steering.png"))
+    # drive torque less brake torque: a brake's sign on a wheel rolling forwards (the plant reverses it on one rolling backwards)
+    torques = {wheel: c[f"torque_{wheel}"] - c[f"brake_{wheel}"] if f"brake_{wheel}" in c else c[f"torque_{wheel}"] for wheel in WHEELS}
+    paths.append(panels.write(t, torques, "drive - brake torque [N m]", f"{result.scenario}: wheel torques (Fig 5)", directory / "torques.png"))
     friction = {wheel: c[f"mu_{wheel}"] for wheel in WHEELS}
-    paths.append(_save(_wheel_panels(plt, t, friction, "road friction [-]", f"{result.scenario}: friction (Fig 6)"), directory / "friction.png"))
+    paths.append(panels.write(t, friction, "road friction [-]", f"{result.scenario}: friction (Fig 6)", directory / "friction.png"))
 
-    figure, axes = plt.subplots(2, 1, figsize=FIGURE_SIZE, sharex=True)
+    figure = _figure()
+    axes = figure.subplots(2, 1, sharex=True)
     for axis, name, label in zip(axes, ("ax", "ay"), ("ax [m/s^2]", "ay [m/s^2]")):
-        axis.plot(t, c[name], lw=1.2)
+        axis.plot(*_envelope(t, c[name]), lw=1.2)
         axis.set_ylabel(label)
         axis.grid(True, alpha=0.3)
     axes[-1].set_xlabel("time [s]")
     figure.suptitle(f"{result.scenario}: accelerations (Fig 7)")
-    figure.tight_layout()
-    paths.append(_save(figure, directory / "accelerations.png"))
+    _tight(figure)
+    paths.append(_write_png(figure, directory / "accelerations.png"))
 
-    figure, axes = plt.subplots(3, 2, figsize=(11.0, 7.5), sharex=True)
+    figure = _figure((11.0, 7.5))
+    axes = figure.subplots(3, 2, sharex=True)
     for row, (name, label) in enumerate((("vx", "vx [m/s]"), ("vy", "vy [m/s]"), ("yaw_rate", "yaw rate [rad/s]"))):
-        axes[row, 0].plot(t, c[name], lw=1.6, label="truth")
-        axes[row, 0].plot(t, c[f"{name}_hat"], lw=1.0, ls="--", label="SMO")
+        axes[row, 0].plot(*_envelope(t, c[name]), lw=1.6, label="truth")
+        axes[row, 0].plot(*_envelope(t, c[f"{name}_hat"]), lw=1.0, ls="--", label="SMO")
         axes[row, 0].set_ylabel(label)
         error = c[f"{name}_hat"] - c[name]
-        axes[row, 1].plot(t, error, lw=1.0, color="tab:red")
+        axes[row, 1].plot(*_envelope(t, error), lw=1.0, color="tab:red")
         axes[row, 1].set_ylabel(f"error {label}")
         settled = np.abs(error[t >= ERROR_AXIS_FROM])
         if settled.size and np.isfinite(settled).all() and settled.max() > 0:
@@ -99,8 +169,8 @@ def plot_simulation(result, directory) -> list[Path]:
     for axis in axes[-1]:
         axis.set_xlabel("time [s]")
     figure.suptitle(f"{result.scenario}: state estimates and errors (Figs 8-10); error axes scaled to t >= {ERROR_AXIS_FROM:g} s")
-    figure.tight_layout()
-    paths.append(_save(figure, directory / "estimates.png"))
+    _tight(figure)
+    paths.append(_write_png(figure, directory / "estimates.png"))
     return paths
 
 
@@ -124,12 +194,12 @@ def plot_estimates(estimate, reference=None, path=None):
 
 def plot_stability_region(region: dict, envelope, path) -> Path:
     """Where the guarantee holds: pointwise c1 over slip ratio x speed and c5 over slip angle x speed."""
-    plt = _pyplot()
     from matplotlib.colors import ListedColormap
     from matplotlib.patches import Rectangle
 
     speeds = np.asarray(region["speeds"])
-    figure, axes = plt.subplots(1, 2, figsize=(11.0, 4.6), sharey=True)
+    figure = _figure((11.0, 4.6))
+    axes = figure.subplots(1, 2, sharey=True)
     panels = (
         ("c1_map", "slip_ratio", "slip ratio [-]", "c1 = -dFx/dvx > 0 (eq 55)", envelope.slip_ratio, 1.0),
         ("c5_map", "slip_angle", "slip angle [deg]", "c5 = -dFy/dvy > 0 (eq 56)", envelope.slip_angle, 180.0 / np.pi),
@@ -149,5 +219,5 @@ def plot_stability_region(region: dict, envelope, path) -> Path:
     axes[0].legend(loc="upper left", fontsize=8)
     figure.suptitle("Certified region (green): the force error is monotonic in the velocity error; red: beyond the tyre peak\n"
                     "contours: the constant relative to its largest value", fontsize=10)
-    figure.tight_layout()
-    return _save(figure, Path(path))
+    _tight(figure)
+    return _write_png(figure, Path(path))
