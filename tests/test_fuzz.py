@@ -150,3 +150,31 @@ def test_fuzz_readers(tmp_path_factory, examples, capsys):
     with capsys.disabled():
         print(f"\nfuzz: {tried} hostile inputs tried, none ended in anything but a result or a one-line VestimError")
     assert tried >= (10_000 if examples == FUZZ_EXAMPLES else 300)
+
+
+def test_the_cli_on_mangled_files_exits_0_or_2_with_one_line(tmp_path):
+    """End to end: mangled logs and scenario files through `vestim estimate` / `vestim run`."""
+    import random
+    import subprocess
+    import sys
+
+    from vestim.params import default_vehicle_text
+
+    rng = random.Random(5)
+    car = tmp_path / "car.toml"
+    car.write_text(default_vehicle_text())
+    payloads = [b",", b"\n", b"nan", b"1e309", b"\xff\xfe", b'"', b"omega_fl", b"[", b"=", b"-1e300"]
+    for case in range(6):
+        data = _mangle(GOOD_CSV.encode(), [rng.randrange(10_000) for _ in range(3)], [rng.choice(payloads) for _ in range(3)])
+        log = tmp_path / f"log{case}.csv"
+        log.write_bytes(data[: rng.randrange(len(data) // 2, len(data) + 1)])
+        scenario = tmp_path / f"scenario{case}.toml"
+        scenario.write_bytes(_mangle(SCENARIO_TEXT, [rng.randrange(2_000) for _ in range(2)], [rng.choice(payloads) for _ in range(2)]))
+        for command in (
+            ["estimate", str(log), "--vehicle", str(car), "--out", str(tmp_path / f"est{case}.csv")],
+            ["run", str(scenario), "--dt", "1e-3", "--no-plots", "--out", str(tmp_path / f"run{case}")],
+        ):
+            result = subprocess.run([sys.executable, "-m", "vestim", *command], capture_output=True, text=True, timeout=120)
+            assert result.returncode in (0, 2), result.stderr
+            if result.returncode == 2:
+                assert result.stderr.count("\n") == 1 and "Traceback" not in result.stderr, result.stderr
