@@ -27,7 +27,7 @@ from numba import njit
 
 from vestim.fastmath import magic_formula as fast_magic_formula
 from vestim.fastmath import magic_formula_lanes
-from vestim.model import LAT_B, LONG_B, kernel_parameters
+from vestim.model import LONG_B, LONG_C, LONG_D, LONG_E, kernel_parameters
 from vestim.params import default_vehicle
 from vestim.tyre import magic_formula
 
@@ -87,10 +87,12 @@ def fixed_lanes_loop(slip_table, stiffness_b, shape_c, peak_d, curvature_e, eval
 
 
 def vehicle_lanes():
-    """B, C, D, E of the default vehicle's curves as four float64[8] (longitudinal fl..rr, lateral fl..rr)."""
+    """B, C, D, E of the default vehicle's curves as four float64[8] (longitudinal fl..rr, lateral fl..rr).
+
+    The kernel layout keeps each coefficient of the eight curves contiguous from ``LONG_x``.
+    """
     tyre = kernel_parameters(default_vehicle()).tyre
-    rows = np.concatenate([tyre[:, LONG_B : LONG_B + 4], tyre[:, LAT_B : LAT_B + 4]])
-    return tuple(np.ascontiguousarray(rows[:, column]) for column in range(4))
+    return tuple(np.ascontiguousarray(tyre[first : first + LANES]) for first in (LONG_B, LONG_C, LONG_D, LONG_E))
 
 
 def slip_table(rows: int = SLIP_ROWS, seed: int = SEED) -> np.ndarray:

@@ -8,14 +8,33 @@ def test_machine_names_the_cpu():
     assert info["cores"] >= 1 and info["cpu"]
 
 
-def test_report_is_a_table_of_every_measurement():
-    results = {
+def _results():
+    return {
         "machine": {"cpu": "cpu", "cores": 2, "python": "3.11", "machine": "x86_64"},
         "repetitions": 5, "quick": True,
-        "plant_smo_ns_per_step": 100.0, "plant_smo_uncompiled_ns_per_step": 5000.0, "compiled_speedup": 50.0,
-        "estimator_ns_per_sample": {"smo": 1.0, "ekf": 2.0, "ukf": 3.0},
+        "plant_smo_ns_per_step": 400.0,
+        "plant_smo_uncompiled_ns_per_step": 20000.0, "compiled_speedup": 50.0,
+        "plant_smo_uncompiled_exact_fma_ns_per_step": 400000.0, "compiled_speedup_exact_fma": 1000.0,
+        "estimator_ns_per_sample": {"smo": 150.0, "ekf": 2.0, "ukf": 3.0},
         "run_paper_warm_s": 1.0, "run_paper_cold_s": 2.0,
+        "profile": {"plant_evaluation_ns": 80.0, "eight_curves_ns": 50.0, "observer_step_ns": 100.0, "unguarded_observer_step_ns": 60.0,
+                    "plant_only_step_ns": 330.0, "plant_smo_step_ns": 400.0, "clock_ghz": 3.0},
     }  # fmt: skip
-    text = report(results)
-    for fragment in ("100 ns/step", "50x slower", "smo on a 1 kHz log", "ukf", "warm", "cold", "2 cores"):
+
+
+def test_report_is_a_table_of_every_measurement():
+    text = report(_results())
+    for fragment in ("400 ns/step", "50x slower", "1000x slower", "smo on a 1 kHz log", "ukf", "warm", "cold", "2 cores"):
         assert fragment in text
+
+
+def test_report_explains_a_step_by_its_profile():
+    text = report(_results())
+    assert "330 ns = 4 x 80 ns evaluations +10 ns" in text  # plant-only step = four chained evaluations + the rest
+    assert "plant only + 70 ns for the observer step (30 ns of its 100 ns overlapped" in text
+    assert "observer step 100 ns +50 ns" in text  # the SMO batch API per sample
+    assert "100 ns (300 cycles) = 60 ns without the guard" in text
+    assert "3.00 GHz" in text
+    results = _results()
+    del results["profile"]
+    assert "profile" not in report(results)  # results written before the profile existed

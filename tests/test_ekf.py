@@ -7,7 +7,7 @@ from vestim.compare import measurement_rows_from_columns
 from vestim.estimators import ExtendedKalmanFilter, run_ekf
 from vestim.estimators.base import Sample
 from vestim.estimators.process import measure, measurement_jacobian, transition, transition_jacobian
-from vestim.model import UNIT_SIZE, kernel_parameters
+from vestim.model import kernel_parameters, unit_scratch
 from vestim.scenarios import SCENARIOS
 from vestim.sensors import esp
 from vestim.simulation import run_scenario
@@ -22,7 +22,7 @@ def noisy_paper():
 def test_jacobians_match_a_finer_difference(vehicle, noisy_paper):
     _, rows = noisy_paper
     p = kernel_parameters(vehicle)
-    unit = np.empty((4, UNIT_SIZE))
+    unit = unit_scratch()
     x = np.array([24.0, 0.4, 0.15])
     row = rows[2500]
     F = transition_jacobian(p.vehicle, p.tyre, x, row, 1e-3, unit)

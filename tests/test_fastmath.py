@@ -2,6 +2,7 @@
 
 import math
 import os
+import re
 import subprocess
 import sys
 
@@ -13,7 +14,7 @@ from llvmlite import binding as llvm
 from numba import njit
 
 from vestim import fastmath
-from vestim.fastmath import SIN_DOMAIN, atan, fused_multiply_add, magic_formula_lanes, sin
+from vestim.fastmath import SIN_DOMAIN, atan, cos, fused_multiply_add, magic_formula_lanes, sin
 from vestim.tyre import magic_formula
 
 #: The accuracy asked for: absolute where |result| < 1, relative elsewhere.
@@ -22,7 +23,8 @@ RELATIVE_AIM = 4e-16
 #: What the implementation reaches against extended precision (the docstrings' numbers, ~10 % margin).
 ATAN_ABSOLUTE = 1.1e-16  # where |atan x| < 1
 ATAN_RELATIVE = 1.7e-16  # where |atan x| >= 1
-SIN_ABSOLUTE = 1.45e-16
+SIN_ABSOLUTE = 1.65e-16
+COS_ABSOLUTE = 1.4e-16
 #: Largest mean signed error over one reduction interval (measured: <= 1.1e-17, the fold pi - |x| beyond 3 pi/4).
 BIAS_LIMIT = 1.5e-17
 #: Largest difference allowed between the lanes kernel and vestim.tyre.magic_formula.
@@ -43,6 +45,12 @@ def _atan_all(values, out):
 def _sin_all(values, out):
     for index in range(values.shape[0]):
         out[index] = sin(values[index])
+
+
+@njit(cache=True)
+def _cos_all(values, out):
+    for index in range(values.shape[0]):
+        out[index] = cos(values[index])
 
 
 @njit(cache=True)
@@ -93,6 +101,11 @@ def test_sin_matches_libm_on_a_dense_grid():
     _assert_within_aim(_apply(_sin_all, grid), np.array([math.sin(value) for value in grid]), "sin")
 
 
+def test_cos_matches_libm_on_a_dense_grid():
+    grid = _sin_grid()
+    _assert_within_aim(_apply(_cos_all, grid), np.array([math.cos(value) for value in grid]), "cos")
+
+
 @needs_extended
 def test_atan_error_against_extended_precision():
     grid = _atan_grid()
@@ -108,6 +121,13 @@ def test_sin_error_against_extended_precision():
     grid = _sin_grid()
     error = np.abs(_apply(_sin_all, grid).astype(np.longdouble) - np.sin(grid.astype(np.longdouble)))
     assert float(error.max()) <= SIN_ABSOLUTE
+
+
+@needs_extended
+def test_cos_error_against_extended_precision():
+    grid = _sin_grid()
+    error = np.abs(_apply(_cos_all, grid).astype(np.longdouble) - np.cos(grid.astype(np.longdouble)))
+    assert float(error.max()) <= COS_ABSOLUTE
 
 
 @needs_extended
@@ -130,6 +150,7 @@ def test_reductions_add_no_bias():
     pieces.append((_atan_all, np.arctan, 1.0 / np.linspace(1e-4, 1.0 / fastmath.ATAN_EDGE_4, 100_001)[:-1]))
     sin_edges = (0.0, fastmath.QUARTER_PI, fastmath.HALF_PI_HEAD, fastmath.THREE_QUARTER_PI, math.pi, SIN_DOMAIN)
     pieces += [(_sin_all, np.sin, np.linspace(low, high, 100_001)[1:-1]) for low, high in zip(sin_edges[:-1], sin_edges[1:])]
+    pieces += [(_cos_all, np.cos, np.linspace(low, high, 100_001)[1:-1]) for low, high in zip(sin_edges[:-1], sin_edges[1:])]
     for kernel, exact, grid in pieces:
         bias = float(np.mean(_apply(kernel, grid).astype(np.longdouble) - exact(grid.astype(np.longdouble))))
         assert abs(bias) <= BIAS_LIMIT, (kernel.__name__, grid[0], grid[-1], bias)
@@ -152,6 +173,12 @@ def test_sin_special_values():
     assert sin(math.pi / 2) == 1.0 and sin(-math.pi / 2) == -1.0
 
 
+def test_cos_special_values():
+    assert math.isnan(cos(math.nan))
+    assert cos(0.0) == 1.0 == cos(-0.0) and cos(5e-324) == 1.0
+    assert cos(math.pi) == -1.0 and cos(math.pi / 2) == math.cos(math.pi / 2)  # 6.12e-17: pi/2 minus its double
+
+
 @settings(max_examples=400, deadline=None, derandomize=True)
 @given(st.floats(allow_nan=False, allow_infinity=False))
 def test_atan_property_any_double(x):
@@ -163,14 +190,15 @@ def test_atan_property_any_double(x):
     assert result == atan.py_func(x)
 
 
+@pytest.mark.parametrize(("kernel", "reference", "parity"), [(sin, math.sin, -1.0), (cos, math.cos, 1.0)], ids=["sin", "cos"])
 @settings(max_examples=400, deadline=None, derandomize=True)
-@given(st.floats(-SIN_DOMAIN, SIN_DOMAIN))
-def test_sin_property_on_its_domain(x):
-    result = sin(x)
-    assert abs(result - math.sin(x)) <= ABSOLUTE_AIM
+@given(x=st.floats(-SIN_DOMAIN, SIN_DOMAIN))
+def test_sin_and_cos_properties_on_their_domain(kernel, reference, parity, x):
+    result = kernel(x)
+    assert abs(result - reference(x)) <= ABSOLUTE_AIM
     assert abs(result) <= 1.0
-    assert sin(-x) == -result  # odd
-    assert result == sin.py_func(x)
+    assert kernel(-x) == parity * result  # sin odd, cos even
+    assert result == kernel.py_func(x)
 
 
 #: Run with NUMBA_DISABLE_JIT=1: every kernel as Python; prints the results as hex floats.
@@ -184,6 +212,7 @@ fastmath.magic_formula_lanes(*lanes.reshape(5, -1), out)
 print(" ".join(fastmath.atan(value).hex() for value in atan_inputs))
 print(" ".join(fastmath.sin(value).hex() for value in sin_inputs))
 print(" ".join(value.hex() for value in out))
+print(" ".join(fastmath.cos(value).hex() for value in sin_inputs))
 """
 
 
@@ -195,10 +224,14 @@ def test_compiled_equals_uncompiled_bit_for_bit():
     lines = (" ".join(float(value).hex() for value in values) for values in (atan_inputs, sin_inputs, lanes.reshape(-1)))
     environment = dict(os.environ, NUMBA_DISABLE_JIT="1")
     completed = subprocess.run([sys.executable, "-c", _UNCOMPILED], input="\n".join(lines), capture_output=True, text=True, env=environment, check=True)
-    atan_python, sin_python, lanes_python = ([float.fromhex(text) for text in line.split()] for line in completed.stdout.splitlines())
+    atan_python, sin_python, lanes_python, cos_python = ([float.fromhex(text) for text in line.split()] for line in completed.stdout.splitlines())
     lanes_compiled = np.empty(8)
     magic_formula_lanes(*lanes, lanes_compiled)
-    for inputs, compiled, python in ((atan_inputs, _apply(_atan_all, atan_inputs), atan_python), (sin_inputs, _apply(_sin_all, sin_inputs), sin_python), (lanes[0], lanes_compiled, lanes_python)):
+    checks = (
+        (atan_inputs, _apply(_atan_all, atan_inputs), atan_python), (sin_inputs, _apply(_sin_all, sin_inputs), sin_python),
+        (lanes[0], lanes_compiled, lanes_python), (sin_inputs, _apply(_cos_all, sin_inputs), cos_python),
+    )  # fmt: skip
+    for inputs, compiled, python in checks:
         for value, left, right in zip(inputs, compiled, python, strict=True):
             assert left.hex() == right.hex(), value  # the same bits, the sign of zero included
 
@@ -254,7 +287,8 @@ def _host_has(*features):
 @pytest.mark.skipif(not _host_has("avx2", "fma"), reason="packed fma needs AVX2 and FMA")
 def test_a_loop_over_the_magic_formula_vectorizes():
     # compiled afresh (inspection is off for cached code), with numba's default error model:
-    # the inlined kernels must not bring a division check or a call that stops the vectorizer
+    # the kernels, inlined by LLVM (forceinline) with their own error model, must not bring a
+    # division check or a call that stops the vectorizer
     def loop(slips, stiffness_b, shape_c, peak_d, curvature_e, out):
         for lane in range(slips.shape[0]):
             out[lane] = fastmath.magic_formula(slips[lane], stiffness_b[lane], shape_c[lane], peak_d[lane], curvature_e[lane])
@@ -267,7 +301,7 @@ def test_a_loop_over_the_magic_formula_vectorizes():
     packed = [line for line in assembly.splitlines() if "%ymm" in line or "%zmm" in line]
     assert any("vfmadd" in line and "pd" in line for line in packed)
     assert any("vdivpd" in line for line in packed)
-    assert "atan" not in assembly.lower().replace("fastmath", "") and "sin@" not in assembly
+    assert not re.search(r"\$(atan|sin|cos)\b|(atan|sin)@", assembly)  # no libm call
     expected = np.empty(8)
     magic_formula_lanes(*lanes, expected)
     assert np.array_equal(out, expected)

@@ -21,7 +21,7 @@ from vestim.estimators.guard import (
     plausible,
 )
 from vestim.estimators.tuning import DEFAULT_TUNING
-from vestim.model import UNIT_SIZE, kernel_parameters
+from vestim.model import kernel_parameters, unit_scratch
 from vestim.scenarios import SCENARIOS
 from vestim.simulation import run_scenario
 
@@ -88,7 +88,7 @@ def test_a_broken_covariance_restarts_from_the_initial_one(vehicle, drive):
     x = np.array([27.78, 0.0, 0.0])
     x, flags = guarded_ekf_step(
         p.vehicle, p.tyre, DEFAULT_TUNING.process_density(), DEFAULT_TUNING.measurement_covariance(),
-        x, P, P0, rows[0], rows[1], times[1] - times[0], np.empty((4, UNIT_SIZE)),
+        x, P, P0, rows[0], rows[1], times[1] - times[0], unit_scratch(),
     )  # fmt: skip
     assert flag_label(flags) == "covariance-reset"
     assert np.isfinite(x).all() and is_positive_definite(P)

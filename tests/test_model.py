@@ -9,10 +9,23 @@ from hypothesis import strategies as st
 
 from vestim import model
 from vestim.model import (
+    LAT_B,
+    LAT_C,
+    LAT_D,
+    LAT_E,
+    LONG_B,
+    LONG_C,
+    LONG_D,
+    LONG_E,
     LOW_SPEED,
     OMEGA,
     STATE_SIZE,
-    UNIT_SIZE,
+    STEER_DOMAIN,
+    UNIT_BODY_X,
+    UNIT_BODY_Y,
+    UNIT_TYRE_LONG,
+    UNIT_WHEEL_VX,
+    WHEEL_COUNT,
     brake_torque,
     kernel_parameters,
     normal_load,
@@ -20,10 +33,15 @@ from vestim.model import (
     resultant_forces,
     tyre_forces_per_load,
     unit_forces,
+    unit_scratch,
     wheel_centre_velocity,
     wheel_slips,
 )
-from vestim.params import GRAVITY
+from vestim.params import GRAVITY, AxleTyres
+from vestim.tyre import TyreCurve, magic_formula
+
+#: Largest difference allowed between the lane kernels and the per-wheel libm reference.
+REFERENCE_TOLERANCE = 1e-13
 
 
 @pytest.fixture(scope="module")
@@ -93,7 +111,7 @@ def test_algebraic_loop_is_solved_exactly(params):
     """The 2x2 solve equals a fixed-point iteration of loads -> forces -> accelerations."""
     state = np.array([22.0, 0.4, 0.25, 73.0, 74.5, 70.0, 71.0])
     out = np.empty(STATE_SIZE)
-    unit = np.empty((4, UNIT_SIZE))
+    unit = unit_scratch()
     torque = np.array([300.0, 300.0, -200.0, -200.0])
     mu = np.array([1.0, 0.5, 1.0, 0.5])
     brake = np.array([0.0, 100.0, 0.0, 50.0])
@@ -134,7 +152,7 @@ def test_compiled_kernels_equal_py_func(state, steer, torque, brake, mu):
     brake = np.array(brake)
     mu = np.array(mu)
     out_compiled, out_python = np.empty(STATE_SIZE), np.empty(STATE_SIZE)
-    unit_compiled, unit_python = np.empty((4, UNIT_SIZE)), np.empty((4, UNIT_SIZE))
+    unit_compiled, unit_python = unit_scratch(), unit_scratch()
     accel_compiled = plant_derivative(p.vehicle, p.tyre, state, steer, torque, brake, mu, unit_compiled, out_compiled)
     accel_python = plant_derivative.py_func(p.vehicle, p.tyre, state, steer, torque, brake, mu, unit_python, out_python)
     assert np.allclose(accel_compiled, accel_python, rtol=1e-12, atol=1e-9)
@@ -159,3 +177,121 @@ def test_a_brake_opposes_the_rotation_and_holds_a_stopped_wheel():
     small = 0.25 * model.BRAKE_HOLD_SPEED
     assert brake_torque(800.0, small) == pytest.approx(-800.0 * 0.25)
     assert brake_torque(800.0, -small) == -brake_torque(800.0, small)
+
+
+def _distinct_tyres(vehicle):
+    """The vehicle with four different curves (front/rear, longitudinal/lateral), so that a layout mix-up shows."""
+    return vehicle.replace(
+        tyre_front=AxleTyres(TyreCurve.from_peak(1.1, 0.85, 0.15), TyreCurve.from_peak(1.0, 0.8, 0.2)),
+        tyre_rear=AxleTyres(TyreCurve.from_peak(0.95, 0.7, 0.12), TyreCurve.from_peak(1.05, 0.9, 0.25)),
+        nominal_mu=1.1,
+    )
+
+
+def test_tyre_layout_is_lane_major(vehicle):
+    custom = _distinct_tyres(vehicle)
+    tyre = kernel_parameters(custom).tyre
+    assert tyre.shape == (model.TYRE_SIZE,) and tyre.flags.c_contiguous
+    for wheel, axle in enumerate((custom.tyre_front, custom.tyre_front, custom.tyre_rear, custom.tyre_rear)):
+        for (b, c, d, e), curve in (((LONG_B, LONG_C, LONG_D, LONG_E), axle.longitudinal), ((LAT_B, LAT_C, LAT_D, LAT_E), axle.lateral)):
+            assert (tyre[b + wheel], tyre[c + wheel], tyre[d + wheel], tyre[e + wheel]) == (curve.B, curve.C, curve.D / 1.1, curve.E)
+    # the eight entries from each LONG_x are that coefficient of all eight curves (the lanes of magic_formula_lanes)
+    for first_long, first_lat in ((LONG_B, LAT_B), (LONG_C, LAT_C), (LONG_D, LAT_D), (LONG_E, LAT_E)):
+        assert first_lat == first_long + WHEEL_COUNT
+
+
+def _reference_unit_forces(vehicle, vx, vy, yaw_rate, omega, steer, mu):
+    """Eqs 4-15, 23-34 per wheel from the Vehicle object, with libm (math) and vestim.tyre.magic_formula."""
+    positions = ((vehicle.lf, vehicle.track_front / 2), (vehicle.lf, -vehicle.track_front / 2),
+                 (-vehicle.lr, vehicle.track_rear / 2), (-vehicle.lr, -vehicle.track_rear / 2))  # fmt: skip
+    axles = (vehicle.tyre_front, vehicle.tyre_front, vehicle.tyre_rear, vehicle.tyre_rear)
+    rows = []
+    for wheel, ((x, y), axle) in enumerate(zip(positions, axles)):
+        angle = steer if wheel < 2 else 0.0
+        v_body_x, v_body_y = vx - yaw_rate * y, vy + yaw_rate * x
+        v_x = v_body_x * math.cos(angle) + v_body_y * math.sin(angle)
+        v_y = -v_body_x * math.sin(angle) + v_body_y * math.cos(angle)
+        floor = max(abs(v_x), LOW_SPEED)
+        slip_ratio = (omega[wheel] * vehicle.wheel_radius - v_x) / floor
+        lateral_slip = -v_y / math.hypot(v_y, floor)
+        scale = mu[wheel] / vehicle.nominal_mu
+        long, lat = axle.longitudinal, axle.lateral
+        traction = scale * magic_formula(slip_ratio, long.B, long.C, long.D, long.E)
+        side = scale * magic_formula(lateral_slip, lat.B, lat.C, lat.D, lat.E)
+        rows.append((traction, traction * math.cos(angle) - side * math.sin(angle), traction * math.sin(angle) + side * math.cos(angle), v_x))
+    return np.array(rows)
+
+
+@settings(max_examples=200, deadline=None, derandomize=True)
+@given(
+    st.floats(-40, 40), st.floats(-5, 5), st.floats(-1.5, 1.5), st.lists(st.floats(-150, 150), min_size=4, max_size=4),
+    st.floats(-1.2, 1.2), st.lists(st.floats(0.1, 1.2), min_size=4, max_size=4),
+)  # fmt: skip
+def test_lane_unit_forces_equal_the_per_wheel_libm_reference(vx, vy, yaw_rate, omega, steer, mu):
+    from vestim.params import default_vehicle
+
+    vehicle = _distinct_tyres(default_vehicle())
+    p = kernel_parameters(vehicle)
+    unit = unit_scratch()
+    unit_forces(p.vehicle, p.tyre, vx, vy, yaw_rate, np.array(omega), steer, np.array(mu), unit)
+    reference = _reference_unit_forces(vehicle, vx, vy, yaw_rate, omega, steer, mu)
+    for column, first in enumerate((UNIT_TYRE_LONG, UNIT_BODY_X, UNIT_BODY_Y)):
+        assert np.abs(unit[first : first + WHEEL_COUNT] - reference[:, column]).max() <= REFERENCE_TOLERANCE
+    assert np.allclose(unit[UNIT_WHEEL_VX : UNIT_WHEEL_VX + WHEEL_COUNT], reference[:, 3], rtol=1e-14, atol=1e-13)
+
+
+def test_rear_wheels_do_not_steer_and_the_steer_domain_is_the_sine_domain(params):
+    omega = np.full(4, 60.0)
+    mu = np.ones(4)
+    straight, steered = unit_scratch(), unit_scratch()
+    unit_forces(params.vehicle, params.tyre, 20.0, 0.3, 0.1, omega, 0.0, mu, straight)
+    unit_forces(params.vehicle, params.tyre, 20.0, 0.3, 0.1, omega, -0.5, mu, steered)
+    rear = slice(2, 4)
+    for first in (UNIT_TYRE_LONG, UNIT_BODY_X, UNIT_BODY_Y, UNIT_WHEEL_VX):
+        assert np.array_equal(steered[first:][rear], straight[first:][rear])  # the same bits
+    assert not np.array_equal(steered[UNIT_BODY_Y : UNIT_BODY_Y + 2], straight[UNIT_BODY_Y : UNIT_BODY_Y + 2])
+    from vestim import fastmath
+    from vestim.estimators.guard import STEER_BOUND
+
+    assert STEER_BOUND < STEER_DOMAIN == fastmath.SIN_DOMAIN
+
+
+def _host_has(*features):
+    from llvmlite import binding as llvm
+
+    host = llvm.get_host_cpu_features()
+    return all(host.get(feature, False) for feature in features)
+
+
+@pytest.mark.skipif(not _host_has("avx2", "fma"), reason="packed fma needs AVX2 and FMA")
+def test_the_wheel_loop_vectorizes_where_the_plant_model_is_inlined():
+    # compiled afresh (inspection is off for cached code): a loop over plant-model evaluations,
+    # the shape of the RK4 stages; the wheel loop must run packed (four wheels per instruction)
+    from numba import njit
+
+    from vestim.params import default_vehicle
+    from vestim.plant import IN_BRAKE, IN_MU, IN_STEER, IN_TORQUE, INPUT_SIZE, input_derivative
+
+    def chain(vehicle, tyre, state, inputs, count):
+        unit = unit_scratch()
+        rates = np.empty(STATE_SIZE)
+        for _ in range(count):
+            input_derivative(vehicle, tyre, state, inputs, unit, rates)
+        return rates
+
+    compiled = njit(cache=False, error_model="numpy")(chain)
+    inputs = np.zeros(INPUT_SIZE)
+    inputs[IN_STEER] = 0.02
+    inputs[IN_TORQUE : IN_TORQUE + 4] = 100.0
+    inputs[IN_MU : IN_MU + 4] = 1.0
+    state = np.array([20.0, 0.2, 0.1, 65.0, 65.0, 64.0, 64.0])
+    p = kernel_parameters(default_vehicle())
+    rates = compiled(p.vehicle, p.tyre, state, inputs, 2)
+    assembly = compiled.inspect_asm(compiled.signatures[0])
+    packed = [line for line in assembly.splitlines() if "%ymm" in line or "%zmm" in line]
+    assert sum("vdivpd" in line for line in packed) >= 4  # slip ratio, lateral slip, the two atan reductions
+    assert any("vsqrtpd" in line for line in packed)
+    unit, expected = unit_scratch(), np.empty(STATE_SIZE)
+    torque, brake, mu = (inputs[first : first + 4] for first in (IN_TORQUE, IN_BRAKE, IN_MU))
+    plant_derivative(p.vehicle, p.tyre, state, inputs[IN_STEER], torque, brake, mu, unit, expected)
+    assert np.array_equal(rates, expected)

@@ -3,7 +3,7 @@
 import numpy as np
 import pytest
 
-from vestim.model import STATE_SIZE, kernel_parameters
+from vestim.model import STATE_SIZE, TYRE_SIZE, WHEEL_COUNT, kernel_parameters
 from vestim.scenarios import SCENARIOS
 from vestim.simulation import run_scenario
 from vestim.tyre import TyreCurve
@@ -119,4 +119,4 @@ def test_rk4_plant_converges_at_fourth_order():
 def test_state_size_matches_kernel_layout(vehicle):
     assert STATE_SIZE == 7
     params = kernel_parameters(vehicle)
-    assert params.tyre.shape == (4, 8)
+    assert params.tyre.shape == (TYRE_SIZE,) == (4 * 2 * WHEEL_COUNT,)  # B, C, D, E of two curves per wheel

@@ -8,7 +8,7 @@ from vestim.compare import measurement_rows_from_columns
 from vestim.estimators import Sample, SlidingModeObserver, run_smo
 from vestim.estimators.base import MEASUREMENT_SIZE, M_AX, M_AY, M_MU, M_OMEGA, M_STEER, M_YAW_RATE
 from vestim.estimators.smo import approximate_sign, smo_rates, gains_array
-from vestim.model import UNIT_SIZE, kernel_parameters
+from vestim.model import kernel_parameters, unit_scratch
 from vestim.params import DEFAULT_GAINS
 from vestim.scenarios import SCENARIOS
 from vestim.simulation import run_scenario
@@ -92,7 +92,7 @@ def test_corrections_push_towards_the_truth(vehicle):
     """Overestimating vx lowers its rate; overestimating vy lowers its rate; r_hat follows r."""
     p = kernel_parameters(vehicle)
     gains = gains_array(DEFAULT_GAINS)
-    unit = np.empty((4, UNIT_SIZE))
+    unit = unit_scratch()
     speed = 20.0
     row = np.zeros(MEASUREMENT_SIZE)
     row[M_OMEGA : M_OMEGA + 4] = speed / vehicle.wheel_radius

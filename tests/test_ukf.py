@@ -8,7 +8,7 @@ from vestim.estimators import UnscentedKalmanFilter, run_ukf
 from vestim.estimators.base import Sample
 from vestim.estimators.process import MEASUREMENT_DIM, measure, measured, transition
 from vestim.estimators.tuning import DEFAULT_TUNING
-from vestim.model import UNIT_SIZE, kernel_parameters
+from vestim.model import kernel_parameters, unit_scratch
 from vestim.scenarios import SCENARIOS
 from vestim.sensors import esp
 from vestim.simulation import run_scenario
@@ -24,7 +24,7 @@ def test_ukf_equals_filterpy(vehicle, noisy_paper):
     kalman = pytest.importorskip("filterpy.kalman")
     times, rows = noisy_paper
     params = kernel_parameters(vehicle)
-    unit = np.empty((4, UNIT_SIZE))
+    unit = unit_scratch()
     tuning = DEFAULT_TUNING
     initial = np.array([25.0, 0.3, 0.1])
 

@@ -5,7 +5,15 @@
   function), in a subprocess, and the ratio;
 - each estimator per sample on a recorded 1 kHz log through its batch API;
 - wall time of ``vestim run paper`` warm (cache filled) and cold (an empty numba cache, so
-  compilation included).
+  compilation included);
+- a profile, so that a step's cost can be read off its parts: one plant-model evaluation
+  (:func:`vestim.plant.input_derivative`), the eight tyre curves alone
+  (:func:`vestim.fastmath.magic_formula_lanes`), one observer step
+  (:func:`vestim.estimators.smo.guarded_smo_step`), each in a loop where every evaluation
+  starts from the previous one's result (a chain, as the RK4 stages and the observer's
+  samples are: the CPU cannot overlap them), at an operating point of the paper scenario;
+  and the simulation loop without the observer (it runs once a second), whose step is
+  four chained plant evaluations plus the RK4 bookkeeping.
 """
 
 from __future__ import annotations
@@ -18,6 +26,12 @@ import tempfile
 import time
 
 import numpy as np
+from numba import njit
+
+from vestim.estimators.smo import guarded_smo_step, smo_step
+from vestim.fastmath import fused_multiply_add, magic_formula_lanes
+from vestim.model import STATE_SIZE, unit_scratch
+from vestim.plant import input_derivative
 
 #: Repetitions of each measurement (the median is reported).
 REPETITIONS = 5
@@ -25,11 +39,29 @@ REPETITIONS = 5
 COMPILED_SECONDS = (1.0, 0.2)
 #: Plant steps of the uncompiled measurement.
 UNCOMPILED_STEPS = (400, 100)
-
+#: Evaluations per profile loop (full and --quick).
+PROFILE_EVALUATIONS = (1_000_000, 100_000)
+#: Weight of the previous result in the next evaluation's input, which chains a profile
+#: loop's evaluations without moving them off the operating point.
+CHAIN_NUDGE = 1e-12
+#: Time in the paper scenario of the profile's operating point [s] (in the first lane change).
+PROFILE_TIME = 1.5
+#: Latency of a fused multiply-add [cycles] on the Intel cores this runs on (Skylake to
+#: Emerald Rapids): a chain of them measures the clock the profile ran at.
+FMA_LATENCY_CYCLES = 4
+#: Fused multiply-adds per clock measurement.
+CLOCK_OPERATIONS = 20_000_000
+#: The uncompiled plant+SMO run in a subprocess (NUMBA_DISABLE_JIT=1); with argument ``plain``
+#: the exact fused multiply-add of vestim.fastmath (integer arithmetic, there only so that the
+#: Python functions return the compiled bits) is replaced by ``a * b + c``, the cost plain
+#: Python arithmetic has.
 _UNCOMPILED = """
 import dataclasses, time, sys
 from vestim.scenarios import SCENARIOS
 from vestim.simulation import run_scenario, PAPER_STEP
+if sys.argv[2] == "plain":
+    from vestim import fastmath
+    fastmath.fused_multiply_add = lambda a, b, c: a * b + c
 steps = int(sys.argv[1])
 scenario = dataclasses.replace(SCENARIOS["paper"], duration=steps * PAPER_STEP)
 started = time.perf_counter()
@@ -72,11 +104,14 @@ def plant_smo_ns_per_step(seconds: float, repetitions: int) -> float:
     return 1e9 * _median(once, repetitions)
 
 
-def uncompiled_ns_per_step(steps: int, repetitions: int) -> float:
+def uncompiled_ns_per_step(steps: int, repetitions: int, fma: str = "exact") -> float:
+    """ns per plant+SMO step with every kernel run as Python; ``fma="plain"``: see ``_UNCOMPILED``."""
     environment = dict(os.environ, NUMBA_DISABLE_JIT="1")
 
     def once():
-        output = subprocess.run([sys.executable, "-c", _UNCOMPILED, str(steps)], capture_output=True, text=True, env=environment, check=True)
+        output = subprocess.run(
+            [sys.executable, "-c", _UNCOMPILED, str(steps), fma], capture_output=True, text=True, env=environment, check=True
+        )
         return float(output.stdout.strip().splitlines()[-1])
 
     return 1e9 * _median(once, repetitions)
@@ -121,6 +156,143 @@ def run_paper_wall(cold: bool, repetitions: int) -> float:
         return _median(once, repetitions)
 
 
+@njit(cache=True, error_model="numpy")
+def _plant_chain(vehicle, tyre, state, inputs, count):
+    """``count`` plant-model evaluations, each at ``state`` nudged by the previous derivative."""
+    unit = unit_scratch()
+    rates = np.empty(STATE_SIZE)
+    stage = state.copy()
+    checksum = 0.0
+    for _ in range(count):
+        ax, _ = input_derivative(vehicle, tyre, stage, inputs, unit, rates)
+        for i in range(STATE_SIZE):
+            stage[i] = state[i] + CHAIN_NUDGE * rates[i]
+        checksum += ax
+    return checksum
+
+
+@njit(cache=True, error_model="numpy")
+def _curve_chain(slips, stiffness_b, shape_c, peak_d, curvature_e, count):
+    """``count`` evaluations of the curves (one lane each), each at ``slips`` nudged by the previous forces."""
+    lanes = slips.copy()
+    out = np.empty(slips.shape[0])
+    checksum = 0.0
+    for _ in range(count):
+        magic_formula_lanes(lanes, stiffness_b, shape_c, peak_d, curvature_e, out)
+        for lane in range(lanes.shape[0]):
+            lanes[lane] = slips[lane] + CHAIN_NUDGE * out[lane]
+        checksum += out[0]
+    return checksum
+
+
+@njit(cache=True, error_model="numpy")
+def _observer_chain(vehicle, tyre, gains, estimate, measurement, dt, count, guarded):
+    """``count`` observer steps on one measurement, each from the previous estimate.
+
+    ``guarded``: :func:`~vestim.estimators.smo.guarded_smo_step`, else
+    :func:`~vestim.estimators.smo.smo_step` (the model evaluation and eqs 42-44 alone).
+    """
+    unit = unit_scratch()
+    current = estimate.copy()
+    for _ in range(count):
+        if guarded:
+            guarded_smo_step(vehicle, tyre, gains, current, measurement, dt, unit)
+        else:
+            smo_step(vehicle, tyre, gains, current, measurement, dt, unit)
+    return current[0]
+
+
+@njit(cache=True, error_model="numpy")
+def _fma_chain(count, x):
+    """``count`` fused multiply-adds, each waiting for the previous one (x stays near 1)."""
+    for _ in range(count):
+        x = fused_multiply_add(x, 0.5, 0.5)
+    return x
+
+
+def _operating_point():
+    """Truth state, inputs, estimate and measurement row of the paper scenario at PROFILE_TIME."""
+    import dataclasses
+
+    from vestim.compare import measurement_rows_from_columns
+    from vestim.model import OMEGA, VX, VY, YAW_RATE, WHEELS
+    from vestim.plant import IN_BRAKE, IN_MU, IN_STEER, IN_TORQUE, INPUT_SIZE
+    from vestim.scenarios import SCENARIOS
+    from vestim.simulation import run_scenario
+
+    columns = run_scenario(dataclasses.replace(SCENARIOS["paper"], duration=PROFILE_TIME), dt=1e-4).columns
+    last = {name: values[-1:] for name, values in columns.items()}
+    state = np.empty(STATE_SIZE)
+    state[VX], state[VY], state[YAW_RATE] = last["vx"][0], last["vy"][0], last["yaw_rate"][0]
+    inputs = np.empty(INPUT_SIZE)
+    inputs[IN_STEER] = last["steer"][0]
+    for index, wheel in enumerate(WHEELS):
+        state[OMEGA + index] = last[f"omega_{wheel}"][0]
+        inputs[IN_TORQUE + index] = last[f"torque_{wheel}"][0]
+        inputs[IN_MU + index] = last[f"mu_{wheel}"][0]
+        inputs[IN_BRAKE + index] = last[f"brake_{wheel}"][0]
+    estimate = np.array([last["vx_hat"][0], last["vy_hat"][0], last["yaw_rate_hat"][0]])
+    return state, inputs, estimate, measurement_rows_from_columns(last)[0]
+
+
+def profile(evaluations: int, repetitions: int) -> dict:
+    """ns per chained evaluation of the plant model, the eight curves and the observer (with and
+    without its guard); ns per step of the simulation loop without and with the observer; the clock."""
+    import dataclasses
+
+    from vestim.estimators.smo import gains_array
+    from vestim.model import LAT_B, LONG_B, LONG_C, LONG_D, LONG_E, kernel_parameters
+    from vestim.params import default_vehicle
+    from vestim.scenarios import SCENARIOS
+    from vestim.simulation import PAPER_STEP, run_scenario
+
+    state, inputs, estimate, measurement = _operating_point()
+    params = kernel_parameters(default_vehicle())
+    curves = LAT_B - LONG_B + 4  # the eight curves: LONG_x .. LAT_x + 3 are contiguous
+    lanes = [params.tyre[first : first + curves] for first in (LONG_B, LONG_C, LONG_D, LONG_E)]
+    slips = np.linspace(-0.1, 0.1, curves)
+    gains = gains_array(SCENARIOS["paper"].gains)
+    loops = {
+        "plant_evaluation": lambda count: _plant_chain(params.vehicle, params.tyre, state, inputs, count),
+        "eight_curves": lambda count: _curve_chain(slips, *lanes, count),
+        "observer_step": lambda count: _observer_chain(params.vehicle, params.tyre, gains, estimate, measurement, PAPER_STEP, count, True),
+        "unguarded_observer_step": lambda count: _observer_chain(
+            params.vehicle, params.tyre, gains, estimate, measurement, PAPER_STEP, count, False
+        ),
+    }
+    result = {}
+    for name, loop in loops.items():
+        loop(10)  # load the compiled code
+
+        def once(loop=loop):
+            started = time.perf_counter()
+            loop(evaluations)
+            return (time.perf_counter() - started) / evaluations
+
+        result[f"{name}_ns"] = 1e9 * _median(once, repetitions)
+    seconds = evaluations * PAPER_STEP / 4.0
+    scenario = dataclasses.replace(SCENARIOS["paper"], duration=seconds)
+    steps = round(seconds / PAPER_STEP) + 1
+    _fma_chain(10, 1.0)
+
+    def clock():
+        started = time.perf_counter()
+        _fma_chain(CLOCK_OPERATIONS, 1.0)
+        return FMA_LATENCY_CYCLES * CLOCK_OPERATIONS / (time.perf_counter() - started) / 1e9
+
+    # the simulation loop with and without the observer (it runs twice at 1 / seconds Hz),
+    # alternately, so that the difference is not a change of the clock between the two
+    plant_only, with_observer, clocks = [], [], []
+    for _ in range(repetitions):
+        clocks.append(clock())
+        plant_only.append(run_scenario(scenario, dt=PAPER_STEP, observer_rate=1.0 / seconds).wall_time / steps)
+        with_observer.append(run_scenario(scenario, dt=PAPER_STEP).wall_time / steps)
+    result["plant_only_step_ns"] = 1e9 * float(np.median(plant_only))
+    result["plant_smo_step_ns"] = 1e9 * float(np.median(with_observer))
+    result["clock_ghz"] = float(np.median(clocks))
+    return result
+
+
 def run_bench(quick: bool = False, progress=print) -> dict:
     """All measurements; ``quick`` uses shorter runs and 1 repetition of the wall times."""
     index = 1 if quick else 0
@@ -128,16 +300,46 @@ def run_bench(quick: bool = False, progress=print) -> dict:
     progress("plant + SMO, compiled ...")
     results["plant_smo_ns_per_step"] = plant_smo_ns_per_step(COMPILED_SECONDS[index], REPETITIONS)
     progress("plant + SMO, uncompiled (py_func) ...")
-    results["plant_smo_uncompiled_ns_per_step"] = uncompiled_ns_per_step(UNCOMPILED_STEPS[index], REPETITIONS)
+    results["plant_smo_uncompiled_ns_per_step"] = uncompiled_ns_per_step(UNCOMPILED_STEPS[index], REPETITIONS, "plain")
+    results["plant_smo_uncompiled_exact_fma_ns_per_step"] = uncompiled_ns_per_step(UNCOMPILED_STEPS[index], REPETITIONS, "exact")
     results["compiled_speedup"] = results["plant_smo_uncompiled_ns_per_step"] / results["plant_smo_ns_per_step"]
+    results["compiled_speedup_exact_fma"] = results["plant_smo_uncompiled_exact_fma_ns_per_step"] / results["plant_smo_ns_per_step"]
     progress("estimators on a 1 kHz log ...")
     results["estimator_ns_per_sample"] = estimator_ns_per_sample(REPETITIONS)
+    progress("profile ...")
+    results["profile"] = profile(PROFILE_EVALUATIONS[index], REPETITIONS)
     wall_repetitions = 1 if quick else REPETITIONS
     progress("vestim run paper, warm ...")
     results["run_paper_warm_s"] = run_paper_wall(False, wall_repetitions)
     progress("vestim run paper, cold ...")
     results["run_paper_cold_s"] = run_paper_wall(True, 1 if quick else 3)
     return results
+
+
+def _profile_rows(results: dict) -> list[str]:
+    """The profile as table rows: each composite cost next to the sum of its parts."""
+    p = results["profile"]
+    plant, observer, unguarded = p["plant_evaluation_ns"], p["observer_step_ns"], p["unguarded_observer_step_ns"]
+    plant_only, full = p["plant_only_step_ns"], p["plant_smo_step_ns"]
+    observer_in_loop = full - plant_only
+    smo_batch = results["estimator_ns_per_sample"].get("smo", float("nan"))
+    clock = p.get("clock_ghz", float("nan"))
+
+    def cycles(ns):
+        return f"{ns:.0f} ns ({ns * clock:.0f} cycles)"
+
+    return [
+        f"| profile: clock (a chain of fused multiply-adds, {FMA_LATENCY_CYCLES} cycles each) | {clock:.2f} GHz |",
+        f"| profile: one plant-model evaluation (chained, as RK4 stages are) | {cycles(plant)} |",
+        f"| profile: its eight tyre curves alone (`magic_formula_lanes`, chained) | {cycles(p['eight_curves_ns'])} |",
+        f"| profile: one observer step (`guarded_smo_step`, chained) | {cycles(observer)} = {unguarded:.0f} ns "
+        f"without the guard (`smo_step`: the model and eqs 42-44) {observer - unguarded:+.0f} ns |",
+        f"| profile: RK4 step, plant only (observer at 1 Hz) | {plant_only:.0f} ns = 4 x {plant:.0f} ns evaluations {plant_only - 4 * plant:+.0f} ns |",
+        f"| profile: plant + SMO step (measured alternately with the plant-only step) | {full:.0f} ns = plant only + {observer_in_loop:.0f} ns for the observer step "
+        f"({observer - observer_in_loop:.0f} ns of its {observer:.0f} ns overlapped with the plant) |",
+        f"| profile: SMO batch API per sample | {smo_batch:.0f} ns = observer step {observer:.0f} ns {smo_batch - observer:+.0f} ns "
+        "(the batch loop, input checks, status labels) |",
+    ]
 
 
 def report(results: dict) -> str:
@@ -149,10 +351,14 @@ def report(results: dict) -> str:
             "| measurement | value |",
             "|---|---|",
             f"| plant + SMO at the 5 us step, compiled | {results['plant_smo_ns_per_step']:.0f} ns/step |",
-            f"| the same, uncompiled (py_func) | {results['plant_smo_uncompiled_ns_per_step']:.0f} ns/step ({results['compiled_speedup']:.0f}x slower) |",
+            f"| the same, uncompiled (py_func; fastmath's fused multiply-add as `a * b + c`) | "
+            f"{results['plant_smo_uncompiled_ns_per_step']:.0f} ns/step ({results['compiled_speedup']:.0f}x slower) |",
+            f"| the same, uncompiled with the exact fused multiply-add (integer arithmetic, bit-equal to compiled) | "
+            f"{results['plant_smo_uncompiled_exact_fma_ns_per_step']:.0f} ns/step ({results['compiled_speedup_exact_fma']:.0f}x slower) |",
             *[f"| {name} on a 1 kHz log, batch API | {value:.0f} ns/sample |" for name, value in e.items()],
             f"| `vestim run paper`, warm (cache filled) | {results['run_paper_warm_s']:.1f} s |",
             f"| `vestim run paper`, cold (empty numba cache) | {results['run_paper_cold_s']:.1f} s |",
+            *(_profile_rows(results) if "profile" in results else []),
         ]
     )
 
@@ -166,4 +372,4 @@ def bench_and_write(json_path=None, quick: bool = False, progress=print) -> str:
     return report(results) + ("" if json_path is None else f"\nresults in {json_path}")
 
 
-__all__ = ["bench_and_write", "machine", "report", "run_bench"]
+__all__ = ["bench_and_write", "machine", "profile", "report", "run_bench"]

@@ -1,4 +1,4 @@
-"""atan and sin in pure arithmetic, so that loops over tyre curves vectorize (issue #4).
+"""atan, sin and cos in pure arithmetic, so that loops over tyre curves vectorize (issue #4).
 
 Calls to libm's ``atan`` and ``sin`` are opaque to LLVM: a loop over the eight Magic
 Formula curves of a vehicle runs them one after the other.  The functions here use only
@@ -6,24 +6,27 @@ Formula curves of a vehicle runs them one after the other.  The functions here u
 LLVM instructions or intrinsics without a library call), so LLVM can run a loop over
 lanes in SIMD registers.
 
-- :func:`atan` is within 1.6 ulp of the exact value for every double (measured errors
-  in its docstring); :func:`sin` covers ``|x| <= 5 pi / 4`` within 1.4 ulp, enough for
-  the Magic Formula, whose outer argument ``C atan(...)`` lies in ``(-pi, pi)`` because
-  ``0 < C < 2``.
+- :func:`atan` is within 1.65 ulp of the exact value for every double (measured errors
+  in its docstring); :func:`sin` and :func:`cos` cover ``|x| <= 5 pi / 4`` within 1.45
+  ulp, enough for the Magic Formula, whose outer argument ``C atan(...)`` lies in
+  ``(-pi, pi)`` because ``0 < C < 2``, and for a road wheel's steer angle.
 - :func:`fused_multiply_add` is ``a * b + c`` rounded once: LLVM's ``llvm.fma`` when
   compiled (``vfmadd`` on x86-64), and the same correctly rounded value from exact
   integer arithmetic when run as Python (``.py_func``, ``NUMBA_DISABLE_JIT=1``), so the
   compiled and the Python functions return the same bits.
-- :func:`magic_formula_lanes` is eq 15 over arrays of lanes, each with its own
-  coefficients.
+- :func:`magic_formula` is eq 15 with these, :func:`magic_formula_lanes` the same over
+  arrays of lanes, each with its own coefficients.
 
-The scalar kernels are ``inline="always"``: numba inlines them into the caller's IR, so
-a caller's loop over lanes is one loop body that LLVM can vectorize (a call to a
-separately compiled function would stop it).  Once inlined, a ``/`` would follow the
-caller's error model (numba's default adds a zero test and an exception path, which also
-stop it), so the one division goes through :func:`ieee_divide`; the reductions are
+The kernels are ``forceinline``: LLVM inlines them (``alwaysinline``) into the compiled
+caller before it optimizes it, so a caller's loop over lanes is one loop body that LLVM
+can vectorize (a call to a separately compiled function would stop it), each kernel
+keeping its own error model (a ``/`` without numba's zero test, which would stop it too).
+The one division goes through :func:`ieee_divide` all the same, and the reductions are
 written so that it never divides by zero, which keeps the Python functions free of
-exceptions too.
+exceptions too.  (numba's own ``inline="always"``, which inlines at the level of its IR,
+gives the same machine code but costs seconds of compilation per call site.)  The
+polynomials use Estrin's scheme: where each evaluation waits for the previous one, as in
+the plant's RK4 stages, the length of the chain of dependent operations is the cost.
 
 The coefficients below were computed by ``tools/fit_fastmath.py`` (Chebyshev
 interpolation of each function's Maclaurin remainder in ``numpy.longdouble``,
@@ -180,16 +183,26 @@ def _ieee_divide_compiled(numerator, denominator):
     return lambda numerator, denominator: _llvm_fdiv(float(numerator), float(denominator))
 
 
-@njit(cache=True, error_model="numpy", inline="always")
+@njit(cache=True, error_model="numpy", forceinline=True)
 def _polynomial(coefficients, x):
-    """``sum_k coefficients[k] x^k`` by Horner's rule with fused multiply-adds (lowest coefficient first)."""
-    result = coefficients[-1]
-    for index in range(len(coefficients) - 2, -1, -1):
-        result = fused_multiply_add(result, x, coefficients[index])
-    return result
+    """``sum_k coefficients[k] x^k`` for 7 or 8 coefficients (lowest first), by Estrin's scheme.
+
+    The pairs ``c_2j + c_2j+1 x`` are independent fused multiply-adds, combined with
+    ``x^2`` and then ``x^4``: three operations deep after ``x^2`` (Horner's rule is seven),
+    which matters when each evaluation waits for the previous one, as the RK4 stages of
+    the plant and the observer's samples do.
+    """
+    square = x * x
+    fourth = square * square
+    low = fused_multiply_add(
+        fused_multiply_add(coefficients[3], x, coefficients[2]), square, fused_multiply_add(coefficients[1], x, coefficients[0])
+    )
+    middle = fused_multiply_add(coefficients[5], x, coefficients[4])
+    top = coefficients[6] if len(coefficients) == 7 else fused_multiply_add(coefficients[-1], x, coefficients[6])
+    return fused_multiply_add(fused_multiply_add(top, square, middle), fourth, low)
 
 
-@njit(cache=True, error_model="numpy", inline="always")
+@njit(cache=True, error_model="numpy", forceinline=True)
 def atan(x):
     """Arc tangent without a library call, branch-free (selects only).
 
@@ -214,7 +227,7 @@ def atan(x):
     (dense grids, every interval edge, random values from 1e-310 to 1.8e308; the bounds
     are checked by ``tests/test_fastmath.py``): absolute error <= 9.9e-17 where
     ``|atan(x)| < 1``, relative error <= 1.52e-16 where ``|atan(x)| >= 1``; at most
-    1.6 ulp, near ``|x| = 0.2`` where the result is small next to the ``atan(c)`` it is
+    1.65 ulp, near ``|x| = 0.2`` where the result is small next to the ``atan(c)`` it is
     reduced by (libm: 0.51 ulp).
     """
     magnitude = abs(x)
@@ -235,7 +248,7 @@ def atan(x):
     return math.copysign(head + (reduced + small_part), x)
 
 
-@njit(cache=True, error_model="numpy", inline="always")
+@njit(cache=True, error_model="numpy", forceinline=True)
 def sin(x):
     """Sine without a library call, branch-free, for ``|x| <= 5 pi / 4`` (:data:`SIN_DOMAIN`).
 
@@ -257,28 +270,78 @@ def sin(x):
 
     Notes
     -----
-    Measured against ``numpy.sin`` in ``numpy.longdouble`` on 3.9 million points of
-    ``|x| <= 5 pi / 4`` (the bound is checked by ``tests/test_fastmath.py``): absolute
-    error <= 1.3e-16 (largest near ``|x| = 0.8``, the edge of the cosine piece), relative
-    error <= 2.1e-16, at most 1.32 ulp (libm: 0.52 ulp).
+    Measured against ``numpy.sin`` in ``numpy.longdouble`` on the 0.86 million points of
+    the test grid and 3 million random points of ``|x| <= 5 pi / 4`` (the bound is checked
+    by ``tests/test_fastmath.py``): absolute
+    error <= 1.5e-16 (largest near ``|x| = 0.8``, the edge of the cosine piece), relative
+    error <= 2.1e-16, at most 1.36 ulp (libm: 0.52 ulp).
+    """
+    return _sine_of_magnitude(abs(x)) * math.copysign(1.0, x)
+
+
+@njit(cache=True, error_model="numpy", forceinline=True)
+def _sine_and_cosine(sine_argument, cosine_argument):
+    """``(sin r, cos w)`` for ``|r|, |w| <= pi/4``: the two polynomials, evaluated side by side."""
+    square = sine_argument * sine_argument
+    cosine_square = cosine_argument * cosine_argument
+    sine = fused_multiply_add(sine_argument * square, _polynomial(SIN_Q, square), sine_argument)
+    cosine = fused_multiply_add(cosine_square, _polynomial(COS_K, cosine_square), 1.0)
+    return sine, cosine
+
+
+@njit(cache=True, error_model="numpy", forceinline=True)
+def _sine_of_magnitude(magnitude):
+    """``sin(magnitude)`` for ``0 <= magnitude <= 5 pi / 4`` (the reductions of :func:`sin`)."""
+    reduced = (PI_HEAD - magnitude) + PI_TAIL if magnitude > THREE_QUARTER_PI else magnitude
+    sine, cosine = _sine_and_cosine(reduced, (magnitude - HALF_PI_HEAD) - HALF_PI_TAIL)
+    value = cosine if magnitude > QUARTER_PI else sine
+    return sine if magnitude > THREE_QUARTER_PI else value
+
+
+@njit(cache=True, error_model="numpy", forceinline=True)
+def cos(x):
+    """Cosine without a library call, branch-free, for ``|x| <= 5 pi / 4`` (:data:`SIN_DOMAIN`).
+
+    The reductions of :func:`sin`, shifted by a quarter period: ``cos(|x|)`` is computed
+    directly up to ``pi/4``, as ``sin(pi/2 - |x|)`` up to ``3 pi/4`` and as
+    ``-cos(pi - |x|)`` beyond (pi/2 and pi as head and tail; the head subtractions are
+    exact there).
+
+    Parameters
+    ----------
+    x : float
+        Angle [rad], on the domain of :func:`sin`.
+
+    Returns
+    -------
+    float
+        ``cos(x)``, even in ``x``; ``cos(0.0)`` is ``1.0``.
+
+    Notes
+    -----
+    Measured against ``numpy.cos`` in ``numpy.longdouble`` on the 0.86 million points of
+    the sine's test grid and 3 million random points of ``|x| <= 5 pi / 4`` (the bound is
+    checked by ``tests/test_fastmath.py``): absolute error <= 1.25e-16, at most 1.44 ulp.
     """
     magnitude = abs(x)
-    reduced = (PI_HEAD - magnitude) + PI_TAIL if magnitude > THREE_QUARTER_PI else magnitude
-    offset = (magnitude - HALF_PI_HEAD) - HALF_PI_TAIL
-    square = reduced * reduced
-    offset_square = offset * offset
-    sine = fused_multiply_add(reduced * square, _polynomial(SIN_Q, square), reduced)
-    cosine = fused_multiply_add(offset_square, _polynomial(COS_K, offset_square), 1.0)
-    value = cosine if magnitude > QUARTER_PI else sine
-    value = sine if magnitude > THREE_QUARTER_PI else value
-    return value * math.copysign(1.0, x)
+    beyond = magnitude > THREE_QUARTER_PI
+    cosine_argument = (PI_HEAD - magnitude) + PI_TAIL if beyond else magnitude
+    sine, cosine = _sine_and_cosine((HALF_PI_HEAD - magnitude) + HALF_PI_TAIL, cosine_argument)
+    value = sine if magnitude > QUARTER_PI else cosine
+    return -cosine if beyond else value
 
 
-@njit(cache=True, error_model="numpy", inline="always")
+@njit(cache=True, error_model="numpy", forceinline=True)
 def magic_formula(slip, stiffness_b, shape_c, peak_d, curvature_e):
-    """:func:`vestim.tyre.magic_formula` (eq 15) with :func:`atan` and :func:`sin` of this module."""
+    """:func:`vestim.tyre.magic_formula` (eq 15) with :func:`atan` and :func:`sin` of this module.
+
+    The inner argument ``B s - E (B s - atan(B s))`` is formed as ``B s + E (atan(B s) - B s)``
+    in one fused multiply-add, and ``D sin(u)`` as ``sin(|u|) (D sign(u))`` (the same bits as
+    ``D * sin(u)``): a shorter chain of dependent operations.
+    """
     bs = stiffness_b * slip
-    return peak_d * sin(shape_c * atan(bs - curvature_e * (bs - atan(bs))))
+    argument = shape_c * atan(fused_multiply_add(curvature_e, atan(bs) - bs, bs))
+    return _sine_of_magnitude(abs(argument)) * (peak_d * math.copysign(1.0, argument))
 
 
 @njit(cache=True, error_model="numpy")

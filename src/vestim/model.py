@@ -22,6 +22,23 @@ Load transfer (erratum 5): normal loads follow the CG accelerations
 are proportional to the loads, so the plant's algebraic loop is a 2x2 linear system,
 solved exactly in :func:`plant_derivative`.  A load that would be negative (a wheel
 lifting) is clamped to zero.
+
+Compiled form (issue #4): the four wheels are the lanes of one loop in
+:func:`unit_forces` (kinematics, slips, the two Magic Formula curves of each wheel, the
+rotation to body axes), which LLVM runs in SIMD registers, all four wheels at once.  For
+that, the per-wheel functions are inlined into the loop by LLVM (``forceinline``, each
+with ``error_model="numpy"``: a division without numba's zero test, which would stop the
+vectorizer), the curves use :mod:`vestim.fastmath` (no libm calls), and every per-wheel
+quantity is a block of four contiguous entries (one per wheel) of a flat array: the
+vehicle's wheel positions, load coefficients and steer ratios, the tyre coefficients
+(``tyre[LONG_B + i]`` is B of wheel i's longitudinal curve) and the scratch the results
+go to (``unit[UNIT_BODY_X + i]``).  Flat arrays with constant offsets, because LLVM
+checks at run time that the loop's stores do not overlap its loads, one check per pair
+of arrays (or of rows with a run-time stride), and gives up beyond eight.  The functions
+that take whole arrays (:func:`unit_forces`, :func:`plant_derivative`, ...) are inlined
+by numba into their callers (``inline="always"``): a call that passes arrays would cost
+reference counting (atomic increments) at every evaluation.  Inlined that way they follow
+the caller's error model; vestim's callers use ``error_model="numpy"``.
 """
 
 from __future__ import annotations
@@ -32,16 +49,23 @@ from typing import NamedTuple
 import numpy as np
 from numba import njit
 
+from vestim import fastmath
 from vestim.params import GRAVITY, Vehicle
-from vestim.tyre import magic_formula
 
 #: Wheel names in kernel order.
 WHEELS = ("fl", "fr", "rl", "rr")
+#: Number of wheels: the lanes of the per-wheel arrays.
+WHEEL_COUNT = len(WHEELS)
+#: Wheels ``0 .. STEERED_WHEELS - 1`` (fl, fr) steer; the rear wheels do not.
+STEERED_WHEELS = 2
 #: Speed floor of the slip denominators [m/s] (documented low-speed treatment).
 LOW_SPEED = 0.5
 #: Wheel spin rate below which a brake's torque fades linearly to zero [rad/s]
 #: (a regularised dry friction: the brake holds a stopped wheel, never turns it backwards).
 BRAKE_HOLD_SPEED = 0.5
+#: Largest |steer| [rad] the kernels take: the domain of :func:`vestim.fastmath.sin`
+#: (:data:`vestim.fastmath.SIN_DOMAIN`); the estimators' plausibility bound is 1.2 rad.
+STEER_DOMAIN = fastmath.SIN_DOMAIN
 
 # --- layout of the flat vehicle array (kernel form of vestim.params.Vehicle) ---
 MASS = 0  # kg
@@ -54,12 +78,17 @@ WHEEL_Y = 9  # 4 entries: y_i [m]
 LOAD_STATIC = 13  # 4 entries: static normal load [N]
 LOAD_PER_AX = 17  # 4 entries: dFz_i/dax [N per m/s^2]
 LOAD_PER_AY = 21  # 4 entries: dFz_i/day [N per m/s^2]
-VEHICLE_SIZE = 25
+WHEEL_STEER = 25  # 4 entries: a wheel's steer angle per unit front road-wheel angle [-] (1, 1, 0, 0)
+VEHICLE_SIZE = 29
 
-# --- layout of the tyre array, one row per wheel ---
-LONG_B, LONG_C, LONG_D, LONG_E = 0, 1, 2, 3  # longitudinal curve; D divided by nominal mu
-LAT_B, LAT_C, LAT_D, LAT_E = 4, 5, 6, 7  # lateral curve; D divided by nominal mu
-TYRE_SIZE = 8
+# --- layout of the flat tyre array: 4 entries (fl, fr, rl, rr) per coefficient, the
+# --- longitudinal and lateral blocks of a coefficient side by side, so that the 8 entries
+# --- from LONG_B are B of all eight curves (the lanes of fastmath.magic_formula_lanes) ---
+LONG_B, LAT_B = 0, 4  # stiffness factor B of the longitudinal and lateral curves
+LONG_C, LAT_C = 8, 12  # shape factor C
+LONG_D, LAT_D = 16, 20  # peak D divided by the nominal mu
+LONG_E, LAT_E = 24, 28  # curvature factor E
+TYRE_SIZE = 32
 
 # --- layout of the plant state ---
 VX = 0  # m/s, longitudinal velocity of the CG
@@ -68,18 +97,19 @@ YAW_RATE = 2  # rad/s
 OMEGA = 3  # 4 entries: wheel spin rates fl, fr, rl, rr [rad/s]
 STATE_SIZE = 7
 
-# --- layout of the per-wheel scratch rows filled by unit_forces ---
-UNIT_TYRE_LONG = 0  # tyre-frame longitudinal force per unit load [-]
-UNIT_BODY_X = 1  # body-frame x force per unit load [-]
-UNIT_BODY_Y = 2  # body-frame y force per unit load [-]
-UNIT_SIZE = 3
+# --- layout of the flat scratch filled by unit_forces (allocate with unit_scratch) ---
+UNIT_TYRE_LONG = 0  # 4 entries: tyre-frame longitudinal force per unit load [-]
+UNIT_BODY_X = 4  # 4 entries: body-frame x force per unit load [-]
+UNIT_BODY_Y = 8  # 4 entries: body-frame y force per unit load [-]
+UNIT_WHEEL_VX = 12  # 4 entries: wheel-frame longitudinal velocity V_x,i of the wheel centre [m/s] (eq 25)
+UNIT_SIZE = 16
 
 
 class KernelParameters(NamedTuple):
     """A vehicle in the kernels' flat form (see the layout constants of this module)."""
 
     vehicle: np.ndarray  # float64[VEHICLE_SIZE]
-    tyre: np.ndarray  # float64[4, TYRE_SIZE]
+    tyre: np.ndarray  # float64[TYRE_SIZE]
 
 
 def kernel_parameters(vehicle: Vehicle) -> KernelParameters:
@@ -106,15 +136,24 @@ def kernel_parameters(vehicle: Vehicle) -> KernelParameters:
     rear_roll = m * h * vehicle.lf / (length * vehicle.track_rear)
     # ay > 0 (to the left) loads the right wheels
     flat[LOAD_PER_AY : LOAD_PER_AY + 4] = (-front_roll, front_roll, -rear_roll, rear_roll)
+    flat[WHEEL_STEER : WHEEL_STEER + 4] = [1.0 if wheel < STEERED_WHEELS else 0.0 for wheel in range(WHEEL_COUNT)]
 
-    tyre = np.zeros((4, TYRE_SIZE))
+    tyre = np.zeros(TYRE_SIZE)
+    blocks = ((LONG_B, LONG_C, LONG_D, LONG_E), (LAT_B, LAT_C, LAT_D, LAT_E))
     for wheel, axle in enumerate((vehicle.tyre_front, vehicle.tyre_front, vehicle.tyre_rear, vehicle.tyre_rear)):
-        for offset, curve in ((LONG_B, axle.longitudinal), (LAT_B, axle.lateral)):
-            tyre[wheel, offset : offset + 4] = (curve.B, curve.C, curve.D / vehicle.nominal_mu, curve.E)
+        for offsets, curve in zip(blocks, (axle.longitudinal, axle.lateral)):
+            for offset, value in zip(offsets, (curve.B, curve.C, curve.D / vehicle.nominal_mu, curve.E)):
+                tyre[offset + wheel] = value
     return KernelParameters(vehicle=flat, tyre=tyre)
 
 
 @njit(cache=True)
+def unit_scratch():
+    """A new scratch array for :func:`unit_forces`: float64[UNIT_SIZE] (uninitialised)."""
+    return np.empty(UNIT_SIZE)
+
+
+@njit(cache=True, error_model="numpy", forceinline=True)
 def wheel_centre_velocity(vehicle, wheel, vx, vy, yaw_rate):
     """Velocity of a wheel centre in body axes (eqs 27-34, erratum 2).
 
@@ -123,7 +162,48 @@ def wheel_centre_velocity(vehicle, wheel, vx, vy, yaw_rate):
     return (vx - yaw_rate * vehicle[WHEEL_Y + wheel], vy + yaw_rate * vehicle[WHEEL_X + wheel])
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy", forceinline=True)
+def wheel_frame_velocity(vehicle, wheel, vx, vy, yaw_rate, cos_steer, sin_steer):
+    """Velocity of a wheel centre in the wheel's axes: ``(V_x,i, V_y,i)`` [m/s] (eq 25).
+
+    The body-frame velocity of :func:`wheel_centre_velocity` turned by the wheel's steer
+    angle (given by its cosine and sine).
+    """
+    v_body_x, v_body_y = wheel_centre_velocity(vehicle, wheel, vx, vy, yaw_rate)
+    return (v_body_x * cos_steer + v_body_y * sin_steer, -v_body_x * sin_steer + v_body_y * cos_steer)
+
+
+@njit(cache=True, error_model="numpy", forceinline=True)
+def slips_of_wheel_velocity(v_wheel_x, v_wheel_y, omega, wheel_radius, speed_floor):
+    """Slip ratio and lateral slip ``sin(alpha)`` from the wheel-frame velocity (eqs 23, 24, 26).
+
+    Parameters
+    ----------
+    v_wheel_x, v_wheel_y : float
+        ``V_x,i, V_y,i`` [m/s] (:func:`wheel_frame_velocity`).
+    omega : float
+        Wheel spin rate [rad/s].
+    wheel_radius, speed_floor : float
+        ``vehicle[WHEEL_RADIUS]`` [m] and ``vehicle[LOW_SPEED_FLOOR]`` [m/s], passed as
+        numbers: a read of the vehicle array inside the wheel loop of :func:`unit_forces`
+        could alias its stores and would stop the vectorizer.
+
+    Returns
+    -------
+    (slip_ratio, lateral_slip) : (float, float)
+        ``(omega R - V_x,i) / d`` and ``-V_y,i / sqrt(V_y,i^2 + d^2)`` with
+        ``d = max(|V_x,i|, LOW_SPEED)``.
+    """
+    denominator = max(abs(v_wheel_x), speed_floor)
+    slip_ratio = (omega * wheel_radius - v_wheel_x) / denominator  # eq 23
+    # eqs 24, 26: -V_y,i / sqrt(q), q = V_y,i^2 + d^2 >= LOW_SPEED^2, as (-V_y,i / q) sqrt(q):
+    # the division and the square root run side by side instead of one after the other
+    speed_square = v_wheel_y * v_wheel_y + denominator * denominator
+    lateral_slip = (-v_wheel_y / speed_square) * math.sqrt(speed_square)
+    return slip_ratio, lateral_slip
+
+
+@njit(cache=True, error_model="numpy", forceinline=True)
 def wheel_slips(vehicle, wheel, vx, vy, yaw_rate, omega, cos_steer, sin_steer):
     """Longitudinal slip ratio and lateral slip ``sin(alpha)`` of one wheel (eqs 23-26).
 
@@ -137,73 +217,93 @@ def wheel_slips(vehicle, wheel, vx, vy, yaw_rate, omega, cos_steer, sin_steer):
     omega : float
         Wheel spin rate [rad/s].
     cos_steer, sin_steer : float
-        Cosine and sine of the wheel's steer angle (computed once per step by the caller).
+        Cosine and sine of the wheel's steer angle (computed once per call by the caller).
 
     Returns
     -------
     (slip_ratio, lateral_slip) : (float, float)
         ``(omega R - V_x,i) / max(|V_x,i|, LOW_SPEED)`` and ``sin(alpha_i)``.
     """
-    v_body_x, v_body_y = wheel_centre_velocity(vehicle, wheel, vx, vy, yaw_rate)
-    v_wheel_x = v_body_x * cos_steer + v_body_y * sin_steer  # eq 25: V_x,i
-    v_wheel_y = -v_body_x * sin_steer + v_body_y * cos_steer
-    denominator = max(abs(v_wheel_x), vehicle[LOW_SPEED_FLOOR])
-    slip_ratio = (omega * vehicle[WHEEL_RADIUS] - v_wheel_x) / denominator  # eq 23
-    lateral_slip = -v_wheel_y / math.sqrt(v_wheel_y * v_wheel_y + denominator * denominator)  # eqs 24, 26
-    return slip_ratio, lateral_slip
+    v_wheel_x, v_wheel_y = wheel_frame_velocity(vehicle, wheel, vx, vy, yaw_rate, cos_steer, sin_steer)
+    return slips_of_wheel_velocity(v_wheel_x, v_wheel_y, omega, vehicle[WHEEL_RADIUS], vehicle[LOW_SPEED_FLOOR])
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy", forceinline=True)
 def tyre_forces_per_load(tyre, wheel, slip_ratio, lateral_slip, mu):
     """Tyre-frame forces per unit normal load (eqs 13-15) on a road of friction ``mu``.
 
-    Returns ``(F_t,i / F_z,i, F_s,i / F_z,i)``, each curve scaled by ``mu / nominal_mu``.
+    Returns ``(F_t,i / F_z,i, F_s,i / F_z,i)``, each curve scaled by ``mu / nominal_mu``
+    (the Magic Formula of :func:`vestim.fastmath.magic_formula`).
     """
-    traction = mu * magic_formula(
-        slip_ratio, tyre[wheel, LONG_B], tyre[wheel, LONG_C], tyre[wheel, LONG_D], tyre[wheel, LONG_E]
+    traction = mu * fastmath.magic_formula(
+        slip_ratio, tyre[LONG_B + wheel], tyre[LONG_C + wheel], tyre[LONG_D + wheel], tyre[LONG_E + wheel]
     )
-    side = mu * magic_formula(
-        lateral_slip, tyre[wheel, LAT_B], tyre[wheel, LAT_C], tyre[wheel, LAT_D], tyre[wheel, LAT_E]
+    side = mu * fastmath.magic_formula(
+        lateral_slip, tyre[LAT_B + wheel], tyre[LAT_C + wheel], tyre[LAT_D + wheel], tyre[LAT_E + wheel]
     )
     return traction, side
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy", forceinline=True)
 def body_forces(traction, side, cos_steer, sin_steer):
     """Tyre-frame forces to body axes (eqs 4-11): ``(F_x,i, F_y,i)``."""
     return (traction * cos_steer - side * sin_steer, traction * sin_steer + side * cos_steer)
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy", forceinline=True)
 def normal_load(vehicle, wheel, ax, ay):
     """Normal load of one wheel [N] from the CG accelerations (eqs 19-22, erratum 5); >= 0."""
     load = vehicle[LOAD_STATIC + wheel] + vehicle[LOAD_PER_AX + wheel] * ax + vehicle[LOAD_PER_AY + wheel] * ay
     return max(load, 0.0)
 
 
-@njit(cache=True)
-def unit_forces(vehicle, tyre, vx, vy, yaw_rate, omega, steer, mu, out):
-    """Forces per unit load of the four wheels, into ``out`` (float64[4, UNIT_SIZE]).
+@njit(cache=True, error_model="numpy", inline="always")
+def unit_forces(vehicle, tyre, vx, vy, yaw_rate, omega, steer, mu, unit):
+    """Forces per unit load of the four wheels (eqs 4-15, 23-34), into ``unit``.
 
-    ``omega`` and ``mu`` are arrays of four (fl, fr, rl, rr); only the front wheels steer.
-    The front-wheel trigonometry is computed once here.
+    Parameters
+    ----------
+    vehicle, tyre : a vehicle's kernel arrays (:func:`kernel_parameters`)
+    vx, vy, yaw_rate : float
+        Chassis state [m/s, m/s, rad/s].
+    omega, mu : float64[WHEEL_COUNT]
+        Wheel spin rates [rad/s] and road friction [-] of fl, fr, rl, rr.
+    steer : float
+        Front road-wheel angle [rad], ``|steer| <= STEER_DOMAIN``; each wheel turns by
+        ``vehicle[WHEEL_STEER + i] * steer`` (the front wheels by ``steer``, the rear ones
+        not at all).
+    unit : float64[UNIT_SIZE]
+        Receives the blocks ``UNIT_*`` (:func:`unit_scratch`).
+
+    Notes
+    -----
+    One loop over the wheels, which LLVM runs in SIMD registers (four wheels, two curves
+    each): every function it calls is inlined by LLVM (``forceinline``), reads of the
+    vehicle array that are the same for every wheel are made before it, and the wheels'
+    steer angles come from ``WHEEL_STEER`` rather than a test on the wheel index (which
+    LLVM would peel off into scalar code).  Its trip count is the length of a slice of
+    the vehicle array, not the constant ``WHEEL_COUNT``: a loop of a known length below
+    16 that needs run-time alias checks is not vectorized, and a caller that inlines this
+    function does not know the vehicle array's length either.  The steer angle's cosine
+    and sine are computed in the loop, once per call for all four wheels.
     """
-    cos_front = math.cos(steer)
-    sin_front = math.sin(steer)
-    for wheel in range(4):
-        if wheel < 2:
-            cos_steer, sin_steer = cos_front, sin_front
-        else:
-            cos_steer, sin_steer = 1.0, 0.0
-        slip_ratio, lateral_slip = wheel_slips(vehicle, wheel, vx, vy, yaw_rate, omega[wheel], cos_steer, sin_steer)
+    wheel_radius = vehicle[WHEEL_RADIUS]
+    speed_floor = vehicle[LOW_SPEED_FLOOR]
+    for wheel in range(vehicle[WHEEL_X : WHEEL_X + WHEEL_COUNT].shape[0]):
+        wheel_steer = vehicle[WHEEL_STEER + wheel] * steer
+        cos_steer = fastmath.cos(wheel_steer)
+        sin_steer = fastmath.sin(wheel_steer)
+        v_wheel_x, v_wheel_y = wheel_frame_velocity(vehicle, wheel, vx, vy, yaw_rate, cos_steer, sin_steer)
+        slip_ratio, lateral_slip = slips_of_wheel_velocity(v_wheel_x, v_wheel_y, omega[wheel], wheel_radius, speed_floor)
         traction, side = tyre_forces_per_load(tyre, wheel, slip_ratio, lateral_slip, mu[wheel])
         force_x, force_y = body_forces(traction, side, cos_steer, sin_steer)
-        out[wheel, UNIT_TYRE_LONG] = traction
-        out[wheel, UNIT_BODY_X] = force_x
-        out[wheel, UNIT_BODY_Y] = force_y
+        unit[UNIT_TYRE_LONG + wheel] = traction
+        unit[UNIT_BODY_X + wheel] = force_x
+        unit[UNIT_BODY_Y + wheel] = force_y
+        unit[UNIT_WHEEL_VX + wheel] = v_wheel_x
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy", inline="always")
 def resultant_forces(vehicle, unit, ax, ay):
     """Body-frame resultants ``(F_x, F_y, M_z)`` with loads from ``(ax, ay)`` (eqs 36-38).
 
@@ -212,17 +312,17 @@ def resultant_forces(vehicle, unit, ax, ay):
     force_x = 0.0
     force_y = 0.0
     moment_z = 0.0
-    for wheel in range(4):
+    for wheel in range(WHEEL_COUNT):
         load = normal_load(vehicle, wheel, ax, ay)
-        wheel_fx = load * unit[wheel, UNIT_BODY_X]
-        wheel_fy = load * unit[wheel, UNIT_BODY_Y]
+        wheel_fx = load * unit[UNIT_BODY_X + wheel]
+        wheel_fy = load * unit[UNIT_BODY_Y + wheel]
         force_x += wheel_fx
         force_y += wheel_fy
         moment_z += vehicle[WHEEL_X + wheel] * wheel_fy - vehicle[WHEEL_Y + wheel] * wheel_fx
     return force_x, force_y, moment_z
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy", inline="always")
 def consistent_accelerations(vehicle, unit):
     """CG accelerations ``(ax, ay)`` consistent with the loads they cause.
 
@@ -236,9 +336,9 @@ def consistent_accelerations(vehicle, unit):
     a22 = mass
     rhs_x = 0.0
     rhs_y = 0.0
-    for wheel in range(4):
-        unit_x = unit[wheel, UNIT_BODY_X]
-        unit_y = unit[wheel, UNIT_BODY_Y]
+    for wheel in range(WHEEL_COUNT):
+        unit_x = unit[UNIT_BODY_X + wheel]
+        unit_y = unit[UNIT_BODY_Y + wheel]
         per_ax = vehicle[LOAD_PER_AX + wheel]
         per_ay = vehicle[LOAD_PER_AY + wheel]
         a11 -= per_ax * unit_x
@@ -251,7 +351,7 @@ def consistent_accelerations(vehicle, unit):
     return ((rhs_x * a22 - a12 * rhs_y) / determinant, (a11 * rhs_y - a21 * rhs_x) / determinant)
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy", forceinline=True)
 def brake_torque(brake, omega):
     """Torque [N m] of a brake applying ``brake`` >= 0 [N m] to a wheel spinning at ``omega`` [rad/s].
 
@@ -261,7 +361,7 @@ def brake_torque(brake, omega):
     return -brake * omega / max(abs(omega), BRAKE_HOLD_SPEED)
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy", inline="always")
 def plant_derivative(vehicle, tyre, state, steer, torque, brake, mu, unit, out):
     """Time derivative of the plant state (eqs 1-3, 35, corrected), into ``out``.
 
@@ -276,8 +376,8 @@ def plant_derivative(vehicle, tyre, state, steer, torque, brake, mu, unit, out):
         Per wheel: drive torque [N m] (> 0 forwards, < 0 backwards, whatever the wheel's
         rotation: a drivetrain); brake torque [N m] (>= 0, opposes the rotation,
         :func:`brake_torque`); road friction [-].
-    unit : float64[4, UNIT_SIZE]
-        Scratch space.
+    unit : float64[UNIT_SIZE]
+        Scratch space (:func:`unit_scratch`).
     out : float64[STATE_SIZE]
         Receives the derivative.
 
@@ -286,20 +386,25 @@ def plant_derivative(vehicle, tyre, state, steer, torque, brake, mu, unit, out):
     (ax, ay) : (float, float)
         The CG accelerations [m/s^2], what ideal accelerometers read.
     """
+    # the inertias as reciprocals, computed while the forces are: a multiplication at the end
+    # of the chain of dependent operations (each RK4 stage waits for it) instead of a division
+    inverse_mass = 1.0 / vehicle[MASS]
+    inverse_yaw_inertia = 1.0 / vehicle[YAW_INERTIA]
+    inverse_wheel_inertia = 1.0 / vehicle[WHEEL_INERTIA]
     vx = state[VX]
     vy = state[VY]
     yaw_rate = state[YAW_RATE]
     unit_forces(vehicle, tyre, vx, vy, yaw_rate, state[OMEGA : OMEGA + 4], steer, mu, unit)
     ax_loads, ay_loads = consistent_accelerations(vehicle, unit)
     force_x, force_y, moment_z = resultant_forces(vehicle, unit, ax_loads, ay_loads)
-    ax = force_x / vehicle[MASS]
-    ay = force_y / vehicle[MASS]
+    ax = force_x * inverse_mass
+    ay = force_y * inverse_mass
     out[VX] = ax + vy * yaw_rate  # eq 1
     out[VY] = ay - vx * yaw_rate  # eq 2
-    out[YAW_RATE] = moment_z / vehicle[YAW_INERTIA]  # eq 3, erratum 3
-    for wheel in range(4):
-        traction = normal_load(vehicle, wheel, ax_loads, ay_loads) * unit[wheel, UNIT_TYRE_LONG]
+    out[YAW_RATE] = moment_z * inverse_yaw_inertia  # eq 3, erratum 3
+    for wheel in range(WHEEL_COUNT):
+        traction = normal_load(vehicle, wheel, ax_loads, ay_loads) * unit[UNIT_TYRE_LONG + wheel]
         wheel_torque = torque[wheel] + brake_torque(brake[wheel], state[OMEGA + wheel])
         # eq 35, erratum 4: I_w domega/dt = T - R_w F_t
-        out[OMEGA + wheel] = (wheel_torque - vehicle[WHEEL_RADIUS] * traction) / vehicle[WHEEL_INERTIA]
+        out[OMEGA + wheel] = (wheel_torque - vehicle[WHEEL_RADIUS] * traction) * inverse_wheel_inertia
     return ax, ay

@@ -4,6 +4,12 @@ The plant state is ``vx, vy, yaw_rate, omega_fl..rr`` (layout in :mod:`vestim.mo
 its derivative is :func:`vestim.model.plant_derivative`.  Inputs (steer, drive torques,
 road friction and brake torques per wheel) come from a table sampled on a uniform time grid and are
 interpolated linearly.
+
+Every kernel here is inlined into its caller (``inline="always"``), and so are the model
+kernels they call: the plant's side of the time loop of :mod:`vestim.simulation` has no
+calls (no reference counting of the arrays it passes), keeps the wheel loop of
+:func:`vestim.model.unit_forces` in SIMD registers and lets the CPU overlap independent
+work (the next inputs, the observer) with the plant's chain of RK4 stages.
 """
 
 from __future__ import annotations
@@ -24,7 +30,7 @@ _K2, _K3, _K4, _STAGE = 0, 1, 2, 3
 WORK_ROWS = 4
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy", inline="always")
 def interpolate_inputs(table, table_dt, t, out):
     """Inputs at time ``t`` [s], linear between the rows of ``table`` (row k at ``k * table_dt``)."""
     last = table.shape[0] - 1
@@ -41,23 +47,37 @@ def interpolate_inputs(table, table_dt, t, out):
         out[column] = low + fraction * (table[index + 1, column] - low)
 
 
-@njit(cache=True)
-def plant_rates(vehicle, tyre, table, table_dt, t, state, inputs, unit, out):
-    """Inputs at ``t`` into ``inputs`` and the plant derivative into ``out``; returns ``(ax, ay)``."""
-    interpolate_inputs(table, table_dt, t, inputs)
+@njit(cache=True, error_model="numpy", inline="always")
+def input_derivative(vehicle, tyre, state, inputs, unit, out):
+    """:func:`vestim.model.plant_derivative` with the inputs of one input row; returns ``(ax, ay)``."""
     return plant_derivative(
         vehicle, tyre, state, inputs[IN_STEER], inputs[IN_TORQUE : IN_TORQUE + 4], inputs[IN_BRAKE : IN_BRAKE + 4],
         inputs[IN_MU : IN_MU + 4], unit, out,
     )
 
 
-@njit(cache=True)
-def rk4_step(vehicle, tyre, table, table_dt, t, dt, state, k1, work, inputs, unit):
+@njit(cache=True, error_model="numpy", inline="always")
+def rk4_step(vehicle, tyre, dt, state, k1, middle_inputs, end_inputs, work, unit):
     """Advance ``state`` in place by one classical Runge-Kutta step of ``dt`` [s].
 
-    ``k1`` is the derivative at ``(t, state)``, already computed by the caller (it also
-    gives the sensor outputs at ``t``).  ``work`` is float64[WORK_ROWS, STATE_SIZE]
-    scratch, ``inputs`` float64[INPUT_SIZE] and ``unit`` float64[4, UNIT_SIZE] too.
+    Parameters
+    ----------
+    vehicle, tyre : the truth vehicle's kernel arrays
+    dt : float
+        Step [s].
+    state : float64[STATE_SIZE]
+        The state at the step's start ``t``, advanced in place to ``t + dt``.
+    k1 : float64[STATE_SIZE]
+        The derivative at ``(t, state)``, already computed by the caller (it also gives
+        the sensor outputs at ``t``).
+    middle_inputs, end_inputs : float64[INPUT_SIZE]
+        The inputs at ``t + dt/2`` (stages 2 and 3) and at ``t + dt`` (stage 4), from
+        :func:`interpolate_inputs`: the caller interpolates each once (and the end row is
+        the next step's start row).
+    work : float64[WORK_ROWS, STATE_SIZE]
+        Scratch.
+    unit : float64[UNIT_SIZE]
+        Scratch (:func:`vestim.model.unit_scratch`).
     """
     k2 = work[_K2]
     k3 = work[_K3]
@@ -66,16 +86,19 @@ def rk4_step(vehicle, tyre, table, table_dt, t, dt, state, k1, work, inputs, uni
     half = 0.5 * dt
     for i in range(STATE_SIZE):
         stage[i] = state[i] + half * k1[i]
-    plant_rates(vehicle, tyre, table, table_dt, t + half, stage, inputs, unit, k2)
+    input_derivative(vehicle, tyre, stage, middle_inputs, unit, k2)
     for i in range(STATE_SIZE):
         stage[i] = state[i] + half * k2[i]
-    plant_rates(vehicle, tyre, table, table_dt, t + half, stage, inputs, unit, k3)
+    input_derivative(vehicle, tyre, stage, middle_inputs, unit, k3)
     for i in range(STATE_SIZE):
         stage[i] = state[i] + dt * k3[i]
-    plant_rates(vehicle, tyre, table, table_dt, t + dt, stage, inputs, unit, k4)
+    input_derivative(vehicle, tyre, stage, end_inputs, unit, k4)
     sixth = dt / 6.0
     for i in range(STATE_SIZE):
         state[i] += sixth * (k1[i] + 2.0 * k2[i] + 2.0 * k3[i] + k4[i])
 
 
-__all__ = ["IN_BRAKE", "IN_MU", "IN_STEER", "IN_TORQUE", "INPUT_SIZE", "WORK_ROWS", "interpolate_inputs", "plant_rates", "rk4_step"]
+__all__ = [
+    "IN_BRAKE", "IN_MU", "IN_STEER", "IN_TORQUE", "INPUT_SIZE", "WORK_ROWS", "input_derivative", "interpolate_inputs",
+    "rk4_step",
+]  # fmt: skip

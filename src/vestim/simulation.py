@@ -2,10 +2,10 @@
 
 The time loop runs compiled (:func:`_simulate_chunk`): each plant step evaluates the
 derivative at the step's start (which also gives the sensor signals at that time),
-feeds the observer when a sensor sample is due (at every plant step by default, as
-in the paper, or at ``observer_rate`` with the samples held in between), records a
-row when one is due, then advances the plant by RK4.  Recording is decimated into a
-preallocated array, so logging does not slow the loop.
+records a row when one is due, advances the plant by RK4 and feeds the observer the
+sensor signals of the step's start when a sample is due (at every plant step by
+default, as in the paper, or at ``observer_rate`` with the samples held in between).
+Recording is decimated into a preallocated array, so logging does not slow the loop.
 """
 
 from __future__ import annotations
@@ -21,9 +21,9 @@ from numba import njit
 from vestim.errors import InputError
 from vestim.estimators.base import E_VX, E_VY, E_YAW_RATE, M_AX, M_AY, M_MU, M_OMEGA, M_STEER, M_YAW_RATE, MEASUREMENT_SIZE
 from vestim.estimators.smo import gains_array, guarded_smo_step
-from vestim.model import OMEGA, STATE_SIZE, UNIT_SIZE, VX, VY, YAW_RATE, kernel_parameters
+from vestim.model import OMEGA, STATE_SIZE, VX, VY, YAW_RATE, kernel_parameters, unit_scratch
 from vestim.params import ObserverGains, Vehicle, default_vehicle
-from vestim.plant import IN_BRAKE, IN_MU, IN_STEER, IN_TORQUE, INPUT_SIZE, WORK_ROWS, plant_rates, rk4_step
+from vestim.plant import IN_BRAKE, IN_MU, IN_STEER, IN_TORQUE, INPUT_SIZE, WORK_ROWS, input_derivative, interpolate_inputs, rk4_step
 from vestim.scenarios import INPUT_TABLE_STEP, Scenario
 
 #: The paper's integration step [s] (section 4.2).
@@ -54,7 +54,7 @@ C_OMEGA, C_VX, C_VY, C_VX_HAT, C_VY_HAT, C_YAW_RATE_HAT = (
 RECORD_SIZE = len(COLUMNS)
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
 def _simulate_chunk(
     truth, observer, gains, table, table_dt, observer_friction,
     state, estimate, first_step, step_count, dt, observer_every, record_every, records, record_index,
@@ -62,22 +62,33 @@ def _simulate_chunk(
     """Run ``step_count`` plant steps from step ``first_step``; return the next record index.
 
     ``truth`` and ``observer`` are (vehicle, tyre) kernel-array pairs.  ``state`` and
-    ``estimate`` are advanced in place.
+    ``estimate`` are advanced in place.  Every kernel of a step is inlined here (see
+    :mod:`vestim.plant`), and the inputs are interpolated twice per step, at the middle
+    and at the end (the end row is the next step's start row).  The observer's step needs
+    only the sensor values at the step's start and nothing of the plant's needs it: it
+    runs after the RK4 stages (a chain of dependent evaluations), which lets the CPU
+    overlap it with the end of that chain and the next step's first stage (`vestim bench`
+    reports how much of it is overlapped).  Record and observer steps are counted down
+    rather than tested with a modulo.
     """
     truth_vehicle, truth_tyre = truth
     observer_vehicle, observer_tyre = observer
     k1 = np.empty(STATE_SIZE)
     work = np.empty((WORK_ROWS, STATE_SIZE))
     inputs = np.empty(INPUT_SIZE)
-    stage_inputs = np.empty(INPUT_SIZE)
-    unit = np.empty((4, UNIT_SIZE))
-    observer_unit = np.empty((4, UNIT_SIZE))
+    middle_inputs = np.empty(INPUT_SIZE)
+    end_inputs = np.empty(INPUT_SIZE)
+    unit = unit_scratch()
+    observer_unit = unit_scratch()
     measurement = np.empty(MEASUREMENT_SIZE)
     observer_dt = observer_every * dt
+    interpolate_inputs(table, table_dt, first_step * dt, inputs)
+    record_countdown = (record_every - first_step % record_every) % record_every  # steps to the next record
+    observer_countdown = (observer_every - first_step % observer_every) % observer_every
     for step in range(first_step, first_step + step_count):
         t = step * dt
-        ax, ay = plant_rates(truth_vehicle, truth_tyre, table, table_dt, t, state, inputs, unit, k1)
-        if step % record_every == 0 and record_index < records.shape[0]:
+        ax, ay = input_derivative(truth_vehicle, truth_tyre, state, inputs, unit, k1)
+        if record_countdown == 0 and record_index < records.shape[0]:
             row = records[record_index]
             row[C_T] = t
             row[C_STEER] = inputs[IN_STEER]
@@ -95,7 +106,9 @@ def _simulate_chunk(
             row[C_VY_HAT] = estimate[E_VY]
             row[C_YAW_RATE_HAT] = estimate[E_YAW_RATE]
             record_index += 1
-        if step % observer_every == 0:
+        record_countdown = record_every - 1 if record_countdown == 0 else record_countdown - 1
+        observing = observer_countdown == 0
+        if observing:
             measurement[M_AX] = ax
             measurement[M_AY] = ay
             measurement[M_YAW_RATE] = state[YAW_RATE]
@@ -103,8 +116,13 @@ def _simulate_chunk(
                 measurement[M_OMEGA + wheel] = state[OMEGA + wheel]
                 measurement[M_MU + wheel] = observer_friction * inputs[IN_MU + wheel]
             measurement[M_STEER] = inputs[IN_STEER]
+        observer_countdown = observer_every - 1 if observer_countdown == 0 else observer_countdown - 1
+        interpolate_inputs(table, table_dt, (step + 0.5) * dt, middle_inputs)
+        interpolate_inputs(table, table_dt, (step + 1) * dt, end_inputs)
+        rk4_step(truth_vehicle, truth_tyre, dt, state, k1, middle_inputs, end_inputs, work, unit)
+        if observing:
             guarded_smo_step(observer_vehicle, observer_tyre, gains, estimate, measurement, observer_dt, observer_unit)
-        rk4_step(truth_vehicle, truth_tyre, table, table_dt, t, dt, state, k1, work, stage_inputs, unit)
+        inputs, end_inputs = end_inputs, inputs  # the end row is the next step's start row
     return record_index
 
 

@@ -43,12 +43,12 @@ from vestim.estimators.smo import estimated_forces
 from vestim.model import (
     LOAD_STATIC,
     LOW_SPEED,
-    UNIT_SIZE,
     WHEEL_X,
     WHEEL_Y,
     consistent_accelerations,
     kernel_parameters,
     unit_forces,
+    unit_scratch,
 )
 from vestim.params import ObserverGains, Vehicle
 from vestim.tomlfile import read_toml
@@ -175,10 +175,10 @@ def sample_operating_points(vehicle: Vehicle, envelope: Envelope, count: int, rn
     )
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
 def _fill_accelerations(vehicle, tyre, states, rows):
     """The CG accelerations the plant has at each truth state (loads consistent with forces)."""
-    unit = np.empty((4, UNIT_SIZE))
+    unit = unit_scratch()
     for k in range(states.shape[0]):
         row = rows[k]
         unit_forces(vehicle, tyre, states[k, 0], states[k, 1], states[k, 2], row[M_OMEGA : M_OMEGA + 4], row[M_STEER], row[M_MU : M_MU + 4], unit)
@@ -187,10 +187,10 @@ def _fill_accelerations(vehicle, tyre, states, rows):
         row[M_AY] = ay
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
 def _force_jacobians(vehicle, tyre, points, rows, out):
     """Central-difference Jacobians of ``(Fx, Fy, Mz)`` w.r.t. ``(vx, vy, r)`` into ``out`` (n, 3, 3)."""
-    unit = np.empty((4, UNIT_SIZE))
+    unit = unit_scratch()
     shifted = np.empty(3)
     steps = (JACOBIAN_STEP_VELOCITY, JACOBIAN_STEP_VELOCITY, JACOBIAN_STEP_YAW_RATE)
     for k in range(points.shape[0]):
@@ -205,10 +205,10 @@ def _force_jacobians(vehicle, tyre, points, rows, out):
                 out[k, i, column] = (plus[i] - minus[i]) / (2.0 * steps[column])
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
 def _force_errors(vehicle, tyre, truth, estimates, rows, out):
     """Exact ``F(x) - F(x_hat)`` for each pair into ``out`` (n, 3)."""
-    unit = np.empty((4, UNIT_SIZE))
+    unit = unit_scratch()
     for k in range(truth.shape[0]):
         exact = estimated_forces(vehicle, tyre, truth[k], rows[k], unit)
         estimated = estimated_forces(vehicle, tyre, estimates[k], rows[k], unit)

@@ -21,6 +21,7 @@ from dataclasses import dataclass
 
 from numba import njit
 
+from vestim import fastmath
 from vestim.errors import ParameterError
 
 #: Largest curvature factor of a physical curve: beyond it the force changes sign.
@@ -31,7 +32,11 @@ C_MAX = 2.0
 
 @njit(cache=True)
 def magic_formula(slip, stiffness_b, shape_c, peak_d, curvature_e):
-    """Force per unit normal load of one Magic Formula curve (eq 15).
+    """Force per unit normal load of one Magic Formula curve (eq 15), with libm's atan and sin.
+
+    The reference the tests hold the kernels to: the model and :class:`TyreCurve` use
+    :func:`vestim.fastmath.magic_formula`, the same curve without library calls (so that
+    the model's loop over the wheels runs in SIMD registers), within 1e-14 of this one.
 
     Parameters
     ----------
@@ -51,9 +56,9 @@ def magic_formula(slip, stiffness_b, shape_c, peak_d, curvature_e):
 
 @njit(cache=True)
 def magic_formula_array(slips, stiffness_b, shape_c, peak_d, curvature_e, out):
-    """:func:`magic_formula` at every slip of ``slips`` into ``out`` (same shape, 1-D)."""
+    """The model's eq 15 (:func:`vestim.fastmath.magic_formula`) at every slip of ``slips`` into ``out`` (same shape, 1-D)."""
     for index in range(slips.shape[0]):
-        out[index] = magic_formula(slips[index], stiffness_b, shape_c, peak_d, curvature_e)
+        out[index] = fastmath.magic_formula(slips[index], stiffness_b, shape_c, peak_d, curvature_e)
 
 
 @dataclass(frozen=True)
@@ -121,7 +126,7 @@ class TyreCurve:
         slips = np.asarray(slip, dtype=float)
         flat = np.ascontiguousarray(slips.reshape(-1))
         out = np.empty_like(flat)
-        magic_formula_array(flat, self.B, self.C, self.D, self.E, out)  # the one copy of eq 15
+        magic_formula_array(flat, self.B, self.C, self.D, self.E, out)  # the model's eq 15
         return out.reshape(slips.shape) if slips.ndim else float(out[0])
 
     @property

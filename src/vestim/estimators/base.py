@@ -100,8 +100,11 @@ def batch_inputs(vehicle, times, measurements, initial):
     if times.ndim != 1 or times.size == 0 or not np.isfinite(times).all() or np.any(np.diff(times) <= 0.0):
         raise ValueError("times must be a non-empty 1-D array of finite, strictly increasing sample times")
     if initial is None:
-        finite = np.flatnonzero(np.isfinite(measurements).all(axis=1)) if measurements.shape[0] else np.zeros(0, dtype=int)
-        first = measurements[finite[0]] if finite.size else np.zeros(MEASUREMENT_SIZE)
+        if measurements.shape[0] and np.isfinite(measurements[0]).all():
+            first = measurements[0]  # the common case, without a pass over the whole log
+        else:
+            finite = np.flatnonzero(np.isfinite(measurements).all(axis=1))
+            first = measurements[finite[0]] if finite.size else np.zeros(MEASUREMENT_SIZE)
         start = initial_from_measurement(first, vehicle.wheel_radius)  # from the first complete sample
     else:
         start = check_initial(initial)

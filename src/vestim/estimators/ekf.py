@@ -30,7 +30,7 @@ from vestim.estimators.process import (
 )
 from vestim.estimators.streaming import KalmanStreaming, guard_kalman
 from vestim.estimators.tuning import DEFAULT_TUNING, KalmanTuning
-from vestim.model import UNIT_SIZE, kernel_parameters
+from vestim.model import kernel_parameters, unit_scratch
 from vestim.params import Vehicle
 
 
@@ -78,7 +78,7 @@ def guarded_ekf_step(vehicle, tyre, Q_density, R, x, P, P0, previous, current, d
 
 @njit(cache=True)
 def _ekf_batch(vehicle, tyre, Q_density, R, times, measurements, x, P, out, flags):
-    unit = np.empty((4, UNIT_SIZE))
+    unit = unit_scratch()
     P0 = P.copy()
     last = -1  # the last sample used: its inputs drive the prediction to the next one
     for k in range(times.shape[0]):

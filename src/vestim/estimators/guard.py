@@ -66,7 +66,7 @@ FLAG_COVARIANCE_RESET = 8
 FLAG_LABELS = ((FLAG_SKIPPED, "skipped"), (FLAG_RESET, "reset"), (FLAG_CLAMPED, "clamped"), (FLAG_COVARIANCE_RESET, "covariance-reset"))
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def all_finite(values):
     """True if every entry of the 1-D array ``values`` is finite."""
     for value in values:
@@ -75,46 +75,55 @@ def all_finite(values):
     return True
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def plausible(measurement):
-    """True if the measurement row is finite and within the plausibility bounds of this module."""
-    if not all_finite(measurement):
-        return False
-    if abs(measurement[M_AX]) > ACCELERATION_BOUND or abs(measurement[M_AY]) > ACCELERATION_BOUND:
-        return False
-    if abs(measurement[M_YAW_RATE]) > YAW_RATE_BOUND or abs(measurement[M_STEER]) > STEER_BOUND:
-        return False
+    """True if the measurement row is finite and within the plausibility bounds of this module.
+
+    Written as comparisons that a NaN fails (``abs(nan) <= b`` is false), so one pass
+    checks finiteness and bounds; the friction entries have no other use for a NaN test.
+    """
+    within = (
+        abs(measurement[M_AX]) <= ACCELERATION_BOUND
+        and abs(measurement[M_AY]) <= ACCELERATION_BOUND
+        and abs(measurement[M_YAW_RATE]) <= YAW_RATE_BOUND
+        and abs(measurement[M_STEER]) <= STEER_BOUND
+    )
     for wheel in range(4):
-        if abs(measurement[M_OMEGA + wheel]) > WHEEL_SPEED_BOUND:
-            return False
-        if not 0.0 <= measurement[M_MU + wheel] <= FRICTION_BOUND:
-            return False
-    return True
+        within = within and abs(measurement[M_OMEGA + wheel]) <= WHEEL_SPEED_BOUND
+        within = within and 0.0 <= measurement[M_MU + wheel] <= FRICTION_BOUND
+    return within
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def _clamp(value, bound):
     return min(max(value, -bound), bound)
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
+def _restart(estimate, measurement, wheel_radius):
+    """The estimate from the measurement, as at a first sample; NaN entries become 0."""
+    mean_speed = 0.25 * (measurement[M_OMEGA] + measurement[M_OMEGA + 1] + measurement[M_OMEGA + 2] + measurement[M_OMEGA + 3])
+    estimate[E_VX] = mean_speed * wheel_radius
+    estimate[E_VY] = 0.0
+    estimate[E_YAW_RATE] = measurement[M_YAW_RATE]
+    for i in range(estimate.shape[0]):
+        if math.isnan(estimate[i]):
+            estimate[i] = 0.0  # +-inf is clamped by the caller
+
+
+@njit(cache=True, inline="always")
 def guard_estimate(estimate, measurement, wheel_radius):
     """Restart a non-finite ``estimate`` from ``measurement`` and clamp it to the bounds, in place.
 
     Returns the flags (:data:`FLAG_RESET`, :data:`FLAG_CLAMPED`) of what was done, 0 if nothing.
     """
+    vx, vy, yaw_rate = estimate[E_VX], estimate[E_VY], estimate[E_YAW_RATE]
+    if abs(vx) <= VX_BOUND and abs(vy) <= VY_BOUND and abs(yaw_rate) <= YAW_RATE_BOUND:
+        return 0  # the common case: finite and inside (a NaN fails every comparison)
     flags = 0
-    if not all_finite(estimate):
+    if not (math.isfinite(vx) and math.isfinite(vy) and math.isfinite(yaw_rate)):
         flags |= FLAG_RESET
-        mean_speed = 0.0
-        for wheel in range(4):
-            mean_speed += 0.25 * measurement[M_OMEGA + wheel]
-        estimate[E_VX] = mean_speed * wheel_radius
-        estimate[E_VY] = 0.0
-        estimate[E_YAW_RATE] = measurement[M_YAW_RATE]
-        for i in range(estimate.shape[0]):
-            if not math.isfinite(estimate[i]):
-                estimate[i] = 0.0 if math.isnan(estimate[i]) else estimate[i]  # +-inf is clamped below
+        _restart(estimate, measurement, wheel_radius)
     for index, bound in ((E_VX, VX_BOUND), (E_VY, VY_BOUND), (E_YAW_RATE, YAW_RATE_BOUND)):
         clamped = _clamp(estimate[index], bound)
         if clamped != estimate[index]:
@@ -150,6 +159,8 @@ def status_labels(flags: np.ndarray):
     import pandas as pd
 
     flags = np.asarray(flags)
+    if not flags.any():  # the common case, without a sort
+        return pd.Categorical.from_codes(np.zeros(flags.shape[0], dtype=np.int8), categories=["ok"])
     values, codes = np.unique(flags, return_inverse=True)
     return pd.Categorical.from_codes(codes.reshape(-1), categories=[flag_label(int(value)) for value in values])
 

@@ -11,7 +11,8 @@ inputs, held over a step)::
     h(x)    = (F_x(x) / m, F_y(x) / m, r, v_wheels(x))
     z       = (ax, ay, yaw rate, R mean(omega_i))
 
-``v_wheels(x)`` is the mean wheel-frame longitudinal velocity of the four wheel centres,
+``v_wheels(x)`` is the mean wheel-frame longitudinal velocity ``V_x,i`` of the four wheel
+centres (as the model computes it for the slips, eq 25),
 what free-rolling wheels would show: a pseudo-measurement with a loose noise (about 1 m/s,
 it is biased by the slip) that keeps vx observable when the tyre-force channel is not,
 beyond the tyre's peak slip (where its slope has the wrong sign and a linearising filter
@@ -22,14 +23,12 @@ Jacobians are central differences of these functions (computed, not derived by h
 
 from __future__ import annotations
 
-import math
-
 import numpy as np
 from numba import njit
 
-from vestim.estimators.base import E_VX, E_VY, E_YAW_RATE, ESTIMATE_SIZE, M_AX, M_AY, M_OMEGA, M_STEER, M_YAW_RATE
+from vestim.estimators.base import E_VX, E_VY, E_YAW_RATE, ESTIMATE_SIZE, M_AX, M_AY, M_OMEGA, M_YAW_RATE
 from vestim.estimators.smo import estimated_forces
-from vestim.model import MASS, WHEEL_RADIUS, YAW_INERTIA, wheel_centre_velocity
+from vestim.model import MASS, UNIT_WHEEL_VX, WHEEL_COUNT, WHEEL_RADIUS, YAW_INERTIA
 
 #: Central-difference steps of the Jacobians: m/s for vx, vy; rad/s for r.
 JACOBIAN_STEPS = (1e-5, 1e-5, 1e-6)
@@ -37,7 +36,7 @@ JACOBIAN_STEPS = (1e-5, 1e-5, 1e-6)
 MEASUREMENT_DIM = 4
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
 def transition(vehicle, tyre, x, measurement, dt, unit):
     """``x + dt f(x)``, a new array."""
     force_x, force_y, moment_z = estimated_forces(vehicle, tyre, x, measurement, unit)
@@ -48,25 +47,22 @@ def transition(vehicle, tyre, x, measurement, dt, unit):
     return out
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
 def measure(vehicle, tyre, x, measurement, unit):
-    """``h(x) = (F_x / m, F_y / m, r)``, a new array."""
-    force_x, force_y, _ = estimated_forces(vehicle, tyre, x, measurement, unit)
+    """``h(x) = (F_x / m, F_y / m, r, v_wheels)``, a new array."""
+    force_x, force_y, _ = estimated_forces(vehicle, tyre, x, measurement, unit)  # also V_x,i into unit
     out = np.empty(MEASUREMENT_DIM)
     out[0] = force_x / vehicle[MASS]
     out[1] = force_y / vehicle[MASS]
     out[2] = x[E_YAW_RATE]
-    cos_front = math.cos(measurement[M_STEER])
-    sin_front = math.sin(measurement[M_STEER])
     total = 0.0
-    for wheel in range(4):
-        v_body_x, v_body_y = wheel_centre_velocity(vehicle, wheel, x[E_VX], x[E_VY], x[E_YAW_RATE])
-        total += v_body_x * cos_front + v_body_y * sin_front if wheel < 2 else v_body_x
-    out[3] = 0.25 * total
+    for wheel in range(WHEEL_COUNT):
+        total += unit[UNIT_WHEEL_VX + wheel]
+    out[3] = total / WHEEL_COUNT
     return out
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
 def measured(vehicle, measurement):
     """The measurement vector ``z`` of a measurement row."""
     z = np.empty(MEASUREMENT_DIM)
@@ -77,7 +73,7 @@ def measured(vehicle, measurement):
     return z
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
 def transition_jacobian(vehicle, tyre, x, measurement, dt, unit):
     """``dx_next/dx`` by central differences."""
     F = np.empty((ESTIMATE_SIZE, ESTIMATE_SIZE))
@@ -94,7 +90,7 @@ def transition_jacobian(vehicle, tyre, x, measurement, dt, unit):
     return F
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
 def measurement_jacobian(vehicle, tyre, x, measurement, unit):
     """``dh/dx`` by central differences."""
     H = np.empty((MEASUREMENT_DIM, ESTIMATE_SIZE))

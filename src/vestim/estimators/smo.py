@@ -52,12 +52,12 @@ from vestim.estimators.guard import (
 )
 from vestim.model import (
     MASS,
-    UNIT_SIZE,
     WHEEL_RADIUS,
     YAW_INERTIA,
     kernel_parameters,
     resultant_forces,
     unit_forces,
+    unit_scratch,
 )
 from vestim.params import DEFAULT_GAINS, ObserverGains, Vehicle
 
@@ -75,18 +75,22 @@ def gains_array(gains: ObserverGains) -> np.ndarray:
     return np.array([gains.k_vx, gains.k_vy, gains.k_r, gains.eta_force, gains.eta_yaw])
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy", forceinline=True)
 def approximate_sign(value, boundary_layer):
     """``x / (|x| + eta)`` (eq 50)."""
     return value / (abs(value) + boundary_layer)
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy", inline="always")
 def estimated_forces(vehicle, tyre, estimate, measurement, unit):
     """The model's ``(F_x_hat, F_y_hat, M_z_hat)`` at an estimate, loads from the measured accelerations.
 
     Evaluated at ``(vx_hat, vy_hat, r_hat)`` with the measured wheel speeds, steering and
-    friction; ``unit`` is float64[4, UNIT_SIZE] scratch.
+    friction; ``unit`` is float64[UNIT_SIZE] scratch (:func:`vestim.model.unit_scratch`),
+    left holding the unit forces of this evaluation.  Inlined into its callers, like the
+    model kernels (see :mod:`vestim.model`), and so are :func:`smo_rates` and
+    :func:`smo_step`: a call that passes arrays costs reference counting (atomic
+    increments) and keeps the model's wheel loop from being inlined.
     """
     unit_forces(
         vehicle, tyre, estimate[E_VX], estimate[E_VY], estimate[E_YAW_RATE],
@@ -95,7 +99,7 @@ def estimated_forces(vehicle, tyre, estimate, measurement, unit):
     return resultant_forces(vehicle, unit, measurement[M_AX], measurement[M_AY])
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy", inline="always")
 def smo_rates(vehicle, tyre, gains, estimate, measurement, unit):
     """Right-hand side of eqs 42-44: ``(d vx_hat/dt, d vy_hat/dt, d r_hat/dt)``.
 
@@ -106,8 +110,8 @@ def smo_rates(vehicle, tyre, gains, estimate, measurement, unit):
     estimate : float64[ESTIMATE_SIZE]
         ``vx_hat, vy_hat, r_hat`` [m/s, m/s, rad/s].
     measurement : float64[MEASUREMENT_SIZE]
-    unit : float64[4, UNIT_SIZE]
-        Scratch space.
+    unit : float64[UNIT_SIZE]
+        Scratch space (:func:`vestim.model.unit_scratch`).
     """
     vx_hat = estimate[E_VX]
     vy_hat = estimate[E_VY]
@@ -124,7 +128,7 @@ def smo_rates(vehicle, tyre, gains, estimate, measurement, unit):
     return rate_vx, rate_vy, rate_r
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy", inline="always")
 def smo_step(vehicle, tyre, gains, estimate, measurement, dt, unit):
     """Advance ``estimate`` in place by one explicit Euler step of ``dt`` [s]."""
     rate_vx, rate_vy, rate_r = smo_rates(vehicle, tyre, gains, estimate, measurement, unit)
@@ -133,21 +137,28 @@ def smo_step(vehicle, tyre, gains, estimate, measurement, dt, unit):
     estimate[E_YAW_RATE] += dt * rate_r
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy", inline="always")
 def guarded_smo_step(vehicle, tyre, gains, estimate, measurement, dt, unit):
     """:func:`smo_step` within the rules of :mod:`vestim.estimators.guard`; returns the status flags.
 
     A measurement with a NaN or inf is not used (the estimate is held, ``FLAG_SKIPPED``);
     after the step a non-finite estimate restarts from the measurement and the estimate is
     clamped to its bounds.
+
+    The rates are evaluated whatever the measurement (the arithmetic follows IEEE rules,
+    a bad row gives NaN, never an exception) and used only if it is plausible: with the
+    model evaluation outside the branch, numba keeps no reference counting in the step.
     """
+    rate_vx, rate_vy, rate_r = smo_rates(vehicle, tyre, gains, estimate, measurement, unit)
     if not plausible(measurement):
         return FLAG_SKIPPED
-    smo_step(vehicle, tyre, gains, estimate, measurement, dt, unit)
+    estimate[E_VX] += dt * rate_vx
+    estimate[E_VY] += dt * rate_vy
+    estimate[E_YAW_RATE] += dt * rate_r
     return guard_estimate(estimate, measurement, vehicle[WHEEL_RADIUS])
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
 def _smo_batch(vehicle, tyre, gains, times, measurements, estimate, out, flags, next_time):
     """Estimates at every sample time into ``out`` (n, 3), ``estimate`` advanced in place.
 
@@ -155,7 +166,7 @@ def _smo_batch(vehicle, tyre, gains, times, measurements, estimate, out, flags, 
     (the first time of the next chunk of a long log), or is not taken if it is NaN.
     ``flags[k]`` receives what the guard did with sample k (:mod:`vestim.estimators.guard`).
     """
-    unit = np.empty((4, UNIT_SIZE))
+    unit = unit_scratch()
     count = times.shape[0]
     for k in range(count):
         flags[k] = 0 if all_finite(estimate) else guard_estimate(estimate, measurements[k], vehicle[WHEEL_RADIUS])
@@ -227,7 +238,7 @@ class SlidingModeObserver:
         self.gains = gains
         self._params = kernel_parameters(vehicle)
         self._gains = gains_array(gains)
-        self._unit = np.empty((4, UNIT_SIZE))
+        self._unit = unit_scratch()
         self._initial = None if initial is None else check_initial(initial)
         self._estimate = None  # set by the first sample
         self._held = np.empty(MEASUREMENT_SIZE)

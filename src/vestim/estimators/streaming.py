@@ -20,7 +20,7 @@ from vestim.estimators.guard import (
     guard_estimate,
     plausible,
 )
-from vestim.model import UNIT_SIZE, WHEEL_RADIUS, kernel_parameters
+from vestim.model import WHEEL_RADIUS, kernel_parameters, unit_scratch
 from vestim.params import Vehicle
 
 
@@ -46,7 +46,7 @@ class KalmanStreaming:
         self._R = tuning.measurement_covariance()
         self._P0 = tuning.initial_covariance()
         self._P = self._P0.copy()
-        self._unit = np.empty((4, UNIT_SIZE))
+        self._unit = unit_scratch()
         self._initial = None if initial is None else check_initial(initial)
         self._x = None
         self._previous = None  # the last sample used

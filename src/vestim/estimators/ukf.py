@@ -29,7 +29,7 @@ from vestim.estimators.kalman import (
 from vestim.estimators.process import MEASUREMENT_DIM, measure, measured, transition
 from vestim.estimators.streaming import KalmanStreaming, guard_kalman
 from vestim.estimators.tuning import DEFAULT_TUNING, KalmanTuning
-from vestim.model import UNIT_SIZE, kernel_parameters
+from vestim.model import kernel_parameters, unit_scratch
 from vestim.params import Vehicle
 
 
@@ -81,7 +81,7 @@ def _ukf_cycle(vehicle, tyre, Q_density, R, weights, x, P, P0, previous, current
 
 @njit(cache=True)
 def _ukf_batch(vehicle, tyre, Q_density, R, weights, times, measurements, x, P, out, flags):
-    unit = np.empty((4, UNIT_SIZE))
+    unit = unit_scratch()
     P0 = P.copy()
     last = -1  # the last sample used: its inputs drive the prediction to the next one
     for k in range(times.shape[0]):
