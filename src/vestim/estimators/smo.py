@@ -168,15 +168,19 @@ def _smo_batch(vehicle, tyre, gains, times, measurements, estimate, out, flags, 
     """
     unit = unit_scratch()
     count = times.shape[0]
+    # only the state passed in can be non-finite: every guarded step leaves it finite
+    start_flags = 0
+    if count > 0 and not all_finite(estimate):
+        start_flags = guard_estimate(estimate, measurements[0], vehicle[WHEEL_RADIUS])
     for k in range(count):
-        flags[k] = 0 if all_finite(estimate) else guard_estimate(estimate, measurements[k], vehicle[WHEEL_RADIUS])
         for i in range(ESTIMATE_SIZE):
             out[k, i] = estimate[i]
         following = times[k + 1] if k + 1 < count else next_time
         if not math.isnan(following):
-            flags[k] |= guarded_smo_step(vehicle, tyre, gains, estimate, measurements[k], following - times[k], unit)
-        elif not plausible(measurements[k]):
-            flags[k] |= FLAG_SKIPPED
+            step_flags = guarded_smo_step(vehicle, tyre, gains, estimate, measurements[k], following - times[k], unit)
+        else:
+            step_flags = 0 if plausible(measurements[k]) else FLAG_SKIPPED
+        flags[k] = step_flags | (start_flags if k == 0 else 0)
 
 
 def run_smo(
