@@ -31,7 +31,7 @@ def test_report_is_a_table_of_every_measurement():
 def test_report_explains_a_step_by_its_profile():
     text = report(_results())
     assert "330 ns = 4 x 80 ns evaluations +10 ns" in text  # plant-only step = four chained evaluations + the rest
-    assert "plant only + 70 ns for the observer step (30 ns of its 100 ns overlapped" in text
+    assert "400 ns = plant only +70 ns: the observer step (100 ns) runs in a second thread" in text
     assert "observer step 100 ns +50 ns" in text  # the SMO batch API per sample
     assert "100 ns (300 cycles) = 60 ns without the guard" in text
     assert "3.00 GHz" in text

@@ -13,7 +13,9 @@
   starts from the previous one's result (a chain, as the RK4 stages and the observer's
   samples are: the CPU cannot overlap them), at an operating point of the paper scenario;
   and the simulation loop without the observer (it runs once a second), whose step is
-  four chained plant evaluations plus the RK4 bookkeeping.
+  four chained plant evaluations plus the RK4 bookkeeping; with the observer, which runs
+  in a second thread over the samples of the previous chunk (:mod:`vestim.simulation`),
+  a step costs the slower of the two.
 """
 
 from __future__ import annotations
@@ -335,8 +337,8 @@ def _profile_rows(results: dict) -> list[str]:
         f"| profile: one observer step (`guarded_smo_step`, chained) | {cycles(observer)} = {unguarded:.0f} ns "
         f"without the guard (`smo_step`: the model and eqs 42-44) {observer - unguarded:+.0f} ns |",
         f"| profile: RK4 step, plant only (observer at 1 Hz) | {plant_only:.0f} ns = 4 x {plant:.0f} ns evaluations {plant_only - 4 * plant:+.0f} ns |",
-        f"| profile: plant + SMO step (measured alternately with the plant-only step) | {full:.0f} ns = plant only + {observer_in_loop:.0f} ns for the observer step "
-        f"({observer - observer_in_loop:.0f} ns of its {observer:.0f} ns overlapped with the plant) |",
+        f"| profile: plant + SMO step (measured alternately with the plant-only step) | {full:.0f} ns = plant only {observer_in_loop:+.0f} ns: "
+        f"the observer step ({observer:.0f} ns) runs in a second thread, beside the plant |",
         f"| profile: SMO batch API per sample | {smo_batch:.0f} ns = observer step {observer:.0f} ns {smo_batch - observer:+.0f} ns "
         "(the batch loop, input checks, status labels) |",
     ]
@@ -350,7 +352,7 @@ def report(results: dict) -> str:
             f"machine: {m['cpu']}, {m['cores']} cores, Python {m['python']} ({'quick' if results['quick'] else 'full'}, medians of {results['repetitions']})",
             "| measurement | value |",
             "|---|---|",
-            f"| plant + SMO at the 5 us step, compiled | {results['plant_smo_ns_per_step']:.0f} ns/step |",
+            f"| plant + SMO at the 5 us step, compiled (the observer in a second thread) | {results['plant_smo_ns_per_step']:.0f} ns/step |",
             f"| the same, uncompiled (py_func; fastmath's fused multiply-add as `a * b + c`) | "
             f"{results['plant_smo_uncompiled_ns_per_step']:.0f} ns/step ({results['compiled_speedup']:.0f}x slower) |",
             f"| the same, uncompiled with the exact fused multiply-add (integer arithmetic, bit-equal to compiled) | "

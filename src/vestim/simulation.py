@@ -1,17 +1,21 @@
 """Truth plant and observer together: the paper's simulation study.
 
-The time loop runs compiled (:func:`_simulate_chunk`): each plant step evaluates the
-derivative at the step's start (which also gives the sensor signals at that time),
-records a row when one is due, advances the plant by RK4 and feeds the observer the
-sensor signals of the step's start when a sample is due (at every plant step by
-default, as in the paper, or at ``observer_rate`` with the samples held in between).
-Recording is decimated into a preallocated array, so logging does not slow the loop.
+The time loop runs compiled, in chunks: :func:`_plant_chunk` advances the plant (each step
+evaluates the derivative at the step's start, which also gives the sensor signals at that
+time, records a row when one is due, stores the observer's sample when one is due - at
+every plant step by default, as in the paper, or at ``observer_rate`` with the samples
+held in between - and advances the plant by RK4); :func:`_observer_chunk` then runs the
+observer over that chunk's samples, in a second thread while the plant runs the next
+chunk (issue #4: the two use two cores; the results are those of running them one after
+the other).  Recording is decimated into a preallocated array, so logging does not slow
+the loop.
 """
 
 from __future__ import annotations
 
 import math
 import time
+from concurrent.futures import ThreadPoolExecutor
 from dataclasses import dataclass
 from typing import Callable
 
@@ -54,37 +58,45 @@ C_OMEGA, C_VX, C_VY, C_VX_HAT, C_VY_HAT, C_YAW_RATE_HAT = (
 RECORD_SIZE = len(COLUMNS)
 
 
-@njit(cache=True, error_model="numpy")
-def _simulate_chunk(
-    truth, observer, gains, table, table_dt, observer_friction,
-    state, estimate, first_step, step_count, dt, observer_every, record_every, records, record_index,
+@njit(cache=True, inline="always")
+def _steps_to_next(step, every):
+    """Steps from ``step`` to the next multiple of ``every`` (0 if ``step`` is one)."""
+    return (every - step % every) % every
+
+
+@njit(cache=True, inline="always")
+def _count_down(countdown, every):
+    """The countdown of :func:`_steps_to_next` one step later (restarting at ``every - 1`` after 0)."""
+    return every - 1 if countdown == 0 else countdown - 1
+
+
+@njit(cache=True, error_model="numpy", nogil=True)
+def _plant_chunk(
+    truth, table, table_dt, observer_friction, state, first_step, step_count, dt, observer_every, record_every,
+    records, record_index, samples,
 ):  # fmt: skip
     """Run ``step_count`` plant steps from step ``first_step``; return the next record index.
 
-    ``truth`` and ``observer`` are (vehicle, tyre) kernel-array pairs.  ``state`` and
-    ``estimate`` are advanced in place.  Every kernel of a step is inlined here (see
-    :mod:`vestim.plant`), and the inputs are interpolated twice per step, at the middle
-    and at the end (the end row is the next step's start row).  The observer's step needs
-    only the sensor values at the step's start and nothing of the plant's needs it: it
-    runs after the RK4 stages (a chain of dependent evaluations), which lets the CPU
-    overlap it with the end of that chain and the next step's first stage (`vestim bench`
-    reports how much of it is overlapped).  Record and observer steps are counted down
-    rather than tested with a modulo.
+    ``truth`` is the truth vehicle's (vehicle, tyre) kernel-array pair; ``state`` is
+    advanced in place.  Each step evaluates the derivative at the step's start (which gives
+    the sensor signals at that time), records the truth columns of a row when one is due,
+    writes the observer's sample into the next row of ``samples`` when one is due, and
+    advances the plant by RK4, the inputs interpolated twice per step (at the middle and
+    the end; the end row is the next step's start row).  Every kernel of a step is inlined
+    here (see :mod:`vestim.plant`).  Record and sample steps are counted down rather than
+    tested with a modulo.
     """
     truth_vehicle, truth_tyre = truth
-    observer_vehicle, observer_tyre = observer
     k1 = np.empty(STATE_SIZE)
     work = np.empty((WORK_ROWS, STATE_SIZE))
     inputs = np.empty(INPUT_SIZE)
     middle_inputs = np.empty(INPUT_SIZE)
     end_inputs = np.empty(INPUT_SIZE)
     unit = unit_scratch()
-    observer_unit = unit_scratch()
-    measurement = np.empty(MEASUREMENT_SIZE)
-    observer_dt = observer_every * dt
     interpolate_inputs(table, table_dt, first_step * dt, inputs)
-    record_countdown = (record_every - first_step % record_every) % record_every  # steps to the next record
-    observer_countdown = (observer_every - first_step % observer_every) % observer_every
+    record_countdown = _steps_to_next(first_step, record_every)
+    observer_countdown = _steps_to_next(first_step, observer_every)
+    sample = 0
     for step in range(first_step, first_step + step_count):
         t = step * dt
         ax, ay = input_derivative(truth_vehicle, truth_tyre, state, inputs, unit, k1)
@@ -102,13 +114,10 @@ def _simulate_chunk(
             row[C_YAW_RATE] = state[YAW_RATE]
             row[C_VX] = state[VX]
             row[C_VY] = state[VY]
-            row[C_VX_HAT] = estimate[E_VX]
-            row[C_VY_HAT] = estimate[E_VY]
-            row[C_YAW_RATE_HAT] = estimate[E_YAW_RATE]
             record_index += 1
-        record_countdown = record_every - 1 if record_countdown == 0 else record_countdown - 1
-        observing = observer_countdown == 0
-        if observing:
+        record_countdown = _count_down(record_countdown, record_every)
+        if observer_countdown == 0:
+            measurement = samples[sample]
             measurement[M_AX] = ax
             measurement[M_AY] = ay
             measurement[M_YAW_RATE] = state[YAW_RATE]
@@ -116,13 +125,42 @@ def _simulate_chunk(
                 measurement[M_OMEGA + wheel] = state[OMEGA + wheel]
                 measurement[M_MU + wheel] = observer_friction * inputs[IN_MU + wheel]
             measurement[M_STEER] = inputs[IN_STEER]
-        observer_countdown = observer_every - 1 if observer_countdown == 0 else observer_countdown - 1
+            sample += 1
+        observer_countdown = _count_down(observer_countdown, observer_every)
         interpolate_inputs(table, table_dt, (step + 0.5) * dt, middle_inputs)
         interpolate_inputs(table, table_dt, (step + 1) * dt, end_inputs)
         rk4_step(truth_vehicle, truth_tyre, dt, state, k1, middle_inputs, end_inputs, work, unit)
-        if observing:
-            guarded_smo_step(observer_vehicle, observer_tyre, gains, estimate, measurement, observer_dt, observer_unit)
         inputs, end_inputs = end_inputs, inputs  # the end row is the next step's start row
+    return record_index
+
+
+@njit(cache=True, error_model="numpy", nogil=True)
+def _observer_chunk(observer, gains, samples, estimate, first_step, step_count, dt, observer_every, record_every, records, record_index):
+    """The observer over the plant steps of one :func:`_plant_chunk`; returns the next record index.
+
+    Walks the same steps: where a row was recorded it writes the estimate columns (the
+    estimate before that step's sample, as the sensors' time series are at the step's
+    start), where a sample was taken it advances ``estimate`` in place by one guarded step
+    of ``observer_every * dt`` with it (:func:`~vestim.estimators.smo.guarded_smo_step`).
+    """
+    observer_vehicle, observer_tyre = observer
+    unit = unit_scratch()
+    observer_dt = observer_every * dt
+    record_countdown = _steps_to_next(first_step, record_every)
+    observer_countdown = _steps_to_next(first_step, observer_every)
+    sample = 0
+    for _ in range(step_count):
+        if record_countdown == 0 and record_index < records.shape[0]:
+            row = records[record_index]
+            row[C_VX_HAT] = estimate[E_VX]
+            row[C_VY_HAT] = estimate[E_VY]
+            row[C_YAW_RATE_HAT] = estimate[E_YAW_RATE]
+            record_index += 1
+        record_countdown = _count_down(record_countdown, record_every)
+        if observer_countdown == 0:
+            guarded_smo_step(observer_vehicle, observer_tyre, gains, estimate, samples[sample], observer_dt, unit)
+            sample += 1
+        observer_countdown = _count_down(observer_countdown, observer_every)
     return record_index
 
 
@@ -217,19 +255,34 @@ def run_scenario(
     estimate = np.array(scenario.observer_initial, dtype=float)
     gains_flat = gains_array(gains)
     chunk_steps = max(1, int(round(CHUNK_DURATION / dt)))  # record and observer timing use the absolute step
+    # the plant runs chunk i while a second thread runs the observer over chunk i - 1 (both
+    # compiled without the GIL): the observer needs only the plant's samples, the plant
+    # nothing of the observer's, so the two chains of work overlap on two cores.  Two
+    # sample buffers alternate; the two write different columns of the records.
+    sample_buffers = [np.empty((chunk_steps // observer_every + 1, MEASUREMENT_SIZE)) for _ in range(2)]
     started = time.perf_counter()
     record_index = 0
     step = 0
-    while step <= step_total:
-        count = min(chunk_steps, step_total + 1 - step)
-        record_index = _simulate_chunk(
-            (truth.vehicle, truth.tyre), (observer.vehicle, observer.tyre), gains_flat, table, INPUT_TABLE_STEP,
-            scenario.observer_friction, state, estimate, step, count, dt, observer_every, record_every,
-            records, record_index,
-        )  # fmt: skip
-        step += count
-        if progress is not None:
-            progress(min(step / (step_total + 1), 1.0))
+    pending = None  # the observer's work on the previous chunk
+    with ThreadPoolExecutor(max_workers=1, thread_name_prefix="vestim-observer") as observer_thread:
+        while step <= step_total:
+            count = min(chunk_steps, step_total + 1 - step)
+            samples = sample_buffers[(step // chunk_steps) % 2]
+            next_record_index = _plant_chunk(
+                (truth.vehicle, truth.tyre), table, INPUT_TABLE_STEP, scenario.observer_friction, state, step, count, dt,
+                observer_every, record_every, records, record_index, samples,
+            )  # fmt: skip
+            if pending is not None:
+                pending.result()  # the buffer the next plant chunk will write is free again
+            pending = observer_thread.submit(
+                _observer_chunk, (observer.vehicle, observer.tyre), gains_flat, samples, estimate, step, count, dt,
+                observer_every, record_every, records, record_index,
+            )  # fmt: skip
+            record_index = next_record_index
+            step += count
+            if progress is not None:
+                progress(min(step / (step_total + 1), 1.0))
+        pending.result()
     wall_time = time.perf_counter() - started
     records = records[:record_index]
     return SimulationResult(
