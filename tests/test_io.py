@@ -43,9 +43,12 @@ def test_killing_vestim_run_never_leaves_a_partial_file(tmp_path):
     out = tmp_path / "run"
     command = [sys.executable, "-m", "vestim", "run", "paper", "--dt", "1e-4", "--out", str(out)]
     assert subprocess.run(command, capture_output=True).returncode == 0
-    started = time.perf_counter()
-    assert subprocess.run(command[:-4] + ["--dt", "5e-5", "--out", str(out)], capture_output=True).returncode == 0
-    duration = time.perf_counter() - started
+    durations = []  # the shorter of two timed runs: a slow one (a busy host) would put the kills after the end
+    for _ in range(2):
+        started = time.perf_counter()
+        assert subprocess.run(command[:-4] + ["--dt", "5e-5", "--out", str(out)], capture_output=True).returncode == 0
+        durations.append(time.perf_counter() - started)
+    duration = min(durations)
     kills = 0
     for fraction in (0.3, 0.5, 0.6, 0.7, 0.8, 0.85, 0.9, 0.95):
         process = subprocess.Popen(command[:-4] + ["--dt", "5e-5", "--out", str(out)], stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)

@@ -71,6 +71,17 @@ def _figure(size=FIGURE_SIZE):
     return figure
 
 
+def warm_up() -> None:
+    """Import matplotlib's Agg figure and load the default font: the first figure's start-up cost.
+
+    :func:`vestim.workflows.run_and_write` calls it in a thread while the simulation runs
+    (compiled, without the GIL), so that the figures start at once when it ends.
+    """
+    figure = _figure(size=(1.0, 1.0))
+    figure.text(0.5, 0.5, "0.5")
+    figure.canvas.draw()
+
+
 def _tight(figure) -> None:
     """``tight_layout`` once, then no layout engine: ``savefig`` would otherwise draw the whole figure
     an extra time for the engine that ``tight_layout`` leaves behind (a placeholder that does nothing)."""

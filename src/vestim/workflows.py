@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import math
+import threading
 import time
 from pathlib import Path
 
@@ -59,11 +60,15 @@ def run_and_write(
     out_dir = RUNS_DIR / scenario.name if out_dir is None else Path(out_dir)
 
     bar, progress = (None, None) if make_progress is None else make_progress(int(round(scenario.duration / dt)))
+    # the writers' start-up (pandas, matplotlib and its font) in a thread, while the simulation runs without the GIL
+    warm_up = threading.Thread(target=_warm_up_writers, args=(plots,), name="vestim-warm-up", daemon=True)
+    warm_up.start()
     if bar is not None:
         with bar:
             result = run_scenario(scenario, vehicle_file.vehicle, gains, dt=dt, observer_rate=observer_rate, progress=progress)
     else:
         result = run_scenario(scenario, vehicle_file.vehicle, gains, dt=dt, observer_rate=observer_rate)
+    warm_up.join()  # matplotlib is then used by this thread only
 
     if observer != "smo" or sensors is not None:
         result = replace_estimates(result, scenario, vehicle_file.vehicle, observer, gains, sensors)
@@ -85,6 +90,23 @@ def run_and_write(
         f"yaw rate {rmse['yaw_rate']:.3g} rad/s; max |error| vx {worst['vx']:.3g} m/s, vy {worst['vy']:.3g} m/s, "
         f"yaw rate {worst['yaw_rate']:.3g} rad/s; {elapsed:.1f} s; files in {out_dir}"
     )
+
+
+def _warm_up_writers(plots: bool) -> None:
+    """Import what writing the results needs (and load matplotlib's font if there will be figures).
+
+    Only a head start: a failure here is left to the writers themselves, which import the
+    same modules and report their errors as usual.
+    """
+    try:
+        import pandas  # noqa: F401  (timeseries.csv)
+
+        if plots:
+            from vestim.plots import warm_up
+
+            warm_up()
+    except Exception:  # noqa: BLE001 - the same imports run again where their errors are reported
+        pass
 
 
 def replace_estimates(result, scenario, vehicle, observer: str, gains=None, sensors=None):
