@@ -38,3 +38,14 @@ def test_report_explains_a_step_by_its_profile():
     results = _results()
     del results["profile"]
     assert "profile" not in report(results)  # results written before the profile existed
+
+
+def test_report_shows_the_spread_of_the_repetitions_when_kept():
+    results = _results()
+    assert "repetitions" not in report(results).split("\n", 1)[1]  # older results have no ranges: medians only
+    results["ranges"] = {"plant_smo_ns_per_step": [380.0, 455.0], "smo_ns_per_sample": [140.0, 171.0], "run_paper_warm_s": [0.94, 1.21]}
+    text = report(results)
+    assert "400 ns/step (repetitions 380-455)" in text
+    assert "150 ns/sample (repetitions 140-171)" in text
+    assert "1.0 s (repetitions 0.9-1.2)" in text
+    assert "ekf on a 1 kHz log, batch API | 2 ns/sample |" in text  # no range kept for it: none shown

@@ -37,8 +37,8 @@ from vestim.plant import input_derivative
 
 #: Repetitions of each measurement (the median is reported).
 REPETITIONS = 5
-#: Simulated seconds of the compiled plant+SMO measurement (full and --quick).
-COMPILED_SECONDS = (1.0, 0.2)
+#: Simulated seconds of the compiled plant+SMO measurement (full: the whole paper scenario; --quick).
+COMPILED_SECONDS = (15.0, 1.0)
 #: Plant steps of the uncompiled measurement.
 UNCOMPILED_STEPS = (400, 100)
 #: Evaluations per profile loop (full and --quick).
@@ -86,11 +86,16 @@ def machine() -> dict:
     return {"cpu": model, "cores": os.cpu_count(), "python": platform.python_version(), "machine": platform.machine()}
 
 
+def _repeat(function, repetitions: int) -> list[float]:
+    return [float(function()) for _ in range(repetitions)]
+
+
 def _median(function, repetitions: int) -> float:
-    return float(np.median([function() for _ in range(repetitions)]))
+    return float(np.median(_repeat(function, repetitions)))
 
 
-def plant_smo_ns_per_step(seconds: float, repetitions: int) -> float:
+def plant_smo_ns_per_step(seconds: float, repetitions: int) -> list[float]:
+    """ns per plant+SMO step of the paper scenario, one value per repetition."""
     import dataclasses
 
     from vestim.scenarios import SCENARIOS
@@ -101,9 +106,9 @@ def plant_smo_ns_per_step(seconds: float, repetitions: int) -> float:
 
     def once():
         result = run_scenario(scenario, dt=PAPER_STEP)
-        return result.wall_time / (round(seconds / PAPER_STEP) + 1)
+        return 1e9 * result.wall_time / (round(seconds / PAPER_STEP) + 1)
 
-    return 1e9 * _median(once, repetitions)
+    return _repeat(once, repetitions)
 
 
 def uncompiled_ns_per_step(steps: int, repetitions: int, fma: str = "exact") -> float:
@@ -120,6 +125,7 @@ def uncompiled_ns_per_step(steps: int, repetitions: int, fma: str = "exact") -> 
 
 
 def estimator_ns_per_sample(repetitions: int) -> dict:
+    """Each estimator's ns per sample through its batch API: name -> one value per repetition."""
     from vestim.compare import measurement_rows_from_columns
     from vestim.estimators import ESTIMATORS
     from vestim.params import default_vehicle
@@ -136,13 +142,14 @@ def estimator_ns_per_sample(repetitions: int) -> dict:
         def once(run=run):
             started = time.perf_counter()
             run(vehicle, columns["t"], rows)
-            return (time.perf_counter() - started) / columns["t"].size
+            return 1e9 * (time.perf_counter() - started) / columns["t"].size
 
-        result[name] = 1e9 * _median(once, repetitions)
+        result[name] = _repeat(once, repetitions)
     return result
 
 
-def run_paper_wall(cold: bool, repetitions: int) -> float:
+def run_paper_wall(cold: bool, repetitions: int) -> list[float]:
+    """Wall seconds of ``vestim run paper`` in a subprocess, one value per repetition."""
     with tempfile.TemporaryDirectory() as scratch:
         environment = dict(os.environ)
 
@@ -155,7 +162,7 @@ def run_paper_wall(cold: bool, repetitions: int) -> float:
 
         if not cold:
             once()  # fill the cache
-        return _median(once, repetitions)
+        return _repeat(once, repetitions)
 
 
 @njit(cache=True, error_model="numpy")
@@ -299,22 +306,30 @@ def run_bench(quick: bool = False, progress=print) -> dict:
     """All measurements; ``quick`` uses shorter runs and 1 repetition of the wall times."""
     index = 1 if quick else 0
     results = {"machine": machine(), "repetitions": REPETITIONS, "quick": quick}
+    ranges = {}  # the lowest and highest repetition of each measurement with a target
+
+    def median(key, values):
+        ranges[key] = [min(values), max(values)]
+        return float(np.median(values))
+
     progress("plant + SMO, compiled ...")
-    results["plant_smo_ns_per_step"] = plant_smo_ns_per_step(COMPILED_SECONDS[index], REPETITIONS)
+    results["plant_smo_ns_per_step"] = median("plant_smo_ns_per_step", plant_smo_ns_per_step(COMPILED_SECONDS[index], REPETITIONS))
     progress("plant + SMO, uncompiled (py_func) ...")
     results["plant_smo_uncompiled_ns_per_step"] = uncompiled_ns_per_step(UNCOMPILED_STEPS[index], REPETITIONS, "plain")
     results["plant_smo_uncompiled_exact_fma_ns_per_step"] = uncompiled_ns_per_step(UNCOMPILED_STEPS[index], REPETITIONS, "exact")
     results["compiled_speedup"] = results["plant_smo_uncompiled_ns_per_step"] / results["plant_smo_ns_per_step"]
     results["compiled_speedup_exact_fma"] = results["plant_smo_uncompiled_exact_fma_ns_per_step"] / results["plant_smo_ns_per_step"]
     progress("estimators on a 1 kHz log ...")
-    results["estimator_ns_per_sample"] = estimator_ns_per_sample(REPETITIONS)
+    per_sample = estimator_ns_per_sample(REPETITIONS)
+    results["estimator_ns_per_sample"] = {name: median(f"{name}_ns_per_sample", values) for name, values in per_sample.items()}
     progress("profile ...")
     results["profile"] = profile(PROFILE_EVALUATIONS[index], REPETITIONS)
     wall_repetitions = 1 if quick else REPETITIONS
     progress("vestim run paper, warm ...")
-    results["run_paper_warm_s"] = run_paper_wall(False, wall_repetitions)
+    results["run_paper_warm_s"] = median("run_paper_warm_s", run_paper_wall(False, wall_repetitions))
     progress("vestim run paper, cold ...")
-    results["run_paper_cold_s"] = run_paper_wall(True, 1 if quick else 3)
+    results["run_paper_cold_s"] = median("run_paper_cold_s", run_paper_wall(True, 1 if quick else 3))
+    results["ranges"] = ranges
     return results
 
 
@@ -347,19 +362,28 @@ def _profile_rows(results: dict) -> list[str]:
 def report(results: dict) -> str:
     m = results["machine"]
     e = results["estimator_ns_per_sample"]
+    ranges = results.get("ranges", {})  # absent in results written before ranges were kept
+
+    def spread(key, digits=0):
+        if key not in ranges:
+            return ""
+        low, high = ranges[key]
+        return f" (repetitions {low:.{digits}f}-{high:.{digits}f})"
+
     return "\n".join(
         [
             f"machine: {m['cpu']}, {m['cores']} cores, Python {m['python']} ({'quick' if results['quick'] else 'full'}, medians of {results['repetitions']})",
             "| measurement | value |",
             "|---|---|",
-            f"| plant + SMO at the 5 us step, compiled (the observer in a second thread) | {results['plant_smo_ns_per_step']:.0f} ns/step |",
+            f"| plant + SMO at the 5 us step, compiled (the observer in a second thread) | {results['plant_smo_ns_per_step']:.0f} ns/step"
+            f"{spread('plant_smo_ns_per_step')} |",
             f"| the same, uncompiled (py_func; fastmath's fused multiply-add as `a * b + c`) | "
             f"{results['plant_smo_uncompiled_ns_per_step']:.0f} ns/step ({results['compiled_speedup']:.0f}x slower) |",
             f"| the same, uncompiled with the exact fused multiply-add (integer arithmetic, bit-equal to compiled) | "
             f"{results['plant_smo_uncompiled_exact_fma_ns_per_step']:.0f} ns/step ({results['compiled_speedup_exact_fma']:.0f}x slower) |",
-            *[f"| {name} on a 1 kHz log, batch API | {value:.0f} ns/sample |" for name, value in e.items()],
-            f"| `vestim run paper`, warm (cache filled) | {results['run_paper_warm_s']:.1f} s |",
-            f"| `vestim run paper`, cold (empty numba cache) | {results['run_paper_cold_s']:.1f} s |",
+            *[f"| {name} on a 1 kHz log, batch API | {value:.0f} ns/sample{spread(f'{name}_ns_per_sample')} |" for name, value in e.items()],
+            f"| `vestim run paper`, warm (cache filled) | {results['run_paper_warm_s']:.1f} s{spread('run_paper_warm_s', 1)} |",
+            f"| `vestim run paper`, cold (empty numba cache) | {results['run_paper_cold_s']:.1f} s{spread('run_paper_cold_s', 1)} |",
             *(_profile_rows(results) if "profile" in results else []),
         ]
     )

@@ -34,8 +34,9 @@ from vestim.scenarios import INPUT_TABLE_STEP, Scenario
 PAPER_STEP = 5e-6
 #: Default spacing of the recorded rows [s].
 RECORD_INTERVAL = 1e-3
-#: Simulated time per compiled chunk [s]: the progress bar moves between chunks.
-CHUNK_DURATION = 0.25
+#: Simulated time per compiled chunk [s]: the progress bar moves between chunks, and the
+#: observer runs one chunk behind the plant (so the last chunk's observer work is not overlapped).
+CHUNK_DURATION = 0.05
 
 #: Columns of the recorded time series, in order.
 COLUMNS = (
