@@ -72,35 +72,16 @@ def test_whole_loop_compiled_equals_interpreted():
 @pytest.mark.parametrize("observer_rate", [None, 2000.0])
 def test_observer_thread_gives_the_results_of_one_thread(monkeypatch, observer_rate):
     """The observer runs over chunk i - 1 in a second thread while the plant runs chunk i: the
-    records equal those of the two kernels run one after the other over the whole run."""
+    records equal those of one chunk, where the observer starts only after the plant has ended."""
+    import dataclasses
+
     from vestim import simulation
-    from vestim.estimators.smo import gains_array
-    from vestim.model import OMEGA, STATE_SIZE, kernel_parameters
-    from vestim.params import default_vehicle
 
-    dt, duration = 1e-4, 2.0
-    scenario = PAPER.__class__(**{**PAPER.__dict__, "duration": duration})
+    scenario = dataclasses.replace(PAPER, duration=2.0)
+    monkeypatch.setattr(simulation, "CHUNK_DURATION", 10.0)  # one chunk: plant, then observer
+    one_after_the_other = run_scenario(scenario, dt=1e-4, observer_rate=observer_rate)
     monkeypatch.setattr(simulation, "CHUNK_DURATION", 0.0137)  # many chunks, their ends off the record grid
-    threaded = run_scenario(scenario, dt=dt, observer_rate=observer_rate)
-
-    vehicle = default_vehicle()
-    truth, observer = kernel_parameters(vehicle), kernel_parameters(scenario.observer_vehicle(vehicle))
-    observer_every = 1 if observer_rate is None else round(1.0 / observer_rate / dt)
-    record_every = round(simulation.RECORD_INTERVAL / dt)
-    steps = round(duration / dt) + 1
-    records = np.full((steps // record_every + 1, simulation.RECORD_SIZE), np.nan)
-    samples = np.empty((steps // observer_every + 1, simulation.MEASUREMENT_SIZE))
-    state = np.zeros(STATE_SIZE)
-    state[:3] = scenario.truth_initial
-    state[OMEGA:] = scenario.truth_initial[0] / vehicle.wheel_radius
-    estimate = np.array(scenario.observer_initial, dtype=float)
-    table = scenario.input_table()
-    kept = simulation._plant_chunk(
-        (truth.vehicle, truth.tyre), table, simulation.INPUT_TABLE_STEP, scenario.observer_friction, state, 0, steps, dt,
-        observer_every, record_every, records, 0, samples,
-    )  # fmt: skip
-    simulation._observer_chunk(
-        (observer.vehicle, observer.tyre), gains_array(scenario.gains), samples, estimate, 0, steps, dt, observer_every, record_every, records, 0
-    )
-    assert threaded.columns["t"].size == kept
-    assert np.array_equal(np.column_stack(list(threaded.columns.values())), records[:kept])
+    threaded = run_scenario(scenario, dt=1e-4, observer_rate=observer_rate)
+    assert threaded.columns["t"].size == one_after_the_other.columns["t"].size == 2001
+    for name in COLUMNS:
+        assert np.array_equal(threaded.columns[name], one_after_the_other.columns[name]), name
