@@ -78,9 +78,11 @@ def test_observer_thread_gives_the_results_of_one_thread(monkeypatch, observer_r
     from vestim import simulation
 
     scenario = dataclasses.replace(PAPER, duration=2.0)
-    monkeypatch.setattr(simulation, "CHUNK_DURATION", 10.0)  # one chunk: plant, then observer
+    for bound in ("MIN_CHUNK_STEPS", "MAX_CHUNK_STEPS"):
+        monkeypatch.setattr(simulation, bound, 10**9)  # one chunk: plant, then observer
     one_after_the_other = run_scenario(scenario, dt=1e-4, observer_rate=observer_rate)
-    monkeypatch.setattr(simulation, "CHUNK_DURATION", 0.0137)  # many chunks, their ends off the record grid
+    for bound in ("MIN_CHUNK_STEPS", "MAX_CHUNK_STEPS"):
+        monkeypatch.setattr(simulation, bound, 137)  # many chunks, their ends off the record grid
     threaded = run_scenario(scenario, dt=1e-4, observer_rate=observer_rate)
     assert threaded.columns["t"].size == one_after_the_other.columns["t"].size == 2001
     for name in COLUMNS:

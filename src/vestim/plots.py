@@ -95,6 +95,47 @@ def _write_png(figure, path: Path) -> Path:
     return path
 
 
+def _encode_png(pixels: np.ndarray, path: Path) -> Path:
+    """Write drawn RGBA ``pixels`` to ``path`` (atomically) as ``savefig`` would: the same bytes."""
+    from matplotlib.image import imsave
+
+    with atomic_path(path) as temporary:
+        imsave(temporary, pixels, format="png", origin="upper", dpi=DPI, pil_kwargs={"compress_level": PNG_COMPRESSION})
+    return path
+
+
+class _PngWriter:
+    """Encodes and writes drawn figures in a thread while this one draws the next figure.
+
+    PIL releases the GIL while it compresses, and a PNG's encoding and ``fsync`` are about a
+    quarter of a figure's time.  Use as a context manager: leaving it waits for every file
+    and raises the first error of any (unless an exception is already on its way).
+    """
+
+    def __init__(self):
+        from concurrent.futures import ThreadPoolExecutor
+
+        self._pool = ThreadPoolExecutor(max_workers=1, thread_name_prefix="vestim-png")
+        self._pending = []
+
+    def __enter__(self):
+        return self
+
+    def __exit__(self, exception_type, exception, traceback):
+        self._pool.shutdown(wait=True)
+        if exception_type is None:  # else the exception on its way is the one to report
+            for pending in self._pending:
+                pending.result()  # raises the first failure
+        return False
+
+    def write(self, figure, path: Path) -> Path:
+        """Draw ``figure`` now and write it to ``path`` in the thread; returns ``path``."""
+        figure.canvas.draw()
+        pixels = np.array(figure.canvas.buffer_rgba())  # a copy: the figure may be redrawn at once
+        self._pending.append(self._pool.submit(_encode_png, pixels, path))
+        return path
+
+
 def _save(figure, path: Path) -> Path:
     """Write ``figure`` to ``path`` (PNG, atomically) and release it if pyplot holds it."""
     _write_png(figure, path)
@@ -119,7 +160,7 @@ class _WheelPanels:
         # tight_layout starts from the current layout and its result depends a little on it
         self.initial_layout = {name: getattr(self.figure.subplotpars, name) for name in SUBPLOT_PARAMETERS}
 
-    def write(self, t, series, ylabel, title, path: Path) -> Path:
+    def write(self, t, series, ylabel, title, path: Path, pngs: _PngWriter) -> Path:
         for line, wheel in zip(self.lines, WHEELS):
             line.set_data(*_envelope(t, series[wheel]))
         for axis in self.axes.flat:
@@ -131,24 +172,29 @@ class _WheelPanels:
         self.figure.suptitle(title)
         self.figure.subplots_adjust(**self.initial_layout)  # as a new figure: the same layout as one
         _tight(self.figure)
-        return _write_png(self.figure, path)
+        return pngs.write(self.figure, path)
 
 
 def plot_simulation(result, directory) -> list[Path]:
     """Write steering, torques, friction, accelerations and estimates figures (paper Figs 4-10)."""
-    directory = Path(directory)
+    with _PngWriter() as pngs:
+        return _draw_simulation(result, Path(directory), pngs)
+
+
+def _draw_simulation(result, directory: Path, pngs: _PngWriter) -> list[Path]:
+    """The figures of :func:`plot_simulation`, each handed to ``pngs`` once drawn."""
     c = result.columns
     t = c["t"]
     paths = []
     steer_deg = np.rad2deg(c["steer"])
     panels = _WheelPanels()
     steering = {"fl": steer_deg, "fr": steer_deg, "rl": 0.0 * steer_deg, "rr": 0.0 * steer_deg}
-    paths.append(panels.write(t, steering, "road-wheel angle [deg]", f"{result.scenario}: steering (Fig 4)", directory / "steering.png"))
+    paths.append(panels.write(t, steering, "road-wheel angle [deg]", f"{result.scenario}: steering (Fig 4)", directory / "steering.png", pngs))
     # drive torque less brake torque: a brake's sign on a wheel rolling forwards (the plant reverses it on one rolling backwards)
     torques = {wheel: c[f"torque_{wheel}"] - c[f"brake_{wheel}"] if f"brake_{wheel}" in c else c[f"torque_{wheel}"] for wheel in WHEELS}
-    paths.append(panels.write(t, torques, "drive - brake torque [N m]", f"{result.scenario}: wheel torques (Fig 5)", directory / "torques.png"))
+    paths.append(panels.write(t, torques, "drive - brake torque [N m]", f"{result.scenario}: wheel torques (Fig 5)", directory / "torques.png", pngs))
     friction = {wheel: c[f"mu_{wheel}"] for wheel in WHEELS}
-    paths.append(panels.write(t, friction, "road friction [-]", f"{result.scenario}: friction (Fig 6)", directory / "friction.png"))
+    paths.append(panels.write(t, friction, "road friction [-]", f"{result.scenario}: friction (Fig 6)", directory / "friction.png", pngs))
 
     figure = _figure()
     axes = figure.subplots(2, 1, sharex=True)
@@ -159,7 +205,7 @@ def plot_simulation(result, directory) -> list[Path]:
     axes[-1].set_xlabel("time [s]")
     figure.suptitle(f"{result.scenario}: accelerations (Fig 7)")
     _tight(figure)
-    paths.append(_write_png(figure, directory / "accelerations.png"))
+    paths.append(pngs.write(figure, directory / "accelerations.png"))
 
     figure = _figure((11.0, 7.5))
     axes = figure.subplots(3, 2, sharex=True)
@@ -181,7 +227,7 @@ def plot_simulation(result, directory) -> list[Path]:
         axis.set_xlabel("time [s]")
     figure.suptitle(f"{result.scenario}: state estimates and errors (Figs 8-10); error axes scaled to t >= {ERROR_AXIS_FROM:g} s")
     _tight(figure)
-    paths.append(_write_png(figure, directory / "estimates.png"))
+    paths.append(pngs.write(figure, directory / "estimates.png"))
     return paths
 
 

@@ -34,9 +34,15 @@ from vestim.scenarios import INPUT_TABLE_STEP, Scenario
 PAPER_STEP = 5e-6
 #: Default spacing of the recorded rows [s].
 RECORD_INTERVAL = 1e-3
-#: Simulated time per compiled chunk [s]: the progress bar moves between chunks, and the
-#: observer runs one chunk behind the plant (so the last chunk's observer work is not overlapped).
-CHUNK_DURATION = 0.05
+#: The time loop runs in about this many compiled chunks: the progress bar moves between them,
+#: and the observer runs one chunk behind the plant (so the last chunk's observer work is not
+#: overlapped).  Few chunks: each boundary needs the GIL, which a thread importing the writers
+#: (:func:`vestim.workflows.run_and_write`) may hold for up to the interpreter's switch interval.
+CHUNK_COUNT = 64
+#: Bounds of a chunk [plant steps]: a chunk of at least ~2 ms of computation (the Python
+#: between chunks is ~50 us), and of at most ~0.1 s (the progress bar still moves).
+MIN_CHUNK_STEPS = 2_000
+MAX_CHUNK_STEPS = 100_000
 
 #: Columns of the recorded time series, in order.
 COLUMNS = (
@@ -255,7 +261,8 @@ def run_scenario(
     state[OMEGA : OMEGA + 4] = scenario.truth_initial[0] / vehicle.wheel_radius  # free rolling
     estimate = np.array(scenario.observer_initial, dtype=float)
     gains_flat = gains_array(gains)
-    chunk_steps = max(1, int(round(CHUNK_DURATION / dt)))  # record and observer timing use the absolute step
+    # record and observer timing use the absolute step, whatever the chunks
+    chunk_steps = min(step_total + 1, MAX_CHUNK_STEPS, max(MIN_CHUNK_STEPS, -(-(step_total + 1) // CHUNK_COUNT)))
     # the plant runs chunk i while a second thread runs the observer over chunk i - 1 (both
     # compiled without the GIL): the observer needs only the plant's samples, the plant
     # nothing of the observer's, so the two chains of work overlap on two cores.  Two

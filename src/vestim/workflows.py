@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import contextlib
 import math
 import threading
 import time
@@ -60,15 +61,21 @@ def run_and_write(
     out_dir = RUNS_DIR / scenario.name if out_dir is None else Path(out_dir)
 
     bar, progress = (None, None) if make_progress is None else make_progress(int(round(scenario.duration / dt)))
-    # the writers' start-up (pandas, matplotlib and its font) in a thread, while the simulation runs without the GIL
+    # the writers' start-up (pandas, matplotlib and its font) in a thread while the simulation runs
+    # without the GIL; started after the first chunk, when the kernels are loaded (numba's load is
+    # Python, and a thread importing beside it would slow it down by as much as it saves)
     warm_up = threading.Thread(target=_warm_up_writers, args=(plots,), name="vestim-warm-up", daemon=True)
-    warm_up.start()
-    if bar is not None:
-        with bar:
-            result = run_scenario(scenario, vehicle_file.vehicle, gains, dt=dt, observer_rate=observer_rate, progress=progress)
-    else:
-        result = run_scenario(scenario, vehicle_file.vehicle, gains, dt=dt, observer_rate=observer_rate)
-    warm_up.join()  # matplotlib is then used by this thread only
+
+    def progress_and_warm_up(fraction):
+        if warm_up.ident is None:
+            warm_up.start()
+        if progress is not None:
+            progress(fraction)
+
+    with contextlib.nullcontext() if bar is None else bar:
+        result = run_scenario(scenario, vehicle_file.vehicle, gains, dt=dt, observer_rate=observer_rate, progress=progress_and_warm_up)
+    if warm_up.ident is not None:
+        warm_up.join()  # matplotlib is then used by this thread only
 
     if observer != "smo" or sensors is not None:
         result = replace_estimates(result, scenario, vehicle_file.vehicle, observer, gains, sensors)

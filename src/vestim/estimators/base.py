@@ -97,7 +97,7 @@ def batch_inputs(vehicle, times, measurements, initial):
     measurements = np.ascontiguousarray(measurements, dtype=float)
     if measurements.ndim != 2 or measurements.shape != (times.shape[0], MEASUREMENT_SIZE):
         raise ValueError(f"measurements must have shape ({times.shape[0]}, {MEASUREMENT_SIZE}), got {measurements.shape}")
-    if times.ndim != 1 or times.size == 0 or not np.isfinite(times).all() or np.any(np.diff(times) <= 0.0):
+    if times.ndim != 1 or times.size == 0 or not np.isfinite(times).all() or (times[1:] <= times[:-1]).any():
         raise ValueError("times must be a non-empty 1-D array of finite, strictly increasing sample times")
     if initial is None:
         if measurements.shape[0] and np.isfinite(measurements[0]).all():

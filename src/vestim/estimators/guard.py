@@ -27,6 +27,7 @@ Bounds of the estimate (beyond any road vehicle; documented in docs/reliability.
 
 from __future__ import annotations
 
+import functools
 import math
 
 import numpy as np
@@ -160,9 +161,20 @@ def status_labels(flags: np.ndarray):
 
     flags = np.asarray(flags)
     if not flags.any():  # the common case, without a sort
-        return pd.Categorical.from_codes(np.zeros(flags.shape[0], dtype=np.int8), categories=["ok"])
-    values, codes = np.unique(flags, return_inverse=True)
-    return pd.Categorical.from_codes(codes.reshape(-1), categories=[flag_label(int(value)) for value in values])
+        codes, labels = np.zeros(flags.shape[0], dtype=np.int8), ("ok",)
+    else:
+        values, codes = np.unique(flags, return_inverse=True)
+        labels = tuple(flag_label(int(value)) for value in values)
+    # the codes index the labels by construction: no validation pass
+    return pd.Categorical.from_codes(codes.reshape(-1), dtype=_status_dtype(labels), validate=False)
+
+
+@functools.lru_cache(maxsize=64)
+def _status_dtype(labels: tuple):
+    """The categorical dtype of a set of status labels, made once: pandas takes ~0.15 ms to build one."""
+    import pandas as pd
+
+    return pd.CategoricalDtype(list(labels))
 
 
 def flag_label(flags: int) -> str:
