@@ -35,6 +35,7 @@ def test_report_explains_a_step_by_its_profile():
     assert "observer step 100 ns +50 ns" in text  # the SMO batch API per sample
     assert "100 ns (300 cycles) = 60 ns without the guard" in text
     assert "3.00 GHz" in text
+    assert "4 x 50 = 200 ns (0.8x the 250 ns/step target)" in text  # the RK4 step's floor: four chained stages of curves
     results = _results()
     del results["profile"]
     assert "profile" not in report(results)  # results written before the profile existed

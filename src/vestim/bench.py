@@ -51,6 +51,10 @@ PROFILE_TIME = 1.5
 #: Latency of a fused multiply-add [cycles] on the Intel cores this runs on (Skylake to
 #: Emerald Rapids): a chain of them measures the clock the profile ran at.
 FMA_LATENCY_CYCLES = 4
+#: Model evaluations per RK4 step, one after the other (each stage's state needs the previous stage's derivative).
+RK4_STAGES = 4
+#: Issue #4's target for a plant+SMO step at the paper's 5 us step [ns].
+PLANT_SMO_TARGET_NS = 250.0
 #: Fused multiply-adds per clock measurement.
 CLOCK_OPERATIONS = 20_000_000
 #: The uncompiled plant+SMO run in a subprocess (NUMBA_DISABLE_JIT=1); with argument ``plain``
@@ -341,6 +345,7 @@ def _profile_rows(results: dict) -> list[str]:
     observer_in_loop = full - plant_only
     smo_batch = results["estimator_ns_per_sample"].get("smo", float("nan"))
     clock = p.get("clock_ghz", float("nan"))
+    curves = p["eight_curves_ns"]
 
     def cycles(ns):
         return f"{ns:.0f} ns ({ns * clock:.0f} cycles)"
@@ -348,10 +353,13 @@ def _profile_rows(results: dict) -> list[str]:
     return [
         f"| profile: clock (a chain of fused multiply-adds, {FMA_LATENCY_CYCLES} cycles each) | {clock:.2f} GHz |",
         f"| profile: one plant-model evaluation (chained, as RK4 stages are) | {cycles(plant)} |",
-        f"| profile: its eight tyre curves alone (`magic_formula_lanes`, chained) | {cycles(p['eight_curves_ns'])} |",
+        f"| profile: its eight tyre curves alone (`magic_formula_lanes`, chained) | {cycles(curves)} |",
         f"| profile: one observer step (`guarded_smo_step`, chained) | {cycles(observer)} = {unguarded:.0f} ns "
         f"without the guard (`smo_step`: the model and eqs 42-44) {observer - unguarded:+.0f} ns |",
         f"| profile: RK4 step, plant only (observer at 1 Hz) | {plant_only:.0f} ns = 4 x {plant:.0f} ns evaluations {plant_only - 4 * plant:+.0f} ns |",
+        f"| profile: floor of an RK4 step set by its tyre curves (each of the {RK4_STAGES} stages waits for its eight curves) | "
+        f"{RK4_STAGES} x {curves:.0f} = {RK4_STAGES * curves:.0f} ns ({RK4_STAGES * curves / PLANT_SMO_TARGET_NS:.1f}x the "
+        f"{PLANT_SMO_TARGET_NS:.0f} ns/step target) |",
         f"| profile: plant + SMO step (measured alternately with the plant-only step) | {full:.0f} ns = plant only {observer_in_loop:+.0f} ns: "
         f"the observer step ({observer:.0f} ns) runs in a second thread, beside the plant |",
         f"| profile: SMO batch API per sample | {smo_batch:.0f} ns = observer step {observer:.0f} ns {smo_batch - observer:+.0f} ns "

@@ -211,7 +211,7 @@ def _draw_simulation(result, directory: Path, pngs: _PngWriter) -> list[Path]:
     axes = figure.subplots(3, 2, sharex=True)
     for row, (name, label) in enumerate((("vx", "vx [m/s]"), ("vy", "vy [m/s]"), ("yaw_rate", "yaw rate [rad/s]"))):
         axes[row, 0].plot(*_envelope(t, c[name]), lw=1.6, label="truth")
-        axes[row, 0].plot(*_envelope(t, c[f"{name}_hat"]), lw=1.0, ls="--", label="SMO")
+        axes[row, 0].plot(*_envelope(t, c[f"{name}_hat"]), lw=1.0, ls="--", label=result.estimator.upper())
         axes[row, 0].set_ylabel(label)
         error = c[f"{name}_hat"] - c[name]
         axes[row, 1].plot(*_envelope(t, error), lw=1.0, color="tab:red")

@@ -180,6 +180,7 @@ class SimulationResult:
     dt: float  # plant step [s]
     observer_rate: float | None  # Hz, None: at every plant step
     wall_time: float  # s, simulation only
+    estimator: str = "smo"  # what made the *_hat columns (vestim.workflows.replace_estimates may remake them)
 
     def to_pandas(self):
         """The time series as a DataFrame (columns as in :data:`COLUMNS`)."""

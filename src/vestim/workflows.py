@@ -136,7 +136,7 @@ def replace_estimates(result, scenario, vehicle, observer: str, gains=None, sens
 
         columns.update({f"{channel}_measured": sensed[channel] for channel in CHANNELS})
     columns.update(vx_hat=estimate.vx, vy_hat=estimate.vy, yaw_rate_hat=estimate.yaw_rate)
-    return dataclasses.replace(result, columns=columns)
+    return dataclasses.replace(result, columns=columns, estimator=observer)
 
 
 def parse_gains(text: str | None, base):
@@ -345,7 +345,7 @@ def replay_and_write(scenario_name: str, seed: int, spread_path: Path | None, ou
     dt = SWEEP_STEP if dt is None else dt
     setup = setup_run(scenario, vehicle_file.vehicle, spread, seed)
     columns = simulate_run(scenario, vehicle_file.vehicle, gains, setup, dt, observer)
-    result = SimulationResult(scenario=scenario.name, columns=columns, dt=dt, observer_rate=1000.0, wall_time=0.0)
+    result = SimulationResult(scenario=scenario.name, columns=columns, dt=dt, observer_rate=1000.0, wall_time=0.0, estimator=observer)
     metrics = result.metrics()
     metrics.update(scenario=scenario.name, seed=seed, spread=spread.source, draws=setup.draws, observer=observer, dt=dt)
     out_dir = RUNS_DIR / f"{scenario.name}-seed{seed}" if out_dir is None else Path(out_dir)
