@@ -29,7 +29,7 @@ class _Capture:
 def test_estimates_figure_names_the_estimator_that_made_them(short_run, tmp_path):
     for estimator, label in (("smo", "SMO"), ("ekf", "EKF")):
         capture = _Capture()
-        plots._draw_simulation(dataclasses.replace(short_run, estimator=estimator), tmp_path, capture)
+        plots._draw_state_figures(dataclasses.replace(short_run, estimator=estimator), tmp_path, capture)
         assert capture.legends["estimates.png"] == ["truth", label]
 
 

@@ -87,3 +87,17 @@ def test_observer_thread_gives_the_results_of_one_thread(monkeypatch, observer_r
     assert threaded.columns["t"].size == one_after_the_other.columns["t"].size == 2001
     for name in COLUMNS:
         assert np.array_equal(threaded.columns[name], one_after_the_other.columns[name]), name
+
+
+@pytest.mark.parametrize("name, dt, record_interval", [("paper-mu", 1e-4, 1e-3), ("paper", 5e-5, 2e-3)])
+def test_recorded_inputs_are_the_input_columns_of_the_run(name, dt, record_interval):
+    """Known before the run, bit for bit what the run records (`vestim run` draws the input figures from them)."""
+    from vestim.simulation import INPUT_COLUMNS, recorded_inputs
+
+    scenario = SCENARIOS[name]
+    before = recorded_inputs(scenario, dt, record_interval)
+    run = run_scenario(scenario, dt=dt, record_interval=record_interval)
+    assert tuple(before) == INPUT_COLUMNS == COLUMNS[: len(INPUT_COLUMNS)]
+    for column in INPUT_COLUMNS:
+        assert np.array_equal(before[column], run.columns[column]), column
+    assert np.ptp(before["steer"]) > 0 and np.ptp(before["torque_fl"]) > 0 and np.ptp(before["mu_fr"]) > 0  # the inputs move

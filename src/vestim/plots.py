@@ -131,7 +131,10 @@ class _PngWriter:
     def write(self, figure, path: Path) -> Path:
         """Draw ``figure`` now and write it to ``path`` in the thread; returns ``path``."""
         figure.canvas.draw()
-        pixels = np.array(figure.canvas.buffer_rgba())  # a copy: the figure may be redrawn at once
+        return self.write_pixels(np.array(figure.canvas.buffer_rgba()), path)  # a copy: the figure may be redrawn at once
+
+    def write_pixels(self, pixels: np.ndarray, path: Path) -> Path:
+        """Write drawn RGBA ``pixels`` to ``path`` in the thread; returns ``path``."""
         self._pending.append(self._pool.submit(_encode_png, pixels, path))
         return path
 
@@ -160,7 +163,7 @@ class _WheelPanels:
         # tight_layout starts from the current layout and its result depends a little on it
         self.initial_layout = {name: getattr(self.figure.subplotpars, name) for name in SUBPLOT_PARAMETERS}
 
-    def write(self, t, series, ylabel, title, path: Path, pngs: _PngWriter) -> Path:
+    def write(self, t, series, ylabel, title, path: Path, pngs) -> Path:
         for line, wheel in zip(self.lines, WHEELS):
             line.set_data(*_envelope(t, series[wheel]))
         for axis in self.axes.flat:
@@ -175,27 +178,65 @@ class _WheelPanels:
         return pngs.write(self.figure, path)
 
 
-def plot_simulation(result, directory) -> list[Path]:
-    """Write steering, torques, friction, accelerations and estimates figures (paper Figs 4-10)."""
+def plot_simulation(result, directory, wheel_pixels=None) -> list[Path]:
+    """Write steering, torques, friction, accelerations and estimates figures (paper Figs 4-10).
+
+    ``wheel_pixels``: the first three already drawn by :func:`draw_wheel_figures` from the
+    same columns (`vestim run` draws them while the simulation runs); written as they are.
+    """
+    directory = Path(directory)
     with _PngWriter() as pngs:
-        return _draw_simulation(result, Path(directory), pngs)
+        if wheel_pixels is None:
+            paths = _draw_wheel_figures(result.columns, result.scenario, directory, pngs)
+        else:
+            paths = [pngs.write_pixels(pixels, directory / name) for name, pixels in wheel_pixels.items()]
+        return paths + _draw_state_figures(result, directory, pngs)
 
 
-def _draw_simulation(result, directory: Path, pngs: _PngWriter) -> list[Path]:
-    """The figures of :func:`plot_simulation`, each handed to ``pngs`` once drawn."""
-    c = result.columns
+class _PixelCapture:
+    """A stand-in for :class:`_PngWriter` that draws each figure and keeps its pixels (file name -> RGBA)."""
+
+    def __init__(self):
+        self.pixels = {}
+
+    def write(self, figure, path: Path) -> Path:
+        figure.canvas.draw()
+        self.pixels[path.name] = np.array(figure.canvas.buffer_rgba())
+        return path
+
+
+def draw_wheel_figures(columns, scenario: str) -> dict:
+    """Steering, torques and friction (Figs 4-6) drawn, not written: file name -> RGBA pixels.
+
+    Needs only the input columns (:data:`vestim.simulation.INPUT_COLUMNS`); for
+    :func:`plot_simulation`'s ``wheel_pixels``.
+    """
+    capture = _PixelCapture()
+    _draw_wheel_figures(columns, scenario, Path(), capture)
+    return capture.pixels
+
+
+def _draw_wheel_figures(c, scenario: str, directory: Path, pngs) -> list[Path]:
+    """Figs 4-6 of the input columns ``c``, each handed to ``pngs`` once drawn."""
     t = c["t"]
     paths = []
     steer_deg = np.rad2deg(c["steer"])
     panels = _WheelPanels()
     steering = {"fl": steer_deg, "fr": steer_deg, "rl": 0.0 * steer_deg, "rr": 0.0 * steer_deg}
-    paths.append(panels.write(t, steering, "road-wheel angle [deg]", f"{result.scenario}: steering (Fig 4)", directory / "steering.png", pngs))
+    paths.append(panels.write(t, steering, "road-wheel angle [deg]", f"{scenario}: steering (Fig 4)", directory / "steering.png", pngs))
     # drive torque less brake torque: a brake's sign on a wheel rolling forwards (the plant reverses it on one rolling backwards)
     torques = {wheel: c[f"torque_{wheel}"] - c[f"brake_{wheel}"] if f"brake_{wheel}" in c else c[f"torque_{wheel}"] for wheel in WHEELS}
-    paths.append(panels.write(t, torques, "drive - brake torque [N m]", f"{result.scenario}: wheel torques (Fig 5)", directory / "torques.png", pngs))
+    paths.append(panels.write(t, torques, "drive - brake torque [N m]", f"{scenario}: wheel torques (Fig 5)", directory / "torques.png", pngs))
     friction = {wheel: c[f"mu_{wheel}"] for wheel in WHEELS}
-    paths.append(panels.write(t, friction, "road friction [-]", f"{result.scenario}: friction (Fig 6)", directory / "friction.png", pngs))
+    paths.append(panels.write(t, friction, "road friction [-]", f"{scenario}: friction (Fig 6)", directory / "friction.png", pngs))
+    return paths
 
+
+def _draw_state_figures(result, directory: Path, pngs) -> list[Path]:
+    """Figs 7-10 (accelerations, the estimates and their errors), each handed to ``pngs`` once drawn."""
+    c = result.columns
+    t = c["t"]
+    paths = []
     figure = _figure()
     axes = figure.subplots(2, 1, sharex=True)
     for axis, name, label in zip(axes, ("ax", "ay"), ("ax [m/s^2]", "ay [m/s^2]")):

@@ -63,6 +63,8 @@ C_OMEGA, C_VX, C_VY, C_VX_HAT, C_VY_HAT, C_YAW_RATE_HAT = (
     _C["omega_fl"], _C["vx"], _C["vy"], _C["vx_hat"], _C["vy_hat"], _C["yaw_rate_hat"]
 )  # fmt: skip
 RECORD_SIZE = len(COLUMNS)
+#: The leading columns that are the scenario's inputs (:func:`recorded_inputs`).
+INPUT_COLUMNS = COLUMNS[: _C["ax"]]
 
 
 @njit(cache=True, inline="always")
@@ -75,6 +77,40 @@ def _steps_to_next(step, every):
 def _count_down(countdown, every):
     """The countdown of :func:`_steps_to_next` one step later (restarting at ``every - 1`` after 0)."""
     return every - 1 if countdown == 0 else countdown - 1
+
+
+@njit(cache=True, inline="always")
+def _record_inputs(row, t, inputs):
+    """The input columns of a record row: time and the inputs at that time (:data:`INPUT_COLUMNS`)."""
+    row[C_T] = t
+    row[C_STEER] = inputs[IN_STEER]
+    for wheel in range(4):
+        row[C_TORQUE + wheel] = inputs[IN_TORQUE + wheel]
+        row[C_MU + wheel] = inputs[IN_MU + wheel]
+        row[C_BRAKE + wheel] = inputs[IN_BRAKE + wheel]
+
+
+@njit(cache=True, error_model="numpy")
+def _input_records(table, table_dt, dt, record_every, records):
+    """The input columns of every row of ``records`` (row k at plant step ``k * record_every``), as :func:`_plant_chunk` records them."""
+    inputs = np.empty(INPUT_SIZE)
+    for index in range(records.shape[0]):
+        step = index * record_every
+        t = step * dt
+        interpolate_inputs(table, table_dt, t, inputs)
+        _record_inputs(records[index], t, inputs)
+
+
+def recorded_inputs(scenario: Scenario, dt: float = PAPER_STEP, record_interval: float = RECORD_INTERVAL) -> dict:
+    """The columns :data:`INPUT_COLUMNS` that :func:`run_scenario` will record, known before the run.
+
+    The same values, bit for bit: the inputs are interpolated by the same kernel at the same
+    times.  `vestim run` draws the figures of the inputs from them while the simulation runs.
+    """
+    record_every = _steps_per(record_interval, dt, "record interval")
+    records = np.empty((int(round(scenario.duration / dt)) // record_every + 1, len(INPUT_COLUMNS)))
+    _input_records(scenario.input_table(), INPUT_TABLE_STEP, dt, record_every, records)
+    return {name: np.ascontiguousarray(records[:, index]) for index, name in enumerate(INPUT_COLUMNS)}
 
 
 @njit(cache=True, error_model="numpy", nogil=True)
@@ -109,12 +145,8 @@ def _plant_chunk(
         ax, ay = input_derivative(truth_vehicle, truth_tyre, state, inputs, unit, k1)
         if record_countdown == 0 and record_index < records.shape[0]:
             row = records[record_index]
-            row[C_T] = t
-            row[C_STEER] = inputs[IN_STEER]
+            _record_inputs(row, t, inputs)
             for wheel in range(4):
-                row[C_TORQUE + wheel] = inputs[IN_TORQUE + wheel]
-                row[C_MU + wheel] = inputs[IN_MU + wheel]
-                row[C_BRAKE + wheel] = inputs[IN_BRAKE + wheel]
                 row[C_OMEGA + wheel] = state[OMEGA + wheel]
             row[C_AX] = ax
             row[C_AY] = ay

@@ -61,21 +61,20 @@ def run_and_write(
     out_dir = RUNS_DIR / scenario.name if out_dir is None else Path(out_dir)
 
     bar, progress = (None, None) if make_progress is None else make_progress(int(round(scenario.duration / dt)))
-    # the writers' start-up (pandas, matplotlib and its font) in a thread while the simulation runs
-    # without the GIL; started after the first chunk, when the kernels are loaded (numba's load is
-    # Python, and a thread importing beside it would slow it down by as much as it saves)
-    warm_up = threading.Thread(target=_warm_up_writers, args=(plots,), name="vestim-warm-up", daemon=True)
+    # the writers' start-up (pandas, matplotlib and its font) and the figures of the inputs in a
+    # thread while the simulation runs without the GIL; started after the first chunk, when the
+    # kernels are loaded (numba's load is Python, and a thread beside it would slow it down by as
+    # much as it saves)
+    warm_up = _WriterWarmUp(scenario, dt, plots)
 
     def progress_and_warm_up(fraction):
-        if warm_up.ident is None:
-            warm_up.start()
+        warm_up.start()
         if progress is not None:
             progress(fraction)
 
     with contextlib.nullcontext() if bar is None else bar:
         result = run_scenario(scenario, vehicle_file.vehicle, gains, dt=dt, observer_rate=observer_rate, progress=progress_and_warm_up)
-    if warm_up.ident is not None:
-        warm_up.join()  # matplotlib is then used by this thread only
+    wheel_pixels = warm_up.wheel_pixels(result)  # joins the thread: matplotlib is then used by this one only
 
     if observer != "smo" or sensors is not None:
         result = replace_estimates(result, scenario, vehicle_file.vehicle, observer, gains, sensors)
@@ -89,7 +88,9 @@ def run_and_write(
     write_table(out_dir / "timeseries.csv", result.to_pandas())
     write_json(out_dir / "metrics.json", metrics)
     if plots:
-        result.plot(out_dir)
+        from vestim.plots import plot_simulation
+
+        plot_simulation(result, out_dir, wheel_pixels)
     elapsed = time.perf_counter() - started
     rmse, worst = metrics["rmse"], metrics["max_abs_error"]
     return (
@@ -99,21 +100,52 @@ def run_and_write(
     )
 
 
-def _warm_up_writers(plots: bool) -> None:
-    """Import what writing the results needs (and load matplotlib's font if there will be figures).
+class _WriterWarmUp:
+    """A head start for the writers of :func:`run_and_write`, in a thread started by :meth:`start`.
 
+    It imports pandas and, if there will be figures, loads matplotlib's font and draws the
+    figures of the inputs (steering, torques, friction) from :func:`vestim.simulation.recorded_inputs`.
     Only a head start: a failure here is left to the writers themselves, which import the
-    same modules and report their errors as usual.
+    same modules and draw the same figures again, and report their errors as usual.
     """
-    try:
-        import pandas  # noqa: F401  (timeseries.csv)
 
-        if plots:
-            from vestim.plots import warm_up
+    def __init__(self, scenario, dt: float, plots: bool):
+        self._scenario = scenario
+        self._dt = dt
+        self._plots = plots
+        self._thread = threading.Thread(target=self._run, name="vestim-warm-up", daemon=True)
+        self._inputs = None
+        self._pixels = None
 
-            warm_up()
-    except Exception:  # noqa: BLE001 - the same imports run again where their errors are reported
-        pass
+    def start(self) -> None:
+        """Start the thread (again: nothing)."""
+        if self._thread.ident is None:
+            self._thread.start()
+
+    def _run(self) -> None:
+        try:
+            import pandas  # noqa: F401  (timeseries.csv)
+
+            if self._plots:
+                from vestim.plots import draw_wheel_figures, warm_up
+                from vestim.simulation import recorded_inputs
+
+                warm_up()
+                inputs = recorded_inputs(self._scenario, self._dt)
+                self._pixels = draw_wheel_figures(inputs, self._scenario.name)
+                self._inputs = inputs
+        except Exception:  # noqa: BLE001 - the writers import and draw again where their errors are reported
+            pass
+
+    def wheel_pixels(self, result):
+        """Wait for the thread; the figures it drew if they show ``result``'s inputs, else None."""
+        if self._thread.ident is not None:
+            self._thread.join()
+        if self._inputs is None or result.scenario != self._scenario.name:
+            return None
+        if any(not np.array_equal(result.columns[name], values) for name, values in self._inputs.items()):
+            return None  # not what the run recorded (it cannot differ, but the figures must show the run)
+        return self._pixels
 
 
 def replace_estimates(result, scenario, vehicle, observer: str, gains=None, sensors=None):
