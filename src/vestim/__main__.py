@@ -1,5 +1,5 @@
 """``python -m vestim`` runs the command line."""
 
-from vestim.cli import main
+from vestim.cli import console_main
 
-main()
+console_main()

@@ -365,5 +365,31 @@ def main(argv=None):
         sys.exit(130)
 
 
+def console_main() -> None:
+    """The ``vestim`` console script and ``python -m vestim``: :func:`main`, then exit at once.
+
+    The interpreter's own teardown (freeing numba's compiled code, pandas, matplotlib and
+    their thousand modules) takes about half a second once the work is done.  By then every
+    file is written, flushed and renamed and every worker process closed, so the process
+    exits without it (``os._exit``) with :func:`main`'s exit code.  An unexpected exception
+    is left to the interpreter (its traceback, its exit).
+    """
+    import os
+
+    try:
+        main()
+        code = 0
+    except SystemExit as exiting:
+        code = exiting.code if isinstance(exiting.code, int) else (0 if exiting.code is None else 1)
+        if isinstance(exiting.code, str):
+            print(exiting.code, file=sys.stderr)
+    for stream in (sys.stdout, sys.stderr):
+        try:
+            stream.flush()
+        except (OSError, ValueError):  # a closed pipe (vestim scenarios | head -1) or stream
+            pass
+    os._exit(code)
+
+
 if __name__ == "__main__":
-    main()
+    console_main()
