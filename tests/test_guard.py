@@ -17,6 +17,7 @@ from vestim.estimators.guard import (
     YAW_RATE_BOUND,
     flag_label,
     guard_estimate,
+    guard_state,
     is_positive_definite,
     plausible,
 )
@@ -59,6 +60,19 @@ def test_an_estimate_beyond_the_bounds_is_clamped():
     assert flag_label(guard_estimate(np.array([np.nan, 0.0, 0.0]), huge, 0.31)) == "reset+clamped"
     inside = np.array([20.0, 0.5, 0.1])
     assert guard_estimate(inside, _row(), 0.31) == 0 and inside.tolist() == [20.0, 0.5, 0.1]
+
+
+@pytest.mark.parametrize("values", [(20.0, 0.5, 0.1), (1e6, -50.0, 7.0), (np.nan, 1.0, 0.0), (1e6, -np.inf, 7.0), (-0.0, 30.0, -5.0)])
+@pytest.mark.parametrize("yaw_rate", [0.2, np.nan])
+def test_the_guard_on_three_numbers_is_the_guard_on_the_array(values, yaw_rate):
+    """The observer's steps carry the estimate as numbers (guard_state), the filters as an array (guard_estimate)."""
+    row = _row(80.0)
+    row[M_YAW_RATE] = yaw_rate
+    estimate = np.array(values)
+    flags = guard_estimate(estimate, row, 0.31)
+    *guarded, state_flags = guard_state(*values, row, 0.31)
+    assert state_flags == flags
+    assert np.array_equal(np.array(guarded), estimate) and np.isfinite(guarded).all()
 
 
 def test_implausible_measurements_are_not_plausible():

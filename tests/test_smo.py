@@ -97,14 +97,14 @@ def test_corrections_push_towards_the_truth(vehicle):
     row = np.zeros(MEASUREMENT_SIZE)
     row[M_OMEGA : M_OMEGA + 4] = speed / vehicle.wheel_radius
     row[M_MU : M_MU + 4] = 1.0
-    exact = smo_rates(p.vehicle, p.tyre, gains, np.array([speed, 0.0, 0.0]), row, unit)
+    exact = smo_rates(p.vehicle, p.tyre, gains, speed, 0.0, 0.0, row, unit)
     assert exact == pytest.approx((0.0, 0.0, 0.0), abs=1e-9)
-    high_vx = smo_rates(p.vehicle, p.tyre, gains, np.array([speed + 1, 0.0, 0.0]), row, unit)
-    high_vy = smo_rates(p.vehicle, p.tyre, gains, np.array([speed, 0.5, 0.0]), row, unit)
-    high_r = smo_rates(p.vehicle, p.tyre, gains, np.array([speed, 0.0, 0.2]), row, unit)
+    high_vx = smo_rates(p.vehicle, p.tyre, gains, speed + 1, 0.0, 0.0, row, unit)
+    high_vy = smo_rates(p.vehicle, p.tyre, gains, speed, 0.5, 0.0, row, unit)
+    high_r = smo_rates(p.vehicle, p.tyre, gains, speed, 0.0, 0.2, row, unit)
     assert high_vx[0] < 0 and high_vy[1] < 0 and high_r[2] < 0
-    compiled = smo_rates(p.vehicle, p.tyre, gains, np.array([speed + 1, 0.3, 0.1]), row, unit)
-    python = smo_rates.py_func(p.vehicle, p.tyre, gains, np.array([speed + 1, 0.3, 0.1]), row, unit)
+    compiled = smo_rates(p.vehicle, p.tyre, gains, speed + 1, 0.3, 0.1, row, unit)
+    python = smo_rates.py_func(p.vehicle, p.tyre, gains, speed + 1, 0.3, 0.1, row, unit)
     assert np.allclose(compiled, python, rtol=1e-12, atol=1e-12)
 
 

@@ -206,13 +206,13 @@ def _observer_chain(vehicle, tyre, gains, estimate, measurement, dt, count, guar
     :func:`~vestim.estimators.smo.smo_step` (the model evaluation and eqs 42-44 alone).
     """
     unit = unit_scratch()
-    current = estimate.copy()
+    vx_hat, vy_hat, yaw_rate_hat = estimate[0], estimate[1], estimate[2]
     for _ in range(count):
         if guarded:
-            guarded_smo_step(vehicle, tyre, gains, current, measurement, dt, unit)
+            vx_hat, vy_hat, yaw_rate_hat, _ = guarded_smo_step(vehicle, tyre, gains, vx_hat, vy_hat, yaw_rate_hat, measurement, dt, unit)
         else:
-            smo_step(vehicle, tyre, gains, current, measurement, dt, unit)
-    return current[0]
+            vx_hat, vy_hat, yaw_rate_hat = smo_step(vehicle, tyre, gains, vx_hat, vy_hat, yaw_rate_hat, measurement, dt, unit)
+    return vx_hat + vy_hat + yaw_rate_hat
 
 
 @njit(cache=True, error_model="numpy")

@@ -188,18 +188,22 @@ def _observer_chunk(observer, gains, samples, estimate, first_step, step_count, 
     record_countdown = _steps_to_next(first_step, record_every)
     observer_countdown = _steps_to_next(first_step, observer_every)
     sample = 0
+    vx_hat, vy_hat, yaw_rate_hat = estimate[E_VX], estimate[E_VY], estimate[E_YAW_RATE]  # in registers
     for _ in range(step_count):
         if record_countdown == 0 and record_index < records.shape[0]:
             row = records[record_index]
-            row[C_VX_HAT] = estimate[E_VX]
-            row[C_VY_HAT] = estimate[E_VY]
-            row[C_YAW_RATE_HAT] = estimate[E_YAW_RATE]
+            row[C_VX_HAT] = vx_hat
+            row[C_VY_HAT] = vy_hat
+            row[C_YAW_RATE_HAT] = yaw_rate_hat
             record_index += 1
         record_countdown = _count_down(record_countdown, record_every)
         if observer_countdown == 0:
-            guarded_smo_step(observer_vehicle, observer_tyre, gains, estimate, samples[sample], observer_dt, unit)
+            vx_hat, vy_hat, yaw_rate_hat, _ = guarded_smo_step(
+                observer_vehicle, observer_tyre, gains, vx_hat, vy_hat, yaw_rate_hat, samples[sample], observer_dt, unit
+            )
             sample += 1
         observer_countdown = _count_down(observer_countdown, observer_every)
+    estimate[E_VX], estimate[E_VY], estimate[E_YAW_RATE] = vx_hat, vy_hat, yaw_rate_hat
     return record_index
 
 

@@ -101,35 +101,42 @@ def _clamp(value, bound):
 
 
 @njit(cache=True, inline="always")
-def _restart(estimate, measurement, wheel_radius):
-    """The estimate from the measurement, as at a first sample; NaN entries become 0."""
+def _restart(measurement, wheel_radius):
+    """The estimate ``(vx, vy, yaw_rate)`` from the measurement, as at a first sample; a NaN becomes 0."""
     mean_speed = 0.25 * (measurement[M_OMEGA] + measurement[M_OMEGA + 1] + measurement[M_OMEGA + 2] + measurement[M_OMEGA + 3])
-    estimate[E_VX] = mean_speed * wheel_radius
-    estimate[E_VY] = 0.0
-    estimate[E_YAW_RATE] = measurement[M_YAW_RATE]
-    for i in range(estimate.shape[0]):
-        if math.isnan(estimate[i]):
-            estimate[i] = 0.0  # +-inf is clamped by the caller
+    vx = mean_speed * wheel_radius
+    yaw_rate = measurement[M_YAW_RATE]
+    return (0.0 if math.isnan(vx) else vx), 0.0, (0.0 if math.isnan(yaw_rate) else yaw_rate)  # +-inf is clamped by the caller
+
+
+@njit(cache=True, inline="always")
+def guard_state(vx, vy, yaw_rate, measurement, wheel_radius):
+    """Restart a non-finite estimate from ``measurement`` and clamp it to the bounds.
+
+    The estimate as three numbers, state in and state out (a compiled caller keeps them in
+    registers): returns ``(vx, vy, yaw_rate, flags)``, the flags (:data:`FLAG_RESET`,
+    :data:`FLAG_CLAMPED`) saying what was done, 0 if nothing.
+    """
+    if abs(vx) <= VX_BOUND and abs(vy) <= VY_BOUND and abs(yaw_rate) <= YAW_RATE_BOUND:
+        return vx, vy, yaw_rate, 0  # the common case: finite and inside (a NaN fails every comparison)
+    flags = 0
+    if not (math.isfinite(vx) and math.isfinite(vy) and math.isfinite(yaw_rate)):
+        flags |= FLAG_RESET
+        vx, vy, yaw_rate = _restart(measurement, wheel_radius)
+    clamped_vx, clamped_vy, clamped_yaw_rate = _clamp(vx, VX_BOUND), _clamp(vy, VY_BOUND), _clamp(yaw_rate, YAW_RATE_BOUND)
+    if clamped_vx != vx or clamped_vy != vy or clamped_yaw_rate != yaw_rate:
+        flags |= FLAG_CLAMPED
+    return clamped_vx, clamped_vy, clamped_yaw_rate, flags
 
 
 @njit(cache=True, inline="always")
 def guard_estimate(estimate, measurement, wheel_radius):
-    """Restart a non-finite ``estimate`` from ``measurement`` and clamp it to the bounds, in place.
-
-    Returns the flags (:data:`FLAG_RESET`, :data:`FLAG_CLAMPED`) of what was done, 0 if nothing.
-    """
-    vx, vy, yaw_rate = estimate[E_VX], estimate[E_VY], estimate[E_YAW_RATE]
-    if abs(vx) <= VX_BOUND and abs(vy) <= VY_BOUND and abs(yaw_rate) <= YAW_RATE_BOUND:
-        return 0  # the common case: finite and inside (a NaN fails every comparison)
-    flags = 0
-    if not (math.isfinite(vx) and math.isfinite(vy) and math.isfinite(yaw_rate)):
-        flags |= FLAG_RESET
-        _restart(estimate, measurement, wheel_radius)
-    for index, bound in ((E_VX, VX_BOUND), (E_VY, VY_BOUND), (E_YAW_RATE, YAW_RATE_BOUND)):
-        clamped = _clamp(estimate[index], bound)
-        if clamped != estimate[index]:
-            flags |= FLAG_CLAMPED
-            estimate[index] = clamped
+    """:func:`guard_state` on an estimate array ``(vx, vy, yaw_rate, ...)``, in place; returns the flags."""
+    vx, vy, yaw_rate, flags = guard_state(estimate[E_VX], estimate[E_VY], estimate[E_YAW_RATE], measurement, wheel_radius)
+    if flags:
+        estimate[E_VX] = vx
+        estimate[E_VY] = vy
+        estimate[E_YAW_RATE] = yaw_rate
     return flags
 
 
@@ -182,4 +189,4 @@ def flag_label(flags: int) -> str:
     return "+".join(label for flag, label in FLAG_LABELS if flags & flag) or "ok"
 
 
-__all__ = [name for name in dir() if name.isupper()] + ["all_finite", "flag_label", "guard_estimate", "is_positive_definite", "plausible", "status_labels"]
+__all__ = [name for name in dir() if name.isupper()] + ["all_finite", "flag_label", "guard_estimate", "guard_state", "is_positive_definite", "plausible", "status_labels"]

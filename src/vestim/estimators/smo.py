@@ -27,7 +27,6 @@ from vestim.estimators.base import (
     E_VX,
     E_VY,
     E_YAW_RATE,
-    ESTIMATE_SIZE,
     M_AX,
     M_AY,
     M_MU,
@@ -47,6 +46,7 @@ from vestim.estimators.guard import (
     all_finite,
     flag_label,
     guard_estimate,
+    guard_state,
     plausible,
     status_labels,
 )
@@ -82,44 +82,47 @@ def approximate_sign(value, boundary_layer):
 
 
 @njit(cache=True, error_model="numpy", inline="always")
-def estimated_forces(vehicle, tyre, estimate, measurement, unit):
+def estimated_forces_at(vehicle, tyre, vx_hat, vy_hat, yaw_rate_hat, measurement, unit):
     """The model's ``(F_x_hat, F_y_hat, M_z_hat)`` at an estimate, loads from the measured accelerations.
 
-    Evaluated at ``(vx_hat, vy_hat, r_hat)`` with the measured wheel speeds, steering and
-    friction; ``unit`` is float64[UNIT_SIZE] scratch (:func:`vestim.model.unit_scratch`),
-    left holding the unit forces of this evaluation.  Inlined into its callers, like the
-    model kernels (see :mod:`vestim.model`), and so are :func:`smo_rates` and
-    :func:`smo_step`: a call that passes arrays costs reference counting (atomic
-    increments) and keeps the model's wheel loop from being inlined.
+    Evaluated at ``(vx_hat, vy_hat, r_hat)`` [m/s, m/s, rad/s] with the measured wheel
+    speeds, steering and friction; ``unit`` is float64[UNIT_SIZE] scratch
+    (:func:`vestim.model.unit_scratch`), left holding the unit forces of this evaluation.
+    Inlined into its callers, like the model kernels (see :mod:`vestim.model`), and so are
+    :func:`smo_rates` and :func:`smo_step`: a call that passes arrays costs reference
+    counting (atomic increments) and keeps the model's wheel loop from being inlined.
     """
     unit_forces(
-        vehicle, tyre, estimate[E_VX], estimate[E_VY], estimate[E_YAW_RATE],
+        vehicle, tyre, vx_hat, vy_hat, yaw_rate_hat,
         measurement[M_OMEGA : M_OMEGA + 4], measurement[M_STEER], measurement[M_MU : M_MU + 4], unit,
     )
     return resultant_forces(vehicle, unit, measurement[M_AX], measurement[M_AY])
 
 
 @njit(cache=True, error_model="numpy", inline="always")
-def smo_rates(vehicle, tyre, gains, estimate, measurement, unit):
+def estimated_forces(vehicle, tyre, estimate, measurement, unit):
+    """:func:`estimated_forces_at` the estimate array ``(vx_hat, vy_hat, r_hat)``."""
+    return estimated_forces_at(vehicle, tyre, estimate[E_VX], estimate[E_VY], estimate[E_YAW_RATE], measurement, unit)
+
+
+@njit(cache=True, error_model="numpy", inline="always")
+def smo_rates(vehicle, tyre, gains, vx_hat, vy_hat, yaw_rate_hat, measurement, unit):
     """Right-hand side of eqs 42-44: ``(d vx_hat/dt, d vy_hat/dt, d r_hat/dt)``.
 
     Parameters
     ----------
     vehicle, tyre : the observer's kernel arrays (:func:`vestim.model.kernel_parameters`)
     gains : float64[GAINS_SIZE]
-    estimate : float64[ESTIMATE_SIZE]
-        ``vx_hat, vy_hat, r_hat`` [m/s, m/s, rad/s].
+    vx_hat, vy_hat, yaw_rate_hat : float
+        The estimate [m/s, m/s, rad/s].
     measurement : float64[MEASUREMENT_SIZE]
     unit : float64[UNIT_SIZE]
         Scratch space (:func:`vestim.model.unit_scratch`).
     """
-    vx_hat = estimate[E_VX]
-    vy_hat = estimate[E_VY]
-    yaw_rate_hat = estimate[E_YAW_RATE]
     ax = measurement[M_AX]
     ay = measurement[M_AY]
     yaw_rate = measurement[M_YAW_RATE]
-    force_x_hat, force_y_hat, moment_z_hat = estimated_forces(vehicle, tyre, estimate, measurement, unit)
+    force_x_hat, force_y_hat, moment_z_hat = estimated_forces_at(vehicle, tyre, vx_hat, vy_hat, yaw_rate_hat, measurement, unit)
     force_x = vehicle[MASS] * ax  # eq 36
     force_y = vehicle[MASS] * ay  # eq 37
     rate_vx = vy_hat * yaw_rate + ax - gains[G_K_VX] * approximate_sign(force_x - force_x_hat, gains[G_ETA_FORCE])  # 42
@@ -129,33 +132,32 @@ def smo_rates(vehicle, tyre, gains, estimate, measurement, unit):
 
 
 @njit(cache=True, error_model="numpy", inline="always")
-def smo_step(vehicle, tyre, gains, estimate, measurement, dt, unit):
-    """Advance ``estimate`` in place by one explicit Euler step of ``dt`` [s]."""
-    rate_vx, rate_vy, rate_r = smo_rates(vehicle, tyre, gains, estimate, measurement, unit)
-    estimate[E_VX] += dt * rate_vx
-    estimate[E_VY] += dt * rate_vy
-    estimate[E_YAW_RATE] += dt * rate_r
+def smo_step(vehicle, tyre, gains, vx_hat, vy_hat, yaw_rate_hat, measurement, dt, unit):
+    """One explicit Euler step of ``dt`` [s]: the estimate in, the estimate ``(vx_hat, vy_hat, r_hat)`` out.
+
+    State in, state out (three numbers, not an array): a compiled loop over samples keeps
+    the estimate in registers instead of storing and loading it at every sample.
+    """
+    rate_vx, rate_vy, rate_r = smo_rates(vehicle, tyre, gains, vx_hat, vy_hat, yaw_rate_hat, measurement, unit)
+    return vx_hat + dt * rate_vx, vy_hat + dt * rate_vy, yaw_rate_hat + dt * rate_r
 
 
 @njit(cache=True, error_model="numpy", inline="always")
-def guarded_smo_step(vehicle, tyre, gains, estimate, measurement, dt, unit):
-    """:func:`smo_step` within the rules of :mod:`vestim.estimators.guard`; returns the status flags.
+def guarded_smo_step(vehicle, tyre, gains, vx_hat, vy_hat, yaw_rate_hat, measurement, dt, unit):
+    """:func:`smo_step` within the rules of :mod:`vestim.estimators.guard`: returns ``(vx_hat, vy_hat, r_hat, flags)``.
 
     A measurement with a NaN or inf is not used (the estimate is held, ``FLAG_SKIPPED``);
     after the step a non-finite estimate restarts from the measurement and the estimate is
-    clamped to its bounds.
+    clamped to its bounds (:func:`~vestim.estimators.guard.guard_state`).
 
     The rates are evaluated whatever the measurement (the arithmetic follows IEEE rules,
     a bad row gives NaN, never an exception) and used only if it is plausible: with the
     model evaluation outside the branch, numba keeps no reference counting in the step.
     """
-    rate_vx, rate_vy, rate_r = smo_rates(vehicle, tyre, gains, estimate, measurement, unit)
+    vx_next, vy_next, yaw_rate_next = smo_step(vehicle, tyre, gains, vx_hat, vy_hat, yaw_rate_hat, measurement, dt, unit)
     if not plausible(measurement):
-        return FLAG_SKIPPED
-    estimate[E_VX] += dt * rate_vx
-    estimate[E_VY] += dt * rate_vy
-    estimate[E_YAW_RATE] += dt * rate_r
-    return guard_estimate(estimate, measurement, vehicle[WHEEL_RADIUS])
+        return vx_hat, vy_hat, yaw_rate_hat, FLAG_SKIPPED
+    return guard_state(vx_next, vy_next, yaw_rate_next, measurement, vehicle[WHEEL_RADIUS])
 
 
 @njit(cache=True, error_model="numpy")
@@ -165,22 +167,28 @@ def _smo_batch(vehicle, tyre, gains, times, measurements, estimate, out, flags, 
     Sample k's step is ``t[k+1] - t[k]``; the last sample's step goes to ``next_time``
     (the first time of the next chunk of a long log), or is not taken if it is NaN.
     ``flags[k]`` receives what the guard did with sample k (:mod:`vestim.estimators.guard`).
+    The estimate is carried from sample to sample as three numbers (in registers).
     """
     unit = unit_scratch()
     count = times.shape[0]
+    vx_hat, vy_hat, yaw_rate_hat = estimate[E_VX], estimate[E_VY], estimate[E_YAW_RATE]
     # only the state passed in can be non-finite: every guarded step leaves it finite
     start_flags = 0
     if count > 0 and not all_finite(estimate):
-        start_flags = guard_estimate(estimate, measurements[0], vehicle[WHEEL_RADIUS])
+        vx_hat, vy_hat, yaw_rate_hat, start_flags = guard_state(vx_hat, vy_hat, yaw_rate_hat, measurements[0], vehicle[WHEEL_RADIUS])
     for k in range(count):
-        for i in range(ESTIMATE_SIZE):
-            out[k, i] = estimate[i]
+        out[k, E_VX] = vx_hat
+        out[k, E_VY] = vy_hat
+        out[k, E_YAW_RATE] = yaw_rate_hat
         following = times[k + 1] if k + 1 < count else next_time
         if not math.isnan(following):
-            step_flags = guarded_smo_step(vehicle, tyre, gains, estimate, measurements[k], following - times[k], unit)
+            vx_hat, vy_hat, yaw_rate_hat, step_flags = guarded_smo_step(
+                vehicle, tyre, gains, vx_hat, vy_hat, yaw_rate_hat, measurements[k], following - times[k], unit
+            )
         else:
             step_flags = 0 if plausible(measurements[k]) else FLAG_SKIPPED
         flags[k] = step_flags | (start_flags if k == 0 else 0)
+    estimate[E_VX], estimate[E_VY], estimate[E_YAW_RATE] = vx_hat, vy_hat, yaw_rate_hat
 
 
 def run_smo(
@@ -271,7 +279,10 @@ class SlidingModeObserver:
                 raise ValueError(f"sample time {sample.t} s is not after the previous one ({self._time} s)")
             params = self._params
             if self._held_finite:  # else the previous sample is not used: the estimate is held
-                flags = guarded_smo_step(params.vehicle, params.tyre, self._gains, self._estimate, self._held, dt, self._unit)
+                estimate = self._estimate
+                estimate[E_VX], estimate[E_VY], estimate[E_YAW_RATE], flags = guarded_smo_step(
+                    params.vehicle, params.tyre, self._gains, estimate[E_VX], estimate[E_VY], estimate[E_YAW_RATE], self._held, dt, self._unit
+                )
         self._held[:] = row
         self._held_finite = plausible(row)
         if not self._held_finite:
