@@ -30,6 +30,7 @@ import time
 import numpy as np
 from numba import njit
 
+from vestim.estimators.base import E_VX, E_VY, E_YAW_RATE
 from vestim.estimators.smo import guarded_smo_step, smo_step
 from vestim.fastmath import fused_multiply_add, magic_formula_lanes
 from vestim.model import STATE_SIZE, unit_scratch
@@ -206,7 +207,7 @@ def _observer_chain(vehicle, tyre, gains, estimate, measurement, dt, count, guar
     :func:`~vestim.estimators.smo.smo_step` (the model evaluation and eqs 42-44 alone).
     """
     unit = unit_scratch()
-    vx_hat, vy_hat, yaw_rate_hat = estimate[0], estimate[1], estimate[2]
+    vx_hat, vy_hat, yaw_rate_hat = estimate[E_VX], estimate[E_VY], estimate[E_YAW_RATE]
     for _ in range(count):
         if guarded:
             vx_hat, vy_hat, yaw_rate_hat, _ = guarded_smo_step(vehicle, tyre, gains, vx_hat, vy_hat, yaw_rate_hat, measurement, dt, unit)

@@ -104,6 +104,12 @@ def _encode_png(pixels: np.ndarray, path: Path) -> Path:
     return path
 
 
+def _drawn_pixels(figure) -> np.ndarray:
+    """Draw ``figure`` and return a copy of its RGBA pixels (the figure may be redrawn at once)."""
+    figure.canvas.draw()
+    return np.array(figure.canvas.buffer_rgba())
+
+
 class _PngWriter:
     """Encodes and writes drawn figures in a thread while this one draws the next figure.
 
@@ -130,8 +136,7 @@ class _PngWriter:
 
     def write(self, figure, path: Path) -> Path:
         """Draw ``figure`` now and write it to ``path`` in the thread; returns ``path``."""
-        figure.canvas.draw()
-        return self.write_pixels(np.array(figure.canvas.buffer_rgba()), path)  # a copy: the figure may be redrawn at once
+        return self.write_pixels(_drawn_pixels(figure), path)
 
     def write_pixels(self, pixels: np.ndarray, path: Path) -> Path:
         """Write drawn RGBA ``pixels`` to ``path`` in the thread; returns ``path``."""
@@ -200,8 +205,7 @@ class _PixelCapture:
         self.pixels = {}
 
     def write(self, figure, path: Path) -> Path:
-        figure.canvas.draw()
-        self.pixels[path.name] = np.array(figure.canvas.buffer_rgba())
+        self.pixels[path.name] = _drawn_pixels(figure)
         return path
 
 

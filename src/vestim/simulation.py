@@ -108,7 +108,7 @@ def recorded_inputs(scenario: Scenario, dt: float = PAPER_STEP, record_interval:
     times.  `vestim run` draws the figures of the inputs from them while the simulation runs.
     """
     record_every = _steps_per(record_interval, dt, "record interval")
-    records = np.empty((int(round(scenario.duration / dt)) // record_every + 1, len(INPUT_COLUMNS)))
+    records = np.empty((_record_rows(_step_total(scenario, dt), record_every), len(INPUT_COLUMNS)))
     _input_records(scenario.input_table(), INPUT_TABLE_STEP, dt, record_every, records)
     return {name: np.ascontiguousarray(records[:, index]) for index, name in enumerate(INPUT_COLUMNS)}
 
@@ -237,6 +237,16 @@ class SimulationResult:
         return plot_simulation(self, directory)
 
 
+def _step_total(scenario: Scenario, dt: float) -> int:
+    """Plant steps of a run of ``scenario`` (steps 0 .. this one)."""
+    return int(round(scenario.duration / dt))
+
+
+def _record_rows(step_total: int, record_every: int) -> int:
+    """Rows a run records: plant steps 0, ``record_every``, ... up to ``step_total``."""
+    return step_total // record_every + 1
+
+
 def _steps_per(interval: float, dt: float, what: str) -> int:
     ratio = interval / dt
     count = int(round(ratio))
@@ -291,8 +301,8 @@ def run_scenario(
     truth = kernel_parameters(vehicle)
     observer = kernel_parameters(scenario.observer_vehicle(vehicle))
     table = scenario.input_table()
-    step_total = int(round(scenario.duration / dt))
-    records = np.full((step_total // record_every + 1, RECORD_SIZE), np.nan)
+    step_total = _step_total(scenario, dt)
+    records = np.full((_record_rows(step_total, record_every), RECORD_SIZE), np.nan)
     state = np.zeros(STATE_SIZE)
     state[VX], state[VY], state[YAW_RATE] = scenario.truth_initial
     state[OMEGA : OMEGA + 4] = scenario.truth_initial[0] / vehicle.wheel_radius  # free rolling
