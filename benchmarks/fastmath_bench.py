@@ -1,4 +1,4 @@
-"""Cost of the eight Magic Formula curves of a vehicle: libm against vestim.fastmath.
+"""Cost of the eight Magic Formula curves of a vehicle: libm against vestim.physics.fastmath.
 
     python benchmarks/fastmath_bench.py [--evaluations N]
 
@@ -9,8 +9,8 @@ is known at compile time, and every result is summed into a checksum that is ret
 so no evaluation can be dropped.  Reported: ns per evaluation of the eight curves,
 median of REPETITIONS loops, for
 
-- ``libm``: ``vestim.tyre.magic_formula`` eight times (libm ``atan`` and ``sin``);
-- ``lanes``: ``vestim.fastmath.magic_formula_lanes`` over the eight lanes (arrays);
+- ``libm``: ``vestim.physics.tyre.magic_formula`` eight times (libm ``atan`` and ``sin``);
+- ``lanes``: ``vestim.physics.fastmath.magic_formula_lanes`` over the eight lanes (arrays);
 - ``lanes, 8 fixed``: the same kernel body over ``range(8)``, the lane count known
   at compile time (the shape a kernel with exactly eight curves would have).  LLVM does
   not vectorize it: below 16 known iterations it refuses a loop that needs run-time
@@ -25,11 +25,11 @@ import time
 import numpy as np
 from numba import njit
 
-from vestim.fastmath import magic_formula as fast_magic_formula
-from vestim.fastmath import magic_formula_lanes
-from vestim.model import LONG_B, LONG_C, LONG_D, LONG_E, kernel_parameters
-from vestim.params import default_vehicle
-from vestim.tyre import magic_formula
+from vestim.physics.fastmath import magic_formula as fast_magic_formula
+from vestim.physics.fastmath import magic_formula_lanes
+from vestim.physics.model import LONG_B, LONG_C, LONG_D, LONG_E, kernel_parameters
+from vestim.physics.params import default_vehicle
+from vestim.physics.tyre import magic_formula
 
 #: Curves of one evaluation (four wheels, longitudinal and lateral).
 LANES = 8

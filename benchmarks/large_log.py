@@ -22,10 +22,10 @@ from pathlib import Path
 import numpy as np
 import pandas as pd
 
-from vestim.logs import OPTIONAL, REQUIRED
-from vestim.params import default_vehicle_text
-from vestim.scenarios import SCENARIOS
-from vestim.simulation import run_scenario
+from vestim.io.logs import OPTIONAL, REQUIRED
+from vestim.physics.params import default_vehicle_text
+from vestim.simulation.scenarios import SCENARIOS
+from vestim.simulation.loop import run_scenario
 
 REPEATS = 240  # 240 x 15 s = 1 h
 

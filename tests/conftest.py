@@ -7,9 +7,9 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from vestim.params import default_vehicle
-from vestim.plant import IN_MU, IN_STEER, IN_TORQUE, INPUT_SIZE
-from vestim.scenarios import Scenario
+from vestim.physics.params import default_vehicle
+from vestim.physics.plant import IN_MU, IN_STEER, IN_TORQUE, INPUT_SIZE
+from vestim.simulation.scenarios import Scenario
 
 ROOT = Path(__file__).resolve().parents[1]
 SHARED = ROOT.parent / "shared"

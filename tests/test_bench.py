@@ -1,6 +1,6 @@
 """`vestim bench` reports (the measurements themselves are benchmarks, never asserted here)."""
 
-from vestim.bench import machine, report
+from vestim.analysis.bench import machine, report
 
 
 def test_machine_names_the_cpu():

@@ -6,7 +6,7 @@ import sys
 
 import pytest
 
-from vestim.params import load_vehicle_file
+from vestim.physics.params import load_vehicle_file
 
 
 def vestim(*args, cwd=None):

@@ -7,10 +7,10 @@ import numpy as np
 import pandas as pd
 import pytest
 
-from vestim.compare import TABLE_COLUMNS, run_comparison, scenario_data
-from vestim.params import default_vehicle
-from vestim.scenarios import SCENARIOS
-from vestim.sensors import esp
+from vestim.analysis.compare import TABLE_COLUMNS, run_comparison, scenario_data
+from vestim.physics.params import default_vehicle
+from vestim.simulation.scenarios import SCENARIOS
+from vestim.simulation.sensors import esp
 
 
 @pytest.fixture(scope="module")

@@ -3,14 +3,14 @@
 import numpy as np
 import pytest
 
-from vestim.compare import measurement_rows_from_columns
+from vestim.analysis.compare import measurement_rows_from_columns
 from vestim.estimators import ExtendedKalmanFilter, run_ekf
 from vestim.estimators.base import Sample
 from vestim.estimators.process import measure, measurement_jacobian, transition, transition_jacobian
-from vestim.model import kernel_parameters, unit_scratch
-from vestim.scenarios import SCENARIOS
-from vestim.sensors import esp
-from vestim.simulation import run_scenario
+from vestim.physics.model import kernel_parameters, unit_scratch
+from vestim.simulation.scenarios import SCENARIOS
+from vestim.simulation.sensors import esp
+from vestim.simulation.loop import run_scenario
 
 
 @pytest.fixture(scope="module")

@@ -9,12 +9,12 @@ import pandas as pd
 import pytest
 
 from vestim.errors import InputError
-from vestim.estimation import estimate
+from vestim.pipeline.log_estimate import estimate
 from vestim.estimators import run_smo
-from vestim.logs import REQUIRED, read_log
-from vestim.params import default_vehicle_text
-from vestim.scenarios import SCENARIOS
-from vestim.simulation import run_scenario
+from vestim.io.logs import REQUIRED, read_log
+from vestim.physics.params import default_vehicle_text
+from vestim.simulation.scenarios import SCENARIOS
+from vestim.simulation.loop import run_scenario
 
 from test_smo import measurements_from
 

@@ -1,4 +1,4 @@
-"""vestim.fastmath: atan and sin against libm and extended precision, the exact fma, the lanes kernel."""
+"""vestim.physics.fastmath: atan and sin against libm and extended precision, the exact fma, the lanes kernel."""
 
 import math
 import os
@@ -13,9 +13,9 @@ from hypothesis import strategies as st
 from llvmlite import binding as llvm
 from numba import njit
 
-from vestim import fastmath
-from vestim.fastmath import SIN_DOMAIN, atan, cos, fused_multiply_add, magic_formula_lanes, sin
-from vestim.tyre import magic_formula
+from vestim.physics import fastmath
+from vestim.physics.fastmath import SIN_DOMAIN, atan, cos, fused_multiply_add, magic_formula_lanes, sin
+from vestim.physics.tyre import magic_formula
 
 #: The accuracy asked for: absolute where |result| < 1, relative elsewhere.
 ABSOLUTE_AIM = 2e-16
@@ -27,7 +27,7 @@ SIN_ABSOLUTE = 1.65e-16
 COS_ABSOLUTE = 1.4e-16
 #: Largest mean signed error over one reduction interval (measured: <= 1.1e-17, the fold pi - |x| beyond 3 pi/4).
 BIAS_LIMIT = 1.5e-17
-#: Largest difference allowed between the lanes kernel and vestim.tyre.magic_formula.
+#: Largest difference allowed between the lanes kernel and vestim.physics.tyre.magic_formula.
 MAGIC_FORMULA_TOLERANCE = 1e-14
 EXTENDED_PRECISION = np.finfo(np.longdouble).nmant >= 63
 needs_extended = pytest.mark.skipif(not EXTENDED_PRECISION, reason="numpy.longdouble is not x87 extended precision here")
@@ -205,7 +205,7 @@ def test_sin_and_cos_properties_on_their_domain(kernel, reference, parity, x):
 _UNCOMPILED = """
 import sys
 import numpy as np
-from vestim import fastmath
+from vestim.physics import fastmath
 atan_inputs, sin_inputs, lanes = (np.array([float.fromhex(text) for text in line.split()]) for line in sys.stdin.read().splitlines())
 out = np.empty(lanes.size // 5)
 fastmath.magic_formula_lanes(*lanes.reshape(5, -1), out)

@@ -12,10 +12,10 @@ from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
 from vestim.errors import VestimError
-from vestim.logs import REQUIRED, load_column_map, read_log
-from vestim.params import default_vehicle, default_vehicle_text, load_vehicle_file
-from vestim.scenarios import load_scenario_file
-from vestim.sensors import load_sensors
+from vestim.io.logs import REQUIRED, load_column_map, read_log
+from vestim.physics.params import default_vehicle, default_vehicle_text, load_vehicle_file
+from vestim.simulation.scenarios import load_scenario_file
+from vestim.simulation.sensors import load_sensors
 
 ROOT = Path(__file__).resolve().parents[1]
 FUZZ_EXAMPLES = 3000  # per reader with -m fuzz (7 readers: about 20,000 inputs)
@@ -158,7 +158,7 @@ def test_the_cli_on_mangled_files_exits_0_or_2_with_one_line(tmp_path):
     import subprocess
     import sys
 
-    from vestim.params import default_vehicle_text
+    from vestim.physics.params import default_vehicle_text
 
     rng = random.Random(5)
     car = tmp_path / "car.toml"

@@ -7,7 +7,7 @@ import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from vestim.compare import measurement_rows_from_columns
+from vestim.analysis.compare import measurement_rows_from_columns
 from vestim.estimators import ESTIMATORS, ExtendedKalmanFilter, Sample, SlidingModeObserver, UnscentedKalmanFilter
 from vestim.estimators.base import E_VX, E_VY, E_YAW_RATE, M_AX, M_AY, M_OMEGA, M_STEER, M_YAW_RATE, MEASUREMENT_SIZE
 from vestim.estimators.ekf import guarded_ekf_step
@@ -22,9 +22,9 @@ from vestim.estimators.guard import (
     plausible,
 )
 from vestim.estimators.tuning import DEFAULT_TUNING
-from vestim.model import kernel_parameters, unit_scratch
-from vestim.scenarios import SCENARIOS
-from vestim.simulation import run_scenario
+from vestim.physics.model import kernel_parameters, unit_scratch
+from vestim.simulation.scenarios import SCENARIOS
+from vestim.simulation.loop import run_scenario
 
 
 @pytest.fixture(scope="module")
@@ -125,7 +125,7 @@ def test_hostile_samples_are_skipped_and_nothing_non_finite_comes_out(vehicle, d
 
 
 def _columns(rows):
-    from vestim.model import WHEELS
+    from vestim.physics.model import WHEELS
 
     columns = {"ax": rows[:, M_AX], "ay": rows[:, M_AY], "yaw_rate": rows[:, M_YAW_RATE], "steer": rows[:, M_STEER]}
     for index, wheel in enumerate(WHEELS):

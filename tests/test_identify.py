@@ -3,12 +3,12 @@
 import numpy as np
 import pytest
 
-from vestim.identify import fit_tyres, vehicle_to_toml
-from vestim.logs import Log
-from vestim.params import AxleTyres, load_vehicle_file
-from vestim.scenarios import SCENARIOS
-from vestim.simulation import run_scenario
-from vestim.tyre import TyreCurve
+from vestim.analysis.identify import fit_tyres, vehicle_to_toml
+from vestim.io.logs import Log
+from vestim.physics.params import AxleTyres, load_vehicle_file
+from vestim.simulation.scenarios import SCENARIOS
+from vestim.simulation.loop import run_scenario
+from vestim.physics.tyre import TyreCurve
 
 
 @pytest.fixture(scope="module")

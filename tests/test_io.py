@@ -8,7 +8,7 @@ import time
 
 import pandas as pd
 
-from vestim.io import atomic_path, write_text
+from vestim.io.files import atomic_path, write_text
 
 PNG_END = b"IEND\xaeB`\x82"
 
@@ -71,7 +71,7 @@ def _estimate_complete(path, rows):
 def test_killing_vestim_estimate_never_leaves_a_partial_file(tmp_path, vehicle):
     import numpy as np
 
-    from vestim.params import default_vehicle_text
+    from vestim.physics.params import default_vehicle_text
 
     rows = 400_000  # 400 s at 1 kHz: writing the CSV takes a noticeable part of the run
     t = np.arange(rows) * 1e-3

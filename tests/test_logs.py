@@ -7,9 +7,9 @@ import pandas as pd
 import pytest
 
 from vestim.errors import InputError
-from vestim.logs import REQUIRED, load_column_map, read_log
-from vestim.scenarios import SCENARIOS
-from vestim.simulation import run_scenario
+from vestim.io.logs import REQUIRED, load_column_map, read_log
+from vestim.simulation.scenarios import SCENARIOS
+from vestim.simulation.loop import run_scenario
 
 from conftest import SHARED
 

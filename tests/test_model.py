@@ -7,8 +7,8 @@ import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from vestim import model
-from vestim.model import (
+from vestim.physics import model
+from vestim.physics.model import (
     LAT_B,
     LAT_C,
     LAT_D,
@@ -37,8 +37,8 @@ from vestim.model import (
     wheel_centre_velocity,
     wheel_slips,
 )
-from vestim.params import GRAVITY, AxleTyres
-from vestim.tyre import TyreCurve, magic_formula
+from vestim.physics.params import GRAVITY, AxleTyres
+from vestim.physics.tyre import TyreCurve, magic_formula
 
 #: Largest difference allowed between the lane kernels and the per-wheel libm reference.
 REFERENCE_TOLERANCE = 1e-13
@@ -92,7 +92,7 @@ def test_reverse_driving_lateral_force_opposes_sliding(params):
 @settings(max_examples=100, deadline=None, derandomize=True)
 @given(st.floats(-12, 12), st.floats(-12, 12))
 def test_loads_balance_weight_pitch_and_roll(ax, ay):
-    from vestim.params import default_vehicle
+    from vestim.physics.params import default_vehicle
 
     vehicle = default_vehicle()
     flat = kernel_parameters(vehicle).vehicle
@@ -144,7 +144,7 @@ states = st.tuples(
     st.lists(st.floats(0, 3000), min_size=4, max_size=4), st.lists(st.floats(0.1, 1.2), min_size=4, max_size=4),
 )  # fmt: skip
 def test_compiled_kernels_equal_py_func(state, steer, torque, brake, mu):
-    from vestim.params import default_vehicle
+    from vestim.physics.params import default_vehicle
 
     p = kernel_parameters(default_vehicle())
     state = np.array(state)
@@ -201,7 +201,7 @@ def test_tyre_layout_is_lane_major(vehicle):
 
 
 def _reference_unit_forces(vehicle, vx, vy, yaw_rate, omega, steer, mu):
-    """Eqs 4-15, 23-34 per wheel from the Vehicle object, with libm (math) and vestim.tyre.magic_formula."""
+    """Eqs 4-15, 23-34 per wheel from the Vehicle object, with libm (math) and vestim.physics.tyre.magic_formula."""
     positions = ((vehicle.lf, vehicle.track_front / 2), (vehicle.lf, -vehicle.track_front / 2),
                  (-vehicle.lr, vehicle.track_rear / 2), (-vehicle.lr, -vehicle.track_rear / 2))  # fmt: skip
     axles = (vehicle.tyre_front, vehicle.tyre_front, vehicle.tyre_rear, vehicle.tyre_rear)
@@ -228,7 +228,7 @@ def _reference_unit_forces(vehicle, vx, vy, yaw_rate, omega, steer, mu):
     st.floats(-1.2, 1.2), st.lists(st.floats(0.1, 1.2), min_size=4, max_size=4),
 )  # fmt: skip
 def test_lane_unit_forces_equal_the_per_wheel_libm_reference(vx, vy, yaw_rate, omega, steer, mu):
-    from vestim.params import default_vehicle
+    from vestim.physics.params import default_vehicle
 
     vehicle = _distinct_tyres(default_vehicle())
     p = kernel_parameters(vehicle)
@@ -250,7 +250,7 @@ def test_rear_wheels_do_not_steer_and_the_steer_domain_is_the_sine_domain(params
     for first in (UNIT_TYRE_LONG, UNIT_BODY_X, UNIT_BODY_Y, UNIT_WHEEL_VX):
         assert np.array_equal(steered[first:][rear], straight[first:][rear])  # the same bits
     assert not np.array_equal(steered[UNIT_BODY_Y : UNIT_BODY_Y + 2], straight[UNIT_BODY_Y : UNIT_BODY_Y + 2])
-    from vestim import fastmath
+    from vestim.physics import fastmath
     from vestim.estimators.guard import STEER_BOUND
 
     assert STEER_BOUND < STEER_DOMAIN == fastmath.SIN_DOMAIN
@@ -269,8 +269,8 @@ def test_the_wheel_loop_vectorizes_where_the_plant_model_is_inlined():
     # the shape of the RK4 stages; the wheel loop must run packed (four wheels per instruction)
     from numba import njit
 
-    from vestim.params import default_vehicle
-    from vestim.plant import IN_BRAKE, IN_MU, IN_STEER, IN_TORQUE, INPUT_SIZE, input_derivative
+    from vestim.physics.params import default_vehicle
+    from vestim.physics.plant import IN_BRAKE, IN_MU, IN_STEER, IN_TORQUE, INPUT_SIZE, input_derivative
 
     def chain(vehicle, tyre, state, inputs, count):
         unit = unit_scratch()

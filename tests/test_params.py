@@ -3,7 +3,7 @@ import tomllib
 import pytest
 
 from vestim.errors import ParameterError
-from vestim.params import (
+from vestim.physics.params import (
     DEFAULT_GAINS,
     ObserverGains,
     default_vehicle_file,
@@ -11,7 +11,7 @@ from vestim.params import (
     load_vehicle_file,
     vehicle_from_dict,
 )
-from vestim.tyre import TyreCurve
+from vestim.physics.tyre import TyreCurve
 
 BASE = """
 [vehicle]

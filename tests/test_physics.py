@@ -3,10 +3,10 @@
 import numpy as np
 import pytest
 
-from vestim.model import STATE_SIZE, TYRE_SIZE, WHEEL_COUNT, kernel_parameters
-from vestim.scenarios import SCENARIOS
-from vestim.simulation import run_scenario
-from vestim.tyre import TyreCurve
+from vestim.physics.model import STATE_SIZE, TYRE_SIZE, WHEEL_COUNT, kernel_parameters
+from vestim.simulation.scenarios import SCENARIOS
+from vestim.simulation.loop import run_scenario
+from vestim.physics.tyre import TyreCurve
 
 from conftest import custom_scenario
 

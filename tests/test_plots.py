@@ -6,8 +6,8 @@ import numpy as np
 import pytest
 
 from vestim import plots
-from vestim.scenarios import SCENARIOS
-from vestim.simulation import run_scenario
+from vestim.simulation.scenarios import SCENARIOS
+from vestim.simulation.loop import run_scenario
 
 
 @pytest.fixture(scope="module")

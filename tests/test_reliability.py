@@ -9,7 +9,7 @@ import pandas as pd
 import pytest
 
 from vestim.errors import InputError
-from vestim.reliability import RECOVERY_LIMIT, cases, recovery_time, run_study
+from vestim.analysis.reliability import RECOVERY_LIMIT, cases, recovery_time, run_study
 
 ROOT = Path(__file__).resolve().parents[1]
 

@@ -4,7 +4,7 @@ import numpy as np
 import pytest
 
 from vestim.errors import InputError
-from vestim.sensors import ESP_NOISE, SensorModel, esp, load_sensors
+from vestim.simulation.sensors import ESP_NOISE, SensorModel, esp, load_sensors
 
 T = np.arange(0.0, 10.0, 0.001)
 CLEAN = {"t": T, "ax": np.sin(T), "ay": np.cos(T), "yaw_rate": 0.1 * np.sin(2 * T), "steer": 0.01 * T, **{f"omega_{w}": 80.0 + T for w in ("fl", "fr", "rl", "rr")}}

@@ -9,8 +9,8 @@ import numpy as np
 import pytest
 
 from vestim.errors import InputError
-from vestim.scenarios import SCENARIOS
-from vestim.simulation import COLUMNS, run_scenario
+from vestim.simulation.scenarios import SCENARIOS
+from vestim.simulation.loop import COLUMNS, run_scenario
 
 PAPER = SCENARIOS["paper"]
 
@@ -50,8 +50,8 @@ def test_progress_is_reported_to_the_end():
 
 SCRIPT = """
 import json, dataclasses
-from vestim.scenarios import SCENARIOS
-from vestim.simulation import run_scenario
+from vestim.simulation.scenarios import SCENARIOS
+from vestim.simulation.loop import run_scenario
 scenario = dataclasses.replace(SCENARIOS["paper-mu"], duration=0.3)
 c = run_scenario(scenario, dt=1e-3, observer_rate=500.0).columns
 print(json.dumps({k: list(map(float, v)) for k, v in c.items()}))
@@ -75,7 +75,7 @@ def test_observer_thread_gives_the_results_of_one_thread(monkeypatch, observer_r
     records equal those of one chunk, where the observer starts only after the plant has ended."""
     import dataclasses
 
-    from vestim import simulation
+    from vestim.simulation import loop as simulation
 
     scenario = dataclasses.replace(PAPER, duration=2.0)
     for bound in ("MIN_CHUNK_STEPS", "MAX_CHUNK_STEPS"):
@@ -92,7 +92,7 @@ def test_observer_thread_gives_the_results_of_one_thread(monkeypatch, observer_r
 @pytest.mark.parametrize("name, dt, record_interval", [("paper-mu", 1e-4, 1e-3), ("paper", 5e-5, 2e-3)])
 def test_recorded_inputs_are_the_input_columns_of_the_run(name, dt, record_interval):
     """Known before the run, bit for bit what the run records (`vestim run` draws the input figures from them)."""
-    from vestim.simulation import INPUT_COLUMNS, recorded_inputs
+    from vestim.simulation.loop import INPUT_COLUMNS, recorded_inputs
 
     scenario = SCENARIOS[name]
     before = recorded_inputs(scenario, dt, record_interval)

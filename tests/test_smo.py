@@ -4,14 +4,14 @@ import numpy as np
 import pytest
 
 from vestim.errors import InputError
-from vestim.compare import measurement_rows_from_columns
+from vestim.analysis.compare import measurement_rows_from_columns
 from vestim.estimators import Sample, SlidingModeObserver, run_smo
 from vestim.estimators.base import MEASUREMENT_SIZE, M_AX, M_AY, M_MU, M_OMEGA, M_STEER, M_YAW_RATE
 from vestim.estimators.smo import approximate_sign, smo_rates, gains_array
-from vestim.model import kernel_parameters, unit_scratch
-from vestim.params import DEFAULT_GAINS
-from vestim.scenarios import SCENARIOS
-from vestim.simulation import run_scenario
+from vestim.physics.model import kernel_parameters, unit_scratch
+from vestim.physics.params import DEFAULT_GAINS
+from vestim.simulation.scenarios import SCENARIOS
+from vestim.simulation.loop import run_scenario
 
 WHEELS = ("fl", "fr", "rl", "rr")
 

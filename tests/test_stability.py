@@ -8,8 +8,8 @@ import numpy as np
 import pytest
 
 from vestim.errors import InputError
-from vestim.params import DEFAULT_GAINS
-from vestim.stability import (
+from vestim.physics.params import DEFAULT_GAINS
+from vestim.analysis.stability import (
     Envelope,
     analyse_stability,
     is_negative_definite,

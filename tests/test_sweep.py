@@ -11,7 +11,7 @@ import pandas as pd
 import pytest
 
 from vestim.errors import InputError
-from vestim.sweep import Distribution, Spread, default_spread, load_spread, run_seeds, run_sweep
+from vestim.analysis.sweep import Distribution, Spread, default_spread, load_spread, run_seeds, run_sweep
 
 STEP = 1e-3  # coarse plant step: these tests are about the machinery, not the numbers
 

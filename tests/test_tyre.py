@@ -6,7 +6,7 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 
 from vestim.errors import ParameterError
-from vestim.tyre import TyreCurve, magic_formula
+from vestim.physics.tyre import TyreCurve, magic_formula
 
 peak_forms = st.tuples(
     st.floats(0.2, 1.5),  # mu

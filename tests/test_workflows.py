@@ -5,9 +5,9 @@ import dataclasses
 import numpy as np
 
 from vestim.plots import draw_wheel_figures, plot_simulation
-from vestim.scenarios import SCENARIOS
-from vestim.simulation import recorded_inputs, run_scenario
-from vestim.workflows import _WriterWarmUp
+from vestim.simulation.scenarios import SCENARIOS
+from vestim.simulation.loop import recorded_inputs, run_scenario
+from vestim.jobs.workflows import _WriterWarmUp
 
 SHORT = dataclasses.replace(SCENARIOS["paper"], duration=0.5)
 

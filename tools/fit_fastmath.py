@@ -1,4 +1,4 @@
-"""Derive the constants of :mod:`vestim.fastmath` (polynomial coefficients, reduction constants).
+"""Derive the constants of :mod:`vestim.physics.fastmath` (polynomial coefficients, reduction constants).
 
 Run ``python tools/fit_fastmath.py`` and paste its output into ``src/vestim/fastmath.py``.
 

@@ -6,8 +6,8 @@ The public API::
 """
 
 from vestim.errors import InputError, ParameterError, VestimError
-from vestim.params import AxleTyres, ObserverGains, Vehicle, default_vehicle, load_vehicle
-from vestim.tyre import TyreCurve
+from vestim.physics.params import AxleTyres, ObserverGains, Vehicle, default_vehicle, load_vehicle
+from vestim.physics.tyre import TyreCurve
 
 __version__ = "0.1.0"
 
@@ -30,7 +30,7 @@ __all__ = [
 def __getattr__(name):
     # heavier modules are imported on first use so that `import vestim` stays quick
     if name == "run_scenario":
-        from vestim.simulation import run_scenario
+        from vestim.simulation.loop import run_scenario
 
         return run_scenario
     if name in ("SlidingModeObserver", "SMOEstimate"):

@@ -6,8 +6,8 @@ from pathlib import Path
 
 import numpy as np
 
-from vestim.io import atomic_path
-from vestim.model import WHEELS
+from vestim.io.files import atomic_path
+from vestim.physics.model import WHEELS
 
 #: Figure size [inch] and resolution [dpi] of the written PNGs.
 FIGURE_SIZE = (8.0, 6.0)
@@ -74,7 +74,7 @@ def _figure(size=FIGURE_SIZE):
 def warm_up() -> None:
     """Import matplotlib's Agg figure and load the default font: the first figure's start-up cost.
 
-    :func:`vestim.workflows.run_and_write` calls it in a thread while the simulation runs
+    :func:`vestim.jobs.workflows.run_and_write` calls it in a thread while the simulation runs
     (compiled, without the GIL), so that the figures start at once when it ends.
     """
     figure = _figure(size=(1.0, 1.0))
@@ -212,7 +212,7 @@ class _PixelCapture:
 def draw_wheel_figures(columns, scenario: str) -> dict:
     """Steering, torques and friction (Figs 4-6) drawn, not written: file name -> RGBA pixels.
 
-    Needs only the input columns (:data:`vestim.simulation.INPUT_COLUMNS`); for
+    Needs only the input columns (:data:`vestim.simulation.loop.INPUT_COLUMNS`); for
     :func:`plot_simulation`'s ``wheel_pixels``.
     """
     capture = _PixelCapture()

@@ -21,7 +21,7 @@ from numba import njit
 
 from vestim.estimators.base import M_AY, M_OMEGA, M_STEER, M_YAW_RATE, EstimateResult
 from vestim.estimators.kalman import ekf_predict, ekf_update
-from vestim.params import GRAVITY, Vehicle
+from vestim.physics.params import GRAVITY, Vehicle
 
 #: Below this speed [m/s] the model's 1/vx terms are held at this speed.
 MIN_SPEED = 2.0

@@ -28,7 +28,7 @@ from numba import njit
 
 from vestim.estimators.base import E_VX, E_VY, E_YAW_RATE, ESTIMATE_SIZE, M_AX, M_AY, M_OMEGA, M_YAW_RATE
 from vestim.estimators.smo import estimated_forces
-from vestim.model import MASS, UNIT_WHEEL_VX, WHEEL_COUNT, WHEEL_RADIUS, YAW_INERTIA
+from vestim.physics.model import MASS, UNIT_WHEEL_VX, WHEEL_COUNT, WHEEL_RADIUS, YAW_INERTIA
 
 #: Central-difference steps of the Jacobians: m/s for vx, vy; rad/s for r.
 JACOBIAN_STEPS = (1e-5, 1e-5, 1e-6)

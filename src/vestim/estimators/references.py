@@ -14,7 +14,7 @@ import numpy as np
 from numba import njit
 
 from vestim.estimators.base import M_AX, M_AY, M_OMEGA, M_YAW_RATE, EstimateResult, check_initial, initial_from_measurement
-from vestim.params import Vehicle
+from vestim.physics.params import Vehicle
 
 
 def wheel_speed_reference(vehicle: Vehicle, times, measurements) -> EstimateResult:

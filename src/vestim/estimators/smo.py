@@ -8,7 +8,7 @@ resultants ``F_x = m a_x``, ``F_y = m a_y`` (eqs 36-37)::
     d vy_hat/dt = -vx_hat r + a_y - k_vy sat(F_y - F_y_hat, eta_force)      (43)
     d r_hat/dt  = M_z_hat / I_z + k_r sat(r - r_hat, eta_yaw)              (44)
 
-``F_x_hat, F_y_hat, M_z_hat`` come from the one model (:mod:`vestim.model`) evaluated
+``F_x_hat, F_y_hat, M_z_hat`` come from the one model (:mod:`vestim.physics.model`) evaluated
 at the estimate ``(vx_hat, vy_hat, r_hat)``, the measured wheel speeds and steering,
 the road friction known to the observer (Assumption 2) and normal loads from the
 measured accelerations.  The observer's vehicle parameters are its own (they may
@@ -50,7 +50,7 @@ from vestim.estimators.guard import (
     plausible,
     status_labels,
 )
-from vestim.model import (
+from vestim.physics.model import (
     MASS,
     WHEEL_RADIUS,
     YAW_INERTIA,
@@ -59,7 +59,7 @@ from vestim.model import (
     unit_forces,
     unit_scratch,
 )
-from vestim.params import DEFAULT_GAINS, ObserverGains, Vehicle
+from vestim.physics.params import DEFAULT_GAINS, ObserverGains, Vehicle
 
 # --- layout of the gains array ---
 G_K_VX = 0  # m/s^2
@@ -87,8 +87,8 @@ def estimated_forces_at(vehicle, tyre, vx_hat, vy_hat, yaw_rate_hat, measurement
 
     Evaluated at ``(vx_hat, vy_hat, r_hat)`` [m/s, m/s, rad/s] with the measured wheel
     speeds, steering and friction; ``unit`` is float64[UNIT_SIZE] scratch
-    (:func:`vestim.model.unit_scratch`), left holding the unit forces of this evaluation.
-    Inlined into its callers, like the model kernels (see :mod:`vestim.model`), and so are
+    (:func:`vestim.physics.model.unit_scratch`), left holding the unit forces of this evaluation.
+    Inlined into its callers, like the model kernels (see :mod:`vestim.physics.model`), and so are
     :func:`smo_rates` and :func:`smo_step`: a call that passes arrays costs reference
     counting (atomic increments) and keeps the model's wheel loop from being inlined.
     """
@@ -111,13 +111,13 @@ def smo_rates(vehicle, tyre, gains, vx_hat, vy_hat, yaw_rate_hat, measurement, u
 
     Parameters
     ----------
-    vehicle, tyre : the observer's kernel arrays (:func:`vestim.model.kernel_parameters`)
+    vehicle, tyre : the observer's kernel arrays (:func:`vestim.physics.model.kernel_parameters`)
     gains : float64[GAINS_SIZE]
     vx_hat, vy_hat, yaw_rate_hat : float
         The estimate [m/s, m/s, rad/s].
     measurement : float64[MEASUREMENT_SIZE]
     unit : float64[UNIT_SIZE]
-        Scratch space (:func:`vestim.model.unit_scratch`).
+        Scratch space (:func:`vestim.physics.model.unit_scratch`).
     """
     ax = measurement[M_AX]
     ay = measurement[M_AY]

@@ -20,8 +20,8 @@ from vestim.estimators.guard import (
     guard_estimate,
     plausible,
 )
-from vestim.model import WHEEL_RADIUS, kernel_parameters, unit_scratch
-from vestim.params import Vehicle
+from vestim.physics.model import WHEEL_RADIUS, kernel_parameters, unit_scratch
+from vestim.physics.params import Vehicle
 
 
 @njit(cache=True)

@@ -29,8 +29,8 @@ from vestim.estimators.kalman import (
 from vestim.estimators.process import MEASUREMENT_DIM, measure, measured, transition
 from vestim.estimators.streaming import KalmanStreaming, guard_kalman
 from vestim.estimators.tuning import DEFAULT_TUNING, KalmanTuning
-from vestim.model import kernel_parameters, unit_scratch
-from vestim.params import Vehicle
+from vestim.physics.model import kernel_parameters, unit_scratch
+from vestim.physics.params import Vehicle
 
 
 @njit(cache=True)

@@ -36,8 +36,8 @@ from pathlib import Path
 import numpy as np
 
 from vestim.errors import InputError
-from vestim.model import WHEELS
-from vestim.tomlfile import read_toml
+from vestim.physics.model import WHEELS
+from vestim.checks import read_toml
 
 #: Columns every log needs, and the optional ones.
 REQUIRED = ("t", "ax", "ay", "yaw_rate", "omega_fl", "omega_fr", "omega_rl", "omega_rr", "steer")
@@ -441,7 +441,7 @@ def free_rolling_wheel_speed(vehicle, wheel: str, vx, yaw_rate, steer) -> np.nda
     ``omega_i = V_x,i / R`` with the wheel-frame longitudinal velocity of a free-rolling wheel,
     ``V_x,i = (vx - r y_i) cos(delta_i)`` (the ``vy + r x_i`` term needs vy and is left out).
     """
-    from vestim.model import WHEEL_Y, kernel_parameters
+    from vestim.physics.model import WHEEL_Y, kernel_parameters
 
     index = WHEELS.index(wheel)
     lateral_position = kernel_parameters(vehicle).vehicle[WHEEL_Y + index]  # the model's wheel positions

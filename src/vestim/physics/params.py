@@ -1,7 +1,7 @@
 """Vehicle, tyre and observer parameters: frozen dataclasses, loaded from TOML.
 
 Values are validated once, here, at the boundary.  The kernels never see these
-objects: :func:`vestim.model.kernel_parameters` converts a :class:`Vehicle` once into
+objects: :func:`vestim.physics.model.kernel_parameters` converts a :class:`Vehicle` once into
 the flat arrays the compiled functions take.
 
 The vehicle file (TOML, SI units)::
@@ -40,8 +40,8 @@ from importlib import resources
 from pathlib import Path
 
 from vestim.errors import ParameterError
-from vestim.tomlfile import read_toml
-from vestim.tyre import TyreCurve
+from vestim.checks import read_toml
+from vestim.physics.tyre import TyreCurve
 
 #: Standard gravity [m/s^2].
 GRAVITY = 9.80665

@@ -1,14 +1,14 @@
 """Truth plant: scenario inputs and the fixed-step RK4 integrator, compiled.
 
-The plant state is ``vx, vy, yaw_rate, omega_fl..rr`` (layout in :mod:`vestim.model`),
-its derivative is :func:`vestim.model.plant_derivative`.  Inputs (steer, drive torques,
+The plant state is ``vx, vy, yaw_rate, omega_fl..rr`` (layout in :mod:`vestim.physics.model`),
+its derivative is :func:`vestim.physics.model.plant_derivative`.  Inputs (steer, drive torques,
 road friction and brake torques per wheel) come from a table sampled on a uniform time grid and are
 interpolated linearly.
 
 Every kernel here is inlined into its caller (``inline="always"``), and so are the model
-kernels they call: the plant's side of the time loop of :mod:`vestim.simulation` has no
+kernels they call: the plant's side of the time loop of :mod:`vestim.simulation.loop` has no
 calls (no reference counting of the arrays it passes), keeps the wheel loop of
-:func:`vestim.model.unit_forces` in SIMD registers and lets the CPU overlap independent
+:func:`vestim.physics.model.unit_forces` in SIMD registers and lets the CPU overlap independent
 work (the next inputs, the observer) with the plant's chain of RK4 stages.
 """
 
@@ -16,7 +16,7 @@ from __future__ import annotations
 
 from numba import njit
 
-from vestim.model import STATE_SIZE, plant_derivative
+from vestim.physics.model import STATE_SIZE, plant_derivative
 
 # --- layout of one row of the input table ---
 IN_STEER = 0  # rad, front road-wheel angle
@@ -49,7 +49,7 @@ def interpolate_inputs(table, table_dt, t, out):
 
 @njit(cache=True, error_model="numpy", inline="always")
 def input_derivative(vehicle, tyre, state, inputs, unit, out):
-    """:func:`vestim.model.plant_derivative` with the inputs of one input row; returns ``(ax, ay)``."""
+    """:func:`vestim.physics.model.plant_derivative` with the inputs of one input row; returns ``(ax, ay)``."""
     return plant_derivative(
         vehicle, tyre, state, inputs[IN_STEER], inputs[IN_TORQUE : IN_TORQUE + 4], inputs[IN_BRAKE : IN_BRAKE + 4],
         inputs[IN_MU : IN_MU + 4], unit, out,
@@ -77,7 +77,7 @@ def rk4_step(vehicle, tyre, dt, state, k1, middle_inputs, end_inputs, work, unit
     work : float64[WORK_ROWS, STATE_SIZE]
         Scratch.
     unit : float64[UNIT_SIZE]
-        Scratch (:func:`vestim.model.unit_scratch`).
+        Scratch (:func:`vestim.physics.model.unit_scratch`).
     """
     k2 = work[_K2]
     k3 = work[_K3]

@@ -1,7 +1,7 @@
 """The one copy of the vehicle physics (paper eqs 1-35, corrected), compiled.
 
 Small pure functions over floats and flat arrays, compiled with ``numba.njit(cache=True)``.
-The truth plant (:mod:`vestim.plant`) and every estimator call these same functions,
+The truth plant (:mod:`vestim.physics.plant`) and every estimator call these same functions,
 each with its own parameter arrays (an observer's may be perturbed).
 
 Conventions: ISO 8855 (x forward, y left, z up, yaw rate > 0 turning left, steer > 0
@@ -28,7 +28,7 @@ Compiled form (issue #4): the four wheels are the lanes of one loop in
 rotation to body axes), which LLVM runs in SIMD registers, all four wheels at once.  For
 that, the per-wheel functions are inlined into the loop by LLVM (``forceinline``, each
 with ``error_model="numpy"``: a division without numba's zero test, which would stop the
-vectorizer), the curves use :mod:`vestim.fastmath` (no libm calls), and every per-wheel
+vectorizer), the curves use :mod:`vestim.physics.fastmath` (no libm calls), and every per-wheel
 quantity is a block of four contiguous entries (one per wheel) of a flat array: the
 vehicle's wheel positions, load coefficients and steer ratios, the tyre coefficients
 (``tyre[LONG_B + i]`` is B of wheel i's longitudinal curve) and the scratch the results
@@ -49,8 +49,8 @@ from typing import NamedTuple
 import numpy as np
 from numba import njit
 
-from vestim import fastmath
-from vestim.params import GRAVITY, Vehicle
+from vestim.physics import fastmath
+from vestim.physics.params import GRAVITY, Vehicle
 
 #: Wheel names in kernel order.
 WHEELS = ("fl", "fr", "rl", "rr")
@@ -63,11 +63,11 @@ LOW_SPEED = 0.5
 #: Wheel spin rate below which a brake's torque fades linearly to zero [rad/s]
 #: (a regularised dry friction: the brake holds a stopped wheel, never turns it backwards).
 BRAKE_HOLD_SPEED = 0.5
-#: Largest |steer| [rad] the kernels take: the domain of :func:`vestim.fastmath.sin`
-#: (:data:`vestim.fastmath.SIN_DOMAIN`); the estimators' plausibility bound is 1.2 rad.
+#: Largest |steer| [rad] the kernels take: the domain of :func:`vestim.physics.fastmath.sin`
+#: (:data:`vestim.physics.fastmath.SIN_DOMAIN`); the estimators' plausibility bound is 1.2 rad.
 STEER_DOMAIN = fastmath.SIN_DOMAIN
 
-# --- layout of the flat vehicle array (kernel form of vestim.params.Vehicle) ---
+# --- layout of the flat vehicle array (kernel form of vestim.physics.params.Vehicle) ---
 MASS = 0  # kg
 YAW_INERTIA = 1  # kg m^2
 WHEEL_RADIUS = 2  # m
@@ -113,7 +113,7 @@ class KernelParameters(NamedTuple):
 
 
 def kernel_parameters(vehicle: Vehicle) -> KernelParameters:
-    """Convert a validated :class:`~vestim.params.Vehicle` once to the kernels' arrays."""
+    """Convert a validated :class:`~vestim.physics.params.Vehicle` once to the kernels' arrays."""
     flat = np.zeros(VEHICLE_SIZE)
     flat[MASS] = vehicle.mass
     flat[YAW_INERTIA] = vehicle.yaw_inertia
@@ -233,7 +233,7 @@ def tyre_forces_per_load(tyre, wheel, slip_ratio, lateral_slip, mu):
     """Tyre-frame forces per unit normal load (eqs 13-15) on a road of friction ``mu``.
 
     Returns ``(F_t,i / F_z,i, F_s,i / F_z,i)``, each curve scaled by ``mu / nominal_mu``
-    (the Magic Formula of :func:`vestim.fastmath.magic_formula`).
+    (the Magic Formula of :func:`vestim.physics.fastmath.magic_formula`).
     """
     traction = mu * fastmath.magic_formula(
         slip_ratio, tyre[LONG_B + wheel], tyre[LONG_C + wheel], tyre[LONG_D + wheel], tyre[LONG_E + wheel]

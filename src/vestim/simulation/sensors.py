@@ -34,8 +34,8 @@ from pathlib import Path
 import numpy as np
 
 from vestim.errors import InputError
-from vestim.model import WHEELS
-from vestim.tomlfile import read_toml
+from vestim.physics.model import WHEELS
+from vestim.checks import read_toml
 
 #: Channels a sensor model acts on.
 CHANNELS = ("ax", "ay", "yaw_rate", "steer") + tuple(f"omega_{w}" for w in WHEELS)

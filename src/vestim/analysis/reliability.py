@@ -1,6 +1,6 @@
 """`vestim reliability`: every estimator through sensor faults and edge-of-envelope driving.
 
-Two kinds of case, each run with ESP-like sensor noise (:func:`vestim.sensors.esp`) and the
+Two kinds of case, each run with ESP-like sensor noise (:func:`vestim.simulation.sensors.esp`) and the
 estimators (SMO, EKF, UKF) at 1 kHz on the same sensor rows, each started from the first
 sample (as `vestim estimate` starts on a log):
 
@@ -23,11 +23,11 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from vestim.compare import measurement_rows_from_columns
+from vestim.analysis.compare import measurement_rows_from_columns
 from vestim.estimators import ESTIMATORS
-from vestim.params import Vehicle, default_vehicle
-from vestim.scenarios import SCENARIOS
-from vestim.sensors import ESP_NOISE, SensorModel
+from vestim.physics.params import Vehicle, default_vehicle
+from vestim.simulation.scenarios import SCENARIOS
+from vestim.simulation.sensors import ESP_NOISE, SensorModel
 
 #: Band of the recovery time [m/s], on vx and vy.
 RECOVERY_BAND = 0.5
@@ -124,7 +124,7 @@ def _rmse(error: np.ndarray) -> float | None:
 
 def run_case(case: Case, vehicle: Vehicle | None = None, dt: float = STUDY_STEP) -> list[dict]:
     """The table rows of one case, one per estimator."""
-    from vestim.simulation import run_scenario
+    from vestim.simulation.loop import run_scenario
 
     vehicle = default_vehicle() if vehicle is None else vehicle
     scenario = SCENARIOS[case.scenario]

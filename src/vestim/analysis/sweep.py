@@ -23,7 +23,7 @@ from pathlib import Path
 import numpy as np
 
 from vestim.errors import InputError
-from vestim.tomlfile import read_toml
+from vestim.checks import read_toml
 
 #: Quantities a spread may set, and what they act on.
 VEHICLE_QUANTITIES = ("mass", "yaw_inertia", "lf", "lr", "track_front", "track_rear", "cg_height", "wheel_radius")
@@ -154,7 +154,7 @@ class RunSetup:
 
 def setup_run(scenario, vehicle, spread: Spread, run_seed: int) -> RunSetup:
     """Apply one run's draws to the scenario's observer."""
-    from vestim.sensors import esp
+    from vestim.simulation.sensors import esp
 
     draws = spread.sample(run_seed)
     base = scenario.observer_vehicle(vehicle)
@@ -182,9 +182,9 @@ def setup_run(scenario, vehicle, spread: Spread, run_seed: int) -> RunSetup:
 
 def simulate_run(scenario, vehicle, gains, setup: RunSetup, dt: float = SWEEP_STEP, observer: str = "smo"):
     """Truth, noisy 1 kHz sensors and the observer's estimate of one run: the recorded columns."""
-    from vestim.compare import measurement_rows_from_columns
+    from vestim.analysis.compare import measurement_rows_from_columns
     from vestim.estimators import ESTIMATORS
-    from vestim.simulation import run_scenario
+    from vestim.simulation.loop import run_scenario
 
     result = run_scenario(scenario, vehicle, gains, dt=dt)
     columns = dict(result.columns)
@@ -200,8 +200,8 @@ def simulate_run(scenario, vehicle, gains, setup: RunSetup, dt: float = SWEEP_ST
 
 def sweep_run(scenario_name: str, vehicle, gains, spread: Spread, run_index: int, run_seed: int, dt: float, observer: str) -> dict:
     """One run of a sweep, as a flat row: index, seed, draws, errors, status.  Never raises."""
-    from vestim.metrics import estimation_metrics
-    from vestim.scenarios import get_scenario
+    from vestim.pipeline.metrics import estimation_metrics
+    from vestim.simulation.scenarios import get_scenario
 
     row = {"run": run_index, "seed": run_seed, "status": "ok"}
     for name in spread.quantities:
@@ -241,7 +241,7 @@ def _read_parts(parts: Path):
 def _write_part(parts: Path, rows: list) -> None:
     import pandas as pd
 
-    from vestim.io import write_table
+    from vestim.io.files import write_table
 
     existing = len(list(parts.glob("part-*.parquet")))
     write_table(parts / f"part-{existing:06d}.parquet", pd.DataFrame(rows))
@@ -275,8 +275,8 @@ def run_sweep(
     """Run (or finish) a sweep and write ``runs.parquet``, ``summary.json`` and figures into ``out_dir``."""
     from dask.distributed import Client, LocalCluster, as_completed
 
-    from vestim.params import default_vehicle
-    from vestim.scenarios import get_scenario
+    from vestim.physics.params import default_vehicle
+    from vestim.simulation.scenarios import get_scenario
 
     scenario = get_scenario(scenario_name)
     vehicle = default_vehicle() if vehicle is None else vehicle
@@ -333,7 +333,7 @@ def run_sweep(
     summary = summarize(table, scenario_name, spread, seed, dt, observer)
     summary["wall_time_s"] = time.perf_counter() - started
     summary["runs_computed"] = len(todo)
-    from vestim.io import write_json, write_table
+    from vestim.io.files import write_json, write_table
 
     write_table(out_dir / "runs.parquet", table)
     write_json(out_dir / "summary.json", summary)

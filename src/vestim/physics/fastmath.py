@@ -333,7 +333,7 @@ def cos(x):
 
 @njit(cache=True, error_model="numpy", forceinline=True)
 def magic_formula(slip, stiffness_b, shape_c, peak_d, curvature_e):
-    """:func:`vestim.tyre.magic_formula` (eq 15) with :func:`atan` and :func:`sin` of this module.
+    """:func:`vestim.physics.tyre.magic_formula` (eq 15) with :func:`atan` and :func:`sin` of this module.
 
     The inner argument ``B s - E (B s - atan(B s))`` is formed as ``B s + E (atan(B s) - B s)``
     in one fused multiply-add, and ``D sin(u)`` as ``sin(|u|) (D sign(u))`` (the same bits as

@@ -10,10 +10,10 @@ from pathlib import Path
 
 import numpy as np
 
-from vestim.io import write_json, write_table, write_text
-from vestim.params import default_vehicle_file, load_vehicle_file
-from vestim.scenarios import get_scenario
-from vestim.simulation import PAPER_STEP, run_scenario
+from vestim.io.files import write_json, write_table, write_text
+from vestim.physics.params import default_vehicle_file, load_vehicle_file
+from vestim.simulation.scenarios import get_scenario
+from vestim.simulation.loop import PAPER_STEP, run_scenario
 
 #: Default parent folder of `vestim run` outputs.
 RUNS_DIR = Path("runs")
@@ -51,7 +51,7 @@ def run_and_write(
 
     if observer not in ESTIMATORS:
         raise InputError(f"unknown observer '{observer}' (known: {', '.join(ESTIMATORS)})")
-    from vestim.sensors import load_sensors
+    from vestim.simulation.sensors import load_sensors
 
     started = time.perf_counter()
     scenario = get_scenario(scenario_name)
@@ -104,7 +104,7 @@ class _WriterWarmUp:
     """A head start for the writers of :func:`run_and_write`, in a thread started by :meth:`start`.
 
     It imports pandas and, if there will be figures, loads matplotlib's font and draws the
-    figures of the inputs (steering, torques, friction) from :func:`vestim.simulation.recorded_inputs`.
+    figures of the inputs (steering, torques, friction) from :func:`vestim.simulation.loop.recorded_inputs`.
     Only a head start: a failure here is left to the writers themselves, which import the
     same modules and draw the same figures again, and report their errors as usual.
     """
@@ -128,7 +128,7 @@ class _WriterWarmUp:
 
             if self._plots:
                 from vestim.plots import draw_wheel_figures, warm_up
-                from vestim.simulation import recorded_inputs
+                from vestim.simulation.loop import recorded_inputs
 
                 warm_up()
                 inputs = recorded_inputs(self._scenario, self._dt)
@@ -155,7 +155,7 @@ def replace_estimates(result, scenario, vehicle, observer: str, gains=None, sens
     """
     import dataclasses
 
-    from vestim.compare import measurement_rows_from_columns
+    from vestim.analysis.compare import measurement_rows_from_columns
     from vestim.estimators import ESTIMATORS
 
     columns = dict(result.columns)
@@ -164,7 +164,7 @@ def replace_estimates(result, scenario, vehicle, observer: str, gains=None, sens
     extra = {"gains": gains} if observer == "smo" and gains is not None else {}
     estimate = ESTIMATORS[observer](scenario.observer_vehicle(vehicle), columns["t"], rows, initial=scenario.observer_initial, **extra)
     if sensors is not None:
-        from vestim.sensors import CHANNELS
+        from vestim.simulation.sensors import CHANNELS
 
         columns.update({f"{channel}_measured": sensed[channel] for channel in CHANNELS})
     columns.update(vx_hat=estimate.vx, vy_hat=estimate.vy, yaw_rate_hat=estimate.yaw_rate)
@@ -196,8 +196,8 @@ def stability_and_write(
     trials: int = 200,
 ) -> str:
     """Run the stability analysis; write the JSON and the figure if asked; return the report text."""
-    from vestim.params import DEFAULT_GAINS
-    from vestim.stability import Envelope, analyse_stability, load_envelope, report_text
+    from vestim.physics.params import DEFAULT_GAINS
+    from vestim.analysis.stability import Envelope, analyse_stability, load_envelope, report_text
 
     vehicle_file = default_vehicle_file() if vehicle_path is None else load_vehicle_file(vehicle_path)
     gains = parse_gains(gains_text, vehicle_file.gains or DEFAULT_GAINS)
@@ -247,8 +247,8 @@ def estimate_and_write(
 ) -> str:
     """Read a log, estimate its state with the SMO, write the estimate (and metrics); return a summary."""
     from vestim.errors import InputError
-    from vestim.estimation import estimate
-    from vestim.logs import MAX_MISSING, load_column_map, read_log
+    from vestim.pipeline.log_estimate import estimate
+    from vestim.io.logs import MAX_MISSING, load_column_map, read_log
 
     vehicle_file = load_vehicle_file(vehicle_path)
     column_map = None if columns_path is None else load_column_map(columns_path)
@@ -258,8 +258,8 @@ def estimate_and_write(
         raise InputError(f"{out_path}: the estimate is written as .csv or .parquet")
     log = read_log(log_path, column_map, vehicle=vehicle_file.vehicle)
     if sensors_spec is not None:  # a "what if" on a recorded log: its signals through a sensor model
-        from vestim.logs import Log
-        from vestim.sensors import load_sensors
+        from vestim.io.logs import Log
+        from vestim.simulation.sensors import load_sensors
 
         log = Log(columns=load_sensors(sensors_spec).apply(log.columns), source=log.source)
     started = time.perf_counter()
@@ -290,11 +290,11 @@ def compare_and_write(
     initial_text: str | None = None,
 ) -> str:
     """Run every estimator on a scenario or a log; write comparison.csv/.md and figures; return the table."""
-    from vestim.compare import log_data, plot_comparison, run_comparison, scenario_data
-    from vestim.logs import load_column_map, read_log
-    from vestim.params import DEFAULT_GAINS
-    from vestim.scenarios import SCENARIOS
-    from vestim.sensors import load_sensors
+    from vestim.analysis.compare import log_data, plot_comparison, run_comparison, scenario_data
+    from vestim.io.logs import load_column_map, read_log
+    from vestim.physics.params import DEFAULT_GAINS
+    from vestim.simulation.scenarios import SCENARIOS
+    from vestim.simulation.sensors import load_sensors
 
     sensors = None if sensors_spec is None else load_sensors(sensors_spec)
     initial = "log" if initial_text in (None, "log") else ("scenario" if initial_text == "scenario" else parse_initial(initial_text))
@@ -336,8 +336,8 @@ def sweep_and_write(
     progress=None,
 ) -> str:
     """Run a Monte Carlo sweep; return a summary with the worst runs and how to replay them."""
-    from vestim.scenarios import get_scenario
-    from vestim.sweep import SWEEP_STEP, load_spread, run_sweep
+    from vestim.simulation.scenarios import get_scenario
+    from vestim.analysis.sweep import SWEEP_STEP, load_spread, run_sweep
 
     scenario = get_scenario(scenario_name)
     spread = None if spread_path is None else load_spread(spread_path)
@@ -367,9 +367,9 @@ def sweep_and_write(
 
 def replay_and_write(scenario_name: str, seed: int, spread_path: Path | None, out_dir: Path | None, vehicle_path: Path | None, dt: float | None, plots: bool, observer: str) -> str:
     """One sweep run again, alone (`vestim run SCENARIO --spread FILE --seed S`): its files and errors."""
-    from vestim.scenarios import get_scenario
-    from vestim.simulation import SimulationResult
-    from vestim.sweep import SWEEP_STEP, default_spread, load_spread, setup_run, simulate_run
+    from vestim.simulation.scenarios import get_scenario
+    from vestim.simulation.loop import SimulationResult
+    from vestim.analysis.sweep import SWEEP_STEP, default_spread, load_spread, setup_run, simulate_run
 
     scenario = get_scenario(scenario_name)
     spread = default_spread() if spread_path is None else load_spread(spread_path)
@@ -391,8 +391,8 @@ def replay_and_write(scenario_name: str, seed: int, spread_path: Path | None, ou
 
 def fit_tyre_and_write(log_path: Path, vehicle_path: Path, out_path: Path | None, plot_path: Path | None, columns_path: Path | None, until: float | None) -> str:
     """Fit the lateral tyre curves of a drive; write the fitted vehicle file and the figure."""
-    from vestim.identify import fit_tyres, plot_fit, vehicle_to_toml
-    from vestim.logs import load_column_map, read_log
+    from vestim.analysis.identify import fit_tyres, plot_fit, vehicle_to_toml
+    from vestim.io.logs import load_column_map, read_log
 
     vehicle_file = load_vehicle_file(vehicle_path)
     log = read_log(log_path, None if columns_path is None else load_column_map(columns_path), vehicle=vehicle_file.vehicle)
@@ -407,10 +407,10 @@ def fit_tyre_and_write(log_path: Path, vehicle_path: Path, out_path: Path | None
 
 def validate_and_write(log_path: Path, vehicle_path: Path, split: float, out_dir: Path | None, columns_path: Path | None) -> str:
     """The fit-then-evaluate protocol on a drive; writes the table, the fitted vehicle and figures."""
-    from vestim.identify import plot_fit, vehicle_to_toml
-    from vestim.logs import load_column_map, read_log
-    from vestim.params import DEFAULT_GAINS
-    from vestim.validation import plot_validation, validate
+    from vestim.analysis.identify import plot_fit, vehicle_to_toml
+    from vestim.io.logs import load_column_map, read_log
+    from vestim.physics.params import DEFAULT_GAINS
+    from vestim.analysis.validation import plot_validation, validate
 
     started = time.perf_counter()
     vehicle_file = load_vehicle_file(vehicle_path)
@@ -436,7 +436,7 @@ def reliability_and_write(out_dir: Path | None = None, names=None, vehicle_path:
     """Run the fault and edge-scenario study; write reliability.csv and reliability.md; return the table."""
     import pandas as pd
 
-    from vestim.reliability import STUDY_STEP, TABLE_COLUMNS, run_study, to_markdown
+    from vestim.analysis.reliability import STUDY_STEP, TABLE_COLUMNS, run_study, to_markdown
 
     vehicle = None if vehicle_path is None else load_vehicle_file(vehicle_path).vehicle
     rows = run_study(names, vehicle, STUDY_STEP if dt is None else dt, progress)

@@ -25,8 +25,8 @@ from dataclasses import dataclass
 import numpy as np
 
 from vestim.errors import InputError
-from vestim.params import GRAVITY, AxleTyres, Vehicle
-from vestim.tyre import TyreCurve
+from vestim.physics.params import GRAVITY, AxleTyres, Vehicle
+from vestim.physics.tyre import TyreCurve
 
 #: Savitzky-Golay window [samples] and order for the yaw acceleration.
 YAW_ACCELERATION_WINDOW = 21
@@ -209,7 +209,7 @@ def plot_fit(fit: TyreFit, path) -> None:
 
 
 def vehicle_to_toml(vehicle: Vehicle, gains=None, header: str = "") -> str:
-    """A vehicle file (TOML) that :func:`vestim.params.load_vehicle_file` reads back to ``vehicle``."""
+    """A vehicle file (TOML) that :func:`vestim.physics.params.load_vehicle_file` reads back to ``vehicle``."""
     def curve(table, c):
         return f"[{table}]\nB = {c.B!r}\nC = {c.C!r}\nD = {c.D!r}\nE = {c.E!r}\n"
 

@@ -42,7 +42,7 @@ def scenarios_command():
     Example:
       vestim scenarios
     """
-    from vestim.scenarios import SCENARIOS
+    from vestim.simulation.scenarios import SCENARIOS
 
     width = max(len(name) for name in SCENARIOS)
     for scenario in SCENARIOS.values():
@@ -58,7 +58,7 @@ def vehicle_command():
       vestim vehicle > my_car.toml
       vestim run paper --vehicle my_car.toml
     """
-    from vestim.params import default_vehicle_text
+    from vestim.physics.params import default_vehicle_text
 
     click.echo(default_vehicle_text(), nl=False)
 
@@ -98,7 +98,7 @@ def run_command(scenario, out_dir, vehicle_path, dt, observer_rate, no_plots, ob
       vestim run locked-wheel --dt 1e-4                          # an edge scenario
       vestim run examples/scenarios/split_brake_turn.toml        # a scenario file
     """
-    from vestim.workflows import replay_and_write, run_and_write
+    from vestim.jobs.workflows import replay_and_write, run_and_write
 
     if seed is not None:
         click.echo(replay_and_write(scenario, seed, spread_path, out_dir, vehicle_path, dt, not no_plots, observer))
@@ -151,7 +151,7 @@ def estimate_command(log, vehicle_path, out_path, columns_path, initial_text, me
       vestim estimate drive.parquet --vehicle car.toml --init 25,0,0 --metrics errors.json
       vestim estimate drive.csv --vehicle car.toml --observer ukf
     """
-    from vestim.workflows import estimate_and_write
+    from vestim.jobs.workflows import estimate_and_write
 
     click.echo(estimate_and_write(log, vehicle_path, out_path, columns_path, initial_text, metrics_path, max_missing, observer, sensors_spec))
 
@@ -181,7 +181,7 @@ def compare_command(source, vehicle_path, sensors_spec, out_dir, columns_path, d
       vestim compare paper --init scenario        # from the paper's initial error
       vestim compare drive.csv --vehicle car.toml
     """
-    from vestim.workflows import compare_and_write
+    from vestim.jobs.workflows import compare_and_write
 
     click.echo(compare_and_write(source, vehicle_path, sensors_spec, out_dir, columns_path, dt, initial_text))
 
@@ -213,7 +213,7 @@ def sweep_command(scenario, runs, spread_path, seed, workers, scheduler, out_dir
     """
     from rich.progress import BarColumn, MofNCompleteColumn, Progress, TextColumn, TimeRemainingColumn
 
-    from vestim.workflows import sweep_and_write
+    from vestim.jobs.workflows import sweep_and_write
 
     with Progress(TextColumn(f"sweep {scenario}"), BarColumn(), MofNCompleteColumn(), TimeRemainingColumn(),
                   transient=True, console=_stderr_console()) as bar:
@@ -241,7 +241,7 @@ def fit_tyre_command(log, vehicle_path, out_path, plot_path, columns_path, until
       vestim fit-tyre ../shared/datasets/stanford-20140222 --vehicle examples/vehicles/stanford_base.toml \\
           --columns examples/columns/stanford_filtered.toml --until 300 --out fitted.toml --plot fit.png
     """
-    from vestim.workflows import fit_tyre_and_write
+    from vestim.jobs.workflows import fit_tyre_and_write
 
     click.echo(fit_tyre_and_write(log, vehicle_path, out_path, plot_path, columns_path, until))
 
@@ -260,7 +260,7 @@ def validate_command(log, vehicle_path, split, columns_path, out_dir):
       vestim validate ../shared/datasets/stanford-20140222 --vehicle examples/vehicles/stanford_base.toml \\
           --columns examples/columns/stanford_filtered.toml --split 300 --out runs/stanford
     """
-    from vestim.workflows import validate_and_write
+    from vestim.jobs.workflows import validate_and_write
 
     click.echo(validate_and_write(log, vehicle_path, split, out_dir, columns_path))
 
@@ -276,7 +276,7 @@ def bench_command(json_path, quick):
       vestim bench --quick
       vestim bench --json bench.json
     """
-    from vestim.bench import bench_and_write
+    from vestim.analysis.bench import bench_and_write
 
     click.echo(bench_and_write(json_path, quick, progress=lambda text: click.echo(text, err=True)))
 
@@ -305,7 +305,7 @@ def stability_command(vehicle_path, gains_text, envelope_path, json_path, plot_p
       vestim stability --gains 10,5,0.5 --json stability.json
       vestim stability --vehicle my_car.toml --envelope envelope.toml --plot region.png
     """
-    from vestim.workflows import stability_and_write
+    from vestim.jobs.workflows import stability_and_write
 
     click.echo(stability_and_write(vehicle_path, gains_text, envelope_path, json_path, plot_path, trials))
 
@@ -331,7 +331,7 @@ def reliability_command(out_dir, names, vehicle_path, dt):
     """
     from rich.progress import BarColumn, MofNCompleteColumn, Progress, TextColumn
 
-    from vestim.workflows import reliability_and_write
+    from vestim.jobs.workflows import reliability_and_write
 
     with Progress(TextColumn("reliability"), BarColumn(), MofNCompleteColumn(), transient=True, console=_stderr_console()) as bar:
         task = bar.add_task("cases", total=None)

@@ -7,14 +7,14 @@
 - wall time of ``vestim run paper`` warm (cache filled) and cold (an empty numba cache, so
   compilation included);
 - a profile, so that a step's cost can be read off its parts: one plant-model evaluation
-  (:func:`vestim.plant.input_derivative`), the eight tyre curves alone
-  (:func:`vestim.fastmath.magic_formula_lanes`), one observer step
+  (:func:`vestim.physics.plant.input_derivative`), the eight tyre curves alone
+  (:func:`vestim.physics.fastmath.magic_formula_lanes`), one observer step
   (:func:`vestim.estimators.smo.guarded_smo_step`), each in a loop where every evaluation
   starts from the previous one's result (a chain, as the RK4 stages and the observer's
   samples are: the CPU cannot overlap them), at an operating point of the paper scenario;
   and the simulation loop without the observer (it runs once a second), whose step is
   four chained plant evaluations plus the RK4 bookkeeping; with the observer, which runs
-  in a second thread over the samples of the previous chunk (:mod:`vestim.simulation`),
+  in a second thread over the samples of the previous chunk (:mod:`vestim.simulation.loop`),
   a step costs the slower of the two.
 """
 
@@ -32,9 +32,9 @@ from numba import njit
 
 from vestim.estimators.base import E_VX, E_VY, E_YAW_RATE
 from vestim.estimators.smo import guarded_smo_step, smo_step
-from vestim.fastmath import fused_multiply_add, magic_formula_lanes
-from vestim.model import STATE_SIZE, unit_scratch
-from vestim.plant import input_derivative
+from vestim.physics.fastmath import fused_multiply_add, magic_formula_lanes
+from vestim.physics.model import STATE_SIZE, unit_scratch
+from vestim.physics.plant import input_derivative
 
 #: Repetitions of each measurement (the median is reported).
 REPETITIONS = 5
@@ -59,15 +59,15 @@ PLANT_SMO_TARGET_NS = 250.0
 #: Fused multiply-adds per clock measurement.
 CLOCK_OPERATIONS = 20_000_000
 #: The uncompiled plant+SMO run in a subprocess (NUMBA_DISABLE_JIT=1); with argument ``plain``
-#: the exact fused multiply-add of vestim.fastmath (integer arithmetic, there only so that the
+#: the exact fused multiply-add of vestim.physics.fastmath (integer arithmetic, there only so that the
 #: Python functions return the compiled bits) is replaced by ``a * b + c``, the cost plain
 #: Python arithmetic has.
 _UNCOMPILED = """
 import dataclasses, time, sys
-from vestim.scenarios import SCENARIOS
-from vestim.simulation import run_scenario, PAPER_STEP
+from vestim.simulation.scenarios import SCENARIOS
+from vestim.simulation.loop import run_scenario, PAPER_STEP
 if sys.argv[2] == "plain":
-    from vestim import fastmath
+    from vestim.physics import fastmath
     fastmath.fused_multiply_add = lambda a, b, c: a * b + c
 steps = int(sys.argv[1])
 scenario = dataclasses.replace(SCENARIOS["paper"], duration=steps * PAPER_STEP)
@@ -103,8 +103,8 @@ def plant_smo_ns_per_step(seconds: float, repetitions: int) -> list[float]:
     """ns per plant+SMO step of the paper scenario, one value per repetition."""
     import dataclasses
 
-    from vestim.scenarios import SCENARIOS
-    from vestim.simulation import PAPER_STEP, run_scenario
+    from vestim.simulation.scenarios import SCENARIOS
+    from vestim.simulation.loop import PAPER_STEP, run_scenario
 
     scenario = dataclasses.replace(SCENARIOS["paper"], duration=seconds)
     run_scenario(dataclasses.replace(scenario, duration=0.01))  # load the compiled code
@@ -131,11 +131,11 @@ def uncompiled_ns_per_step(steps: int, repetitions: int, fma: str = "exact") -> 
 
 def estimator_ns_per_sample(repetitions: int) -> dict:
     """Each estimator's ns per sample through its batch API: name -> one value per repetition."""
-    from vestim.compare import measurement_rows_from_columns
+    from vestim.analysis.compare import measurement_rows_from_columns
     from vestim.estimators import ESTIMATORS
-    from vestim.params import default_vehicle
-    from vestim.scenarios import SCENARIOS
-    from vestim.simulation import run_scenario
+    from vestim.physics.params import default_vehicle
+    from vestim.simulation.scenarios import SCENARIOS
+    from vestim.simulation.loop import run_scenario
 
     columns = run_scenario(SCENARIOS["paper"], dt=1e-4).columns
     rows = measurement_rows_from_columns(columns)
@@ -228,11 +228,11 @@ def _operating_point():
     """Truth state, inputs, estimate and measurement row of the paper scenario at PROFILE_TIME."""
     import dataclasses
 
-    from vestim.compare import measurement_rows_from_columns
-    from vestim.model import OMEGA, VX, VY, YAW_RATE, WHEELS
-    from vestim.plant import IN_BRAKE, IN_MU, IN_STEER, IN_TORQUE, INPUT_SIZE
-    from vestim.scenarios import SCENARIOS
-    from vestim.simulation import run_scenario
+    from vestim.analysis.compare import measurement_rows_from_columns
+    from vestim.physics.model import OMEGA, VX, VY, YAW_RATE, WHEELS
+    from vestim.physics.plant import IN_BRAKE, IN_MU, IN_STEER, IN_TORQUE, INPUT_SIZE
+    from vestim.simulation.scenarios import SCENARIOS
+    from vestim.simulation.loop import run_scenario
 
     columns = run_scenario(dataclasses.replace(SCENARIOS["paper"], duration=PROFILE_TIME), dt=1e-4).columns
     last = {name: values[-1:] for name, values in columns.items()}
@@ -255,10 +255,10 @@ def profile(evaluations: int, repetitions: int) -> dict:
     import dataclasses
 
     from vestim.estimators.smo import gains_array
-    from vestim.model import LAT_B, LONG_B, LONG_C, LONG_D, LONG_E, kernel_parameters
-    from vestim.params import default_vehicle
-    from vestim.scenarios import SCENARIOS
-    from vestim.simulation import PAPER_STEP, run_scenario
+    from vestim.physics.model import LAT_B, LONG_B, LONG_C, LONG_D, LONG_E, kernel_parameters
+    from vestim.physics.params import default_vehicle
+    from vestim.simulation.scenarios import SCENARIOS
+    from vestim.simulation.loop import PAPER_STEP, run_scenario
 
     state, inputs, estimate, measurement = _operating_point()
     params = kernel_parameters(default_vehicle())
@@ -401,7 +401,7 @@ def report(results: dict) -> str:
 def bench_and_write(json_path=None, quick: bool = False, progress=print) -> str:
     results = run_bench(quick, progress)
     if json_path is not None:
-        from vestim.io import write_json
+        from vestim.io.files import write_json
 
         write_json(json_path, results)
     return report(results) + ("" if json_path is None else f"\nresults in {json_path}")

@@ -40,7 +40,7 @@ from numba import njit
 from vestim.errors import InputError
 from vestim.estimators.base import M_AX, M_AY, M_MU, M_OMEGA, M_STEER, M_YAW_RATE, MEASUREMENT_SIZE
 from vestim.estimators.smo import estimated_forces
-from vestim.model import (
+from vestim.physics.model import (
     LOAD_STATIC,
     LOW_SPEED,
     WHEEL_X,
@@ -50,8 +50,8 @@ from vestim.model import (
     unit_forces,
     unit_scratch,
 )
-from vestim.params import ObserverGains, Vehicle
-from vestim.tomlfile import read_toml
+from vestim.physics.params import ObserverGains, Vehicle
+from vestim.checks import read_toml
 
 #: Central-difference steps of the Jacobian: m/s for vx, vy; rad/s for r.
 JACOBIAN_STEP_VELOCITY = 1e-5
@@ -473,9 +473,9 @@ def simulate_lyapunov(vehicle: Vehicle, gains: ObserverGains, envelope: Envelope
     ``truth - error``.  V "decreases" when it never rises from one 1 ms sample to the next
     until it has fallen below ``V_FLOOR``.
     """
-    from vestim.plant import IN_MU, IN_STEER, IN_TORQUE, INPUT_SIZE
-    from vestim.scenarios import Scenario
-    from vestim.simulation import run_scenario
+    from vestim.physics.plant import IN_MU, IN_STEER, IN_TORQUE, INPUT_SIZE
+    from vestim.simulation.scenarios import Scenario
+    from vestim.simulation.loop import run_scenario
 
     rng = np.random.default_rng(envelope.seed + 2)
     params = kernel_parameters(vehicle)

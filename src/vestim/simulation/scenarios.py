@@ -33,8 +33,8 @@ from typing import Callable
 import numpy as np
 
 from vestim.errors import InputError
-from vestim.params import DEFAULT_GAINS, ObserverGains, Vehicle
-from vestim.plant import IN_BRAKE, IN_MU, IN_STEER, IN_TORQUE, INPUT_SIZE
+from vestim.physics.params import DEFAULT_GAINS, ObserverGains, Vehicle
+from vestim.physics.plant import IN_BRAKE, IN_MU, IN_STEER, IN_TORQUE, INPUT_SIZE
 
 #: Spacing of the input tables [s]; inputs are linear in between.
 INPUT_TABLE_STEP = 1e-3
@@ -285,7 +285,7 @@ def load_scenario_file(path) -> Scenario:
         brake_rear = [0, 0, 200, 200, 0]  # N m per wheel (>= 0); brake_front or brake_fl, ...
         mu_right = 0.5                    # road friction; mu (all), mu_left / mu_right or mu_fl, ...
     """
-    from vestim.tomlfile import read_toml
+    from vestim.checks import read_toml
 
     path = Path(path)
     data = read_toml(path, "scenario file")

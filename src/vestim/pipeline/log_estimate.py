@@ -33,9 +33,9 @@ from vestim.estimators.base import (
 )
 from vestim.estimators.guard import status_labels
 from vestim.estimators.smo import _smo_batch, gains_array
-from vestim.logs import MAX_MISSING, Log, check_consistency
-from vestim.model import WHEELS, kernel_parameters
-from vestim.params import DEFAULT_GAINS, ObserverGains, Vehicle
+from vestim.io.logs import MAX_MISSING, Log, check_consistency
+from vestim.physics.model import WHEELS, kernel_parameters
+from vestim.physics.params import DEFAULT_GAINS, ObserverGains, Vehicle
 
 #: Samples per chunk of a long log: the measurement rows of one chunk are built at a time.
 CHUNK_SAMPLES = 65536
@@ -47,7 +47,7 @@ _SIGNAL_COLUMNS = {
 }  # fmt: skip
 
 
-def _held(values: np.ndarray) -> np.ndarray:  # also used by vestim.compare
+def _held(values: np.ndarray) -> np.ndarray:  # also used by vestim.analysis.compare
     """Forward-fill NaNs with the last valid value; leading NaNs take the first valid value."""
     valid = np.isfinite(values)
     index = np.where(valid, np.arange(values.size), 0)
@@ -173,10 +173,10 @@ def estimate(
     Parameters
     ----------
     log : Log or pandas.DataFrame
-        From :func:`vestim.logs.read_log`, or a DataFrame in vestim's schema.
+        From :func:`vestim.io.logs.read_log`, or a DataFrame in vestim's schema.
     vehicle : Vehicle
     gains : ObserverGains, optional
-        Default :data:`vestim.params.DEFAULT_GAINS`.
+        Default :data:`vestim.physics.params.DEFAULT_GAINS`.
     initial : (vx, vy, yaw_rate), optional
         Default from the log: vx from the mean wheel speed, vy = 0, r measured.
     max_missing : float

@@ -21,7 +21,7 @@ from dataclasses import dataclass
 
 from numba import njit
 
-from vestim import fastmath
+from vestim.physics import fastmath
 from vestim.errors import ParameterError
 
 #: Largest curvature factor of a physical curve: beyond it the force changes sign.
@@ -35,7 +35,7 @@ def magic_formula(slip, stiffness_b, shape_c, peak_d, curvature_e):
     """Force per unit normal load of one Magic Formula curve (eq 15), with libm's atan and sin.
 
     The reference the tests hold the kernels to: the model and :class:`TyreCurve` use
-    :func:`vestim.fastmath.magic_formula`, the same curve without library calls (so that
+    :func:`vestim.physics.fastmath.magic_formula`, the same curve without library calls (so that
     the model's loop over the wheels runs in SIMD registers), within 1e-14 of this one.
 
     Parameters
@@ -56,7 +56,7 @@ def magic_formula(slip, stiffness_b, shape_c, peak_d, curvature_e):
 
 @njit(cache=True)
 def magic_formula_array(slips, stiffness_b, shape_c, peak_d, curvature_e, out):
-    """The model's eq 15 (:func:`vestim.fastmath.magic_formula`) at every slip of ``slips`` into ``out`` (same shape, 1-D)."""
+    """The model's eq 15 (:func:`vestim.physics.fastmath.magic_formula`) at every slip of ``slips`` into ``out`` (same shape, 1-D)."""
     for index in range(slips.shape[0]):
         out[index] = fastmath.magic_formula(slips[index], stiffness_b, shape_c, peak_d, curvature_e)
 

@@ -2,7 +2,7 @@
 
 `vestim validate LOG --vehicle BASE --split T`: the lateral tyre curves (and the yaw inertia
 and CG position where the data determine them) are fitted on ``t < T`` only
-(:mod:`vestim.identify`); every estimator then runs over the whole log with the fitted
+(:mod:`vestim.analysis.identify`); every estimator then runs over the whole log with the fitted
 vehicle and is scored on ``t >= T`` against the log's reference: sideslip (beta) RMSE and
 max error, vy RMSE.  The peer baseline, a linear single-track Kalman filter, gets the same
 fitted vehicle (its linear cornering stiffnesses fitted on the same samples) and its noise
@@ -47,11 +47,11 @@ def _beta_rmse(result, reference, window):
 
 def validate(log, base_vehicle, gains, split: float) -> Validation:
     """Fit on ``t < split``, score every estimator on ``t >= split``."""
-    from vestim.estimation import measurements_from_log
+    from vestim.pipeline.log_estimate import measurements_from_log
     from vestim.estimators import ESTIMATORS
     from vestim.estimators.linear_kf import LinearTuning, run_linear_kf
-    from vestim.identify import fit_tyres
-    from vestim.logs import check_consistency
+    from vestim.analysis.identify import fit_tyres
+    from vestim.io.logs import check_consistency
 
     t = log.columns["t"]
     if not (t[0] < split < t[-1]):

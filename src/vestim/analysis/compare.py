@@ -19,8 +19,8 @@ from vestim.errors import InputError
 from vestim.estimators import ESTIMATORS
 from vestim.estimators.base import MEASUREMENT_SIZE
 from vestim.estimators.references import open_loop_reference, wheel_speed_reference, zero_vy_reference
-from vestim.metrics import CONVERGENCE_BAND, convergence_time
-from vestim.params import ObserverGains, Vehicle
+from vestim.pipeline.metrics import CONVERGENCE_BAND, convergence_time
+from vestim.physics.params import ObserverGains, Vehicle
 
 #: Columns of comparison.csv, in order.
 TABLE_COLUMNS = ("estimator", "rmse_vx", "rmse_vy", "rmse_yaw_rate", "max_abs_vx", "max_abs_vy", "convergence_time_vx", "ns_per_sample")
@@ -123,7 +123,7 @@ def run_comparison(data: ComparisonData) -> Comparison:
 
 def scenario_data(scenario, vehicle: Vehicle, gains: ObserverGains, sensors=None, dt: float = 1e-4, initial="log") -> ComparisonData:
     """The truth of ``scenario`` and its (optionally noisy) 1 kHz sensor rows."""
-    from vestim.simulation import run_scenario
+    from vestim.simulation.loop import run_scenario
 
     columns = run_scenario(scenario, vehicle, gains, dt=dt).columns
     sensed = columns if sensors is None else sensors.apply(columns)
@@ -143,13 +143,13 @@ def scenario_data(scenario, vehicle: Vehicle, gains: ObserverGains, sensors=None
 
 def log_data(log, vehicle: Vehicle, gains: ObserverGains, sensors=None, initial="log") -> ComparisonData:
     """A recorded log with a reference vx, vy (its measured yaw rate stands for the truth's)."""
-    from vestim.estimation import measurements_from_log
-    from vestim.logs import check_consistency
+    from vestim.pipeline.log_estimate import measurements_from_log
+    from vestim.io.logs import check_consistency
 
     if "vx" not in log.columns or "vy" not in log.columns:
         raise InputError(f"{log.source}: comparing estimators needs a reference 'vx' and 'vy' in the log")
     columns = log.columns if sensors is None else sensors.apply(log.columns)
-    from vestim.logs import Log
+    from vestim.io.logs import Log
 
     noisy = Log(columns=columns, source=log.source)
     check_consistency(noisy, vehicle)
@@ -182,10 +182,10 @@ def measurement_rows_from_columns(columns: dict, friction: float = 1.0) -> np.nd
     """Measurement rows from simulation columns (the friction known to the estimators scaled by ``friction``).
 
     Missing samples (NaN, e.g. from a sensor model's dropouts) are held as in
-    :mod:`vestim.estimation`: the last valid value, or the first one before it appears.
+    :mod:`vestim.pipeline.log_estimate`: the last valid value, or the first one before it appears.
     """
     from vestim.estimators.base import M_AX, M_AY, M_MU, M_OMEGA, M_STEER, M_YAW_RATE
-    from vestim.model import WHEELS
+    from vestim.physics.model import WHEELS
 
     rows = np.empty((columns["t"].size, MEASUREMENT_SIZE))
     rows[:, M_AX] = columns["ax"]
@@ -196,7 +196,7 @@ def measurement_rows_from_columns(columns: dict, friction: float = 1.0) -> np.nd
         rows[:, M_OMEGA + index] = columns[f"omega_{wheel}"]
         rows[:, M_MU + index] = friction * columns[f"mu_{wheel}"]
     if not np.isfinite(rows).all():
-        from vestim.estimation import _held
+        from vestim.pipeline.log_estimate import _held
 
         for column in range(MEASUREMENT_SIZE):
             if not np.isfinite(rows[:, column]).all():

@@ -25,10 +25,10 @@ from numba import njit
 from vestim.errors import InputError
 from vestim.estimators.base import E_VX, E_VY, E_YAW_RATE, M_AX, M_AY, M_MU, M_OMEGA, M_STEER, M_YAW_RATE, MEASUREMENT_SIZE
 from vestim.estimators.smo import gains_array, guarded_smo_step
-from vestim.model import OMEGA, STATE_SIZE, VX, VY, YAW_RATE, kernel_parameters, unit_scratch
-from vestim.params import ObserverGains, Vehicle, default_vehicle
-from vestim.plant import IN_BRAKE, IN_MU, IN_STEER, IN_TORQUE, INPUT_SIZE, WORK_ROWS, input_derivative, interpolate_inputs, rk4_step
-from vestim.scenarios import INPUT_TABLE_STEP, Scenario
+from vestim.physics.model import OMEGA, STATE_SIZE, VX, VY, YAW_RATE, kernel_parameters, unit_scratch
+from vestim.physics.params import ObserverGains, Vehicle, default_vehicle
+from vestim.physics.plant import IN_BRAKE, IN_MU, IN_STEER, IN_TORQUE, INPUT_SIZE, WORK_ROWS, input_derivative, interpolate_inputs, rk4_step
+from vestim.simulation.scenarios import INPUT_TABLE_STEP, Scenario
 
 #: The paper's integration step [s] (section 4.2).
 PAPER_STEP = 5e-6
@@ -37,7 +37,7 @@ RECORD_INTERVAL = 1e-3
 #: The time loop runs in about this many compiled chunks: the progress bar moves between them,
 #: and the observer runs one chunk behind the plant (so the last chunk's observer work is not
 #: overlapped).  Few chunks: each boundary needs the GIL, which a thread importing the writers
-#: (:func:`vestim.workflows.run_and_write`) may hold for up to the interpreter's switch interval.
+#: (:func:`vestim.jobs.workflows.run_and_write`) may hold for up to the interpreter's switch interval.
 CHUNK_COUNT = 64
 #: Bounds of a chunk [plant steps]: a chunk of at least ~2 ms of computation (the Python
 #: between chunks is ~50 us), and of at most ~0.1 s (the progress bar still moves).
@@ -126,7 +126,7 @@ def _plant_chunk(
     writes the observer's sample into the next row of ``samples`` when one is due, and
     advances the plant by RK4, the inputs interpolated twice per step (at the middle and
     the end; the end row is the next step's start row).  Every kernel of a step is inlined
-    here (see :mod:`vestim.plant`).  Record and sample steps are counted down rather than
+    here (see :mod:`vestim.physics.plant`).  Record and sample steps are counted down rather than
     tested with a modulo.
     """
     truth_vehicle, truth_tyre = truth
@@ -216,7 +216,7 @@ class SimulationResult:
     dt: float  # plant step [s]
     observer_rate: float | None  # Hz, None: at every plant step
     wall_time: float  # s, simulation only
-    estimator: str = "smo"  # what made the *_hat columns (vestim.workflows.replace_estimates may remake them)
+    estimator: str = "smo"  # what made the *_hat columns (vestim.jobs.workflows.replace_estimates may remake them)
 
     def to_pandas(self):
         """The time series as a DataFrame (columns as in :data:`COLUMNS`)."""
@@ -225,8 +225,8 @@ class SimulationResult:
         return pd.DataFrame(self.columns)
 
     def metrics(self, t_from: float = 2.0) -> dict:
-        """RMSE, max abs error and convergence time of the estimates (see :mod:`vestim.metrics`)."""
-        from vestim.metrics import estimation_metrics
+        """RMSE, max abs error and convergence time of the estimates (see :mod:`vestim.pipeline.metrics`)."""
+        from vestim.pipeline.metrics import estimation_metrics
 
         return estimation_metrics(self.columns, t_from=t_from)
 
@@ -269,9 +269,9 @@ def run_scenario(
     Parameters
     ----------
     scenario : Scenario
-        See :mod:`vestim.scenarios`.
+        See :mod:`vestim.simulation.scenarios`.
     vehicle : Vehicle, optional
-        The truth vehicle (default :func:`vestim.params.default_vehicle`).  The observer's
+        The truth vehicle (default :func:`vestim.physics.params.default_vehicle`).  The observer's
         vehicle is ``scenario.observer_vehicle(vehicle)``.
     gains : ObserverGains, optional
         Observer gains (default: the scenario's).
