@@ -22,10 +22,10 @@ from pathlib import Path
 import numpy as np
 import pandas as pd
 
-from vestim.io.logs import OPTIONAL, REQUIRED
+from vestim.layout import LOG_OPTIONAL, LOG_REQUIRED
 from vestim.physics.params import default_vehicle_text
-from vestim.simulation.scenarios import SCENARIOS
 from vestim.simulation.loop import run_scenario
+from vestim.simulation.scenarios import SCENARIOS
 
 REPEATS = 240  # 240 x 15 s = 1 h
 
@@ -33,7 +33,7 @@ REPEATS = 240  # 240 x 15 s = 1 h
 def build(folder: Path, formats) -> dict:
     columns = run_scenario(SCENARIOS["paper"], dt=1e-3).columns
     rows = columns["t"].size - 1  # drop the last row: the next repetition starts there
-    frame = pd.DataFrame({name: np.tile(columns[name][:rows], REPEATS) for name in REQUIRED + OPTIONAL})
+    frame = pd.DataFrame({name: np.tile(columns[name][:rows], REPEATS) for name in LOG_REQUIRED + LOG_OPTIONAL})
     frame["t"] = np.arange(len(frame)) * 1e-3
     paths = {}
     if "parquet" in formats:

@@ -7,8 +7,8 @@ from pathlib import Path
 import numpy as np
 import pytest
 
+from vestim.layout import IN_MU, IN_STEER, IN_TORQUE, INPUT_SIZE
 from vestim.physics.params import default_vehicle
-from vestim.physics.plant import IN_MU, IN_STEER, IN_TORQUE, INPUT_SIZE
 from vestim.simulation.scenarios import Scenario
 
 ROOT = Path(__file__).resolve().parents[1]

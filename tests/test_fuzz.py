@@ -12,8 +12,11 @@ from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
 from vestim.errors import VestimError
-from vestim.io.logs import REQUIRED, load_column_map, read_log
+from vestim.io.columns import load_column_map
+from vestim.io.logs import read_log
+from vestim.layout import LOG_REQUIRED
 from vestim.physics.params import default_vehicle, default_vehicle_text, load_vehicle_file
+from vestim.pipeline.sources import load_log
 from vestim.simulation.scenarios import load_scenario_file
 from vestim.simulation.sensors import load_sensors
 
@@ -21,7 +24,7 @@ ROOT = Path(__file__).resolve().parents[1]
 FUZZ_EXAMPLES = 3000  # per reader with -m fuzz (7 readers: about 20,000 inputs)
 QUICK_EXAMPLES = 150
 
-GOOD_CSV = ",".join(REQUIRED) + "\n" + "\n".join(
+GOOD_CSV = ",".join(LOG_REQUIRED) + "\n" + "\n".join(
     ",".join(f"{v:.6g}" for v in (k * 0.01, 0.1, 0.2, 0.01, 80, 80, 80, 80, 0.001)) for k in range(60)
 ) + "\n"  # fmt: skip
 
@@ -60,7 +63,7 @@ def _csv_case(tmp_path_factory, case):
     data = _mangle(GOOD_CSV.encode(), cuts, inserts)[: max(truncate, 0) or None]
     path = tmp_path_factory.mktemp("csv") / "log.csv"
     path.write_bytes(data)
-    _accepts(lambda: read_log(path, vehicle=default_vehicle()))
+    _accepts(lambda: load_log(path, vehicle=default_vehicle()))
 
 
 def _vehicle_case(tmp_path_factory, case):
@@ -118,7 +121,7 @@ def _sensor_case(tmp_path_factory, case):
 def _bytes_case(tmp_path_factory, data, suffix):
     path = tmp_path_factory.mktemp("bytes") / f"log{suffix}"
     path.write_bytes(data)
-    _accepts(lambda: read_log(path, vehicle=default_vehicle()))
+    _accepts(lambda: load_log(path, vehicle=default_vehicle()))
 
 
 numbers = st.one_of(st.floats(allow_nan=True, allow_infinity=True), st.integers(-10**30, 10**30), st.text(max_size=5), st.booleans())
@@ -127,7 +130,7 @@ numbers = st.one_of(st.floats(allow_nan=True, allow_infinity=True), st.integers(
 def _values_case(tmp_path_factory, values):
     import pandas as pd
 
-    frame = pd.DataFrame({name: [values[i % len(values)] for i in range(3)] for name in REQUIRED})
+    frame = pd.DataFrame({name: [values[i % len(values)] for i in range(3)] for name in LOG_REQUIRED})
     path = tmp_path_factory.mktemp("values") / "log.parquet"
     try:
         frame.to_parquet(path)

@@ -6,8 +6,8 @@ import numpy as np
 import pytest
 
 from vestim import plots
-from vestim.simulation.scenarios import SCENARIOS
 from vestim.simulation.loop import run_scenario
+from vestim.simulation.scenarios import SCENARIOS
 
 
 @pytest.fixture(scope="module")

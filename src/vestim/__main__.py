@@ -1,5 +1,5 @@
 """``python -m vestim`` runs the command line."""
 
-from vestim.cli.commands import console_main
+from vestim.cli import console_main
 
 console_main()

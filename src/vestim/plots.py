@@ -7,7 +7,7 @@ from pathlib import Path
 import numpy as np
 
 from vestim.io.files import atomic_path
-from vestim.physics.model import WHEELS
+from vestim.layout import WHEELS
 
 #: Figure size [inch] and resolution [dpi] of the written PNGs.
 FIGURE_SIZE = (8.0, 6.0)
@@ -52,7 +52,7 @@ def _envelope(t: np.ndarray, values: np.ndarray) -> tuple[np.ndarray, np.ndarray
     return t[indices], values[indices]
 
 
-def _pyplot():
+def pyplot():
     import matplotlib
 
     matplotlib.use("Agg")
@@ -144,11 +144,11 @@ class _PngWriter:
         return path
 
 
-def _save(figure, path: Path) -> Path:
+def save_figure(figure, path: Path) -> Path:
     """Write ``figure`` to ``path`` (PNG, atomically) and release it if pyplot holds it."""
     _write_png(figure, path)
     if figure.canvas.manager is not None:  # made by pyplot
-        _pyplot().close(figure)
+        pyplot().close(figure)
     return path
 
 
@@ -278,7 +278,7 @@ def _draw_state_figures(result, directory: Path, pngs) -> list[Path]:
 
 def plot_estimates(estimate, reference=None, path=None):
     """Figure of an :class:`~vestim.estimators.base.EstimateResult`, optionally against a reference."""
-    plt = _pyplot()
+    plt = pyplot()
     figure, axes = plt.subplots(3, 1, figsize=FIGURE_SIZE, sharex=True)
     for axis, name, label in zip(axes, ("vx", "vy", "yaw_rate"), ("vx [m/s]", "vy [m/s]", "yaw rate [rad/s]")):
         if reference is not None and name in reference:
@@ -290,7 +290,7 @@ def plot_estimates(estimate, reference=None, path=None):
     axes[-1].set_xlabel("time [s]")
     figure.tight_layout()
     if path is not None:
-        _save(figure, Path(path))
+        save_figure(figure, Path(path))
     return figure
 
 

@@ -24,9 +24,11 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from vestim.constants import GRAVITY
 from vestim.errors import InputError
-from vestim.physics.params import GRAVITY, AxleTyres, Vehicle
+from vestim.physics.params import AxleTyres, Vehicle
 from vestim.physics.tyre import TyreCurve
+from vestim.plots import pyplot, save_figure
 
 #: Savitzky-Golay window [samples] and order for the yaw acceleration.
 YAW_ACCELERATION_WINDOW = 21
@@ -77,15 +79,10 @@ def _yaw_acceleration(t: np.ndarray, yaw_rate: np.ndarray) -> np.ndarray:
     return savgol_filter(yaw_rate, YAW_ACCELERATION_WINDOW, YAW_ACCELERATION_ORDER, deriv=1, delta=step)
 
 
-def fit_tyres(log, vehicle: Vehicle, until: float | None = None) -> TyreFit:
-    """Fit the lateral curves (and Iz, lf where determined) on the samples with ``t < until``."""
-    from scipy.optimize import least_squares
-
+def _fit_samples(log, vehicle: Vehicle, until: float) -> dict:
+    """The samples a fit uses (t < until, vx above FIT_MIN_SPEED, every third) and what the fit needs of them."""
     c = log.columns
-    if "vx" not in c or "vy" not in c:
-        raise InputError(f"{log.source}: fitting tyres needs a reference 'vx' and 'vy' in the log")
     t = c["t"]
-    until = float(t[-1]) + 1.0 if until is None else float(until)
     yaw_acceleration = _yaw_acceleration(t, c["yaw_rate"])
     usable = (t < until) & (c["vx"] > FIT_MIN_SPEED)
     for name in ("ax", "ay", "yaw_rate", "steer", "vx", "vy"):
@@ -94,34 +91,47 @@ def fit_tyres(log, vehicle: Vehicle, until: float | None = None) -> TyreFit:
     index = np.flatnonzero(usable)[::FIT_STRIDE]
     if index.size < 200:
         raise InputError(f"{log.source}: only {index.size} usable samples with t < {until:g} s and vx > {FIT_MIN_SPEED:g} m/s (need 200)")
-    ax, ay, r, steer, vx, vy = (c[name][index] for name in ("ax", "ay", "yaw_rate", "steer", "vx", "vy"))
+    samples = {name: c[name][index] for name in ("ax", "ay", "yaw_rate", "steer", "vx", "vy")}
     # road friction, if the log has it: each axle's curve scaled by its mean mu / nominal mu
-    friction = {}
     for axle, wheels in (("front", ("fl", "fr")), ("rear", ("rl", "rr"))):
         if all(f"mu_{w}" in c for w in wheels):
-            friction[axle] = np.mean([c[f"mu_{w}"][index] for w in wheels], axis=0) / vehicle.nominal_mu
+            samples[f"friction_{axle}"] = np.mean([c[f"mu_{w}"][index] for w in wheels], axis=0) / vehicle.nominal_mu
         else:
-            friction[axle] = 1.0
-    rdot = yaw_acceleration[index]
+            samples[f"friction_{axle}"] = 1.0
+    samples["yaw_acceleration"] = yaw_acceleration[index]
+    samples["count"] = int(index.size)
+    return samples
+
+
+def _axle_forces(parameters, s: dict, vehicle: Vehicle):
+    """Axle lateral forces of the parameters ``(Iz, lf, front B C D E, rear B C D E)`` at the samples ``s``."""
     mass, length, height = vehicle.mass, vehicle.wheelbase, vehicle.cg_height
+    inertia, lf, *curves = parameters
+    lr = length - lf
+    front = TyreCurve(*curves[:4])
+    rear = TyreCurve(*curves[4:])
+    ax, r, steer, vx, vy = s["ax"], s["yaw_rate"], s["steer"], s["vx"], s["vy"]
+    alpha_front = steer - np.arctan2(vy + lf * r, vx)
+    alpha_rear = -np.arctan2(vy - lr * r, vx)
+    load_front = mass * (GRAVITY * lr - ax * height) / length * s["friction_front"]
+    load_rear = mass * (GRAVITY * lf + ax * height) / length * s["friction_rear"]
+    force_front = load_front * front(np.sin(alpha_front)) * np.cos(steer)
+    force_rear = load_rear * rear(np.sin(alpha_rear))
+    return inertia, lf, lr, force_front, force_rear, alpha_front, alpha_rear, load_front, load_rear
 
-    def axle_forces(parameters):
-        inertia, lf, *curves = parameters
-        lr = length - lf
-        front = TyreCurve(*curves[:4])
-        rear = TyreCurve(*curves[4:])
-        alpha_front = steer - np.arctan2(vy + lf * r, vx)
-        alpha_rear = -np.arctan2(vy - lr * r, vx)
-        load_front = mass * (GRAVITY * lr - ax * height) / length * friction["front"]
-        load_rear = mass * (GRAVITY * lf + ax * height) / length * friction["rear"]
-        force_front = load_front * front(np.sin(alpha_front)) * np.cos(steer)
-        force_rear = load_rear * rear(np.sin(alpha_rear))
-        return inertia, lf, lr, force_front, force_rear, alpha_front, alpha_rear, load_front, load_rear
 
-    def residuals(parameters):
-        inertia, lf, lr, force_front, force_rear, *_ = axle_forces(parameters)
-        return np.concatenate(((mass * ay - force_front - force_rear) / mass, (inertia * rdot - lf * force_front + lr * force_rear) / (mass * length)))
+def _residuals(parameters, s: dict, vehicle: Vehicle) -> np.ndarray:
+    """The lateral and yaw equation errors of the parameters, scaled to accelerations."""
+    mass, length = vehicle.mass, vehicle.wheelbase
+    inertia, lf, lr, force_front, force_rear, *_ = _axle_forces(parameters, s, vehicle)
+    return np.concatenate(((mass * s["ay"] - force_front - force_rear) / mass, (inertia * s["yaw_acceleration"] - lf * force_front + lr * force_rear) / (mass * length)))
 
+
+def _solve(s: dict, vehicle: Vehicle):
+    """Robust least squares from the vehicle's curves: the parameters and whether Iz and lf were determined."""
+    from scipy.optimize import least_squares
+
+    length = vehicle.wheelbase
     start = [vehicle.yaw_inertia, vehicle.lf]
     for axle in (vehicle.tyre_front, vehicle.tyre_rear):
         curve = axle.lateral
@@ -134,10 +144,10 @@ def fit_tyres(log, vehicle: Vehicle, until: float | None = None) -> TyreFit:
     for _ in range(3):  # fit; a geometric value at its bound is not determined: fix it and fit again
         mask = np.array(free)
 
-        def reduced(values):
+        def reduced(values, mask=mask, fixed_values=fixed_values):
             full = np.array(fixed_values, dtype=float)
             full[mask] = values
-            return residuals(full)
+            return _residuals(full, s, vehicle)
 
         x0 = np.clip(np.array(fixed_values)[mask], np.array(lower)[mask] + 1e-9, np.array(upper)[mask] - 1e-9)
         solution = least_squares(reduced, x0, bounds=(np.array(lower)[mask], np.array(upper)[mask]), loss="soft_l1", f_scale=LOSS_SCALE, x_scale="jac")
@@ -153,7 +163,20 @@ def fit_tyres(log, vehicle: Vehicle, until: float | None = None) -> TyreFit:
         fixed_values = list(full)
         if not at_bound:
             break
-    inertia, lf, lr, force_front, force_rear, alpha_front, alpha_rear, load_front, load_rear = axle_forces(fixed_values)
+    return fixed_values, determined
+
+
+def fit_tyres(log, vehicle: Vehicle, until: float | None = None) -> TyreFit:
+    """Fit the lateral curves (and Iz, lf where determined) on the samples with ``t < until``."""
+    c = log.columns
+    if "vx" not in c or "vy" not in c:
+        raise InputError(f"{log.source}: fitting tyres needs a reference 'vx' and 'vy' in the log")
+    until = float(c["t"][-1]) + 1.0 if until is None else float(until)
+    s = _fit_samples(log, vehicle, until)
+    fixed_values, determined = _solve(s, vehicle)
+    mass, length = vehicle.mass, vehicle.wheelbase
+    ay, rdot = s["ay"], s["yaw_acceleration"]
+    inertia, lf, lr, force_front, force_rear, alpha_front, alpha_rear, load_front, load_rear = _axle_forces(fixed_values, s, vehicle)
     fitted = vehicle.replace(
         yaw_inertia=float(inertia),
         lf=float(lf),
@@ -179,7 +202,7 @@ def fit_tyres(log, vehicle: Vehicle, until: float | None = None) -> TyreFit:
         determined=determined,
         rms_lateral=float(np.sqrt(np.mean(lateral**2))),
         rms_yaw=float(np.sqrt(np.mean(yaw**2))),
-        samples=int(index.size),
+        samples=s["count"],
         until=until,
         cornering_stiffness=stiffness,
         points=points,
@@ -190,9 +213,7 @@ def plot_fit(fit: TyreFit, path) -> None:
     """Axle lateral force per unit load against sin(slip angle), with the fitted curves."""
     from pathlib import Path
 
-    from vestim.plots import _pyplot, _save
-
-    plt = _pyplot()
+    plt = pyplot()
     figure, axes = plt.subplots(1, 2, figsize=(11.0, 4.5), sharey=True)
     for axis, axle, tyres in zip(axes, ("front", "rear"), (fit.vehicle.tyre_front, fit.vehicle.tyre_rear)):
         x = fit.points[f"sin_alpha_{axle}"]
@@ -205,7 +226,7 @@ def plot_fit(fit: TyreFit, path) -> None:
     axes[0].legend(loc="best", fontsize=8)
     figure.suptitle(f"Lateral tyre curves fitted on t < {fit.until:g} s ({fit.samples} samples)")
     figure.tight_layout()
-    _save(figure, Path(path))
+    save_figure(figure, Path(path))
 
 
 def vehicle_to_toml(vehicle: Vehicle, gains=None, header: str = "") -> str:

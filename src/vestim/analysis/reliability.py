@@ -23,9 +23,12 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from vestim.analysis.compare import measurement_rows_from_columns
-from vestim.estimators import ESTIMATORS
+from vestim.constants import COARSE_STEP
+from vestim.errors import InputError
+from vestim.estimators import estimators
+from vestim.metrics import rmse
 from vestim.physics.params import Vehicle, default_vehicle
+from vestim.pipeline.steps import scenario_rows, simulate
 from vestim.simulation.scenarios import SCENARIOS
 from vestim.simulation.sensors import ESP_NOISE, SensorModel
 
@@ -36,7 +39,7 @@ RECOVERY_LIMIT = 2.0
 #: Window of the sensor faults on `paper` [s].
 FAULT_WINDOW = (7.0, 9.0)
 #: Plant step of the study [s] (the sensors are sampled at 1 kHz).
-STUDY_STEP = 1e-4
+STUDY_STEP = COARSE_STEP
 #: Seed of the sensor noise.
 STUDY_SEED = 1
 #: Columns of reliability.csv, in order.
@@ -86,8 +89,6 @@ def cases(names=None) -> list[Case]:
     if names is not None:
         unknown = sorted(set(names) - {case.name for case in found})
         if unknown:
-            from vestim.errors import InputError
-
             raise InputError(f"unknown reliability case '{unknown[0]}' (known: {', '.join(case.name for case in found)})")
         found = [case for case in found if case.name in names]
     return found
@@ -119,26 +120,23 @@ def recovery_time(t: np.ndarray, errors: list, end: float, band: float = RECOVER
 
 
 def _rmse(error: np.ndarray) -> float | None:
-    return float(np.sqrt(np.mean(error**2))) if error.size else None
+    return rmse(error) if error.size else None
 
 
 def run_case(case: Case, vehicle: Vehicle | None = None, dt: float = STUDY_STEP) -> list[dict]:
-    """The table rows of one case, one per estimator."""
-    from vestim.simulation.loop import run_scenario
-
+    """The table rows of one case, one per registered estimator."""
     vehicle = default_vehicle() if vehicle is None else vehicle
     scenario = SCENARIOS[case.scenario]
-    columns = run_scenario(scenario, vehicle, dt=dt).columns
+    columns = simulate(scenario, vehicle, dt=dt)
     truth_finite = all(np.isfinite(values).all() for values in columns.values())
-    rows = measurement_rows_from_columns(_windowed_faults(case, columns), scenario.observer_friction)
+    rows = scenario_rows(_windowed_faults(case, columns), scenario.observer_friction)
     t = columns["t"]
     start, end = case.window
     during = (t >= start) & (t < end)
     after = t >= end
     table = []
-    for name, run in ESTIMATORS.items():
-        extra = {"gains": scenario.gains} if name == "smo" else {}
-        result = run(scenario.observer_vehicle(vehicle), t, rows, **extra)
+    for estimator in estimators("estimator"):
+        result = estimator.run(scenario.observer_vehicle(vehicle), t, rows, estimator.pick_options(scenario.gains))
         error_vx = result.vx - columns["vx"]
         error_vy = result.vy - columns["vy"]
         finite = bool(truth_finite and np.isfinite(result.vx).all() and np.isfinite(result.vy).all() and np.isfinite(result.yaw_rate).all())
@@ -147,7 +145,7 @@ def run_case(case: Case, vehicle: Vehicle | None = None, dt: float = STUDY_STEP)
             {
                 "case": case.name,
                 "kind": case.kind,
-                "estimator": name,
+                "estimator": estimator.name,
                 "window_start": start,
                 "window_end": end,
                 "rmse_vx_during": _rmse(error_vx[during]),

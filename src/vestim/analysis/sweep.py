@@ -17,192 +17,48 @@ from __future__ import annotations
 
 import math
 import time
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
 
+from vestim.analysis.spread import RunSetup, Spread, default_spread, run_seeds, setup_run
+from vestim.constants import COARSE_STEP
 from vestim.errors import InputError
-from vestim.checks import read_toml
+from vestim.estimators import get
+from vestim.estimators.smo import NAME as SMO_NAME
+from vestim.io.files import write_json, write_table
+from vestim.layout import ESTIMATE_FIELDS
+from vestim.metrics import estimation_metrics
+from vestim.physics.params import default_vehicle
+from vestim.pipeline.steps import estimate_scenario, simulate, with_estimates
+from vestim.plots import pyplot, save_figure
+from vestim.simulation.scenarios import get_scenario
 
-#: Quantities a spread may set, and what they act on.
-VEHICLE_QUANTITIES = ("mass", "yaw_inertia", "lf", "lr", "track_front", "track_rear", "cg_height", "wheel_radius")
-OTHER_QUANTITIES = ("friction", "initial_vx", "initial_vy", "initial_yaw_rate", "noise")
-QUANTITIES = VEHICLE_QUANTITIES + OTHER_QUANTITIES
 #: Default plant step of a sweep run [s] (RK4; the observer runs on the 1 kHz sensor rows).
-SWEEP_STEP = 1e-4
+SWEEP_STEP = COARSE_STEP
 #: Finished runs are written in part files of at most this many rows, at least this often [s].
 PART_ROWS = 25
 PART_SECONDS = 5.0
 #: A run's worker may die this many times before the run is given up.
 RETRIES = 3
 #: States scored, and the metrics of each.
-STATES = ("vx", "vy", "yaw_rate")
+STATES = ESTIMATE_FIELDS
 
 
-@dataclass(frozen=True)
-class Distribution:
-    """How one uncertain quantity is drawn: uniform [low, high] or normal (mean, std).
-
-    ``relative``: the draw ``x`` makes the value ``nominal * (1 + x)``; otherwise it is added
-    (``nominal + x``; for the initial state, to the scenario's observer state).
-    """
-
-    kind: str  # "uniform" or "normal"
-    relative: bool
-    low: float = 0.0
-    high: float = 0.0
-    mean: float = 0.0
-    std: float = 0.0
-
-    def draw(self, rng: np.random.Generator) -> float:
-        if self.kind == "uniform":
-            return float(rng.uniform(self.low, self.high))
-        return float(rng.normal(self.mean, self.std))
-
-
-@dataclass(frozen=True)
-class Spread:
-    """The uncertain quantities of a sweep, drawn in the fixed order of :data:`QUANTITIES`."""
-
-    quantities: dict = field(default_factory=dict)  # name -> Distribution
-    source: str = "<default>"
-
-    def sample(self, seed: int) -> dict:
-        """The draws of one run: quantity -> the draw (a relative factor - 1 or an offset)."""
-        # each quantity draws from its own stream (seed, quantity): adding a quantity to a
-        # spread does not change the others' draws
-        return {
-            name: self.quantities[name].draw(np.random.default_rng([seed, QUANTITIES.index(name)]))
-            for name in QUANTITIES
-            if name in self.quantities
-        }
-
-
-def default_spread() -> Spread:
-    """The paper's +-15% vehicle parameters (not the wheel radius), friction -20..+10%, ESP noise as is.
-
-    The initial error is the scenario's (the paper's); the noise factor is 0 (exactly the ESP levels).
-    """
-    uniform = lambda low, high: Distribution(kind="uniform", relative=True, low=low, high=high)  # noqa: E731
-    quantities = {name: uniform(-0.15, 0.15) for name in VEHICLE_QUANTITIES if name != "wheel_radius"}
-    quantities["friction"] = uniform(-0.2, 0.1)
-    return Spread(quantities=quantities, source="<default spread>")
-
-
-def load_spread(path: str | Path) -> Spread:
-    """Read a spread file: one ``[spread.<quantity>]`` table each (see docs/sweep.md)."""
-    path = Path(path)
-    data = read_toml(path, "spread file")
-    unknown = sorted(set(data) - {"spread"})
-    if unknown:
-        raise InputError(f"{path}: unknown table or key '{unknown[0]}' (expected [spread.<quantity>] tables)")
-    tables = data.get("spread", {})
-    if not isinstance(tables, dict):
-        raise InputError(f"{path}: 'spread' must be a table")
-    quantities = {}
-    for name, table in tables.items():
-        where = f"{path}: spread.{name}"
-        if name not in QUANTITIES:
-            raise InputError(f"{where}: unknown quantity (known: {', '.join(QUANTITIES)})")
-        if not isinstance(table, dict):
-            raise InputError(f"{where} must be a table")
-        kind = table.get("distribution")
-        allowed = {"distribution", "relative", "low", "high"} if kind == "uniform" else {"distribution", "relative", "mean", "std"}
-        if kind not in ("uniform", "normal"):
-            raise InputError(f"{where}: distribution must be \"uniform\" or \"normal\", got {kind!r}")
-        unknown = sorted(set(table) - allowed)
-        if unknown:
-            raise InputError(f"{where}: unknown key '{unknown[0]}' for a {kind} distribution")
-        relative = table.get("relative", name in VEHICLE_QUANTITIES + ("friction", "noise"))
-        if not isinstance(relative, bool):
-            raise InputError(f"{where}: relative must be true or false")
-        numbers = {}
-        for key in allowed - {"distribution", "relative"}:
-            if key not in table:
-                raise InputError(f"{where}: missing key '{key}'")
-            value = table[key]
-            if isinstance(value, bool) or not isinstance(value, (int, float)) or not math.isfinite(value):
-                raise InputError(f"{where}: {key} must be a number, got {value!r}")
-            numbers[key] = float(value)
-        if kind == "uniform" and not numbers["low"] <= numbers["high"]:
-            raise InputError(f"{where}: low must not exceed high")
-        if kind == "normal" and numbers["std"] < 0:
-            raise InputError(f"{where}: std must be >= 0")
-        if relative and min(numbers.get("low", numbers.get("mean", 0) - 4 * numbers.get("std", 0)), 0) <= -1.0:
-            raise InputError(f"{where}: a relative draw must stay above -1 (the value would change sign)")
-        quantities[name] = Distribution(kind=kind, relative=relative, **numbers)
-    return Spread(quantities=quantities, source=str(path))
-
-
-def run_seeds(seed: int, runs: int) -> list[int]:
-    """The seed of each run of a sweep: independent streams of one root seed (numpy SeedSequence)."""
-    children = np.random.SeedSequence(seed).spawn(runs)
-    return [int(child.generate_state(1, dtype=np.uint32)[0]) for child in children]
-
-
-@dataclass(frozen=True)
-class RunSetup:
-    """What one run's observer knows: its vehicle, friction factor, initial state; and the sensor model."""
-
-    vehicle: object  # the observer's Vehicle
-    friction: float  # factor on the true friction
-    initial: tuple  # (vx, vy, r)
-    sensors: object  # SensorModel
-    draws: dict  # the sampled values
-
-
-def setup_run(scenario, vehicle, spread: Spread, run_seed: int) -> RunSetup:
-    """Apply one run's draws to the scenario's observer."""
-    from vestim.simulation.sensors import esp
-
-    draws = spread.sample(run_seed)
-    base = scenario.observer_vehicle(vehicle)
-    changes = {}
-    for name in VEHICLE_QUANTITIES:
-        if name in draws:
-            nominal = getattr(base, name)
-            changes[name] = nominal * (1.0 + draws[name]) if spread.quantities[name].relative else nominal + draws[name]
-    observer_vehicle = base.replace(**changes) if changes else base
-    friction = scenario.observer_friction
-    if "friction" in draws:
-        friction = friction * (1.0 + draws["friction"]) if spread.quantities["friction"].relative else friction + draws["friction"]
-    initial = list(scenario.observer_initial)
-    for index, name in enumerate(("initial_vx", "initial_vy", "initial_yaw_rate")):
-        if name in draws:
-            initial[index] = initial[index] * (1.0 + draws[name]) if spread.quantities[name].relative else initial[index] + draws[name]
-    noise = esp(seed=run_seed)
-    if "noise" in draws:
-        factor = 1.0 + draws["noise"] if spread.quantities["noise"].relative else draws["noise"]
-        noise = type(noise)(noise={k: max(v * factor, 0.0) for k, v in noise.noise.items()}, seed=run_seed, name="esp-scaled")
-    if friction <= 0:
-        raise InputError(f"run seed {run_seed}: the sampled friction factor {friction:.3g} is not positive")
-    return RunSetup(vehicle=observer_vehicle, friction=friction, initial=tuple(initial), sensors=noise, draws=draws)
-
-
-def simulate_run(scenario, vehicle, gains, setup: RunSetup, dt: float = SWEEP_STEP, observer: str = "smo"):
-    """Truth, noisy 1 kHz sensors and the observer's estimate of one run: the recorded columns."""
-    from vestim.analysis.compare import measurement_rows_from_columns
-    from vestim.estimators import ESTIMATORS
-    from vestim.simulation.loop import run_scenario
-
-    result = run_scenario(scenario, vehicle, gains, dt=dt)
-    columns = dict(result.columns)
-    sensed = setup.sensors.apply(columns)
-    rows = measurement_rows_from_columns(sensed, setup.friction)
-    extra = {"gains": gains} if observer == "smo" else {}
-    estimate = ESTIMATORS[observer](setup.vehicle, columns["t"], rows, initial=setup.initial, **extra)
-    for name in ("ax", "ay", "yaw_rate", "steer") + tuple(f"omega_{w}" for w in ("fl", "fr", "rl", "rr")):
-        columns[f"{name}_measured"] = sensed[name]
-    columns.update(vx_hat=estimate.vx, vy_hat=estimate.vy, yaw_rate_hat=estimate.yaw_rate)
-    return columns
+def simulate_run(scenario, vehicle, gains, setup: RunSetup, dt: float = SWEEP_STEP, observer: str = SMO_NAME):
+    """Truth, noisy 1 kHz sensors and the estimate of one run by the estimator ``observer``: the recorded columns."""
+    estimator = get(observer, "estimator")
+    columns = simulate(scenario, vehicle, gains, dt=dt)
+    result, sensed = estimate_scenario(
+        estimator, scenario, vehicle, columns, setup.sensors, estimator.pick_options(gains),
+        friction_scale=setup.friction, observer_vehicle=setup.vehicle, initial=setup.initial,
+    )  # fmt: skip
+    return with_estimates(columns, result, sensed)
 
 
 def sweep_run(scenario_name: str, vehicle, gains, spread: Spread, run_index: int, run_seed: int, dt: float, observer: str) -> dict:
     """One run of a sweep, as a flat row: index, seed, draws, errors, status.  Never raises."""
-    from vestim.pipeline.metrics import estimation_metrics
-    from vestim.simulation.scenarios import get_scenario
-
     row = {"run": run_index, "seed": run_seed, "status": "ok"}
     for name in spread.quantities:
         row[f"draw_{name}"] = float("nan")
@@ -241,8 +97,6 @@ def _read_parts(parts: Path):
 def _write_part(parts: Path, rows: list) -> None:
     import pandas as pd
 
-    from vestim.io.files import write_table
-
     existing = len(list(parts.glob("part-*.parquet")))
     write_table(parts / f"part-{existing:06d}.parquet", pd.DataFrame(rows))
 
@@ -269,25 +123,26 @@ def run_sweep(
     scheduler: str | None = None,
     resume: bool = False,
     dt: float = SWEEP_STEP,
-    observer: str = "smo",
+    observer: str = SMO_NAME,
     progress=None,
 ) -> SweepResult:
-    """Run (or finish) a sweep and write ``runs.parquet``, ``summary.json`` and figures into ``out_dir``."""
-    from dask.distributed import Client, LocalCluster, as_completed
+    """Run (or finish) a sweep and write ``runs.parquet``, ``summary.json`` and figures into ``out_dir``.
 
-    from vestim.physics.params import default_vehicle
-    from vestim.simulation.scenarios import get_scenario
-
+    ``observer`` is a registered estimator's name; ``scheduler`` an existing dask scheduler's
+    address (else a local cluster of ``workers`` processes); ``resume`` finishes the sweep
+    whose runs are in ``out_dir`` without computing them again.
+    """
     scenario = get_scenario(scenario_name)
+    get(observer, "estimator")  # an unknown name fails here, not in every run
     vehicle = default_vehicle() if vehicle is None else vehicle
     gains = scenario.gains if gains is None else gains
     spread = default_spread() if spread is None else spread
-    if not (isinstance(runs, int) and runs >= 1):
-        raise InputError(f"--runs must be a positive integer, got {runs!r}")
+    if isinstance(runs, bool) or not isinstance(runs, int) or runs < 1:
+        raise InputError(f"the number of runs must be a positive integer, got {runs!r}")
     out_dir = Path(out_dir)
     parts = out_dir / "parts"
     if parts.exists() and any(parts.iterdir()) and not resume:
-        raise InputError(f"{out_dir}: holds runs of an earlier sweep; pass --resume to finish it or choose another --out")
+        raise InputError(f"{out_dir}: holds runs of an earlier sweep; resume it or choose another output folder")
     parts.mkdir(parents=True, exist_ok=True)
     seeds = run_seeds(seed, runs)
     done = _read_parts(parts)
@@ -295,50 +150,62 @@ def run_sweep(
     if not done.empty:
         mismatched = [int(r) for r, s in zip(done["run"], done["seed"]) if r < runs and seeds[int(r)] != int(s)]
         if mismatched:
-            raise InputError(f"{out_dir}: run {mismatched[0]} was made with another --seed; resume with the same seed")
+            raise InputError(f"{out_dir}: run {mismatched[0]} was made with another root seed; resume with the same seed")
     todo = [index for index in range(runs) if index not in done_runs]
     started = time.perf_counter()
     if todo:
-        if scheduler is None:
-            cluster = LocalCluster(n_workers=workers, threads_per_worker=1, processes=True, dashboard_address=None)
-            client = Client(cluster)
-        else:
-            cluster = None
-            try:
-                client = Client(scheduler, timeout="10s")
-            except (OSError, TimeoutError) as error:
-                raise InputError(f"cannot reach the dask scheduler at {scheduler} ({error})") from None
-        try:
-            futures = [
-                client.submit(sweep_run, scenario.name, vehicle, gains, spread, index, seeds[index], dt, observer, key=f"vestim-run-{seed}-{index}", retries=RETRIES, pure=False)
-                for index in todo
-            ]
-            pending, last_write, finished = [], time.perf_counter(), 0
-            for future in as_completed(futures):
-                pending.append(future.result())
-                finished += 1
-                if progress is not None:
-                    progress(len(done_runs) + finished, runs)
-                if len(pending) >= PART_ROWS or time.perf_counter() - last_write > PART_SECONDS:
-                    _write_part(parts, pending)
-                    pending, last_write = [], time.perf_counter()
-            if pending:
-                _write_part(parts, pending)
-        finally:
-            client.close()
-            if cluster is not None:
-                cluster.close()
+        def submit(client, index):
+            return client.submit(
+                sweep_run, scenario.name, vehicle, gains, spread, index, seeds[index], dt, observer,
+                key=f"vestim-run-{seed}-{index}", retries=RETRIES, pure=False,
+            )  # fmt: skip
+
+        _compute(todo, submit, parts, workers, scheduler, lambda finished: progress and progress(len(done_runs) + finished, runs))
     table = _read_parts(parts)
     table = table[table["run"] < runs].sort_values("run").drop_duplicates("run").reset_index(drop=True)
     summary = summarize(table, scenario_name, spread, seed, dt, observer)
     summary["wall_time_s"] = time.perf_counter() - started
     summary["runs_computed"] = len(todo)
-    from vestim.io.files import write_json, write_table
-
     write_table(out_dir / "runs.parquet", table)
     write_json(out_dir / "summary.json", summary)
     plot_sweep(table, summary, out_dir)
     return SweepResult(runs=table, summary=summary, computed=len(todo), wall_time=summary["wall_time_s"])
+
+
+def _client(workers: int, scheduler: str | None):
+    """A dask client of a new local cluster of ``workers`` processes, or of the scheduler at ``scheduler``; and the cluster (or None)."""
+    from dask.distributed import Client, LocalCluster
+
+    if scheduler is None:
+        cluster = LocalCluster(n_workers=workers, threads_per_worker=1, processes=True, dashboard_address=None)
+        return Client(cluster), cluster
+    try:
+        return Client(scheduler, timeout="10s"), None
+    except (OSError, TimeoutError) as error:
+        raise InputError(f"cannot reach the dask scheduler at {scheduler} ({error})") from None
+
+
+def _compute(todo: list, submit, parts: Path, workers: int, scheduler: str | None, progress) -> None:
+    """Compute the runs ``todo`` on dask (``submit(client, index)``), writing part files as they finish."""
+    from dask.distributed import as_completed
+
+    client, cluster = _client(workers, scheduler)
+    try:
+        futures = [submit(client, index) for index in todo]
+        pending, last_write, finished = [], time.perf_counter(), 0
+        for future in as_completed(futures):
+            pending.append(future.result())
+            finished += 1
+            progress(finished)
+            if len(pending) >= PART_ROWS or time.perf_counter() - last_write > PART_SECONDS:
+                _write_part(parts, pending)
+                pending, last_write = [], time.perf_counter()
+        if pending:
+            _write_part(parts, pending)
+    finally:
+        client.close()
+        if cluster is not None:
+            cluster.close()
 
 
 def summarize(table, scenario_name, spread: Spread, seed: int, dt: float, observer: str) -> dict:
@@ -378,9 +245,7 @@ def _rank_correlation(a: np.ndarray, b: np.ndarray) -> float:
 
 def plot_sweep(table, summary: dict, directory: Path) -> list:
     """``histograms.png`` of the errors and ``influence.png`` (vy RMSE against the most influential draws)."""
-    from vestim.plots import _pyplot, _save
-
-    plt = _pyplot()
+    plt = pyplot()
     ok = table[table["status"] == "ok"]
     paths = []
     figure, axes = plt.subplots(1, 3, figsize=(12.0, 3.8))
@@ -391,7 +256,7 @@ def plot_sweep(table, summary: dict, directory: Path) -> list:
     axes[0].set_ylabel("runs")
     figure.suptitle(f"{summary['scenario']}: {len(ok)} runs ({summary['failed']} failed)")
     figure.tight_layout()
-    paths.append(_save(figure, Path(directory) / "histograms.png"))
+    paths.append(save_figure(figure, Path(directory) / "histograms.png"))
     influence = sorted(summary["influence_on_rmse_vy"].items(), key=lambda item: -abs(item[1]))[:3]
     if influence:
         figure, axes = plt.subplots(1, len(influence), figsize=(4.0 * len(influence), 3.8), squeeze=False)
@@ -402,5 +267,5 @@ def plot_sweep(table, summary: dict, directory: Path) -> list:
             axis.grid(True, alpha=0.3)
         axes[0][0].set_ylabel("RMSE vy [m/s]")
         figure.tight_layout()
-        paths.append(_save(figure, Path(directory) / "influence.png"))
+        paths.append(save_figure(figure, Path(directory) / "influence.png"))
     return paths

@@ -1,24 +1,16 @@
-"""The ``vestim`` command line: each subcommand parses, calls one library function, writes files.
-
-Errors a user can cause print one line (``vestim: error: ...``) and exit with code 2.
-"""
+"""The ``vestim`` subcommands: each parses its options, calls one job (:mod:`vestim.jobs`), prints its summary."""
 
 from __future__ import annotations
 
-import sys
 from pathlib import Path
 
 import click
 
-from vestim.errors import VestimError
+from vestim.cli.options import ESTIMATOR_HELP, estimator_choice, initial_state, initial_state_or_source, three_gains, sensor_model, spread_file, stderr_console
+from vestim.estimators.smo import NAME as SMO_NAME
 
 #: Runs expected to take longer than this [plant steps] show a progress bar (about 2 s).
 PROGRESS_MIN_STEPS = 400_000
-
-
-def _fail(message: str) -> None:
-    click.echo(f"vestim: error: {message}", err=True)
-    sys.exit(2)
 
 
 @click.group(context_settings={"help_option_names": ["-h", "--help"]})
@@ -73,14 +65,14 @@ def vehicle_command():
 @click.option("--observer-rate", type=float, default=None,
               help="Run the observer at this sensor rate [Hz], samples held in between [default: every plant step].")
 @click.option("--no-plots", is_flag=True, help="Do not write the figures.")
-@click.option("--observer", type=click.Choice(["smo", "ekf", "ukf"]), default="smo", show_default=True,
-              help="Estimator: the paper's SMO (at the plant step or --observer-rate), or a Kalman filter on the 1 kHz sensors.")
-@click.option("--sensors", "sensors_spec", default=None, metavar="FILE|esp",
+@click.option("--observer", type=estimator_choice(), default=SMO_NAME, show_default=True,
+              help="Estimator: the paper's SMO runs at the plant step (or --observer-rate), the others on the 1 kHz sensors. " + ESTIMATOR_HELP)
+@click.option("--sensors", "sensors", default=None, metavar="FILE|esp", callback=sensor_model,
               help="Sensor model for the estimator's inputs: 'esp' or a sensor file (TOML) [default: ideal sensors at the plant step].")
 @click.option("--seed", type=click.IntRange(0), default=None, help="Replay one sweep run: its seed (see vestim sweep).")
 @click.option("--spread", "spread_path", type=click.Path(path_type=Path), default=None,
               help="With --seed: the sweep's spread file [default: the default spread].")
-def run_command(scenario, out_dir, vehicle_path, dt, observer_rate, no_plots, observer, sensors_spec, seed, spread_path):
+def run_command(scenario, out_dir, vehicle_path, dt, observer_rate, no_plots, observer, sensors, seed, spread_path):
     """Simulate SCENARIO with the truth plant and the sliding mode observer.
 
     SCENARIO is a name from `vestim scenarios` or a scenario file (*.toml, format in
@@ -98,10 +90,10 @@ def run_command(scenario, out_dir, vehicle_path, dt, observer_rate, no_plots, ob
       vestim run locked-wheel --dt 1e-4                          # an edge scenario
       vestim run examples/scenarios/split_brake_turn.toml        # a scenario file
     """
-    from vestim.jobs.workflows import replay_and_write, run_and_write
+    from vestim.jobs.run import replay_and_write, run_and_write
 
     if seed is not None:
-        click.echo(replay_and_write(scenario, seed, spread_path, out_dir, vehicle_path, dt, not no_plots, observer))
+        click.echo(replay_and_write(scenario, seed, spread_file(spread_path), out_dir, vehicle_path, dt, not no_plots, observer))
         return
     if spread_path is not None:
         raise click.UsageError("--spread replays a sweep run and needs --seed")
@@ -112,13 +104,13 @@ def run_command(scenario, out_dir, vehicle_path, dt, observer_rate, no_plots, ob
         from rich.progress import BarColumn, Progress, TextColumn, TimeRemainingColumn
 
         bar = Progress(TextColumn(f"simulating {scenario}"), BarColumn(), TextColumn("{task.percentage:>3.0f}%"),
-                       TimeRemainingColumn(), transient=True, console=_stderr_console())
+                       TimeRemainingColumn(), transient=True, console=stderr_console())
         task = bar.add_task("run", total=1.0)
         return bar, lambda fraction: bar.update(task, completed=fraction)
 
     summary = run_and_write(scenario, out_dir=out_dir, vehicle_path=vehicle_path, dt=dt,
                             observer_rate=observer_rate, plots=not no_plots, make_progress=make_progress, observer=observer,
-                            sensors_spec=sensors_spec)
+                            sensors=sensors)
     click.echo(summary)
 
 
@@ -129,15 +121,15 @@ def run_command(scenario, out_dir, vehicle_path, dt, observer_rate, no_plots, ob
               help="Estimate file, .csv or .parquet [default: LOG stem + _estimate.csv next to LOG].")
 @click.option("--columns", "columns_path", type=click.Path(path_type=Path), default=None,
               help="Column map (TOML) for logs not in vestim's schema (names, units, signs, steering ratio).")
-@click.option("--init", "initial_text", default=None, metavar="VX,VY,R",
+@click.option("--init", "initial", default=None, metavar="VX,VY,R", callback=initial_state,
               help="Initial estimate [default: vx from the wheel speeds, vy = 0, r measured].")
 @click.option("--metrics", "metrics_path", type=click.Path(dir_okay=False, path_type=Path), default=None,
               help="Write RMSE and max error against the log's reference vx, vy (JSON).")
 @click.option("--max-missing", type=click.FloatRange(0.0, 1.0), default=None,
               help="Largest fraction of samples that may miss a measurement [default: 0.2].")
-@click.option("--observer", type=click.Choice(["smo", "ekf", "ukf"]), default="smo", show_default=True, help="Estimator.")
-@click.option("--sensors", "sensors_spec", default=None, metavar="FILE|esp", help="Pass the log's signals through a sensor model first ('esp' or a sensor file).")
-def estimate_command(log, vehicle_path, out_path, columns_path, initial_text, metrics_path, max_missing, observer, sensors_spec):
+@click.option("--observer", type=estimator_choice(), default=SMO_NAME, show_default=True, help="Estimator. " + ESTIMATOR_HELP)
+@click.option("--sensors", "sensors", default=None, metavar="FILE|esp", callback=sensor_model, help="Pass the log's signals through a sensor model first ('esp' or a sensor file).")
+def estimate_command(log, vehicle_path, out_path, columns_path, initial, metrics_path, max_missing, observer, sensors):
     """Estimate vx, vy, yaw rate and sideslip of a recorded drive (CSV, Parquet, MF4).
 
     LOG has vestim's columns (t, ax, ay, yaw_rate, omega_fl..rr, steer; optional
@@ -151,24 +143,24 @@ def estimate_command(log, vehicle_path, out_path, columns_path, initial_text, me
       vestim estimate drive.parquet --vehicle car.toml --init 25,0,0 --metrics errors.json
       vestim estimate drive.csv --vehicle car.toml --observer ukf
     """
-    from vestim.jobs.workflows import estimate_and_write
+    from vestim.jobs.logs import estimate_and_write
 
-    click.echo(estimate_and_write(log, vehicle_path, out_path, columns_path, initial_text, metrics_path, max_missing, observer, sensors_spec))
+    click.echo(estimate_and_write(log, vehicle_path, out_path, columns_path, initial, metrics_path, max_missing, observer, sensors))
 
 
 @cli.command("compare")
 @click.argument("source", metavar="SCENARIO_OR_LOG")
 @click.option("--vehicle", "vehicle_path", type=click.Path(path_type=Path), default=None,
               help="Vehicle file (TOML) [default for scenarios: the default vehicle; required for logs].")
-@click.option("--sensors", "sensors_spec", default=None, metavar="FILE|esp",
+@click.option("--sensors", "sensors", default=None, metavar="FILE|esp", callback=sensor_model,
               help="Sensor model: 'esp' (ESP-like noise) or a sensor file (TOML) [default: ideal sensors].")
 @click.option("--out", "out_dir", type=click.Path(file_okay=False, path_type=Path), default=None,
               help="Output folder [default: runs/compare-NAME].")
 @click.option("--columns", "columns_path", type=click.Path(path_type=Path), default=None, help="Column map (TOML) for a foreign log.")
 @click.option("--dt", type=float, default=1e-4, show_default=True, help="Plant step of a scenario [s]; sensors are sampled at 1 kHz.")
-@click.option("--init", "initial_text", default=None, metavar="log|scenario|VX,VY,R",
+@click.option("--init", "initial", default="log", metavar="log|scenario|VX,VY,R", callback=initial_state_or_source,
               help="Common initial state: from the first sample (default), the scenario's observer state, or given.")
-def compare_command(source, vehicle_path, sensors_spec, out_dir, columns_path, dt, initial_text):
+def compare_command(source, vehicle_path, sensors, out_dir, columns_path, dt, initial):
     """Run every estimator (smo, ekf, ukf and references) on the same data, side by side.
 
     Writes comparison.csv, comparison.md, estimates.png and errors.png.  Errors are over
@@ -181,9 +173,9 @@ def compare_command(source, vehicle_path, sensors_spec, out_dir, columns_path, d
       vestim compare paper --init scenario        # from the paper's initial error
       vestim compare drive.csv --vehicle car.toml
     """
-    from vestim.jobs.workflows import compare_and_write
+    from vestim.jobs.studies import compare_and_write
 
-    click.echo(compare_and_write(source, vehicle_path, sensors_spec, out_dir, columns_path, dt, initial_text))
+    click.echo(compare_and_write(source, vehicle_path, sensors, out_dir, columns_path, dt, initial))
 
 
 @cli.command("sweep")
@@ -198,7 +190,7 @@ def compare_command(source, vehicle_path, sensors_spec, out_dir, columns_path, d
 @click.option("--resume", is_flag=True, help="Finish an interrupted sweep in --out without recomputing its runs.")
 @click.option("--vehicle", "vehicle_path", type=click.Path(path_type=Path), default=None, help="Vehicle file (TOML) of the truth.")
 @click.option("--dt", type=float, default=None, help="Plant step of each run [s] [default: 1e-4].")
-@click.option("--observer", type=click.Choice(["smo", "ekf", "ukf"]), default="smo", show_default=True, help="Estimator.")
+@click.option("--observer", type=estimator_choice(), default=SMO_NAME, show_default=True, help="Estimator. " + ESTIMATOR_HELP)
 def sweep_command(scenario, runs, spread_path, seed, workers, scheduler, out_dir, resume, vehicle_path, dt, observer):
     """Monte Carlo robustness sweep of SCENARIO on dask.distributed.
 
@@ -213,12 +205,12 @@ def sweep_command(scenario, runs, spread_path, seed, workers, scheduler, out_dir
     """
     from rich.progress import BarColumn, MofNCompleteColumn, Progress, TextColumn, TimeRemainingColumn
 
-    from vestim.jobs.workflows import sweep_and_write
+    from vestim.jobs.studies import sweep_and_write
 
     with Progress(TextColumn(f"sweep {scenario}"), BarColumn(), MofNCompleteColumn(), TimeRemainingColumn(),
-                  transient=True, console=_stderr_console()) as bar:
+                  transient=True, console=stderr_console()) as bar:
         task = bar.add_task("runs", total=runs)
-        summary = sweep_and_write(scenario, runs, spread_path, seed, workers, scheduler, out_dir, resume, vehicle_path, dt, observer,
+        summary = sweep_and_write(scenario, runs, spread_file(spread_path), seed, workers, scheduler, out_dir, resume, vehicle_path, dt, observer, spread_path=spread_path,
                                   progress=lambda done, total: bar.update(task, completed=done))
     click.echo(summary)
 
@@ -241,7 +233,7 @@ def fit_tyre_command(log, vehicle_path, out_path, plot_path, columns_path, until
       vestim fit-tyre ../shared/datasets/stanford-20140222 --vehicle examples/vehicles/stanford_base.toml \\
           --columns examples/columns/stanford_filtered.toml --until 300 --out fitted.toml --plot fit.png
     """
-    from vestim.jobs.workflows import fit_tyre_and_write
+    from vestim.jobs.logs import fit_tyre_and_write
 
     click.echo(fit_tyre_and_write(log, vehicle_path, out_path, plot_path, columns_path, until))
 
@@ -260,7 +252,7 @@ def validate_command(log, vehicle_path, split, columns_path, out_dir):
       vestim validate ../shared/datasets/stanford-20140222 --vehicle examples/vehicles/stanford_base.toml \\
           --columns examples/columns/stanford_filtered.toml --split 300 --out runs/stanford
     """
-    from vestim.jobs.workflows import validate_and_write
+    from vestim.jobs.logs import validate_and_write
 
     click.echo(validate_and_write(log, vehicle_path, split, out_dir, columns_path))
 
@@ -284,7 +276,7 @@ def bench_command(json_path, quick):
 @cli.command("stability")
 @click.option("--vehicle", "vehicle_path", type=click.Path(path_type=Path), default=None,
               help="Vehicle file (TOML); its [observer] gains and boundary layers are analysed [default: the default vehicle].")
-@click.option("--gains", "gains_text", default=None, metavar="K_VX,K_VY,K_R",
+@click.option("--gains", "gains", default=None, metavar="K_VX,K_VY,K_R", callback=three_gains,
               help="Gains to analyse instead of the vehicle file's, e.g. 10,5,5.")
 @click.option("--envelope", "envelope_path", type=click.Path(path_type=Path), default=None,
               help="Envelope file (TOML: [envelope] ranges, [error] bounds, [sampling]); see docs/stability.md.")
@@ -293,7 +285,7 @@ def bench_command(json_path, quick):
               help="Write the certified-region figure (PNG).")
 @click.option("--trials", type=click.IntRange(0, 100_000), default=200, show_default=True,
               help="Simulated trials checking that the Lyapunov function decreases (0: skip).")
-def stability_command(vehicle_path, gains_text, envelope_path, json_path, plot_path, trials):
+def stability_command(vehicle_path, gains, envelope_path, json_path, plot_path, trials):
     """The paper's Lyapunov / Sylvester gain conditions (section 3), computed.
 
     Prints the constants c1..c9 (eqs 55-57), Q (eq 59), its leading minors, the verdict,
@@ -305,9 +297,9 @@ def stability_command(vehicle_path, gains_text, envelope_path, json_path, plot_p
       vestim stability --gains 10,5,0.5 --json stability.json
       vestim stability --vehicle my_car.toml --envelope envelope.toml --plot region.png
     """
-    from vestim.jobs.workflows import stability_and_write
+    from vestim.jobs.studies import stability_and_write
 
-    click.echo(stability_and_write(vehicle_path, gains_text, envelope_path, json_path, plot_path, trials))
+    click.echo(stability_and_write(vehicle_path, gains, envelope_path, json_path, plot_path, trials))
 
 
 @cli.command("reliability")
@@ -331,65 +323,11 @@ def reliability_command(out_dir, names, vehicle_path, dt):
     """
     from rich.progress import BarColumn, MofNCompleteColumn, Progress, TextColumn
 
-    from vestim.jobs.workflows import reliability_and_write
+    from vestim.jobs.studies import reliability_and_write
 
-    with Progress(TextColumn("reliability"), BarColumn(), MofNCompleteColumn(), transient=True, console=_stderr_console()) as bar:
+    with Progress(TextColumn("reliability"), BarColumn(), MofNCompleteColumn(), transient=True, console=stderr_console()) as bar:
         task = bar.add_task("cases", total=None)
         summary = reliability_and_write(out_dir, names or None, vehicle_path, dt, progress=lambda done, total: bar.update(task, completed=done, total=total))
     click.echo(summary)
 
 
-def _stderr_console():
-    from rich.console import Console
-
-    return Console(stderr=True)
-
-
-def main(argv=None):
-    """Entry point of the ``vestim`` console script."""
-    try:
-        cli.main(args=argv, prog_name="vestim", standalone_mode=False)
-    except click.exceptions.Abort:
-        click.echo("vestim: aborted", err=True)
-        sys.exit(130)
-    except click.ClickException as error:
-        error.show()
-        sys.exit(2 if error.exit_code in (1, 2) else error.exit_code)
-    except VestimError as error:
-        _fail(str(error))
-    except OSError as error:
-        where = f"{error.filename}: " if error.filename else ""
-        _fail(f"{where}{error.strerror or error}")
-    except KeyboardInterrupt:
-        click.echo("vestim: interrupted", err=True)
-        sys.exit(130)
-
-
-def console_main() -> None:
-    """The ``vestim`` console script and ``python -m vestim``: :func:`main`, then exit at once.
-
-    The interpreter's own teardown (freeing numba's compiled code, pandas, matplotlib and
-    their thousand modules) takes about half a second once the work is done.  By then every
-    file is written, flushed and renamed and every worker process closed, so the process
-    exits without it (``os._exit``) with :func:`main`'s exit code.  An unexpected exception
-    is left to the interpreter (its traceback, its exit).
-    """
-    import os
-
-    try:
-        main()
-        code = 0
-    except SystemExit as exiting:
-        code = exiting.code if isinstance(exiting.code, int) else (0 if exiting.code is None else 1)
-        if isinstance(exiting.code, str):
-            print(exiting.code, file=sys.stderr)
-    for stream in (sys.stdout, sys.stderr):
-        try:
-            stream.flush()
-        except (OSError, ValueError):  # a closed pipe (vestim scenarios | head -1) or stream
-            pass
-    os._exit(code)
-
-
-if __name__ == "__main__":
-    console_main()

@@ -1,26 +1,38 @@
-"""State estimators sharing one shape (see :mod:`vestim.estimators.base`).
+"""State estimators sharing one shape (see :mod:`vestim.estimators.base`), found by name in the registry.
 
-``ESTIMATORS`` maps the names accepted by ``--observer`` to their batch functions, all
-called as ``run(vehicle, times, measurements, initial=...)``.
+Each estimator module registers itself (:mod:`vestim.estimators.registry`) when it is
+imported; the imports below, in the order tables show the estimators, are the whole list.
 """
 
+from vestim.estimators import smo  # noqa: I001  (registration order: the paper's observer first)
+from vestim.estimators import ekf, ukf
+from vestim.estimators import references, linear_kf
 from vestim.estimators.base import EstimateResult, Sample, StateEstimate
 from vestim.estimators.ekf import ExtendedKalmanFilter, run_ekf
+from vestim.estimators.registry import Estimator, estimators, get, names, register, registered, unregister
 from vestim.estimators.smo import SlidingModeObserver, run_smo
 from vestim.estimators.ukf import UnscentedKalmanFilter, run_ukf
 
-#: The model-based estimators, by the name ``--observer`` takes.
-ESTIMATORS = {"smo": run_smo, "ekf": run_ekf, "ukf": run_ukf}
-
 __all__ = [
-    "ESTIMATORS",
+    "Estimator",
     "EstimateResult",
     "ExtendedKalmanFilter",
     "Sample",
     "SlidingModeObserver",
     "StateEstimate",
     "UnscentedKalmanFilter",
+    "ekf",
+    "estimators",
+    "get",
+    "linear_kf",
+    "names",
+    "references",
+    "register",
+    "registered",
     "run_ekf",
     "run_smo",
     "run_ukf",
+    "smo",
+    "ukf",
+    "unregister",
 ]

@@ -6,7 +6,7 @@
   ``.to_pandas()`` and ``.plot()``.
 
 Measurements reach the compiled kernels as one flat row per sample, in the layout of
-the ``M_*`` constants below.
+the ``M_*`` constants of :mod:`vestim.layout`.
 """
 
 from __future__ import annotations
@@ -17,21 +17,8 @@ from dataclasses import dataclass
 import numpy as np
 
 from vestim.errors import InputError
-
-# --- layout of one measurement row (what the ESP sensors give, plus road friction) ---
-M_AX = 0  # m/s^2, longitudinal acceleration of the CG
-M_AY = 1  # m/s^2, lateral acceleration of the CG
-M_YAW_RATE = 2  # rad/s
-M_OMEGA = 3  # 4 entries: wheel spin rates fl, fr, rl, rr [rad/s]
-M_STEER = 7  # rad, front road-wheel angle
-M_MU = 8  # 4 entries: road friction known to the estimator (paper: Assumption 2)
-MEASUREMENT_SIZE = 12
-
-# --- layout of an estimate ---
-E_VX = 0  # m/s
-E_VY = 1  # m/s
-E_YAW_RATE = 2  # rad/s
-ESTIMATE_SIZE = 3
+from vestim.layout import ESTIMATE_SIZE, M_OMEGA, M_YAW_RATE, MEASUREMENT_SIZE
+from vestim.plots import plot_estimates
 
 
 @dataclass(frozen=True)
@@ -174,12 +161,10 @@ class EstimateResult:
 
     def plot(self, reference=None, path=None):
         """Figure of the estimates (against ``reference``, a DataFrame with t, vx, vy, yaw_rate, if given)."""
-        from vestim.plots import plot_estimates
-
         return plot_estimates(self, reference=reference, path=path)
 
 
-__all__ = [name for name in dir() if name.isupper()] + [
+__all__ = [
     "EstimateResult",
     "Sample",
     "StateEstimate",

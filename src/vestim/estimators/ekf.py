@@ -28,10 +28,15 @@ from vestim.estimators.process import (
     transition,
     transition_jacobian,
 )
+from vestim.estimators.registry import Estimator, register
 from vestim.estimators.streaming import KalmanStreaming, guard_kalman
 from vestim.estimators.tuning import DEFAULT_TUNING, KalmanTuning
+from vestim.layout import E_VX, E_VY, E_YAW_RATE
 from vestim.physics.model import kernel_parameters, unit_scratch
 from vestim.physics.params import Vehicle
+
+#: The name the EKF is registered under.
+NAME = "ekf"
 
 
 @njit(cache=True)
@@ -97,7 +102,7 @@ def run_ekf(vehicle: Vehicle, times, measurements, tuning: KalmanTuning = DEFAUL
     params = kernel_parameters(vehicle)
     flags = np.zeros(times.shape[0], dtype=np.uint8)
     _ekf_batch(params.vehicle, params.tyre, tuning.process_density(), tuning.measurement_covariance(), times, measurements, x, tuning.initial_covariance(), out, flags)
-    return EstimateResult(estimator="ekf", t=times, vx=out[:, 0], vy=out[:, 1], yaw_rate=out[:, 2], status=status_labels(flags))
+    return EstimateResult(estimator=NAME, t=times, vx=out[:, E_VX], vy=out[:, E_VY], yaw_rate=out[:, E_YAW_RATE], status=status_labels(flags))
 
 
 class ExtendedKalmanFilter(KalmanStreaming):
@@ -111,4 +116,13 @@ class ExtendedKalmanFilter(KalmanStreaming):
         return guarded_ekf_step(p.vehicle, p.tyre, self._Q_density, self._R, self._x, self._P, self._P0, previous, current, dt, self._unit)
 
 
-__all__ = ["ExtendedKalmanFilter", "ekf_step", "guarded_ekf_step", "run_ekf"]
+register(Estimator(
+    name=NAME,
+    summary="an extended Kalman filter on the same model (the Jacobians by central differences)",
+    role="estimator",
+    batch=run_ekf,
+    defaults=DEFAULT_TUNING,
+    streaming=ExtendedKalmanFilter,
+))  # fmt: skip
+
+__all__ = ["NAME", "ExtendedKalmanFilter", "ekf_step", "guarded_ekf_step", "run_ekf"]

@@ -33,17 +33,7 @@ import math
 import numpy as np
 from numba import njit
 
-from vestim.estimators.base import (
-    E_VX,
-    E_VY,
-    E_YAW_RATE,
-    M_AX,
-    M_AY,
-    M_MU,
-    M_OMEGA,
-    M_STEER,
-    M_YAW_RATE,
-)
+from vestim.layout import E_VX, E_VY, E_YAW_RATE, M_AX, M_AY, M_MU, M_OMEGA, M_STEER, M_YAW_RATE
 
 #: Bound of the longitudinal velocity estimate [m/s] (360 km/h).
 VX_BOUND = 100.0

@@ -14,14 +14,23 @@ discretised by Euler over each sample step, with the generic steps of
 
 from __future__ import annotations
 
+import itertools
 from dataclasses import dataclass
 
 import numpy as np
 from numba import njit
 
-from vestim.estimators.base import M_AY, M_OMEGA, M_STEER, M_YAW_RATE, EstimateResult
+from vestim.constants import GRAVITY
+from vestim.estimators.base import EstimateResult
 from vestim.estimators.kalman import ekf_predict, ekf_update
-from vestim.physics.params import GRAVITY, Vehicle
+from vestim.estimators.registry import Estimator, register
+from vestim.layout import M_AY, M_OMEGA, M_STEER, M_YAW_RATE
+from vestim.physics.params import Vehicle
+
+#: The name the linear single-track KF is registered under.
+NAME = "linear_kf"
+#: Grid of noise settings tried on the fit part of a drive: process (vy, r), ay noise.
+TUNING_GRID = {"process_vy": (0.1, 0.5, 2.0), "process_r": (0.05, 0.2, 1.0), "measurement_ay": (0.3, 1.0, 3.0)}
 
 #: Below this speed [m/s] the model's 1/vx terms are held at this speed.
 MIN_SPEED = 2.0
@@ -34,6 +43,7 @@ class LinearTuning:
     process: tuple[float, float] = (0.5, 0.1)  # vy [m/s^2/sqrt(Hz)], r [rad/s^2/sqrt(Hz)]
     measurement: tuple[float, float] = (0.01, 1.0)  # yaw rate [rad/s], ay [m/s^2]
     initial: tuple[float, float] = (1.0, 0.5)  # vy [m/s], r [rad/s]
+    stiffness: tuple[float, float] | None = None  # N/rad, front and rear axle; None: from the vehicle's curves
 
 
 def cornering_stiffness(vehicle: Vehicle) -> tuple[float, float]:
@@ -82,6 +92,7 @@ def run_linear_kf(vehicle: Vehicle, times, measurements, tuning: LinearTuning = 
     """The linear single-track KF over a whole log (``initial`` is ignored: it starts at vy = 0, r measured)."""
     times = np.ascontiguousarray(times, dtype=float)
     measurements = np.ascontiguousarray(measurements, dtype=float)
+    stiffness = tuning.stiffness if stiffness is None else stiffness
     front, rear = cornering_stiffness(vehicle) if stiffness is None else stiffness
     out = np.empty((times.size, 3))
     _linear_batch(
@@ -89,4 +100,31 @@ def run_linear_kf(vehicle: Vehicle, times, measurements, tuning: LinearTuning = 
         np.array(tuning.process, dtype=float), np.diag(np.square(tuning.measurement)), np.diag(np.square(tuning.initial)),
         times, measurements, out,
     )  # fmt: skip
-    return EstimateResult(estimator="linear_kf", t=times, vx=out[:, 0], vy=out[:, 1], yaw_rate=out[:, 2])
+    return EstimateResult(estimator=NAME, t=times, vx=out[:, 0], vy=out[:, 1], yaw_rate=out[:, 2])
+
+
+def tune_linear_kf(vehicle: Vehicle, times, measurements, score, hints: dict) -> LinearTuning:
+    """The noise settings of :data:`TUNING_GRID` that give the lowest ``score(result)`` (computed on a fit part).
+
+    ``hints["cornering_stiffness"]``, if given, are the axle stiffnesses [N/rad] fitted on the
+    same samples (:func:`vestim.analysis.identify.fit_tyres`).
+    """
+    best = None
+    for process_vy, process_r, measurement_ay in itertools.product(*TUNING_GRID.values()):
+        tuning = LinearTuning(process=(process_vy, process_r), measurement=(0.01, measurement_ay), stiffness=hints.get("cornering_stiffness"))
+        value = score(run_linear_kf(vehicle, times, measurements, tuning))
+        if best is None or value < best[0]:
+            best = (value, tuning)
+    return best[1]
+
+
+register(Estimator(
+    name=NAME,
+    summary="the peer baseline: a linear single-track Kalman filter (states vy, r), its noise chosen on the fit part",
+    role="baseline",
+    batch=lambda vehicle, times, measurements, options, initial: run_linear_kf(vehicle, times, measurements, options),
+    defaults=LinearTuning(),
+    estimates=("vy", "yaw_rate"),
+    uses_friction=False,
+    tune=tune_linear_kf,
+))  # fmt: skip

@@ -26,14 +26,27 @@ from __future__ import annotations
 import numpy as np
 from numba import njit
 
-from vestim.estimators.base import E_VX, E_VY, E_YAW_RATE, ESTIMATE_SIZE, M_AX, M_AY, M_OMEGA, M_YAW_RATE
 from vestim.estimators.smo import estimated_forces
-from vestim.physics.model import MASS, UNIT_WHEEL_VX, WHEEL_COUNT, WHEEL_RADIUS, YAW_INERTIA
+from vestim.layout import (
+    E_VX,
+    E_VY,
+    E_YAW_RATE,
+    ESTIMATE_SIZE,
+    FILTER_MEASUREMENT_SIZE,
+    M_AX,
+    M_AY,
+    M_OMEGA,
+    M_YAW_RATE,
+    WHEEL_COUNT,
+    Z_AX,
+    Z_AY,
+    Z_WHEEL_SPEED,
+    Z_YAW_RATE,
+)  # fmt: skip
+from vestim.physics.model import MASS, UNIT_WHEEL_VX, WHEEL_RADIUS, YAW_INERTIA
 
 #: Central-difference steps of the Jacobians: m/s for vx, vy; rad/s for r.
 JACOBIAN_STEPS = (1e-5, 1e-5, 1e-6)
-#: Size of the measurement vector (ax, ay, yaw rate, wheel-speed velocity).
-MEASUREMENT_DIM = 4
 
 
 @njit(cache=True, error_model="numpy")
@@ -51,25 +64,25 @@ def transition(vehicle, tyre, x, measurement, dt, unit):
 def measure(vehicle, tyre, x, measurement, unit):
     """``h(x) = (F_x / m, F_y / m, r, v_wheels)``, a new array."""
     force_x, force_y, _ = estimated_forces(vehicle, tyre, x, measurement, unit)  # also V_x,i into unit
-    out = np.empty(MEASUREMENT_DIM)
-    out[0] = force_x / vehicle[MASS]
-    out[1] = force_y / vehicle[MASS]
-    out[2] = x[E_YAW_RATE]
+    out = np.empty(FILTER_MEASUREMENT_SIZE)
+    out[Z_AX] = force_x / vehicle[MASS]
+    out[Z_AY] = force_y / vehicle[MASS]
+    out[Z_YAW_RATE] = x[E_YAW_RATE]
     total = 0.0
     for wheel in range(WHEEL_COUNT):
         total += unit[UNIT_WHEEL_VX + wheel]
-    out[3] = total / WHEEL_COUNT
+    out[Z_WHEEL_SPEED] = total / WHEEL_COUNT
     return out
 
 
 @njit(cache=True, error_model="numpy")
 def measured(vehicle, measurement):
     """The measurement vector ``z`` of a measurement row."""
-    z = np.empty(MEASUREMENT_DIM)
-    z[0] = measurement[M_AX]
-    z[1] = measurement[M_AY]
-    z[2] = measurement[M_YAW_RATE]
-    z[3] = 0.25 * vehicle[WHEEL_RADIUS] * (measurement[M_OMEGA] + measurement[M_OMEGA + 1] + measurement[M_OMEGA + 2] + measurement[M_OMEGA + 3])
+    z = np.empty(FILTER_MEASUREMENT_SIZE)
+    z[Z_AX] = measurement[M_AX]
+    z[Z_AY] = measurement[M_AY]
+    z[Z_YAW_RATE] = measurement[M_YAW_RATE]
+    z[Z_WHEEL_SPEED] = 0.25 * vehicle[WHEEL_RADIUS] * (measurement[M_OMEGA] + measurement[M_OMEGA + 1] + measurement[M_OMEGA + 2] + measurement[M_OMEGA + 3])
     return z
 
 
@@ -93,7 +106,7 @@ def transition_jacobian(vehicle, tyre, x, measurement, dt, unit):
 @njit(cache=True, error_model="numpy")
 def measurement_jacobian(vehicle, tyre, x, measurement, unit):
     """``dh/dx`` by central differences."""
-    H = np.empty((MEASUREMENT_DIM, ESTIMATE_SIZE))
+    H = np.empty((FILTER_MEASUREMENT_SIZE, ESTIMATE_SIZE))
     shifted = x.copy()
     for column in range(ESTIMATE_SIZE):
         step = JACOBIAN_STEPS[column]
@@ -102,6 +115,6 @@ def measurement_jacobian(vehicle, tyre, x, measurement, unit):
         shifted[column] = x[column] - step
         minus = measure(vehicle, tyre, shifted, measurement, unit)
         shifted[column] = x[column]
-        for row in range(MEASUREMENT_DIM):
+        for row in range(FILTER_MEASUREMENT_SIZE):
             H[row, column] = (plus[row] - minus[row]) / (2.0 * step)
     return H

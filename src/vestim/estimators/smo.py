@@ -23,24 +23,7 @@ import math
 import numpy as np
 from numba import njit
 
-from vestim.estimators.base import (
-    E_VX,
-    E_VY,
-    E_YAW_RATE,
-    M_AX,
-    M_AY,
-    M_MU,
-    M_OMEGA,
-    M_STEER,
-    M_YAW_RATE,
-    MEASUREMENT_SIZE,
-    EstimateResult,
-    Sample,
-    StateEstimate,
-    batch_inputs,
-    check_initial,
-    initial_from_measurement,
-)
+from vestim.estimators.base import EstimateResult, Sample, StateEstimate, batch_inputs, check_initial, initial_from_measurement
 from vestim.estimators.guard import (
     FLAG_SKIPPED,
     all_finite,
@@ -50,6 +33,8 @@ from vestim.estimators.guard import (
     plausible,
     status_labels,
 )
+from vestim.estimators.registry import Estimator, register
+from vestim.layout import E_VX, E_VY, E_YAW_RATE, M_AX, M_AY, M_MU, M_OMEGA, M_STEER, M_YAW_RATE, MEASUREMENT_SIZE
 from vestim.physics.model import (
     MASS,
     WHEEL_RADIUS,
@@ -60,6 +45,9 @@ from vestim.physics.model import (
     unit_scratch,
 )
 from vestim.physics.params import DEFAULT_GAINS, ObserverGains, Vehicle
+
+#: The name the SMO is registered under.
+NAME = "smo"
 
 # --- layout of the gains array ---
 G_K_VX = 0  # m/s^2
@@ -223,7 +211,7 @@ def run_smo(
     flags = np.zeros(times.shape[0], dtype=np.uint8)
     _smo_batch(params.vehicle, params.tyre, gains_array(gains), times, measurements, start.copy(), out, flags, np.nan)
     return EstimateResult(
-        estimator="smo", t=times, vx=out[:, E_VX], vy=out[:, E_VY], yaw_rate=out[:, E_YAW_RATE], status=status_labels(flags)
+        estimator=NAME, t=times, vx=out[:, E_VX], vy=out[:, E_VY], yaw_rate=out[:, E_YAW_RATE], status=status_labels(flags)
     )
 
 
@@ -292,3 +280,13 @@ class SlidingModeObserver:
             t=sample.t, vx=float(self._estimate[E_VX]), vy=float(self._estimate[E_VY]), yaw_rate=float(self._estimate[E_YAW_RATE]),
             status=flag_label(flags),
         )
+
+
+register(Estimator(
+    name=NAME,
+    summary="the paper's sliding mode observer (eqs 42-44), gains from the vehicle file's [observer] table",
+    role="estimator",
+    batch=run_smo,
+    defaults=DEFAULT_GAINS,
+    streaming=SlidingModeObserver,
+))  # fmt: skip

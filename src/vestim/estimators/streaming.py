@@ -20,6 +20,7 @@ from vestim.estimators.guard import (
     guard_estimate,
     plausible,
 )
+from vestim.layout import E_VX, E_VY, E_YAW_RATE, ESTIMATE_SIZE
 from vestim.physics.model import WHEEL_RADIUS, kernel_parameters, unit_scratch
 from vestim.physics.params import Vehicle
 
@@ -74,7 +75,7 @@ class KalmanStreaming:
         if not plausible(row):
             flags = FLAG_SKIPPED
             if self._x is None:  # nothing to hold yet: start from the defaults, with what is finite
-                self._x = self._initial.copy() if self._initial is not None else np.zeros(3)
+                self._x = self._initial.copy() if self._initial is not None else np.zeros(ESTIMATE_SIZE)
                 flags |= guard_estimate(self._x, np.nan_to_num(row), self.vehicle.wheel_radius)
         else:
             if self._previous is None:
@@ -86,7 +87,7 @@ class KalmanStreaming:
             self._x, flags = self._cycle(previous, row, dt)
             self._previous = row
             self._time = sample.t
-        return StateEstimate(t=sample.t, vx=float(self._x[0]), vy=float(self._x[1]), yaw_rate=float(self._x[2]), status=flag_label(flags))
+        return StateEstimate(t=sample.t, vx=float(self._x[E_VX]), vy=float(self._x[E_VY]), yaw_rate=float(self._x[E_YAW_RATE]), status=flag_label(flags))
 
     def _cycle(self, previous, current, dt):  # pragma: no cover - abstract
         raise NotImplementedError

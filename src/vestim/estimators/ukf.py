@@ -12,7 +12,7 @@ from __future__ import annotations
 import numpy as np
 from numba import njit
 
-from vestim.estimators.base import ESTIMATE_SIZE, EstimateResult, batch_inputs
+from vestim.estimators.base import EstimateResult, batch_inputs
 from vestim.estimators.guard import (
     FLAG_COVARIANCE_RESET,
     FLAG_SKIPPED,
@@ -26,11 +26,16 @@ from vestim.estimators.kalman import (
     ukf_update,
     unscented_transform,
 )
-from vestim.estimators.process import MEASUREMENT_DIM, measure, measured, transition
+from vestim.estimators.process import measure, measured, transition
+from vestim.estimators.registry import Estimator, register
 from vestim.estimators.streaming import KalmanStreaming, guard_kalman
 from vestim.estimators.tuning import DEFAULT_TUNING, KalmanTuning
+from vestim.layout import E_VX, E_VY, E_YAW_RATE, ESTIMATE_SIZE, FILTER_MEASUREMENT_SIZE
 from vestim.physics.model import kernel_parameters, unit_scratch
 from vestim.physics.params import Vehicle
+
+#: The name the UKF is registered under.
+NAME = "ukf"
 
 
 @njit(cache=True)
@@ -73,7 +78,7 @@ def _ukf_cycle(vehicle, tyre, Q_density, R, weights, x, P, P0, previous, current
             P[:, :] = P0
             flags |= FLAG_COVARIANCE_RESET
     merwe_sigma_points(x, P, lam, sigmas_f)  # sigma points of the predicted (x, P)
-    sigmas_h = np.empty((count, MEASUREMENT_DIM))
+    sigmas_h = np.empty((count, FILTER_MEASUREMENT_SIZE))
     for i in range(count):
         sigmas_h[i] = measure(vehicle, tyre, sigmas_f[i], current, unit)  # h(f(sigma))
     return ukf_update(x, P, sigmas_f, sigmas_h, Wm, Wc, measured(vehicle, current), R), flags
@@ -107,7 +112,7 @@ def run_ukf(vehicle: Vehicle, times, measurements, tuning: KalmanTuning = DEFAUL
     params = kernel_parameters(vehicle)
     flags = np.zeros(times.shape[0], dtype=np.uint8)
     _ukf_batch(params.vehicle, params.tyre, tuning.process_density(), tuning.measurement_covariance(), sigma_weights(tuning), times, measurements, x, tuning.initial_covariance(), out, flags)
-    return EstimateResult(estimator="ukf", t=times, vx=out[:, 0], vy=out[:, 1], yaw_rate=out[:, 2], status=status_labels(flags))
+    return EstimateResult(estimator=NAME, t=times, vx=out[:, E_VX], vy=out[:, E_VY], yaw_rate=out[:, E_YAW_RATE], status=status_labels(flags))
 
 
 class UnscentedKalmanFilter(KalmanStreaming):
@@ -122,3 +127,13 @@ class UnscentedKalmanFilter(KalmanStreaming):
         return guarded_ukf_step(
             p.vehicle, p.tyre, self._Q_density, self._R, self._weights, self._x, self._P, self._P0, previous, current, dt, self._unit
         )
+
+
+register(Estimator(
+    name=NAME,
+    summary="an unscented Kalman filter on the same model (Van der Merwe's sigma points)",
+    role="estimator",
+    batch=run_ukf,
+    defaults=DEFAULT_TUNING,
+    streaming=UnscentedKalmanFilter,
+))  # fmt: skip

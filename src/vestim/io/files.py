@@ -12,7 +12,6 @@ import tempfile
 from contextlib import contextmanager
 from pathlib import Path
 
-
 #: Mode of written files before the umask (as open() would create them).
 _FILE_MODE = 0o666
 

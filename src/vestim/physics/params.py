@@ -39,12 +39,10 @@ from dataclasses import dataclass, fields, replace
 from importlib import resources
 from pathlib import Path
 
-from vestim.errors import ParameterError
 from vestim.checks import read_toml
+from vestim.constants import GRAVITY
+from vestim.errors import ParameterError
 from vestim.physics.tyre import TyreCurve
-
-#: Standard gravity [m/s^2].
-GRAVITY = 9.80665
 
 _VEHICLE_KEYS = (
     "mass",

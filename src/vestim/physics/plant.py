@@ -16,14 +16,8 @@ from __future__ import annotations
 
 from numba import njit
 
-from vestim.physics.model import STATE_SIZE, plant_derivative
-
-# --- layout of one row of the input table ---
-IN_STEER = 0  # rad, front road-wheel angle
-IN_TORQUE = 1  # 4 entries: wheel torque fl, fr, rl, rr [N m], > 0 drives
-IN_MU = 5  # 4 entries: road friction under fl, fr, rl, rr [-]
-IN_BRAKE = 9  # 4 entries: brake torque fl, fr, rl, rr [N m], >= 0, opposes the wheel's rotation
-INPUT_SIZE = 13
+from vestim.layout import IN_BRAKE, IN_MU, IN_STEER, IN_TORQUE, INPUT_SIZE, STATE_SIZE
+from vestim.physics.model import plant_derivative
 
 # rows of the RK4 work array
 _K2, _K3, _K4, _STAGE = 0, 1, 2, 3
@@ -98,7 +92,4 @@ def rk4_step(vehicle, tyre, dt, state, k1, middle_inputs, end_inputs, work, unit
         state[i] += sixth * (k1[i] + 2.0 * k2[i] + 2.0 * k3[i] + k4[i])
 
 
-__all__ = [
-    "IN_BRAKE", "IN_MU", "IN_STEER", "IN_TORQUE", "INPUT_SIZE", "WORK_ROWS", "input_derivative", "interpolate_inputs",
-    "rk4_step",
-]  # fmt: skip
+__all__ = ["WORK_ROWS", "input_derivative", "interpolate_inputs", "rk4_step"]

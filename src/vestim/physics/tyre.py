@@ -21,13 +21,13 @@ from dataclasses import dataclass
 
 from numba import njit
 
-from vestim.physics import fastmath
 from vestim.errors import ParameterError
+from vestim.physics import fastmath
 
 #: Largest curvature factor of a physical curve: beyond it the force changes sign.
-E_MAX = 1.0
+CURVATURE_E_MAX = 1.0
 #: Shape factor bounds: C >= 2 turns the asymptote negative.
-C_MAX = 2.0
+SHAPE_C_MAX = 2.0
 
 
 @njit(cache=True)
@@ -83,11 +83,11 @@ class TyreCurve:
             object.__setattr__(self, name, float(value))
         if self.B <= 0.0:
             raise ParameterError(f"tyre coefficient B must be > 0, got {self.B}")
-        if not 0.0 < self.C < C_MAX:
+        if not 0.0 < self.C < SHAPE_C_MAX:
             raise ParameterError(f"tyre coefficient C must be in (0, 2), got {self.C} (C >= 2 reverses the force)")
         if self.D <= 0.0:
             raise ParameterError(f"tyre coefficient D must be > 0, got {self.D}")
-        if self.E > E_MAX:
+        if self.E > CURVATURE_E_MAX:
             raise ParameterError(f"tyre coefficient E must be <= 1, got {self.E} (E > 1 reverses the force at large slip)")
 
     @classmethod

@@ -6,8 +6,8 @@ time, records a row when one is due, stores the observer's sample when one is du
 every plant step by default, as in the paper, or at ``observer_rate`` with the samples
 held in between - and advances the plant by RK4); :func:`_observer_chunk` then runs the
 observer over that chunk's samples, in a second thread while the plant runs the next
-chunk (issue #4: the two use two cores; the results are those of running them one after
-the other).  Recording is decimated into a preallocated array, so logging does not slow
+chunk (the two use two cores; the results are those of running them one after the
+other).  Recording is decimated into a preallocated array, so logging does not slow
 the loop.
 """
 
@@ -22,18 +22,57 @@ from typing import Callable
 import numpy as np
 from numba import njit
 
+from vestim.constants import PAPER_STEP, RECORD_INTERVAL, SCORE_FROM
 from vestim.errors import InputError
-from vestim.estimators.base import E_VX, E_VY, E_YAW_RATE, M_AX, M_AY, M_MU, M_OMEGA, M_STEER, M_YAW_RATE, MEASUREMENT_SIZE
+from vestim.estimators.smo import NAME as SMO_NAME
 from vestim.estimators.smo import gains_array, guarded_smo_step
-from vestim.physics.model import OMEGA, STATE_SIZE, VX, VY, YAW_RATE, kernel_parameters, unit_scratch
+from vestim.layout import (
+    E_VX,
+    E_VY,
+    E_YAW_RATE,
+    IN_BRAKE,
+    IN_MU,
+    IN_STEER,
+    IN_TORQUE,
+    INPUT_COLUMNS,
+    INPUT_SIZE,
+    M_AX,
+    M_AY,
+    M_MU,
+    M_OMEGA,
+    M_STEER,
+    M_YAW_RATE,
+    MEASUREMENT_SIZE,
+    REC_AX,
+    REC_AY,
+    REC_BRAKE,
+    REC_MU,
+    REC_OMEGA,
+    REC_STEER,
+    REC_T,
+    REC_TORQUE,
+    REC_VX,
+    REC_VX_HAT,
+    REC_VY,
+    REC_VY_HAT,
+    REC_YAW_RATE,
+    REC_YAW_RATE_HAT,
+    RECORD_COLUMNS,
+    RECORD_SIZE,
+    S_OMEGA,
+    S_VX,
+    S_VY,
+    S_YAW_RATE,
+    STATE_SIZE,
+)  # fmt: skip
+from vestim.physics.model import kernel_parameters, unit_scratch
 from vestim.physics.params import ObserverGains, Vehicle, default_vehicle
-from vestim.physics.plant import IN_BRAKE, IN_MU, IN_STEER, IN_TORQUE, INPUT_SIZE, WORK_ROWS, input_derivative, interpolate_inputs, rk4_step
+from vestim.physics.plant import WORK_ROWS, input_derivative, interpolate_inputs, rk4_step
+from vestim.plots import plot_simulation
 from vestim.simulation.scenarios import INPUT_TABLE_STEP, Scenario
 
-#: The paper's integration step [s] (section 4.2).
-PAPER_STEP = 5e-6
-#: Default spacing of the recorded rows [s].
-RECORD_INTERVAL = 1e-3
+#: The estimator the time loop runs beside the plant (the paper's observer, at every plant step).
+LOOP_ESTIMATOR = SMO_NAME
 #: The time loop runs in about this many compiled chunks: the progress bar moves between them,
 #: and the observer runs one chunk behind the plant (so the last chunk's observer work is not
 #: overlapped).  Few chunks: each boundary needs the GIL, which a thread importing the writers
@@ -44,27 +83,6 @@ CHUNK_COUNT = 64
 MIN_CHUNK_STEPS = 2_000
 MAX_CHUNK_STEPS = 100_000
 
-#: Columns of the recorded time series, in order.
-COLUMNS = (
-    "t", "steer",
-    "torque_fl", "torque_fr", "torque_rl", "torque_rr",
-    "mu_fl", "mu_fr", "mu_rl", "mu_rr",
-    "brake_fl", "brake_fr", "brake_rl", "brake_rr",
-    "ax", "ay", "yaw_rate",
-    "omega_fl", "omega_fr", "omega_rl", "omega_rr",
-    "vx", "vy", "vx_hat", "vy_hat", "yaw_rate_hat",
-)  # fmt: skip
-_C = {name: index for index, name in enumerate(COLUMNS)}
-C_T, C_STEER, C_TORQUE, C_MU, C_AX, C_AY, C_YAW_RATE = (
-    _C["t"], _C["steer"], _C["torque_fl"], _C["mu_fl"], _C["ax"], _C["ay"], _C["yaw_rate"]
-)  # fmt: skip
-C_BRAKE = _C["brake_fl"]
-C_OMEGA, C_VX, C_VY, C_VX_HAT, C_VY_HAT, C_YAW_RATE_HAT = (
-    _C["omega_fl"], _C["vx"], _C["vy"], _C["vx_hat"], _C["vy_hat"], _C["yaw_rate_hat"]
-)  # fmt: skip
-RECORD_SIZE = len(COLUMNS)
-#: The leading columns that are the scenario's inputs (:func:`recorded_inputs`).
-INPUT_COLUMNS = COLUMNS[: _C["ax"]]
 
 
 @njit(cache=True, inline="always")
@@ -82,12 +100,12 @@ def _count_down(countdown, every):
 @njit(cache=True, inline="always")
 def _record_inputs(row, t, inputs):
     """The input columns of a record row: time and the inputs at that time (:data:`INPUT_COLUMNS`)."""
-    row[C_T] = t
-    row[C_STEER] = inputs[IN_STEER]
+    row[REC_T] = t
+    row[REC_STEER] = inputs[IN_STEER]
     for wheel in range(4):
-        row[C_TORQUE + wheel] = inputs[IN_TORQUE + wheel]
-        row[C_MU + wheel] = inputs[IN_MU + wheel]
-        row[C_BRAKE + wheel] = inputs[IN_BRAKE + wheel]
+        row[REC_TORQUE + wheel] = inputs[IN_TORQUE + wheel]
+        row[REC_MU + wheel] = inputs[IN_MU + wheel]
+        row[REC_BRAKE + wheel] = inputs[IN_BRAKE + wheel]
 
 
 @njit(cache=True, error_model="numpy")
@@ -147,21 +165,21 @@ def _plant_chunk(
             row = records[record_index]
             _record_inputs(row, t, inputs)
             for wheel in range(4):
-                row[C_OMEGA + wheel] = state[OMEGA + wheel]
-            row[C_AX] = ax
-            row[C_AY] = ay
-            row[C_YAW_RATE] = state[YAW_RATE]
-            row[C_VX] = state[VX]
-            row[C_VY] = state[VY]
+                row[REC_OMEGA + wheel] = state[S_OMEGA + wheel]
+            row[REC_AX] = ax
+            row[REC_AY] = ay
+            row[REC_YAW_RATE] = state[S_YAW_RATE]
+            row[REC_VX] = state[S_VX]
+            row[REC_VY] = state[S_VY]
             record_index += 1
         record_countdown = _count_down(record_countdown, record_every)
         if observer_countdown == 0:
             measurement = samples[sample]
             measurement[M_AX] = ax
             measurement[M_AY] = ay
-            measurement[M_YAW_RATE] = state[YAW_RATE]
+            measurement[M_YAW_RATE] = state[S_YAW_RATE]
             for wheel in range(4):
-                measurement[M_OMEGA + wheel] = state[OMEGA + wheel]
+                measurement[M_OMEGA + wheel] = state[S_OMEGA + wheel]
                 measurement[M_MU + wheel] = observer_friction * inputs[IN_MU + wheel]
             measurement[M_STEER] = inputs[IN_STEER]
             sample += 1
@@ -192,9 +210,9 @@ def _observer_chunk(observer, gains, samples, estimate, first_step, step_count, 
     for _ in range(step_count):
         if record_countdown == 0 and record_index < records.shape[0]:
             row = records[record_index]
-            row[C_VX_HAT] = vx_hat
-            row[C_VY_HAT] = vy_hat
-            row[C_YAW_RATE_HAT] = yaw_rate_hat
+            row[REC_VX_HAT] = vx_hat
+            row[REC_VY_HAT] = vy_hat
+            row[REC_YAW_RATE_HAT] = yaw_rate_hat
             record_index += 1
         record_countdown = _count_down(record_countdown, record_every)
         if observer_countdown == 0:
@@ -212,28 +230,26 @@ class SimulationResult:
     """Recorded time series of a scenario run (truth, sensors, estimates)."""
 
     scenario: str
-    columns: dict  # column name -> float64 array, in the order of COLUMNS
+    columns: dict  # column name -> float64 array, in the order of RECORD_COLUMNS
     dt: float  # plant step [s]
     observer_rate: float | None  # Hz, None: at every plant step
     wall_time: float  # s, simulation only
-    estimator: str = "smo"  # what made the *_hat columns (vestim.jobs.workflows.replace_estimates may remake them)
+    estimator: str = LOOP_ESTIMATOR  # what made the *_hat columns (vestim.jobs.run.replace_estimates may remake them)
 
     def to_pandas(self):
-        """The time series as a DataFrame (columns as in :data:`COLUMNS`)."""
+        """The time series as a DataFrame (columns as in :data:`RECORD_COLUMNS`)."""
         import pandas as pd
 
         return pd.DataFrame(self.columns)
 
-    def metrics(self, t_from: float = 2.0) -> dict:
-        """RMSE, max abs error and convergence time of the estimates (see :mod:`vestim.pipeline.metrics`)."""
-        from vestim.pipeline.metrics import estimation_metrics
+    def metrics(self, t_from: float = SCORE_FROM) -> dict:
+        """RMSE, max abs error and convergence time of the estimates (see :mod:`vestim.metrics`)."""
+        from vestim.metrics import estimation_metrics
 
         return estimation_metrics(self.columns, t_from=t_from)
 
     def plot(self, directory):
         """Write the paper-style figures into ``directory``; returns their paths."""
-        from vestim.plots import plot_simulation
-
         return plot_simulation(self, directory)
 
 
@@ -253,6 +269,28 @@ def _steps_per(interval: float, dt: float, what: str) -> int:
     if count < 1 or abs(ratio - count) > 1e-6 * max(1.0, ratio):
         raise InputError(f"{what} ({interval:g} s) must be a whole multiple of the plant step dt = {dt:g} s")
     return count
+
+
+def _step_counts(dt: float, observer_rate: float | None, record_interval: float) -> tuple[int, int]:
+    """Plant steps per recorded row and per observer sample; an :class:`InputError` for a step that does not fit."""
+    if not (isinstance(dt, (int, float)) and math.isfinite(dt) and 0.0 < dt <= 0.01):
+        raise InputError(f"plant step dt must be in (0, 0.01] s, got {dt!r}")
+    if dt > INPUT_TABLE_STEP:
+        raise InputError(f"plant step dt = {dt:g} s must not exceed the input table step {INPUT_TABLE_STEP:g} s")
+    record_every = _steps_per(record_interval, dt, "record interval")
+    if observer_rate is None:
+        return record_every, 1
+    if not (isinstance(observer_rate, (int, float)) and math.isfinite(observer_rate) and observer_rate > 0):
+        raise InputError(f"observer rate must be a positive number of Hz, got {observer_rate!r}")
+    return record_every, _steps_per(1.0 / observer_rate, dt, "observer period 1/rate")
+
+
+def _initial_state(scenario: Scenario, vehicle: Vehicle) -> np.ndarray:
+    """The plant's initial state: the scenario's chassis state, the wheels free rolling."""
+    state = np.zeros(STATE_SIZE)
+    state[S_VX], state[S_VY], state[S_YAW_RATE] = scenario.truth_initial
+    state[S_OMEGA : S_OMEGA + 4] = scenario.truth_initial[0] / vehicle.wheel_radius
+    return state
 
 
 def run_scenario(
@@ -285,27 +323,15 @@ def run_scenario(
     progress : callable, optional
         Called with the fraction done (0..1) between compiled chunks.
     """
-    if not (isinstance(dt, (int, float)) and math.isfinite(dt) and 0.0 < dt <= 0.01):
-        raise InputError(f"plant step dt must be in (0, 0.01] s, got {dt!r}")
-    if dt > INPUT_TABLE_STEP:
-        raise InputError(f"plant step dt = {dt:g} s must not exceed the input table step {INPUT_TABLE_STEP:g} s")
+    record_every, observer_every = _step_counts(dt, observer_rate, record_interval)
     vehicle = default_vehicle() if vehicle is None else vehicle
     gains = scenario.gains if gains is None else gains
-    record_every = _steps_per(record_interval, dt, "record interval")
-    if observer_rate is None:
-        observer_every = 1
-    else:
-        if not (isinstance(observer_rate, (int, float)) and math.isfinite(observer_rate) and observer_rate > 0):
-            raise InputError(f"observer rate must be a positive number of Hz, got {observer_rate!r}")
-        observer_every = _steps_per(1.0 / observer_rate, dt, "observer period 1/rate")
     truth = kernel_parameters(vehicle)
     observer = kernel_parameters(scenario.observer_vehicle(vehicle))
     table = scenario.input_table()
     step_total = _step_total(scenario, dt)
     records = np.full((_record_rows(step_total, record_every), RECORD_SIZE), np.nan)
-    state = np.zeros(STATE_SIZE)
-    state[VX], state[VY], state[YAW_RATE] = scenario.truth_initial
-    state[OMEGA : OMEGA + 4] = scenario.truth_initial[0] / vehicle.wheel_radius  # free rolling
+    state = _initial_state(scenario, vehicle)
     estimate = np.array(scenario.observer_initial, dtype=float)
     gains_flat = gains_array(gains)
     # record and observer timing use the absolute step, whatever the chunks
@@ -342,7 +368,7 @@ def run_scenario(
     records = records[:record_index]
     return SimulationResult(
         scenario=scenario.name,
-        columns={name: np.ascontiguousarray(records[:, index]) for index, name in enumerate(COLUMNS)},
+        columns={name: np.ascontiguousarray(records[:, index]) for index, name in enumerate(RECORD_COLUMNS)},
         dt=dt,
         observer_rate=observer_rate,
         wall_time=wall_time,

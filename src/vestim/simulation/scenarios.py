@@ -33,8 +33,8 @@ from typing import Callable
 import numpy as np
 
 from vestim.errors import InputError
+from vestim.layout import IN_BRAKE, IN_MU, IN_STEER, IN_TORQUE, INPUT_SIZE
 from vestim.physics.params import DEFAULT_GAINS, ObserverGains, Vehicle
-from vestim.physics.plant import IN_BRAKE, IN_MU, IN_STEER, IN_TORQUE, INPUT_SIZE
 
 #: Spacing of the input tables [s]; inputs are linear in between.
 INPUT_TABLE_STEP = 1e-3

@@ -33,12 +33,10 @@ from pathlib import Path
 
 import numpy as np
 
-from vestim.errors import InputError
-from vestim.physics.model import WHEELS
 from vestim.checks import read_toml
+from vestim.errors import InputError
+from vestim.layout import SENSOR_CHANNELS, WHEELS
 
-#: Channels a sensor model acts on.
-CHANNELS = ("ax", "ay", "yaw_rate", "steer") + tuple(f"omega_{w}" for w in WHEELS)
 #: ESP-like noise levels (standard deviations, SI).
 ESP_NOISE = {"ax": 0.1, "ay": 0.1, "yaw_rate": 0.005, "steer": 0.002, **{f"omega_{w}": 0.1 for w in WHEELS}}
 #: Default seed of the noise.
@@ -56,8 +54,8 @@ def _channels(table: dict, where: str, minimum: float | None = None) -> dict:
     if not isinstance(table, dict):
         raise InputError(f"sensor model: '{where}' must be a table of channels")
     for channel in table:
-        if channel not in CHANNELS:
-            raise InputError(f"sensor model: {where}.{channel}: unknown channel (known: {', '.join(CHANNELS)})")
+        if channel not in SENSOR_CHANNELS:
+            raise InputError(f"sensor model: {where}.{channel}: unknown channel (known: {', '.join(SENSOR_CHANNELS)})")
     return {channel: _number(value, f"{where}.{channel}", minimum) for channel, value in table.items()}
 
 
@@ -92,8 +90,8 @@ class SensorModel:
             end = _number(end, f"dropout[{index}].end")
             if not end > start:
                 raise InputError(f"sensor model: dropout[{index}]: end must be after start")
-            channels = tuple(CHANNELS if channels is None else channels)
-            unknown = [c for c in channels if c not in CHANNELS]
+            channels = tuple(SENSOR_CHANNELS if channels is None else channels)
+            unknown = [c for c in channels if c not in SENSOR_CHANNELS]
             if unknown:
                 raise InputError(f"sensor model: dropout[{index}].channels: unknown channel '{unknown[0]}'")
             dropouts.append((start, end, channels))
@@ -104,7 +102,7 @@ class SensorModel:
         rng = np.random.default_rng(self.seed)
         t = np.asarray(columns["t"], dtype=float)
         faulty = dict(columns)
-        for channel in CHANNELS:  # fixed order: the same seed gives the same noise per channel
+        for channel in SENSOR_CHANNELS:  # fixed order: the same seed gives the same noise per channel
             draw = rng.standard_normal(t.size)
             if channel not in columns:
                 continue

@@ -9,8 +9,9 @@ import numpy as np
 import pytest
 
 from vestim.errors import InputError
+from vestim.layout import RECORD_COLUMNS
+from vestim.simulation.loop import run_scenario
 from vestim.simulation.scenarios import SCENARIOS
-from vestim.simulation.loop import COLUMNS, run_scenario
 
 PAPER = SCENARIOS["paper"]
 
@@ -18,12 +19,12 @@ PAPER = SCENARIOS["paper"]
 def test_records_every_millisecond_with_all_columns():
     result = run_scenario(PAPER, dt=1e-4)
     c = result.columns
-    assert tuple(c) == COLUMNS
+    assert tuple(c) == RECORD_COLUMNS
     assert c["t"].size == 15001
     assert np.allclose(np.diff(c["t"]), 1e-3)
-    assert all(np.all(np.isfinite(c[name])) for name in COLUMNS)
+    assert all(np.all(np.isfinite(c[name])) for name in RECORD_COLUMNS)
     frame = result.to_pandas()
-    assert list(frame.columns) == list(COLUMNS)
+    assert list(frame.columns) == list(RECORD_COLUMNS)
 
 
 @pytest.mark.parametrize(
@@ -85,19 +86,20 @@ def test_observer_thread_gives_the_results_of_one_thread(monkeypatch, observer_r
         monkeypatch.setattr(simulation, bound, 137)  # many chunks, their ends off the record grid
     threaded = run_scenario(scenario, dt=1e-4, observer_rate=observer_rate)
     assert threaded.columns["t"].size == one_after_the_other.columns["t"].size == 2001
-    for name in COLUMNS:
+    for name in RECORD_COLUMNS:
         assert np.array_equal(threaded.columns[name], one_after_the_other.columns[name]), name
 
 
 @pytest.mark.parametrize("name, dt, record_interval", [("paper-mu", 1e-4, 1e-3), ("paper", 5e-5, 2e-3)])
 def test_recorded_inputs_are_the_input_columns_of_the_run(name, dt, record_interval):
     """Known before the run, bit for bit what the run records (`vestim run` draws the input figures from them)."""
-    from vestim.simulation.loop import INPUT_COLUMNS, recorded_inputs
+    from vestim.layout import INPUT_COLUMNS
+    from vestim.simulation.loop import recorded_inputs
 
     scenario = SCENARIOS[name]
     before = recorded_inputs(scenario, dt, record_interval)
     run = run_scenario(scenario, dt=dt, record_interval=record_interval)
-    assert tuple(before) == INPUT_COLUMNS == COLUMNS[: len(INPUT_COLUMNS)]
+    assert tuple(before) == INPUT_COLUMNS == RECORD_COLUMNS[: len(INPUT_COLUMNS)]
     for column in INPUT_COLUMNS:
         assert np.array_equal(before[column], run.columns[column]), column
     assert np.ptp(before["steer"]) > 0 and np.ptp(before["torque_fl"]) > 0 and np.ptp(before["mu_fr"]) > 0  # the inputs move

@@ -3,21 +3,22 @@
 import numpy as np
 import pytest
 
-from vestim.analysis.compare import measurement_rows_from_columns
+from vestim.pipeline.steps import scenario_rows
 from vestim.estimators import UnscentedKalmanFilter, run_ukf
 from vestim.estimators.base import Sample
-from vestim.estimators.process import MEASUREMENT_DIM, measure, measured, transition
+from vestim.estimators.process import measure, measured, transition
 from vestim.estimators.tuning import DEFAULT_TUNING
+from vestim.layout import FILTER_MEASUREMENT_SIZE
 from vestim.physics.model import kernel_parameters, unit_scratch
+from vestim.simulation.loop import run_scenario
 from vestim.simulation.scenarios import SCENARIOS
 from vestim.simulation.sensors import esp
-from vestim.simulation.loop import run_scenario
 
 
 @pytest.fixture(scope="module")
 def noisy_paper():
     columns = esp().apply(run_scenario(SCENARIOS["paper"], dt=1e-4).columns)
-    return columns["t"][:1500], measurement_rows_from_columns(columns)[:1500]
+    return columns["t"][:1500], scenario_rows(columns)[:1500]
 
 
 def test_ukf_equals_filterpy(vehicle, noisy_paper):
@@ -35,7 +36,7 @@ def test_ukf_equals_filterpy(vehicle, noisy_paper):
         return measure(params.vehicle, params.tyre, np.ascontiguousarray(x), current, unit)
 
     points = kalman.MerweScaledSigmaPoints(3, alpha=tuning.alpha, beta=tuning.beta, kappa=tuning.kappa)
-    reference = kalman.UnscentedKalmanFilter(dim_x=3, dim_z=MEASUREMENT_DIM, dt=1e-3, hx=hx, fx=fx, points=points)
+    reference = kalman.UnscentedKalmanFilter(dim_x=3, dim_z=FILTER_MEASUREMENT_SIZE, dt=1e-3, hx=hx, fx=fx, points=points)
     reference.x = initial.copy()
     reference.P = tuning.initial_covariance()
     reference.R = tuning.measurement_covariance()

@@ -7,22 +7,22 @@ import sys
 import numpy as np
 import pandas as pd
 import pytest
+from test_smo import measurements_from
 
 from vestim.errors import InputError
-from vestim.pipeline.log_estimate import estimate
 from vestim.estimators import run_smo
-from vestim.io.logs import REQUIRED, read_log
+from vestim.io.logs import read_log
+from vestim.layout import LOG_REQUIRED
 from vestim.physics.params import default_vehicle_text
-from vestim.simulation.scenarios import SCENARIOS
+from vestim.pipeline.log_estimate import estimate
 from vestim.simulation.loop import run_scenario
-
-from test_smo import measurements_from
+from vestim.simulation.scenarios import SCENARIOS
 
 
 @pytest.fixture(scope="module")
 def drive():
     columns = run_scenario(SCENARIOS["paper"], dt=1e-4).columns
-    keep = list(REQUIRED) + ["mu_fl", "mu_fr", "mu_rl", "mu_rr", "vx", "vy"]
+    keep = list(LOG_REQUIRED) + ["mu_fl", "mu_fr", "mu_rl", "mu_rr", "vx", "vy"]
     return pd.DataFrame({name: columns[name] for name in keep})
 
 
@@ -138,7 +138,7 @@ def test_other_bad_inputs(drive, files):
     empty.write_text("")
     _assert_refused(vestim("estimate", str(empty), "--vehicle", str(vehicle), "--out", str(out)), "empty file", out)
     header = folder / "header.csv"
-    header.write_text(",".join(REQUIRED) + "\n")
+    header.write_text(",".join(LOG_REQUIRED) + "\n")
     _assert_refused(vestim("estimate", str(header), "--vehicle", str(vehicle), "--out", str(out)), "no data rows", out)
     _assert_refused(vestim("estimate", str(folder / "none.csv"), "--vehicle", str(vehicle), "--out", str(out)), "log file not found", out)
     garbage = folder / "garbage.parquet"

@@ -7,9 +7,8 @@ import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from vestim.analysis.compare import measurement_rows_from_columns
-from vestim.estimators import ESTIMATORS, ExtendedKalmanFilter, Sample, SlidingModeObserver, UnscentedKalmanFilter
-from vestim.estimators.base import E_VX, E_VY, E_YAW_RATE, M_AX, M_AY, M_OMEGA, M_STEER, M_YAW_RATE, MEASUREMENT_SIZE
+from vestim.pipeline.steps import scenario_rows
+from vestim.estimators import ExtendedKalmanFilter, get, names, Sample, SlidingModeObserver, UnscentedKalmanFilter
 from vestim.estimators.ekf import guarded_ekf_step
 from vestim.estimators.guard import (
     VX_BOUND,
@@ -22,15 +21,16 @@ from vestim.estimators.guard import (
     plausible,
 )
 from vestim.estimators.tuning import DEFAULT_TUNING
+from vestim.layout import E_VX, E_VY, E_YAW_RATE, M_AX, M_AY, M_OMEGA, M_STEER, M_YAW_RATE, MEASUREMENT_SIZE
 from vestim.physics.model import kernel_parameters, unit_scratch
-from vestim.simulation.scenarios import SCENARIOS
 from vestim.simulation.loop import run_scenario
+from vestim.simulation.scenarios import SCENARIOS
 
 
 @pytest.fixture(scope="module")
 def drive():
     columns = run_scenario(SCENARIOS["paper"], dt=1e-3).columns
-    return columns["t"][:3000], measurement_rows_from_columns(columns)[:3000]
+    return columns["t"][:3000], scenario_rows(columns)[:3000]
 
 
 def _row(omega=80.0):
@@ -108,7 +108,7 @@ def test_a_broken_covariance_restarts_from_the_initial_one(vehicle, drive):
     assert np.isfinite(x).all() and is_positive_definite(P)
 
 
-@pytest.mark.parametrize("name", list(ESTIMATORS))
+@pytest.mark.parametrize("name", list(names("estimator")))
 def test_hostile_samples_are_skipped_and_nothing_non_finite_comes_out(vehicle, drive, name):
     times, rows = drive
     rows = rows.copy()
@@ -116,16 +116,16 @@ def test_hostile_samples_are_skipped_and_nothing_non_finite_comes_out(vehicle, d
     rows[1000, M_OMEGA] = np.inf
     rows[1500, M_AY] = 1e300
     rows[2000, M_YAW_RATE] = -1e200
-    result = ESTIMATORS[name](vehicle, times, rows)
+    result = get(name).run(vehicle, times, rows)
     assert np.isfinite(result.vx).all() and np.isfinite(result.vy).all() and np.isfinite(result.yaw_rate).all()
     counts = result.status.value_counts()
     assert counts["skipped"] == 103 and counts["ok"] == times.size - 103
-    clean = ESTIMATORS[name](vehicle, times, measurement_rows_from_columns({"t": times, **_columns(drive[1])}))
+    clean = get(name).run(vehicle, times, scenario_rows({"t": times, **_columns(drive[1])}))
     assert np.abs(result.vx - clean.vx).max() < 0.5  # held through 0.1 s of missing ax: close to the clean run
 
 
 def _columns(rows):
-    from vestim.physics.model import WHEELS
+    from vestim.layout import WHEELS
 
     columns = {"ax": rows[:, M_AX], "ay": rows[:, M_AY], "yaw_rate": rows[:, M_YAW_RATE], "steer": rows[:, M_STEER]}
     for index, wheel in enumerate(WHEELS):
@@ -135,12 +135,12 @@ def _columns(rows):
 
 
 @settings(max_examples=60, deadline=None, derandomize=True)
-@given(st.lists(st.one_of(st.floats(allow_nan=True, allow_infinity=True), st.floats(-100, 100)), min_size=12, max_size=12), st.sampled_from(list(ESTIMATORS)))
+@given(st.lists(st.one_of(st.floats(allow_nan=True, allow_infinity=True), st.floats(-100, 100)), min_size=12, max_size=12), st.sampled_from(list(names("estimator"))))
 def test_any_row_in_the_middle_of_a_drive_leaves_the_outputs_finite(vehicle, drive, values, name):
     times, rows = drive
     times, rows = times[:200], rows[:200].copy()
     rows[100] = values
-    result = ESTIMATORS[name](vehicle, times, rows)
+    result = get(name).run(vehicle, times, rows)
     for state in (result.vx, result.vy, result.yaw_rate):
         assert np.isfinite(state).all()
     assert np.all(np.abs(result.vx) <= VX_BOUND) and np.all(np.abs(result.vy) <= VY_BOUND) and np.all(np.abs(result.yaw_rate) <= YAW_RATE_BOUND)
@@ -169,7 +169,7 @@ def test_batch_times_must_increase(vehicle, drive):
     times, rows = drive
     for bad in (times[::-1], np.where(np.arange(times.size) == 5, np.nan, times)):
         with pytest.raises(ValueError, match="strictly increasing"):
-            ESTIMATORS["smo"](vehicle, bad, rows)
+            get("smo").run(vehicle, bad, rows)
 
 
 def test_flag_labels_are_joined():

@@ -2,13 +2,13 @@
 
 import numpy as np
 import pytest
-
-from vestim.physics.model import STATE_SIZE, TYRE_SIZE, WHEEL_COUNT, kernel_parameters
-from vestim.simulation.scenarios import SCENARIOS
-from vestim.simulation.loop import run_scenario
-from vestim.physics.tyre import TyreCurve
-
 from conftest import custom_scenario
+
+from vestim.layout import STATE_SIZE, WHEEL_COUNT
+from vestim.physics.model import TYRE_SIZE, kernel_parameters
+from vestim.physics.tyre import TyreCurve
+from vestim.simulation.loop import run_scenario
+from vestim.simulation.scenarios import SCENARIOS
 
 
 def _run(scenario, dt=1e-4, **kwargs):

@@ -6,11 +6,10 @@ from pathlib import Path
 
 import pandas as pd
 import pytest
-
 from conftest import SHARED
 
 DATASET = SHARED / "datasets" / "stanford-20140222"
-ROOT = Path(__file__).resolve().parents[1]
+ROOT = Path(__file__).resolve().parents[2]
 
 
 @pytest.mark.skipif(not DATASET.is_dir(), reason="../shared/datasets/stanford-20140222 not present (a user's clone has no shared/)")

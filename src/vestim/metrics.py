@@ -4,10 +4,21 @@ from __future__ import annotations
 
 import numpy as np
 
+from vestim.constants import SCORE_FROM
+from vestim.layout import ESTIMATE_FIELDS
+
 #: Error bands that define convergence, per state (m/s, m/s, rad/s).
 CONVERGENCE_BAND = {"vx": 0.1, "vy": 0.05, "yaw_rate": 0.01}
-#: Default start of the error window [s] (the observer's initial transient is excluded).
-T_FROM = 2.0
+
+
+def rmse(error: np.ndarray) -> float:
+    """Root mean square of ``error`` (the samples to score, already selected)."""
+    return float(np.sqrt(np.mean(error**2)))
+
+
+def max_abs(error: np.ndarray) -> float:
+    """Largest ``|error|``."""
+    return float(np.max(np.abs(error)))
 
 
 def convergence_time(t: np.ndarray, error: np.ndarray, band: float) -> float | None:
@@ -20,7 +31,7 @@ def convergence_time(t: np.ndarray, error: np.ndarray, band: float) -> float | N
     return float(t[outside[-1] + 1])
 
 
-def estimation_metrics(columns, t_from: float = T_FROM) -> dict:
+def estimation_metrics(columns, t_from: float = SCORE_FROM) -> dict:
     """Metrics of ``vx_hat, vy_hat, yaw_rate_hat`` against ``vx, vy, yaw_rate``.
 
     Parameters
@@ -42,9 +53,9 @@ def estimation_metrics(columns, t_from: float = T_FROM) -> dict:
     if not np.any(window):
         raise ValueError(f"no samples at t >= {t_from} s")
     result = {"t_from": float(t_from), "rmse": {}, "max_abs_error": {}, "convergence_time": {}}
-    for name in ("vx", "vy", "yaw_rate"):
+    for name in ESTIMATE_FIELDS:
         error = np.asarray(columns[f"{name}_hat"], dtype=float) - np.asarray(columns[name], dtype=float)
-        result["rmse"][name] = float(np.sqrt(np.mean(error[window] ** 2)))
-        result["max_abs_error"][name] = float(np.max(np.abs(error[window])))
+        result["rmse"][name] = rmse(error[window])
+        result["max_abs_error"][name] = max_abs(error[window])
         result["convergence_time"][name] = convergence_time(t, error, CONVERGENCE_BAND[name])
     return result

@@ -10,8 +10,9 @@ import numpy as np
 import pandas as pd
 import pytest
 
+from vestim.analysis.spread import Distribution, Spread, default_spread, load_spread, run_seeds
+from vestim.analysis.sweep import run_sweep
 from vestim.errors import InputError
-from vestim.analysis.sweep import Distribution, Spread, default_spread, load_spread, run_seeds, run_sweep
 
 STEP = 1e-3  # coarse plant step: these tests are about the machinery, not the numbers
 
@@ -45,9 +46,9 @@ def test_resume_completes_without_recomputing(two_workers, tmp_path):
     out = tmp_path / "resumed"
     first = run_sweep("paper-mu", 2, out, seed=11, workers=1, dt=STEP)  # as if interrupted after 2 runs
     assert first.computed == 2
-    with pytest.raises(InputError, match="--resume"):
+    with pytest.raises(InputError, match="earlier sweep; resume it"):
         run_sweep("paper-mu", 4, out, seed=11, workers=1, dt=STEP)
-    with pytest.raises(InputError, match="another --seed"):
+    with pytest.raises(InputError, match="another root seed"):
         run_sweep("paper-mu", 4, out, seed=12, workers=1, dt=STEP, resume=True)
     finished = run_sweep("paper-mu", 4, out, seed=11, workers=1, dt=STEP, resume=True)
     assert finished.computed == 2

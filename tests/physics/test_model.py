@@ -7,6 +7,8 @@ import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
+from vestim.constants import GRAVITY
+from vestim.layout import S_OMEGA, STATE_SIZE, WHEEL_COUNT
 from vestim.physics import model
 from vestim.physics.model import (
     LAT_B,
@@ -18,14 +20,11 @@ from vestim.physics.model import (
     LONG_D,
     LONG_E,
     LOW_SPEED,
-    OMEGA,
-    STATE_SIZE,
     STEER_DOMAIN,
     UNIT_BODY_X,
     UNIT_BODY_Y,
     UNIT_TYRE_LONG,
     UNIT_WHEEL_VX,
-    WHEEL_COUNT,
     brake_torque,
     kernel_parameters,
     normal_load,
@@ -37,7 +36,7 @@ from vestim.physics.model import (
     wheel_centre_velocity,
     wheel_slips,
 )
-from vestim.physics.params import GRAVITY, AxleTyres
+from vestim.physics.params import AxleTyres
 from vestim.physics.tyre import TyreCurve, magic_formula
 
 #: Largest difference allowed between the lane kernels and the per-wheel libm reference.
@@ -157,10 +156,10 @@ def test_compiled_kernels_equal_py_func(state, steer, torque, brake, mu):
     accel_python = plant_derivative.py_func(p.vehicle, p.tyre, state, steer, torque, brake, mu, unit_python, out_python)
     assert np.allclose(accel_compiled, accel_python, rtol=1e-12, atol=1e-9)
     assert np.allclose(out_compiled, out_python, rtol=1e-12, atol=1e-9)
-    unit_forces.py_func(p.vehicle, p.tyre, state[0], state[1], state[2], state[OMEGA:], steer, mu, unit_python)
+    unit_forces.py_func(p.vehicle, p.tyre, state[0], state[1], state[2], state[S_OMEGA:], steer, mu, unit_python)
     assert np.allclose(unit_compiled, unit_python, rtol=1e-12, atol=1e-14)
     for wheel in range(4):
-        args = (p.vehicle, wheel, state[0], state[1], state[2], state[OMEGA + wheel], math.cos(steer), math.sin(steer))
+        args = (p.vehicle, wheel, state[0], state[1], state[2], state[S_OMEGA + wheel], math.cos(steer), math.sin(steer))
         assert np.allclose(wheel_slips(*args), wheel_slips.py_func(*args), rtol=1e-13, atol=1e-15)
         assert np.allclose(normal_load(p.vehicle, wheel, 3.0, -2.0), normal_load.py_func(p.vehicle, wheel, 3.0, -2.0))
 
@@ -250,8 +249,8 @@ def test_rear_wheels_do_not_steer_and_the_steer_domain_is_the_sine_domain(params
     for first in (UNIT_TYRE_LONG, UNIT_BODY_X, UNIT_BODY_Y, UNIT_WHEEL_VX):
         assert np.array_equal(steered[first:][rear], straight[first:][rear])  # the same bits
     assert not np.array_equal(steered[UNIT_BODY_Y : UNIT_BODY_Y + 2], straight[UNIT_BODY_Y : UNIT_BODY_Y + 2])
-    from vestim.physics import fastmath
     from vestim.estimators.guard import STEER_BOUND
+    from vestim.physics import fastmath
 
     assert STEER_BOUND < STEER_DOMAIN == fastmath.SIN_DOMAIN
 
@@ -269,8 +268,9 @@ def test_the_wheel_loop_vectorizes_where_the_plant_model_is_inlined():
     # the shape of the RK4 stages; the wheel loop must run packed (four wheels per instruction)
     from numba import njit
 
+    from vestim.layout import IN_BRAKE, IN_MU, IN_STEER, IN_TORQUE, INPUT_SIZE
     from vestim.physics.params import default_vehicle
-    from vestim.physics.plant import IN_BRAKE, IN_MU, IN_STEER, IN_TORQUE, INPUT_SIZE, input_derivative
+    from vestim.physics.plant import input_derivative
 
     def chain(vehicle, tyre, state, inputs, count):
         unit = unit_scratch()

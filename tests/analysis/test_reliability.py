@@ -8,10 +8,10 @@ import numpy as np
 import pandas as pd
 import pytest
 
-from vestim.errors import InputError
 from vestim.analysis.reliability import RECOVERY_LIMIT, cases, recovery_time, run_study
+from vestim.errors import InputError
 
-ROOT = Path(__file__).resolve().parents[1]
+ROOT = Path(__file__).resolve().parents[2]
 
 
 @pytest.fixture(scope="module")

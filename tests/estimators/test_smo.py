@@ -3,21 +3,21 @@
 import numpy as np
 import pytest
 
+from vestim.pipeline.steps import scenario_rows
 from vestim.errors import InputError
-from vestim.analysis.compare import measurement_rows_from_columns
 from vestim.estimators import Sample, SlidingModeObserver, run_smo
-from vestim.estimators.base import MEASUREMENT_SIZE, M_AX, M_AY, M_MU, M_OMEGA, M_STEER, M_YAW_RATE
-from vestim.estimators.smo import approximate_sign, smo_rates, gains_array
+from vestim.estimators.smo import approximate_sign, gains_array, smo_rates
+from vestim.layout import M_AX, M_AY, M_MU, M_OMEGA, M_STEER, M_YAW_RATE, MEASUREMENT_SIZE
 from vestim.physics.model import kernel_parameters, unit_scratch
 from vestim.physics.params import DEFAULT_GAINS
-from vestim.simulation.scenarios import SCENARIOS
 from vestim.simulation.loop import run_scenario
+from vestim.simulation.scenarios import SCENARIOS
 
 WHEELS = ("fl", "fr", "rl", "rr")
 
 
 def measurements_from(columns, friction=1.0):
-    return measurement_rows_from_columns(columns, friction)
+    return scenario_rows(columns, friction)
 
 
 @pytest.fixture(scope="module")

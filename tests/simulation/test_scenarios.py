@@ -4,8 +4,8 @@ import numpy as np
 import pytest
 
 from vestim.physics.params import default_vehicle
-from vestim.simulation.scenarios import SCENARIOS
 from vestim.simulation.loop import run_scenario
+from vestim.simulation.scenarios import SCENARIOS
 
 EDGE = [name for name, scenario in SCENARIOS.items() if scenario.condition is not None]
 RADIUS = default_vehicle().wheel_radius
@@ -91,11 +91,11 @@ def test_low_speed_steering_follows_the_kinematic_single_track(runs):
 
 # --- scenario files ---
 
-EXAMPLE = __import__("pathlib").Path(__file__).resolve().parents[1] / "examples" / "scenarios" / "split_brake_turn.toml"
+EXAMPLE = __import__("pathlib").Path(__file__).resolve().parents[2] / "examples" / "scenarios" / "split_brake_turn.toml"
 
 
 def test_a_scenario_file_gives_its_inputs_at_the_breakpoints_and_linear_between():
-    from vestim.physics.plant import IN_BRAKE, IN_MU, IN_STEER, IN_TORQUE
+    from vestim.layout import IN_BRAKE, IN_MU, IN_STEER, IN_TORQUE
     from vestim.simulation.scenarios import get_scenario
 
     scenario = get_scenario(str(EXAMPLE))

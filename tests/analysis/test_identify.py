@@ -6,9 +6,9 @@ import pytest
 from vestim.analysis.identify import fit_tyres, vehicle_to_toml
 from vestim.io.logs import Log
 from vestim.physics.params import AxleTyres, load_vehicle_file
-from vestim.simulation.scenarios import SCENARIOS
-from vestim.simulation.loop import run_scenario
 from vestim.physics.tyre import TyreCurve
+from vestim.simulation.loop import run_scenario
+from vestim.simulation.scenarios import SCENARIOS
 
 
 @pytest.fixture(scope="module")

@@ -7,8 +7,6 @@ import sys
 import numpy as np
 import pytest
 
-from vestim.errors import InputError
-from vestim.physics.params import DEFAULT_GAINS
 from vestim.analysis.stability import (
     Envelope,
     analyse_stability,
@@ -18,7 +16,13 @@ from vestim.analysis.stability import (
     leading_minors,
     load_envelope,
     q_matrix,
+    sample_operating_points,
 )
+from vestim.analysis.stability.operating_points import _fill_wheel_speeds
+from vestim.errors import InputError
+from vestim.layout import M_OMEGA, M_STEER
+from vestim.physics.model import WHEEL_STEER, kernel_parameters, wheel_slips
+from vestim.physics.params import DEFAULT_GAINS
 
 SMALL = Envelope(points=800)
 
@@ -83,6 +87,24 @@ def test_lyapunov_decreases_in_simulation(vehicle):
     check = analyse_stability(vehicle, DEFAULT_GAINS, SMALL, trials=20, region=False).lyapunov_check
     assert check["trials"] == 20
     assert check["fraction_decreasing"] >= 0.9
+
+
+def test_wheel_speed_kernel_equals_its_python_function_and_gives_back_the_slips(vehicle):
+    rng = np.random.default_rng(3)
+    envelope = Envelope(steer=(-0.7, 0.7), slip_ratio=(-0.5, 0.5), slip_angle=(-0.3, 0.3))
+    states, rows = sample_operating_points(vehicle, envelope, 200, rng)
+    slip = rng.uniform(*envelope.slip_ratio, (200, 4))
+    params = kernel_parameters(vehicle)
+    compiled, python = rows.copy(), rows.copy()
+    _fill_wheel_speeds(params.vehicle, states, slip, compiled)
+    _fill_wheel_speeds.py_func(params.vehicle, states, slip, python)
+    assert np.array_equal(compiled, python)
+    for k in range(0, 200, 7):
+        for wheel in range(4):
+            wheel_steer = params.vehicle[WHEEL_STEER + wheel] * compiled[k, M_STEER]
+            omega = compiled[k, M_OMEGA + wheel]
+            slip_ratio, _ = wheel_slips(params.vehicle, wheel, *states[k], omega, np.cos(wheel_steer), np.sin(wheel_steer))
+            assert slip_ratio == pytest.approx(slip[k, wheel], rel=1e-12, abs=1e-12)
 
 
 def test_envelope_file_errors(tmp_path):

@@ -3,20 +3,20 @@
 import numpy as np
 import pytest
 
-from vestim.analysis.compare import measurement_rows_from_columns
+from vestim.pipeline.steps import scenario_rows
 from vestim.estimators import ExtendedKalmanFilter, run_ekf
 from vestim.estimators.base import Sample
 from vestim.estimators.process import measure, measurement_jacobian, transition, transition_jacobian
 from vestim.physics.model import kernel_parameters, unit_scratch
+from vestim.simulation.loop import run_scenario
 from vestim.simulation.scenarios import SCENARIOS
 from vestim.simulation.sensors import esp
-from vestim.simulation.loop import run_scenario
 
 
 @pytest.fixture(scope="module")
 def noisy_paper():
     clean = run_scenario(SCENARIOS["paper"], dt=1e-4).columns
-    return clean, measurement_rows_from_columns(esp().apply(clean))
+    return clean, scenario_rows(esp().apply(clean))
 
 
 def test_jacobians_match_a_finer_difference(vehicle, noisy_paper):

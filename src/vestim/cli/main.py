@@ -1,0 +1,60 @@
+"""The ``vestim`` command line's entry point: errors a user can cause print one line and exit with code 2."""
+
+from __future__ import annotations
+
+import os
+import sys
+
+import click
+
+from vestim.cli.commands import cli
+from vestim.errors import VestimError
+
+
+def fail(message: str) -> None:
+    """Print ``vestim: error: message`` and exit with code 2."""
+    click.echo(f"vestim: error: {message}", err=True)
+    sys.exit(2)
+
+
+def main(argv=None):
+    """Entry point of the ``vestim`` console script."""
+    try:
+        cli.main(args=argv, prog_name="vestim", standalone_mode=False)
+    except click.exceptions.Abort:
+        click.echo("vestim: aborted", err=True)
+        sys.exit(130)
+    except click.ClickException as error:
+        error.show()
+        sys.exit(2 if error.exit_code in (1, 2) else error.exit_code)
+    except VestimError as error:
+        fail(str(error))
+    except OSError as error:
+        where = f"{error.filename}: " if error.filename else ""
+        fail(f"{where}{error.strerror or error}")
+    except KeyboardInterrupt:
+        click.echo("vestim: interrupted", err=True)
+        sys.exit(130)
+
+
+def console_main() -> None:
+    """The ``vestim`` console script and ``python -m vestim``: :func:`main`, then exit at once.
+
+    Every file is written and every worker closed when :func:`main` returns, so the process
+    exits without the interpreter's teardown (``os._exit``, about 0.5 s saved: see
+    docs/performance.md).  An unexpected exception is left to the interpreter (its traceback).
+    """
+    try:
+        main()
+        code = 0
+    except SystemExit as exiting:
+        code = exiting.code if isinstance(exiting.code, int) else (0 if exiting.code is None else 1)
+        if isinstance(exiting.code, str):
+            print(exiting.code, file=sys.stderr)
+    for stream in (sys.stdout, sys.stderr):
+        try:
+            stream.flush()
+        except (OSError, ValueError):  # a closed pipe (vestim scenarios | head -1) or stream
+            pass
+    os._exit(code)
+

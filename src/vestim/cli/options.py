@@ -1,0 +1,67 @@
+"""How the command line's option values become the jobs' typed arguments, with one-line errors."""
+
+from __future__ import annotations
+
+import math
+from pathlib import Path
+
+import click
+
+from vestim.errors import InputError
+from vestim.estimators import estimators, names
+
+
+def estimator_choice() -> click.Choice:
+    """The registered estimators' names, as ``--observer`` takes them."""
+    return click.Choice(list(names("estimator")))
+
+
+#: The ``--observer`` help: each registered estimator in one line.
+ESTIMATOR_HELP = "; ".join(f"{estimator.name}: {estimator.summary}" for estimator in estimators("estimator")) + "."
+
+
+def three_numbers(text: str, option: str, meaning: str) -> tuple[float, float, float]:
+    """``"a,b,c"`` as three finite floats; an :class:`InputError` naming ``option`` otherwise."""
+    try:
+        values = tuple(float(part) for part in text.split(","))
+    except ValueError:
+        values = ()
+    if len(values) != 3 or not all(map(math.isfinite, values)):
+        raise InputError(f"{option} must be three numbers {meaning}, got {text!r}")
+    return values
+
+
+def initial_state(context, parameter, text):
+    """``--init VX,VY,R``: the initial estimate, or None."""
+    return None if text is None else three_numbers(text, "--init", "vx,vy,r (m/s, m/s, rad/s)")
+
+
+def initial_state_or_source(context, parameter, text):
+    """``--init log|scenario|VX,VY,R`` (compare): where every estimator starts."""
+    return text if text in ("log", "scenario") else initial_state(context, parameter, text)
+
+
+def three_gains(context, parameter, text):
+    """``--gains K_VX,K_VY,K_R``."""
+    return None if text is None else three_numbers(text, "--gains", "k_vx,k_vy,k_r")
+
+
+def sensor_model(context, parameter, spec):
+    """``--sensors esp|FILE``: the sensor model (:func:`vestim.simulation.sensors.load_sensors`)."""
+    from vestim.simulation.sensors import load_sensors
+
+    return None if spec is None else load_sensors(spec)
+
+
+def spread_file(path: Path | None):
+    """``--spread FILE``: the spread (None: the default)."""
+    from vestim.analysis.spread import load_spread
+
+    return None if path is None else load_spread(path)
+
+
+def stderr_console():
+    """A rich console on stderr (progress bars)."""
+    from rich.console import Console
+
+    return Console(stderr=True)

@@ -1,0 +1,108 @@
+"""The jobs on recorded drives: `vestim estimate`, `fit-tyre` and `validate`."""
+
+from __future__ import annotations
+
+import time
+from pathlib import Path
+
+import numpy as np
+import pandas as pd
+
+from vestim.analysis.identify import fit_tyres, plot_fit, vehicle_to_toml
+from vestim.analysis.validation import plot_validation, validate
+from vestim.errors import InputError
+from vestim.estimators.smo import NAME as SMO_NAME
+from vestim.io.files import write_json, write_table, write_text
+from vestim.io.logs import MAX_MISSING, Log, load_column_map, read_log
+from vestim.jobs.common import RUNS_DIR
+from vestim.physics.params import DEFAULT_GAINS, load_vehicle_file
+from vestim.pipeline.log_estimate import estimate
+
+
+def default_estimate_path(log_path: Path) -> Path:
+    """``LOG`` stem + ``_estimate.csv``, next to the log."""
+    log_path = Path(log_path)
+    name = log_path.name if log_path.is_dir() else log_path.stem
+    return log_path.parent / f"{name}_estimate.csv"
+
+
+def _read(log_path: Path, columns_path: Path | None, vehicle):
+    return read_log(log_path, None if columns_path is None else load_column_map(columns_path), vehicle=vehicle)
+
+
+def estimate_and_write(
+    log_path: Path,
+    vehicle_path: Path,
+    out_path: Path | None = None,
+    columns_path: Path | None = None,
+    initial: tuple[float, float, float] | None = None,
+    metrics_path: Path | None = None,
+    max_missing: float | None = None,
+    observer: str = SMO_NAME,
+    sensors=None,
+) -> str:
+    """Read a log, estimate its state, write the estimate (and metrics); return a summary.
+
+    ``initial`` is the initial estimate (vx, vy, yaw rate) or None (from the first sample);
+    ``observer`` a registered estimator's name; ``sensors`` a sensor model to pass the log's
+    signals through first (a "what if"), or None.
+    """
+    vehicle_file = load_vehicle_file(vehicle_path)
+    out_path = default_estimate_path(log_path) if out_path is None else Path(out_path)
+    if out_path.suffix.lower() not in (".csv", ".parquet"):
+        raise InputError(f"{out_path}: the estimate is written as .csv or .parquet")
+    log = _read(log_path, columns_path, vehicle_file.vehicle)
+    if sensors is not None:
+        log = Log(columns=sensors.apply(log.columns), source=log.source)
+    started = time.perf_counter()
+    outcome = estimate(log, vehicle_file.vehicle, vehicle_file.gains, initial, MAX_MISSING if max_missing is None else max_missing, observer)
+    elapsed = time.perf_counter() - started
+    write_table(out_path, outcome.result.to_arrow())
+    held = int(np.count_nonzero(outcome.result.status != "ok"))
+    lines = [
+        f"{log_path}: {len(log)} samples estimated in {elapsed:.2f} s ({1e9 * elapsed / len(log):.0f} ns/sample); "
+        f"{held} samples held or flagged (status column); estimate in {out_path}"
+    ]
+    if outcome.metrics is not None:
+        rmse, worst = outcome.metrics["rmse"], outcome.metrics["max_abs_error"]
+        units = {"vx": "m/s", "vy": "m/s", "beta": "rad"}
+        lines.append("against the reference: " + "; ".join(f"{k} RMSE {rmse[k]:.4g} {units[k]}, max {worst[k]:.4g} {units[k]}" for k in rmse))
+        if metrics_path is not None:
+            write_json(metrics_path, outcome.metrics)
+            lines.append(f"metrics in {metrics_path}")
+    elif metrics_path is not None:
+        lines.append(f"no reference vx/vy in the log: {metrics_path} not written")
+    return "\n".join(lines)
+
+
+def fit_tyre_and_write(log_path: Path, vehicle_path: Path, out_path: Path | None = None, plot_path: Path | None = None,
+                       columns_path: Path | None = None, until: float | None = None) -> str:  # fmt: skip
+    """Fit the lateral tyre curves of a drive; write the fitted vehicle file and the figure."""
+    vehicle_file = load_vehicle_file(vehicle_path)
+    log = _read(log_path, columns_path, vehicle_file.vehicle)
+    fit = fit_tyres(log, vehicle_file.vehicle, until)
+    out_path = Path(log_path).parent / f"{Path(log_path).stem}_fitted.toml" if out_path is None else Path(out_path)
+    header = f"# vestim fit-tyre {log_path} (t < {fit.until:g} s), from {vehicle_path}\n" + "".join(f"# {line}\n" for line in fit.summary().splitlines())
+    write_text(out_path, vehicle_to_toml(fit.vehicle, vehicle_file.gains, header))
+    if plot_path is not None:
+        plot_fit(fit, plot_path)
+    return fit.summary() + f"\nfitted vehicle in {out_path}"
+
+
+def validate_and_write(log_path: Path, vehicle_path: Path, split: float, out_dir: Path | None = None, columns_path: Path | None = None) -> str:
+    """The fit-then-evaluate protocol on a drive; writes the table, the fitted vehicle and figures."""
+    started = time.perf_counter()
+    vehicle_file = load_vehicle_file(vehicle_path)
+    log = _read(log_path, columns_path, vehicle_file.vehicle)
+    result = validate(log, vehicle_file.vehicle, vehicle_file.gains or DEFAULT_GAINS, split)
+    out_dir = RUNS_DIR / f"validate-{Path(log_path).stem}" if out_dir is None else Path(out_dir)
+    write_table(out_dir / "validation.csv", pd.DataFrame(result.rows))
+    write_text(out_dir / "validation.md", result.to_markdown())
+    write_text(out_dir / "fitted_vehicle.toml", vehicle_to_toml(result.fit.vehicle, vehicle_file.gains, "".join(f"# {line}\n" for line in result.fit.summary().splitlines())))
+    plot_fit(result.fit, out_dir / "tyre_fit.png")
+    plot_validation(result, out_dir / "sideslip.png")
+    tuned = "".join(f"{name} settings chosen on the fit part: {options}\n" for name, options in result.tuned.items())
+    return (
+        f"{log_path}: fitted on t < {split:g} s, scored on t >= {split:g} s\n{result.fit.summary()}\n"
+        f"{tuned}{result.to_markdown()}{time.perf_counter() - started:.1f} s; files in {out_dir}"
+    )

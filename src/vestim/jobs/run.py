@@ -1,0 +1,110 @@
+"""`vestim run`: simulate a scenario, estimate, write the time series, the metrics and the figures."""
+
+from __future__ import annotations
+
+import contextlib
+import dataclasses
+import time
+from pathlib import Path
+
+from vestim.analysis.spread import default_spread, setup_run
+from vestim.analysis.sweep import SWEEP_STEP, simulate_run
+from vestim.constants import PAPER_STEP
+from vestim.estimators import get
+from vestim.estimators.smo import NAME as SMO_NAME
+from vestim.io.files import write_json, write_table
+from vestim.jobs.common import RUNS_DIR, vehicle_and_gains
+from vestim.jobs.warm_start import WriterHeadStart
+from vestim.pipeline.steps import estimate_scenario, with_estimates
+from vestim.plots import plot_simulation
+from vestim.simulation.loop import LOOP_ESTIMATOR, SimulationResult, run_scenario
+from vestim.simulation.scenarios import get_scenario
+
+
+def replace_estimates(result: SimulationResult, scenario, vehicle, estimator, gains=None, sensors=None) -> SimulationResult:
+    """The run's estimates made again on its recorded 1 kHz sensors: by ``estimator``, through ``sensors``.
+
+    With a sensor model the faulty signals are added as ``<signal>_measured`` columns.
+    """
+    estimate, sensed = estimate_scenario(estimator, scenario, vehicle, result.columns, sensors, estimator.pick_options(gains))
+    columns = with_estimates(result.columns, estimate, None if sensors is None else sensed)
+    return dataclasses.replace(result, columns=columns, estimator=estimator.name)
+
+
+def run_and_write(
+    scenario_name: str,
+    out_dir: Path | None = None,
+    vehicle_path: Path | None = None,
+    dt: float | None = None,
+    observer_rate: float | None = None,
+    plots: bool = True,
+    make_progress=None,
+    observer: str = SMO_NAME,
+    sensors=None,
+) -> str:
+    """Run a scenario and write ``timeseries.csv``, ``metrics.json`` and figures into ``out_dir``.
+
+    ``observer`` is a registered estimator's name; ``sensors`` a
+    :class:`~vestim.simulation.sensors.SensorModel` for the estimator's inputs (None: ideal
+    sensors at the plant step).  Everything is validated before anything is written; each
+    file is written atomically.  Returns a short summary (errors, where the files are).
+    """
+    started = time.perf_counter()
+    estimator = get(observer, "estimator")
+    scenario = get_scenario(scenario_name)
+    vehicle_file, gains = vehicle_and_gains(scenario, vehicle_path)
+    dt = PAPER_STEP if dt is None else dt
+    out_dir = RUNS_DIR / scenario.name if out_dir is None else Path(out_dir)
+
+    bar, progress = (None, None) if make_progress is None else make_progress(int(round(scenario.duration / dt)))
+    head_start = WriterHeadStart(scenario, dt, plots)
+
+    def progress_and_head_start(fraction):
+        head_start.start()  # after the first chunk: see vestim.jobs.warm_start
+        if progress is not None:
+            progress(fraction)
+
+    with contextlib.nullcontext() if bar is None else bar:
+        result = run_scenario(scenario, vehicle_file.vehicle, gains, dt=dt, observer_rate=observer_rate, progress=progress_and_head_start)
+    wheel_pixels = head_start.wheel_pixels(result)  # joins the thread: matplotlib is then used by this one only
+
+    if estimator.name != LOOP_ESTIMATOR or sensors is not None:
+        result = replace_estimates(result, scenario, vehicle_file.vehicle, estimator, gains, sensors)
+    metrics = result.metrics()
+    metrics.update(observer=estimator.name, sensors=None if sensors is None else sensors.name, scenario=scenario.name, dt=dt, observer_rate=observer_rate)
+    metrics["simulation_wall_time"] = result.wall_time
+    write_table(out_dir / "timeseries.csv", result.to_pandas())
+    write_json(out_dir / "metrics.json", metrics)
+    if plots:
+        plot_simulation(result, out_dir, wheel_pixels)
+    elapsed = time.perf_counter() - started
+    rmse, worst = metrics["rmse"], metrics["max_abs_error"]
+    return (
+        f"{scenario.name}: RMSE (t >= {metrics['t_from']:g} s) vx {rmse['vx']:.3g} m/s, vy {rmse['vy']:.3g} m/s, "
+        f"yaw rate {rmse['yaw_rate']:.3g} rad/s; max |error| vx {worst['vx']:.3g} m/s, vy {worst['vy']:.3g} m/s, "
+        f"yaw rate {worst['yaw_rate']:.3g} rad/s; {elapsed:.1f} s; files in {out_dir}"
+    )
+
+
+def replay_and_write(
+    scenario_name: str, seed: int, spread=None, out_dir: Path | None = None, vehicle_path: Path | None = None,
+    dt: float | None = None, plots: bool = True, observer: str = SMO_NAME,
+) -> str:  # fmt: skip
+    """One sweep run again, alone: its files and errors (``spread``: a :class:`~vestim.analysis.spread.Spread`, default the default spread)."""
+    estimator = get(observer, "estimator")
+    scenario = get_scenario(scenario_name)
+    spread = default_spread() if spread is None else spread
+    vehicle_file, gains = vehicle_and_gains(scenario, vehicle_path)
+    dt = SWEEP_STEP if dt is None else dt
+    setup = setup_run(scenario, vehicle_file.vehicle, spread, seed)
+    columns = simulate_run(scenario, vehicle_file.vehicle, gains, setup, dt, estimator.name)
+    result = SimulationResult(scenario=scenario.name, columns=columns, dt=dt, observer_rate=1000.0, wall_time=0.0, estimator=estimator.name)
+    metrics = result.metrics()
+    metrics.update(scenario=scenario.name, seed=seed, spread=spread.source, draws=setup.draws, observer=estimator.name, dt=dt)
+    out_dir = RUNS_DIR / f"{scenario.name}-seed{seed}" if out_dir is None else Path(out_dir)
+    write_table(out_dir / "timeseries.csv", result.to_pandas())
+    write_json(out_dir / "metrics.json", metrics)
+    if plots:
+        result.plot(out_dir)
+    rmse = metrics["rmse"]
+    return f"{scenario.name} seed {seed}: RMSE vx {rmse['vx']:.4g} m/s, vy {rmse['vy']:.4g} m/s, yaw rate {rmse['yaw_rate']:.4g} rad/s; files in {out_dir}"

@@ -1,0 +1,137 @@
+"""The study jobs: `vestim compare`, `sweep`, `stability` and `reliability`."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import pandas as pd
+
+from vestim.analysis.compare import log_data, plot_comparison, run_comparison, scenario_data
+from vestim.analysis.reliability import STUDY_STEP, TABLE_COLUMNS, run_study, to_markdown
+from vestim.analysis.stability import Envelope, analyse_stability, load_envelope, report_text
+from vestim.analysis.sweep import SWEEP_STEP, run_sweep
+from vestim.constants import COARSE_STEP
+from vestim.errors import InputError
+from vestim.estimators.smo import NAME as SMO_NAME
+from vestim.io.files import write_json, write_table, write_text
+from vestim.io.logs import load_column_map, read_log
+from vestim.jobs.common import RUNS_DIR, vehicle_and_gains, vehicle_file_or_default
+from vestim.physics.params import DEFAULT_GAINS, load_vehicle_file
+from vestim.plots import plot_stability_region
+from vestim.simulation.scenarios import SCENARIOS, get_scenario
+
+
+def compare_and_write(
+    source: str,
+    vehicle_path: Path | None = None,
+    sensors=None,
+    out_dir: Path | None = None,
+    columns_path: Path | None = None,
+    dt: float = COARSE_STEP,
+    initial="log",
+) -> str:
+    """Run every estimator on a scenario or a log; write comparison.csv/.md and figures; return the table.
+
+    ``source`` is a scenario name, a scenario file (``.toml``) or a log; ``initial`` is
+    ``"log"`` (each from the first sample), ``"scenario"`` (the scenario's observer state)
+    or an initial state (vx, vy, yaw rate).
+    """
+    if source in SCENARIOS or source.endswith(".toml"):
+        scenario = get_scenario(source)
+        vehicle_file, gains = vehicle_and_gains(scenario, vehicle_path)
+        data = scenario_data(scenario, vehicle_file.vehicle, gains, sensors, dt=dt, initial=initial)
+        name = scenario.name + ("" if sensors is None else f"-{sensors.name}")
+    else:
+        if vehicle_path is None:
+            raise InputError(f"'{source}' is not a scenario ({', '.join(SCENARIOS)}); comparing on a log needs a vehicle file")
+        vehicle_file = load_vehicle_file(vehicle_path)
+        log = read_log(source, None if columns_path is None else load_column_map(columns_path), vehicle=vehicle_file.vehicle)
+        data = log_data(log, vehicle_file.vehicle, vehicle_file.gains or DEFAULT_GAINS, sensors, initial=initial)
+        name = Path(source).stem
+    comparison = run_comparison(data)
+    out_dir = RUNS_DIR / f"compare-{name}" if out_dir is None else Path(out_dir)
+    write_table(out_dir / "comparison.csv", comparison.to_pandas())
+    write_text(out_dir / "comparison.md", comparison.to_markdown())
+    plot_comparison(comparison, out_dir)
+    return f"{data.label}: errors over t >= {data.t_from:g} s\n{comparison.to_markdown()}files in {out_dir}"
+
+
+def sweep_and_write(
+    scenario_name: str,
+    runs: int,
+    spread=None,
+    seed: int = 0,
+    workers: int = 2,
+    scheduler: str | None = None,
+    out_dir: Path | None = None,
+    resume: bool = False,
+    vehicle_path: Path | None = None,
+    dt: float | None = None,
+    observer: str = SMO_NAME,
+    progress=None,
+    spread_path: Path | None = None,
+) -> str:
+    """Run a Monte Carlo sweep; return a summary with the worst runs and how to replay them.
+
+    ``spread`` is a :class:`~vestim.analysis.spread.Spread` (None: the default spread);
+    ``spread_path``, the file it came from, only appears in the replay commands.
+    """
+    scenario = get_scenario(scenario_name)
+    vehicle_file, gains = vehicle_and_gains(scenario, vehicle_path)
+    out_dir = RUNS_DIR / f"sweep-{scenario.name}" if out_dir is None else Path(out_dir)
+    result = run_sweep(
+        scenario.name, runs, out_dir, vehicle_file.vehicle, gains, spread, seed, workers, scheduler, resume,
+        SWEEP_STEP if dt is None else dt, observer, progress,
+    )  # fmt: skip
+    summary = result.summary
+    p = summary["percentiles"]
+    lines = [
+        f"{scenario.name}: {summary['runs']} runs ({result.computed} computed now, {summary['failed']} failed) in {result.wall_time:.1f} s"
+        + (f" ({result.computed / result.wall_time:.2f} runs/s)" if result.computed else ""),
+        "RMSE percentiles 50/90/99: " + "; ".join(
+            f"{state} {p[f'rmse_{state}']['p50']:.4g} / {p[f'rmse_{state}']['p90']:.4g} / {p[f'rmse_{state}']['p99']:.4g}"
+            for state in ("vx", "vy", "yaw_rate") if p[f"rmse_{state}"]["p50"] is not None
+        ),
+        "worst runs (vy RMSE), replay one with the command shown:",
+    ]
+    spread_arg = "" if spread_path is None else f" --spread {spread_path}"
+    for worst in summary["worst_runs"]:
+        lines.append(f"  run {worst['run']}: vy RMSE {worst['rmse_vy']:.4g} m/s  ->  vestim run {scenario.name}{spread_arg} --seed {worst['seed']}")
+    lines.append(f"files in {out_dir}")
+    return "\n".join(lines)
+
+
+def stability_and_write(
+    vehicle_path: Path | None = None,
+    gains: tuple[float, float, float] | None = None,
+    envelope_path: Path | None = None,
+    json_path: Path | None = None,
+    plot_path: Path | None = None,
+    trials: int = 200,
+) -> str:
+    """Run the stability analysis; write the JSON and the figure if asked; return the report text.
+
+    ``gains`` (k_vx, k_vy, k_r) replace the vehicle file's (or the default) gains.
+    """
+    vehicle_file = vehicle_file_or_default(vehicle_path)
+    observer_gains = vehicle_file.gains or DEFAULT_GAINS
+    if gains is not None:
+        observer_gains = observer_gains.replace(k_vx=gains[0], k_vy=gains[1], k_r=gains[2])
+    envelope = Envelope() if envelope_path is None else load_envelope(envelope_path)
+    report = analyse_stability(vehicle_file.vehicle, observer_gains, envelope, trials=trials, region=plot_path is not None or json_path is not None)
+    if json_path is not None:
+        write_json(json_path, report.to_json())
+    if plot_path is not None:
+        plot_stability_region(report.certified_region, envelope, plot_path)
+    return report_text(report)
+
+
+def reliability_and_write(out_dir: Path | None = None, names=None, vehicle_path: Path | None = None, dt: float | None = None, progress=None) -> str:
+    """Run the fault and edge-scenario study; write reliability.csv and reliability.md; return the table."""
+    vehicle = None if vehicle_path is None else load_vehicle_file(vehicle_path).vehicle
+    rows = run_study(names, vehicle, STUDY_STEP if dt is None else dt, progress)
+    out_dir = RUNS_DIR / "reliability" if out_dir is None else Path(out_dir)
+    table = to_markdown(rows)
+    write_table(out_dir / "reliability.csv", pd.DataFrame(rows, columns=list(TABLE_COLUMNS)))
+    write_text(out_dir / "reliability.md", table)
+    return f"{table}files in {out_dir}"

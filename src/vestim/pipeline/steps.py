@@ -1,0 +1,66 @@
+"""The steps every study chains: simulate, sense, measurement rows, estimate, score.
+
+``vestim run`` (with another estimator or a sensor model), ``compare``, ``sweep``,
+``reliability`` and ``bench`` all go through these functions::
+
+    columns = simulate(scenario, vehicle, gains, dt)          # truth and ideal 1 kHz sensors
+    sensed = sense(columns, sensors)                          # a sensor model's faults, if any
+    rows = scenario_rows(sensed, scenario.observer_friction)  # what the estimators read
+    result = estimator.run(observer_vehicle, columns["t"], rows, options, initial)
+    metrics = estimation_metrics(with_estimates(columns, result))
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from vestim.constants import COARSE_STEP
+from vestim.layout import SENSOR_CHANNELS
+from vestim.pipeline.rows import measurement_rows
+from vestim.simulation.loop import run_scenario
+
+
+def simulate(scenario, vehicle=None, gains=None, dt: float = COARSE_STEP) -> dict:
+    """The recorded columns of a run of ``scenario`` (:data:`vestim.layout.RECORD_COLUMNS`, 1 kHz rows).
+
+    The in-loop observer's estimates are in the ``*_hat`` columns; ``gains`` are its gains
+    (default: the scenario's).
+    """
+    return dict(run_scenario(scenario, vehicle, gains, dt=dt).columns)
+
+
+def sense(columns: dict, sensors=None) -> dict:
+    """The columns as a sensor model (:mod:`vestim.simulation.sensors`) delivers them; ideal sensors if None."""
+    return columns if sensors is None else sensors.apply(columns)
+
+
+def scenario_rows(sensed: dict, friction_scale: float = 1.0) -> np.ndarray:
+    """Measurement rows from (sensed) simulation columns, the friction the estimators are told scaled by ``friction_scale``."""
+    rows, _ = measurement_rows(sensed, source="sensor columns", friction_scale=friction_scale)
+    return rows
+
+
+def with_estimates(columns: dict, result, sensed: dict | None = None) -> dict:
+    """A copy of ``columns`` whose ``*_hat`` columns are ``result``'s; with ``sensed``, the ``<channel>_measured`` columns too."""
+    updated = dict(columns)
+    if sensed is not None and sensed is not columns:
+        updated.update({f"{channel}_measured": sensed[channel] for channel in SENSOR_CHANNELS})
+    updated.update(vx_hat=result.vx, vy_hat=result.vy, yaw_rate_hat=result.yaw_rate)
+    return updated
+
+
+def estimate_scenario(estimator, scenario, vehicle, columns: dict, sensors=None, options=None, friction_scale=None, observer_vehicle=None, initial="scenario"):
+    """Run ``estimator`` on a scenario run's sensors: the result and the sensed columns.
+
+    The estimator gets the scenario's observer vehicle (or ``observer_vehicle``), the friction
+    scaled by the scenario's observer friction (or ``friction_scale``) and starts from the
+    scenario's observer state (``initial="scenario"``), a given state, or the first sample (None).
+    """
+    sensed = sense(columns, sensors)
+    rows = scenario_rows(sensed, scenario.observer_friction if friction_scale is None else friction_scale)
+    start = scenario.observer_initial if isinstance(initial, str) and initial == "scenario" else initial
+    vehicle = scenario.observer_vehicle(vehicle) if observer_vehicle is None else observer_vehicle
+    return estimator.run(vehicle, columns["t"], rows, options, start), sensed
+
+
+__all__ = ["estimate_scenario", "scenario_rows", "sense", "simulate", "with_estimates"]
