@@ -3,11 +3,11 @@
 import numpy as np
 import pytest
 
-from vestim.pipeline.steps import scenario_rows
 from vestim.estimators import ExtendedKalmanFilter, run_ekf
 from vestim.estimators.base import Sample
 from vestim.estimators.process import measure, measurement_jacobian, transition, transition_jacobian
 from vestim.physics.model import kernel_parameters, unit_scratch
+from vestim.pipeline.steps import scenario_rows
 from vestim.simulation.loop import run_scenario
 from vestim.simulation.scenarios import SCENARIOS
 from vestim.simulation.sensors import esp

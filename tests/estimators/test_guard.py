@@ -7,8 +7,7 @@ import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from vestim.pipeline.steps import scenario_rows
-from vestim.estimators import ExtendedKalmanFilter, get, names, Sample, SlidingModeObserver, UnscentedKalmanFilter
+from vestim.estimators import ExtendedKalmanFilter, Sample, SlidingModeObserver, UnscentedKalmanFilter, get, names
 from vestim.estimators.ekf import guarded_ekf_step
 from vestim.estimators.guard import (
     VX_BOUND,
@@ -23,6 +22,7 @@ from vestim.estimators.guard import (
 from vestim.estimators.tuning import DEFAULT_TUNING
 from vestim.layout import E_VX, E_VY, E_YAW_RATE, M_AX, M_AY, M_OMEGA, M_STEER, M_YAW_RATE, MEASUREMENT_SIZE
 from vestim.physics.model import kernel_parameters, unit_scratch
+from vestim.pipeline.steps import scenario_rows
 from vestim.simulation.loop import run_scenario
 from vestim.simulation.scenarios import SCENARIOS
 

@@ -10,8 +10,8 @@ import dataclasses
 import numpy as np
 import pytest
 
-from vestim.estimators import Estimator, EstimateResult, estimators, get, names, registered
 from vestim.errors import InputError
+from vestim.estimators import EstimateResult, Estimator, estimators, get, names, registered
 from vestim.layout import M_OMEGA, M_YAW_RATE
 
 TOY = "toy_constant_velocity"

@@ -3,13 +3,13 @@
 import numpy as np
 import pytest
 
-from vestim.pipeline.steps import scenario_rows
 from vestim.errors import InputError
 from vestim.estimators import Sample, SlidingModeObserver, run_smo
 from vestim.estimators.smo import approximate_sign, gains_array, smo_rates
 from vestim.layout import M_AX, M_AY, M_MU, M_OMEGA, M_STEER, M_YAW_RATE, MEASUREMENT_SIZE
 from vestim.physics.model import kernel_parameters, unit_scratch
 from vestim.physics.params import DEFAULT_GAINS
+from vestim.pipeline.steps import scenario_rows
 from vestim.simulation.loop import run_scenario
 from vestim.simulation.scenarios import SCENARIOS
 

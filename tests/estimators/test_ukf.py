@@ -3,13 +3,13 @@
 import numpy as np
 import pytest
 
-from vestim.pipeline.steps import scenario_rows
 from vestim.estimators import UnscentedKalmanFilter, run_ukf
 from vestim.estimators.base import Sample
 from vestim.estimators.process import measure, measured, transition
 from vestim.estimators.tuning import DEFAULT_TUNING
 from vestim.layout import FILTER_MEASUREMENT_SIZE
 from vestim.physics.model import kernel_parameters, unit_scratch
+from vestim.pipeline.steps import scenario_rows
 from vestim.simulation.loop import run_scenario
 from vestim.simulation.scenarios import SCENARIOS
 from vestim.simulation.sensors import esp

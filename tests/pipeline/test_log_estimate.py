@@ -7,7 +7,6 @@ import sys
 import numpy as np
 import pandas as pd
 import pytest
-from test_smo import measurements_from
 
 from vestim.errors import InputError
 from vestim.estimators import run_smo
@@ -15,6 +14,7 @@ from vestim.io.logs import read_log
 from vestim.layout import LOG_REQUIRED
 from vestim.physics.params import default_vehicle_text
 from vestim.pipeline.log_estimate import estimate
+from vestim.pipeline.steps import scenario_rows as measurements_from
 from vestim.simulation.loop import run_scenario
 from vestim.simulation.scenarios import SCENARIOS
 

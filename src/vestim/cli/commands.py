@@ -6,7 +6,7 @@ from pathlib import Path
 
 import click
 
-from vestim.cli.options import ESTIMATOR_HELP, estimator_choice, initial_state, initial_state_or_source, three_gains, sensor_model, spread_file, stderr_console
+from vestim.cli.options import ESTIMATOR_HELP, estimator_choice, initial_state, initial_state_or_source, sensor_model, spread_file, stderr_console, three_gains
 from vestim.estimators.smo import NAME as SMO_NAME
 
 #: Runs expected to take longer than this [plant steps] show a progress bar (about 2 s).

@@ -12,11 +12,13 @@ from vestim.analysis.identify import fit_tyres, plot_fit, vehicle_to_toml
 from vestim.analysis.validation import plot_validation, validate
 from vestim.errors import InputError
 from vestim.estimators.smo import NAME as SMO_NAME
+from vestim.io.columns import load_column_map
 from vestim.io.files import write_json, write_table, write_text
-from vestim.io.logs import MAX_MISSING, Log, load_column_map, read_log
+from vestim.io.logs import MAX_MISSING, Log
 from vestim.jobs.common import RUNS_DIR
 from vestim.physics.params import DEFAULT_GAINS, load_vehicle_file
 from vestim.pipeline.log_estimate import estimate
+from vestim.pipeline.sources import load_log
 
 
 def default_estimate_path(log_path: Path) -> Path:
@@ -27,7 +29,7 @@ def default_estimate_path(log_path: Path) -> Path:
 
 
 def _read(log_path: Path, columns_path: Path | None, vehicle):
-    return read_log(log_path, None if columns_path is None else load_column_map(columns_path), vehicle=vehicle)
+    return load_log(log_path, None if columns_path is None else load_column_map(columns_path), vehicle)
 
 
 def estimate_and_write(

@@ -13,10 +13,11 @@ from vestim.analysis.sweep import SWEEP_STEP, run_sweep
 from vestim.constants import COARSE_STEP
 from vestim.errors import InputError
 from vestim.estimators.smo import NAME as SMO_NAME
+from vestim.io.columns import load_column_map
 from vestim.io.files import write_json, write_table, write_text
-from vestim.io.logs import load_column_map, read_log
 from vestim.jobs.common import RUNS_DIR, vehicle_and_gains, vehicle_file_or_default
 from vestim.physics.params import DEFAULT_GAINS, load_vehicle_file
+from vestim.pipeline.sources import load_log
 from vestim.plots import plot_stability_region
 from vestim.simulation.scenarios import SCENARIOS, get_scenario
 
@@ -45,7 +46,7 @@ def compare_and_write(
         if vehicle_path is None:
             raise InputError(f"'{source}' is not a scenario ({', '.join(SCENARIOS)}); comparing on a log needs a vehicle file")
         vehicle_file = load_vehicle_file(vehicle_path)
-        log = read_log(source, None if columns_path is None else load_column_map(columns_path), vehicle=vehicle_file.vehicle)
+        log = load_log(source, None if columns_path is None else load_column_map(columns_path), vehicle_file.vehicle)
         data = log_data(log, vehicle_file.vehicle, vehicle_file.gains or DEFAULT_GAINS, sensors, initial=initial)
         name = Path(source).stem
     comparison = run_comparison(data)

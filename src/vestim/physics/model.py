@@ -23,22 +23,10 @@ are proportional to the loads, so the plant's algebraic loop is a 2x2 linear sys
 solved exactly in :func:`plant_derivative`.  A load that would be negative (a wheel
 lifting) is clamped to zero.
 
-Compiled form (issue #4): the four wheels are the lanes of one loop in
-:func:`unit_forces` (kinematics, slips, the two Magic Formula curves of each wheel, the
-rotation to body axes), which LLVM runs in SIMD registers, all four wheels at once.  For
-that, the per-wheel functions are inlined into the loop by LLVM (``forceinline``, each
-with ``error_model="numpy"``: a division without numba's zero test, which would stop the
-vectorizer), the curves use :mod:`vestim.physics.fastmath` (no libm calls), and every per-wheel
-quantity is a block of four contiguous entries (one per wheel) of a flat array: the
-vehicle's wheel positions, load coefficients and steer ratios, the tyre coefficients
-(``tyre[LONG_B + i]`` is B of wheel i's longitudinal curve) and the scratch the results
-go to (``unit[UNIT_BODY_X + i]``).  Flat arrays with constant offsets, because LLVM
-checks at run time that the loop's stores do not overlap its loads, one check per pair
-of arrays (or of rows with a run-time stride), and gives up beyond eight.  The functions
-that take whole arrays (:func:`unit_forces`, :func:`plant_derivative`, ...) are inlined
-by numba into their callers (``inline="always"``): a call that passes arrays would cost
-reference counting (atomic increments) at every evaluation.  Inlined that way they follow
-the caller's error model; vestim's callers use ``error_model="numpy"``.
+Compiled form: the four wheels are the lanes of one loop in :func:`unit_forces`, which LLVM
+runs in SIMD registers; per-wheel quantities are blocks of four entries of flat arrays, and
+the kernels are inlined into their callers.  Why, and what it costs otherwise:
+``docs/performance.md``.
 """
 
 from __future__ import annotations
@@ -49,13 +37,11 @@ from typing import NamedTuple
 import numpy as np
 from numba import njit
 
+from vestim.constants import GRAVITY
+from vestim.layout import S_OMEGA, S_VX, S_VY, S_YAW_RATE, WHEEL_COUNT
 from vestim.physics import fastmath
-from vestim.physics.params import GRAVITY, Vehicle
+from vestim.physics.params import Vehicle
 
-#: Wheel names in kernel order.
-WHEELS = ("fl", "fr", "rl", "rr")
-#: Number of wheels: the lanes of the per-wheel arrays.
-WHEEL_COUNT = len(WHEELS)
 #: Wheels ``0 .. STEERED_WHEELS - 1`` (fl, fr) steer; the rear wheels do not.
 STEERED_WHEELS = 2
 #: Speed floor of the slip denominators [m/s] (documented low-speed treatment).
@@ -89,13 +75,6 @@ LONG_C, LAT_C = 8, 12  # shape factor C
 LONG_D, LAT_D = 16, 20  # peak D divided by the nominal mu
 LONG_E, LAT_E = 24, 28  # curvature factor E
 TYRE_SIZE = 32
-
-# --- layout of the plant state ---
-VX = 0  # m/s, longitudinal velocity of the CG
-VY = 1  # m/s, lateral velocity of the CG
-YAW_RATE = 2  # rad/s
-OMEGA = 3  # 4 entries: wheel spin rates fl, fr, rl, rr [rad/s]
-STATE_SIZE = 7
 
 # --- layout of the flat scratch filled by unit_forces (allocate with unit_scratch) ---
 UNIT_TYRE_LONG = 0  # 4 entries: tyre-frame longitudinal force per unit load [-]
@@ -184,9 +163,8 @@ def slips_of_wheel_velocity(v_wheel_x, v_wheel_y, omega, wheel_radius, speed_flo
     omega : float
         Wheel spin rate [rad/s].
     wheel_radius, speed_floor : float
-        ``vehicle[WHEEL_RADIUS]`` [m] and ``vehicle[LOW_SPEED_FLOOR]`` [m/s], passed as
-        numbers: a read of the vehicle array inside the wheel loop of :func:`unit_forces`
-        could alias its stores and would stop the vectorizer.
+        ``vehicle[WHEEL_RADIUS]`` [m] and ``vehicle[LOW_SPEED_FLOOR]`` [m/s], passed as numbers
+        (read once, before the wheel loop of :func:`unit_forces`).
 
     Returns
     -------
@@ -277,15 +255,9 @@ def unit_forces(vehicle, tyre, vx, vy, yaw_rate, omega, steer, mu, unit):
 
     Notes
     -----
-    One loop over the wheels, which LLVM runs in SIMD registers (four wheels, two curves
-    each): every function it calls is inlined by LLVM (``forceinline``), reads of the
-    vehicle array that are the same for every wheel are made before it, and the wheels'
-    steer angles come from ``WHEEL_STEER`` rather than a test on the wheel index (which
-    LLVM would peel off into scalar code).  Its trip count is the length of a slice of
-    the vehicle array, not the constant ``WHEEL_COUNT``: a loop of a known length below
-    16 that needs run-time alias checks is not vectorized, and a caller that inlines this
-    function does not know the vehicle array's length either.  The steer angle's cosine
-    and sine are computed in the loop, once per call for all four wheels.
+    One loop over the wheels, run in SIMD registers: every function it calls is inlined, the
+    steer of each wheel comes from ``WHEEL_STEER`` (no test on the wheel index), and the trip
+    count is the length of a slice of the vehicle array (see ``docs/performance.md``).
     """
     wheel_radius = vehicle[WHEEL_RADIUS]
     speed_floor = vehicle[LOW_SPEED_FLOOR]
@@ -391,20 +363,20 @@ def plant_derivative(vehicle, tyre, state, steer, torque, brake, mu, unit, out):
     inverse_mass = 1.0 / vehicle[MASS]
     inverse_yaw_inertia = 1.0 / vehicle[YAW_INERTIA]
     inverse_wheel_inertia = 1.0 / vehicle[WHEEL_INERTIA]
-    vx = state[VX]
-    vy = state[VY]
-    yaw_rate = state[YAW_RATE]
-    unit_forces(vehicle, tyre, vx, vy, yaw_rate, state[OMEGA : OMEGA + 4], steer, mu, unit)
+    vx = state[S_VX]
+    vy = state[S_VY]
+    yaw_rate = state[S_YAW_RATE]
+    unit_forces(vehicle, tyre, vx, vy, yaw_rate, state[S_OMEGA : S_OMEGA + 4], steer, mu, unit)
     ax_loads, ay_loads = consistent_accelerations(vehicle, unit)
     force_x, force_y, moment_z = resultant_forces(vehicle, unit, ax_loads, ay_loads)
     ax = force_x * inverse_mass
     ay = force_y * inverse_mass
-    out[VX] = ax + vy * yaw_rate  # eq 1
-    out[VY] = ay - vx * yaw_rate  # eq 2
-    out[YAW_RATE] = moment_z * inverse_yaw_inertia  # eq 3, erratum 3
+    out[S_VX] = ax + vy * yaw_rate  # eq 1
+    out[S_VY] = ay - vx * yaw_rate  # eq 2
+    out[S_YAW_RATE] = moment_z * inverse_yaw_inertia  # eq 3, erratum 3
     for wheel in range(WHEEL_COUNT):
         traction = normal_load(vehicle, wheel, ax_loads, ay_loads) * unit[UNIT_TYRE_LONG + wheel]
-        wheel_torque = torque[wheel] + brake_torque(brake[wheel], state[OMEGA + wheel])
+        wheel_torque = torque[wheel] + brake_torque(brake[wheel], state[S_OMEGA + wheel])
         # eq 35, erratum 4: I_w domega/dt = T - R_w F_t
-        out[OMEGA + wheel] = (wheel_torque - vehicle[WHEEL_RADIUS] * traction) * inverse_wheel_inertia
+        out[S_OMEGA + wheel] = (wheel_torque - vehicle[WHEEL_RADIUS] * traction) * inverse_wheel_inertia
     return ax, ay

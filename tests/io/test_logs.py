@@ -5,22 +5,24 @@ import math
 import numpy as np
 import pandas as pd
 import pytest
-
-from vestim.errors import InputError
-from vestim.io.logs import REQUIRED, load_column_map, read_log
-from vestim.simulation.scenarios import SCENARIOS
-from vestim.simulation.loop import run_scenario
-
 from conftest import SHARED
 
-EXAMPLES = __import__("pathlib").Path(__file__).resolve().parents[1] / "examples" / "columns"
+from vestim.errors import InputError
+from vestim.io.columns import load_column_map
+from vestim.io.logs import read_log
+from vestim.layout import LOG_REQUIRED
+from vestim.pipeline.sources import load_log
+from vestim.simulation.loop import run_scenario
+from vestim.simulation.scenarios import SCENARIOS
+
+EXAMPLES = __import__("pathlib").Path(__file__).resolve().parents[2] / "examples" / "columns"
 
 
 @pytest.fixture(scope="module")
 def drive():
     """A simulated drive (paper-mu inputs, 1 kHz rows) as our schema plus reference."""
     columns = run_scenario(SCENARIOS["paper"], dt=1e-4).columns
-    keep = list(REQUIRED) + ["mu_fl", "mu_fr", "mu_rl", "mu_rr", "vx", "vy"]
+    keep = list(LOG_REQUIRED) + ["mu_fl", "mu_fr", "mu_rl", "mu_rr", "vx", "vy"]
     return pd.DataFrame({name: columns[name] for name in keep})
 
 
@@ -55,8 +57,8 @@ def can_layout(drive):
 def test_can_layout_through_the_column_map(drive, tmp_path, vehicle):
     path = tmp_path / "can.csv"
     can_layout(drive).to_csv(path, index=False)
-    log = read_log(path, load_column_map(EXAMPLES / "can.toml"), vehicle=vehicle)
-    for name in REQUIRED + ("vx",):
+    log = load_log(path, load_column_map(EXAMPLES / "can.toml"), vehicle=vehicle)
+    for name in LOG_REQUIRED + ("vx",):
         assert np.allclose(log.columns[name], drive[name], rtol=1e-12, atol=1e-12), name
     assert "vy" not in log.columns and "mu_fl" not in log.columns
 
@@ -66,7 +68,7 @@ def test_mf4_channels_on_different_rasters_are_resampled(drive, tmp_path):
     mdf = asammdf.MDF(version="4.10")
     t = drive["t"].to_numpy()
     signals = []
-    for name in REQUIRED[1:]:
+    for name in LOG_REQUIRED[1:]:
         stride = 1 if name.startswith("omega") else 10  # wheel speeds at 1 kHz, the rest at 100 Hz
         signals.append(asammdf.Signal(samples=drive[name].to_numpy()[::stride], timestamps=t[::stride], name=name))
     mdf.append(signals)
@@ -81,7 +83,7 @@ def test_mf4_channels_on_different_rasters_are_resampled(drive, tmp_path):
 
 
 def test_folder_of_signal_files(tmp_path, drive):
-    for name in REQUIRED:
+    for name in LOG_REQUIRED:
         np.savetxt(tmp_path / f"{name}.txt", drive[name].to_numpy())
     log = read_log(tmp_path)
     assert np.allclose(log.columns["yaw_rate"], drive["yaw_rate"])
@@ -89,7 +91,7 @@ def test_folder_of_signal_files(tmp_path, drive):
 
 @pytest.mark.skipif(not (SHARED / "datasets" / "stanford-20140222").is_dir(), reason="../shared/datasets/stanford-20140222 not present")
 def test_stanford_drive_through_its_column_map(vehicle):
-    log = read_log(SHARED / "datasets" / "stanford-20140222", load_column_map(EXAMPLES / "stanford.toml"), vehicle=vehicle)
+    log = load_log(SHARED / "datasets" / "stanford-20140222", load_column_map(EXAMPLES / "stanford.toml"), vehicle=vehicle)
     assert len(log) == 30000
     assert np.all(np.isfinite(log.columns["omega_rl"]))
     # free rolling: the rear wheels roll at (vx -/+ r b/2) / R, never using vy
@@ -122,7 +124,7 @@ def test_bad_column_maps(tmp_path, text, message):
 
 def test_unit_conversions_are_exact(tmp_path):
     frame = pd.DataFrame({"time": [0.0, 1.0], "a": [1.0, 2.0], "r": [90.0, 180.0], "w": [60.0, 120.0], "d": [15.8, 31.6]})
-    for name in REQUIRED:
+    for name in LOG_REQUIRED:
         frame[name] = 0.0 if name not in ("t",) else [0.0, 1.0]
     path = tmp_path / "units.csv"
     frame.drop(columns=["t", "ax", "yaw_rate", "omega_fl", "steer"]).to_csv(path, index=False)

@@ -1,0 +1,123 @@
+"""Consistency checks of a log against the vehicle: the unit and sign mistakes one signal alone does not show.
+
+The checks take a :class:`vestim.io.logs.Log` (its ``columns`` and ``source``; not imported
+here, which would be an import cycle with :mod:`vestim.io.logs`) and two numbers of the
+vehicle, ``wheel_radius`` and ``wheelbase``, read as attributes (any object that has them
+will do: vestim.io does not depend on the physics).
+Long logs are checked on about :data:`CHECK_SAMPLES` evenly spaced samples.
+"""
+
+from __future__ import annotations
+
+import math
+import warnings
+
+import numpy as np
+
+from vestim.errors import InputError
+from vestim.layout import WHEELS
+
+#: Wheel speeds whose scale differs from the vehicle speed by more than this are refused.
+WHEEL_SCALE_TOLERANCE = 0.06
+#: Window [s] over which wheel-speed changes are compared with the integral of ax.
+WHEEL_CHECK_WINDOW = 0.5
+#: Fewest usable samples for a consistency check; fewer and the check is skipped.
+CONSISTENCY_MIN_SAMPLES = 50
+#: The consistency checks look at about this many evenly spaced samples of a long log.
+CHECK_SAMPLES = 200_000
+#: Below this median ratio of measured to kinematic yaw rate, steer is taken for degrees or a steering-wheel angle.
+STEER_GAIN_LOW = 0.1
+#: Above this median ratio of yaw rate to ay / v, the yaw rate is taken for deg/s.
+YAW_RATIO_HIGH = 10.0
+
+
+def _check_stride(count: int) -> int:
+    return max(1, count // CHECK_SAMPLES)
+
+
+def _mean_wheel_speed(log, stride: int) -> np.ndarray:
+    wheels = [log.columns[f"omega_{w}"][::stride] for w in WHEELS]
+    with np.errstate(invalid="ignore"), warnings.catch_warnings():
+        warnings.simplefilter("ignore", RuntimeWarning)  # all-NaN rows give NaN, which the checks skip
+        return np.nanmean(np.column_stack(wheels), axis=1)
+
+
+def check_wheel_speed_units(log, wheel_radius: float) -> None:
+    """Refuse wheel speeds whose scale says m/s, km/h, mph, rpm or deg/s rather than rad/s.
+
+    With a reference ``vx`` in the log the scale is ``s = median(mean wheel speed * R / vx)``;
+    without one it is the least-squares slope of the change of ``mean wheel speed * R`` over
+    0.5 s windows against the integral of ``ax`` over the same windows (windows with at least
+    0.5 m/s of speed change).  Wheel speeds in rad/s give ``s`` close to 1 (slip is a few
+    percent); a unit mistake gives ``R`` (m/s), ``3.6 R`` (km/h) and so on.
+    """
+    stride = _check_stride(len(log))
+    omega = _mean_wheel_speed(log, stride)
+    t = log.columns["t"][::stride]
+    if "vx" in log.columns:
+        speed = log.columns["vx"][::stride]
+        usable = np.isfinite(speed) & np.isfinite(omega) & (speed > 3.0)
+        if np.count_nonzero(usable) < CONSISTENCY_MIN_SAMPLES:
+            return
+        scale = float(np.median(omega[usable] * wheel_radius / speed[usable]))
+        evidence = "the reference vx"
+    else:
+        full_t, ax = log.columns["t"], log.columns["ax"]
+        integral = np.concatenate(([0.0], np.cumsum(0.5 * (ax[1:] + ax[:-1]) * np.diff(full_t))))[::stride]
+        ends = np.searchsorted(t, t + WHEEL_CHECK_WINDOW)
+        inside = ends < t.size
+        starts, ends = np.flatnonzero(inside), ends[inside]
+        speed_change = integral[ends] - integral[starts]
+        wheel_change = (omega[ends] - omega[starts]) * wheel_radius
+        usable = np.isfinite(speed_change) & np.isfinite(wheel_change) & (np.abs(speed_change) > 0.5)
+        if np.count_nonzero(usable) < CONSISTENCY_MIN_SAMPLES:
+            return
+        scale = float(np.sum(wheel_change[usable] * speed_change[usable]) / np.sum(speed_change[usable] ** 2))
+        evidence = "the integral of ax"
+    if abs(scale - 1.0) <= WHEEL_SCALE_TOLERANCE:
+        return
+    candidates = {"m/s": wheel_radius, "km/h": 3.6 * wheel_radius, "mph": 2.23694 * wheel_radius, "rpm": 60 / (2 * math.pi), "deg/s": 180 / math.pi}
+    unit, expected = min(candidates.items(), key=lambda item: abs(math.log(scale / item[1])))
+    if abs(scale / expected - 1.0) <= WHEEL_SCALE_TOLERANCE:
+        raise InputError(
+            f"{log.source}: columns 'omega_*' look like {unit}, not rad/s (wheel speed x radius / speed = {scale:.3f} from {evidence}); "
+            f"map them in a column map: unit = \"{unit}\""
+        )
+    raise InputError(
+        f"{log.source}: columns 'omega_*' disagree with the vehicle speed by a factor {scale:.3f} (from {evidence}): "
+        "check their unit and the vehicle's wheel_radius"
+    )
+
+
+def check_consistency(log, vehicle) -> None:
+    """Refuse logs whose signals disagree in a way only a unit or sign mistake explains.
+
+    - wheel speeds: see :func:`check_wheel_speed_units`;
+    - yaw rate against ``ay / v`` in turns (deg/s reads about 57 times too large), and their signs;
+    - steer against the kinematic yaw rate ``v delta / L`` (degrees, or a steering-wheel angle,
+      read far too large), and their signs.
+
+    ``vehicle`` is used for its ``wheel_radius`` [m] and ``wheelbase`` [m] only.
+    """
+    check_wheel_speed_units(log, vehicle.wheel_radius)
+    stride = _check_stride(len(log))
+    omega = _mean_wheel_speed(log, stride)
+    speed = log.columns["vx"][::stride] if "vx" in log.columns else omega * vehicle.wheel_radius
+    yaw_rate, ay, steer = (log.columns[name][::stride] for name in ("yaw_rate", "ay", "steer"))
+    turning = np.isfinite(speed) & np.isfinite(yaw_rate) & np.isfinite(ay) & (speed > 5.0) & (np.abs(ay) > 1.0) & (np.abs(yaw_rate) > 0.02)
+    if np.count_nonzero(turning) >= CONSISTENCY_MIN_SAMPLES:
+        ratio = np.median(yaw_rate[turning] * speed[turning] / ay[turning])
+        if ratio < 0:
+            raise InputError(f"{log.source}: columns 'yaw_rate' and 'ay' have opposite signs in turns: one uses another axis convention (sign = -1 in a column map)")
+        if ratio > YAW_RATIO_HIGH:
+            raise InputError(f"{log.source}: column 'yaw_rate' is {ratio:.1f} times ay / speed in turns: it looks like deg/s (map it in a column map: unit = \"deg/s\")")
+    steering = np.isfinite(speed) & np.isfinite(yaw_rate) & np.isfinite(steer) & (speed > 5.0) & (np.abs(steer) > 0.005) & (np.abs(yaw_rate) > 0.02)
+    if np.count_nonzero(steering) >= CONSISTENCY_MIN_SAMPLES:
+        gain = np.median(yaw_rate[steering] * vehicle.wheelbase / (speed[steering] * steer[steering]))
+        if gain < 0:
+            raise InputError(f"{log.source}: columns 'steer' and 'yaw_rate' have opposite signs: one uses another axis convention (sign = -1 in a column map)")
+        if gain < STEER_GAIN_LOW:
+            raise InputError(
+                f"{log.source}: column 'steer' is {1 / gain:.0f} times the road-wheel angle the yaw rate implies: it looks like degrees or a "
+                "steering-wheel angle (map it in a column map: unit = \"deg\", steering_ratio)"
+            )

@@ -1,0 +1,211 @@
+"""Raw tables from log files: CSV, Parquet, MF4/MDF and folders of one-column signal files.
+
+A reader returns the source columns it was asked for, unconverted, as a :class:`RawTable`;
+:func:`vestim.io.logs.read_log` maps them to our schema.  Every problem is an
+:class:`~vestim.errors.InputError` with a one-line message that names the file (and, from
+:func:`numeric`, the column and the row).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+
+from vestim.errors import InputError
+
+#: Bytes per block when streaming a CSV file.
+CSV_BLOCK_BYTES = 16 << 20
+#: Log file formats by suffix.
+CSV_SUFFIXES = (".csv", ".txt")
+PARQUET_SUFFIXES = (".parquet", ".pq")
+MDF_SUFFIXES = (".mf4", ".mdf", ".dat")
+
+
+@dataclass(frozen=True)
+class RawTable:
+    """The wanted source columns of a log file, as the file has them."""
+
+    #: Source column name -> values: a float64 ndarray, or a pyarrow array still to be parsed
+    #: by :func:`numeric` (text, or a column whose type is not a number).
+    columns: dict
+    #: Every column (or channel, or signal file) name in the file, wanted or not.
+    names: list
+    #: MDF: the time base (master channel) [s] the channels were resampled onto; else None.
+    time: np.ndarray | None = None
+    #: CSV: why the fast reader failed although every column may still parse as numbers;
+    #: raised (as "not a readable CSV table") only after :func:`numeric` named no bad row.
+    deferred_error: str | None = None
+
+
+def read_table(path: Path, wanted: set[str]) -> RawTable:
+    """The columns named in ``wanted`` of a log (by its suffix; a folder of ``.txt`` signals)."""
+    suffix = path.suffix.lower()
+    if path.is_dir():
+        return _read_folder(path, wanted)
+    if suffix in PARQUET_SUFFIXES:
+        return _read_parquet(path, wanted)
+    if suffix in MDF_SUFFIXES:
+        return _read_mdf(path, wanted)
+    if suffix in CSV_SUFFIXES or suffix == "":
+        return _read_csv(path, wanted)
+    raise InputError(f"{path}: unknown log format '{suffix}' (CSV, Parquet, MF4/MDF or a folder of .txt signals)")
+
+
+def _first_line(error: BaseException) -> str:
+    return (str(error).splitlines() or [type(error).__name__])[0]
+
+
+def _csv_header(path: Path) -> list[str]:
+    """The column names of a CSV file's first line; refuses empty, non-UTF-8 and duplicated headers."""
+    import csv
+
+    try:
+        with open(path, "rb") as handle:
+            head = handle.read(4096)
+    except OSError as error:
+        raise InputError(f"{path}: cannot read ({error.strerror})") from None
+    if not head.strip():
+        raise InputError(f"{path}: empty file")
+    try:
+        header = head.splitlines()[0].decode("utf-8")
+    except UnicodeDecodeError:
+        raise InputError(f"{path}: not a UTF-8 text file") from None
+    try:
+        names = next(csv.reader([header]))
+    except (csv.Error, StopIteration):
+        names = []
+    duplicated = sorted({name for name in names if names.count(name) > 1})
+    if duplicated:
+        raise InputError(f"{path}: column '{duplicated[0]}' appears more than once in the header")
+    return names
+
+
+def _read_csv(path: Path, wanted: set[str]) -> RawTable:
+    import pyarrow as pa
+    import pyarrow.csv
+
+    names = _csv_header(path)
+    present = [name for name in names if name in wanted]
+    numbers = {name: pa.float64() for name in present}
+    try:
+        # fast path: stream record batches straight into float64 arrays, one column at a time
+        reader = pyarrow.csv.open_csv(
+            path,
+            read_options=pyarrow.csv.ReadOptions(block_size=CSV_BLOCK_BYTES),
+            convert_options=pyarrow.csv.ConvertOptions(include_columns=present, column_types=numbers),
+        )
+        chunks = {name: [] for name in present}
+        for batch in reader:
+            for name in present:
+                chunks[name].append(batch.column(name).to_numpy(zero_copy_only=False))
+        columns = {}
+        for name in present:
+            columns[name] = np.concatenate(chunks.pop(name)) if chunks[name] else np.empty(0)
+        return RawTable(columns=columns, names=names)
+    except pa.ArrowException as error:
+        first_error = _first_line(error)
+    # a value is not a number (or the table is broken): read as text so that numeric() names the row
+    try:
+        table = pyarrow.csv.read_csv(
+            path,
+            convert_options=pyarrow.csv.ConvertOptions(include_columns=present, column_types={name: pa.string() for name in present}),
+        )
+    except pa.ArrowException as error:
+        raise InputError(f"{path}: not a readable CSV table ({_first_line(error)})") from None
+    return RawTable(columns={name: table.column(name) for name in table.column_names}, names=names, deferred_error=first_error)
+
+
+def _read_parquet(path: Path, wanted: set[str]) -> RawTable:
+    import pyarrow as pa
+    import pyarrow.parquet
+
+    try:
+        parquet = pyarrow.parquet.ParquetFile(path)
+        names = parquet.schema_arrow.names
+        duplicated = sorted({name for name in names if names.count(name) > 1})
+        if duplicated:
+            raise InputError(f"{path}: column '{duplicated[0]}' appears more than once")
+        columns = {}
+        for name in names:
+            if name in wanted:  # one column at a time keeps the peak memory near the arrays themselves
+                column = parquet.read(columns=[name]).column(0)
+                numeric = pa.types.is_integer(column.type) or pa.types.is_floating(column.type) or pa.types.is_null(column.type)
+                if numeric:
+                    columns[name] = column.to_numpy().astype(float, copy=False)  # may be read-only: columns are not modified
+                else:
+                    columns[name] = column
+    except (pa.ArrowException, OSError) as error:
+        raise InputError(f"{path}: not a readable Parquet file ({_first_line(error)})") from None
+    return RawTable(columns=columns, names=names)
+
+
+def _read_mdf(path: Path, wanted: set[str]) -> RawTable:
+    try:
+        from asammdf import MDF
+    except ImportError:
+        raise InputError(f'{path}: reading MF4/MDF needs the optional extra: pip install "vestim[mdf]"') from None
+    try:
+        mdf = MDF(path)
+    except Exception as error:  # asammdf raises many kinds on a bad file
+        raise InputError(f"{path}: not a readable MDF file ({str(error).splitlines()[0] if str(error) else type(error).__name__})") from None
+    names = sorted(mdf.channels_db)
+    present = [name for name in names if name in wanted]
+    if not present:
+        return RawTable(columns={}, names=names)
+    # the fastest of the wanted channels gives the time base; the others are interpolated onto it
+    lengths = {name: len(mdf.get(name).timestamps) for name in present}
+    base = max(lengths, key=lengths.get)
+    frame = mdf.to_dataframe(channels=present, raster=base, time_from_zero=False)
+    columns = {name: frame[name].to_numpy(dtype=float) for name in present}
+    return RawTable(columns=columns, names=names, time=frame.index.to_numpy(dtype=float))
+
+
+def _read_folder(path: Path, wanted: set[str]) -> RawTable:
+    """A folder of one-column text files, each a signal named by its file stem."""
+    files = {item.stem: item for item in sorted(path.iterdir()) if item.suffix == ".txt"}
+    columns = {}
+    for name in sorted(set(files) & wanted):
+        try:
+            columns[name] = np.loadtxt(files[name], dtype=float, ndmin=1)
+        except (ValueError, OSError) as error:
+            raise InputError(f"{files[name]}: not a column of numbers ({str(error).splitlines()[0]})") from None
+    lengths = {len(values) for values in columns.values()}
+    if len(lengths) > 1:
+        raise InputError(f"{path}: the signal files have different lengths ({sorted(lengths)})")
+    return RawTable(columns=columns, names=list(files))
+
+
+def numeric(path: Path, source_name: str, signal: str, values) -> np.ndarray:
+    """A source column of a :class:`RawTable` as float64; a non-number names the column and the row."""
+    import pyarrow as pa
+
+    if isinstance(values, np.ndarray):
+        return values if values.dtype == np.float64 else values.astype(float)
+    if pa.types.is_integer(values.type) or pa.types.is_floating(values.type) or pa.types.is_null(values.type):
+        return values.to_numpy(zero_copy_only=False).astype(float, copy=False)
+    import pandas as pd
+
+    text = pd.Series(values.cast(pa.string()).to_numpy(zero_copy_only=False), dtype=object)
+    numbers = pd.to_numeric(text, errors="coerce").to_numpy(dtype=float)
+    stripped = text.str.strip()
+    blank = text.isna() | stripped.isin(["", "nan", "NaN", "NA"])
+    bad = np.flatnonzero(np.isnan(numbers) & ~blank.to_numpy())
+    if bad.size:
+        row = int(bad[0])
+        item = str(text.iloc[row])
+        shown = item if len(item) <= 30 else item[:27] + "..."
+        label = f"'{source_name}'" if source_name == signal else f"'{source_name}' ({signal})"
+        raise InputError(f"{path}: column {label}, row {row + 1}: {shown!r} is not a number")
+    return numbers
+
+
+def release_arrow_memory() -> None:
+    """Hand the memory pyarrow's allocator kept after reading back to the system."""
+    try:
+        import pyarrow as pa
+
+        pa.default_memory_pool().release_unused()
+    except (ImportError, AttributeError):
+        pass
