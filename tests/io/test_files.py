@@ -86,10 +86,13 @@ def test_killing_vestim_estimate_never_leaves_a_partial_file(tmp_path, vehicle):
     car.write_text(default_vehicle_text())
     out = tmp_path / "estimate.csv"
     command = [sys.executable, "-m", "vestim", "estimate", str(log), "--vehicle", str(car), "--out", str(out), "--metrics", str(tmp_path / "m.json")]
-    started = time.perf_counter()
-    result = subprocess.run(command, capture_output=True, text=True)
-    assert result.returncode == 0, result.stderr
-    duration = time.perf_counter() - started
+    durations = []
+    for _ in range(2):  # the shorter of two runs: a first run that loads (or compiles) the kernels is slower
+        started = time.perf_counter()
+        result = subprocess.run(command, capture_output=True, text=True)
+        assert result.returncode == 0, result.stderr
+        durations.append(time.perf_counter() - started)
+    duration = min(durations)
     _estimate_complete(out, rows)
     kills = 0
     for fraction in (0.4, 0.55, 0.7, 0.8, 0.88, 0.94):

@@ -116,9 +116,8 @@ def registered(estimator: Estimator):
 
 
 def estimators(*roles: str) -> tuple[Estimator, ...]:
-    """The registered estimators with one of ``roles`` (default: all), in registration order."""
-    wanted = roles or ROLES
-    return tuple(estimator for estimator in _REGISTRY.values() if estimator.role in wanted)
+    """The registered estimators with one of ``roles`` (default: all): by role in the order given, then in registration order."""
+    return tuple(estimator for role in roles or ROLES for estimator in _REGISTRY.values() if estimator.role == role)
 
 
 def names(*roles: str) -> tuple[str, ...]:
