@@ -1,7 +1,12 @@
-"""Reading the TOML files vestim takes (vehicle files, column maps, envelopes), with one-line errors."""
+"""Checks every boundary shares: reading TOML files, numbers, unknown keys, each with one-line errors.
+
+Values are validated once, where they enter (a file, an argument); the messages name the
+file, the table and the key, and each caller words what the value must be.
+"""
 
 from __future__ import annotations
 
+import math
 import tomllib
 from pathlib import Path
 
@@ -29,3 +34,29 @@ def read_toml(path: str | Path, what: str, error: type[VestimError] = InputError
         return tomllib.loads(text)
     except tomllib.TOMLDecodeError as failure:
         raise error(f"{path}: not valid TOML ({failure})") from None
+
+
+def is_number(value) -> bool:
+    """True for a finite real number (an int or a float, not a bool: TOML's ``true`` is no number)."""
+    return isinstance(value, (int, float)) and not isinstance(value, bool) and math.isfinite(value)
+
+
+def first_unknown(keys, known) -> str | None:
+    """The first (in sorted order) of ``keys`` that is not in ``known``, or None."""
+    unknown = sorted(set(keys) - set(known))
+    return unknown[0] if unknown else None
+
+
+def single_table(data: dict, path, name: str, expected: str, error: type[VestimError] = InputError) -> dict:
+    """The table ``name`` of a file whose only top-level table it is (empty if absent).
+
+    Anything else at the top level, or a ``name`` that is not a table, is an ``error``;
+    ``expected`` says what the file should hold (e.g. "[spread.<quantity>] tables").
+    """
+    unknown = first_unknown(data, {name})
+    if unknown is not None:
+        raise error(f"{path}: unknown table or key '{unknown}' (expected {expected})")
+    table = data.get(name, {})
+    if not isinstance(table, dict):
+        raise error(f"{path}: '{name}' must be a table")
+    return table

@@ -23,6 +23,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from vestim.checks import first_unknown
 from vestim.constants import COARSE_STEP
 from vestim.errors import InputError
 from vestim.estimators import estimators
@@ -87,9 +88,9 @@ def cases(names=None) -> list[Case]:
         if scenario.condition is not None:
             found.append(Case(scenario.name, "edge", scenario.summary, scenario.name, SensorModel(noise=dict(ESP_NOISE), seed=STUDY_SEED, name="esp"), scenario.condition))
     if names is not None:
-        unknown = sorted(set(names) - {case.name for case in found})
-        if unknown:
-            raise InputError(f"unknown reliability case '{unknown[0]}' (known: {', '.join(case.name for case in found)})")
+        unknown = first_unknown(names, {case.name for case in found})
+        if unknown is not None:
+            raise InputError(f"unknown reliability case '{unknown}' (known: {', '.join(case.name for case in found)})")
         found = [case for case in found if case.name in names]
     return found
 

@@ -7,13 +7,12 @@ absolute); every run draws them from its own seed, so a run's numbers depend onl
 
 from __future__ import annotations
 
-import math
 from dataclasses import dataclass, field
 from pathlib import Path
 
 import numpy as np
 
-from vestim.checks import read_toml
+from vestim.checks import first_unknown, is_number, read_toml, single_table
 from vestim.errors import InputError
 from vestim.simulation.sensors import esp
 
@@ -75,13 +74,7 @@ def default_spread() -> Spread:
 def load_spread(path: str | Path) -> Spread:
     """Read a spread file: one ``[spread.<quantity>]`` table each (see docs/sweep.md)."""
     path = Path(path)
-    data = read_toml(path, "spread file")
-    unknown = sorted(set(data) - {"spread"})
-    if unknown:
-        raise InputError(f"{path}: unknown table or key '{unknown[0]}' (expected [spread.<quantity>] tables)")
-    tables = data.get("spread", {})
-    if not isinstance(tables, dict):
-        raise InputError(f"{path}: 'spread' must be a table")
+    tables = single_table(read_toml(path, "spread file"), path, "spread", "[spread.<quantity>] tables")
     quantities = {}
     for name, table in tables.items():
         where = f"{path}: spread.{name}"
@@ -93,9 +86,9 @@ def load_spread(path: str | Path) -> Spread:
         allowed = {"distribution", "relative", "low", "high"} if kind == "uniform" else {"distribution", "relative", "mean", "std"}
         if kind not in ("uniform", "normal"):
             raise InputError(f"{where}: distribution must be \"uniform\" or \"normal\", got {kind!r}")
-        unknown = sorted(set(table) - allowed)
-        if unknown:
-            raise InputError(f"{where}: unknown key '{unknown[0]}' for a {kind} distribution")
+        unknown = first_unknown(table, allowed)
+        if unknown is not None:
+            raise InputError(f"{where}: unknown key '{unknown}' for a {kind} distribution")
         relative = table.get("relative", name in VEHICLE_QUANTITIES + ("friction", "noise"))
         if not isinstance(relative, bool):
             raise InputError(f"{where}: relative must be true or false")
@@ -104,7 +97,7 @@ def load_spread(path: str | Path) -> Spread:
             if key not in table:
                 raise InputError(f"{where}: missing key '{key}'")
             value = table[key]
-            if isinstance(value, bool) or not isinstance(value, (int, float)) or not math.isfinite(value):
+            if not is_number(value):
                 raise InputError(f"{where}: {key} must be a number, got {value!r}")
             numbers[key] = float(value)
         if kind == "uniform" and not numbers["low"] <= numbers["high"]:

@@ -25,6 +25,7 @@ from contextlib import contextmanager
 from dataclasses import dataclass
 from typing import Callable
 
+from vestim.checks import first_unknown
 from vestim.errors import InputError
 from vestim.layout import ESTIMATE_FIELDS
 
@@ -62,9 +63,9 @@ class Estimator:
     def __post_init__(self):
         if self.role not in ROLES:
             raise ValueError(f"estimator role must be one of {ROLES}, got {self.role!r}")
-        unknown = sorted(set(self.estimates) - set(ESTIMATE_FIELDS))
-        if unknown:
-            raise ValueError(f"estimator {self.name!r} estimates an unknown state {unknown[0]!r}")
+        unknown = first_unknown(self.estimates, ESTIMATE_FIELDS)
+        if unknown is not None:
+            raise ValueError(f"estimator {self.name!r} estimates an unknown state {unknown!r}")
 
     @property
     def options_type(self) -> type:

@@ -2,11 +2,11 @@
 
 from __future__ import annotations
 
-import math
 from dataclasses import dataclass, replace
 
 import numpy as np
 
+from vestim.checks import is_number
 from vestim.errors import ParameterError
 
 
@@ -28,10 +28,10 @@ class KalmanTuning:
     def __post_init__(self):
         for name, size in (("process", 3), ("measurement", 4), ("initial", 3)):
             values = tuple(getattr(self, name))
-            if len(values) != size or not all(isinstance(v, (int, float)) and not isinstance(v, bool) and math.isfinite(v) and v > 0 for v in values):
+            if len(values) != size or not all(is_number(v) and v > 0 for v in values):
                 raise ParameterError(f"kalman.{name} must be {size} positive numbers, got {values!r}")
             object.__setattr__(self, name, tuple(float(v) for v in values))
-        if not (0 < self.alpha <= 1 and math.isfinite(self.beta) and self.kappa >= 0):
+        if not (is_number(self.alpha) and 0 < self.alpha <= 1 and is_number(self.beta) and is_number(self.kappa) and self.kappa >= 0):
             raise ParameterError(f"kalman sigma-point parameters out of range: alpha={self.alpha}, beta={self.beta}, kappa={self.kappa}")
 
     def replace(self, **changes) -> "KalmanTuning":

@@ -27,7 +27,7 @@ import math
 from dataclasses import dataclass, field
 from pathlib import Path
 
-from vestim.checks import read_toml
+from vestim.checks import first_unknown, is_number, read_toml, single_table
 from vestim.constants import GRAVITY
 from vestim.errors import InputError
 from vestim.layout import LOG_OPTIONAL, LOG_REQUIRED, WHEELS
@@ -78,13 +78,7 @@ class ColumnMap:
 def load_column_map(path: str | Path) -> ColumnMap:
     """Read and validate a column map (TOML)."""
     path = Path(path)
-    data = read_toml(path, "column map")
-    unknown = sorted(set(data) - {"columns"})
-    if unknown:
-        raise InputError(f"{path}: unknown table or key '{unknown[0]}' (expected [columns.<signal>] tables)")
-    columns = data.get("columns", {})
-    if not isinstance(columns, dict):
-        raise InputError(f"{path}: 'columns' must be a table")
+    columns = single_table(read_toml(path, "column map"), path, "columns", "[columns.<signal>] tables")
     specs = {signal: _column_spec(f"{path}: columns.{signal}", signal, table) for signal, table in columns.items()}
     return ColumnMap(specs=specs, source=str(path))
 
@@ -95,9 +89,9 @@ def _column_spec(where: str, signal: str, table) -> ColumnSpec:
         raise InputError(f"{where}: unknown signal '{signal}' (known: {', '.join(LOG_REQUIRED + LOG_OPTIONAL)})")
     if not isinstance(table, dict):
         raise InputError(f"{where} must be a table with at least 'name'")
-    unknown = sorted(set(table) - _SPEC_KEYS)
-    if unknown:
-        raise InputError(f"{where}: unknown key '{unknown[0]}'")
+    unknown = first_unknown(table, _SPEC_KEYS)
+    if unknown is not None:
+        raise InputError(f"{where}: unknown key '{unknown}'")
     synthesize = table.get("synthesize")
     if synthesize is not None:
         if not signal.startswith("omega_") or synthesize != SYNTHESIZE_FREE_ROLLING:
@@ -118,12 +112,12 @@ def _column_spec(where: str, signal: str, table) -> ColumnSpec:
     if sign not in (1, -1) or isinstance(sign, bool):
         raise InputError(f"{where}: sign must be 1 or -1, got {sign!r}")
     scale = table.get("scale", 1.0)
-    if isinstance(scale, bool) or not isinstance(scale, (int, float)) or not math.isfinite(scale) or scale == 0:
+    if not is_number(scale) or scale == 0:
         raise InputError(f"{where}: scale must be a non-zero number, got {scale!r}")
     ratio = table.get("steering_ratio")
     if ratio is not None:
         if signal != "steer":
             raise InputError(f"{where}: steering_ratio applies to steer only")
-        if isinstance(ratio, bool) or not isinstance(ratio, (int, float)) or not math.isfinite(ratio) or ratio <= 0:
+        if not is_number(ratio) or ratio <= 0:
             raise InputError(f"{where}: steering_ratio must be a positive number, got {ratio!r}")
     return ColumnSpec(name=name, unit=unit, sign=float(sign), scale=float(scale), steering_ratio=None if ratio is None else float(ratio))

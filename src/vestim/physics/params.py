@@ -33,13 +33,12 @@ Which curve an axle uses, most specific first:
 
 from __future__ import annotations
 
-import math
 import tomllib
 from dataclasses import dataclass, fields, replace
 from importlib import resources
 from pathlib import Path
 
-from vestim.checks import read_toml
+from vestim.checks import first_unknown, is_number, read_toml
 from vestim.constants import GRAVITY
 from vestim.errors import ParameterError
 from vestim.physics.tyre import TyreCurve
@@ -93,7 +92,7 @@ class Vehicle:
     def __post_init__(self):
         for name in _VEHICLE_KEYS + ("nominal_mu",):
             value = getattr(self, name)
-            if not isinstance(value, (int, float)) or isinstance(value, bool) or not math.isfinite(value):
+            if not is_number(value):
                 raise ParameterError(f"vehicle.{name} must be a finite number, got {value!r}")
             if value <= 0.0:
                 raise ParameterError(f"vehicle.{name} must be > 0, got {value}")
@@ -136,7 +135,7 @@ class ObserverGains:
     def __post_init__(self):
         for item in fields(self):
             value = getattr(self, item.name)
-            if not isinstance(value, (int, float)) or isinstance(value, bool) or not math.isfinite(value):
+            if not is_number(value):
                 raise ParameterError(f"observer.{item.name} must be a finite number, got {value!r}")
             if value <= 0.0:
                 raise ParameterError(f"observer.{item.name} must be > 0, got {value}")
@@ -205,9 +204,9 @@ def vehicle_from_dict(data: dict, source: str = "<dict>") -> VehicleFile:
     Raises :class:`~vestim.errors.ParameterError` with a one-line message naming
     ``source`` and the offending key.
     """
-    unknown = sorted(set(data) - {"vehicle", "tyre", "observer"})
-    if unknown:
-        raise ParameterError(f"{source}: unknown table or key '{unknown[0]}'")
+    unknown = first_unknown(data, {"vehicle", "tyre", "observer"})
+    if unknown is not None:
+        raise ParameterError(f"{source}: unknown table or key '{unknown}'")
     for table_name in ("vehicle", "tyre"):
         if table_name not in data:
             raise ParameterError(f"{source}: missing table [{table_name}]")
@@ -215,9 +214,9 @@ def vehicle_from_dict(data: dict, source: str = "<dict>") -> VehicleFile:
             raise ParameterError(f"{source}: '{table_name}' must be a table")
 
     body = data["vehicle"]
-    unknown = sorted(set(body) - set(_VEHICLE_KEYS))
-    if unknown:
-        raise ParameterError(f"{source}: unknown key 'vehicle.{unknown[0]}'")
+    unknown = first_unknown(body, _VEHICLE_KEYS)
+    if unknown is not None:
+        raise ParameterError(f"{source}: unknown key 'vehicle.{unknown}'")
     missing = [k for k in _VEHICLE_KEYS if k not in body]
     if missing:
         raise ParameterError(f"{source}: missing key 'vehicle.{missing[0]}'")
@@ -264,9 +263,9 @@ def vehicle_from_dict(data: dict, source: str = "<dict>") -> VehicleFile:
         if not isinstance(table, dict):
             raise ParameterError(f"{source}: 'observer' must be a table")
         names = [item.name for item in fields(ObserverGains)]
-        unknown = sorted(set(table) - set(names))
-        if unknown:
-            raise ParameterError(f"{source}: unknown key 'observer.{unknown[0]}'")
+        unknown = first_unknown(table, names)
+        if unknown is not None:
+            raise ParameterError(f"{source}: unknown key 'observer.{unknown}'")
         for key, value in table.items():
             if isinstance(value, bool) or not isinstance(value, (int, float)):
                 raise ParameterError(f"{source}: key 'observer.{key}' must be a number, got {value!r}")

@@ -21,6 +21,7 @@ from dataclasses import dataclass
 
 from numba import njit
 
+from vestim.checks import is_number
 from vestim.errors import ParameterError
 from vestim.physics import fastmath
 
@@ -78,7 +79,7 @@ class TyreCurve:
     def __post_init__(self):
         for name in ("B", "C", "D", "E"):
             value = getattr(self, name)
-            if not isinstance(value, (int, float)) or isinstance(value, bool) or not math.isfinite(value):
+            if not is_number(value):
                 raise ParameterError(f"tyre coefficient {name} must be a finite number, got {value!r}")
             object.__setattr__(self, name, float(value))
         if self.B <= 0.0:
@@ -105,7 +106,7 @@ class TyreCurve:
             Slip at which the peak is reached [-], ``0 < slip_peak <= 1`` (paper: lambda_m).
         """
         for name, value in (("mu", mu), ("mu_slide", mu_slide), ("slip_peak", slip_peak)):
-            if not isinstance(value, (int, float)) or isinstance(value, bool) or not math.isfinite(value):
+            if not is_number(value):
                 raise ParameterError(f"tyre {name} must be a finite number, got {value!r}")
         if mu <= 0.0:
             raise ParameterError(f"tyre mu must be > 0, got {mu}")

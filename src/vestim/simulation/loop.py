@@ -13,7 +13,6 @@ the loop.
 
 from __future__ import annotations
 
-import math
 import time
 from concurrent.futures import ThreadPoolExecutor
 from dataclasses import dataclass
@@ -22,6 +21,7 @@ from typing import Callable
 import numpy as np
 from numba import njit
 
+from vestim.checks import is_number
 from vestim.constants import PAPER_STEP, RECORD_INTERVAL, SCORE_FROM
 from vestim.errors import InputError
 from vestim.estimators.smo import NAME as SMO_NAME
@@ -273,14 +273,14 @@ def _steps_per(interval: float, dt: float, what: str) -> int:
 
 def _step_counts(dt: float, observer_rate: float | None, record_interval: float) -> tuple[int, int]:
     """Plant steps per recorded row and per observer sample; an :class:`InputError` for a step that does not fit."""
-    if not (isinstance(dt, (int, float)) and math.isfinite(dt) and 0.0 < dt <= 0.01):
+    if not (is_number(dt) and 0.0 < dt <= 0.01):
         raise InputError(f"plant step dt must be in (0, 0.01] s, got {dt!r}")
     if dt > INPUT_TABLE_STEP:
         raise InputError(f"plant step dt = {dt:g} s must not exceed the input table step {INPUT_TABLE_STEP:g} s")
     record_every = _steps_per(record_interval, dt, "record interval")
     if observer_rate is None:
         return record_every, 1
-    if not (isinstance(observer_rate, (int, float)) and math.isfinite(observer_rate) and observer_rate > 0):
+    if not (is_number(observer_rate) and observer_rate > 0):
         raise InputError(f"observer rate must be a positive number of Hz, got {observer_rate!r}")
     return record_every, _steps_per(1.0 / observer_rate, dt, "observer period 1/rate")
 

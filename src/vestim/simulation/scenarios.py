@@ -32,6 +32,7 @@ from typing import Callable
 
 import numpy as np
 
+from vestim.checks import first_unknown, is_number
 from vestim.errors import InputError
 from vestim.layout import IN_BRAKE, IN_MU, IN_STEER, IN_TORQUE, INPUT_SIZE
 from vestim.physics.params import DEFAULT_GAINS, ObserverGains, Vehicle
@@ -245,7 +246,7 @@ class TableInputs:
 
 
 def _file_number(value, where: str, low: float = -math.inf, high: float = math.inf) -> float:
-    if isinstance(value, bool) or not isinstance(value, (int, float)) or not math.isfinite(value) or not low <= value <= high:
+    if not is_number(value) or not low <= value <= high:
         bounds = "" if (low, high) == (-math.inf, math.inf) else f" in [{low:g}, {high:g}]"
         raise InputError(f"{where} must be a finite number{bounds}, got {value!r}")
     return float(value)
@@ -289,9 +290,9 @@ def load_scenario_file(path) -> Scenario:
 
     path = Path(path)
     data = read_toml(path, "scenario file")
-    unknown = sorted(set(data) - set(SCENARIO_KEYS))
-    if unknown:
-        raise InputError(f"{path}: unknown key '{unknown[0]}' (known: {', '.join(SCENARIO_KEYS)})")
+    unknown = first_unknown(data, SCENARIO_KEYS)
+    if unknown is not None:
+        raise InputError(f"{path}: unknown key '{unknown}' (known: {', '.join(SCENARIO_KEYS)})")
     try:
         name = data.get("name", path.stem)
         summary = data.get("summary", f"from {path.name}")
@@ -355,7 +356,7 @@ def _file_inputs(section) -> TableInputs:
             values = _profile(section[key], t.size, f"inputs.{key}", low, high)
             for wheel in keys[key]:
                 table[:, column + wheel] = values
-    unknown = sorted(set(section) - known)
-    if unknown:
-        raise InputError(f"unknown input 'inputs.{unknown[0]}' (steer, drive_*, brake_*, mu_*: front/rear, left/right or fl, fr, rl, rr)")
+    unknown = first_unknown(section, known)
+    if unknown is not None:
+        raise InputError(f"unknown input 'inputs.{unknown}' (steer, drive_*, brake_*, mu_*: front/rear, left/right or fl, fr, rl, rr)")
     return TableInputs(t=t, table=table)

@@ -27,13 +27,12 @@ yaw rate 0.005 rad/s; wheel speeds 0.1 rad/s; steer 0.002 rad).  A sensor file (
 
 from __future__ import annotations
 
-import math
 from dataclasses import dataclass, field
 from pathlib import Path
 
 import numpy as np
 
-from vestim.checks import read_toml
+from vestim.checks import first_unknown, is_number, read_toml
 from vestim.errors import InputError
 from vestim.layout import SENSOR_CHANNELS, WHEELS
 
@@ -44,7 +43,7 @@ DEFAULT_SEED = 0
 
 
 def _number(value, where: str, minimum: float | None = None) -> float:
-    if isinstance(value, bool) or not isinstance(value, (int, float)) or not math.isfinite(value) or (minimum is not None and value < minimum):
+    if not is_number(value) or (minimum is not None and value < minimum):
         bound = "" if minimum is None else f" >= {minimum:g}"
         raise InputError(f"sensor model: {where} must be a number{bound}, got {value!r}")
     return float(value)
@@ -138,9 +137,9 @@ def load_sensors(spec: str | Path) -> SensorModel:
         return esp()
     path = Path(spec)
     data = read_toml(path, "sensor file")
-    unknown = sorted(set(data) - {"seed", "noise", "bias", "quantization", "delay", "dropout", "stuck", "dead"})
-    if unknown:
-        raise InputError(f"{path}: unknown table or key '{unknown[0]}'")
+    unknown = first_unknown(data, {"seed", "noise", "bias", "quantization", "delay", "dropout", "stuck", "dead"})
+    if unknown is not None:
+        raise InputError(f"{path}: unknown table or key '{unknown}'")
     dropouts = data.get("dropout", [])
     if not isinstance(dropouts, list) or not all(isinstance(item, dict) for item in dropouts):
         raise InputError(f"{path}: 'dropout' must be an array of tables ([[dropout]])")

@@ -6,7 +6,7 @@ import math
 from dataclasses import dataclass
 from pathlib import Path
 
-from vestim.checks import read_toml
+from vestim.checks import first_unknown, is_number, read_toml
 from vestim.errors import InputError
 from vestim.physics.model import LOW_SPEED
 
@@ -46,7 +46,7 @@ class Envelope:
         check_range("mu", 0.05, 2.0)
         for name in ("error_vx", "error_vy", "error_yaw_rate"):
             value = getattr(self, name)
-            if isinstance(value, bool) or not isinstance(value, (int, float)) or not math.isfinite(value) or value <= 0:
+            if not is_number(value) or value <= 0:
                 raise InputError(f"error.{name.removeprefix('error_')} must be a positive number, got {value!r}")
             object.__setattr__(self, name, float(value))
         if self.error_vx >= self.speed[0] - LOW_SPEED:
@@ -72,9 +72,9 @@ def load_envelope(path: str | Path) -> Envelope:
         content = data.pop(table, {})
         if not isinstance(content, dict):
             raise InputError(f"{path}: '{table}' must be a table")
-        unknown = sorted(set(content) - keys)
-        if unknown:
-            raise InputError(f"{path}: unknown key '{table}.{unknown[0]}'")
+        unknown = first_unknown(content, keys)
+        if unknown is not None:
+            raise InputError(f"{path}: unknown key '{table}.{unknown}'")
         values.update({prefix + key: value for key, value in content.items()})
     if data:
         raise InputError(f"{path}: unknown table or key '{sorted(data)[0]}'")
