@@ -160,7 +160,11 @@ def run_sweep(
                 key=f"vestim-run-{seed}-{index}", retries=RETRIES, pure=False,
             )  # fmt: skip
 
-        _compute(todo, submit, parts, workers, scheduler, lambda finished: progress and progress(len(done_runs) + finished, runs))
+        def report(finished):
+            if progress is not None:
+                progress(len(done_runs) + finished, runs)
+
+        _compute(todo, submit, parts, workers, scheduler, report)
     table = _read_parts(parts)
     table = table[table["run"] < runs].sort_values("run").drop_duplicates("run").reset_index(drop=True)
     summary = summarize(table, scenario_name, spread, seed, dt, observer)

@@ -6,8 +6,10 @@ from pathlib import Path
 
 import click
 
-from vestim.cli.options import ESTIMATOR_HELP, estimator_choice, initial_state, initial_state_or_source, sensor_model, spread_file, stderr_console, three_gains
-from vestim.estimators.smo import NAME as SMO_NAME
+from vestim.cli.options import (
+    columns_option, initial_state, initial_state_or_source, observer_option, sensors_option, spread_file, stderr_console, three_gains,
+)  # fmt: skip
+from vestim.constants import COARSE_STEP
 
 #: Runs expected to take longer than this [plant steps] show a progress bar (about 2 s).
 PROGRESS_MIN_STEPS = 400_000
@@ -65,10 +67,8 @@ def vehicle_command():
 @click.option("--observer-rate", type=float, default=None,
               help="Run the observer at this sensor rate [Hz], samples held in between [default: every plant step].")
 @click.option("--no-plots", is_flag=True, help="Do not write the figures.")
-@click.option("--observer", type=estimator_choice(), default=SMO_NAME, show_default=True,
-              help="Estimator: the paper's SMO runs at the plant step (or --observer-rate), the others on the 1 kHz sensors. " + ESTIMATOR_HELP)
-@click.option("--sensors", "sensors", default=None, metavar="FILE|esp", callback=sensor_model,
-              help="Sensor model for the estimator's inputs: 'esp' or a sensor file (TOML) [default: ideal sensors at the plant step].")
+@observer_option("Estimator: the paper's SMO runs at the plant step (or --observer-rate), the others on the 1 kHz sensors.")
+@sensors_option("Sensor model for the estimator's inputs: 'esp' or a sensor file (TOML) [default: ideal sensors at the plant step].")
 @click.option("--seed", type=click.IntRange(0), default=None, help="Replay one sweep run: its seed (see vestim sweep).")
 @click.option("--spread", "spread_path", type=click.Path(path_type=Path), default=None,
               help="With --seed: the sweep's spread file [default: the default spread].")
@@ -119,16 +119,15 @@ def run_command(scenario, out_dir, vehicle_path, dt, observer_rate, no_plots, ob
 @click.option("--vehicle", "vehicle_path", type=click.Path(path_type=Path), required=True, help="Vehicle file (TOML).")
 @click.option("--out", "out_path", type=click.Path(dir_okay=False, path_type=Path), default=None,
               help="Estimate file, .csv or .parquet [default: LOG stem + _estimate.csv next to LOG].")
-@click.option("--columns", "columns_path", type=click.Path(path_type=Path), default=None,
-              help="Column map (TOML) for logs not in vestim's schema (names, units, signs, steering ratio).")
+@columns_option()
 @click.option("--init", "initial", default=None, metavar="VX,VY,R", callback=initial_state,
               help="Initial estimate [default: vx from the wheel speeds, vy = 0, r measured].")
 @click.option("--metrics", "metrics_path", type=click.Path(dir_okay=False, path_type=Path), default=None,
               help="Write RMSE and max error against the log's reference vx, vy (JSON).")
 @click.option("--max-missing", type=click.FloatRange(0.0, 1.0), default=None,
               help="Largest fraction of samples that may miss a measurement [default: 0.2].")
-@click.option("--observer", type=estimator_choice(), default=SMO_NAME, show_default=True, help="Estimator. " + ESTIMATOR_HELP)
-@click.option("--sensors", "sensors", default=None, metavar="FILE|esp", callback=sensor_model, help="Pass the log's signals through a sensor model first ('esp' or a sensor file).")
+@observer_option()
+@sensors_option("Pass the log's signals through a sensor model first ('esp' or a sensor file).")
 def estimate_command(log, vehicle_path, out_path, columns_path, initial, metrics_path, max_missing, observer, sensors):
     """Estimate vx, vy, yaw rate and sideslip of a recorded drive (CSV, Parquet, MF4).
 
@@ -152,16 +151,15 @@ def estimate_command(log, vehicle_path, out_path, columns_path, initial, metrics
 @click.argument("source", metavar="SCENARIO_OR_LOG")
 @click.option("--vehicle", "vehicle_path", type=click.Path(path_type=Path), default=None,
               help="Vehicle file (TOML) [default for scenarios: the default vehicle; required for logs].")
-@click.option("--sensors", "sensors", default=None, metavar="FILE|esp", callback=sensor_model,
-              help="Sensor model: 'esp' (ESP-like noise) or a sensor file (TOML) [default: ideal sensors].")
+@sensors_option("Sensor model: 'esp' (ESP-like noise) or a sensor file (TOML) [default: ideal sensors].")
 @click.option("--out", "out_dir", type=click.Path(file_okay=False, path_type=Path), default=None,
               help="Output folder [default: runs/compare-NAME].")
-@click.option("--columns", "columns_path", type=click.Path(path_type=Path), default=None, help="Column map (TOML) for a foreign log.")
-@click.option("--dt", type=float, default=1e-4, show_default=True, help="Plant step of a scenario [s]; sensors are sampled at 1 kHz.")
+@columns_option()
+@click.option("--dt", type=float, default=COARSE_STEP, show_default=True, help="Plant step of a scenario [s]; sensors are sampled at 1 kHz.")
 @click.option("--init", "initial", default="log", metavar="log|scenario|VX,VY,R", callback=initial_state_or_source,
               help="Common initial state: from the first sample (default), the scenario's observer state, or given.")
 def compare_command(source, vehicle_path, sensors, out_dir, columns_path, dt, initial):
-    """Run every estimator (smo, ekf, ukf and references) on the same data, side by side.
+    """Run every registered estimator and the references on the same data, side by side.
 
     Writes comparison.csv, comparison.md, estimates.png and errors.png.  Errors are over
     t >= 2 s for scenarios, over the whole log for logs (which need a reference vx, vy).
@@ -190,7 +188,7 @@ def compare_command(source, vehicle_path, sensors, out_dir, columns_path, dt, in
 @click.option("--resume", is_flag=True, help="Finish an interrupted sweep in --out without recomputing its runs.")
 @click.option("--vehicle", "vehicle_path", type=click.Path(path_type=Path), default=None, help="Vehicle file (TOML) of the truth.")
 @click.option("--dt", type=float, default=None, help="Plant step of each run [s] [default: 1e-4].")
-@click.option("--observer", type=estimator_choice(), default=SMO_NAME, show_default=True, help="Estimator. " + ESTIMATOR_HELP)
+@observer_option()
 def sweep_command(scenario, runs, spread_path, seed, workers, scheduler, out_dir, resume, vehicle_path, dt, observer):
     """Monte Carlo robustness sweep of SCENARIO on dask.distributed.
 
@@ -220,7 +218,7 @@ def sweep_command(scenario, runs, spread_path, seed, workers, scheduler, out_dir
 @click.option("--vehicle", "vehicle_path", type=click.Path(path_type=Path), required=True, help="Vehicle file (TOML): mass and geometry, starting curves.")
 @click.option("--out", "out_path", type=click.Path(dir_okay=False, path_type=Path), default=None, help="Fitted vehicle file [default: LOG stem + _fitted.toml].")
 @click.option("--plot", "plot_path", type=click.Path(dir_okay=False, path_type=Path), default=None, help="Figure of force against slip with the fitted curves (PNG).")
-@click.option("--columns", "columns_path", type=click.Path(path_type=Path), default=None, help="Column map (TOML).")
+@columns_option()
 @click.option("--until", type=float, default=None, help="Fit only on samples with t < UNTIL [s] [default: all].")
 def fit_tyre_command(log, vehicle_path, out_path, plot_path, columns_path, until):
     """Identify the lateral Magic Formula curves (front, rear) from a drive with a velocity reference.
@@ -242,7 +240,7 @@ def fit_tyre_command(log, vehicle_path, out_path, plot_path, columns_path, until
 @click.argument("log", type=click.Path(path_type=Path))
 @click.option("--vehicle", "vehicle_path", type=click.Path(path_type=Path), required=True, help="Base vehicle file (TOML).")
 @click.option("--split", type=float, required=True, help="Fit on t < SPLIT, score on t >= SPLIT [s].")
-@click.option("--columns", "columns_path", type=click.Path(path_type=Path), default=None, help="Column map (TOML).")
+@columns_option()
 @click.option("--out", "out_dir", type=click.Path(file_okay=False, path_type=Path), default=None, help="Output folder [default: runs/validate-LOG].")
 def validate_command(log, vehicle_path, split, columns_path, out_dir):
     """Fit the tyres on the first part of a drive, score every estimator on the rest.

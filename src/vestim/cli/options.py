@@ -9,6 +9,7 @@ import click
 
 from vestim.errors import InputError
 from vestim.estimators import estimators, names
+from vestim.estimators.smo import NAME as SMO_NAME
 
 
 def estimator_choice() -> click.Choice:
@@ -18,6 +19,21 @@ def estimator_choice() -> click.Choice:
 
 #: The ``--observer`` help: each registered estimator in one line.
 ESTIMATOR_HELP = "; ".join(f"{estimator.name}: {estimator.summary}" for estimator in estimators("estimator")) + "."
+
+
+def observer_option(help_text: str = "Estimator."):
+    """``--observer``: a registered estimator's name (default the paper's SMO); the help lists them."""
+    return click.option("--observer", type=estimator_choice(), default=SMO_NAME, show_default=True, help=f"{help_text} {ESTIMATOR_HELP}")
+
+
+def sensors_option(help_text: str):
+    """``--sensors esp|FILE``, given to the command as a sensor model (or None)."""
+    return click.option("--sensors", "sensors", default=None, metavar="FILE|esp", callback=sensor_model, help=help_text)
+
+
+def columns_option(help_text: str = "Column map (TOML) for a log not in vestim's schema (names, units, signs, steering ratio)."):
+    """``--columns FILE``: a column map's path, as ``columns_path``."""
+    return click.option("--columns", "columns_path", type=click.Path(path_type=Path), default=None, help=help_text)
 
 
 def three_numbers(text: str, option: str, meaning: str) -> tuple[float, float, float]:

@@ -43,22 +43,21 @@ def scenario_rows(sensed: dict, friction_scale: float = 1.0) -> np.ndarray:
 def with_estimates(columns: dict, result, sensed: dict | None = None) -> dict:
     """A copy of ``columns`` whose ``*_hat`` columns are ``result``'s; with ``sensed``, the ``<channel>_measured`` columns too."""
     updated = dict(columns)
-    if sensed is not None and sensed is not columns:
+    if sensed is not None:
         updated.update({f"{channel}_measured": sensed[channel] for channel in SENSOR_CHANNELS})
     updated.update(vx_hat=result.vx, vy_hat=result.vy, yaw_rate_hat=result.yaw_rate)
     return updated
 
 
-def estimate_scenario(estimator, scenario, vehicle, columns: dict, sensors=None, options=None, friction_scale=None, observer_vehicle=None, initial="scenario"):
+def estimate_scenario(estimator, scenario, vehicle, columns: dict, sensors=None, options=None, friction_scale=None, observer_vehicle=None, initial=None):
     """Run ``estimator`` on a scenario run's sensors: the result and the sensed columns.
 
-    The estimator gets the scenario's observer vehicle (or ``observer_vehicle``), the friction
-    scaled by the scenario's observer friction (or ``friction_scale``) and starts from the
-    scenario's observer state (``initial="scenario"``), a given state, or the first sample (None).
+    The estimator gets the scenario's observer vehicle, friction factor and initial state,
+    or ``observer_vehicle``, ``friction_scale`` and ``initial`` where given (a sweep run's draws).
     """
     sensed = sense(columns, sensors)
     rows = scenario_rows(sensed, scenario.observer_friction if friction_scale is None else friction_scale)
-    start = scenario.observer_initial if isinstance(initial, str) and initial == "scenario" else initial
+    start = scenario.observer_initial if initial is None else initial
     vehicle = scenario.observer_vehicle(vehicle) if observer_vehicle is None else observer_vehicle
     return estimator.run(vehicle, columns["t"], rows, options, start), sensed
 
