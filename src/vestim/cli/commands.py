@@ -7,7 +7,7 @@ from pathlib import Path
 import click
 
 from vestim.cli.options import (
-    columns_option, initial_state, initial_state_or_source, observer_option, sensors_option, spread_file, stderr_console, three_gains,
+    columns_option, initial_state, initial_state_or_source, observer_option, sensors_option, spread_file, progress_bar, three_gains,
 )  # fmt: skip
 from vestim.constants import COARSE_STEP
 
@@ -101,10 +101,9 @@ def run_command(scenario, out_dir, vehicle_path, dt, observer_rate, no_plots, ob
     def make_progress(total_steps):
         if total_steps < PROGRESS_MIN_STEPS:
             return None, None
-        from rich.progress import BarColumn, Progress, TextColumn, TimeRemainingColumn
+        from rich.progress import BarColumn, TextColumn, TimeRemainingColumn
 
-        bar = Progress(TextColumn(f"simulating {scenario}"), BarColumn(), TextColumn("{task.percentage:>3.0f}%"),
-                       TimeRemainingColumn(), transient=True, console=stderr_console())
+        bar = progress_bar(TextColumn(f"simulating {scenario}"), BarColumn(), TextColumn("{task.percentage:>3.0f}%"), TimeRemainingColumn())
         task = bar.add_task("run", total=1.0)
         return bar, lambda fraction: bar.update(task, completed=fraction)
 
@@ -201,12 +200,11 @@ def sweep_command(scenario, runs, spread_path, seed, workers, scheduler, out_dir
       vestim sweep paper --runs 1000 --spread spread.toml --out runs/big --resume
       vestim sweep paper-mu --runs 200 --scheduler tcp://127.0.0.1:8786
     """
-    from rich.progress import BarColumn, MofNCompleteColumn, Progress, TextColumn, TimeRemainingColumn
+    from rich.progress import BarColumn, MofNCompleteColumn, TextColumn, TimeRemainingColumn
 
     from vestim.jobs.studies import sweep_and_write
 
-    with Progress(TextColumn(f"sweep {scenario}"), BarColumn(), MofNCompleteColumn(), TimeRemainingColumn(),
-                  transient=True, console=stderr_console()) as bar:
+    with progress_bar(TextColumn(f"sweep {scenario}"), BarColumn(), MofNCompleteColumn(), TimeRemainingColumn()) as bar:
         task = bar.add_task("runs", total=runs)
         summary = sweep_and_write(scenario, runs, spread_file(spread_path), seed, workers, scheduler, out_dir, resume, vehicle_path, dt, observer, spread_path=spread_path,
                                   progress=lambda done, total: bar.update(task, completed=done))
@@ -319,11 +317,11 @@ def reliability_command(out_dir, names, vehicle_path, dt):
       vestim reliability
       vestim reliability --case locked-wheel --case dropout --out runs/rel
     """
-    from rich.progress import BarColumn, MofNCompleteColumn, Progress, TextColumn
+    from rich.progress import BarColumn, MofNCompleteColumn, TextColumn
 
     from vestim.jobs.studies import reliability_and_write
 
-    with Progress(TextColumn("reliability"), BarColumn(), MofNCompleteColumn(), transient=True, console=stderr_console()) as bar:
+    with progress_bar(TextColumn("reliability"), BarColumn(), MofNCompleteColumn()) as bar:
         task = bar.add_task("cases", total=None)
         summary = reliability_and_write(out_dir, names or None, vehicle_path, dt, progress=lambda done, total: bar.update(task, completed=done, total=total))
     click.echo(summary)

@@ -76,8 +76,14 @@ def spread_file(path: Path | None):
     return None if path is None else load_spread(path)
 
 
-def stderr_console():
-    """A rich console on stderr (progress bars)."""
-    from rich.console import Console
+def progress_bar(*columns):
+    """A transient rich progress bar on stderr, shown only when stderr is a terminal.
 
-    return Console(stderr=True)
+    Piped or logged, a bar has nothing to show and would leave an empty line before a
+    one-line error.
+    """
+    from rich.console import Console
+    from rich.progress import Progress
+
+    console = Console(stderr=True)
+    return Progress(*columns, transient=True, console=console, disable=not console.is_terminal)
