@@ -112,3 +112,26 @@ def test_run_and_estimate_take_a_sensor_model(tmp_path):
     assert result.returncode == 0, result.stderr
     estimate = pd.read_csv(tmp_path / "e.csv")
     assert (estimate["status"] != "ok").sum() == 500 and estimate["vy_hat"].notna().all()
+
+
+@pytest.mark.parametrize(
+    "args, says",
+    [
+        (["run", "paper", "--observer", "nosuch"], "Invalid value for '--observer'"),
+        (["sweep", "paper", "--runs", "0"], "Invalid value for '--runs'"),
+        (["run"], "Missing argument 'SCENARIO'"),
+        (["estimate", "drive.csv"], "Missing option '--vehicle'"),
+        (["run", "paper", "--bogus"], "No such option '--bogus'"),
+        (["nosuch"], "No such command 'nosuch'"),
+    ],
+)
+def test_a_bad_option_is_one_line_naming_it(args, says):
+    result = vestim(*args)
+    assert result.returncode == 2
+    assert result.stderr.count("\n") == 1 and result.stderr.startswith("vestim: error: ") and says in result.stderr, result.stderr
+    assert "--help)" in result.stderr  # and says where to look
+
+
+def test_vestim_alone_shows_the_help():
+    result = vestim()
+    assert result.returncode == 2 and "Commands:" in result.stdout + result.stderr

@@ -11,6 +11,10 @@ from vestim.cli.commands import cli
 from vestim.errors import VestimError
 
 
+#: What click raises for a command given without the arguments it needs to do anything (click >= 8.2).
+NO_ARGUMENTS = getattr(click.exceptions, "NoArgsIsHelpError", ())
+
+
 def fail(message: str) -> None:
     """Print ``vestim: error: message`` and exit with code 2."""
     click.echo(f"vestim: error: {message}", err=True)
@@ -24,6 +28,12 @@ def main(argv=None):
     except click.exceptions.Abort:
         click.echo("vestim: aborted", err=True)
         sys.exit(130)
+    except NO_ARGUMENTS as error:  # `vestim` alone: the help, as click shows it
+        error.show()
+        sys.exit(2)
+    except click.UsageError as error:  # a bad option or argument: one line, with where to look
+        command = error.ctx.command_path if error.ctx is not None else "vestim"
+        fail(f"{error.format_message()} (see {command} --help)")
     except click.ClickException as error:
         error.show()
         sys.exit(2 if error.exit_code in (1, 2) else error.exit_code)
