@@ -9,16 +9,12 @@ state finite and bounded and the covariance positive definite.
 
 from __future__ import annotations
 
-import numpy as np
 from numba import njit
 
-from vestim.estimators.base import EstimateResult, batch_inputs
+from vestim.estimators.base import EstimateResult
 from vestim.estimators.guard import (
     FLAG_COVARIANCE_RESET,
-    FLAG_SKIPPED,
     is_positive_definite,
-    plausible,
-    status_labels,
 )
 from vestim.estimators.kalman import ekf_predict, ekf_update
 from vestim.estimators.process import (
@@ -29,10 +25,9 @@ from vestim.estimators.process import (
     transition_jacobian,
 )
 from vestim.estimators.registry import Estimator, register
-from vestim.estimators.streaming import KalmanStreaming, guard_kalman
+from vestim.estimators.streaming import KalmanStreaming, guard_kalman, kalman_batch, run_kalman
 from vestim.estimators.tuning import DEFAULT_TUNING, KalmanTuning
-from vestim.layout import E_VX, E_VY, E_YAW_RATE
-from vestim.physics.model import kernel_parameters, unit_scratch
+from vestim.physics.model import kernel_parameters
 from vestim.physics.params import Vehicle
 
 #: The name the EKF is registered under.
@@ -81,39 +76,33 @@ def guarded_ekf_step(vehicle, tyre, Q_density, R, x, P, P0, previous, current, d
     return x, flags | guard_kalman(x, P, P0, current, vehicle)
 
 
+def ekf_arguments(params, tuning: KalmanTuning) -> tuple:
+    """The EKF cycle's arguments: the vehicle's kernel arrays, ``Q`` per second and ``R``."""
+    return (params.vehicle, params.tyre, tuning.process_density(), tuning.measurement_covariance())
+
+
 @njit(cache=True)
-def _ekf_batch(vehicle, tyre, Q_density, R, times, measurements, x, P, out, flags):
-    unit = unit_scratch()
-    P0 = P.copy()
-    last = -1  # the last sample used: its inputs drive the prediction to the next one
-    for k in range(times.shape[0]):
-        if not plausible(measurements[k]):
-            flags[k] = FLAG_SKIPPED  # not used: the estimate and covariance are held
-        else:
-            dt = times[k] - times[last] if last >= 0 else 0.0
-            x, flags[k] = guarded_ekf_step(vehicle, tyre, Q_density, R, x, P, P0, measurements[max(last, 0)], measurements[k], dt, unit)
-            last = k
-        out[k] = x
+def ekf_cycle(arguments, x, P, P0, previous, current, dt, unit):
+    """:func:`guarded_ekf_step` in the Kalman filters' cycle shape (:mod:`vestim.estimators.streaming`)."""
+    vehicle, tyre, Q_density, R = arguments
+    return guarded_ekf_step(vehicle, tyre, Q_density, R, x, P, P0, previous, current, dt, unit)
+
+
+@njit(cache=True)
+def _ekf_batch(arguments, times, measurements, x, P, out, flags):
+    kalman_batch(ekf_cycle, arguments, times, measurements, x, P, out, flags)
 
 
 def run_ekf(vehicle: Vehicle, times, measurements, tuning: KalmanTuning = DEFAULT_TUNING, initial=None) -> EstimateResult:
     """The EKF over a whole log (arrays as for :func:`vestim.estimators.smo.run_smo`)."""
-    times, measurements, x, out = batch_inputs(vehicle, times, measurements, initial)
-    params = kernel_parameters(vehicle)
-    flags = np.zeros(times.shape[0], dtype=np.uint8)
-    _ekf_batch(params.vehicle, params.tyre, tuning.process_density(), tuning.measurement_covariance(), times, measurements, x, tuning.initial_covariance(), out, flags)
-    return EstimateResult(estimator=NAME, t=times, vx=out[:, E_VX], vy=out[:, E_VY], yaw_rate=out[:, E_YAW_RATE], status=status_labels(flags))
+    return run_kalman(NAME, _ekf_batch, ekf_arguments(kernel_parameters(vehicle), tuning), vehicle, times, measurements, tuning, initial)
 
 
 class ExtendedKalmanFilter(KalmanStreaming):
-    """The EKF for streaming use: ``step(sample)`` returns the filtered estimate at ``sample.t``."""
+    """The EKF for streaming use: ``ExtendedKalmanFilter(vehicle, tuning, initial).step(sample)`` returns the filtered estimate at ``sample.t``."""
 
-    def __init__(self, vehicle: Vehicle, tuning: KalmanTuning = DEFAULT_TUNING, initial=None):
-        super().__init__(vehicle, tuning, initial)
-
-    def _cycle(self, previous, current, dt):
-        p = self._params
-        return guarded_ekf_step(p.vehicle, p.tyre, self._Q_density, self._R, self._x, self._P, self._P0, previous, current, dt, self._unit)
+    cycle = staticmethod(ekf_cycle)
+    arguments = staticmethod(ekf_arguments)
 
 
 register(Estimator(

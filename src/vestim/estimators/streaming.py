@@ -1,4 +1,10 @@
-"""The streaming shape of the Kalman filters: one sample in, the filtered estimate out."""
+"""What the EKF and the UKF share: the batch loop over a log, the batch API and the streaming class.
+
+Each filter gives one compiled *cycle*, ``cycle(arguments, x, P, P0, previous, current, dt,
+unit) -> (x, flags)``: predict from the previous sample used (its inputs held) over ``dt``,
+update with ``current``, within the guard's rules; ``arguments`` is the filter's tuple of
+kernel arrays (from its ``*_arguments(params, tuning)``).
+"""
 
 from __future__ import annotations
 
@@ -7,19 +13,9 @@ import math
 import numpy as np
 from numba import njit
 
-from vestim.estimators.base import (
-    Sample,
-    StateEstimate,
-    check_initial,
-    initial_from_measurement,
-)
-from vestim.estimators.guard import (
-    FLAG_RESET,
-    FLAG_SKIPPED,
-    flag_label,
-    guard_estimate,
-    plausible,
-)
+from vestim.estimators.base import EstimateResult, Sample, StateEstimate, batch_inputs, check_initial, initial_from_measurement
+from vestim.estimators.guard import FLAG_RESET, FLAG_SKIPPED, flag_label, guard_estimate, plausible, status_labels
+from vestim.estimators.tuning import DEFAULT_TUNING, KalmanTuning
 from vestim.layout import E_VX, E_VY, E_YAW_RATE, ESTIMATE_SIZE
 from vestim.physics.model import WHEEL_RADIUS, kernel_parameters, unit_scratch
 from vestim.physics.params import Vehicle
@@ -34,17 +30,53 @@ def guard_kalman(x, P, P0, measurement, vehicle):
     return flags
 
 
-class KalmanStreaming:
-    """Shared ``step()`` of the EKF and UKF classes; subclasses give ``_cycle``."""
+@njit(inline="always")
+def kalman_batch(cycle, arguments, times, measurements, x, P, out, flags):
+    """Estimates at every sample into ``out`` (n, 3) and the guard's flags, ``cycle`` once per usable sample.
 
-    def __init__(self, vehicle: Vehicle, tuning, initial=None):
+    Inlined into each filter's compiled batch function, which names its ``cycle``: numba
+    caches that function (a compiled function that takes another as an argument is
+    compiled again in every process).  A sample that is not plausible is not used: the
+    estimate and covariance are held and the next usable sample predicts over the gap.
+    """
+    unit = unit_scratch()
+    P0 = P.copy()
+    last = -1  # the last sample used: its inputs drive the prediction to the next one
+    for k in range(times.shape[0]):
+        if not plausible(measurements[k]):
+            flags[k] = FLAG_SKIPPED  # not used: the estimate and covariance are held
+        else:
+            dt = times[k] - times[last] if last >= 0 else 0.0
+            x, flags[k] = cycle(arguments, x, P, P0, measurements[max(last, 0)], measurements[k], dt, unit)
+            last = k
+        out[k] = x
+
+
+def run_kalman(name: str, batch, arguments, vehicle: Vehicle, times, measurements, tuning, initial=None) -> EstimateResult:
+    """A Kalman filter's batch API: validated inputs, ``batch(arguments, times, measurements, x, P, out, flags)``, the result."""
+    times, measurements, x, out = batch_inputs(vehicle, times, measurements, initial)
+    flags = np.zeros(times.shape[0], dtype=np.uint8)
+    batch(arguments, times, measurements, x, tuning.initial_covariance(), out, flags)
+    return EstimateResult(estimator=name, t=times, vx=out[:, E_VX], vy=out[:, E_VY], yaw_rate=out[:, E_YAW_RATE], status=status_labels(flags))
+
+
+class KalmanStreaming:
+    """Shared ``step()`` of the EKF and UKF classes.
+
+    Subclasses give ``cycle`` (their compiled cycle, a staticmethod) and ``arguments``
+    (a staticmethod ``(params, tuning) -> the cycle's arguments``).
+    """
+
+    cycle = None
+    arguments = None
+
+    def __init__(self, vehicle: Vehicle, tuning: KalmanTuning = DEFAULT_TUNING, initial=None):
         if not isinstance(vehicle, Vehicle):
             raise TypeError("vehicle must be a vestim.Vehicle")
         self.vehicle = vehicle
         self.tuning = tuning
         self._params = kernel_parameters(vehicle)
-        self._Q_density = tuning.process_density()
-        self._R = tuning.measurement_covariance()
+        self._arguments = self.arguments(self._params, tuning)
         self._P0 = tuning.initial_covariance()
         self._P = self._P0.copy()
         self._unit = unit_scratch()
@@ -89,5 +121,5 @@ class KalmanStreaming:
             self._time = sample.t
         return StateEstimate(t=sample.t, vx=float(self._x[E_VX]), vy=float(self._x[E_VY]), yaw_rate=float(self._x[E_YAW_RATE]), status=flag_label(flags))
 
-    def _cycle(self, previous, current, dt):  # pragma: no cover - abstract
-        raise NotImplementedError
+    def _cycle(self, previous, current, dt):
+        return self.cycle(self._arguments, self._x, self._P, self._P0, previous, current, dt, self._unit)

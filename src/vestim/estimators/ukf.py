@@ -12,13 +12,10 @@ from __future__ import annotations
 import numpy as np
 from numba import njit
 
-from vestim.estimators.base import EstimateResult, batch_inputs
+from vestim.estimators.base import EstimateResult
 from vestim.estimators.guard import (
     FLAG_COVARIANCE_RESET,
-    FLAG_SKIPPED,
     is_positive_definite,
-    plausible,
-    status_labels,
 )
 from vestim.estimators.kalman import (
     merwe_sigma_points,
@@ -28,10 +25,10 @@ from vestim.estimators.kalman import (
 )
 from vestim.estimators.process import measure, measured, transition
 from vestim.estimators.registry import Estimator, register
-from vestim.estimators.streaming import KalmanStreaming, guard_kalman
+from vestim.estimators.streaming import KalmanStreaming, guard_kalman, kalman_batch, run_kalman
 from vestim.estimators.tuning import DEFAULT_TUNING, KalmanTuning
-from vestim.layout import E_VX, E_VY, E_YAW_RATE, ESTIMATE_SIZE, FILTER_MEASUREMENT_SIZE
-from vestim.physics.model import kernel_parameters, unit_scratch
+from vestim.layout import ESTIMATE_SIZE, FILTER_MEASUREMENT_SIZE
+from vestim.physics.model import kernel_parameters
 from vestim.physics.params import Vehicle
 
 #: The name the UKF is registered under.
@@ -84,49 +81,38 @@ def _ukf_cycle(vehicle, tyre, Q_density, R, weights, x, P, P0, previous, current
     return ukf_update(x, P, sigmas_f, sigmas_h, Wm, Wc, measured(vehicle, current), R), flags
 
 
-@njit(cache=True)
-def _ukf_batch(vehicle, tyre, Q_density, R, weights, times, measurements, x, P, out, flags):
-    unit = unit_scratch()
-    P0 = P.copy()
-    last = -1  # the last sample used: its inputs drive the prediction to the next one
-    for k in range(times.shape[0]):
-        if not plausible(measurements[k]):
-            flags[k] = FLAG_SKIPPED  # not used: the estimate and covariance are held
-        else:
-            dt = times[k] - times[last] if last >= 0 else 0.0
-            x, flags[k] = guarded_ukf_step(
-                vehicle, tyre, Q_density, R, weights, x, P, P0, measurements[max(last, 0)], measurements[k], dt, unit
-            )
-            last = k
-        out[k] = x
-
-
 def sigma_weights(tuning: KalmanTuning):
     """``(Wm, Wc, lambda)`` of the tuning's sigma points."""
     return merwe_weights(ESTIMATE_SIZE, tuning.alpha, tuning.beta, tuning.kappa)
 
 
+def ukf_arguments(params, tuning: KalmanTuning) -> tuple:
+    """The UKF cycle's arguments: the vehicle's kernel arrays, ``Q`` per second, ``R`` and the sigma-point weights."""
+    return (params.vehicle, params.tyre, tuning.process_density(), tuning.measurement_covariance(), sigma_weights(tuning))
+
+
+@njit(cache=True)
+def ukf_cycle(arguments, x, P, P0, previous, current, dt, unit):
+    """:func:`guarded_ukf_step` in the Kalman filters' cycle shape (:mod:`vestim.estimators.streaming`)."""
+    vehicle, tyre, Q_density, R, weights = arguments
+    return guarded_ukf_step(vehicle, tyre, Q_density, R, weights, x, P, P0, previous, current, dt, unit)
+
+
+@njit(cache=True)
+def _ukf_batch(arguments, times, measurements, x, P, out, flags):
+    kalman_batch(ukf_cycle, arguments, times, measurements, x, P, out, flags)
+
+
 def run_ukf(vehicle: Vehicle, times, measurements, tuning: KalmanTuning = DEFAULT_TUNING, initial=None) -> EstimateResult:
     """The UKF over a whole log (arrays as for :func:`vestim.estimators.smo.run_smo`)."""
-    times, measurements, x, out = batch_inputs(vehicle, times, measurements, initial)
-    params = kernel_parameters(vehicle)
-    flags = np.zeros(times.shape[0], dtype=np.uint8)
-    _ukf_batch(params.vehicle, params.tyre, tuning.process_density(), tuning.measurement_covariance(), sigma_weights(tuning), times, measurements, x, tuning.initial_covariance(), out, flags)
-    return EstimateResult(estimator=NAME, t=times, vx=out[:, E_VX], vy=out[:, E_VY], yaw_rate=out[:, E_YAW_RATE], status=status_labels(flags))
+    return run_kalman(NAME, _ukf_batch, ukf_arguments(kernel_parameters(vehicle), tuning), vehicle, times, measurements, tuning, initial)
 
 
 class UnscentedKalmanFilter(KalmanStreaming):
-    """The UKF for streaming use: ``step(sample)`` returns the filtered estimate at ``sample.t``."""
+    """The UKF for streaming use: ``UnscentedKalmanFilter(vehicle, tuning, initial).step(sample)`` returns the filtered estimate at ``sample.t``."""
 
-    def __init__(self, vehicle: Vehicle, tuning: KalmanTuning = DEFAULT_TUNING, initial=None):
-        super().__init__(vehicle, tuning, initial)
-        self._weights = sigma_weights(tuning)
-
-    def _cycle(self, previous, current, dt):
-        p = self._params
-        return guarded_ukf_step(
-            p.vehicle, p.tyre, self._Q_density, self._R, self._weights, self._x, self._P, self._P0, previous, current, dt, self._unit
-        )
+    cycle = staticmethod(ukf_cycle)
+    arguments = staticmethod(ukf_arguments)
 
 
 register(Estimator(
