@@ -5,11 +5,12 @@ The public API::
     from vestim import load_vehicle, default_vehicle, run_scenario, SlidingModeObserver
 """
 
+from vestim.constants import VERSION
 from vestim.errors import InputError, ParameterError, VestimError
 from vestim.physics.params import AxleTyres, ObserverGains, Vehicle, default_vehicle, load_vehicle
 from vestim.physics.tyre import TyreCurve
 
-__version__ = "0.1.0"
+__version__ = VERSION
 
 __all__ = [
     "AxleTyres",

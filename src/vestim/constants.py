@@ -1,5 +1,8 @@
 """Physical constants and the defaults that several parts of vestim share, each named once."""
 
+#: vestim's version (the package's, read by pyproject.toml; recorded in every output's manifest).
+VERSION = "0.1.0"
+
 #: Standard gravity [m/s^2].
 GRAVITY = 9.80665
 #: The paper's integration step [s] (section 4.2): the default plant step of `vestim run`.

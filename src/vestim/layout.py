@@ -79,6 +79,16 @@ ESTIMATE_SIZE = len(ESTIMATE_FIELDS)
 #: Columns of an estimate table (`vestim estimate`): time, the estimate, sideslip [rad], status.
 ESTIMATE_COLUMNS = ("t", *(f"{name}_hat" for name in ESTIMATE_FIELDS), "beta_hat", "status")
 
+# --- several estimators side by side (estimates.parquet of `vestim compare` and `validate`) ---
+#: Separates an estimator's name from its column: ``smo.vx_hat``, ``ekf.status``.
+ESTIMATOR_SEPARATOR = "."
+
+
+def estimate_column(estimator: str, column: str) -> str:
+    """The side-by-side table's column of ``estimator``'s ``column`` (``vx_hat``, ``status`` ...)."""
+    return f"{estimator}{ESTIMATOR_SEPARATOR}{column}"
+
+
 # --- the Kalman filters' measurement vector z: ax, ay [m/s^2], yaw rate [rad/s], wheel speed [m/s] ---
 FILTER_MEASUREMENT_FIELDS = ("ax", "ay", "yaw_rate", "wheel_speed")
 Z_AX = FILTER_MEASUREMENT_FIELDS.index("ax")

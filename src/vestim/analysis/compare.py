@@ -17,7 +17,7 @@ import numpy as np
 
 from vestim.constants import COARSE_STEP, SCORE_FROM
 from vestim.errors import InputError
-from vestim.estimators import estimators
+from vestim.estimators import estimators, get
 from vestim.estimators.base import check_initial
 from vestim.io.logs import Log, check_consistency
 from vestim.layout import ESTIMATE_FIELDS
@@ -25,6 +25,7 @@ from vestim.metrics import CONVERGENCE_BAND, convergence_time, max_abs, rmse
 from vestim.physics.params import ObserverGains, Vehicle
 from vestim.pipeline.rows import measurement_rows
 from vestim.pipeline.steps import scenario_rows, sense, simulate
+from vestim.pipeline.tables import measurement_inputs, side_by_side
 from vestim.plots import MAX_POINTS, pyplot, save_figure
 
 #: Columns of comparison.csv, in order.
@@ -61,6 +62,11 @@ class Comparison:
         import pandas as pd
 
         return pd.DataFrame(self.rows, columns=list(TABLE_COLUMNS))
+
+    def side_by_side(self):
+        """Every estimate beside the truth and the inputs, one row per sample (:func:`vestim.pipeline.tables.side_by_side`)."""
+        results = {name: (estimate, get(name).estimates) for name, estimate in self.estimates.items()}
+        return side_by_side(self.data.times, self.data.truth, measurement_inputs(self.data.measurements), results)
 
     def to_markdown(self) -> str:
         """The table as GitHub markdown (blank where a metric does not apply)."""

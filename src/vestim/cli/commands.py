@@ -7,7 +7,8 @@ from pathlib import Path
 import click
 
 from vestim.cli.options import (
-    columns_option, initial_state, initial_state_or_source, observer_option, sensors_option, spread_file, progress_bar, three_gains,
+    columns_option, command_line, initial_state, initial_state_or_source, observer_option, report_option, sensors_option, spread_file, progress_bar,
+    three_gains,
 )  # fmt: skip
 from vestim.constants import COARSE_STEP
 
@@ -72,7 +73,8 @@ def vehicle_command():
 @click.option("--seed", type=click.IntRange(0), default=None, help="Replay one sweep run: its seed (see vestim sweep).")
 @click.option("--spread", "spread_path", type=click.Path(path_type=Path), default=None,
               help="With --seed: the sweep's spread file [default: the default spread].")
-def run_command(scenario, out_dir, vehicle_path, dt, observer_rate, no_plots, observer, sensors, seed, spread_path):
+@report_option()
+def run_command(scenario, out_dir, vehicle_path, dt, observer_rate, no_plots, observer, sensors, seed, spread_path, report):
     """Simulate SCENARIO with the truth plant and the sliding mode observer.
 
     SCENARIO is a name from `vestim scenarios` or a scenario file (*.toml, format in
@@ -89,11 +91,12 @@ def run_command(scenario, out_dir, vehicle_path, dt, observer_rate, no_plots, ob
       vestim run paper-mu --spread spread.toml --seed 1234567   # replay a sweep run
       vestim run locked-wheel --dt 1e-4                          # an edge scenario
       vestim run examples/scenarios/split_brake_turn.toml        # a scenario file
+      vestim run paper --dt 1e-4 --report                        # and an interactive report.html
     """
     from vestim.jobs.run import replay_and_write, run_and_write
 
     if seed is not None:
-        click.echo(replay_and_write(scenario, seed, spread_file(spread_path), out_dir, vehicle_path, dt, not no_plots, observer))
+        click.echo(replay_and_write(scenario, seed, spread_file(spread_path), out_dir, vehicle_path, dt, not no_plots, observer, report, command_line()))
         return
     if spread_path is not None:
         raise click.UsageError("--spread replays a sweep run and needs --seed")
@@ -109,7 +112,7 @@ def run_command(scenario, out_dir, vehicle_path, dt, observer_rate, no_plots, ob
 
     summary = run_and_write(scenario, out_dir=out_dir, vehicle_path=vehicle_path, dt=dt,
                             observer_rate=observer_rate, plots=not no_plots, make_progress=make_progress, observer=observer,
-                            sensors=sensors)
+                            sensors=sensors, report=report, command=command_line())
     click.echo(summary)
 
 
@@ -127,23 +130,25 @@ def run_command(scenario, out_dir, vehicle_path, dt, observer_rate, no_plots, ob
               help="Largest fraction of samples that may miss a measurement [default: 0.2].")
 @observer_option()
 @sensors_option("Pass the log's signals through a sensor model first ('esp' or a sensor file).")
-def estimate_command(log, vehicle_path, out_path, columns_path, initial, metrics_path, max_missing, observer, sensors):
+@report_option()
+def estimate_command(log, vehicle_path, out_path, columns_path, initial, metrics_path, max_missing, observer, sensors, report):
     """Estimate vx, vy, yaw rate and sideslip of a recorded drive (CSV, Parquet, MF4).
 
     LOG has vestim's columns (t, ax, ay, yaw_rate, omega_fl..rr, steer; optional
     mu_fl..rr and a reference vx, vy; SI, ISO 8855), or any layout with --columns.
-    Writes t, vx_hat, vy_hat, yaw_rate_hat, beta_hat, status.
+    Writes t, vx_hat, vy_hat, yaw_rate_hat, beta_hat, status; beside it, its manifest
+    (<stem>.manifest.json) and with --report an HTML report (<stem>.report.html).
 
     \b
     Examples:
       vestim estimate drive.csv --vehicle car.toml
       vestim estimate drive.mf4 --vehicle car.toml --columns can.toml --out est.parquet
       vestim estimate drive.parquet --vehicle car.toml --init 25,0,0 --metrics errors.json
-      vestim estimate drive.csv --vehicle car.toml --observer ukf
+      vestim estimate drive.csv --vehicle car.toml --observer ukf --report
     """
     from vestim.jobs.logs import estimate_and_write
 
-    click.echo(estimate_and_write(log, vehicle_path, out_path, columns_path, initial, metrics_path, max_missing, observer, sensors))
+    click.echo(estimate_and_write(log, vehicle_path, out_path, columns_path, initial, metrics_path, max_missing, observer, sensors, report, command_line()))
 
 
 @cli.command("compare")
@@ -157,10 +162,12 @@ def estimate_command(log, vehicle_path, out_path, columns_path, initial, metrics
 @click.option("--dt", type=float, default=COARSE_STEP, show_default=True, help="Plant step of a scenario [s]; sensors are sampled at 1 kHz.")
 @click.option("--init", "initial", default="log", metavar="log|scenario|VX,VY,R", callback=initial_state_or_source,
               help="Common initial state: from the first sample (default), the scenario's observer state, or given.")
-def compare_command(source, vehicle_path, sensors, out_dir, columns_path, dt, initial):
+@report_option()
+def compare_command(source, vehicle_path, sensors, out_dir, columns_path, dt, initial, report):
     """Run every registered estimator and the references on the same data, side by side.
 
-    Writes comparison.csv, comparison.md, estimates.png and errors.png.  Errors are over
+    Writes comparison.csv, comparison.md, estimates.parquet (every estimate, the truth and the
+    inputs), estimates.png and errors.png (and report.html with --report).  Errors are over
     t >= 2 s for scenarios, over the whole log for logs (which need a reference vx, vy).
 
     \b
@@ -168,11 +175,11 @@ def compare_command(source, vehicle_path, sensors, out_dir, columns_path, dt, in
       vestim compare paper
       vestim compare paper --sensors esp --out runs/compare-noisy
       vestim compare paper --init scenario        # from the paper's initial error
-      vestim compare drive.csv --vehicle car.toml
+      vestim compare drive.csv --vehicle car.toml --report
     """
     from vestim.jobs.studies import compare_and_write
 
-    click.echo(compare_and_write(source, vehicle_path, sensors, out_dir, columns_path, dt, initial))
+    click.echo(compare_and_write(source, vehicle_path, sensors, out_dir, columns_path, dt, initial, report, command_line()))
 
 
 @cli.command("sweep")
@@ -188,7 +195,8 @@ def compare_command(source, vehicle_path, sensors, out_dir, columns_path, dt, in
 @click.option("--vehicle", "vehicle_path", type=click.Path(path_type=Path), default=None, help="Vehicle file (TOML) of the truth.")
 @click.option("--dt", type=float, default=None, help="Plant step of each run [s] [default: 1e-4].")
 @observer_option()
-def sweep_command(scenario, runs, spread_path, seed, workers, scheduler, out_dir, resume, vehicle_path, dt, observer):
+@report_option()
+def sweep_command(scenario, runs, spread_path, seed, workers, scheduler, out_dir, resume, vehicle_path, dt, observer, report):
     """Monte Carlo robustness sweep of SCENARIO on dask.distributed.
 
     Writes runs.parquet (one row per run), summary.json (percentiles, worst runs),
@@ -199,6 +207,7 @@ def sweep_command(scenario, runs, spread_path, seed, workers, scheduler, out_dir
       vestim sweep paper-mu --runs 200 --workers 2
       vestim sweep paper --runs 1000 --spread spread.toml --out runs/big --resume
       vestim sweep paper-mu --runs 200 --scheduler tcp://127.0.0.1:8786
+      vestim sweep paper-mu --runs 200 --report     # histograms, influence, worst runs in report.html
     """
     from rich.progress import BarColumn, MofNCompleteColumn, TextColumn, TimeRemainingColumn
 
@@ -207,7 +216,7 @@ def sweep_command(scenario, runs, spread_path, seed, workers, scheduler, out_dir
     with progress_bar(TextColumn(f"sweep {scenario}"), BarColumn(), MofNCompleteColumn(), TimeRemainingColumn()) as bar:
         task = bar.add_task("runs", total=runs)
         summary = sweep_and_write(scenario, runs, spread_file(spread_path), seed, workers, scheduler, out_dir, resume, vehicle_path, dt, observer, spread_path=spread_path,
-                                  progress=lambda done, total: bar.update(task, completed=done))
+                                  progress=lambda done, total: bar.update(task, completed=done), report=report, command=command_line())
     click.echo(summary)
 
 
@@ -240,17 +249,18 @@ def fit_tyre_command(log, vehicle_path, out_path, plot_path, columns_path, until
 @click.option("--split", type=float, required=True, help="Fit on t < SPLIT, score on t >= SPLIT [s].")
 @columns_option()
 @click.option("--out", "out_dir", type=click.Path(file_okay=False, path_type=Path), default=None, help="Output folder [default: runs/validate-LOG].")
-def validate_command(log, vehicle_path, split, columns_path, out_dir):
+@report_option()
+def validate_command(log, vehicle_path, split, columns_path, out_dir, report):
     """Fit the tyres on the first part of a drive, score every estimator on the rest.
 
     \b
     Example (the Stanford protocol: fit on the first 150 s, score on the last 150 s):
       vestim validate ../shared/datasets/stanford-20140222 --vehicle examples/vehicles/stanford_base.toml \\
-          --columns examples/columns/stanford_filtered.toml --split 300 --out runs/stanford
+          --columns examples/columns/stanford_filtered.toml --split 300 --out runs/stanford --report
     """
     from vestim.jobs.logs import validate_and_write
 
-    click.echo(validate_and_write(log, vehicle_path, split, out_dir, columns_path))
+    click.echo(validate_and_write(log, vehicle_path, split, out_dir, columns_path, report, command_line()))
 
 
 @cli.command("bench")
@@ -303,7 +313,8 @@ def stability_command(vehicle_path, gains, envelope_path, json_path, plot_path, 
 @click.option("--case", "names", multiple=True, metavar="NAME", help="Run only this case (repeatable) [default: all].")
 @click.option("--vehicle", "vehicle_path", type=click.Path(path_type=Path), default=None, help="Vehicle file (TOML) [default: the default vehicle].")
 @click.option("--dt", type=float, default=None, help="Plant step [s] [default: 1e-4]; sensors are sampled at 1 kHz.")
-def reliability_command(out_dir, names, vehicle_path, dt):
+@report_option()
+def reliability_command(out_dir, names, vehicle_path, dt, report):
     """Every estimator through sensor faults and edge-of-envelope driving.
 
     Faults (bias, quantisation, delay, dropout, stuck and dead wheel sensors) act on the
@@ -315,7 +326,7 @@ def reliability_command(out_dir, names, vehicle_path, dt):
     \b
     Examples:
       vestim reliability
-      vestim reliability --case locked-wheel --case dropout --out runs/rel
+      vestim reliability --case locked-wheel --case dropout --out runs/rel --report
     """
     from rich.progress import BarColumn, MofNCompleteColumn, TextColumn
 
@@ -323,7 +334,28 @@ def reliability_command(out_dir, names, vehicle_path, dt):
 
     with progress_bar(TextColumn("reliability"), BarColumn(), MofNCompleteColumn()) as bar:
         task = bar.add_task("cases", total=None)
-        summary = reliability_and_write(out_dir, names or None, vehicle_path, dt, progress=lambda done, total: bar.update(task, completed=done, total=total))
+        summary = reliability_and_write(out_dir, names or None, vehicle_path, dt, progress=lambda done, total: bar.update(task, completed=done, total=total),
+                                        report=report, command=command_line())
     click.echo(summary)
 
 
+@cli.command("report")
+@click.argument("output", type=click.Path(path_type=Path))
+@click.option("--out", "out_path", type=click.Path(dir_okay=False, path_type=Path), default=None,
+              help="Report file (.html) [default: report.html in OUTPUT, or <stem>.report.html beside an estimate].")
+def report_command(output, out_path):
+    """Write the HTML report of a finished job's OUTPUT (a folder of run, compare, validate,
+    sweep or reliability, or an estimate file).
+
+    One self-contained file (plotly.js embedded; opens from file:// with no network): the
+    header (vestim version, the command, the vehicle's values, the date), the tables, and
+    interactive figures with linked time axes, zoom and hover.
+
+    \b
+    Examples:
+      vestim report runs/compare-paper
+      vestim report drive_estimate.csv --out drive.html
+    """
+    from vestim.report import write_report
+
+    click.echo(f"report in {write_report(output, out_path)}")

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import os
+import shlex
 import sys
 
 import click
@@ -23,8 +24,9 @@ def fail(message: str) -> None:
 
 def main(argv=None):
     """Entry point of the ``vestim`` console script."""
+    argv = sys.argv[1:] if argv is None else list(argv)
     try:
-        cli.main(args=argv, prog_name="vestim", standalone_mode=False)
+        cli.main(args=argv, prog_name="vestim", standalone_mode=False, obj=shlex.join(["vestim", *argv]))
     except click.exceptions.Abort:
         click.echo("vestim: aborted", err=True)
         sys.exit(130)

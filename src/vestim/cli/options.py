@@ -87,3 +87,15 @@ def progress_bar(*columns):
 
     console = Console(stderr=True)
     return Progress(*columns, transient=True, console=console, disable=not console.is_terminal)
+
+
+def report_option():
+    """``--report``: also write the job's HTML report (see `vestim report`)."""
+    return click.option("--report", "report", is_flag=True, help="Also write report.html: an interactive, self-contained HTML report of the job (see vestim report).")
+
+
+def command_line() -> str | None:
+    """The command line being run, as the manifests record it (set by :func:`vestim.cli.main.main`)."""
+    context = click.get_current_context(silent=True)
+    root = None if context is None else context.find_root()
+    return getattr(root, "obj", None) if isinstance(getattr(root, "obj", None), str) else None

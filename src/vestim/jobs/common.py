@@ -20,3 +20,29 @@ def vehicle_and_gains(scenario, vehicle_path: Path | None):
     vehicle_file = vehicle_file_or_default(vehicle_path)
     gains = vehicle_file.gains if vehicle_path is not None and vehicle_file.gains is not None else scenario.gains
     return vehicle_file, gains
+
+
+def record_output(output: Path, job: str, files: dict, vehicle_file: VehicleFile | None, gains=None, settings: dict | None = None,
+                  metrics: dict | None = None, command: str | None = None, report: bool = False) -> str:  # fmt: skip
+    """Write ``output``'s manifest (always: `vestim report` reads it later) and, with ``report``, its HTML report.
+
+    ``output`` is the job's folder (the estimate file for `vestim estimate`); ``files`` maps
+    roles to the file names written there; ``settings`` are the job's settings (JSON values,
+    paths as text).  Returns the line to add to the job's summary ("" without a report).
+    """
+    from vestim.analysis.identify import vehicle_to_toml
+    from vestim.io.manifest import Manifest, write_manifest
+
+    manifest = Manifest(
+        job=job, files=files, command=command,
+        vehicle_source=None if vehicle_file is None else vehicle_file.source,
+        vehicle_toml=None if vehicle_file is None else vehicle_to_toml(vehicle_file.vehicle, gains),
+        settings={key: (str(value) if isinstance(value, Path) else value) for key, value in (settings or {}).items()},
+        metrics=metrics,
+    )  # fmt: skip
+    write_manifest(output, manifest)
+    if not report:
+        return ""
+    from vestim.report import write_report
+
+    return f"\nreport in {write_report(output)}"

@@ -15,10 +15,26 @@ from vestim.estimators.smo import NAME as SMO_NAME
 from vestim.io.columns import load_column_map
 from vestim.io.files import write_json, write_table, write_text
 from vestim.io.logs import MAX_MISSING, Log
-from vestim.jobs.common import RUNS_DIR
+from vestim.layout import ESTIMATE_FIELDS, per_wheel
+from vestim.jobs.common import RUNS_DIR, record_output
 from vestim.physics.params import DEFAULT_GAINS, load_vehicle_file
 from vestim.pipeline.log_estimate import estimate
 from vestim.pipeline.sources import load_log
+from vestim.pipeline.tables import side_by_side
+
+
+#: The files of a validation's output folder the manifest lists: role -> name.
+VALIDATE_FILES = {"validation": "validation.csv", "estimates": "estimates.parquet", "fitted_vehicle": "fitted_vehicle.toml"}
+
+
+def validation_estimates(result, log):
+    """Every scored estimator's estimate beside the log's reference and inputs (:func:`vestim.pipeline.tables.side_by_side`)."""
+    from vestim.estimators import get
+
+    inputs = {name: log.columns[name] for name in ("ax", "ay", "steer", *per_wheel("omega"), *per_wheel("mu")) if name in log.columns}
+    truth = {name: log.columns[name] for name in ESTIMATE_FIELDS}
+    results = {name: (estimate, get(name).estimates) for name, estimate in result.estimates.items()}
+    return side_by_side(log.columns["t"], truth, inputs, results)
 
 
 def default_estimate_path(log_path: Path) -> Path:
@@ -42,12 +58,16 @@ def estimate_and_write(
     max_missing: float | None = None,
     observer: str = SMO_NAME,
     sensors=None,
+    report: bool = False,
+    command: str | None = None,
 ) -> str:
     """Read a log, estimate its state, write the estimate (and metrics); return a summary.
 
     ``initial`` is the initial estimate (vx, vy, yaw rate) or None (from the first sample);
     ``observer`` a registered estimator's name; ``sensors`` a sensor model to pass the log's
-    signals through first (a "what if"), or None.
+    signals through first (a "what if"), or None.  Beside the estimate go its manifest
+    (``<stem>.manifest.json``) and, with ``report``, ``<stem>.report.html``; ``command`` is
+    the command line the manifest records.
     """
     vehicle_file = load_vehicle_file(vehicle_path)
     out_path = default_estimate_path(log_path) if out_path is None else Path(out_path)
@@ -74,7 +94,12 @@ def estimate_and_write(
             lines.append(f"metrics in {metrics_path}")
     elif metrics_path is not None:
         lines.append(f"no reference vx/vy in the log: {metrics_path} not written")
-    return "\n".join(lines)
+    settings = dict(
+        log=Path(log_path).resolve(), columns=None if columns_path is None else Path(columns_path).resolve(), observer=observer,
+        sensors=None if sensors is None else sensors.name, initial=None if initial is None else list(initial), max_missing=max_missing,
+    )  # fmt: skip
+    reported = record_output(out_path, "estimate", {"estimate": out_path.name}, vehicle_file, vehicle_file.gains, settings, outcome.metrics, command, report)
+    return "\n".join(lines) + reported
 
 
 def fit_tyre_and_write(log_path: Path, vehicle_path: Path, out_path: Path | None = None, plot_path: Path | None = None,
@@ -91,8 +116,9 @@ def fit_tyre_and_write(log_path: Path, vehicle_path: Path, out_path: Path | None
     return fit.summary() + f"\nfitted vehicle in {out_path}"
 
 
-def validate_and_write(log_path: Path, vehicle_path: Path, split: float, out_dir: Path | None = None, columns_path: Path | None = None) -> str:
-    """The fit-then-evaluate protocol on a drive; writes the table, the fitted vehicle and figures."""
+def validate_and_write(log_path: Path, vehicle_path: Path, split: float, out_dir: Path | None = None, columns_path: Path | None = None,
+                       report: bool = False, command: str | None = None) -> str:  # fmt: skip
+    """The fit-then-evaluate protocol on a drive; writes the table, the estimates, the fitted vehicle, figures, the manifest (and the report)."""
     started = time.perf_counter()
     vehicle_file = load_vehicle_file(vehicle_path)
     log = _read(log_path, columns_path, vehicle_file.vehicle)
@@ -103,8 +129,11 @@ def validate_and_write(log_path: Path, vehicle_path: Path, split: float, out_dir
     write_text(out_dir / "fitted_vehicle.toml", vehicle_to_toml(result.fit.vehicle, vehicle_file.gains, "".join(f"# {line}\n" for line in result.fit.summary().splitlines())))
     plot_fit(result.fit, out_dir / "tyre_fit.png")
     plot_validation(result, out_dir / "sideslip.png")
+    write_table(out_dir / "estimates.parquet", validation_estimates(result, log))
+    settings = dict(log=Path(log_path).resolve(), columns=None if columns_path is None else Path(columns_path).resolve(), split=split, fit_summary=result.fit.summary())
+    reported = record_output(out_dir, "validate", VALIDATE_FILES, vehicle_file, vehicle_file.gains, settings, command=command, report=report)
     tuned = "".join(f"{name} settings chosen on the fit part: {options}\n" for name, options in result.tuned.items())
     return (
         f"{log_path}: fitted on t < {split:g} s, scored on t >= {split:g} s\n{result.fit.summary()}\n"
-        f"{tuned}{result.to_markdown()}{time.perf_counter() - started:.1f} s; files in {out_dir}"
+        f"{tuned}{result.to_markdown()}{time.perf_counter() - started:.1f} s; files in {out_dir}{reported}"
     )

@@ -13,12 +13,16 @@ from vestim.constants import PAPER_STEP
 from vestim.estimators import get
 from vestim.estimators.smo import NAME as SMO_NAME
 from vestim.io.files import write_json, write_table
-from vestim.jobs.common import RUNS_DIR, vehicle_and_gains
+from vestim.jobs.common import RUNS_DIR, record_output, vehicle_and_gains
 from vestim.jobs.warm_start import WriterHeadStart
 from vestim.pipeline.steps import estimate_scenario, with_estimates
 from vestim.plots import plot_simulation
 from vestim.simulation.loop import LOOP_ESTIMATOR, SimulationResult, run_scenario
 from vestim.simulation.scenarios import get_scenario
+
+
+#: The files of a run's output folder the manifest lists: role -> name.
+RUN_FILES = {"timeseries": "timeseries.csv", "metrics": "metrics.json"}
 
 
 def replace_estimates(result: SimulationResult, scenario, vehicle, estimator, gains=None, sensors=None) -> SimulationResult:
@@ -41,12 +45,15 @@ def run_and_write(
     make_progress=None,
     observer: str = SMO_NAME,
     sensors=None,
+    report: bool = False,
+    command: str | None = None,
 ) -> str:
-    """Run a scenario and write ``timeseries.csv``, ``metrics.json`` and figures into ``out_dir``.
+    """Run a scenario and write ``timeseries.csv``, ``metrics.json``, figures and the manifest into ``out_dir``.
 
     ``observer`` is a registered estimator's name; ``sensors`` a
     :class:`~vestim.simulation.sensors.SensorModel` for the estimator's inputs (None: ideal
-    sensors at the plant step).  Everything is validated before anything is written; each
+    sensors at the plant step); ``report`` adds ``report.html``; ``command`` is the command
+    line the manifest records.  Everything is validated before anything is written; each
     file is written atomically.  Returns a short summary (errors, where the files are).
     """
     started = time.perf_counter()
@@ -77,18 +84,20 @@ def run_and_write(
     write_json(out_dir / "metrics.json", metrics)
     if plots:
         plot_simulation(result, out_dir, wheel_pixels)
+    settings = dict(scenario=scenario.name, observer=estimator.name, sensors=None if sensors is None else sensors.name, dt=dt, observer_rate=observer_rate)
+    reported = record_output(out_dir, "run", RUN_FILES, vehicle_file, gains, settings, command=command, report=report)
     elapsed = time.perf_counter() - started
     rmse, worst = metrics["rmse"], metrics["max_abs_error"]
     return (
         f"{scenario.name}: RMSE (t >= {metrics['t_from']:g} s) vx {rmse['vx']:.3g} m/s, vy {rmse['vy']:.3g} m/s, "
         f"yaw rate {rmse['yaw_rate']:.3g} rad/s; max |error| vx {worst['vx']:.3g} m/s, vy {worst['vy']:.3g} m/s, "
-        f"yaw rate {worst['yaw_rate']:.3g} rad/s; {elapsed:.1f} s; files in {out_dir}"
+        f"yaw rate {worst['yaw_rate']:.3g} rad/s; {elapsed:.1f} s; files in {out_dir}{reported}"
     )
 
 
 def replay_and_write(
     scenario_name: str, seed: int, spread=None, out_dir: Path | None = None, vehicle_path: Path | None = None,
-    dt: float | None = None, plots: bool = True, observer: str = SMO_NAME,
+    dt: float | None = None, plots: bool = True, observer: str = SMO_NAME, report: bool = False, command: str | None = None,
 ) -> str:  # fmt: skip
     """One sweep run again, alone: its files and errors (``spread``: a :class:`~vestim.analysis.spread.Spread`, default the default spread)."""
     estimator = get(observer, "estimator")
@@ -106,5 +115,7 @@ def replay_and_write(
     write_json(out_dir / "metrics.json", metrics)
     if plots:
         result.plot(out_dir)
+    settings = dict(scenario=scenario.name, observer=estimator.name, seed=seed, spread=spread.source, dt=dt)
+    reported = record_output(out_dir, "run", RUN_FILES, vehicle_file, gains, settings, command=command, report=report)
     rmse = metrics["rmse"]
-    return f"{scenario.name} seed {seed}: RMSE vx {rmse['vx']:.4g} m/s, vy {rmse['vy']:.4g} m/s, yaw rate {rmse['yaw_rate']:.4g} rad/s; files in {out_dir}"
+    return f"{scenario.name} seed {seed}: RMSE vx {rmse['vx']:.4g} m/s, vy {rmse['vy']:.4g} m/s, yaw rate {rmse['yaw_rate']:.4g} rad/s; files in {out_dir}{reported}"

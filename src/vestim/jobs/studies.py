@@ -15,11 +15,28 @@ from vestim.errors import InputError
 from vestim.estimators.smo import NAME as SMO_NAME
 from vestim.io.columns import load_column_map
 from vestim.io.files import write_json, write_table, write_text
-from vestim.jobs.common import RUNS_DIR, vehicle_and_gains, vehicle_file_or_default
+from vestim.jobs.common import RUNS_DIR, record_output, vehicle_and_gains, vehicle_file_or_default
 from vestim.physics.params import DEFAULT_GAINS, load_vehicle_file
 from vestim.pipeline.sources import load_log
 from vestim.plots import plot_stability_region
 from vestim.simulation.scenarios import SCENARIOS, get_scenario
+
+
+#: The files of the study jobs' output folders the manifests list: role -> name.
+COMPARE_FILES = {"comparison": "comparison.csv", "estimates": "estimates.parquet"}
+SWEEP_FILES = {"runs": "runs.parquet", "summary": "summary.json"}
+RELIABILITY_FILES = {"reliability": "reliability.csv"}
+
+
+def replay_command(scenario: str, spread_path: Path | None = None, observer: str = SMO_NAME, vehicle_path: Path | None = None, dt: float | None = None) -> str:
+    """The command that replays one run of a sweep alone, with ``{seed}`` to fill in."""
+    parts = ["vestim run", scenario]
+    for option, value in (("--spread", spread_path), ("--vehicle", vehicle_path), ("--dt", dt)):
+        if value is not None:
+            parts.append(f"{option} {value}")
+    if observer != SMO_NAME:
+        parts.append(f"--observer {observer}")
+    return " ".join(parts) + " --seed {seed}"
 
 
 def compare_and_write(
@@ -30,31 +47,43 @@ def compare_and_write(
     columns_path: Path | None = None,
     dt: float = COARSE_STEP,
     initial="log",
+    report: bool = False,
+    command: str | None = None,
 ) -> str:
-    """Run every estimator on a scenario or a log; write comparison.csv/.md and figures; return the table.
+    """Run every estimator on a scenario or a log; write comparison.csv/.md, estimates.parquet, figures and the manifest.
 
     ``source`` is a scenario name, a scenario file (``.toml``) or a log; ``initial`` is
     ``"log"`` (each from the first sample), ``"scenario"`` (the scenario's observer state)
-    or an initial state (vx, vy, yaw rate).
+    or an initial state (vx, vy, yaw rate).  ``report`` adds ``report.html``; ``command``
+    is the command line the manifest records.
     """
     if source in SCENARIOS or source.endswith(".toml"):
         scenario = get_scenario(source)
         vehicle_file, gains = vehicle_and_gains(scenario, vehicle_path)
         data = scenario_data(scenario, vehicle_file.vehicle, gains, sensors, dt=dt, initial=initial)
         name = scenario.name + ("" if sensors is None else f"-{sensors.name}")
+        truth_label = "truth"
     else:
         if vehicle_path is None:
             raise InputError(f"'{source}' is not a scenario ({', '.join(SCENARIOS)}); comparing on a log needs a vehicle file")
         vehicle_file = load_vehicle_file(vehicle_path)
         log = load_log(source, None if columns_path is None else load_column_map(columns_path), vehicle_file.vehicle)
+        gains = vehicle_file.gains
         data = log_data(log, vehicle_file.vehicle, vehicle_file.gains or DEFAULT_GAINS, sensors, initial=initial)
         name = Path(source).stem
+        truth_label = "reference"
     comparison = run_comparison(data)
     out_dir = RUNS_DIR / f"compare-{name}" if out_dir is None else Path(out_dir)
     write_table(out_dir / "comparison.csv", comparison.to_pandas())
     write_text(out_dir / "comparison.md", comparison.to_markdown())
+    write_table(out_dir / "estimates.parquet", comparison.side_by_side())
     plot_comparison(comparison, out_dir)
-    return f"{data.label}: errors over t >= {data.t_from:g} s\n{comparison.to_markdown()}files in {out_dir}"
+    settings = dict(
+        source=source, sensors=None if sensors is None else sensors.name, columns=columns_path, dt=dt,
+        initial=initial if isinstance(initial, str) else list(initial), t_from=data.t_from, truth_label=truth_label,
+    )  # fmt: skip
+    reported = record_output(out_dir, "compare", COMPARE_FILES, vehicle_file, gains, settings, command=command, report=report)
+    return f"{data.label}: errors over t >= {data.t_from:g} s\n{comparison.to_markdown()}files in {out_dir}{reported}"
 
 
 def sweep_and_write(
@@ -71,11 +100,14 @@ def sweep_and_write(
     observer: str = SMO_NAME,
     progress=None,
     spread_path: Path | None = None,
+    report: bool = False,
+    command: str | None = None,
 ) -> str:
     """Run a Monte Carlo sweep; return a summary with the worst runs and how to replay them.
 
     ``spread`` is a :class:`~vestim.analysis.spread.Spread` (None: the default spread);
-    ``spread_path``, the file it came from, only appears in the replay commands.
+    ``spread_path``, the file it came from, only appears in the replay commands.  ``report``
+    adds ``report.html``; ``command`` is the command line the manifest records.
     """
     scenario = get_scenario(scenario_name)
     vehicle_file, gains = vehicle_and_gains(scenario, vehicle_path)
@@ -95,10 +127,12 @@ def sweep_and_write(
         ),
         "worst runs (vy RMSE), replay one with the command shown:",
     ]
-    spread_arg = "" if spread_path is None else f" --spread {spread_path}"
+    replay = replay_command(scenario.name, spread_path, observer, vehicle_path, dt)
     for worst in summary["worst_runs"]:
-        lines.append(f"  run {worst['run']}: vy RMSE {worst['rmse_vy']:.4g} m/s  ->  vestim run {scenario.name}{spread_arg} --seed {worst['seed']}")
-    lines.append(f"files in {out_dir}")
+        lines.append(f"  run {worst['run']}: vy RMSE {worst['rmse_vy']:.4g} m/s  ->  {replay.format(seed=worst['seed'])}")
+    settings = dict(scenario=scenario.name, runs=runs, seed=seed, observer=observer, dt=summary["dt"], spread=summary["spread"], replay=replay)
+    reported = record_output(out_dir, "sweep", SWEEP_FILES, vehicle_file, gains, settings, command=command, report=report)
+    lines.append(f"files in {out_dir}{reported}")
     return "\n".join(lines)
 
 
@@ -127,12 +161,16 @@ def stability_and_write(
     return report_text(report)
 
 
-def reliability_and_write(out_dir: Path | None = None, names=None, vehicle_path: Path | None = None, dt: float | None = None, progress=None) -> str:
-    """Run the fault and edge-scenario study; write reliability.csv and reliability.md; return the table."""
-    vehicle = None if vehicle_path is None else load_vehicle_file(vehicle_path).vehicle
+def reliability_and_write(out_dir: Path | None = None, names=None, vehicle_path: Path | None = None, dt: float | None = None, progress=None,
+                          report: bool = False, command: str | None = None) -> str:  # fmt: skip
+    """Run the fault and edge-scenario study; write reliability.csv, reliability.md and the manifest (and the report); return the table."""
+    vehicle_file = vehicle_file_or_default(vehicle_path)
+    vehicle = None if vehicle_path is None else vehicle_file.vehicle
     rows = run_study(names, vehicle, STUDY_STEP if dt is None else dt, progress)
     out_dir = RUNS_DIR / "reliability" if out_dir is None else Path(out_dir)
     table = to_markdown(rows)
     write_table(out_dir / "reliability.csv", pd.DataFrame(rows, columns=list(TABLE_COLUMNS)))
     write_text(out_dir / "reliability.md", table)
-    return f"{table}files in {out_dir}"
+    settings = dict(cases=None if names is None else list(names), dt=STUDY_STEP if dt is None else dt)
+    reported = record_output(out_dir, "reliability", RELIABILITY_FILES, vehicle_file, vehicle_file.gains, settings, command=command, report=report)
+    return f"{table}files in {out_dir}{reported}"

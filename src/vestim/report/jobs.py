@@ -1,0 +1,190 @@
+"""The page of each job's output: its tables, and the figures its files allow.
+
+One function per job reads the files its manifest lists (:class:`vestim.report.build.Output`)
+and returns the sections; :func:`page_for` adds the header every report has (vestim
+version, the exact command line, the vehicle file and its values, the date).
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import numpy as np
+
+from vestim.constants import VERSION
+from vestim.errors import InputError
+from vestim.layout import ESTIMATE_FIELDS
+from vestim.report import figures
+from vestim.report.decimate import Buckets
+from vestim.report.page import Figure, Page, Section, table_html
+from vestim.report.series import estimate_column, series_from_wide
+
+#: What a decimated time-series section says about it.
+DECIMATION_NOTE = "Drawn as the min/max envelope of {bucket} samples per point ({samples} samples, {points} points per trace); the full data are in {file}."
+#: The error columns of a sweep's runs table that get a histogram.
+SWEEP_HISTOGRAMS = ("rmse_vx", "rmse_vy", "rmse_yaw_rate")
+
+
+def _time_section(series, max_points: int, heading: str, file_name: str) -> Section:
+    made = figures.time_figures(series, max_points)
+    buckets = Buckets.for_length(series.t.size, max_points)
+    notes = ()
+    if buckets.decimated:
+        notes = (DECIMATION_NOTE.format(bucket=buckets.size, samples=series.t.size, points=2 * buckets.count, file=file_name),)
+    notes += ("Zoom by dragging on any plot (double-click resets); the time axes of all plots move together.",)
+    return Section(heading=heading, notes=notes, figures=tuple(Figure(key=key, figure=figure, time=True) for key, figure in made.items()))
+
+
+def _metrics_table(metrics: dict) -> str:
+    """``rmse`` and ``max_abs_error`` per state of a metrics dict as a table."""
+    import pandas as pd
+
+    states = list(metrics.get("rmse", {}))
+    rows = [{"quantity": state, "RMSE": metrics["rmse"][state], "max |error|": metrics.get("max_abs_error", {}).get(state)} for state in states]
+    return table_html(pd.DataFrame(rows, columns=["quantity", "RMSE", "max |error|"]))
+
+
+def _run(output, max_points: int) -> list:
+    frame = output.table("timeseries")
+    output.columns(frame, "timeseries", ("t", "vx", "vy", "yaw_rate"))
+    observer = output.setting("observer", "estimate")
+    frame = frame.rename(columns={f"{state}_hat": estimate_column(observer, f"{state}_hat") for state in ESTIMATE_FIELDS})
+    metrics = output.json("metrics")
+    t_from = metrics.get("t_from")
+    return [
+        Section("Errors", notes=(f"over t >= {t_from:g} s" if isinstance(t_from, (int, float)) else "",), tables=(_metrics_table(metrics),)),
+        _time_section(series_from_wide(frame), max_points, "Time series", output.manifest.files["timeseries"]),
+    ]
+
+
+def _estimate_frame(output):
+    """The estimate beside the log it was made from, as one wide table."""
+    import tomllib
+
+    import pandas as pd
+
+    from vestim.io.columns import load_column_map
+    from vestim.physics.params import vehicle_from_dict
+    from vestim.pipeline.sources import load_log
+
+    estimate = output.table("estimate")
+    output.columns(estimate, "estimate", ("t", "vx_hat", "vy_hat", "yaw_rate_hat"))
+    log_path, columns_path = output.setting("log"), output.setting("columns")
+    if not isinstance(log_path, str) or not Path(log_path).exists():
+        raise InputError(f"{output.path('estimate')}: the log it was made from ({log_path}) is not there any more")
+    vehicle = None
+    if output.manifest.vehicle_toml:
+        vehicle = vehicle_from_dict(tomllib.loads(output.manifest.vehicle_toml), output.manifest.vehicle_source or "manifest").vehicle
+    log = load_log(log_path, None if columns_path is None else load_column_map(columns_path), vehicle)
+    if len(log) != len(estimate):
+        raise InputError(f"{output.path('estimate')}: damaged output ({len(estimate)} rows, its log {log_path} has {len(log)})")
+    observer = output.setting("observer", "estimate")
+    frame = pd.DataFrame({name: values for name, values in log.columns.items() if np.ndim(values) == 1})
+    for column in estimate.columns:
+        if column != "t":
+            frame[estimate_column(observer, column)] = estimate[column].to_numpy()
+    return frame
+
+
+def _estimate(output, max_points: int) -> list:
+    frame = _estimate_frame(output)
+    sections = []
+    if output.manifest.metrics:
+        sections.append(Section("Errors against the log's reference", tables=(_metrics_table(output.manifest.metrics),)))
+    notes = ()
+    if output.setting("sensors"):
+        notes = (f"The estimate was made on the log's signals passed through the sensor model '{output.setting('sensors')}'; the inputs drawn are the log's.",)
+    section = _time_section(series_from_wide(frame, truth_label="reference"), max_points, "Time series", output.manifest.files["estimate"])
+    sections.append(Section(section.heading, notes=notes + section.notes, figures=section.figures))
+    return sections
+
+
+def _compare(output, max_points: int) -> list:
+    table = output.table("comparison")
+    output.columns(table, "comparison", ("estimator",))
+    series = series_from_wide(output.table("estimates"), truth_label=output.setting("truth_label", "truth"))
+    t_from = output.setting("t_from")
+    note = f"errors over t >= {t_from:g} s" if isinstance(t_from, (int, float)) else ""
+    return [
+        Section("Comparison", notes=(note,), tables=(table_html(table),)),
+        _time_section(series, max_points, "Time series", output.manifest.files["estimates"]),
+    ]
+
+
+def _validate(output, max_points: int) -> list:
+    table = output.table("validation")
+    output.columns(table, "validation", ("estimator",))
+    split = output.setting("split")
+    markers = ((float(split), "split: fit | score"),) if isinstance(split, (int, float)) else ()
+    series = series_from_wide(output.table("estimates"), truth_label="reference", markers=markers)
+    fit = output.setting("fit_summary")
+    return [
+        Section("Validation", notes=(f"fitted on t < {split:g} s, scored on t >= {split:g} s" if markers else "",), tables=(table_html(table, "{:.3f}"),),
+                preformatted=(fit,) if isinstance(fit, str) else ()),
+        _time_section(series, max_points, "Time series", output.manifest.files["estimates"]),
+    ]  # fmt: skip
+
+
+def _sweep(output, max_points: int) -> list:
+    import pandas as pd
+
+    runs = output.table("runs")
+    summary = output.json("summary")
+    output.columns(runs, "runs", ("run", "seed", "status", *SWEEP_HISTOGRAMS))
+    ok = runs[runs["status"] == "ok"]
+    percentiles = pd.DataFrame(
+        [{"quantity": name, **values} for name, values in summary.get("percentiles", {}).items() if isinstance(values, dict)],
+    )
+    replay = output.setting("replay", "vestim run SCENARIO --seed {seed}")
+    worst = pd.DataFrame([{**run, "replay": replay.format(seed=run.get("seed"))} for run in summary.get("worst_runs", []) if isinstance(run, dict)])
+    draws = [column.removeprefix("draw_") for column in runs.columns if column.startswith("draw_")]
+    made = [Figure("histograms", figures.histograms_figure(ok, list(SWEEP_HISTOGRAMS), f"{len(ok)} runs ({len(runs) - len(ok)} failed)"))]
+    if draws and len(ok):
+        made.append(Figure("influence", figures.influence_figure(ok, draws, "rmse_vy", summary.get("influence_on_rmse_vy", {}))))
+    return [
+        Section("Percentiles", tables=(table_html(percentiles),)),
+        Section("Worst runs (vy RMSE)", notes=("Each replays alone with the command shown.",), tables=(table_html(worst),)),
+        Section("Distributions", figures=tuple(made)),
+    ]
+
+
+def _reliability(output, max_points: int) -> list:
+    table = output.table("reliability")
+    output.columns(table, "reliability", ("case", "estimator", "recovery_time", "rmse_vy_during"))
+    return [
+        Section("Faults and edge scenarios", notes=("recovery time: both errors back within 0.5 m/s for good after the window; blank: never",),
+                tables=(table_html(table),)),
+        Section("Recovery", figures=(
+            Figure("recovery", figures.grouped_bars_figure(table, "case", "estimator", "recovery_time", "recovery time after each case's window", "recovery time [s]")),
+            Figure("errors-during", figures.grouped_bars_figure(table, "case", "estimator", "rmse_vy_during", "vy RMSE during each window", "vy RMSE [m/s]")),
+        )),
+    ]  # fmt: skip
+
+
+#: job -> the function that builds its sections.
+_SECTIONS = {"run": _run, "estimate": _estimate, "compare": _compare, "validate": _validate, "sweep": _sweep, "reliability": _reliability}
+
+
+def _title(manifest) -> str:
+    subject = {"run": "scenario", "compare": "source", "sweep": "scenario", "estimate": "log", "validate": "log"}.get(manifest.job)
+    value = manifest.settings.get(subject) if subject else None
+    return f"vestim {manifest.job}" + (f": {Path(value).name if manifest.job in ('estimate', 'validate') else value}" if value else "")
+
+
+def page_for(output, max_points: int) -> Page:
+    """The page of ``output``: the header, then the job's sections."""
+    manifest = output.manifest
+    header = {
+        "command": manifest.command or "(called from Python)",
+        "made": manifest.created,
+        "vestim": manifest.vestim_version + ("" if manifest.vestim_version == VERSION else f" (report by vestim {VERSION})"),
+        "vehicle file": manifest.vehicle_source or "(none)",
+        "output": str(output.folder),
+    }
+    settings = {key: value for key, value in manifest.settings.items() if key not in ("fit_summary", "replay", "truth_label") and value is not None}
+    if settings:
+        header["settings"] = ", ".join(f"{key} = {value}" for key, value in settings.items())
+    return Page(title=_title(manifest), header=header, sections=tuple(_SECTIONS[manifest.job](output, max_points)), vehicle_toml=manifest.vehicle_toml)
+
+
+__all__ = ["page_for"]

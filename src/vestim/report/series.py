@@ -1,0 +1,110 @@
+"""The time series a report draws, read from one table layout shared by every job.
+
+The layout ("wide"): a ``t`` column; the truth or reference ``vx``, ``vy``, ``yaw_rate``; the
+inputs (``steer``, ``ax``, ``ay``, ``omega_*``, ``mu_*``, ``torque_*``, ``brake_*``, and any
+``<channel>_measured``); and per estimator ``<name>.<field>`` with field ``vx_hat``,
+``vy_hat``, ``yaw_rate_hat``, ``status``, and any further estimate (``mu_hat_fl``,
+``ay_bias_hat`` ...).  `vestim compare` and `validate` write it as ``estimates.parquet``;
+`run`'s ``timeseries.csv`` and an estimate with its log are put into it when read.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from vestim.layout import ESTIMATE_FIELDS, ESTIMATOR_SEPARATOR, WHEELS, estimate_column
+#: The input groups a report draws, in order: title -> column-name prefixes.
+INPUT_GROUPS = {
+    "steering angle [rad]": ("steer",),
+    "accelerations [m/s^2]": ("ax", "ay"),
+    "measured yaw rate [rad/s]": ("yaw_rate_measured",),
+    "wheel speeds [rad/s]": ("omega_",),
+    "drive torques [N m]": ("torque_",),
+    "brake torques [N m]": ("brake_",),
+    "friction coefficient [-]": ("mu_",),
+}
+#: Estimates beyond the three states, by what they are: title -> column-name patterns.
+EXTRA_GROUPS = {
+    "friction estimates [-]": tuple(f"mu_hat_{wheel}" for wheel in WHEELS),
+    "sensor offset estimates": ("ax_bias_hat", "ay_bias_hat", "yaw_rate_bias_hat", "steer_offset_hat"),
+}
+
+
+@dataclass(frozen=True)
+class EstimatorSeries:
+    """One estimator's series: its states (a subset of vx, vy, yaw_rate), its status and further estimates."""
+
+    states: dict  # "vx" | "vy" | "yaw_rate" -> array
+    status: np.ndarray | None = None  # labels per sample
+    extras: dict = field(default_factory=dict)  # column name -> array (mu_hat_fl, ay_bias_hat ...)
+
+    @property
+    def sideslip(self) -> np.ndarray | None:
+        """atan2(vy, vx) [rad], where both are estimated."""
+        if "vx" in self.states and "vy" in self.states:
+            return np.arctan2(self.states["vy"], self.states["vx"])
+        return None
+
+
+@dataclass(frozen=True)
+class Series:
+    """What the time-series figures of a report show."""
+
+    t: np.ndarray  # s
+    truth: dict  # "vx" | "vy" | "yaw_rate" -> array (any subset)
+    estimators: dict  # name -> EstimatorSeries, in the table's order
+    inputs: dict  # group title -> {column name -> array}
+    truth_label: str = "truth"  # "truth" (simulation) or "reference" (a log)
+    markers: tuple = ()  # (t [s], label): vertical lines, e.g. validate's split
+
+    @property
+    def truth_sideslip(self) -> np.ndarray | None:
+        if "vx" in self.truth and "vy" in self.truth:
+            return np.arctan2(self.truth["vy"], self.truth["vx"])
+        return None
+
+
+def _numeric(frame, column: str) -> np.ndarray:
+    return frame[column].to_numpy(dtype=float)
+
+
+def series_from_wide(frame, truth_label: str = "truth", markers: tuple = ()) -> Series:
+    """Read a wide table (module docstring) into a :class:`Series`."""
+    columns = list(frame.columns)
+    if "t" not in columns:
+        raise ValueError("a wide table needs a 't' column")
+    truth = {state: _numeric(frame, state) for state in ESTIMATE_FIELDS if state in columns}
+    estimators: dict = {}
+    for column in columns:
+        if ESTIMATOR_SEPARATOR not in column:
+            continue
+        name, part = column.split(ESTIMATOR_SEPARATOR, 1)
+        entry = estimators.setdefault(name, {"states": {}, "status": None, "extras": {}})
+        if part == "status":
+            entry["status"] = frame[column].astype(str).to_numpy()
+        elif part.endswith("_hat") and part[: -len("_hat")] in ESTIMATE_FIELDS:
+            entry["states"][part[: -len("_hat")]] = _numeric(frame, column)
+        elif part != "beta_hat":  # the sideslip is derived from vx, vy
+            entry["extras"][part] = _numeric(frame, column)
+    inputs = {}
+    for title, prefixes in INPUT_GROUPS.items():
+        group = {
+            column: _numeric(frame, column)
+            for column in columns
+            if ESTIMATOR_SEPARATOR not in column and any(column == p or column == f"{p}_measured" or (p.endswith("_") and column.startswith(p)) for p in prefixes)
+        }
+        if group:
+            inputs[title] = group
+    return Series(
+        t=_numeric(frame, "t"),
+        truth=truth,
+        estimators={name: EstimatorSeries(**entry) for name, entry in estimators.items()},
+        inputs=inputs,
+        truth_label=truth_label,
+        markers=tuple(markers),
+    )
+
+
+__all__ = ["EXTRA_GROUPS", "EstimatorSeries", "INPUT_GROUPS", "Series", "estimate_column", "series_from_wide"]
