@@ -17,7 +17,7 @@ def test_stanford_protocol(tmp_path):
     out = tmp_path / "stanford"
     result = subprocess.run(
         [sys.executable, "-m", "vestim", "validate", str(DATASET), "--vehicle", str(ROOT / "examples/vehicles/stanford_base.toml"),
-         "--columns", str(ROOT / "examples/columns/stanford_filtered.toml"), "--split", "300", "--out", str(out)],
+         "--columns", str(ROOT / "examples/columns/stanford_filtered.toml"), "--split", "300", "--out", str(out), "--report"],
         capture_output=True, text=True,
     )  # fmt: skip
     assert result.returncode == 0, result.stderr
@@ -26,5 +26,7 @@ def test_stanford_protocol(tmp_path):
     assert vestim_best <= 0.45
     assert vestim_best < table.loc["linear_kf", "rmse_beta_deg"]
     assert table.loc["zero_vy", "rmse_beta_deg"] > 1.0
-    for name in ("validation.md", "fitted_vehicle.toml", "tyre_fit.png", "sideslip.png"):
+    for name in ("validation.md", "fitted_vehicle.toml", "tyre_fit.png", "sideslip.png", "estimates.parquet", "manifest.json"):
         assert (out / name).exists()
+    report = (out / "report.html").read_text()
+    assert 'data-figure="estimates"' in report and "split: fit | score" in report and "linear_kf" in report

@@ -13,7 +13,7 @@ def vestim(*args, cwd=None):
     return subprocess.run([sys.executable, "-m", "vestim", *args], capture_output=True, text=True, cwd=cwd)
 
 
-@pytest.mark.parametrize("command", [[], ["run"], ["scenarios"], ["vehicle"], ["estimate"], ["compare"], ["stability"], ["sweep"], ["bench"], ["fit-tyre"], ["validate"]])
+@pytest.mark.parametrize("command", [[], ["run"], ["scenarios"], ["vehicle"], ["estimate"], ["compare"], ["stability"], ["sweep"], ["bench"], ["fit-tyre"], ["validate"], ["reliability"], ["report"]])
 def test_every_help_shows_an_example(command):
     result = vestim(*command, "--help")
     assert result.returncode == 0

@@ -105,7 +105,7 @@ class Page:
 
 @pytest.fixture(scope="module", params=["compare", "estimate"])
 def opened(request, browser):
-    """One page per report, shared by the tests below in their order (the zoom test comes after the counts)."""
+    """One page per report, shared by the tests below in their order (the zoom test comes last)."""
     path = request.getfixturevalue(f"{request.param}_report")
     page = Page(browser, path)
     yield request.param, path, page
@@ -146,6 +146,21 @@ def test_every_plot_has_its_traces(opened):
         assert traces == {"estimates": 8, "errors": 4, "inputs": len(inputs), "status": 1}
 
 
+def test_a_screenshot_is_not_blank(opened):
+    job, _, page = opened
+    page.page.locator("#estimates").scroll_into_view_if_needed()
+    png = page.page.screenshot()
+    from PIL import Image
+
+    pixels = np.asarray(Image.open(io.BytesIO(png)).convert("RGB"), dtype=float)
+    assert pixels.std() > 10.0
+    assert len(np.unique(pixels.reshape(-1, 3), axis=0)) > 50  # lines, text, colours: not one flat fill
+    target = os.environ.get("VESTIM_SCREENSHOT")
+    if job == "compare" and target:
+        page.page.evaluate("window.scrollTo(0, 0)")
+        Path(target).write_bytes(page.page.screenshot(full_page=True, clip={"x": 0, "y": 0, "width": VIEWPORT["width"], "height": 1500}))
+
+
 def test_zooming_one_time_axis_moves_the_others(opened):
     _, _, page = opened
     before = page.time_ranges()
@@ -170,18 +185,3 @@ def test_zooming_one_time_axis_moves_the_others(opened):
         assert value == pytest.approx(zoomed, rel=1e-9, abs=1e-9), key
         assert value != pytest.approx(before[key])
     assert page.errors == []
-
-
-def test_a_screenshot_is_not_blank(opened):
-    job, _, page = opened
-    page.page.locator("#estimates").scroll_into_view_if_needed()
-    png = page.page.screenshot()
-    from PIL import Image
-
-    pixels = np.asarray(Image.open(io.BytesIO(png)).convert("RGB"), dtype=float)
-    assert pixels.std() > 10.0
-    assert len(np.unique(pixels.reshape(-1, 3), axis=0)) > 50  # lines, text, colours: not one flat fill
-    target = os.environ.get("VESTIM_SCREENSHOT")
-    if job == "compare" and target:
-        page.page.evaluate("window.scrollTo(0, 0)")
-        Path(target).write_bytes(page.page.screenshot(full_page=True, clip={"x": 0, "y": 0, "width": VIEWPORT["width"], "height": 1500}))

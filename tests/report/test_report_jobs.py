@@ -44,11 +44,6 @@ def test_every_job_has_a_report_option(job):
     assert result.returncode == 0 and "--report" in result.stdout
 
 
-def test_report_help_shows_an_example():
-    result = vestim("report", "--help")
-    assert result.returncode == 0 and "Example" in result.stdout
-
-
 def test_run_report_from_the_job_and_from_the_folder_are_the_same_page(tmp_path):
     from vestim.jobs.run import run_and_write
 

@@ -40,10 +40,13 @@ class Buckets:
     def count(self) -> int:
         return int(np.ceil(self.samples / self.size)) if self.samples else 0
 
-    def _padded(self, values: np.ndarray, fill: float) -> np.ndarray:
-        padded = np.full(self.count * self.size, fill, dtype=float)
-        padded[: self.samples] = values
-        return padded.reshape(self.count, self.size)
+    def _extreme_indices(self, filled: np.ndarray, pick) -> np.ndarray:
+        """Per bucket, the index (within it) that ``pick`` (np.argmin or np.argmax) chooses; the last bucket may be short."""
+        full = self.samples // self.size
+        indices = pick(filled[: full * self.size].reshape(full, self.size), axis=1)
+        if full < self.count:
+            indices = np.append(indices, pick(filled[full * self.size :]))
+        return indices
 
     def envelope(self, t: np.ndarray, values: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """Times and values of each bucket's minimum and maximum, in time order (NaN where a bucket has no finite value)."""
@@ -53,14 +56,12 @@ class Buckets:
         if not self.decimated:
             return t, values
         finite = np.isfinite(values)
-        low = np.argmin(self._padded(np.where(finite, values, np.inf), np.inf), axis=1)
-        high = np.argmax(self._padded(np.where(finite, values, -np.inf), -np.inf), axis=1)
+        low = self._extreme_indices(np.where(finite, values, np.inf), np.argmin)
+        high = self._extreme_indices(np.where(finite, values, -np.inf), np.argmax)
         start = np.arange(self.count) * self.size
-        first, second = start + np.minimum(low, high), start + np.maximum(low, high)
-        index = np.stack([first, second], axis=1).ravel()
-        index = np.minimum(index, self.samples - 1)
+        index = np.stack([start + np.minimum(low, high), start + np.maximum(low, high)], axis=1).ravel()
         out_values = values[index]
-        has_finite = self._padded(finite.astype(float), 0.0).any(axis=1)
+        has_finite = finite[start + low]  # the smallest finite value, or no finite value at all
         out_values[~np.repeat(has_finite, 2)] = np.nan
         return t[index], out_values
 
@@ -71,7 +72,7 @@ class Buckets:
             raise ValueError(f"expected {self.samples} codes, got {codes.shape}")
         if not self.decimated:
             return codes
-        return self._padded(codes, -1).max(axis=1).astype(codes.dtype)
+        return codes[self._extreme_indices(codes, np.argmax) + np.arange(self.count) * self.size]
 
     def starts(self, t: np.ndarray) -> np.ndarray:
         """The time of each bucket's first sample."""

@@ -39,7 +39,7 @@ def _stacked(titles: list[str], title: str):
     figure = make_subplots(rows=len(titles), cols=1, shared_xaxes=True, vertical_spacing=min(0.06, 0.3 / max(1, len(titles))), subplot_titles=titles)
     figure.update_layout(
         title=title, height=90 + PANEL_HEIGHT * len(titles), template="plotly_white", hovermode="x unified",
-        margin=dict(l=70, r=20, t=70, b=40), legend=dict(orientation="h", y=1.0, yanchor="bottom", x=1.0, xanchor="right"),
+        margin=dict(l=70, r=20, t=80, b=40), legend=dict(orientation="h", yref="container", y=0.995, yanchor="top", x=1.0, xanchor="right"),
     )  # fmt: skip
     figure.update_xaxes(title_text="time [s]", row=len(titles), col=1)
     return figure

@@ -58,10 +58,8 @@ def _run(output, max_points: int) -> list:
 
 
 def _estimate_frame(output):
-    """The estimate beside the log it was made from, as one wide table."""
+    """The estimate beside the log it was made from, as one wide table (a dict of columns: no copy into a DataFrame)."""
     import tomllib
-
-    import pandas as pd
 
     from vestim.io.columns import load_column_map
     from vestim.physics.params import vehicle_from_dict
@@ -79,7 +77,7 @@ def _estimate_frame(output):
     if len(log) != len(estimate):
         raise InputError(f"{output.path('estimate')}: damaged output ({len(estimate)} rows, its log {log_path} has {len(log)})")
     observer = output.setting("observer", "estimate")
-    frame = pd.DataFrame({name: values for name, values in log.columns.items() if np.ndim(values) == 1})
+    frame = {name: values for name, values in log.columns.items() if np.ndim(values) == 1}
     for column in estimate.columns:
         if column != "t":
             frame[estimate_column(observer, column)] = estimate[column].to_numpy()

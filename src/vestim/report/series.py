@@ -67,12 +67,12 @@ class Series:
 
 
 def _numeric(frame, column: str) -> np.ndarray:
-    return frame[column].to_numpy(dtype=float)
+    return np.asarray(frame[column], dtype=float)
 
 
 def series_from_wide(frame, truth_label: str = "truth", markers: tuple = ()) -> Series:
-    """Read a wide table (module docstring) into a :class:`Series`."""
-    columns = list(frame.columns)
+    """Read a wide table (module docstring: a DataFrame, or a dict of equal-length arrays) into a :class:`Series`."""
+    columns = list(frame)
     if "t" not in columns:
         raise ValueError("a wide table needs a 't' column")
     truth = {state: _numeric(frame, state) for state in ESTIMATE_FIELDS if state in columns}
@@ -83,7 +83,7 @@ def series_from_wide(frame, truth_label: str = "truth", markers: tuple = ()) -> 
         name, part = column.split(ESTIMATOR_SEPARATOR, 1)
         entry = estimators.setdefault(name, {"states": {}, "status": None, "extras": {}})
         if part == "status":
-            entry["status"] = frame[column].astype(str).to_numpy()
+            entry["status"] = np.asarray(frame[column], dtype=object)
         elif part.endswith("_hat") and part[: -len("_hat")] in ESTIMATE_FIELDS:
             entry["states"][part[: -len("_hat")]] = _numeric(frame, column)
         elif part != "beta_hat":  # the sideslip is derived from vx, vy
