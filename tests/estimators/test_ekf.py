@@ -57,3 +57,40 @@ def test_kalman_filters_converge_on_noisy_paper(vehicle, noisy_paper, run):
     late = clean["t"] >= 2.0
     assert np.sqrt(np.mean((result.vx - clean["vx"])[late] ** 2)) < 0.05
     assert np.sqrt(np.mean((result.vy - clean["vy"])[late] ** 2)) < 0.05
+
+
+def test_the_compiled_cycle_equals_its_numpy_form(vehicle, noisy_paper):
+    """The allocation-free EKF cycle against the same cycle written with numpy's operators (kalman.ekf_predict, ekf_update)."""
+    from vestim.estimators.ekf import ekf_step
+    from vestim.estimators.kalman import ekf_predict, ekf_update
+    from vestim.estimators.process import measured
+    from vestim.estimators.tuning import DEFAULT_TUNING
+
+    _, rows = noisy_paper
+    p = kernel_parameters(vehicle)
+    unit = unit_scratch()
+    Q_density, R = DEFAULT_TUNING.process_density(), DEFAULT_TUNING.measurement_covariance()
+    rng = np.random.default_rng(5)
+    for k in rng.integers(1, rows.shape[0], 40):
+        x = np.array([rng.uniform(5, 35), rng.normal(0, 0.5), rng.normal(0, 0.2)])
+        root = rng.normal(size=(3, 3))
+        P = root @ root.T * 0.01 + 0.01 * np.eye(3)
+        dt = 1e-3
+        F = transition_jacobian(p.vehicle, p.tyre, x, rows[k - 1], dt, unit)
+        x_ref = ekf_predict(transition(p.vehicle, p.tyre, x, rows[k - 1], dt, unit), F, P_ref := P.copy(), Q_density * dt)
+        H = measurement_jacobian(p.vehicle, p.tyre, x_ref, rows[k], unit)
+        x_ref = ekf_update(x_ref, P_ref, measured(p.vehicle, rows[k]), measure(p.vehicle, p.tyre, x_ref, rows[k], unit), H, R)
+        x_new, P_new = x.copy(), P.copy()
+        ekf_step(p.vehicle, p.tyre, Q_density, R, x_new, P_new, rows[k - 1], rows[k], dt, unit)
+        assert np.allclose(x_new, x_ref, rtol=1e-12, atol=1e-12)
+        assert np.allclose(P_new, P_ref, rtol=1e-10, atol=1e-14)
+
+
+@pytest.mark.parametrize("name", ["ekf", "ukf"])
+def test_the_initial_state_given_is_not_changed(vehicle, noisy_paper, name):
+    from vestim.estimators import get
+
+    clean, rows = noisy_paper
+    initial = np.array([26.0, 0.3, 0.1])
+    get(name).run(vehicle, clean["t"][:200], rows[:200], None, initial)
+    assert list(initial) == [26.0, 0.3, 0.1]

@@ -8,7 +8,7 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 
 from vestim.estimators import ExtendedKalmanFilter, Sample, SlidingModeObserver, UnscentedKalmanFilter, get, names
-from vestim.estimators.ekf import guarded_ekf_step
+from vestim.estimators.ekf import ekf_workspace, guarded_ekf_step
 from vestim.estimators.guard import (
     VX_BOUND,
     VY_BOUND,
@@ -101,7 +101,7 @@ def test_a_broken_covariance_restarts_from_the_initial_one(vehicle, drive):
     P = np.full((3, 3), np.nan)
     x = np.array([27.78, 0.0, 0.0])
     x, flags = guarded_ekf_step(
-        p.vehicle, p.tyre, DEFAULT_TUNING.process_density(), DEFAULT_TUNING.measurement_covariance(),
+        p.vehicle, p.tyre, DEFAULT_TUNING.process_density(), DEFAULT_TUNING.measurement_covariance(), ekf_workspace(),
         x, P, P0, rows[0], rows[1], times[1] - times[0], unit_scratch(),
     )  # fmt: skip
     assert flag_label(flags) == "covariance-reset"

@@ -99,8 +99,8 @@ def batch_inputs(vehicle, times, measurements, initial):
 
 
 def check_initial(initial) -> np.ndarray:
-    """An initial estimate ``(vx, vy, yaw_rate)`` as a float array, or an :class:`InputError`."""
-    values = np.asarray(initial, dtype=float).reshape(-1)
+    """An initial estimate ``(vx, vy, yaw_rate)`` as a new float array (the filters update their state in place), or an :class:`InputError`."""
+    values = np.array(initial, dtype=float).reshape(-1)
     if values.shape != (ESTIMATE_SIZE,) or not np.all(np.isfinite(values)):
         raise InputError(f"initial state must be three finite numbers vx, vy, yaw_rate, got {initial!r}")
     return values

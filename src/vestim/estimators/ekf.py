@@ -9,24 +9,23 @@ state finite and bounded and the covariance positive definite.
 
 from __future__ import annotations
 
+import numpy as np
 from numba import njit
 
 from vestim.estimators.base import EstimateResult
-from vestim.estimators.guard import (
-    FLAG_COVARIANCE_RESET,
-    is_positive_definite,
-)
-from vestim.estimators.kalman import ekf_predict, ekf_update
+from vestim.estimators.guard import FLAG_COVARIANCE_RESET
 from vestim.estimators.process import (
-    measure,
-    measured,
-    measurement_jacobian,
-    transition,
-    transition_jacobian,
+    measure_into,
+    measured_into,
+    measurement_jacobian_into,
+    transition_into,
+    transition_jacobian_into,
 )
 from vestim.estimators.registry import Estimator, register
 from vestim.estimators.streaming import KalmanStreaming, guard_kalman, kalman_batch, run_kalman
+from vestim.estimators.small_linalg import add_in_place, cholesky_lower, multiply, multiply_transposed, spd_inverse, symmetrize
 from vestim.estimators.tuning import DEFAULT_TUNING, KalmanTuning
+from vestim.layout import ESTIMATE_SIZE, FILTER_MEASUREMENT_SIZE
 from vestim.physics.model import kernel_parameters
 from vestim.physics.params import Vehicle
 
@@ -34,58 +33,101 @@ from vestim.physics.params import Vehicle
 NAME = "ekf"
 
 
-@njit(cache=True)
-def ekf_predict_step(vehicle, tyre, Q_density, x, P, previous, dt, unit):
-    """EKF prediction over ``dt`` with the inputs of ``previous`` held; returns x, P in place."""
+@njit(cache=True, inline="always")
+def ekf_predict_step(vehicle, tyre, Q_density, x, P, previous, dt, unit, work):
+    """EKF prediction over ``dt`` with the inputs of ``previous`` held: x, P in place."""
+    F, _, FP = work[0], work[1], work[2]
     if dt > 0.0:
-        F = transition_jacobian(vehicle, tyre, x, previous, dt, unit)  # F = df/dx
-        x = ekf_predict(transition(vehicle, tyre, x, previous, dt, unit), F, P, Q_density * dt)  # x = f(x), P = F P F' + Q
-    return x
+        transition_jacobian_into(vehicle, tyre, x, previous, dt, unit, F)  # F = df/dx at the prior x
+        transition_into(vehicle, tyre, x, previous, dt, unit, x)  # x = f(x)
+        multiply(F, P, FP)
+        multiply_transposed(FP, F, P)  # P = F P F'
+        add_in_place(P, Q_density, dt)  # ... + Q
+        symmetrize(P)
 
 
-@njit(cache=True)
-def ekf_update_step(vehicle, tyre, R, x, P, current, unit):
-    """EKF update with the measurement of ``current``; returns x, P in place."""
-    H = measurement_jacobian(vehicle, tyre, x, current, unit)  # H = dh/dx
-    return ekf_update(x, P, measured(vehicle, current), measure(vehicle, tyre, x, current, unit), H, R)  # Joseph update
+@njit(cache=True, inline="always")
+def ekf_update_step(vehicle, tyre, R, x, P, current, unit, work):
+    """EKF update with the measurement of ``current`` in Joseph form: x, P in place."""
+    _, H, FP, HP, S, S_inverse, factor, PHt, K, KR, A, hx, z = work
+    measurement_jacobian_into(vehicle, tyre, x, current, unit, H)  # H = dh/dx
+    measure_into(vehicle, tyre, x, current, unit, hx)  # h(x)
+    measured_into(vehicle, current, z)
+    multiply(H, P, HP)
+    multiply_transposed(HP, H, S)
+    add_in_place(S, R, 1.0)  # S = H P H' + R
+    multiply_transposed(P, H, PHt)
+    spd_inverse(S, factor, S_inverse)
+    multiply(PHt, S_inverse, K)  # K = P H' S^-1
+    for i in range(ESTIMATE_SIZE):  # x = x + K (z - h(x))
+        correction = 0.0
+        for j in range(FILTER_MEASUREMENT_SIZE):
+            correction += K[i, j] * (z[j] - hx[j])
+        x[i] = x[i] + correction
+    multiply(K, H, A)
+    for i in range(ESTIMATE_SIZE):  # A = I - K H
+        for j in range(ESTIMATE_SIZE):
+            A[i, j] = (1.0 if i == j else 0.0) - A[i, j]
+    multiply(A, P, FP)
+    multiply_transposed(FP, A, P)  # P = A P A' ...
+    multiply(K, R, KR)
+    multiply_transposed(KR, K, FP)
+    add_in_place(P, FP, 1.0)  # ... + K R K' (Joseph form: stays symmetric positive definite)
+    symmetrize(P)
 
 
 @njit(cache=True)
 def ekf_step(vehicle, tyre, Q_density, R, x, P, previous, current, dt, unit):
-    """One EKF cycle from the previous sample (inputs ``previous``) to ``current``; returns x, P in place."""
-    x = ekf_predict_step(vehicle, tyre, Q_density, x, P, previous, dt, unit)
-    return ekf_update_step(vehicle, tyre, R, x, P, current, unit)
+    """One EKF cycle from the previous sample (inputs ``previous``) to ``current``: x, P in place; returns x."""
+    work = ekf_workspace()
+    ekf_predict_step(vehicle, tyre, Q_density, x, P, previous, dt, unit, work)
+    ekf_update_step(vehicle, tyre, R, x, P, current, unit, work)
+    return x
 
 
-@njit(cache=True)
-def guarded_ekf_step(vehicle, tyre, Q_density, R, x, P, P0, previous, current, dt, unit):
-    """:func:`ekf_step` within the rules of :mod:`vestim.estimators.guard`: returns ``(x, flags)``.
+@njit(cache=True, inline="always")
+def guarded_ekf_step(vehicle, tyre, Q_density, R, work, x, P, P0, previous, current, dt, unit):
+    """:func:`ekf_step` within the rules of :mod:`vestim.estimators.guard`: x, P in place; returns ``(x, flags)``.
 
     The state and covariance are checked after the prediction and after the update.
     """
     flags = 0
-    if not is_positive_definite(P):
+    factor = work[2]  # FP: free between the steps
+    if not cholesky_lower(P, factor, 1.0):  # not positive definite
         P[:, :] = P0
         flags |= FLAG_COVARIANCE_RESET
-    x = ekf_predict_step(vehicle, tyre, Q_density, x, P, previous, dt, unit)
+    ekf_predict_step(vehicle, tyre, Q_density, x, P, previous, dt, unit, work)
     flags |= guard_kalman(x, P, P0, current, vehicle)
-    if not is_positive_definite(P):
+    if not cholesky_lower(P, factor, 1.0):
         P[:, :] = P0
         flags |= FLAG_COVARIANCE_RESET
-    x = ekf_update_step(vehicle, tyre, R, x, P, current, unit)
+    ekf_update_step(vehicle, tyre, R, x, P, current, unit, work)
     return x, flags | guard_kalman(x, P, P0, current, vehicle)
 
 
+@njit(cache=True)
+def ekf_workspace():
+    """A fresh set of the EKF's scratch arrays, one per filter: F, H, FP, HP, S, S_inverse, factor, PHt, K, KR, A (I - K H), h(x), z."""
+    return (
+        np.zeros((ESTIMATE_SIZE, ESTIMATE_SIZE)), np.zeros((FILTER_MEASUREMENT_SIZE, ESTIMATE_SIZE)), np.zeros((ESTIMATE_SIZE, ESTIMATE_SIZE)),
+        np.zeros((FILTER_MEASUREMENT_SIZE, ESTIMATE_SIZE)), np.zeros((FILTER_MEASUREMENT_SIZE, FILTER_MEASUREMENT_SIZE)),
+        np.zeros((FILTER_MEASUREMENT_SIZE, FILTER_MEASUREMENT_SIZE)), np.zeros((FILTER_MEASUREMENT_SIZE, FILTER_MEASUREMENT_SIZE)),
+        np.zeros((ESTIMATE_SIZE, FILTER_MEASUREMENT_SIZE)), np.zeros((ESTIMATE_SIZE, FILTER_MEASUREMENT_SIZE)),
+        np.zeros((ESTIMATE_SIZE, FILTER_MEASUREMENT_SIZE)), np.zeros((ESTIMATE_SIZE, ESTIMATE_SIZE)),
+        np.zeros(FILTER_MEASUREMENT_SIZE), np.zeros(FILTER_MEASUREMENT_SIZE),
+    )  # fmt: skip
+
+
 def ekf_arguments(params, tuning: KalmanTuning) -> tuple:
-    """The EKF cycle's arguments: the vehicle's kernel arrays, ``Q`` per second and ``R``."""
-    return (params.vehicle, params.tyre, tuning.process_density(), tuning.measurement_covariance())
+    """The EKF cycle's arguments: the vehicle's kernel arrays, ``Q`` per second, ``R`` and a workspace of its own."""
+    return (params.vehicle, params.tyre, tuning.process_density(), tuning.measurement_covariance(), ekf_workspace())
 
 
 @njit(cache=True)
 def ekf_cycle(arguments, x, P, P0, previous, current, dt, unit):
     """:func:`guarded_ekf_step` in the Kalman filters' cycle shape (:mod:`vestim.estimators.streaming`)."""
-    vehicle, tyre, Q_density, R = arguments
-    return guarded_ekf_step(vehicle, tyre, Q_density, R, x, P, P0, previous, current, dt, unit)
+    vehicle, tyre, Q_density, R, work = arguments
+    return guarded_ekf_step(vehicle, tyre, Q_density, R, work, x, P, P0, previous, current, dt, unit)
 
 
 @njit(cache=True)

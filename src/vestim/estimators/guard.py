@@ -33,6 +33,8 @@ import math
 import numpy as np
 from numba import njit
 
+from vestim.estimators.small_linalg import cholesky_lower
+
 from vestim.layout import E_VX, E_VY, E_YAW_RATE, M_AX, M_AY, M_MU, M_OMEGA, M_STEER, M_YAW_RATE
 
 #: Bound of the longitudinal velocity estimate [m/s] (360 km/h).
@@ -132,24 +134,8 @@ def guard_estimate(estimate, measurement, wheel_radius):
 
 @njit(cache=True)
 def is_positive_definite(P):
-    """True if the symmetric matrix ``P`` is finite and positive definite (a Cholesky attempt)."""
-    n = P.shape[0]
-    factor = np.zeros((n, n))
-    for j in range(n):
-        diagonal = P[j, j]
-        for k in range(j):
-            diagonal -= factor[j, k] * factor[j, k]
-        if not diagonal > 0.0 or not math.isfinite(diagonal):
-            return False
-        factor[j, j] = math.sqrt(diagonal)
-        for i in range(j + 1, n):
-            entry = P[i, j]
-            for k in range(j):
-                entry -= factor[i, k] * factor[j, k]
-            if not math.isfinite(entry):
-                return False
-            factor[i, j] = entry / factor[j, j]
-    return True
+    """True if the symmetric matrix ``P`` is finite and positive definite (a Cholesky attempt, :func:`~vestim.estimators.small_linalg.cholesky_lower`)."""
+    return cholesky_lower(P, np.zeros(P.shape), 1.0)
 
 
 def status_labels(flags: np.ndarray):

@@ -12,16 +12,7 @@ from __future__ import annotations
 import numpy as np
 from numba import njit
 
-
-@njit(cache=True)
-def symmetrize(P):
-    """``(P + P^T) / 2`` in place."""
-    n = P.shape[0]
-    for i in range(n):
-        for j in range(i + 1, n):
-            mean = 0.5 * (P[i, j] + P[j, i])
-            P[i, j] = mean
-            P[j, i] = mean
+from vestim.estimators.small_linalg import symmetrize
 
 
 @njit(cache=True)

@@ -19,6 +19,8 @@ beyond the tyre's peak slip (where its slope has the wrong sign and a linearisin
 would diverge, e.g. from the paper's initial error of -20% on vx).
 
 Jacobians are central differences of these functions (computed, not derived by hand).
+Each function is written once, on three numbers (``*_at``, inlined into the filters' cycles);
+the array forms (``*_into`` an array the caller owns, or a new array) wrap it.
 """
 
 from __future__ import annotations
@@ -26,7 +28,7 @@ from __future__ import annotations
 import numpy as np
 from numba import njit
 
-from vestim.estimators.smo import estimated_forces
+from vestim.estimators.smo import estimated_forces_at
 from vestim.layout import (
     E_VX,
     E_VY,
@@ -49,72 +51,125 @@ from vestim.physics.model import MASS, UNIT_WHEEL_VX, WHEEL_RADIUS, YAW_INERTIA
 JACOBIAN_STEPS = (1e-5, 1e-5, 1e-6)
 
 
+@njit(cache=True, error_model="numpy", inline="always")
+def transition_at(vehicle, tyre, vx, vy, yaw_rate, measurement, dt, unit):
+    """``x + dt f(x)`` at ``x = (vx, vy, r)``: three numbers."""
+    force_x, force_y, moment_z = estimated_forces_at(vehicle, tyre, vx, vy, yaw_rate, measurement, unit)
+    return (
+        vx + dt * (force_x / vehicle[MASS] + vy * yaw_rate),
+        vy + dt * (force_y / vehicle[MASS] - vx * yaw_rate),
+        yaw_rate + dt * moment_z / vehicle[YAW_INERTIA],
+    )
+
+
+@njit(cache=True, error_model="numpy", inline="always")
+def measure_at(vehicle, tyre, vx, vy, yaw_rate, measurement, unit):
+    """``h(x) = (F_x / m, F_y / m, r, v_wheels)`` at ``x = (vx, vy, r)``: four numbers."""
+    force_x, force_y, _ = estimated_forces_at(vehicle, tyre, vx, vy, yaw_rate, measurement, unit)  # also V_x,i into unit
+    total = 0.0
+    for wheel in range(WHEEL_COUNT):
+        total += unit[UNIT_WHEEL_VX + wheel]
+    return force_x / vehicle[MASS], force_y / vehicle[MASS], yaw_rate, total / WHEEL_COUNT
+
+
+@njit(cache=True, error_model="numpy", inline="always")
+def transition_into(vehicle, tyre, x, measurement, dt, unit, out):
+    """:func:`transition_at` of the array ``x`` into ``out`` (which may be ``x``)."""
+    out[E_VX], out[E_VY], out[E_YAW_RATE] = transition_at(vehicle, tyre, x[E_VX], x[E_VY], x[E_YAW_RATE], measurement, dt, unit)
+
+
+@njit(cache=True, error_model="numpy", inline="always")
+def measure_into(vehicle, tyre, x, measurement, unit, out):
+    """:func:`measure_at` of the array ``x`` into ``out``."""
+    out[Z_AX], out[Z_AY], out[Z_YAW_RATE], out[Z_WHEEL_SPEED] = measure_at(vehicle, tyre, x[E_VX], x[E_VY], x[E_YAW_RATE], measurement, unit)
+
+
 @njit(cache=True, error_model="numpy")
 def transition(vehicle, tyre, x, measurement, dt, unit):
     """``x + dt f(x)``, a new array."""
-    force_x, force_y, moment_z = estimated_forces(vehicle, tyre, x, measurement, unit)
     out = np.empty(ESTIMATE_SIZE)
-    out[E_VX] = x[E_VX] + dt * (force_x / vehicle[MASS] + x[E_VY] * x[E_YAW_RATE])
-    out[E_VY] = x[E_VY] + dt * (force_y / vehicle[MASS] - x[E_VX] * x[E_YAW_RATE])
-    out[E_YAW_RATE] = x[E_YAW_RATE] + dt * moment_z / vehicle[YAW_INERTIA]
+    transition_into(vehicle, tyre, x, measurement, dt, unit, out)
     return out
 
 
 @njit(cache=True, error_model="numpy")
 def measure(vehicle, tyre, x, measurement, unit):
     """``h(x) = (F_x / m, F_y / m, r, v_wheels)``, a new array."""
-    force_x, force_y, _ = estimated_forces(vehicle, tyre, x, measurement, unit)  # also V_x,i into unit
     out = np.empty(FILTER_MEASUREMENT_SIZE)
-    out[Z_AX] = force_x / vehicle[MASS]
-    out[Z_AY] = force_y / vehicle[MASS]
-    out[Z_YAW_RATE] = x[E_YAW_RATE]
-    total = 0.0
-    for wheel in range(WHEEL_COUNT):
-        total += unit[UNIT_WHEEL_VX + wheel]
-    out[Z_WHEEL_SPEED] = total / WHEEL_COUNT
+    measure_into(vehicle, tyre, x, measurement, unit, out)
     return out
+
+
+@njit(cache=True, error_model="numpy", inline="always")
+def measured_into(vehicle, measurement, z):
+    """The measurement vector ``z`` of a measurement row, into ``z``."""
+    z[Z_AX] = measurement[M_AX]
+    z[Z_AY] = measurement[M_AY]
+    z[Z_YAW_RATE] = measurement[M_YAW_RATE]
+    z[Z_WHEEL_SPEED] = 0.25 * vehicle[WHEEL_RADIUS] * (measurement[M_OMEGA] + measurement[M_OMEGA + 1] + measurement[M_OMEGA + 2] + measurement[M_OMEGA + 3])
 
 
 @njit(cache=True, error_model="numpy")
 def measured(vehicle, measurement):
     """The measurement vector ``z`` of a measurement row."""
     z = np.empty(FILTER_MEASUREMENT_SIZE)
-    z[Z_AX] = measurement[M_AX]
-    z[Z_AY] = measurement[M_AY]
-    z[Z_YAW_RATE] = measurement[M_YAW_RATE]
-    z[Z_WHEEL_SPEED] = 0.25 * vehicle[WHEEL_RADIUS] * (measurement[M_OMEGA] + measurement[M_OMEGA + 1] + measurement[M_OMEGA + 2] + measurement[M_OMEGA + 3])
+    measured_into(vehicle, measurement, z)
     return z
+
+
+@njit(cache=True, error_model="numpy", inline="always")
+def _shifted(x, column, step):
+    """``x`` with entry ``column`` moved by ``step``, as three numbers."""
+    vx, vy, yaw_rate = x[E_VX], x[E_VY], x[E_YAW_RATE]
+    if column == E_VX:
+        vx += step
+    elif column == E_VY:
+        vy += step
+    else:
+        yaw_rate += step
+    return vx, vy, yaw_rate
+
+
+@njit(cache=True, error_model="numpy", inline="always")
+def transition_jacobian_into(vehicle, tyre, x, measurement, dt, unit, F):
+    """``dx_next/dx`` by central differences, into ``F`` (3, 3)."""
+    for column in range(ESTIMATE_SIZE):
+        step = JACOBIAN_STEPS[column]
+        vx, vy, yaw_rate = _shifted(x, column, step)
+        plus = transition_at(vehicle, tyre, vx, vy, yaw_rate, measurement, dt, unit)
+        vx, vy, yaw_rate = _shifted(x, column, -step)
+        minus = transition_at(vehicle, tyre, vx, vy, yaw_rate, measurement, dt, unit)
+        F[E_VX, column] = (plus[0] - minus[0]) / (2.0 * step)
+        F[E_VY, column] = (plus[1] - minus[1]) / (2.0 * step)
+        F[E_YAW_RATE, column] = (plus[2] - minus[2]) / (2.0 * step)
+
+
+@njit(cache=True, error_model="numpy", inline="always")
+def measurement_jacobian_into(vehicle, tyre, x, measurement, unit, H):
+    """``dh/dx`` by central differences, into ``H`` (4, 3)."""
+    for column in range(ESTIMATE_SIZE):
+        step = JACOBIAN_STEPS[column]
+        vx, vy, yaw_rate = _shifted(x, column, step)
+        plus = measure_at(vehicle, tyre, vx, vy, yaw_rate, measurement, unit)
+        vx, vy, yaw_rate = _shifted(x, column, -step)
+        minus = measure_at(vehicle, tyre, vx, vy, yaw_rate, measurement, unit)
+        H[Z_AX, column] = (plus[0] - minus[0]) / (2.0 * step)
+        H[Z_AY, column] = (plus[1] - minus[1]) / (2.0 * step)
+        H[Z_YAW_RATE, column] = (plus[2] - minus[2]) / (2.0 * step)
+        H[Z_WHEEL_SPEED, column] = (plus[3] - minus[3]) / (2.0 * step)
 
 
 @njit(cache=True, error_model="numpy")
 def transition_jacobian(vehicle, tyre, x, measurement, dt, unit):
-    """``dx_next/dx`` by central differences."""
+    """``dx_next/dx`` by central differences, a new (3, 3) array."""
     F = np.empty((ESTIMATE_SIZE, ESTIMATE_SIZE))
-    shifted = x.copy()
-    for column in range(ESTIMATE_SIZE):
-        step = JACOBIAN_STEPS[column]
-        shifted[column] = x[column] + step
-        plus = transition(vehicle, tyre, shifted, measurement, dt, unit)
-        shifted[column] = x[column] - step
-        minus = transition(vehicle, tyre, shifted, measurement, dt, unit)
-        shifted[column] = x[column]
-        for row in range(ESTIMATE_SIZE):
-            F[row, column] = (plus[row] - minus[row]) / (2.0 * step)
+    transition_jacobian_into(vehicle, tyre, x, measurement, dt, unit, F)
     return F
 
 
 @njit(cache=True, error_model="numpy")
 def measurement_jacobian(vehicle, tyre, x, measurement, unit):
-    """``dh/dx`` by central differences."""
+    """``dh/dx`` by central differences, a new (4, 3) array."""
     H = np.empty((FILTER_MEASUREMENT_SIZE, ESTIMATE_SIZE))
-    shifted = x.copy()
-    for column in range(ESTIMATE_SIZE):
-        step = JACOBIAN_STEPS[column]
-        shifted[column] = x[column] + step
-        plus = measure(vehicle, tyre, shifted, measurement, unit)
-        shifted[column] = x[column] - step
-        minus = measure(vehicle, tyre, shifted, measurement, unit)
-        shifted[column] = x[column]
-        for row in range(FILTER_MEASUREMENT_SIZE):
-            H[row, column] = (plus[row] - minus[row]) / (2.0 * step)
+    measurement_jacobian_into(vehicle, tyre, x, measurement, unit, H)
     return H
