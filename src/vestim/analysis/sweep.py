@@ -22,6 +22,7 @@ from pathlib import Path
 
 import numpy as np
 
+from vestim.analysis.cluster import dask_client
 from vestim.analysis.spread import RunSetup, Spread, default_spread, run_seeds, setup_run
 from vestim.constants import COARSE_STEP
 from vestim.errors import InputError
@@ -176,24 +177,11 @@ def run_sweep(
     return SweepResult(runs=table, summary=summary, computed=len(todo), wall_time=summary["wall_time_s"])
 
 
-def _client(workers: int, scheduler: str | None):
-    """A dask client of a new local cluster of ``workers`` processes, or of the scheduler at ``scheduler``; and the cluster (or None)."""
-    from dask.distributed import Client, LocalCluster
-
-    if scheduler is None:
-        cluster = LocalCluster(n_workers=workers, threads_per_worker=1, processes=True, dashboard_address=None)
-        return Client(cluster), cluster
-    try:
-        return Client(scheduler, timeout="10s"), None
-    except (OSError, TimeoutError) as error:
-        raise InputError(f"cannot reach the dask scheduler at {scheduler} ({error})") from None
-
-
 def _compute(todo: list, submit, parts: Path, workers: int, scheduler: str | None, progress) -> None:
     """Compute the runs ``todo`` on dask (``submit(client, index)``), writing part files as they finish."""
     from dask.distributed import as_completed
 
-    client, cluster = _client(workers, scheduler)
+    client, cluster = dask_client(workers, scheduler)
     try:
         futures = [submit(client, index) for index in todo]
         pending, last_write, finished = [], time.perf_counter(), 0

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import sys
 from pathlib import Path
 
 import click
@@ -117,27 +118,36 @@ def run_command(scenario, out_dir, vehicle_path, dt, observer_rate, no_plots, ob
 
 
 @cli.command("estimate")
-@click.argument("log", type=click.Path(path_type=Path))
+@click.argument("logs", metavar="LOG...", nargs=-1, required=True)
 @click.option("--vehicle", "vehicle_path", type=click.Path(path_type=Path), required=True, help="Vehicle file (TOML).")
-@click.option("--out", "out_path", type=click.Path(dir_okay=False, path_type=Path), default=None,
-              help="Estimate file, .csv or .parquet [default: LOG stem + _estimate.csv next to LOG].")
+@click.option("--out", "out_path", type=click.Path(path_type=Path), default=None,
+              help="Estimate file, .csv or .parquet [default: LOG stem + _estimate.csv next to LOG]; with several logs, "
+                   "the output folder [default: runs/fleet].")
 @columns_option()
 @click.option("--init", "initial", default=None, metavar="VX,VY,R", callback=initial_state,
               help="Initial estimate [default: vx from the wheel speeds, vy = 0, r measured].")
 @click.option("--metrics", "metrics_path", type=click.Path(dir_okay=False, path_type=Path), default=None,
-              help="Write RMSE and max error against the log's reference vx, vy (JSON).")
+              help="Write RMSE and max error against the log's reference vx, vy (JSON; one log).")
 @click.option("--max-missing", type=click.FloatRange(0.0, 1.0), default=None,
               help="Largest fraction of samples that may miss a measurement [default: 0.2].")
 @observer_option()
 @sensors_option("Pass the log's signals through a sensor model first ('esp' or a sensor file).")
 @report_option()
-def estimate_command(log, vehicle_path, out_path, columns_path, initial, metrics_path, max_missing, observer, sensors, report):
-    """Estimate vx, vy, yaw rate and sideslip of a recorded drive (CSV, Parquet, MF4).
+@click.option("--workers", type=click.IntRange(1), default=2, show_default=True, help="Several logs: local worker processes.")
+@click.option("--scheduler", default=None, metavar="ADDRESS", help="Several logs: an existing dask scheduler, e.g. tcp://host:8786, instead of local workers.")
+@click.option("--resume", is_flag=True, help="Several logs: skip the logs whose estimate is already in --out.")
+def estimate_command(logs, vehicle_path, out_path, columns_path, initial, metrics_path, max_missing, observer, sensors, report, workers, scheduler, resume):
+    """Estimate vx, vy, yaw rate and sideslip of recorded drives (CSV, Parquet, MF4).
 
     LOG has vestim's columns (t, ax, ay, yaw_rate, omega_fl..rr, steer; optional
     mu_fl..rr and a reference vx, vy; SI, ISO 8855), or any layout with --columns.
     Writes t, vx_hat, vy_hat, yaw_rate_hat, beta_hat, status; beside it, its manifest
     (<stem>.manifest.json) and with --report an HTML report (<stem>.report.html).
+
+    Several logs, a folder of logs (searched in its subfolders; a folder of .txt signals is
+    one log) or a quoted glob make a fleet: the logs are estimated on dask workers into
+    --out with their relative paths, with fleet.parquet and fleet.md (one row per log, the
+    error of a log that failed).  Exit code 1 if a log failed.
 
     \b
     Examples:
@@ -145,10 +155,23 @@ def estimate_command(log, vehicle_path, out_path, columns_path, initial, metrics
       vestim estimate drive.mf4 --vehicle car.toml --columns can.toml --out est.parquet
       vestim estimate drive.parquet --vehicle car.toml --init 25,0,0 --metrics errors.json
       vestim estimate drive.csv --vehicle car.toml --observer ukf --report
+      vestim estimate campaign/ --vehicle car.toml --out runs/campaign --workers 2
+      vestim estimate 'campaign/**/*.parquet' --vehicle car.toml --out runs/campaign --resume
     """
-    from vestim.jobs.logs import estimate_and_write
+    from vestim.jobs.fleet import estimate_logs
 
-    click.echo(estimate_and_write(log, vehicle_path, out_path, columns_path, initial, metrics_path, max_missing, observer, sensors, report, command_line()))
+    def make_progress(total):
+        from rich.progress import BarColumn, MofNCompleteColumn, TextColumn, TimeRemainingColumn
+
+        bar = progress_bar(TextColumn("estimate"), BarColumn(), MofNCompleteColumn(), TimeRemainingColumn())
+        task = bar.add_task("logs", total=total)
+        return bar, lambda done, count: bar.update(task, completed=done, total=count)
+
+    summary, failed = estimate_logs(logs, vehicle_path, out_path, columns_path, initial, metrics_path, max_missing, observer, sensors,
+                                    workers, scheduler, resume, report, command_line(), make_progress)  # fmt: skip
+    click.echo(summary)
+    if failed:
+        sys.exit(1)
 
 
 @cli.command("compare")

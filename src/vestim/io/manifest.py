@@ -86,7 +86,7 @@ def read_manifest(output: str | Path) -> tuple[Manifest, Path]:
     if not Path(output).exists():
         raise InputError(f"{output}: no such file or folder")
     if not path.is_file():
-        raise InputError(f"{output}: not a vestim output (no {path.name}: written by every vestim job since 0.2)")
+        raise InputError(f"{output}: not a vestim output (no {path.name}; every vestim job writes one beside its files)")
     try:
         data = json.loads(path.read_text(encoding="utf-8"))
     except UnicodeDecodeError:

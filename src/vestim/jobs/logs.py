@@ -3,9 +3,9 @@
 from __future__ import annotations
 
 import time
+from dataclasses import dataclass
 from pathlib import Path
 
-import numpy as np
 import pandas as pd
 
 from vestim.analysis.identify import fit_tyres, plot_fit, vehicle_to_toml
@@ -48,6 +48,47 @@ def _read(log_path: Path, columns_path: Path | None, vehicle):
     return load_log(log_path, None if columns_path is None else load_column_map(columns_path), vehicle)
 
 
+@dataclass(frozen=True)
+class EstimateRecord:
+    """What estimating one log gave: where it went, how long the log is, how its samples fared, its errors."""
+
+    estimate: Path  # the estimate file written
+    samples: int
+    duration: float  # s, last minus first sample time
+    status_counts: dict  # status label -> samples
+    metrics: dict | None  # against the log's reference, if it has one
+    seconds: float  # the estimation's wall time (not the reading and writing)
+    report_line: str = ""  # "\nreport in ..." with a report
+
+
+def estimate_log_file(
+    log_path: Path, vehicle_file, out_path: Path, columns_path: Path | None = None, initial=None, max_missing: float | None = None,
+    observer: str = SMO_NAME, sensors=None, report: bool = False, command: str | None = None,
+) -> EstimateRecord:  # fmt: skip
+    """Read one log, estimate its state, write the estimate, its manifest (and report): the record."""
+    out_path = Path(out_path)
+    if out_path.suffix.lower() not in (".csv", ".parquet"):
+        raise InputError(f"{out_path}: the estimate is written as .csv or .parquet")
+    log = _read(log_path, columns_path, vehicle_file.vehicle)
+    if sensors is not None:
+        log = Log(columns=sensors.apply(log.columns), source=log.source)
+    started = time.perf_counter()
+    outcome = estimate(log, vehicle_file.vehicle, vehicle_file.gains, initial, MAX_MISSING if max_missing is None else max_missing, observer)
+    seconds = time.perf_counter() - started
+    write_table(out_path, outcome.result.to_arrow())
+    settings = dict(
+        log=Path(log_path).resolve(), columns=None if columns_path is None else Path(columns_path).resolve(), observer=observer,
+        sensors=None if sensors is None else sensors.name, initial=None if initial is None else list(initial), max_missing=max_missing,
+    )  # fmt: skip
+    reported = record_output(out_path, "estimate", {"estimate": out_path.name}, vehicle_file, vehicle_file.gains, settings, outcome.metrics, command, report)
+    counts = pd.Series(outcome.result.status).value_counts(sort=False)
+    t = outcome.result.t
+    return EstimateRecord(
+        estimate=out_path, samples=int(t.size), duration=float(t[-1] - t[0]), status_counts={str(k): int(v) for k, v in counts.items() if v},
+        metrics=outcome.metrics, seconds=seconds, report_line=reported,
+    )  # fmt: skip
+
+
 def estimate_and_write(
     log_path: Path,
     vehicle_path: Path,
@@ -71,35 +112,22 @@ def estimate_and_write(
     """
     vehicle_file = load_vehicle_file(vehicle_path)
     out_path = default_estimate_path(log_path) if out_path is None else Path(out_path)
-    if out_path.suffix.lower() not in (".csv", ".parquet"):
-        raise InputError(f"{out_path}: the estimate is written as .csv or .parquet")
-    log = _read(log_path, columns_path, vehicle_file.vehicle)
-    if sensors is not None:
-        log = Log(columns=sensors.apply(log.columns), source=log.source)
-    started = time.perf_counter()
-    outcome = estimate(log, vehicle_file.vehicle, vehicle_file.gains, initial, MAX_MISSING if max_missing is None else max_missing, observer)
-    elapsed = time.perf_counter() - started
-    write_table(out_path, outcome.result.to_arrow())
-    held = int(np.count_nonzero(outcome.result.status != "ok"))
+    record = estimate_log_file(log_path, vehicle_file, out_path, columns_path, initial, max_missing, observer, sensors, report, command)
+    held = record.samples - record.status_counts.get("ok", 0)
     lines = [
-        f"{log_path}: {len(log)} samples estimated in {elapsed:.2f} s ({1e9 * elapsed / len(log):.0f} ns/sample); "
+        f"{log_path}: {record.samples} samples estimated in {record.seconds:.2f} s ({1e9 * record.seconds / record.samples:.0f} ns/sample); "
         f"{held} samples held or flagged (status column); estimate in {out_path}"
     ]
-    if outcome.metrics is not None:
-        rmse, worst = outcome.metrics["rmse"], outcome.metrics["max_abs_error"]
+    if record.metrics is not None:
+        rmse, worst = record.metrics["rmse"], record.metrics["max_abs_error"]
         units = {"vx": "m/s", "vy": "m/s", "beta": "rad"}
         lines.append("against the reference: " + "; ".join(f"{k} RMSE {rmse[k]:.4g} {units[k]}, max {worst[k]:.4g} {units[k]}" for k in rmse))
         if metrics_path is not None:
-            write_json(metrics_path, outcome.metrics)
+            write_json(metrics_path, record.metrics)
             lines.append(f"metrics in {metrics_path}")
     elif metrics_path is not None:
         lines.append(f"no reference vx/vy in the log: {metrics_path} not written")
-    settings = dict(
-        log=Path(log_path).resolve(), columns=None if columns_path is None else Path(columns_path).resolve(), observer=observer,
-        sensors=None if sensors is None else sensors.name, initial=None if initial is None else list(initial), max_missing=max_missing,
-    )  # fmt: skip
-    reported = record_output(out_path, "estimate", {"estimate": out_path.name}, vehicle_file, vehicle_file.gains, settings, outcome.metrics, command, report)
-    return "\n".join(lines) + reported
+    return "\n".join(lines) + record.report_line
 
 
 def fit_tyre_and_write(log_path: Path, vehicle_path: Path, out_path: Path | None = None, plot_path: Path | None = None,

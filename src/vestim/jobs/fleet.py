@@ -1,0 +1,292 @@
+"""`vestim estimate` on a fleet of logs: folders and globs, spread over dask.distributed workers.
+
+Every log is estimated as `vestim estimate` estimates one (:func:`vestim.jobs.logs.estimate_log_file`)
+into ``OUT/<the log's relative path, stem>_estimate.parquet`` with its manifest beside it;
+``fleet.parquet`` and ``fleet.md`` summarise the fleet, one row per log: its duration, samples,
+status counts, errors against its reference where it has one, or the one-line error of a log
+that failed.  A failed log is recorded and the others go on.  ``resume`` skips the logs whose
+estimate and manifest are already there (the manifest is written last).  Each log is
+estimated alone, so the numbers are the same on any number of workers or a separate scheduler.
+"""
+
+from __future__ import annotations
+
+import glob
+import json
+import time
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+
+from vestim.errors import InputError, VestimError
+from vestim.estimators.smo import NAME as SMO_NAME
+from vestim.io.files import write_table, write_text
+
+#: File suffixes of the logs a fleet folder is searched for (a folder of .txt signals is one log).
+LOG_SUFFIXES = (".csv", ".parquet", ".mf4", ".mdf")
+#: The signal files that make a folder one log (the signal-folder format).
+SIGNAL_SUFFIX = ".txt"
+#: The fleet's summary files in the output folder.
+FLEET_TABLE, FLEET_MARKDOWN = "fleet.parquet", "fleet.md"
+#: Suffix of each log's estimate in the output folder.
+ESTIMATE_SUFFIX = "_estimate.parquet"
+#: The columns of fleet.parquet, in order.
+FLEET_COLUMNS = (
+    "log", "status", "error", "estimate", "samples", "duration_s", "flagged_samples", "status_counts",
+    "rmse_vx", "rmse_vy", "rmse_beta", "max_abs_vx", "max_abs_vy", "max_abs_beta",
+)  # fmt: skip
+#: Default output folder of a fleet.
+FLEET_DIR = Path("runs") / "fleet"
+
+
+@dataclass(frozen=True)
+class FleetLog:
+    """One log of a fleet: where it is, and its path relative to what was asked for (its place under OUT)."""
+
+    path: Path
+    relative: Path
+
+
+def is_signal_folder(path: Path) -> bool:
+    """True for a folder that is one log: it holds .txt signal files and no log file."""
+    entries = [entry for entry in path.iterdir() if entry.is_file()]
+    return any(e.suffix.lower() == SIGNAL_SUFFIX for e in entries) and not any(e.suffix.lower() in LOG_SUFFIXES for e in entries)
+
+
+def _is_log_file(path: Path) -> bool:
+    return path.is_file() and path.suffix.lower() in LOG_SUFFIXES and not path.name.startswith(".") and not path.stem.endswith("_estimate")
+
+
+def _in_folder(folder: Path, exclude: Path | None) -> list[FleetLog]:
+    try:
+        found = sorted(p for p in folder.rglob("*") if _is_log_file(p) and (exclude is None or exclude not in p.resolve().parents))
+    except OSError as error:
+        raise InputError(f"{folder}: cannot read the folder ({error.strerror or error})") from None
+    if not found:
+        raise InputError(f"{folder}: no logs in the folder (CSV, Parquet, MF4/MDF, searched in its subfolders)")
+    return [FleetLog(path, path.relative_to(folder)) for path in found]
+
+
+def _glob_base(pattern: str) -> Path:
+    """The part of a glob pattern before its first wildcard: what the matches are relative to."""
+    parts = Path(pattern).parts
+    fixed = [part for part in parts[: next((i for i, part in enumerate(parts) if glob.has_magic(part)), len(parts))]]
+    return Path(*fixed) if fixed else Path(".")
+
+
+def find_logs(arguments, exclude: Path | None = None) -> tuple[list[FleetLog], bool]:
+    """The logs that ``arguments`` (files, folders, glob patterns) name, and whether they make a fleet.
+
+    A fleet is more than one log, a glob, or a folder of logs; one log file (or one
+    signal folder) alone is not.  ``exclude``: a folder whose files are never logs (the output).
+    """
+    logs, fleet = [], len(arguments) > 1
+    exclude = None if exclude is None else Path(exclude).resolve()
+    for argument in arguments:
+        argument = str(argument)
+        path = Path(argument)
+        if glob.has_magic(argument) and not path.exists():
+            fleet = True
+            base = _glob_base(argument)
+            matches = [Path(match) for match in sorted(glob.glob(argument, recursive=True))]
+            matches = [m for m in matches if _is_log_file(m) or (m.is_dir() and is_signal_folder(m))]
+            if not matches:
+                raise InputError(f"no log matches '{argument}'")
+            logs += [FleetLog(match, match.relative_to(base)) for match in matches]
+        elif path.is_dir() and not is_signal_folder(path):
+            fleet = True
+            logs += _in_folder(path, exclude)
+        elif path.exists():
+            logs.append(FleetLog(path, Path(path.name)))
+        else:
+            raise InputError(f"{argument}: log file not found")
+    unique, seen, places = [], set(), {}
+    for log in logs:
+        key = log.path.resolve()
+        if key in seen:
+            continue
+        seen.add(key)
+        place = log.relative.with_suffix("")
+        if place in places:
+            raise InputError(f"{log.path} and {places[place]} would both be written to {place}{ESTIMATE_SUFFIX}: give them from their common folder")
+        places[place] = log.path
+        unique.append(log)
+    return unique, fleet
+
+
+def estimate_path(out_dir: Path, log: FleetLog) -> Path:
+    """Where the estimate of ``log`` goes under ``out_dir``."""
+    relative = log.relative
+    name = relative.name if log.path.is_dir() else relative.stem
+    return Path(out_dir) / relative.parent / f"{name}{ESTIMATE_SUFFIX}"
+
+
+def _row(log: FleetLog, out_dir: Path, record=None, error: str | None = None) -> dict:
+    row = dict.fromkeys(FLEET_COLUMNS)
+    row.update(log=log.relative.as_posix(), status="ok" if error is None else "failed", error=error or "", estimate=estimate_path(out_dir, log).relative_to(out_dir).as_posix())
+    if record is None:
+        row.update(samples=0, duration_s=np.nan, flagged_samples=0, status_counts="{}")
+    else:
+        counts = record["status_counts"]
+        row.update(samples=record["samples"], duration_s=record["duration"], flagged_samples=record["samples"] - counts.get("ok", 0), status_counts=json.dumps(counts, sort_keys=True))
+        metrics = record["metrics"] or {}
+        for kind, key in (("rmse", "rmse"), ("max_abs", "max_abs_error")):
+            for state in ("vx", "vy", "beta"):
+                value = metrics.get(key, {}).get(state)
+                row[f"{kind}_{state}"] = np.nan if value is None else float(value)
+    for column in FLEET_COLUMNS[8:]:
+        row[column] = np.nan if row[column] is None else row[column]
+    return row
+
+
+def _estimate_one(log: FleetLog, out_dir: Path, vehicle_path: Path, settings: dict) -> dict:
+    """One log, in a worker: the fleet row (a failure is a row with its error, never an exception)."""
+    from vestim.jobs.logs import estimate_log_file
+    from vestim.physics.params import load_vehicle_file
+
+    try:
+        record = estimate_log_file(log.path, load_vehicle_file(vehicle_path), estimate_path(out_dir, log), **settings)
+        return _row(log, out_dir, {"samples": record.samples, "duration": record.duration, "status_counts": record.status_counts, "metrics": record.metrics})
+    except VestimError as error:
+        return _row(log, out_dir, error=str(error))
+    except Exception as error:  # an unexpected failure of one log must not stop the fleet: recorded with its type
+        text = str(error).splitlines()[0] if str(error) else ""
+        return _row(log, out_dir, error=f"{type(error).__name__}: {text}")
+
+
+def _existing(log: FleetLog, out_dir: Path) -> dict | None:
+    """The row of a log already estimated (its estimate and manifest there), for ``resume``; None if it is not."""
+    import pyarrow.parquet as pq
+
+    from vestim.io.manifest import read_manifest
+
+    path = estimate_path(out_dir, log)
+    try:
+        manifest, _ = read_manifest(path)
+        table = pq.read_table(path, columns=["t", "status"]).to_pandas()
+    except (VestimError, OSError, ValueError):
+        return None
+    counts = table["status"].astype(str).value_counts()
+    t = table["t"].to_numpy()
+    return _row(log, out_dir, {"samples": int(t.size), "duration": float(t[-1] - t[0]), "status_counts": {str(k): int(v) for k, v in counts.items()}, "metrics": manifest.metrics})
+
+
+@dataclass(frozen=True)
+class FleetResult:
+    table: object  # pandas.DataFrame, FLEET_COLUMNS, one row per log in the order given
+    computed: int  # logs estimated now (the others were already there)
+    wall_time: float  # s
+
+    @property
+    def failed(self) -> int:
+        return int((self.table["status"] != "ok").sum())
+
+
+def estimate_fleet(logs: list[FleetLog], vehicle_path: Path, out_dir: Path, settings: dict, workers: int = 2, scheduler: str | None = None,
+                   resume: bool = False, progress=None) -> FleetResult:  # fmt: skip
+    """Estimate every log on dask (``settings``: :func:`~vestim.jobs.logs.estimate_log_file`'s keyword arguments); write fleet.parquet and fleet.md."""
+    import pandas as pd
+    from dask.distributed import as_completed
+
+    from vestim.analysis.cluster import dask_client
+    from vestim.physics.params import load_vehicle_file
+
+    load_vehicle_file(vehicle_path)  # a bad vehicle file is one error, not one per log
+    started = time.perf_counter()
+    out_dir = Path(out_dir)
+    rows = {index: _existing(log, out_dir) for index, log in enumerate(logs)} if resume else {}
+    todo = [index for index, log in enumerate(logs) if rows.get(index) is None]
+    if progress is not None:
+        progress(len(logs) - len(todo), len(logs))
+    if todo:
+        client, cluster = dask_client(workers, scheduler)
+        try:
+            futures = {client.submit(_estimate_one, logs[index], out_dir, Path(vehicle_path), settings, pure=False): index for index in todo}
+            for done, future in enumerate(as_completed(futures), start=len(logs) - len(todo) + 1):
+                rows[futures[future]] = future.result()
+                if progress is not None:
+                    progress(done, len(logs))
+        finally:
+            client.close()
+            if cluster is not None:
+                cluster.close()
+    table = pd.DataFrame([rows[index] for index in range(len(logs))], columns=list(FLEET_COLUMNS))
+    write_table(out_dir / FLEET_TABLE, table)
+    write_text(out_dir / FLEET_MARKDOWN, fleet_markdown(table))
+    return FleetResult(table=table, computed=len(todo), wall_time=time.perf_counter() - started)
+
+
+def fleet_markdown(table) -> str:
+    """fleet.md: the totals, then one line per log."""
+    ok = table[table["status"] == "ok"]
+    hours = float(np.nansum(ok["duration_s"])) / 3600.0
+    lines = [
+        f"# Fleet: {len(table)} logs, {len(ok)} estimated, {len(table) - len(ok)} failed; {hours:.2f} h, {int(ok['samples'].sum())} samples",
+        "",
+        "| log | status | samples | duration [s] | flagged | vx RMSE | vy RMSE | beta RMSE | error |",
+        "|---|---|---|---|---|---|---|---|---|",
+    ]
+    for row in table.itertuples(index=False):
+        cells = [f"`{row.log}`", row.status, str(row.samples), "" if not np.isfinite(row.duration_s) else f"{row.duration_s:.1f}", str(row.flagged_samples)]
+        cells += ["" if not np.isfinite(value) else f"{value:.4g}" for value in (row.rmse_vx, row.rmse_vy, row.rmse_beta)]
+        cells.append(row.error.replace("|", "\\|"))
+        lines.append("| " + " | ".join(cells) + " |")
+    return "\n".join(lines) + "\n"
+
+
+def fleet_and_write(arguments, vehicle_path: Path, out_dir: Path | None = None, columns_path: Path | None = None, initial=None,
+                    max_missing: float | None = None, observer: str = SMO_NAME, sensors=None, workers: int = 2,
+                    scheduler: str | None = None, resume: bool = False, report: bool = False, progress=None) -> tuple[str, int]:  # fmt: skip
+    """`vestim estimate` on several logs: the summary and the number of logs that failed."""
+    out_dir = FLEET_DIR if out_dir is None else Path(out_dir)
+    if out_dir.exists() and not out_dir.is_dir():
+        raise InputError(f"{out_dir}: the output of several logs is a folder")
+    logs, _ = find_logs(arguments, exclude=out_dir)
+    settings = dict(columns_path=columns_path, initial=initial, max_missing=max_missing, observer=observer, sensors=sensors, report=report)
+    result = estimate_fleet(logs, vehicle_path, out_dir, settings, workers, scheduler, resume, progress)
+    table = result.table
+    ok = table[table["status"] == "ok"]
+    lines = [
+        f"{len(logs)} logs ({result.computed} estimated now, {result.failed} failed) in {result.wall_time:.1f} s; "
+        f"{float(np.nansum(ok['duration_s'])) / 3600.0:.2f} h of driving, {int(ok['samples'].sum())} samples",
+    ]
+    if ok["rmse_vy"].notna().any():
+        lines.append(f"against the references: vy RMSE median {np.nanmedian(ok['rmse_vy']):.4g} m/s, worst {np.nanmax(ok['rmse_vy']):.4g} m/s")
+    for row in table[table["status"] != "ok"].head(10).itertuples(index=False):
+        lines.append(f"  failed: {row.log}: {row.error}")
+    lines.append(f"estimates, {FLEET_TABLE} and {FLEET_MARKDOWN} in {out_dir}")
+    return "\n".join(lines), result.failed
+
+
+
+
+def estimate_logs(arguments, vehicle_path: Path, out_path: Path | None = None, columns_path: Path | None = None, initial=None,
+                  metrics_path: Path | None = None, max_missing: float | None = None, observer: str = SMO_NAME, sensors=None,
+                  workers: int = 2, scheduler: str | None = None, resume: bool = False, report: bool = False,
+                  command: str | None = None, make_progress=None) -> tuple[str, int]:  # fmt: skip
+    """`vestim estimate LOG [LOG ...]`: one log as always, several (or a folder of logs, a glob) as a fleet.
+
+    Returns the summary and the number of logs that failed.  ``make_progress(total)`` gives a
+    context manager and a ``progress(done, total)`` callback for a fleet's progress bar.
+    """
+    from vestim.jobs.logs import estimate_and_write
+
+    if not arguments:
+        raise InputError("no log given")
+    logs, fleet = find_logs(arguments, exclude=None if out_path is None else Path(out_path))
+    if not fleet:
+        summary = estimate_and_write(logs[0].path, vehicle_path, out_path, columns_path, initial, metrics_path, max_missing, observer, sensors, report, command)
+        return summary, 0
+    if metrics_path is not None:
+        raise InputError(f"--metrics is for one log; the errors of each log of a fleet are in {FLEET_TABLE}")
+    if out_path is not None and Path(out_path).suffix.lower() in (".csv", ".parquet"):
+        raise InputError(f"{out_path}: the output of several logs is a folder, not a file")
+    import contextlib
+
+    bar, progress = (contextlib.nullcontext(), None) if make_progress is None else make_progress(len(logs))
+    with bar:
+        return fleet_and_write(arguments, vehicle_path, out_path, columns_path, initial, max_missing, observer, sensors, workers, scheduler, resume, report, progress)
+
+
+__all__ = ["FLEET_COLUMNS", "FleetLog", "FleetResult", "estimate_fleet", "estimate_logs", "estimate_path", "find_logs", "fleet_and_write", "is_signal_folder"]
