@@ -133,3 +133,14 @@ def test_unreachable_scheduler_is_a_one_line_error(tmp_path):
     )  # fmt: skip
     assert result.returncode == 2 and "Traceback" not in result.stderr
     assert "cannot reach the dask scheduler" in result.stderr and len(result.stderr.strip().splitlines()) == 1
+
+
+@pytest.mark.parametrize("count, workers", [(1, 2), (7, 2), (400, 2), (10_000, 2), (35, 1)])
+def test_batches_cover_every_run_once_in_order(count, workers):
+    from vestim.analysis.sweep import RUNS_PER_TASK, TASKS_PER_WORKER, batches
+
+    todo = list(range(3, 3 + count))
+    made = batches(todo, workers)
+    assert [index for batch in made for index in batch] == todo
+    assert max(len(batch) for batch in made) <= RUNS_PER_TASK
+    assert len(made) >= min(count, TASKS_PER_WORKER * workers)

@@ -103,3 +103,16 @@ def test_recorded_inputs_are_the_input_columns_of_the_run(name, dt, record_inter
     for column in INPUT_COLUMNS:
         assert np.array_equal(before[column], run.columns[column]), column
     assert np.ptp(before["steer"]) > 0 and np.ptp(before["torque_fl"]) > 0 and np.ptp(before["mu_fr"]) > 0  # the inputs move
+
+
+def test_the_plant_alone_records_the_same_truth():
+    from vestim.layout import ESTIMATE_FIELDS
+
+    with_observer = run_scenario(SCENARIOS["paper-mu"], dt=1e-4).columns
+    alone = run_scenario(SCENARIOS["paper-mu"], dt=1e-4, observer=False).columns
+    for name, values in with_observer.items():
+        if name.endswith("_hat"):
+            assert np.isnan(alone[name]).all()
+        else:
+            assert np.array_equal(values, alone[name]), name
+    assert all(np.isfinite(with_observer[f"{state}_hat"]).all() for state in ESTIMATE_FIELDS)

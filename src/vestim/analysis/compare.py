@@ -133,7 +133,7 @@ def scenario_data(scenario, vehicle: Vehicle, gains: ObserverGains | None = None
     estimator that takes :class:`~vestim.physics.params.ObserverGains`.
     """
     gains = scenario.gains if gains is None else gains
-    columns = simulate(scenario, vehicle, gains, dt=dt)
+    columns = simulate(scenario, vehicle, gains, dt=dt, observer=False)  # every estimator runs on the recorded sensors
     rows = scenario_rows(sense(columns, sensors), scenario.observer_friction)
     return ComparisonData(
         label=scenario.name + ("" if sensors is None else f" ({sensors.name} sensors)"),

@@ -50,7 +50,7 @@ STATES = ESTIMATE_FIELDS
 def simulate_run(scenario, vehicle, gains, setup: RunSetup, dt: float = SWEEP_STEP, observer: str = SMO_NAME):
     """Truth, noisy 1 kHz sensors and the estimate of one run by the estimator ``observer``: the recorded columns."""
     estimator = get(observer, "estimator")
-    columns = simulate(scenario, vehicle, gains, dt=dt)
+    columns = simulate(scenario, vehicle, gains, dt=dt, observer=False)  # the estimate is made below, on the sensors
     result, sensed = estimate_scenario(
         estimator, scenario, vehicle, columns, setup.sensors, estimator.pick_options(gains),
         friction_scale=setup.friction, observer_vehicle=setup.vehicle, initial=setup.initial,
@@ -84,6 +84,12 @@ def sweep_run(scenario_name: str, vehicle, gains, spread: Spread, run_index: int
         row["status"] = f"failed: {type(error).__name__}: {str(error).splitlines()[0] if str(error) else ''}"[:300]
     row["seconds"] = time.perf_counter() - started
     return row
+
+
+#: Most runs one dask task computes (a task's own cost, and the vehicle and spread sent with it, are paid once per batch).
+RUNS_PER_TASK = 10
+#: Fewest tasks per worker when there are enough runs: the last tasks of a sweep still spread over every worker.
+TASKS_PER_WORKER = 8
 
 
 def _read_parts(parts: Path):
@@ -155,10 +161,10 @@ def run_sweep(
     todo = [index for index in range(runs) if index not in done_runs]
     started = time.perf_counter()
     if todo:
-        def submit(client, index):
+        def submit(client, batch):
             return client.submit(
-                sweep_run, scenario.name, vehicle, gains, spread, index, seeds[index], dt, observer,
-                key=f"vestim-run-{seed}-{index}", retries=RETRIES, pure=False,
+                sweep_runs, scenario.name, vehicle, gains, spread, batch, [seeds[index] for index in batch], dt, observer,
+                key=f"vestim-runs-{seed}-{batch[0]}-{batch[-1]}", retries=RETRIES, pure=False,
             )  # fmt: skip
 
         def report(finished):
@@ -177,17 +183,29 @@ def run_sweep(
     return SweepResult(runs=table, summary=summary, computed=len(todo), wall_time=summary["wall_time_s"])
 
 
+def batches(todo: list, workers: int) -> list[list]:
+    """``todo`` in consecutive batches, one dask task each: at most RUNS_PER_TASK runs, and at least TASKS_PER_WORKER tasks per worker where there are enough runs."""
+    size = max(1, min(RUNS_PER_TASK, len(todo) // (TASKS_PER_WORKER * max(1, workers))))
+    return [todo[start : start + size] for start in range(0, len(todo), size)]
+
+
+def sweep_runs(scenario_name: str, vehicle, gains, spread: Spread, run_indices: list, run_seeds_: list, dt: float, observer: str) -> list[dict]:
+    """Several runs in one task (:func:`sweep_run` each): the vehicle, gains and spread cross to the worker once for all of them."""
+    return [sweep_run(scenario_name, vehicle, gains, spread, index, run_seed, dt, observer) for index, run_seed in zip(run_indices, run_seeds_)]
+
+
 def _compute(todo: list, submit, parts: Path, workers: int, scheduler: str | None, progress) -> None:
-    """Compute the runs ``todo`` on dask (``submit(client, index)``), writing part files as they finish."""
+    """Compute the runs ``todo`` on dask in batches (``submit(client, batch)`` -> rows), writing part files as they finish."""
     from dask.distributed import as_completed
 
     client, cluster = dask_client(workers, scheduler)
     try:
-        futures = [submit(client, index) for index in todo]
+        futures = [submit(client, batch) for batch in batches(todo, workers)]
         pending, last_write, finished = [], time.perf_counter(), 0
         for future in as_completed(futures):
-            pending.append(future.result())
-            finished += 1
+            rows = future.result()
+            pending.extend(rows)
+            finished += len(rows)
             progress(finished)
             if len(pending) >= PART_ROWS or time.perf_counter() - last_write > PART_SECONDS:
                 _write_part(parts, pending)

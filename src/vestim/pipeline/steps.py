@@ -20,13 +20,14 @@ from vestim.pipeline.rows import measurement_rows
 from vestim.simulation.loop import run_scenario
 
 
-def simulate(scenario, vehicle=None, gains=None, dt: float = COARSE_STEP) -> dict:
+def simulate(scenario, vehicle=None, gains=None, dt: float = COARSE_STEP, observer: bool = True) -> dict:
     """The recorded columns of a run of ``scenario`` (:data:`vestim.layout.RECORD_COLUMNS`, 1 kHz rows).
 
     The in-loop observer's estimates are in the ``*_hat`` columns; ``gains`` are its gains
-    (default: the scenario's).
+    (default: the scenario's).  ``observer=False``: the plant alone, ``*_hat`` left NaN, for
+    a caller that estimates on the recorded sensors afterwards.
     """
-    return dict(run_scenario(scenario, vehicle, gains, dt=dt).columns)
+    return dict(run_scenario(scenario, vehicle, gains, dt=dt, observer=observer).columns)
 
 
 def sense(columns: dict, sensors=None) -> dict:

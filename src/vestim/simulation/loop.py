@@ -301,6 +301,7 @@ def run_scenario(
     observer_rate: float | None = None,
     record_interval: float = RECORD_INTERVAL,
     progress: Callable[[float], None] | None = None,
+    observer: bool = True,
 ) -> SimulationResult:
     """Simulate ``scenario`` with the truth plant and the sliding mode observer.
 
@@ -322,12 +323,15 @@ def run_scenario(
         Spacing of the recorded rows [s], a whole number of plant steps.
     progress : callable, optional
         Called with the fraction done (0..1) between compiled chunks.
+    observer : bool
+        False: the plant alone, its ``*_hat`` columns left NaN (for callers that estimate
+        afterwards, on the recorded sensors: it saves the observer's thread a core).
     """
     record_every, observer_every = _step_counts(dt, observer_rate, record_interval)
     vehicle = default_vehicle() if vehicle is None else vehicle
     gains = scenario.gains if gains is None else gains
     truth = kernel_parameters(vehicle)
-    observer = kernel_parameters(scenario.observer_vehicle(vehicle))
+    observer_params = kernel_parameters(scenario.observer_vehicle(vehicle))
     table = scenario.input_table()
     step_total = _step_total(scenario, dt)
     records = np.full((_record_rows(step_total, record_every), RECORD_SIZE), np.nan)
@@ -355,15 +359,17 @@ def run_scenario(
             )  # fmt: skip
             if pending is not None:
                 pending.result()  # the buffer the next plant chunk will write is free again
-            pending = observer_thread.submit(
-                _observer_chunk, (observer.vehicle, observer.tyre), gains_flat, samples, estimate, step, count, dt,
-                observer_every, record_every, records, record_index,
-            )  # fmt: skip
+            if observer:
+                pending = observer_thread.submit(
+                    _observer_chunk, (observer_params.vehicle, observer_params.tyre), gains_flat, samples, estimate, step, count, dt,
+                    observer_every, record_every, records, record_index,
+                )  # fmt: skip
             record_index = next_record_index
             step += count
             if progress is not None:
                 progress(min(step / (step_total + 1), 1.0))
-        pending.result()
+        if pending is not None:
+            pending.result()
     wall_time = time.perf_counter() - started
     records = records[:record_index]
     return SimulationResult(
