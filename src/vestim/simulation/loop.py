@@ -293,6 +293,18 @@ def _initial_state(scenario: Scenario, vehicle: Vehicle) -> np.ndarray:
     return state
 
 
+def _observer_work(scenario: Scenario, vehicle: Vehicle, gains, dt: float, observer_every: int, record_every: int, records):
+    """The in-loop observer's work on one plant chunk: ``work(samples, step, count, record_index)``, its estimate carried from chunk to chunk."""
+    params = kernel_parameters(scenario.observer_vehicle(vehicle))
+    gains_flat = gains_array(scenario.gains if gains is None else gains)
+    estimate = np.array(scenario.observer_initial, dtype=float)
+
+    def work(samples, step, count, record_index):
+        return _observer_chunk((params.vehicle, params.tyre), gains_flat, samples, estimate, step, count, dt, observer_every, record_every, records, record_index)
+
+    return work
+
+
 def run_scenario(
     scenario: Scenario,
     vehicle: Vehicle | None = None,
@@ -329,15 +341,12 @@ def run_scenario(
     """
     record_every, observer_every = _step_counts(dt, observer_rate, record_interval)
     vehicle = default_vehicle() if vehicle is None else vehicle
-    gains = scenario.gains if gains is None else gains
     truth = kernel_parameters(vehicle)
-    observer_params = kernel_parameters(scenario.observer_vehicle(vehicle))
     table = scenario.input_table()
     step_total = _step_total(scenario, dt)
     records = np.full((_record_rows(step_total, record_every), RECORD_SIZE), np.nan)
     state = _initial_state(scenario, vehicle)
-    estimate = np.array(scenario.observer_initial, dtype=float)
-    gains_flat = gains_array(gains)
+    observe = _observer_work(scenario, vehicle, gains, dt, observer_every, record_every, records) if observer else None
     # record and observer timing use the absolute step, whatever the chunks
     chunk_steps = min(step_total + 1, MAX_CHUNK_STEPS, max(MIN_CHUNK_STEPS, -(-(step_total + 1) // CHUNK_COUNT)))
     # the plant runs chunk i while a second thread runs the observer over chunk i - 1 (both
@@ -359,11 +368,8 @@ def run_scenario(
             )  # fmt: skip
             if pending is not None:
                 pending.result()  # the buffer the next plant chunk will write is free again
-            if observer:
-                pending = observer_thread.submit(
-                    _observer_chunk, (observer_params.vehicle, observer_params.tyre), gains_flat, samples, estimate, step, count, dt,
-                    observer_every, record_every, records, record_index,
-                )  # fmt: skip
+            if observe is not None:
+                pending = observer_thread.submit(observe, samples, step, count, record_index)
             record_index = next_record_index
             step += count
             if progress is not None:
