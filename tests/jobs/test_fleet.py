@@ -75,7 +75,7 @@ def test_two_logs_that_would_share_an_estimate_are_refused(tmp_path):
 
 def test_a_fleet_through_the_command_line(campaign, tmp_path):
     out = tmp_path / "out"
-    result = vestim("estimate", str(campaign / "logs"), "--vehicle", str(campaign / "car.toml"), "--out", str(out), "--workers", "2")
+    result = vestim("estimate", str(campaign / "logs"), "--vehicle", str(campaign / "car.toml"), "--out", str(out), "--workers", "2", "--report")
     assert result.returncode == 1, result.stderr  # one log failed, the others went on
     table = pd.read_parquet(out / "fleet.parquet").set_index("log")
     assert list(table["status"]) == ["ok", "ok", "ok", "failed", "ok", "ok"]
@@ -86,7 +86,12 @@ def test_a_fleet_through_the_command_line(campaign, tmp_path):
     single = tmp_path / "single.parquet"
     assert vestim("estimate", str(campaign / "logs" / "day1" / "drive3.csv"), "--vehicle", str(campaign / "car.toml"), "--out", str(single)).returncode == 0
     assert pd.read_parquet(single).equals(pd.read_parquet(out / "day1" / "drive3_estimate.parquet"))
-    assert (out / "day1" / "drive3_estimate.manifest.json").is_file()
+    assert (out / "day1" / "drive3_estimate.manifest.json").is_file() and (out / "day1" / "drive3_estimate.report.html").is_file()
+    from vestim.io.manifest import read_manifest
+
+    assert read_manifest(out)[0].job == "fleet"
+    report = (out / "report.html").read_text()
+    assert 'data-figure="fleet-errors"' in report and "day1/broken.csv" in report
 
 
 def test_one_and_two_workers_and_resume_give_the_same_table(campaign, tmp_path):

@@ -1,7 +1,7 @@
 """The manifest of a job's output: what made the files, with which command, vehicle and settings.
 
-Every job (`vestim run`, `estimate`, `compare`, `validate`, `sweep`, `reliability`) writes one
-beside its files: ``manifest.json`` in an output folder, ``<estimate stem>.manifest.json``
+Every job (`vestim run`, `estimate` of one log or of a fleet, `compare`, `validate`, `sweep`,
+`reliability`) writes one beside its files: ``manifest.json`` in an output folder, ``<estimate stem>.manifest.json``
 beside an estimate file.  `vestim report` reads it to know what the folder holds; a folder
 without one is not a vestim output.
 """
@@ -26,7 +26,7 @@ MANIFEST_FORMAT = "vestim-output"
 #: Version of the manifest layout; a reader refuses a newer one.
 MANIFEST_VERSION = 1
 #: The jobs that write a manifest.
-JOBS = ("run", "estimate", "compare", "validate", "sweep", "reliability")
+JOBS = ("run", "estimate", "compare", "validate", "sweep", "reliability", "fleet")
 
 
 @dataclass(frozen=True)

@@ -237,14 +237,20 @@ def fleet_markdown(table) -> str:
 
 def fleet_and_write(arguments, vehicle_path: Path, out_dir: Path | None = None, columns_path: Path | None = None, initial=None,
                     max_missing: float | None = None, observer: str = SMO_NAME, sensors=None, workers: int = 2,
-                    scheduler: str | None = None, resume: bool = False, report: bool = False, progress=None) -> tuple[str, int]:  # fmt: skip
-    """`vestim estimate` on several logs: the summary and the number of logs that failed."""
+                    scheduler: str | None = None, resume: bool = False, report: bool = False, progress=None, command: str | None = None) -> tuple[str, int]:  # fmt: skip
+    """`vestim estimate` on several logs: the summary and the number of logs that failed (``report``: each log's and the fleet's)."""
+    from vestim.jobs.common import record_output
+    from vestim.physics.params import load_vehicle_file
+
     out_dir = FLEET_DIR if out_dir is None else Path(out_dir)
     if out_dir.exists() and not out_dir.is_dir():
         raise InputError(f"{out_dir}: the output of several logs is a folder")
     logs, _ = find_logs(arguments, exclude=out_dir)
     settings = dict(columns_path=columns_path, initial=initial, max_missing=max_missing, observer=observer, sensors=sensors, report=report)
     result = estimate_fleet(logs, vehicle_path, out_dir, settings, workers, scheduler, resume, progress)
+    vehicle_file = load_vehicle_file(vehicle_path)
+    fleet_settings = dict(logs=[str(argument) for argument in arguments], columns=columns_path, observer=observer, sensors=None if sensors is None else sensors.name)
+    reported = record_output(out_dir, "fleet", {"fleet": FLEET_TABLE}, vehicle_file, vehicle_file.gains, fleet_settings, command=command, report=report)
     table = result.table
     ok = table[table["status"] == "ok"]
     lines = [
@@ -255,7 +261,7 @@ def fleet_and_write(arguments, vehicle_path: Path, out_dir: Path | None = None, 
         lines.append(f"against the references: vy RMSE median {np.nanmedian(ok['rmse_vy']):.4g} m/s, worst {np.nanmax(ok['rmse_vy']):.4g} m/s")
     for row in table[table["status"] != "ok"].head(10).itertuples(index=False):
         lines.append(f"  failed: {row.log}: {row.error}")
-    lines.append(f"estimates, {FLEET_TABLE} and {FLEET_MARKDOWN} in {out_dir}")
+    lines.append(f"estimates, {FLEET_TABLE} and {FLEET_MARKDOWN} in {out_dir}{reported}")
     return "\n".join(lines), result.failed
 
 
@@ -286,7 +292,7 @@ def estimate_logs(arguments, vehicle_path: Path, out_path: Path | None = None, c
 
     bar, progress = (contextlib.nullcontext(), None) if make_progress is None else make_progress(len(logs))
     with bar:
-        return fleet_and_write(arguments, vehicle_path, out_path, columns_path, initial, max_missing, observer, sensors, workers, scheduler, resume, report, progress)
+        return fleet_and_write(arguments, vehicle_path, out_path, columns_path, initial, max_missing, observer, sensors, workers, scheduler, resume, report, progress, command)
 
 
 __all__ = ["FLEET_COLUMNS", "FleetLog", "FleetResult", "estimate_fleet", "estimate_logs", "estimate_path", "find_logs", "fleet_and_write", "is_signal_folder"]

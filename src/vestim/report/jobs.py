@@ -159,8 +159,24 @@ def _reliability(output, max_points: int) -> list:
     ]  # fmt: skip
 
 
+#: The columns of a fleet's table the report shows.
+FLEET_SHOWN = ("log", "status", "samples", "duration_s", "flagged_samples", "rmse_vx", "rmse_vy", "rmse_beta", "error")
+
+
+def _fleet(output, max_points: int) -> list:
+    table = output.table("fleet")
+    output.columns(table, "fleet", FLEET_SHOWN)
+    ok = table[table["status"] == "ok"]
+    notes = (f"{len(table)} logs, {len(ok)} estimated, {len(table) - len(ok)} failed; each log's estimate, manifest (and report) beside it under this folder",)
+    sections = [Section("Logs", notes=notes, tables=(table_html(table[list(FLEET_SHOWN)]),))]
+    scored = [column for column in ("rmse_vx", "rmse_vy", "rmse_beta") if ok[column].notna().any()]
+    if scored:
+        sections.append(Section("Errors across the fleet", figures=(Figure("fleet-errors", figures.histograms_figure(ok, scored, "errors against each log's reference")),)))
+    return sections
+
+
 #: job -> the function that builds its sections.
-_SECTIONS = {"run": _run, "estimate": _estimate, "compare": _compare, "validate": _validate, "sweep": _sweep, "reliability": _reliability}
+_SECTIONS = {"run": _run, "estimate": _estimate, "compare": _compare, "validate": _validate, "sweep": _sweep, "reliability": _reliability, "fleet": _fleet}
 
 
 def _title(manifest) -> str:
