@@ -15,3 +15,7 @@ class ParameterError(VestimError, ValueError):
 
 class InputError(VestimError, ValueError):
     """An input file or argument cannot be used."""
+
+
+class VestimWarning(UserWarning):
+    """Something in the input that vestim goes on with but the user should know (one line; the CLI prints it as ``vestim: warning: ...``)."""

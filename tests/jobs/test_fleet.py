@@ -136,3 +136,15 @@ def test_bad_fleet_arguments_are_one_line(campaign, tmp_path, extra, message):
 def test_no_log_matches_is_one_line(tmp_path):
     result = vestim("estimate", str(tmp_path / "*.parquet"), "--vehicle", str(tmp_path / "car.toml"))
     assert result.returncode == 2 and "no log matches" in result.stderr and len(result.stderr.strip().splitlines()) == 1
+
+
+def test_a_logs_warnings_are_in_the_fleet_table(campaign, tmp_path):
+    source = pd.read_csv(campaign / "logs" / "day0" / "drive0.csv")
+    folder = tmp_path / "logs"
+    folder.mkdir()
+    source.to_csv(folder / "fine.csv", index=False)
+    source.assign(**{f"omega_{w}": source[f"omega_{w}"] * 0.92 for w in ("fl", "fr", "rl", "rr")}).to_csv(folder / "radius.csv", index=False)
+    logs, _ = find_logs([folder])
+    table = estimate_fleet(logs, campaign / "car.toml", tmp_path / "out", {}, workers=1).table.set_index("log")
+    assert table.loc["fine.csv", "warnings"] == ""
+    assert "below the reference vx" in table.loc["radius.csv", "warnings"] and table.loc["radius.csv", "status"] == "ok"

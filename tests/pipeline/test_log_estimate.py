@@ -131,6 +131,36 @@ def test_bad_logs_are_refused_in_one_line(case, drive, files):
     assert str(log) in vestim("estimate", str(log), "--vehicle", str(vehicle)).stderr
 
 
+@pytest.mark.parametrize("reference", [True, False])
+def test_a_wheel_radius_a_few_percent_off_is_a_warning_not_a_refusal(drive, files, reference):
+    """8% between wheel speeds and vehicle speed matches no unit: warned about (default), refused with --checks strict, silent with off."""
+    folder, vehicle = files
+    changed = drive.assign(**{f"omega_{w}": drive[f"omega_{w}"] * 0.92 for w in ("fl", "fr", "rl", "rr")})
+    if not reference:
+        changed = changed.drop(columns=["vx", "vy"])
+    log = _write(changed, folder / f"radius-{reference}.csv")
+    out = folder / f"radius-{reference}_estimate.csv"
+    result = vestim("estimate", str(log), "--vehicle", str(vehicle), "--out", str(out))
+    assert result.returncode == 0, result.stderr
+    warnings = [line for line in result.stderr.splitlines() if line.strip()]
+    evidence = "the reference vx" if reference else "the integral of ax"
+    assert len(warnings) == 1 and warnings[0].startswith("vestim: warning: ") and f"below {evidence}" in warnings[0], result.stderr
+    assert "wheel_radius too small" in warnings[0] and out.is_file()
+    out.unlink()
+    _assert_refused(vestim("estimate", str(log), "--vehicle", str(vehicle), "--out", str(out), "--checks", "strict"), "disagree with the vehicle speed", out)
+    silent = vestim("estimate", str(log), "--vehicle", str(vehicle), "--out", str(out), "--checks", "off")
+    assert silent.returncode == 0 and silent.stderr.strip() == ""
+
+
+def test_unit_mistakes_are_refused_whatever_the_checks_but_off(drive, files):
+    folder, vehicle = files
+    log = _write(drive.assign(**{f"omega_{w}": drive[f"omega_{w}"] * 0.31 * 3.6 for w in ("fl", "fr", "rl", "rr")}), folder / "kmh.csv")
+    out = folder / "kmh_estimate.csv"
+    for checks in ("strict", "warn"):
+        _assert_refused(vestim("estimate", str(log), "--vehicle", str(vehicle), "--out", str(out), "--checks", checks), "look like km/h", out)
+    assert vestim("estimate", str(log), "--vehicle", str(vehicle), "--out", str(out), "--checks", "off").returncode == 0
+
+
 def test_other_bad_inputs(drive, files):
     folder, vehicle = files
     out = folder / "x_estimate.csv"

@@ -19,6 +19,7 @@ from vestim.constants import COARSE_STEP, SCORE_FROM
 from vestim.errors import InputError
 from vestim.estimators import estimators, get
 from vestim.estimators.base import check_initial
+from vestim.io.log_checks import DEFAULT_CHECKS
 from vestim.io.logs import Log, check_consistency
 from vestim.layout import ESTIMATE_FIELDS
 from vestim.metrics import CONVERGENCE_BAND, convergence_time, max_abs, rmse
@@ -147,14 +148,14 @@ def scenario_data(scenario, vehicle: Vehicle, gains: ObserverGains | None = None
     )
 
 
-def log_data(log, vehicle: Vehicle, gains: ObserverGains | None = None, sensors=None, initial="log") -> ComparisonData:
+def log_data(log, vehicle: Vehicle, gains: ObserverGains | None = None, sensors=None, initial="log", checks: str = DEFAULT_CHECKS) -> ComparisonData:
     """A recorded log with a reference vx, vy (its measured yaw rate stands for the truth's)."""
     if "vx" not in log.columns or "vy" not in log.columns:
         raise InputError(f"{log.source}: comparing estimators needs a reference 'vx' and 'vy' in the log")
     if initial == "scenario":
         raise InputError("a log has no scenario initial state: start from the log or from a given state")
     noisy = Log(columns=sense(log.columns, sensors), source=log.source)
-    check_consistency(noisy, vehicle)
+    check_consistency(noisy, vehicle, checks)
     rows, _ = measurement_rows(noisy.columns, noisy.source, nominal_mu=vehicle.nominal_mu)
     return ComparisonData(
         label=log.source,

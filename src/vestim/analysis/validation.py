@@ -20,6 +20,7 @@ import numpy as np
 from vestim.analysis.identify import fit_tyres
 from vestim.errors import InputError
 from vestim.estimators import estimators
+from vestim.io.log_checks import DEFAULT_CHECKS
 from vestim.io.logs import check_consistency
 from vestim.metrics import max_abs, rmse
 from vestim.physics.params import ObserverGains, Vehicle
@@ -65,14 +66,14 @@ def _scored(vehicle: Vehicle, gains: ObserverGains, fit, t, rows, reference, fit
     return runs
 
 
-def validate(log, base_vehicle: Vehicle, gains: ObserverGains, split: float) -> Validation:
-    """Fit on ``t < split``, score every estimator on ``t >= split``."""
+def validate(log, base_vehicle: Vehicle, gains: ObserverGains, split: float, checks: str = DEFAULT_CHECKS) -> Validation:
+    """Fit on ``t < split``, score every estimator on ``t >= split`` (``checks``: :func:`vestim.io.log_checks.check_consistency`'s mode)."""
     t = log.columns["t"]
     if not (t[0] < split < t[-1]):
         raise InputError(f"{log.source}: the split time {split:g} s must lie inside the log ({t[0]:g} .. {t[-1]:g} s)")
     fit = fit_tyres(log, base_vehicle, until=split)
     vehicle = fit.vehicle
-    check_consistency(log, vehicle)
+    check_consistency(log, vehicle, checks)
     rows_measured, _ = measurements_from_log(log, vehicle)
     reference = {"t": t, "vx": log.columns["vx"], "vy": log.columns["vy"]}
     reference["beta"] = np.arctan2(reference["vy"], reference["vx"])

@@ -8,7 +8,7 @@ from pathlib import Path
 import click
 
 from vestim.cli.options import (
-    columns_option, command_line, initial_state, initial_state_or_source, observer_option, report_option, sensors_option, spread_file, progress_bar,
+    checks_option, columns_option, command_line, initial_state, initial_state_or_source, observer_option, report_option, sensors_option, spread_file, progress_bar,
     three_gains,
 )  # fmt: skip
 from vestim.constants import COARSE_STEP
@@ -136,7 +136,8 @@ def run_command(scenario, out_dir, vehicle_path, dt, observer_rate, no_plots, ob
 @click.option("--workers", type=click.IntRange(1), default=2, show_default=True, help="Several logs: local worker processes.")
 @click.option("--scheduler", default=None, metavar="ADDRESS", help="Several logs: an existing dask scheduler, e.g. tcp://host:8786, instead of local workers.")
 @click.option("--resume", is_flag=True, help="Several logs: skip the logs whose estimate is already in --out.")
-def estimate_command(logs, vehicle_path, out_path, columns_path, initial, metrics_path, max_missing, observer, sensors, report, workers, scheduler, resume):
+@checks_option()
+def estimate_command(logs, vehicle_path, out_path, columns_path, initial, metrics_path, max_missing, observer, sensors, report, workers, scheduler, resume, checks):
     """Estimate vx, vy, yaw rate and sideslip of recorded drives (CSV, Parquet, MF4).
 
     LOG has vestim's columns (t, ax, ay, yaw_rate, omega_fl..rr, steer; optional
@@ -168,7 +169,7 @@ def estimate_command(logs, vehicle_path, out_path, columns_path, initial, metric
         return bar, lambda done, count: bar.update(task, completed=done, total=count)
 
     summary, failed = estimate_logs(logs, vehicle_path, out_path, columns_path, initial, metrics_path, max_missing, observer, sensors,
-                                    workers, scheduler, resume, report, command_line(), make_progress)  # fmt: skip
+                                    workers, scheduler, resume, report, command_line(), make_progress, checks)  # fmt: skip
     click.echo(summary)
     if failed:
         sys.exit(1)
@@ -186,7 +187,8 @@ def estimate_command(logs, vehicle_path, out_path, columns_path, initial, metric
 @click.option("--init", "initial", default="log", metavar="log|scenario|VX,VY,R", callback=initial_state_or_source,
               help="Common initial state: from the first sample (default), the scenario's observer state, or given.")
 @report_option()
-def compare_command(source, vehicle_path, sensors, out_dir, columns_path, dt, initial, report):
+@checks_option()
+def compare_command(source, vehicle_path, sensors, out_dir, columns_path, dt, initial, report, checks):
     """Run every registered estimator and the references on the same data, side by side.
 
     Writes comparison.csv, comparison.md, estimates.parquet (every estimate, the truth and the
@@ -202,7 +204,7 @@ def compare_command(source, vehicle_path, sensors, out_dir, columns_path, dt, in
     """
     from vestim.jobs.studies import compare_and_write
 
-    click.echo(compare_and_write(source, vehicle_path, sensors, out_dir, columns_path, dt, initial, report, command_line()))
+    click.echo(compare_and_write(source, vehicle_path, sensors, out_dir, columns_path, dt, initial, report, command_line(), checks))
 
 
 @cli.command("sweep")
@@ -273,7 +275,8 @@ def fit_tyre_command(log, vehicle_path, out_path, plot_path, columns_path, until
 @columns_option()
 @click.option("--out", "out_dir", type=click.Path(file_okay=False, path_type=Path), default=None, help="Output folder [default: runs/validate-LOG].")
 @report_option()
-def validate_command(log, vehicle_path, split, columns_path, out_dir, report):
+@checks_option()
+def validate_command(log, vehicle_path, split, columns_path, out_dir, report, checks):
     """Fit the tyres on the first part of a drive, score every estimator on the rest.
 
     \b
@@ -283,7 +286,7 @@ def validate_command(log, vehicle_path, split, columns_path, out_dir, report):
     """
     from vestim.jobs.logs import validate_and_write
 
-    click.echo(validate_and_write(log, vehicle_path, split, out_dir, columns_path, report, command_line()))
+    click.echo(validate_and_write(log, vehicle_path, split, out_dir, columns_path, report, command_line(), checks))
 
 
 @cli.command("bench")

@@ -5,11 +5,12 @@ from __future__ import annotations
 import os
 import shlex
 import sys
+import warnings
 
 import click
 
 from vestim.cli.commands import cli
-from vestim.errors import VestimError
+from vestim.errors import VestimError, VestimWarning
 
 
 #: What click raises for a command given without the arguments it needs to do anything (click >= 8.2).
@@ -22,9 +23,24 @@ def fail(message: str) -> None:
     sys.exit(2)
 
 
+def _show(message, category, filename, lineno, file=None, line=None, _default=warnings.showwarning):
+    """A :class:`VestimWarning` as one line ``vestim: warning: ...`` on stderr; any other warning as Python shows it."""
+    if issubclass(category, VestimWarning):
+        click.echo(f"vestim: warning: {message}", err=True)
+    else:
+        _default(message, category, filename, lineno, file, line)
+
+
 def main(argv=None):
     """Entry point of the ``vestim`` console script."""
     argv = sys.argv[1:] if argv is None else list(argv)
+    with warnings.catch_warnings():
+        warnings.simplefilter("always", VestimWarning)
+        warnings.showwarning = _show
+        _main(argv)
+
+
+def _main(argv):
     try:
         cli.main(args=argv, prog_name="vestim", standalone_mode=False, obj=shlex.join(["vestim", *argv]))
     except click.exceptions.Abort:

@@ -89,6 +89,17 @@ def progress_bar(*columns):
     return Progress(*columns, transient=True, console=console, disable=not console.is_terminal)
 
 
+def checks_option():
+    """``--checks strict|warn|off``: what the log's consistency checks do."""
+    from vestim.io.log_checks import CHECK_MODES, DEFAULT_CHECKS
+
+    return click.option(
+        "--checks", type=click.Choice(CHECK_MODES), default=DEFAULT_CHECKS, show_default=True,
+        help="Consistency checks of the log against the vehicle: strict refuses every disagreement; warn refuses unit and sign "
+             "mistakes and warns (one line) about the rest (a wheel radius a few percent off, an ax bias); off checks nothing.",
+    )  # fmt: skip
+
+
 def report_option():
     """``--report``: also write the job's HTML report (see `vestim report`)."""
     return click.option("--report", "report", is_flag=True, help="Also write report.html: an interactive, self-contained HTML report of the job (see vestim report).")

@@ -14,11 +14,24 @@ import warnings
 
 import numpy as np
 
-from vestim.errors import InputError
+from vestim.errors import InputError, VestimWarning
 from vestim.layout import WHEELS
 
-#: Wheel speeds whose scale differs from the vehicle speed by more than this are refused.
+#: Wheel speeds whose scale differs from the vehicle speed by more than this are questioned:
+#: refused when the scale is close to a unit's factor (a unit mistake), else warned about.
 WHEEL_SCALE_TOLERANCE = 0.06
+#: What the consistency checks do (``--checks``): ``strict`` refuses every disagreement, ``warn``
+#: refuses only what a unit or sign mistake explains and warns about the rest, ``off`` checks nothing.
+CHECK_MODES = ("strict", "warn", "off")
+#: The default of ``--checks``.
+DEFAULT_CHECKS = "warn"
+
+
+def check_mode(mode: str) -> str:
+    """``mode`` if it is one of :data:`CHECK_MODES`, else a one-line :class:`InputError`."""
+    if mode not in CHECK_MODES:
+        raise InputError(f"checks must be one of {', '.join(CHECK_MODES)}, got {mode!r}")
+    return mode
 #: Window [s] over which wheel-speed changes are compared with the integral of ax.
 WHEEL_CHECK_WINDOW = 0.5
 #: Fewest usable samples for a consistency check; fewer and the check is skipped.
@@ -42,15 +55,19 @@ def _mean_wheel_speed(log, stride: int) -> np.ndarray:
         return np.nanmean(np.column_stack(wheels), axis=1)
 
 
-def check_wheel_speed_units(log, wheel_radius: float) -> None:
+def check_wheel_speed_units(log, wheel_radius: float, mode: str = DEFAULT_CHECKS) -> None:
     """Refuse wheel speeds whose scale says m/s, km/h, mph, rpm or deg/s rather than rad/s.
 
     With a reference ``vx`` in the log the scale is ``s = median(mean wheel speed * R / vx)``;
     without one it is the least-squares slope of the change of ``mean wheel speed * R`` over
     0.5 s windows against the integral of ``ax`` over the same windows (windows with at least
     0.5 m/s of speed change).  Wheel speeds in rad/s give ``s`` close to 1 (slip is a few
-    percent); a unit mistake gives ``R`` (m/s), ``3.6 R`` (km/h) and so on.
+    percent); a unit mistake gives ``R`` (m/s), ``3.6 R`` (km/h) and so on.  A scale that is
+    neither (a wheel radius a few percent off, an ax bias over a long drive) is refused in
+    ``strict`` mode and warned about (:class:`~vestim.errors.VestimWarning`) in ``warn`` mode.
     """
+    if check_mode(mode) == "off":
+        return
     stride = _check_stride(len(log))
     omega = _mean_wheel_speed(log, stride)
     t = log.columns["t"][::stride]
@@ -83,23 +100,34 @@ def check_wheel_speed_units(log, wheel_radius: float) -> None:
             f"{log.source}: columns 'omega_*' look like {unit}, not rad/s (wheel speed x radius / speed = {scale:.3f} from {evidence}); "
             f"map them in a column map: unit = \"{unit}\""
         )
-    raise InputError(
-        f"{log.source}: columns 'omega_*' disagree with the vehicle speed by a factor {scale:.3f} (from {evidence}): "
-        "check their unit and the vehicle's wheel_radius"
-    )
+    if mode == "strict":
+        raise InputError(
+            f"{log.source}: columns 'omega_*' disagree with the vehicle speed by a factor {scale:.3f} (from {evidence}): "
+            "check their unit and the vehicle's wheel_radius"
+        )
+    direction, radius = ("below", "too small") if scale < 1.0 else ("above", "too large")
+    cause = "or an ax bias" if evidence == "the integral of ax" else "or the tyres' rolling radius differs from it"
+    warnings.warn(
+        f"{log.source}: wheel speeds x wheel_radius are {abs(scale - 1.0):.1%} {direction} {evidence} (factor {scale:.3f}): "
+        f"wheel_radius {radius}, {cause}; going on (--checks strict refuses this)",
+        VestimWarning, stacklevel=2,
+    )  # fmt: skip
 
 
-def check_consistency(log, vehicle) -> None:
-    """Refuse logs whose signals disagree in a way only a unit or sign mistake explains.
+def check_consistency(log, vehicle, mode: str = DEFAULT_CHECKS) -> None:
+    """Refuse logs whose signals disagree in a way only a unit or sign mistake explains (``mode``: :data:`CHECK_MODES`).
 
     - wheel speeds: see :func:`check_wheel_speed_units`;
     - yaw rate against ``ay / v`` in turns (deg/s reads about 57 times too large), and their signs;
     - steer against the kinematic yaw rate ``v delta / L`` (degrees, or a steering-wheel angle,
       read far too large), and their signs.
 
-    ``vehicle`` is used for its ``wheel_radius`` [m] and ``wheelbase`` [m] only.
+    ``vehicle`` is used for its ``wheel_radius`` [m] and ``wheelbase`` [m] only.  The sign and
+    deg/s checks refuse in ``strict`` and ``warn`` mode alike; ``off`` checks nothing.
     """
-    check_wheel_speed_units(log, vehicle.wheel_radius)
+    check_wheel_speed_units(log, vehicle.wheel_radius, mode)
+    if mode == "off":
+        return
     stride = _check_stride(len(log))
     omega = _mean_wheel_speed(log, stride)
     speed = log.columns["vx"][::stride] if "vx" in log.columns else omega * vehicle.wheel_radius

@@ -14,14 +14,16 @@ from __future__ import annotations
 import glob
 import json
 import time
+import warnings
 from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
 
-from vestim.errors import InputError, VestimError
+from vestim.errors import InputError, VestimError, VestimWarning
 from vestim.estimators.smo import NAME as SMO_NAME
 from vestim.io.files import write_table, write_text
+from vestim.io.log_checks import DEFAULT_CHECKS
 
 #: File suffixes of the logs a fleet folder is searched for (a folder of .txt signals is one log).
 LOG_SUFFIXES = (".csv", ".parquet", ".mf4", ".mdf")
@@ -34,8 +36,10 @@ ESTIMATE_SUFFIX = "_estimate.parquet"
 #: The columns of fleet.parquet, in order.
 FLEET_COLUMNS = (
     "log", "status", "error", "estimate", "samples", "duration_s", "flagged_samples", "status_counts",
-    "rmse_vx", "rmse_vy", "rmse_beta", "max_abs_vx", "max_abs_vy", "max_abs_beta",
+    "rmse_vx", "rmse_vy", "rmse_beta", "max_abs_vx", "max_abs_vy", "max_abs_beta", "warnings",
 )  # fmt: skip
+#: The error columns of fleet.parquet (NaN where a log has no reference, or failed).
+ERROR_COLUMNS = ("rmse_vx", "rmse_vy", "rmse_beta", "max_abs_vx", "max_abs_vy", "max_abs_beta")
 #: Default output folder of a fleet.
 FLEET_DIR = Path("runs") / "fleet"
 
@@ -124,7 +128,7 @@ def estimate_path(out_dir: Path, log: FleetLog) -> Path:
 
 def _row(log: FleetLog, out_dir: Path, record=None, error: str | None = None) -> dict:
     row = dict.fromkeys(FLEET_COLUMNS)
-    row.update(log=log.relative.as_posix(), status="ok" if error is None else "failed", error=error or "", estimate=estimate_path(out_dir, log).relative_to(out_dir).as_posix())
+    row.update(log=log.relative.as_posix(), status="ok" if error is None else "failed", error=error or "", warnings="", estimate=estimate_path(out_dir, log).relative_to(out_dir).as_posix())
     if record is None:
         row.update(samples=0, duration_s=np.nan, flagged_samples=0, status_counts="{}")
     else:
@@ -135,7 +139,7 @@ def _row(log: FleetLog, out_dir: Path, record=None, error: str | None = None) ->
             for state in ("vx", "vy", "beta"):
                 value = metrics.get(key, {}).get(state)
                 row[f"{kind}_{state}"] = np.nan if value is None else float(value)
-    for column in FLEET_COLUMNS[8:]:
+    for column in ERROR_COLUMNS:
         row[column] = np.nan if row[column] is None else row[column]
     return row
 
@@ -146,8 +150,12 @@ def _estimate_one(log: FleetLog, out_dir: Path, vehicle_path: Path, settings: di
     from vestim.physics.params import load_vehicle_file
 
     try:
-        record = estimate_log_file(log.path, load_vehicle_file(vehicle_path), estimate_path(out_dir, log), **settings)
-        return _row(log, out_dir, {"samples": record.samples, "duration": record.duration, "status_counts": record.status_counts, "metrics": record.metrics})
+        with warnings.catch_warnings(record=True) as caught:
+            warnings.simplefilter("always", VestimWarning)
+            record = estimate_log_file(log.path, load_vehicle_file(vehicle_path), estimate_path(out_dir, log), **settings)
+        row = _row(log, out_dir, {"samples": record.samples, "duration": record.duration, "status_counts": record.status_counts, "metrics": record.metrics})
+        row["warnings"] = "; ".join(str(warning.message) for warning in caught if issubclass(warning.category, VestimWarning))
+        return row
     except VestimError as error:
         return _row(log, out_dir, error=str(error))
     except Exception as error:  # an unexpected failure of one log must not stop the fleet: recorded with its type
@@ -230,14 +238,15 @@ def fleet_markdown(table) -> str:
     for row in table.itertuples(index=False):
         cells = [f"`{row.log}`", row.status, str(row.samples), "" if not np.isfinite(row.duration_s) else f"{row.duration_s:.1f}", str(row.flagged_samples)]
         cells += ["" if not np.isfinite(value) else f"{value:.4g}" for value in (row.rmse_vx, row.rmse_vy, row.rmse_beta)]
-        cells.append(row.error.replace("|", "\\|"))
+        cells.append((row.error or (f"warning: {row.warnings}" if row.warnings else "")).replace("|", "\\|"))
         lines.append("| " + " | ".join(cells) + " |")
     return "\n".join(lines) + "\n"
 
 
 def fleet_and_write(arguments, vehicle_path: Path, out_dir: Path | None = None, columns_path: Path | None = None, initial=None,
                     max_missing: float | None = None, observer: str = SMO_NAME, sensors=None, workers: int = 2,
-                    scheduler: str | None = None, resume: bool = False, report: bool = False, progress=None, command: str | None = None) -> tuple[str, int]:  # fmt: skip
+                    scheduler: str | None = None, resume: bool = False, report: bool = False, progress=None, command: str | None = None,
+                    checks: str = DEFAULT_CHECKS) -> tuple[str, int]:  # fmt: skip
     """`vestim estimate` on several logs: the summary and the number of logs that failed (``report``: each log's and the fleet's)."""
     from vestim.jobs.common import record_output
     from vestim.physics.params import load_vehicle_file
@@ -246,7 +255,7 @@ def fleet_and_write(arguments, vehicle_path: Path, out_dir: Path | None = None, 
     if out_dir.exists() and not out_dir.is_dir():
         raise InputError(f"{out_dir}: the output of several logs is a folder")
     logs, _ = find_logs(arguments, exclude=out_dir)
-    settings = dict(columns_path=columns_path, initial=initial, max_missing=max_missing, observer=observer, sensors=sensors, report=report)
+    settings = dict(columns_path=columns_path, initial=initial, max_missing=max_missing, observer=observer, sensors=sensors, report=report, checks=checks)
     result = estimate_fleet(logs, vehicle_path, out_dir, settings, workers, scheduler, resume, progress)
     vehicle_file = load_vehicle_file(vehicle_path)
     fleet_settings = dict(logs=[str(argument) for argument in arguments], columns=columns_path, observer=observer, sensors=None if sensors is None else sensors.name)
@@ -270,7 +279,7 @@ def fleet_and_write(arguments, vehicle_path: Path, out_dir: Path | None = None, 
 def estimate_logs(arguments, vehicle_path: Path, out_path: Path | None = None, columns_path: Path | None = None, initial=None,
                   metrics_path: Path | None = None, max_missing: float | None = None, observer: str = SMO_NAME, sensors=None,
                   workers: int = 2, scheduler: str | None = None, resume: bool = False, report: bool = False,
-                  command: str | None = None, make_progress=None) -> tuple[str, int]:  # fmt: skip
+                  command: str | None = None, make_progress=None, checks: str = DEFAULT_CHECKS) -> tuple[str, int]:  # fmt: skip
     """`vestim estimate LOG [LOG ...]`: one log as always, several (or a folder of logs, a glob) as a fleet.
 
     Returns the summary and the number of logs that failed.  ``make_progress(total)`` gives a
@@ -282,7 +291,7 @@ def estimate_logs(arguments, vehicle_path: Path, out_path: Path | None = None, c
         raise InputError("no log given")
     logs, fleet = find_logs(arguments, exclude=None if out_path is None else Path(out_path))
     if not fleet:
-        summary = estimate_and_write(logs[0].path, vehicle_path, out_path, columns_path, initial, metrics_path, max_missing, observer, sensors, report, command)
+        summary = estimate_and_write(logs[0].path, vehicle_path, out_path, columns_path, initial, metrics_path, max_missing, observer, sensors, report, command, checks)
         return summary, 0
     if metrics_path is not None:
         raise InputError(f"--metrics is for one log; the errors of each log of a fleet are in {FLEET_TABLE}")
@@ -292,7 +301,7 @@ def estimate_logs(arguments, vehicle_path: Path, out_path: Path | None = None, c
 
     bar, progress = (contextlib.nullcontext(), None) if make_progress is None else make_progress(len(logs))
     with bar:
-        return fleet_and_write(arguments, vehicle_path, out_path, columns_path, initial, max_missing, observer, sensors, workers, scheduler, resume, report, progress, command)
+        return fleet_and_write(arguments, vehicle_path, out_path, columns_path, initial, max_missing, observer, sensors, workers, scheduler, resume, report, progress, command, checks)
 
 
 __all__ = ["FLEET_COLUMNS", "FleetLog", "FleetResult", "estimate_fleet", "estimate_logs", "estimate_path", "find_logs", "fleet_and_write", "is_signal_folder"]

@@ -14,6 +14,7 @@ from vestim.errors import InputError
 from vestim.estimators.smo import NAME as SMO_NAME
 from vestim.io.columns import load_column_map
 from vestim.io.files import write_json, write_table, write_text
+from vestim.io.log_checks import DEFAULT_CHECKS
 from vestim.io.logs import MAX_MISSING, Log
 from vestim.layout import ESTIMATE_FIELDS, per_wheel
 from vestim.jobs.common import RUNS_DIR, record_output
@@ -63,7 +64,7 @@ class EstimateRecord:
 
 def estimate_log_file(
     log_path: Path, vehicle_file, out_path: Path, columns_path: Path | None = None, initial=None, max_missing: float | None = None,
-    observer: str = SMO_NAME, sensors=None, report: bool = False, command: str | None = None,
+    observer: str = SMO_NAME, sensors=None, report: bool = False, command: str | None = None, checks: str = DEFAULT_CHECKS,
 ) -> EstimateRecord:  # fmt: skip
     """Read one log, estimate its state, write the estimate, its manifest (and report): the record."""
     out_path = Path(out_path)
@@ -73,12 +74,12 @@ def estimate_log_file(
     if sensors is not None:
         log = Log(columns=sensors.apply(log.columns), source=log.source)
     started = time.perf_counter()
-    outcome = estimate(log, vehicle_file.vehicle, vehicle_file.gains, initial, MAX_MISSING if max_missing is None else max_missing, observer)
+    outcome = estimate(log, vehicle_file.vehicle, vehicle_file.gains, initial, MAX_MISSING if max_missing is None else max_missing, observer, checks=checks)
     seconds = time.perf_counter() - started
     write_table(out_path, outcome.result.to_arrow())
     settings = dict(
         log=Path(log_path).resolve(), columns=None if columns_path is None else Path(columns_path).resolve(), observer=observer,
-        sensors=None if sensors is None else sensors.name, initial=None if initial is None else list(initial), max_missing=max_missing,
+        sensors=None if sensors is None else sensors.name, initial=None if initial is None else list(initial), max_missing=max_missing, checks=checks,
     )  # fmt: skip
     reported = record_output(out_path, "estimate", {"estimate": out_path.name}, vehicle_file, vehicle_file.gains, settings, outcome.metrics, command, report)
     counts = pd.Series(outcome.result.status).value_counts(sort=False)
@@ -101,6 +102,7 @@ def estimate_and_write(
     sensors=None,
     report: bool = False,
     command: str | None = None,
+    checks: str = DEFAULT_CHECKS,
 ) -> str:
     """Read a log, estimate its state, write the estimate (and metrics); return a summary.
 
@@ -112,7 +114,7 @@ def estimate_and_write(
     """
     vehicle_file = load_vehicle_file(vehicle_path)
     out_path = default_estimate_path(log_path) if out_path is None else Path(out_path)
-    record = estimate_log_file(log_path, vehicle_file, out_path, columns_path, initial, max_missing, observer, sensors, report, command)
+    record = estimate_log_file(log_path, vehicle_file, out_path, columns_path, initial, max_missing, observer, sensors, report, command, checks)
     held = record.samples - record.status_counts.get("ok", 0)
     lines = [
         f"{log_path}: {record.samples} samples estimated in {record.seconds:.2f} s ({1e9 * record.seconds / record.samples:.0f} ns/sample); "
@@ -145,12 +147,12 @@ def fit_tyre_and_write(log_path: Path, vehicle_path: Path, out_path: Path | None
 
 
 def validate_and_write(log_path: Path, vehicle_path: Path, split: float, out_dir: Path | None = None, columns_path: Path | None = None,
-                       report: bool = False, command: str | None = None) -> str:  # fmt: skip
+                       report: bool = False, command: str | None = None, checks: str = DEFAULT_CHECKS) -> str:  # fmt: skip
     """The fit-then-evaluate protocol on a drive; writes the table, the estimates, the fitted vehicle, figures, the manifest (and the report)."""
     started = time.perf_counter()
     vehicle_file = load_vehicle_file(vehicle_path)
     log = _read(log_path, columns_path, vehicle_file.vehicle)
-    result = validate(log, vehicle_file.vehicle, vehicle_file.gains or DEFAULT_GAINS, split)
+    result = validate(log, vehicle_file.vehicle, vehicle_file.gains or DEFAULT_GAINS, split, checks)
     out_dir = RUNS_DIR / f"validate-{Path(log_path).stem}" if out_dir is None else Path(out_dir)
     write_table(out_dir / "validation.csv", pd.DataFrame(result.rows))
     write_text(out_dir / "validation.md", result.to_markdown())

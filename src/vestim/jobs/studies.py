@@ -15,6 +15,7 @@ from vestim.errors import InputError
 from vestim.estimators.smo import NAME as SMO_NAME
 from vestim.io.columns import load_column_map
 from vestim.io.files import write_json, write_table, write_text
+from vestim.io.log_checks import DEFAULT_CHECKS
 from vestim.jobs.common import RUNS_DIR, record_output, vehicle_and_gains, vehicle_file_or_default
 from vestim.physics.params import DEFAULT_GAINS, load_vehicle_file
 from vestim.pipeline.sources import load_log
@@ -49,6 +50,7 @@ def compare_and_write(
     initial="log",
     report: bool = False,
     command: str | None = None,
+    checks: str = DEFAULT_CHECKS,
 ) -> str:
     """Run every estimator on a scenario or a log; write comparison.csv/.md, estimates.parquet, figures and the manifest.
 
@@ -69,7 +71,7 @@ def compare_and_write(
         vehicle_file = load_vehicle_file(vehicle_path)
         log = load_log(source, None if columns_path is None else load_column_map(columns_path), vehicle_file.vehicle)
         gains = vehicle_file.gains
-        data = log_data(log, vehicle_file.vehicle, vehicle_file.gains or DEFAULT_GAINS, sensors, initial=initial)
+        data = log_data(log, vehicle_file.vehicle, vehicle_file.gains or DEFAULT_GAINS, sensors, initial=initial, checks=checks)
         name = Path(source).stem
         truth_label = "reference"
     comparison = run_comparison(data)

@@ -17,6 +17,7 @@ from vestim.errors import InputError
 from vestim.estimators import get
 from vestim.estimators.base import EstimateResult
 from vestim.estimators.smo import NAME as SMO_NAME
+from vestim.io.log_checks import DEFAULT_CHECKS
 from vestim.io.logs import MAX_MISSING, Log, check_consistency
 from vestim.metrics import max_abs, rmse
 from vestim.physics.params import ObserverGains, Vehicle
@@ -65,6 +66,7 @@ def estimate(
     max_missing: float = MAX_MISSING,
     observer: str = SMO_NAME,
     options=None,
+    checks: str = DEFAULT_CHECKS,
 ) -> LogEstimate:
     """Run an estimator over a whole recorded drive.
 
@@ -83,6 +85,9 @@ def estimate(
         A registered estimator's name (:func:`vestim.estimators.names`), default the paper's SMO.
     options : optional
         The estimator's options (its type), before ``gains``; default its own.
+    checks : str
+        ``strict``, ``warn`` (default) or ``off``: what the consistency checks do
+        (:func:`vestim.io.log_checks.check_consistency`).
 
     Returns
     -------
@@ -95,7 +100,7 @@ def estimate(
     if not 0.0 <= max_missing <= 1.0:
         raise InputError(f"max_missing must be a fraction in [0, 1], got {max_missing!r}")
     estimator = get(observer, "estimator")
-    check_consistency(log, vehicle)
+    check_consistency(log, vehicle, checks)
     rows, held_status = measurements_from_log(log, vehicle, max_missing)
     estimated = estimator.run(vehicle, log.columns["t"], rows, estimator.pick_options(options, gains), initial)
     result = EstimateResult(
