@@ -148,3 +148,19 @@ def test_a_logs_warnings_are_in_the_fleet_table(campaign, tmp_path):
     table = estimate_fleet(logs, campaign / "car.toml", tmp_path / "out", {}, workers=1).table.set_index("log")
     assert table.loc["fine.csv", "warnings"] == ""
     assert "below the reference vx" in table.loc["radius.csv", "warnings"] and table.loc["radius.csv", "status"] == "ok"
+
+
+def test_outputs_inside_the_folder_are_not_taken_for_logs(campaign, tmp_path):
+    import shutil
+
+    folder = tmp_path / "logs"
+    shutil.copytree(campaign / "logs" / "day0", folder)
+    estimate_fleet(find_logs([folder])[0], campaign / "car.toml", folder / "earlier", {}, workers=1)  # an output inside the folder
+    from vestim.jobs.common import record_output
+    from vestim.physics.params import load_vehicle_file
+
+    record_output(folder / "earlier", "fleet", {"fleet": "fleet.parquet"}, load_vehicle_file(campaign / "car.toml"))
+    single = folder / "renamed.parquet"
+    assert vestim("estimate", str(folder / "drive0.csv"), "--vehicle", str(campaign / "car.toml"), "--out", str(single)).returncode == 0
+    logs, _ = find_logs([folder])
+    assert [log.relative.as_posix() for log in logs] == ["drive0.csv", "drive2.csv", "drive4.csv"]

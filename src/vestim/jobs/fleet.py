@@ -62,9 +62,22 @@ def _is_log_file(path: Path) -> bool:
     return path.is_file() and path.suffix.lower() in LOG_SUFFIXES and not path.name.startswith(".") and not path.stem.endswith("_estimate")
 
 
+def _is_output(path: Path, output_folders: set) -> bool:
+    """True for a file vestim wrote: inside an output folder (one with a manifest), or an estimate with its manifest beside it."""
+    from vestim.io.manifest import MANIFEST_SUFFIX
+
+    return any(folder in path.parents for folder in output_folders) or path.with_name(path.stem + MANIFEST_SUFFIX).exists()
+
+
 def _in_folder(folder: Path, exclude: Path | None) -> list[FleetLog]:
+    from vestim.io.manifest import MANIFEST_NAME
+
     try:
-        found = sorted(p for p in folder.rglob("*") if _is_log_file(p) and (exclude is None or exclude not in p.resolve().parents))
+        outputs = {manifest.parent for manifest in folder.rglob(MANIFEST_NAME)}
+        found = sorted(
+            p for p in folder.rglob("*")
+            if _is_log_file(p) and not _is_output(p, outputs) and (exclude is None or exclude not in p.resolve().parents)
+        )  # fmt: skip
     except OSError as error:
         raise InputError(f"{folder}: cannot read the folder ({error.strerror or error})") from None
     if not found:
