@@ -95,6 +95,11 @@ TYRE = "[tyre]\nmu = 1.0\nmu_slide = 0.8\nslip_peak = 0.17\n"
         (BASE + TYRE + "[observer]\nk_vx = -1.0\n", "observer.k_vx must be > 0"),
         (BASE + TYRE + "[observer]\ngain = 1.0\n", "unknown key 'observer.gain'"),
         (BASE + TYRE + "[extra]\n", "unknown table or key 'extra'"),
+        (BASE + TYRE + "[imu]\nx = 0.5\nz = 0.3\n", "unknown key 'imu.z'"),
+        (BASE + TYRE + "[imu]\nx = 'front'\n", "'imu.x' must be a number"),
+        (BASE + TYRE + "[imu]\ny = 12.0\n", "imu.y must be a number of metres within +-5"),
+        (BASE + TYRE + "[imu]\nx = nan\n", "imu.x must be a number of metres"),
+        ("imu = 3\n" + BASE + TYRE, "'imu' must be a table"),
     ],
 )
 def test_bad_vehicle_files_name_the_key(text, message):
@@ -123,3 +128,13 @@ def test_unreadable_files(tmp_path):
 def test_gains_are_validated():
     with pytest.raises(ParameterError, match="eta_yaw"):
         ObserverGains(k_vx=1, k_vy=1, k_r=1, eta_force=1, eta_yaw=0)
+
+
+def test_the_imu_table_is_the_accelerometers_position():
+    from vestim.analysis.identify import vehicle_to_toml
+
+    parsed = parse(BASE + TYRE + "[imu]\nx = 0.8\ny = -0.25\n")
+    assert (parsed.imu.x, parsed.imu.y) == (0.8, -0.25)
+    assert parse(BASE + TYRE).imu is None and parse(BASE + TYRE + "[imu]\ny = 0.1\n").imu.x == 0.0
+    again = parse(vehicle_to_toml(parsed.vehicle, parsed.gains, imu=parsed.imu))  # written back, read back
+    assert again.imu == parsed.imu and again.vehicle == parsed.vehicle

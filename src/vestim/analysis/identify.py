@@ -229,7 +229,7 @@ def plot_fit(fit: TyreFit, path) -> None:
     save_figure(figure, Path(path))
 
 
-def vehicle_to_toml(vehicle: Vehicle, gains=None, header: str = "") -> str:
+def vehicle_to_toml(vehicle: Vehicle, gains=None, header: str = "", imu=None) -> str:
     """A vehicle file (TOML) that :func:`vestim.physics.params.load_vehicle_file` reads back to ``vehicle``."""
     def curve(table, c):
         return f"[{table}]\nB = {c.B!r}\nC = {c.C!r}\nD = {c.D!r}\nE = {c.E!r}\n"
@@ -248,4 +248,6 @@ def vehicle_to_toml(vehicle: Vehicle, gains=None, header: str = "") -> str:
     lines.append("\n" + curve("tyre.rear.lateral", rear.lateral))
     if gains is not None:
         lines.append("\n[observer]\n" + "".join(f"{name} = {getattr(gains, name)!r}\n" for name in ("k_vx", "k_vy", "k_r", "eta_force", "eta_yaw")))
+    if imu is not None:
+        lines.append(f"\n[imu]\nx = {imu.x!r}\ny = {imu.y!r}\n")
     return "".join(lines)

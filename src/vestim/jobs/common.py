@@ -36,7 +36,7 @@ def record_output(output: Path, job: str, files: dict, vehicle_file: VehicleFile
     manifest = Manifest(
         job=job, files=files, command=command,
         vehicle_source=None if vehicle_file is None else vehicle_file.source,
-        vehicle_toml=None if vehicle_file is None else vehicle_to_toml(vehicle_file.vehicle, gains),
+        vehicle_toml=None if vehicle_file is None else vehicle_to_toml(vehicle_file.vehicle, gains, imu=vehicle_file.imu),
         settings={key: (str(value) if isinstance(value, Path) else value) for key, value in (settings or {}).items()},
         metrics=metrics,
     )  # fmt: skip

@@ -45,8 +45,8 @@ def default_estimate_path(log_path: Path) -> Path:
     return log_path.parent / f"{name}_estimate.csv"
 
 
-def _read(log_path: Path, columns_path: Path | None, vehicle):
-    return load_log(log_path, None if columns_path is None else load_column_map(columns_path), vehicle)
+def _read(log_path: Path, columns_path: Path | None, vehicle_file):
+    return load_log(log_path, None if columns_path is None else load_column_map(columns_path), vehicle_file.vehicle, vehicle_file.imu)
 
 
 @dataclass(frozen=True)
@@ -70,7 +70,7 @@ def estimate_log_file(
     out_path = Path(out_path)
     if out_path.suffix.lower() not in (".csv", ".parquet"):
         raise InputError(f"{out_path}: the estimate is written as .csv or .parquet")
-    log = _read(log_path, columns_path, vehicle_file.vehicle)
+    log = _read(log_path, columns_path, vehicle_file)
     if sensors is not None:
         log = Log(columns=sensors.apply(log.columns), source=log.source)
     started = time.perf_counter()
@@ -136,11 +136,11 @@ def fit_tyre_and_write(log_path: Path, vehicle_path: Path, out_path: Path | None
                        columns_path: Path | None = None, until: float | None = None) -> str:  # fmt: skip
     """Fit the lateral tyre curves of a drive; write the fitted vehicle file and the figure."""
     vehicle_file = load_vehicle_file(vehicle_path)
-    log = _read(log_path, columns_path, vehicle_file.vehicle)
+    log = _read(log_path, columns_path, vehicle_file)
     fit = fit_tyres(log, vehicle_file.vehicle, until)
     out_path = Path(log_path).parent / f"{Path(log_path).stem}_fitted.toml" if out_path is None else Path(out_path)
     header = f"# vestim fit-tyre {log_path} (t < {fit.until:g} s), from {vehicle_path}\n" + "".join(f"# {line}\n" for line in fit.summary().splitlines())
-    write_text(out_path, vehicle_to_toml(fit.vehicle, vehicle_file.gains, header))
+    write_text(out_path, vehicle_to_toml(fit.vehicle, vehicle_file.gains, header, vehicle_file.imu))
     if plot_path is not None:
         plot_fit(fit, plot_path)
     return fit.summary() + f"\nfitted vehicle in {out_path}"
@@ -151,12 +151,12 @@ def validate_and_write(log_path: Path, vehicle_path: Path, split: float, out_dir
     """The fit-then-evaluate protocol on a drive; writes the table, the estimates, the fitted vehicle, figures, the manifest (and the report)."""
     started = time.perf_counter()
     vehicle_file = load_vehicle_file(vehicle_path)
-    log = _read(log_path, columns_path, vehicle_file.vehicle)
+    log = _read(log_path, columns_path, vehicle_file)
     result = validate(log, vehicle_file.vehicle, vehicle_file.gains or DEFAULT_GAINS, split, checks)
     out_dir = RUNS_DIR / f"validate-{Path(log_path).stem}" if out_dir is None else Path(out_dir)
     write_table(out_dir / "validation.csv", pd.DataFrame(result.rows))
     write_text(out_dir / "validation.md", result.to_markdown())
-    write_text(out_dir / "fitted_vehicle.toml", vehicle_to_toml(result.fit.vehicle, vehicle_file.gains, "".join(f"# {line}\n" for line in result.fit.summary().splitlines())))
+    write_text(out_dir / "fitted_vehicle.toml", vehicle_to_toml(result.fit.vehicle, vehicle_file.gains, "".join(f"# {line}\n" for line in result.fit.summary().splitlines()), vehicle_file.imu))
     plot_fit(result.fit, out_dir / "tyre_fit.png")
     plot_validation(result, out_dir / "sideslip.png")
     write_table(out_dir / "estimates.parquet", validation_estimates(result, log))

@@ -150,13 +150,36 @@ class ObserverGains:
 DEFAULT_GAINS = ObserverGains(k_vx=10.0, k_vy=5.0, k_r=5.0, eta_force=400.0, eta_yaw=0.01)
 
 
+#: Largest distance of the accelerometers from the CG in either axis [m] an [imu] table may give.
+IMU_OFFSET_LIMIT = 5.0
+
+
+@dataclass(frozen=True)
+class ImuMounting:
+    """Where the accelerometers sit relative to the CG, in ISO 8855 body axes (the vehicle file's ``[imu]``).
+
+    A log's ax, ay measured there are moved to the CG before estimating
+    (:func:`vestim.physics.mounting.acceleration_at_cg`).
+    """
+
+    x: float = 0.0  # m, forward of the CG
+    y: float = 0.0  # m, left of the CG
+
+    def __post_init__(self):
+        for name in ("x", "y"):
+            value = getattr(self, name)
+            if not is_number(value) or abs(value) > IMU_OFFSET_LIMIT:
+                raise ParameterError(f"imu.{name} must be a number of metres within +-{IMU_OFFSET_LIMIT:g} of the CG, got {value!r}")
+
+
 @dataclass(frozen=True)
 class VehicleFile:
-    """What a vehicle file holds: the vehicle and, if given, observer gains."""
+    """What a vehicle file holds: the vehicle and, if given, observer gains and the accelerometers' mounting."""
 
     vehicle: Vehicle
     gains: ObserverGains | None
     source: str  # where it was read from (a path, or "<default>")
+    imu: ImuMounting | None = None  # None: the accelerometers measure at the CG
 
 
 def _curve_from_table(table: dict, source: str, name: str) -> TyreCurve | None:
@@ -204,7 +227,7 @@ def vehicle_from_dict(data: dict, source: str = "<dict>") -> VehicleFile:
     Raises :class:`~vestim.errors.ParameterError` with a one-line message naming
     ``source`` and the offending key.
     """
-    unknown = first_unknown(data, {"vehicle", "tyre", "observer"})
+    unknown = first_unknown(data, {"vehicle", "tyre", "observer", "imu"})
     if unknown is not None:
         raise ParameterError(f"{source}: unknown table or key '{unknown}'")
     for table_name in ("vehicle", "tyre"):
@@ -273,7 +296,25 @@ def vehicle_from_dict(data: dict, source: str = "<dict>") -> VehicleFile:
             gains = DEFAULT_GAINS.replace(**{k: float(v) for k, v in table.items()})
         except ParameterError as error:
             raise ParameterError(f"{source}: {error}") from None
-    return VehicleFile(vehicle=vehicle, gains=gains, source=source)
+    return VehicleFile(vehicle=vehicle, gains=gains, source=source, imu=_imu_from_table(data.get("imu"), source))
+
+
+def _imu_from_table(table, source: str) -> ImuMounting | None:
+    """The ``[imu]`` table (keys ``x``, ``y`` [m]) as an :class:`ImuMounting`, or None without one."""
+    if table is None:
+        return None
+    if not isinstance(table, dict):
+        raise ParameterError(f"{source}: 'imu' must be a table")
+    unknown = first_unknown(table, ("x", "y"))
+    if unknown is not None:
+        raise ParameterError(f"{source}: unknown key 'imu.{unknown}' (the accelerometers' position x, y [m] relative to the CG)")
+    for key, value in table.items():
+        if isinstance(value, bool) or not isinstance(value, (int, float)):
+            raise ParameterError(f"{source}: key 'imu.{key}' must be a number, got {value!r}")
+    try:
+        return ImuMounting(**{key: float(value) for key, value in table.items()})
+    except ParameterError as error:
+        raise ParameterError(f"{source}: {error}") from None
 
 
 def load_vehicle_file(path: str | Path) -> VehicleFile:

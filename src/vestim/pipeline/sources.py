@@ -16,10 +16,11 @@ from vestim.io.columns import ColumnMap
 from vestim.io.logs import Log, check_log, read_log
 from vestim.layout import WHEELS
 from vestim.physics.free_rolling import free_rolling_wheel_speed
+from vestim.physics.mounting import acceleration_at_cg, yaw_acceleration
 
 
-def load_log(path: str | Path, columns: ColumnMap | None = None, vehicle=None) -> Log:
-    """Read a log file into our schema, with its synthesized wheel speeds; checked.
+def load_log(path: str | Path, columns: ColumnMap | None = None, vehicle=None, imu=None) -> Log:
+    """Read a log file into our schema, with its synthesized wheel speeds and its accelerations at the CG; checked.
 
     Parameters
     ----------
@@ -30,13 +31,22 @@ def load_log(path: str | Path, columns: ColumnMap | None = None, vehicle=None) -
     vehicle : Vehicle, optional
         The source of the wheel radius (wheel speeds given as circumferential speed) and of
         the geometry of synthesized wheel speeds; needed only for those.
+    imu : ImuMounting, optional
+        Where the log's accelerometers sit (a vehicle file's ``[imu]``): ax, ay are moved to
+        the CG (:func:`vestim.physics.mounting.acceleration_at_cg`).  None: measured at the CG.
     """
     log = read_log(path, columns, wheel_radius=None if vehicle is None else vehicle.wheel_radius)
-    if not log.synthesize:
-        return log  # complete: read_log has checked it
-    log = _synthesize(log, columns, vehicle)
-    check_log(log)
-    return log
+    if log.synthesize:
+        log = _synthesize(log, columns, vehicle)
+        check_log(log)
+    return log if imu is None or (imu.x == 0.0 and imu.y == 0.0) else _at_cg(log, imu)
+
+
+def _at_cg(log: Log, imu) -> Log:
+    """The log with its ax, ay moved from the accelerometers' mounting to the CG."""
+    yaw_rate = log.columns["yaw_rate"]
+    ax, ay = acceleration_at_cg(log.columns["ax"], log.columns["ay"], yaw_rate, yaw_acceleration(log.columns["t"], yaw_rate), imu.x, imu.y)
+    return replace(log, columns={**log.columns, "ax": ax, "ay": ay})
 
 
 def _synthesize(log: Log, columns: ColumnMap, vehicle) -> Log:

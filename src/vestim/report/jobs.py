@@ -70,10 +70,11 @@ def _estimate_frame(output):
     log_path, columns_path = output.setting("log"), output.setting("columns")
     if not isinstance(log_path, str) or not Path(log_path).exists():
         raise InputError(f"{output.path('estimate')}: the log it was made from ({log_path}) is not there any more")
-    vehicle = None
+    vehicle_file = None
     if output.manifest.vehicle_toml:
-        vehicle = vehicle_from_dict(tomllib.loads(output.manifest.vehicle_toml), output.manifest.vehicle_source or "manifest").vehicle
-    log = load_log(log_path, None if columns_path is None else load_column_map(columns_path), vehicle)
+        vehicle_file = vehicle_from_dict(tomllib.loads(output.manifest.vehicle_toml), output.manifest.vehicle_source or "manifest")
+    columns = None if columns_path is None else load_column_map(columns_path)
+    log = load_log(log_path, columns, None if vehicle_file is None else vehicle_file.vehicle, None if vehicle_file is None else vehicle_file.imu)
     if len(log) != len(estimate):
         raise InputError(f"{output.path('estimate')}: damaged output ({len(estimate)} rows, its log {log_path} has {len(log)})")
     observer = output.setting("observer", "estimate")
