@@ -26,12 +26,13 @@ import numpy as np
 
 from vestim.constants import GRAVITY
 from vestim.errors import InputError
+from vestim.physics.mounting import yaw_acceleration as yaw_rate_derivative
 from vestim.physics.params import AxleTyres, Vehicle
 from vestim.physics.tyre import TyreCurve
 from vestim.plots import pyplot, save_figure
 
 #: Savitzky-Golay window [samples] and order for the yaw acceleration.
-YAW_ACCELERATION_WINDOW = 21
+YAW_ACCELERATION_POINTS = 21
 YAW_ACCELERATION_ORDER = 3
 #: Every how many samples the fit uses (the signals are smooth at 100 Hz).
 FIT_STRIDE = 3
@@ -72,18 +73,11 @@ class TyreFit:
         return "\n".join(lines)
 
 
-def _yaw_acceleration(t: np.ndarray, yaw_rate: np.ndarray) -> np.ndarray:
-    from scipy.signal import savgol_filter
-
-    step = float(np.median(np.diff(t)))
-    return savgol_filter(yaw_rate, YAW_ACCELERATION_WINDOW, YAW_ACCELERATION_ORDER, deriv=1, delta=step)
-
-
 def _fit_samples(log, vehicle: Vehicle, until: float) -> dict:
     """The samples a fit uses (t < until, vx above FIT_MIN_SPEED, every third) and what the fit needs of them."""
     c = log.columns
     t = c["t"]
-    yaw_acceleration = _yaw_acceleration(t, c["yaw_rate"])
+    yaw_acceleration = yaw_rate_derivative(t, c["yaw_rate"], points=YAW_ACCELERATION_POINTS, order=YAW_ACCELERATION_ORDER)
     usable = (t < until) & (c["vx"] > FIT_MIN_SPEED)
     for name in ("ax", "ay", "yaw_rate", "steer", "vx", "vy"):
         usable &= np.isfinite(c[name])

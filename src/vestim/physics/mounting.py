@@ -26,11 +26,12 @@ def acceleration_at_cg(ax, ay, yaw_rate, yaw_acceleration, x: float, y: float):
     return ax + yaw_acceleration * y + squared * x, ay - yaw_acceleration * x + squared * y
 
 
-def yaw_acceleration(t: np.ndarray, yaw_rate: np.ndarray, window: float = YAW_ACCELERATION_WINDOW) -> np.ndarray:
-    """d(yaw rate)/dt [rad/s^2] of a measured yaw rate: a local quadratic fit over ``window`` seconds.
+def yaw_acceleration(t: np.ndarray, yaw_rate: np.ndarray, window: float = YAW_ACCELERATION_WINDOW, points: int | None = None, order: int = 2) -> np.ndarray:
+    """d(yaw rate)/dt [rad/s^2] of a measured yaw rate: a local polynomial fit (Savitzky-Golay) of degree ``order``.
 
-    The fit assumes evenly spaced samples (their median step); missing samples are bridged by
-    linear interpolation for the fit and stay NaN in the result.
+    Over ``window`` seconds, or over ``points`` samples where given.  The fit assumes evenly
+    spaced samples (their median step); missing samples are bridged by linear interpolation for
+    the fit and stay NaN in the result.
     """
     from scipy.signal import savgol_filter
 
@@ -38,13 +39,13 @@ def yaw_acceleration(t: np.ndarray, yaw_rate: np.ndarray, window: float = YAW_AC
     if t.size < 3:
         return np.zeros_like(yaw_rate)
     step = float(np.median(np.diff(t)))
-    points = max(3, int(round(window / step)) | 1)  # odd
+    points = max(3, int(round(window / step)) | 1) if points is None else points  # odd
     points = min(points, t.size if t.size % 2 else t.size - 1)
     finite = np.isfinite(yaw_rate)
     if not finite.any():
         return np.full_like(yaw_rate, np.nan)
     bridged = yaw_rate if finite.all() else np.interp(t, t[finite], yaw_rate[finite])
-    derivative = savgol_filter(bridged, points, polyorder=min(2, points - 1), deriv=1, delta=step, mode="interp")
+    derivative = savgol_filter(bridged, points, polyorder=min(order, points - 1), deriv=1, delta=step)
     derivative[~finite] = np.nan
     return derivative
 
