@@ -107,3 +107,11 @@ def test_no_estimator_is_named_outside_the_estimators_package():
             if isinstance(node, ast.Constant) and isinstance(node.value, str) and node.value in known:
                 named.append(f"{name}:{node.lineno}: {node.value!r}")
     assert not named, named
+
+
+def test_test_modules_have_unique_names():
+    """pytest imports test modules by basename (no __init__.py in tests/): two of one name break the collection."""
+    from collections import Counter
+
+    names = Counter(path.name for path in Path(__file__).resolve().parent.rglob("test_*.py"))
+    assert not [name for name, count in names.items() if count > 1]
