@@ -52,3 +52,25 @@ def test_needs_a_reference(vehicle, known):
     without = Log(columns={k: v for k, v in log.columns.items() if k != "vy"}, source="no-vy")
     with pytest.raises(Exception, match="reference 'vx' and 'vy'"):
         fit_tyres(without, vehicle)
+
+
+def test_the_rolling_radius_comes_from_the_wheel_speeds():
+    """The paper drive with tyres rolling on 0.30 m (not the file's 0.31 m): the fit finds it; on 0.31 m it keeps the file's value."""
+    from vestim.analysis.identify import fit_rolling_radius, fit_tyres
+    from vestim.io.logs import Log
+    from vestim.layout import LOG_OPTIONAL, LOG_REQUIRED, WHEELS
+    from vestim.physics.params import default_vehicle
+    from vestim.simulation.loop import run_scenario
+    from vestim.simulation.scenarios import SCENARIOS
+
+    vehicle = default_vehicle()
+    columns = run_scenario(SCENARIOS["paper"], dt=1e-4).columns
+    log = Log(columns={name: columns[name] for name in LOG_REQUIRED + LOG_OPTIONAL}, source="paper")
+    radius, samples = fit_rolling_radius(log, vehicle, until=20.0)
+    assert samples > 1000 and radius == pytest.approx(vehicle.wheel_radius, rel=2e-3)
+    smaller = Log(columns={**log.columns, **{f"omega_{w}": log.columns[f"omega_{w}"] * vehicle.wheel_radius / 0.30 for w in WHEELS}}, source="small")
+    assert fit_rolling_radius(smaller, vehicle, until=20.0)[0] == pytest.approx(0.30, rel=2e-3)
+    fitted = fit_tyres(smaller, vehicle)
+    assert fitted.vehicle.wheel_radius == pytest.approx(0.30, rel=2e-3) and "replaces the file's 0.31 m" in fitted.summary()
+    kept = fit_tyres(log, vehicle)
+    assert kept.vehicle.wheel_radius == vehicle.wheel_radius and "kept" in kept.summary()

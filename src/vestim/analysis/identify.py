@@ -15,6 +15,12 @@ and the CG position (lf, with lf + lr fixed) are fitted too; a value the data do
 determine (it ends at its bound) keeps the vehicle file's value, and the report says so.
 Only samples with ``t < until`` are used, and only the reference vx and vy, never an
 estimate.
+
+The effective rolling radius comes from the same samples where the wheels roll freely
+(little longitudinal acceleration): the median over samples and wheels of the radius that
+makes the measured spin rate match the free-rolling one of the reference vx
+(:func:`vestim.physics.free_rolling.free_rolling_wheel_speed`).  It replaces the vehicle
+file's ``wheel_radius`` when the two differ by more than :data:`ROLLING_RADIUS_MIN_CHANGE`.
 """
 
 from __future__ import annotations
@@ -26,6 +32,8 @@ import numpy as np
 
 from vestim.constants import GRAVITY
 from vestim.errors import InputError
+from vestim.layout import WHEELS
+from vestim.physics.free_rolling import free_rolling_wheel_speed
 from vestim.physics.mounting import yaw_acceleration as yaw_rate_derivative
 from vestim.physics.params import AxleTyres, Vehicle
 from vestim.physics.tyre import TyreCurve
@@ -45,6 +53,12 @@ CURVE_LOWER = (1.0, 0.5, 0.3, -10.0)
 CURVE_UPPER = (60.0, 1.99, 2.5, 1.0)
 #: Robust loss scale [m/s^2] of the residuals.
 LOSS_SCALE = 0.5
+#: Samples where the wheels are taken to roll freely for the rolling radius: |ax| below [m/s^2], vx above [m/s].
+FREE_ROLLING_AX, FREE_ROLLING_MIN_SPEED = 0.5, 5.0
+#: The fitted rolling radius replaces the file's wheel_radius only when they differ by more than this fraction.
+ROLLING_RADIUS_MIN_CHANGE = 0.005
+#: Fewest free-rolling samples for a rolling radius.
+ROLLING_RADIUS_MIN_SAMPLES = 200
 
 
 @dataclass(frozen=True)
@@ -59,6 +73,9 @@ class TyreFit:
     until: float  # s, fit on t < until
     cornering_stiffness: tuple  # N/rad, front and rear axle: a linear fit F_axle = C alpha on the same samples
     points: dict  # for the figure: slip angles and axle forces per unit load
+    rolling_radius: float | None = None  # m, from the wheel speeds (None: too few free-rolling samples)
+    rolling_samples: int = 0  # free-rolling samples it came from
+    base_wheel_radius: float | None = None  # m, the vehicle file's (the fitted vehicle's differs if the rolling radius replaced it)
 
     def summary(self) -> str:
         v = self.vehicle
@@ -70,6 +87,12 @@ class TyreFit:
         for name, unit in (("yaw_inertia", "kg m^2"), ("lf", "m")):
             state = "fitted" if self.determined[name] else "not determined by the data (it ran to its bound): kept from the vehicle file"
             lines.append(f"  {name} = {getattr(v, name):.4g} {unit}, {state}")
+        if self.rolling_radius is None:
+            lines.append(f"  wheel_radius = {v.wheel_radius:.4g} m, kept from the vehicle file (fewer than {ROLLING_RADIUS_MIN_SAMPLES} free-rolling samples)")
+        else:
+            used = (f"replaces the file's {self.base_wheel_radius:.4g} m" if v.wheel_radius != self.base_wheel_radius
+                    else f"within {ROLLING_RADIUS_MIN_CHANGE:.1%} of the file's {v.wheel_radius:.4g} m: kept")  # fmt: skip
+            lines.append(f"  rolling radius from the wheel speeds: {self.rolling_radius:.4g} m on {self.rolling_samples} free-rolling samples ({used})")
         return "\n".join(lines)
 
 
@@ -160,6 +183,25 @@ def _solve(s: dict, vehicle: Vehicle):
     return fixed_values, determined
 
 
+def fit_rolling_radius(log, vehicle: Vehicle, until: float) -> tuple[float | None, int]:
+    """The effective rolling radius [m] of the free-rolling samples with ``t < until`` (module docstring), and their count."""
+    c = log.columns
+    rolling = (c["t"] < until) & (c["vx"] > FREE_ROLLING_MIN_SPEED) & (np.abs(c["ax"]) < FREE_ROLLING_AX)
+    for name in ("yaw_rate", "steer"):
+        rolling &= np.isfinite(c[name])
+    index = np.flatnonzero(rolling)
+    ratios = []
+    for wheel_index, wheel in enumerate(WHEELS):
+        measured = c[f"omega_{wheel}"][index]
+        free = free_rolling_wheel_speed(vehicle, wheel_index, c["vx"][index], c["yaw_rate"][index], c["steer"][index])
+        usable = np.isfinite(measured) & (measured > 1.0)
+        ratios.append(free[usable] / measured[usable])  # radius / file's radius
+    ratios = np.concatenate(ratios)
+    if ratios.size < ROLLING_RADIUS_MIN_SAMPLES:
+        return None, int(ratios.size)
+    return float(vehicle.wheel_radius * np.median(ratios)), int(ratios.size)
+
+
 def fit_tyres(log, vehicle: Vehicle, until: float | None = None) -> TyreFit:
     """Fit the lateral curves (and Iz, lf where determined) on the samples with ``t < until``."""
     c = log.columns
@@ -178,6 +220,9 @@ def fit_tyres(log, vehicle: Vehicle, until: float | None = None) -> TyreFit:
         tyre_front=AxleTyres(longitudinal=vehicle.tyre_front.longitudinal, lateral=TyreCurve(*fixed_values[2:6])),
         tyre_rear=AxleTyres(longitudinal=vehicle.tyre_rear.longitudinal, lateral=TyreCurve(*fixed_values[6:10])),
     )
+    rolling_radius, rolling_samples = fit_rolling_radius(log, vehicle, until)
+    if rolling_radius is not None and abs(rolling_radius / vehicle.wheel_radius - 1.0) > ROLLING_RADIUS_MIN_CHANGE:
+        fitted = fitted.replace(wheel_radius=rolling_radius)
     lateral = (mass * ay - force_front - force_rear) / mass
     yaw = (inertia * rdot - lf * force_front + lr * force_rear) / (mass * length)
     # axle forces from the equations alone (for the figure): solve the two equations for F_yf, F_yr
@@ -200,6 +245,9 @@ def fit_tyres(log, vehicle: Vehicle, until: float | None = None) -> TyreFit:
         until=until,
         cornering_stiffness=stiffness,
         points=points,
+        rolling_radius=rolling_radius,
+        rolling_samples=rolling_samples,
+        base_wheel_radius=vehicle.wheel_radius,
     )
 
 
