@@ -128,8 +128,8 @@ def run_case(case: Case, vehicle: Vehicle | None = None, dt: float = STUDY_STEP)
     """The table rows of one case, one per registered estimator."""
     vehicle = default_vehicle() if vehicle is None else vehicle
     scenario = SCENARIOS[case.scenario]
-    columns = simulate(scenario, vehicle, dt=dt)
-    truth_finite = all(np.isfinite(values).all() for values in columns.values())
+    columns = simulate(scenario, vehicle, dt=dt, observer=False)  # every estimator runs on the recorded sensors below
+    truth_finite = all(np.isfinite(values).all() for name, values in columns.items() if not name.endswith("_hat"))
     rows = scenario_rows(_windowed_faults(case, columns), scenario.observer_friction)
     t = columns["t"]
     start, end = case.window
