@@ -128,8 +128,9 @@ def _expected_compare_traces() -> dict:
     compared = list(estimators(*COMPARED_ROLES))
     has = {state: sum(state in e.estimates for e in compared) for state in ("vx", "vy", "yaw_rate")}
     has["sideslip"] = sum({"vx", "vy"} <= set(e.estimates) for e in compared)
-    # four panels with the truth; the errors of each; every measured signal; one band of every estimator's status
-    return {"estimates": sum(has.values()) + 4, "errors": sum(has.values()), "inputs": len(MEASUREMENT_FIELDS), "status": 1}
+    # four panels with the truth; the errors of each; every measured signal and what drove the car; one band of every estimator's status
+    drive = 8  # torque_* and brake_* of the simulated car
+    return {"estimates": sum(has.values()) + 4, "errors": sum(has.values()), "inputs": len(MEASUREMENT_FIELDS) + drive, "status": 1}
 
 
 def test_every_plot_has_its_traces(opened):

@@ -11,7 +11,7 @@ scenario's observer state (for `paper`: the paper's -20% vx error).
 from __future__ import annotations
 
 import time
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 
 import numpy as np
 
@@ -21,7 +21,7 @@ from vestim.estimators import estimators, get
 from vestim.estimators.base import check_initial
 from vestim.io.log_checks import DEFAULT_CHECKS
 from vestim.io.logs import Log, check_consistency
-from vestim.layout import ESTIMATE_FIELDS
+from vestim.layout import ESTIMATE_FIELDS, per_wheel
 from vestim.metrics import CONVERGENCE_BAND, convergence_time, max_abs, rmse
 from vestim.physics.params import ObserverGains, Vehicle
 from vestim.pipeline.rows import measurement_rows
@@ -49,6 +49,7 @@ class ComparisonData:
     options: tuple  # estimator options the context gives (a vehicle file's [observer] gains ...): each estimator picks its type
     t_from: float  # errors over t >= t_from
     initial: np.ndarray | None  # common initial state, None: each from the first sample
+    drive: dict = field(default_factory=dict)  # what drove a simulated car (torque_*, brake_*), for the side-by-side table; empty for a log
 
 
 @dataclass(frozen=True)
@@ -67,7 +68,7 @@ class Comparison:
     def side_by_side(self):
         """Every estimate beside the truth and the inputs, one row per sample (:func:`vestim.pipeline.tables.side_by_side`)."""
         results = {name: (estimate, get(name).estimates) for name, estimate in self.estimates.items()}
-        return side_by_side(self.data.times, self.data.truth, measurement_inputs(self.data.measurements), results)
+        return side_by_side(self.data.times, self.data.truth, {**measurement_inputs(self.data.measurements), **self.data.drive}, results)
 
     def to_markdown(self) -> str:
         """The table as GitHub markdown (blank where a metric does not apply)."""
@@ -145,6 +146,7 @@ def scenario_data(scenario, vehicle: Vehicle, gains: ObserverGains | None = None
         options=(gains,),
         t_from=SCORE_FROM,
         initial=_initial(initial, scenario.observer_initial),
+        drive={name: columns[name] for name in (*per_wheel("torque"), *per_wheel("brake"))},
     )
 
 
