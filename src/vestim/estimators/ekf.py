@@ -9,6 +9,8 @@ state finite and bounded and the covariance positive definite.
 
 from __future__ import annotations
 
+from collections import namedtuple
+
 import numpy as np
 from numba import njit
 
@@ -23,7 +25,8 @@ from vestim.estimators.process import (
 )
 from vestim.estimators.registry import Estimator, register
 from vestim.estimators.streaming import KalmanStreaming, guard_kalman, kalman_batch, run_kalman
-from vestim.estimators.small_linalg import add_in_place, cholesky_lower, multiply, multiply_transposed, spd_inverse, symmetrize
+from vestim.estimators.kalman import covariance_predict, joseph_update, joseph_workspace
+from vestim.estimators.small_linalg import cholesky_lower
 from vestim.estimators.tuning import DEFAULT_TUNING, KalmanTuning
 from vestim.layout import ESTIMATE_SIZE, FILTER_MEASUREMENT_SIZE
 from vestim.physics.model import kernel_parameters
@@ -31,49 +34,26 @@ from vestim.physics.params import Vehicle
 
 #: The name the EKF is registered under.
 NAME = "ekf"
+#: The EKF's scratch (:func:`ekf_workspace`): its Jacobians, F P, h(x), z and the update's.
+EkfWork = namedtuple("EkfWork", "F H FP hx z update")
 
 
 @njit(cache=True, inline="always")
 def ekf_predict_step(vehicle, tyre, Q_density, x, P, previous, dt, unit, work):
     """EKF prediction over ``dt`` with the inputs of ``previous`` held: x, P in place."""
-    F, _, FP = work[0], work[1], work[2]
     if dt > 0.0:
-        transition_jacobian_into(vehicle, tyre, x, previous, dt, unit, F)  # F = df/dx at the prior x
+        transition_jacobian_into(vehicle, tyre, x, previous, dt, unit, work.F)  # F = df/dx at the prior x
         transition_into(vehicle, tyre, x, previous, dt, unit, x)  # x = f(x)
-        multiply(F, P, FP)
-        multiply_transposed(FP, F, P)  # P = F P F'
-        add_in_place(P, Q_density, dt)  # ... + Q
-        symmetrize(P)
+        covariance_predict(work.F, P, Q_density, dt, work.FP)  # P = F P F' + Q
 
 
 @njit(cache=True, inline="always")
 def ekf_update_step(vehicle, tyre, R, x, P, current, unit, work):
     """EKF update with the measurement of ``current`` in Joseph form: x, P in place."""
-    _, H, FP, HP, S, S_inverse, factor, PHt, K, KR, A, hx, z = work
-    measurement_jacobian_into(vehicle, tyre, x, current, unit, H)  # H = dh/dx
-    measure_into(vehicle, tyre, x, current, unit, hx)  # h(x)
-    measured_into(vehicle, current, z)
-    multiply(H, P, HP)
-    multiply_transposed(HP, H, S)
-    add_in_place(S, R, 1.0)  # S = H P H' + R
-    multiply_transposed(P, H, PHt)
-    spd_inverse(S, factor, S_inverse)
-    multiply(PHt, S_inverse, K)  # K = P H' S^-1
-    for i in range(ESTIMATE_SIZE):  # x = x + K (z - h(x))
-        correction = 0.0
-        for j in range(FILTER_MEASUREMENT_SIZE):
-            correction += K[i, j] * (z[j] - hx[j])
-        x[i] = x[i] + correction
-    multiply(K, H, A)
-    for i in range(ESTIMATE_SIZE):  # A = I - K H
-        for j in range(ESTIMATE_SIZE):
-            A[i, j] = (1.0 if i == j else 0.0) - A[i, j]
-    multiply(A, P, FP)
-    multiply_transposed(FP, A, P)  # P = A P A' ...
-    multiply(K, R, KR)
-    multiply_transposed(KR, K, FP)
-    add_in_place(P, FP, 1.0)  # ... + K R K' (Joseph form: stays symmetric positive definite)
-    symmetrize(P)
+    measurement_jacobian_into(vehicle, tyre, x, current, unit, work.H)  # H = dh/dx
+    measure_into(vehicle, tyre, x, current, unit, work.hx)  # h(x)
+    measured_into(vehicle, current, work.z)
+    joseph_update(x, P, work.z, work.hx, work.H, R, work.update)
 
 
 @njit(cache=True)
@@ -92,7 +72,7 @@ def guarded_ekf_step(vehicle, tyre, Q_density, R, work, x, P, P0, previous, curr
     The state and covariance are checked after the prediction and after the update.
     """
     flags = 0
-    factor = work[2]  # FP: free between the steps
+    factor = work.FP  # free between the steps
     if not cholesky_lower(P, factor, 1.0):  # not positive definite
         P[:, :] = P0
         flags |= FLAG_COVARIANCE_RESET
@@ -107,14 +87,10 @@ def guarded_ekf_step(vehicle, tyre, Q_density, R, work, x, P, P0, previous, curr
 
 @njit(cache=True)
 def ekf_workspace():
-    """A fresh set of the EKF's scratch arrays, one per filter: F, H, FP, HP, S, S_inverse, factor, PHt, K, KR, A (I - K H), h(x), z."""
-    return (
+    """A fresh set of the EKF's scratch arrays, one per filter: F, H, F P, h(x), z and the update's (:func:`~vestim.estimators.kalman.joseph_workspace`)."""
+    return EkfWork(
         np.zeros((ESTIMATE_SIZE, ESTIMATE_SIZE)), np.zeros((FILTER_MEASUREMENT_SIZE, ESTIMATE_SIZE)), np.zeros((ESTIMATE_SIZE, ESTIMATE_SIZE)),
-        np.zeros((FILTER_MEASUREMENT_SIZE, ESTIMATE_SIZE)), np.zeros((FILTER_MEASUREMENT_SIZE, FILTER_MEASUREMENT_SIZE)),
-        np.zeros((FILTER_MEASUREMENT_SIZE, FILTER_MEASUREMENT_SIZE)), np.zeros((FILTER_MEASUREMENT_SIZE, FILTER_MEASUREMENT_SIZE)),
-        np.zeros((ESTIMATE_SIZE, FILTER_MEASUREMENT_SIZE)), np.zeros((ESTIMATE_SIZE, FILTER_MEASUREMENT_SIZE)),
-        np.zeros((ESTIMATE_SIZE, FILTER_MEASUREMENT_SIZE)), np.zeros((ESTIMATE_SIZE, ESTIMATE_SIZE)),
-        np.zeros(FILTER_MEASUREMENT_SIZE), np.zeros(FILTER_MEASUREMENT_SIZE),
+        np.zeros(FILTER_MEASUREMENT_SIZE), np.zeros(FILTER_MEASUREMENT_SIZE), joseph_workspace(ESTIMATE_SIZE, FILTER_MEASUREMENT_SIZE),
     )  # fmt: skip
 
 
