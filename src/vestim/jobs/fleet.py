@@ -181,6 +181,7 @@ def _existing(log: FleetLog, out_dir: Path) -> dict | None:
     import pyarrow.parquet as pq
 
     from vestim.io.manifest import read_manifest
+    from vestim.jobs.logs import status_counts
 
     path = estimate_path(out_dir, log)
     try:
@@ -188,9 +189,8 @@ def _existing(log: FleetLog, out_dir: Path) -> dict | None:
         table = pq.read_table(path, columns=["t", "status"]).to_pandas()
     except (VestimError, OSError, ValueError):
         return None
-    counts = table["status"].astype(str).value_counts()
     t = table["t"].to_numpy()
-    return _row(log, out_dir, {"samples": int(t.size), "duration": float(t[-1] - t[0]), "status_counts": {str(k): int(v) for k, v in counts.items()}, "metrics": manifest.metrics})
+    return _row(log, out_dir, {"samples": int(t.size), "duration": float(t[-1] - t[0]), "status_counts": status_counts(table["status"]), "metrics": manifest.metrics})
 
 
 @dataclass(frozen=True)
@@ -256,18 +256,20 @@ def fleet_markdown(table) -> str:
     return "\n".join(lines) + "\n"
 
 
-def fleet_and_write(arguments, vehicle_path: Path, out_dir: Path | None = None, columns_path: Path | None = None, initial=None,
+def fleet_and_write(logs: list[FleetLog], vehicle_path: Path, out_dir: Path = FLEET_DIR, columns_path: Path | None = None, initial=None,
                     max_missing: float | None = None, observer: str = SMO_NAME, sensors=None, workers: int = 2,
                     scheduler: str | None = None, resume: bool = False, report: bool = False, progress=None, command: str | None = None,
-                    checks: str = DEFAULT_CHECKS) -> tuple[str, int]:  # fmt: skip
-    """`vestim estimate` on several logs: the summary and the number of logs that failed (``report``: each log's and the fleet's)."""
+                    checks: str = DEFAULT_CHECKS, arguments=()) -> tuple[str, int]:  # fmt: skip
+    """`vestim estimate` on the ``logs`` of :func:`find_logs` (asked for as ``arguments``): the summary and the number that failed.
+
+    ``report``: each log's report and the fleet's.
+    """
     from vestim.jobs.common import record_output
     from vestim.physics.params import load_vehicle_file
 
-    out_dir = FLEET_DIR if out_dir is None else Path(out_dir)
+    out_dir = Path(out_dir)
     if out_dir.exists() and not out_dir.is_dir():
         raise InputError(f"{out_dir}: the output of several logs is a folder")
-    logs, _ = find_logs(arguments, exclude=out_dir)
     settings = dict(columns_path=columns_path, initial=initial, max_missing=max_missing, observer=observer, sensors=sensors, report=report, checks=checks)
     result = estimate_fleet(logs, vehicle_path, out_dir, settings, workers, scheduler, resume, progress)
     vehicle_file = load_vehicle_file(vehicle_path)
@@ -287,8 +289,6 @@ def fleet_and_write(arguments, vehicle_path: Path, out_dir: Path | None = None, 
     return "\n".join(lines), result.failed
 
 
-
-
 def estimate_logs(arguments, vehicle_path: Path, out_path: Path | None = None, columns_path: Path | None = None, initial=None,
                   metrics_path: Path | None = None, max_missing: float | None = None, observer: str = SMO_NAME, sensors=None,
                   workers: int = 2, scheduler: str | None = None, resume: bool = False, report: bool = False,
@@ -302,7 +302,8 @@ def estimate_logs(arguments, vehicle_path: Path, out_path: Path | None = None, c
 
     if not arguments:
         raise InputError("no log given")
-    logs, fleet = find_logs(arguments, exclude=None if out_path is None else Path(out_path))
+    fleet_dir = FLEET_DIR if out_path is None else Path(out_path)
+    logs, fleet = find_logs(arguments, exclude=fleet_dir)  # once: the fleet is estimated from this list
     if not fleet:
         summary = estimate_and_write(logs[0].path, vehicle_path, out_path, columns_path, initial, metrics_path, max_missing, observer, sensors, report, command, checks)
         return summary, 0
@@ -314,7 +315,8 @@ def estimate_logs(arguments, vehicle_path: Path, out_path: Path | None = None, c
 
     bar, progress = (contextlib.nullcontext(), None) if make_progress is None else make_progress(len(logs))
     with bar:
-        return fleet_and_write(arguments, vehicle_path, out_path, columns_path, initial, max_missing, observer, sensors, workers, scheduler, resume, report, progress, command, checks)
+        return fleet_and_write(logs, vehicle_path, fleet_dir, columns_path, initial, max_missing, observer, sensors, workers, scheduler, resume, report, progress,
+                               command, checks, arguments)  # fmt: skip
 
 
 __all__ = ["FLEET_COLUMNS", "FleetLog", "FleetResult", "estimate_fleet", "estimate_logs", "estimate_path", "find_logs", "fleet_and_write", "is_signal_folder"]

@@ -62,6 +62,12 @@ class EstimateRecord:
     report_line: str = ""  # "\nreport in ..." with a report
 
 
+def status_counts(status) -> dict:
+    """Samples per status label (labels that occur only) of a status column: array, Series or Categorical."""
+    counts = pd.Series(status).astype(str).value_counts(sort=False)
+    return {str(label): int(count) for label, count in counts.items() if count}
+
+
 def estimate_log_file(
     log_path: Path, vehicle_file, out_path: Path, columns_path: Path | None = None, initial=None, max_missing: float | None = None,
     observer: str = SMO_NAME, sensors=None, report: bool = False, command: str | None = None, checks: str = DEFAULT_CHECKS,
@@ -82,10 +88,9 @@ def estimate_log_file(
         sensors=None if sensors is None else sensors.name, initial=None if initial is None else list(initial), max_missing=max_missing, checks=checks,
     )  # fmt: skip
     reported = record_output(out_path, "estimate", {"estimate": out_path.name}, vehicle_file, vehicle_file.gains, settings, outcome.metrics, command, report)
-    counts = pd.Series(outcome.result.status).value_counts(sort=False)
     t = outcome.result.t
     return EstimateRecord(
-        estimate=out_path, samples=int(t.size), duration=float(t[-1] - t[0]), status_counts={str(k): int(v) for k, v in counts.items() if v},
+        estimate=out_path, samples=int(t.size), duration=float(t[-1] - t[0]), status_counts=status_counts(outcome.result.status),
         metrics=outcome.metrics, seconds=seconds, report_line=reported,
     )  # fmt: skip
 

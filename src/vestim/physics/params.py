@@ -280,39 +280,31 @@ def vehicle_from_dict(data: dict, source: str = "<dict>") -> VehicleFile:
     except ParameterError as error:
         raise ParameterError(f"{source}: {error}") from None
 
-    gains = None
-    if "observer" in data:
-        table = data["observer"]
-        if not isinstance(table, dict):
-            raise ParameterError(f"{source}: 'observer' must be a table")
-        names = [item.name for item in fields(ObserverGains)]
-        unknown = first_unknown(table, names)
-        if unknown is not None:
-            raise ParameterError(f"{source}: unknown key 'observer.{unknown}'")
-        for key, value in table.items():
-            if isinstance(value, bool) or not isinstance(value, (int, float)):
-                raise ParameterError(f"{source}: key 'observer.{key}' must be a number, got {value!r}")
-        try:
-            gains = DEFAULT_GAINS.replace(**{k: float(v) for k, v in table.items()})
-        except ParameterError as error:
-            raise ParameterError(f"{source}: {error}") from None
-    return VehicleFile(vehicle=vehicle, gains=gains, source=source, imu=_imu_from_table(data.get("imu"), source))
+    names = [item.name for item in fields(ObserverGains)]
+    gains = _number_table(data, "observer", names, source, lambda values: DEFAULT_GAINS.replace(**values))
+    imu = _number_table(data, "imu", ("x", "y"), source, lambda values: ImuMounting(**values), " (the accelerometers' position x, y [m] relative to the CG)")
+    return VehicleFile(vehicle=vehicle, gains=gains, source=source, imu=imu)
 
 
-def _imu_from_table(table, source: str) -> ImuMounting | None:
-    """The ``[imu]`` table (keys ``x``, ``y`` [m]) as an :class:`ImuMounting`, or None without one."""
-    if table is None:
+def _number_table(data: dict, name: str, keys, source: str, build, hint: str = ""):
+    """``build(values)`` of the optional table ``[name]`` of numbers with keys among ``keys``; None without one.
+
+    A table that is not one, an unknown key, a value that is not a number, or what ``build``
+    refuses is a one-line :class:`ParameterError` naming ``source`` and the key.
+    """
+    if name not in data:
         return None
+    table = data[name]
     if not isinstance(table, dict):
-        raise ParameterError(f"{source}: 'imu' must be a table")
-    unknown = first_unknown(table, ("x", "y"))
+        raise ParameterError(f"{source}: '{name}' must be a table")
+    unknown = first_unknown(table, keys)
     if unknown is not None:
-        raise ParameterError(f"{source}: unknown key 'imu.{unknown}' (the accelerometers' position x, y [m] relative to the CG)")
+        raise ParameterError(f"{source}: unknown key '{name}.{unknown}'{hint}")
     for key, value in table.items():
         if isinstance(value, bool) or not isinstance(value, (int, float)):
-            raise ParameterError(f"{source}: key 'imu.{key}' must be a number, got {value!r}")
+            raise ParameterError(f"{source}: key '{name}.{key}' must be a number, got {value!r}")
     try:
-        return ImuMounting(**{key: float(value) for key, value in table.items()})
+        return build({key: float(value) for key, value in table.items()})
     except ParameterError as error:
         raise ParameterError(f"{source}: {error}") from None
 

@@ -71,32 +71,38 @@ class Output:
         return self.manifest.settings.get(key, default)
 
 
+def _default_path(manifest: Manifest, folder: Path) -> Path:
+    if manifest.job == "estimate":
+        return folder / (Path(manifest.files.get("estimate", "estimate")).stem + REPORT_SUFFIX)
+    return folder / REPORT_NAME
+
+
 def report_path(output: str | Path) -> Path:
     """Where the report of ``output`` goes: ``report.html`` in a folder, ``<stem>.report.html`` beside an estimate."""
-    manifest, folder = read_manifest(output)
-    if manifest.job == "estimate":
-        estimate = Path(manifest.files.get("estimate", "estimate"))
-        return folder / (estimate.stem + REPORT_SUFFIX)
-    return folder / REPORT_NAME
+    return _default_path(*read_manifest(output))
+
+
+def _render(manifest: Manifest, folder: Path, max_points: int) -> str:
+    from vestim.report.jobs import page_for
+    from vestim.report.page import render
+
+    return render(page_for(Output(manifest, folder), max_points))
 
 
 def build_report(output: str | Path, max_points: int = MAX_DISPLAY_POINTS) -> str:
     """The HTML page of ``output`` (a job's output folder or estimate file)."""
-    from vestim.report.jobs import page_for
-    from vestim.report.page import render
-
-    manifest, folder = read_manifest(output)
-    return render(page_for(Output(manifest, folder), max_points))
+    return _render(*read_manifest(output), max_points)
 
 
 def write_report(output: str | Path, out_path: str | Path | None = None, max_points: int = MAX_DISPLAY_POINTS) -> Path:
     """Write the report of ``output`` (atomically) to ``out_path`` (default: :func:`report_path`); return its path."""
     if max_points < 2:
         raise InputError(f"max_points must be at least 2, got {max_points}")
-    target = report_path(output) if out_path is None else Path(out_path)
+    manifest, folder = read_manifest(output)
+    target = _default_path(manifest, folder) if out_path is None else Path(out_path)
     if target.suffix.lower() not in (".html", ".htm"):
         raise InputError(f"{target}: a report is written as .html")
-    return write_text(target, build_report(output, max_points))
+    return write_text(target, _render(manifest, folder, max_points))
 
 
 __all__ = ["REPORT_NAME", "REPORT_SUFFIX", "Output", "build_report", "report_path", "write_report"]
