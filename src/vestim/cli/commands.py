@@ -385,3 +385,8 @@ def report_command(output, out_path):
     from vestim.report import write_report
 
     click.echo(f"report in {write_report(output, out_path)}")
+
+
+from vestim.cli.export import export_group  # noqa: E402  (its own module: this one is full)
+
+cli.add_command(export_group)

@@ -24,7 +24,7 @@ from vestim.estimators.process import (
     transition_jacobian_into,
 )
 from vestim.estimators.registry import Estimator, register
-from vestim.estimators.streaming import KalmanStreaming, guard_kalman, kalman_batch, run_kalman
+from vestim.estimators.streaming import KalmanStreaming, guard_kalman, kalman_batch, kalman_export_plan, run_kalman
 from vestim.estimators.kalman import covariance_predict, joseph_update, joseph_workspace
 from vestim.estimators.small_linalg import cholesky_lower
 from vestim.estimators.tuning import DEFAULT_TUNING, KalmanTuning
@@ -111,6 +111,15 @@ def _ekf_batch(arguments, times, measurements, x, P, out, flags):
     kalman_batch(ekf_cycle, arguments, times, measurements, x, P, out, flags)
 
 
+#: The C names of the cycle's arguments but the workspace (:func:`~vestim.estimators.streaming.kalman_export_plan`).
+EXPORT_NAMES = (("vehicle", None), ("tyre", None), ("Q_density", None), ("R", None))
+
+
+def export_plan(vehicle: Vehicle, tuning: KalmanTuning):
+    """What the exported C of the EKF is made of: :func:`ekf_cycle` and its arguments."""
+    return kalman_export_plan(ekf_cycle, ekf_arguments, EXPORT_NAMES, vehicle, tuning)
+
+
 def run_ekf(vehicle: Vehicle, times, measurements, tuning: KalmanTuning = DEFAULT_TUNING, initial=None) -> EstimateResult:
     """The EKF over a whole log (arrays as for :func:`vestim.estimators.smo.run_smo`)."""
     return run_kalman(NAME, _ekf_batch, ekf_arguments(kernel_parameters(vehicle), tuning), vehicle, times, measurements, tuning, initial)
@@ -129,6 +138,7 @@ register(Estimator(
     role="estimator",
     batch=run_ekf,
     defaults=DEFAULT_TUNING,
+    export=export_plan,
     streaming=ExtendedKalmanFilter,
 ))  # fmt: skip
 

@@ -33,10 +33,12 @@ from vestim.estimators.guard import (
     plausible,
     status_labels,
 )
+from vestim.estimators.export_plan import PREVIOUS, STEP, ExportPlan, Parameter, State
 from vestim.estimators.registry import Estimator, register
-from vestim.layout import E_VX, E_VY, E_YAW_RATE, M_AX, M_AY, M_MU, M_OMEGA, M_STEER, M_YAW_RATE, MEASUREMENT_SIZE
+from vestim.layout import E_VX, E_VY, E_YAW_RATE, ESTIMATE_SIZE, M_AX, M_AY, M_MU, M_OMEGA, M_STEER, M_YAW_RATE, MEASUREMENT_SIZE
 from vestim.physics.model import (
     MASS,
+    UNIT_SIZE,
     WHEEL_RADIUS,
     YAW_INERTIA,
     kernel_parameters,
@@ -146,6 +148,19 @@ def guarded_smo_step(vehicle, tyre, gains, vx_hat, vy_hat, yaw_rate_hat, measure
     if not plausible(measurement):
         return vx_hat, vy_hat, yaw_rate_hat, FLAG_SKIPPED
     return guard_state(vx_next, vy_next, yaw_rate_next, measurement, vehicle[WHEEL_RADIUS])
+
+
+@njit(cache=True, error_model="numpy")
+def smo_update(vehicle, tyre, gains, estimate, measurement, dt, unit):
+    """:func:`guarded_smo_step` on the estimate array ``(vx_hat, vy_hat, r_hat)``, in place; returns the flags.
+
+    The streaming step's kernel (:class:`SlidingModeObserver`), and the one the exported C
+    calls (:mod:`vestim.deploy`).
+    """
+    estimate[E_VX], estimate[E_VY], estimate[E_YAW_RATE], flags = guarded_smo_step(
+        vehicle, tyre, gains, estimate[E_VX], estimate[E_VY], estimate[E_YAW_RATE], measurement, dt, unit
+    )
+    return flags
 
 
 @njit(cache=True, error_model="numpy")
@@ -267,10 +282,7 @@ class SlidingModeObserver:
                 raise ValueError(f"sample time {sample.t} s is not after the previous one ({self._time} s)")
             params = self._params
             if self._held_finite:  # else the previous sample is not used: the estimate is held
-                estimate = self._estimate
-                estimate[E_VX], estimate[E_VY], estimate[E_YAW_RATE], flags = guarded_smo_step(
-                    params.vehicle, params.tyre, self._gains, estimate[E_VX], estimate[E_VY], estimate[E_YAW_RATE], self._held, dt, self._unit
-                )
+                flags = smo_update(params.vehicle, params.tyre, self._gains, self._estimate, self._held, dt, self._unit)
         self._held[:] = row
         self._held_finite = plausible(row)
         if not self._held_finite:
@@ -282,6 +294,16 @@ class SlidingModeObserver:
         )
 
 
+def export_plan(vehicle: Vehicle, gains: ObserverGains) -> ExportPlan:
+    """What the exported C of the observer is made of: :func:`smo_update` and its arguments."""
+    params = kernel_parameters(vehicle)
+    arguments = (
+        Parameter("vehicle", params.vehicle), Parameter("tyre", params.tyre), Parameter("gains", gains_array(gains)),
+        State("x", np.zeros(ESTIMATE_SIZE)), PREVIOUS, STEP, State("unit", np.zeros(UNIT_SIZE)),
+    )  # fmt: skip
+    return ExportPlan("hold-then-step", smo_update, arguments)
+
+
 register(Estimator(
     name=NAME,
     summary="the paper's sliding mode observer (eqs 42-44), gains from the vehicle file's [observer] table",
@@ -289,4 +311,5 @@ register(Estimator(
     batch=run_smo,
     defaults=DEFAULT_GAINS,
     streaming=SlidingModeObserver,
+    export=export_plan,
 ))  # fmt: skip

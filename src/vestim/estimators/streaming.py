@@ -14,10 +14,11 @@ import numpy as np
 from numba import njit
 
 from vestim.estimators.base import EstimateResult, Sample, StateEstimate, batch_inputs, check_initial, initial_from_measurement
+from vestim.estimators.export_plan import CURRENT, PREVIOUS, STEP, ExportPlan, Group, Parameter, State
 from vestim.estimators.guard import FLAG_RESET, FLAG_SKIPPED, flag_label, guard_estimate, plausible, status_labels
 from vestim.estimators.tuning import DEFAULT_TUNING, KalmanTuning
 from vestim.layout import E_VX, E_VY, E_YAW_RATE, ESTIMATE_SIZE
-from vestim.physics.model import WHEEL_RADIUS, kernel_parameters, unit_scratch
+from vestim.physics.model import UNIT_SIZE, WHEEL_RADIUS, kernel_parameters, unit_scratch
 from vestim.physics.params import Vehicle
 
 
@@ -123,3 +124,17 @@ class KalmanStreaming:
 
     def _cycle(self, previous, current, dt):
         return self.cycle(self._arguments, self._x, self._P, self._P0, previous, current, dt, self._unit)
+
+
+def kalman_export_plan(cycle, arguments_of, names, vehicle: Vehicle, tuning: KalmanTuning) -> ExportPlan:
+    """A Kalman filter's :class:`~vestim.estimators.export_plan.ExportPlan`: its cycle and the cycle's arguments.
+
+    ``arguments_of(params, tuning)`` gives the filter's arguments tuple, its workspace last;
+    ``names`` the C names of the others, each ``(name, field names of a plain tuple or None)``.
+    """
+    arguments = arguments_of(kernel_parameters(vehicle), tuning)
+    group = tuple(Parameter(name, value, fields) for value, (name, fields) in zip(arguments[:-1], names)) + (State("work", arguments[-1]),)
+    P0 = tuning.initial_covariance()
+    cycle_arguments = (Group(group), State("x", np.zeros(ESTIMATE_SIZE)), State("P", P0), Parameter("P0", P0), PREVIOUS, CURRENT, STEP,
+                       State("unit", np.zeros(UNIT_SIZE)))  # fmt: skip
+    return ExportPlan("predict-update", cycle, cycle_arguments, starts_as=(("P", "P0"),))

@@ -19,7 +19,7 @@ from vestim.estimators.guard import FLAG_COVARIANCE_RESET
 from vestim.estimators.kalman import merwe_sigma_points, merwe_weights, ukf_update, ukf_update_workspace, unscented_transform
 from vestim.estimators.process import measure_at, measured_into, transition_at
 from vestim.estimators.registry import Estimator, register
-from vestim.estimators.streaming import KalmanStreaming, guard_kalman, kalman_batch, run_kalman
+from vestim.estimators.streaming import KalmanStreaming, guard_kalman, kalman_batch, kalman_export_plan, run_kalman
 from vestim.estimators.small_linalg import cholesky_lower
 from vestim.estimators.tuning import DEFAULT_TUNING, KalmanTuning
 from vestim.layout import ESTIMATE_SIZE, FILTER_MEASUREMENT_SIZE
@@ -111,6 +111,15 @@ def _ukf_batch(arguments, times, measurements, x, P, out, flags):
     kalman_batch(ukf_cycle, arguments, times, measurements, x, P, out, flags)
 
 
+#: The C names of the cycle's arguments but the workspace (:func:`~vestim.estimators.streaming.kalman_export_plan`).
+EXPORT_NAMES = (("vehicle", None), ("tyre", None), ("Q_density", None), ("R", None), ("weights", ("Wm", "Wc", "lam")))
+
+
+def export_plan(vehicle: Vehicle, tuning: KalmanTuning):
+    """What the exported C of the UKF is made of: :func:`ukf_cycle` and its arguments."""
+    return kalman_export_plan(ukf_cycle, ukf_arguments, EXPORT_NAMES, vehicle, tuning)
+
+
 def run_ukf(vehicle: Vehicle, times, measurements, tuning: KalmanTuning = DEFAULT_TUNING, initial=None) -> EstimateResult:
     """The UKF over a whole log (arrays as for :func:`vestim.estimators.smo.run_smo`)."""
     return run_kalman(NAME, _ukf_batch, ukf_arguments(kernel_parameters(vehicle), tuning), vehicle, times, measurements, tuning, initial)
@@ -129,5 +138,6 @@ register(Estimator(
     role="estimator",
     batch=run_ukf,
     defaults=DEFAULT_TUNING,
+    export=export_plan,
     streaming=UnscentedKalmanFilter,
 ))  # fmt: skip

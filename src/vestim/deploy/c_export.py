@@ -1,0 +1,262 @@
+"""C99 code of an estimator, generated from the kernels numba compiles (``vestim export c``).
+
+An estimator that exports registers an export plan (:mod:`vestim.estimators.export_plan`): the
+compiled kernel of its streaming step and the real Python objects it takes (the vehicle's kernel
+arrays, the gains or the tuning's matrices, the workspaces), each tagged as a parameter, a state
+or an input.  Here each array becomes a member of the C parameters or state struct, the kernel,
+the plausibility test and the guard are translated (:mod:`vestim.deploy.translate`) into static
+C functions, and the streaming step around them follows the plan's pattern
+(:mod:`vestim.deploy.templates`).  The result is one header and one source per estimator: no
+dynamic memory, no globals but the ``const`` default parameters, no I/O; the state in a struct
+the caller owns.  See ``docs/deploy.md``.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from vestim.constants import VERSION
+from vestim.deploy import exportable, templates
+from vestim.deploy.naming import entry_names
+from vestim.deploy.storage import Storage
+from vestim.deploy.translate import Emitter, Translator
+from vestim.deploy.values import Array, Pack, Scalar, literal
+from vestim.errors import InputError
+from vestim.estimators import registry
+from vestim.estimators import export_plan
+from vestim.estimators.export_plan import CURRENT, STEP, ExportPlan, Group, Input
+from vestim.estimators.guard import FLAG_LABELS, guard_estimate, plausible
+from vestim.layout import M_OMEGA, M_YAW_RATE, MEASUREMENT_FIELDS, MEASUREMENT_SIZE
+from vestim.physics.model import WHEEL_RADIUS
+from vestim.physics.params import VehicleFile
+
+#: The status code of a sample the C step refuses (dt not > 0 or not finite); the state is unchanged.
+STATUS_REJECTED = -1
+#: The signature of every generated kernel function (``@NAME@`` the estimator's name).
+#: ``restrict``: the kernels write only the state's own arrays, never the parameters or the measurements they read.
+KERNEL_SIGNATURE = (
+    "static int {function}(const vestim_@NAME@_parameters *restrict parameters, vestim_@NAME@_state *restrict state,"
+    " const double *restrict previous, const double *restrict current, double dt)"
+)
+
+
+@dataclass(frozen=True)
+class Parameter:
+    """One double of the C parameters struct: ``parameters.<member>[index]``."""
+
+    name: str  # e.g. "vehicle.mass"
+    member: str
+    index: int
+    value: float
+    description: str  # its unit
+
+
+@dataclass(frozen=True)
+class CSource:
+    """The generated C of one estimator."""
+
+    name: str  # smo, ekf or ukf
+    files: dict  # file name -> text
+    parameters: tuple  # of Parameter
+    inputs: tuple = MEASUREMENT_FIELDS
+
+
+@dataclass
+class Spec:
+    """What one estimator's C is made of: its plan's values in the two structs, and the kernels to translate."""
+
+    parameters: Storage
+    state: Storage
+    kernels: dict  # C function suffix -> (kernel, its argument values)
+    extra_state: str  # the streaming step's own members of the state struct
+    init: str  # lines of vestim_<name>_init after the parameters are copied
+    step: str  # the streaming step template
+
+
+#: Per streaming pattern: the step template and the members it keeps in the state struct.
+_PATTERNS = {
+    "hold-then-step": (templates.SMO_STEP, "double held[VESTIM_MEASUREMENT_SIZE]; double initial[3]; int has_initial; int started; int held_plausible;"),
+    "predict-update": (templates.KALMAN_STEP, "double held[VESTIM_MEASUREMENT_SIZE]; double initial[3]; double since_previous; "
+                       "int has_initial; int started; int has_x; int has_previous;"),
+}  # fmt: skip
+
+
+def _bind(argument, parameters: Storage, state: Storage, bound: dict):
+    """The translator value of one plan argument, its arrays given members of the parameters or the state struct."""
+    if isinstance(argument, Group):
+        return Pack(tuple(_bind(item, parameters, state, bound) for item in argument.items))
+    if isinstance(argument, Input):
+        if argument is STEP:
+            return Scalar("dt", "double")
+        return Array(argument.name, (MEASUREMENT_SIZE,), (1,), writable=False)
+    storage = parameters if isinstance(argument, export_plan.Parameter) else state
+    value = storage.bind(argument.value, argument.name, getattr(argument, "fields", None))
+    bound[argument.name] = value
+    return value
+
+
+def _spec(plan: ExportPlan) -> Spec:
+    parameters, state, bound = Storage("parameters->", False), Storage("state->", True), {}
+    arguments = [_bind(argument, parameters, state, bound) for argument in plan.arguments]
+    x, vehicle = bound[plan.estimate], bound[plan.vehicle]
+    current = Array(CURRENT.name, (MEASUREMENT_SIZE,), (1,), writable=False)
+    kernels = {
+        "update": (plan.kernel, arguments),
+        "plausible": (plausible, [current]),
+        "guard": (guard_estimate, [x, current, Scalar(vehicle.element_code([literal(WHEEL_RADIUS)]), "double")]),
+    }
+    init = "\n".join(
+        f"    for (int i = 0; i < {state.member(target).size}; i += 1) {{\n        state->{target}[i] = parameters->{source}[i];\n    }}"
+        for target, source in plan.starts_as
+    )
+    step, extra = _PATTERNS[plan.pattern]
+    return Spec(parameters, state, kernels, extra, init, step)
+
+
+def generate_c(vehicle_file: VehicleFile, observer: str, options=None) -> CSource:
+    """The C of ``observer`` on the vehicle of ``vehicle_file`` (its gains or the filter's default tuning).
+
+    Raises :class:`~vestim.errors.InputError` for an estimator that does not export or a vehicle
+    file the C cannot take (an ``[imu]`` table: the C takes accelerations at the CG).
+    """
+    estimator = registry.get(observer)
+    if estimator.export is None:
+        raise InputError(f"cannot export estimator '{observer}' as C (exportable: {', '.join(exportable())})")
+    if vehicle_file.imu is not None:
+        raise InputError(f"{vehicle_file.source}: the [imu] table (accelerometer mounting) is not exported: the C takes accelerations at the CG")
+    if options is None:
+        options = estimator.pick_options(vehicle_file.gains) or estimator.defaults
+    spec = _spec(estimator.export(vehicle_file.vehicle, options))
+    body, tables = _kernel_functions(observer, spec)
+    header = _header(observer, spec, vehicle_file.source)
+    source = _source(observer, spec, body, tables)
+    readme = _readme(observer, vehicle_file.source)
+    return CSource(observer, {f"vestim_{observer}.h": header, f"vestim_{observer}.c": source, "README.md": readme}, _parameters(spec))
+
+
+def _kernel_functions(name: str, spec: Spec):
+    emitter_tables = {}
+    functions = []
+    for suffix, (kernel, arguments) in spec.kernels.items():
+        emitter = Emitter()
+        emitter.tables = emitter_tables
+        result = Translator(emitter).inline(kernel, arguments)
+        kernel_name = getattr(kernel, "py_func", kernel)
+        signature = KERNEL_SIGNATURE.format(function=f"vestim_{name}_{suffix}").replace("@NAME@", name)
+        functions.append(
+            f"/* {kernel_name.__module__}.{kernel_name.__name__} */\n{signature}\n{{\n"
+            "    (void)parameters;\n    (void)state;\n    (void)previous;\n    (void)current;\n    (void)dt;\n"
+            f"{emitter.text()}\n    return (int)({_returned_code(result)});\n}}\n"
+        )
+    return "\n".join(functions), emitter_tables
+
+
+def _returned_code(result) -> str:
+    """The one number a kernel returns (its flags), arrays it returns being updated in place."""
+    if isinstance(result, Scalar):
+        return result.code
+    numbers = [item for item in (result.items if isinstance(result, Pack) else ()) if isinstance(item, Scalar)]
+    if len(numbers) != 1:
+        raise ValueError("an exported kernel must return one number (its flags)")
+    return numbers[0].code
+
+
+def _header(name: str, spec: Spec, source: str) -> str:
+    guard = f"VESTIM_{name.upper()}_H"
+    fields = ", ".join(MEASUREMENT_FIELDS)
+    statuses = "\n".join(f"#define VESTIM_STATUS_{label.upper().replace('-', '_')} {flag}" for flag, label in FLAG_LABELS)
+    return f"""\
+/* vestim {VERSION}: the {name.upper()} as C99, generated from vestim's kernels for the vehicle file {source}.
+ * Do not edit: run `vestim export c` again.  See README.md beside this file. */
+#ifndef {guard}
+#define {guard}
+
+#ifndef VESTIM_COMMON_TYPES
+#define VESTIM_COMMON_TYPES
+#define VESTIM_MEASUREMENT_SIZE {MEASUREMENT_SIZE}
+/* One sample of the sensors (ISO 8855, SI: m/s^2, rad/s, rad) and the road friction per wheel. */
+typedef struct {{ double {fields}; }} vestim_measurement;
+/* An estimate: vx, vy [m/s], yaw rate [rad/s], sideslip beta = atan2(vy, vx) [rad]. */
+typedef struct {{ double vx, vy, yaw_rate, beta; }} vestim_estimate;
+/* Status of a step: 0 ok, else a bit set of what the guard did; VESTIM_STATUS_REJECTED: dt not > 0 or not
+ * finite, the sample refused and the state unchanged. */
+#define VESTIM_STATUS_OK 0
+{statuses}
+#define VESTIM_STATUS_REJECTED ({STATUS_REJECTED})
+#endif
+
+typedef struct {{
+{spec.parameters.declarations()}
+}} vestim_{name}_parameters;
+
+/* The parameters of the vehicle file this code was generated from. */
+extern const vestim_{name}_parameters vestim_{name}_default_parameters;
+
+/* The estimator's state: owned by the caller, no pointers inside (copy it to save it). */
+typedef struct {{
+    vestim_{name}_parameters parameters;  /* a copy: tune by writing here between steps */
+{spec.state.declarations()}
+    {spec.extra_state}
+}} vestim_{name}_state;
+
+/* Start the estimator with `parameters` (copied); `initial`: NULL (from the first sample) or vx, vy, yaw_rate. */
+void vestim_{name}_init(vestim_{name}_state *state, const vestim_{name}_parameters *parameters, const double *initial);
+/* Take one sample, dt [s] after the previous accepted one (ignored on the first); writes the estimate, returns the status. */
+int vestim_{name}_step(vestim_{name}_state *state, const vestim_measurement *measurement, double dt, vestim_estimate *estimate);
+
+#endif
+"""
+
+
+def _source(name: str, spec: Spec, body: str, tables: dict) -> str:
+    table_text = "".join(f"static const double {table}[{len(values)}] = {{{', '.join(values)}}};\n" for table, values in tables.items())
+    helpers = "" if "vestim_max(" not in body and "vestim_min(" not in body else templates.HELPERS
+    pack = "\n".join(f"    row[{index}] = measurement->{field};" for index, field in enumerate(MEASUREMENT_FIELDS))
+    substitutions = {"@NAME@": name, "@M_OMEGA@": str(M_OMEGA), "@M_YAW_RATE@": str(M_YAW_RATE), "@WHEEL_RADIUS@": str(WHEEL_RADIUS),
+                     "@INIT@": spec.init, "@PACK@": pack, "@X@": "x"}  # fmt: skip
+    wrapper = templates.COMMON + "\n" + spec.step
+    for key, value in substitutions.items():
+        wrapper = wrapper.replace(key, value)
+    return f"""\
+/* vestim {VERSION}: the {name.upper()} as C99, generated from vestim's kernels.  Do not edit. */
+#include "vestim_{name}.h"
+
+#include <float.h>
+#include <math.h>
+#include <string.h>
+
+const vestim_{name}_parameters vestim_{name}_default_parameters = {spec.parameters.initializer()};
+
+{table_text}
+{helpers}
+{body}
+{wrapper}"""
+
+
+def _parameters(spec: Spec) -> tuple:
+    entries = []
+    for member in spec.parameters.members:
+        for index, ((name, unit), value) in enumerate(zip(entry_names(member.name, member.shape), member.values)):
+            entries.append(Parameter(name, member.name, index, value, unit))
+    return tuple(entries)
+
+
+def _readme(name: str, source: str) -> str:
+    return f"""\
+# vestim {name.upper()} in C99
+
+Generated by vestim {VERSION} (`vestim export c`) from the vehicle file `{source}`.
+`vestim_{name}.h` and `vestim_{name}.c` are plain C99: no dynamic memory, no globals but the
+`const` default parameters, no I/O. Compile with the caller's code, e.g.
+
+    cc -std=c99 -O2 -ffp-contract=off -c vestim_{name}.c
+
+and link with `-lm`. Call `vestim_{name}_init(&state, &vestim_{name}_default_parameters, NULL)`
+once, then `vestim_{name}_step(&state, &measurement, dt, &estimate)` at every sample: `dt` is the
+time [s] since the previous accepted sample. The status it returns has the meaning of the
+Python status labels (`VESTIM_STATUS_*` in the header); `VESTIM_STATUS_REJECTED` means dt was
+not positive and finite, and the state is unchanged.
+
+Without floating-point contraction (`-ffp-contract=off`, the default of `-std=c99`) the
+estimates equal vestim's own bit for bit. The arithmetic was translated from vestim's kernels,
+not typed by hand: see docs/deploy.md in vestim.
+"""

@@ -1,0 +1,48 @@
+"""Names and units of every parameter the exported C holds, from the kernels' layout constants.
+
+The flat arrays of :mod:`vestim.physics.model` (vehicle, tyre) and the observer gains of
+:mod:`vestim.estimators.smo` have their entries named here, by the constants that place them;
+a Kalman filter's matrices are named by their indices (``Q_density[0,0]``).
+``tests/deploy/test_c_export.py`` checks that the blocks below cover every entry once.
+"""
+
+from __future__ import annotations
+
+from vestim.estimators import smo
+from vestim.layout import WHEELS
+from vestim.physics import model
+
+#: (name, first entry, entries, unit) of the vehicle array.
+VEHICLE_BLOCKS = (
+    ("mass", model.MASS, 1, "kg"), ("yaw_inertia", model.YAW_INERTIA, 1, "kg m^2"), ("wheel_radius", model.WHEEL_RADIUS, 1, "m"),
+    ("wheel_inertia", model.WHEEL_INERTIA, 1, "kg m^2"), ("low_speed_floor", model.LOW_SPEED_FLOOR, 1, "m/s"),
+    ("wheel_x", model.WHEEL_X, 4, "m"), ("wheel_y", model.WHEEL_Y, 4, "m"), ("load_static", model.LOAD_STATIC, 4, "N"),
+    ("load_per_ax", model.LOAD_PER_AX, 4, "N per m/s^2"), ("load_per_ay", model.LOAD_PER_AY, 4, "N per m/s^2"),
+    ("wheel_steer", model.WHEEL_STEER, 4, "-"),
+)  # fmt: skip
+#: (name, first entry, entries, unit) of the tyre array: Pacejka's B, C, D (per unit nominal mu), E.
+TYRE_BLOCKS = tuple(
+    (f"{direction}_{letter}", getattr(model, f"{direction.upper()}_{letter}"), 4, "-") for letter in "BCDE" for direction in ("long", "lat")
+)
+#: (name, first entry, entries, unit) of the SMO's gains.
+GAIN_BLOCKS = (
+    ("k_vx", smo.G_K_VX, 1, "m/s^2"), ("k_vy", smo.G_K_VY, 1, "m/s^2"), ("k_r", smo.G_K_R, 1, "rad/s^2"),
+    ("eta_force", smo.G_ETA_FORCE, 1, "N"), ("eta_yaw", smo.G_ETA_YAW, 1, "rad/s"),
+)  # fmt: skip
+#: The named arrays and their blocks.
+NAMED = {"vehicle": VEHICLE_BLOCKS, "tyre": TYRE_BLOCKS, "gains": GAIN_BLOCKS}
+
+
+def entry_names(member: str, shape: tuple) -> list[tuple[str, str]]:
+    """``(name, unit)`` of each flat entry of the parameters member ``member`` of ``shape``."""
+    if member in NAMED:
+        names = {}
+        for name, first, count, unit in NAMED[member]:
+            for offset in range(count):
+                names[first + offset] = (f"{member}.{name}" + (f"_{WHEELS[offset]}" if count == 4 else ""), unit)
+        return [names[index] for index in range(len(names))]
+    if len(shape) == 2:
+        return [(f"{member}[{row},{column}]", "-") for row in range(shape[0]) for column in range(shape[1])]
+    if len(shape) == 1:
+        return [(f"{member}[{index}]", "-") for index in range(shape[0])]
+    return [(member, "-")]

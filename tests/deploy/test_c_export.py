@@ -1,0 +1,221 @@
+"""The generated C equals the Python estimators: on the paper log, on a CommonRoad log, on hostile input.
+
+The C is compiled at test time with the system compiler (``-std=c99 -O2 -Wall -Wextra
+-Wpedantic -Werror``, with and without ``-ffp-contract=off``) and run through ctypes.  It is held
+to ``vestim estimate`` run as a user runs it, and to the streaming classes sample by sample.
+"""
+
+from __future__ import annotations
+
+import math
+import shutil
+import subprocess
+import sys
+from pathlib import Path
+
+import numpy as np
+import pandas as pd
+import pytest
+
+from vestim.deploy.c_export import STATUS_REJECTED, generate_c
+from vestim.deploy.naming import NAMED
+from vestim.deploy.native import STRICT_FLAGS, NativeEstimator, compile_files
+from vestim.estimators import registry
+from vestim.estimators.base import Sample
+from vestim.estimators.guard import flag_label
+from vestim.layout import MEASUREMENT_FIELDS, MEASUREMENT_SIZE
+from vestim.physics import model
+from vestim.physics.params import default_vehicle_file, default_vehicle_text, load_vehicle_file
+from vestim.pipeline.steps import scenario_rows
+from vestim.simulation.loop import run_scenario
+from vestim.simulation.scenarios import SCENARIOS
+
+pytestmark = pytest.mark.skipif(shutil.which("cc") is None, reason="needs a C compiler")
+
+ROOT = Path(__file__).resolve().parents[2]
+COMMONROAD_VEHICLE = ROOT / "examples" / "vehicles" / "commonroad_vehicle2.toml"
+OBSERVERS = ("smo", "ekf", "ukf")
+#: Without contraction pinned, gcc may fuse a * b + c: the C then agrees to rounding, not to the bit.
+CONTRACTING_FLAGS = tuple(flag for flag in STRICT_FLAGS if flag != "-ffp-contract=off") + ("-ffp-contract=fast", "-march=native")
+
+
+@pytest.fixture(scope="module", params=OBSERVERS)
+def native(request):
+    estimator = NativeEstimator(generate_c(default_vehicle_file(), request.param))
+    yield estimator
+    estimator.close()
+
+
+@pytest.fixture(scope="module")
+def paper_log(tmp_path_factory):
+    """The paper scenario's ideal sensors at 1 kHz, as a log file, and the default vehicle as a file."""
+    columns = run_scenario(SCENARIOS["paper"], dt=1e-4, observer_rate=1000.0, observer=False).columns
+    frame = pd.DataFrame(scenario_rows(columns, 1.0), columns=MEASUREMENT_FIELDS)
+    frame.insert(0, "t", columns["t"])
+    folder = tmp_path_factory.mktemp("paper")
+    frame.to_parquet(folder / "paper.parquet")
+    (folder / "vehicle.toml").write_text(default_vehicle_text())
+    return folder / "paper.parquet", folder / "vehicle.toml", frame
+
+
+def vestim_estimate(log: Path, vehicle: Path, observer: str) -> pd.DataFrame:
+    out = log.with_name(f"{log.stem}_{observer}.parquet")
+    command = [sys.executable, "-m", "vestim", "estimate", str(log), "--vehicle", str(vehicle), "--observer", observer, "--out", str(out)]
+    result = subprocess.run(command, capture_output=True, text=True)
+    assert result.returncode == 0, result.stderr
+    return pd.read_parquet(out)
+
+
+def run_c(estimator: NativeEstimator, frame: pd.DataFrame, nominal_mu: float = 1.0):
+    rows = np.column_stack([frame[field] if field in frame else np.full(len(frame), nominal_mu) for field in MEASUREMENT_FIELDS])
+    times = frame["t"].to_numpy()
+    estimator.init()
+    estimates, status, _ = estimator.run(rows, np.concatenate(([0.0], np.diff(times))))
+    return estimates, status
+
+
+def assert_equal_to_estimate(estimates, status, expected: pd.DataFrame):
+    for column, name in enumerate(("vx_hat", "vy_hat", "yaw_rate_hat", "beta_hat")):
+        np.testing.assert_allclose(estimates[:, column], expected[name], rtol=1e-9, atol=1e-12)
+        if name != "beta_hat":  # beta_hat: libm's atan2 in both, not a vestim kernel
+            np.testing.assert_array_equal(estimates[:, column], expected[name].to_numpy())  # with -ffp-contract=off: bit for bit
+    assert [flag_label(int(code)) for code in status] == list(expected["status"].astype(str))
+
+
+def test_the_c_compiles_warning_free_with_and_without_contraction(tmp_path):
+    for observer in OBSERVERS:
+        source = generate_c(default_vehicle_file(), observer)
+        for name, text in source.files.items():
+            (tmp_path / name).write_text(text)
+        for flags in (STRICT_FLAGS, tuple(flag for flag in STRICT_FLAGS if flag != "-ffp-contract=off")):
+            compile_files([tmp_path / f"vestim_{observer}.c"], tmp_path / f"{observer}.o", tmp_path, (*flags, "-c"))
+        text = source.files[f"vestim_{observer}.c"]
+        assert "malloc" not in text and "printf" not in text and "static double " not in text.replace("static double vestim_m", "")
+
+
+def test_the_paper_log_through_the_c_equals_vestim_estimate(native, paper_log):
+    log, vehicle, frame = paper_log
+    estimates, status = run_c(native, frame)
+    assert_equal_to_estimate(estimates, status, vestim_estimate(log, vehicle, native.name))
+
+
+@pytest.mark.parametrize("observer", OBSERVERS)
+def test_a_commonroad_log_through_the_c_equals_vestim_estimate(observer, tmp_path):
+    pytest.importorskip("vehiclemodels", reason="commonroad-vehicle-models is a test dependency")
+    sys.path.insert(0, str(ROOT / "tests"))
+    import commonroad_drives
+    import warnings
+
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", RuntimeWarning)
+        frame = commonroad_drives.DRIVES["double-lane-change"]()
+    frame.to_parquet(tmp_path / "drive.parquet")
+    vehicle_file = load_vehicle_file(COMMONROAD_VEHICLE)
+    estimator = NativeEstimator(generate_c(vehicle_file, observer))
+    try:
+        estimates, status = run_c(estimator, frame, vehicle_file.vehicle.nominal_mu)
+    finally:
+        estimator.close()
+    assert_equal_to_estimate(estimates, status, vestim_estimate(tmp_path / "drive.parquet", COMMONROAD_VEHICLE, observer))
+
+
+def test_contracted_builds_agree_to_rounding(paper_log):
+    _, _, frame = paper_log
+    for observer in OBSERVERS:
+        exact, contracted = (NativeEstimator(generate_c(default_vehicle_file(), observer), flags) for flags in (STRICT_FLAGS, CONTRACTING_FLAGS))
+        (a, status_a), (b, status_b) = run_c(exact, frame), run_c(contracted, frame)
+        np.testing.assert_allclose(b[:, :3], a[:, :3], rtol=1e-9, atol=1e-9)
+        assert (status_a == status_b).all()
+
+
+def hostile_samples(seed: int, count: int = 4000):
+    """Sensors of a cornering car with NaN, inf, absurd values and time going backwards mixed in."""
+    rng = np.random.default_rng(seed)
+    times = np.cumsum(rng.uniform(5e-4, 2e-3, count))
+    rows = np.zeros((count, MEASUREMENT_SIZE))
+    rows[:, :3] = (0.5, 3.0, 0.15) + rng.normal(0.0, 0.2, (count, 3))
+    rows[:, 3:7] = 75.0 + rng.normal(0.0, 0.5, (count, 4))
+    rows[:, 7] = 0.03
+    rows[:, 8:] = 1.0
+    bad = rng.choice(count, count // 10, replace=False)
+    values = (math.nan, math.inf, -math.inf, 1e308, -1e300, 5e3, 1e-320)
+    rows[bad, rng.integers(0, MEASUREMENT_SIZE, bad.size)] = rng.choice(values, bad.size)
+    rows[0, 3:7] = 1900.0  # plausible but absurd: a first estimate of 590 m/s, clamped
+    rows[count // 2 : count // 2 + 50, 3:7] = 1999.0
+    backwards = rng.choice(np.arange(1, count), 40, replace=False)
+    times[backwards] = times[backwards - 1] - rng.choice((0.0, 1e-3), backwards.size)
+    return times, rows
+
+
+def python_streaming(estimator, times, rows):
+    """The Python streaming class over the samples: estimate and status label per sample (``rejected`` for an error)."""
+    estimates, labels = [], []
+    for t, row in zip(times, rows):
+        try:
+            estimate = estimator.step(Sample(float(t), *map(float, row)))
+        except ValueError:
+            estimates.append((math.nan,) * 3)
+            labels.append("rejected")
+            continue
+        estimates.append((estimate.vx, estimate.vy, estimate.yaw_rate))
+        labels.append(estimate.status)
+    return np.array(estimates), labels
+
+
+@pytest.mark.parametrize("seed", (1, 2))
+def test_hostile_input_gives_the_same_status_and_estimates_as_python(native, seed):
+    times, rows = hostile_samples(seed)
+    spec = registry.get(native.name)
+    expected, labels = python_streaming(spec.streaming(default_vehicle_file().vehicle, spec.defaults), times, rows)
+    # the C's dt: since the previous accepted sample, as the Python class computes it from the times
+    dts, accepted_time = np.zeros(times.size), math.nan
+    for k, t in enumerate(times):
+        dts[k] = 0.0 if math.isnan(accepted_time) else t - accepted_time
+        if labels[k] != "rejected":
+            accepted_time = t
+    native.init()
+    estimates, status, _ = native.run(rows, dts)
+    assert [("rejected" if code == STATUS_REJECTED else flag_label(int(code))) for code in status] == labels
+    assert {"ok", "skipped", "rejected", "clamped"} <= set(labels)
+    used = np.array([label != "rejected" for label in labels])
+    np.testing.assert_allclose(estimates[used, :3], expected[used], rtol=1e-9, atol=1e-9)
+    assert np.isfinite(estimates[:, :3]).all()
+
+
+def test_the_parameter_names_cover_every_entry_once():
+    sizes = {"vehicle": model.VEHICLE_SIZE, "tyre": model.TYRE_SIZE, "gains": 5}
+    for member, blocks in NAMED.items():
+        covered = sorted(first + offset for _, first, count, _ in blocks for offset in range(count))
+        assert covered == list(range(sizes[member])), member
+    for observer in OBSERVERS:
+        names = [parameter.name for parameter in generate_c(default_vehicle_file(), observer).parameters]
+        assert len(names) == len(set(names)) and "vehicle.mass" in names
+
+
+def test_parameters_come_from_the_vehicle_file(tmp_path):
+    text = default_vehicle_text().replace("mass = 1500.0   ", "mass = 1234.5   ")
+    assert text != default_vehicle_text()
+    (tmp_path / "car.toml").write_text(text)
+    source = generate_c(load_vehicle_file(tmp_path / "car.toml"), "smo")
+    assert next(p.value for p in source.parameters if p.name == "vehicle.mass") == 1234.5
+    assert ".vehicle = {1234.5," in source.files["vestim_smo.c"]
+
+
+def cli(*arguments, cwd=None):
+    return subprocess.run([sys.executable, "-m", "vestim", *arguments], capture_output=True, text=True, cwd=cwd)
+
+
+def test_export_c_writes_the_folder_and_refuses_bad_input(tmp_path):
+    result = cli("export", "c", "--out", str(tmp_path / "out"))
+    assert result.returncode == 0, result.stderr
+    assert sorted(path.name for path in (tmp_path / "out").iterdir()) == ["README.md", "vestim_smo.c", "vestim_smo.h"]
+    bad = tmp_path / "bad.toml"
+    bad.write_text(default_vehicle_text().replace("mass = 1500.0   ", "mass = -1.0   "))
+    imu = tmp_path / "imu.toml"
+    imu.write_text(default_vehicle_text() + "\n[imu]\nx = 0.3\n")
+    for arguments in (("--vehicle", str(bad)), ("--vehicle", str(imu)), ("--observer", "linear-kf"), ("--vehicle", str(tmp_path / "none.toml"))):
+        result = cli("export", "c", *arguments, "--out", str(tmp_path / "refused"))
+        assert result.returncode == 2, result.stderr
+        assert len(result.stderr.strip().splitlines()) == 1 and result.stderr.startswith("vestim: error:"), result.stderr
+        assert not (tmp_path / "refused").exists()
+        assert [path.name for path in tmp_path.iterdir() if path.name.startswith(".refused")] == []
