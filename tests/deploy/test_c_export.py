@@ -219,3 +219,16 @@ def test_export_c_writes_the_folder_and_refuses_bad_input(tmp_path):
         assert len(result.stderr.strip().splitlines()) == 1 and result.stderr.startswith("vestim: error:"), result.stderr
         assert not (tmp_path / "refused").exists()
         assert [path.name for path in tmp_path.iterdir() if path.name.startswith(".refused")] == []
+
+
+def test_export_fmu_writes_a_valid_fmu_and_refuses_bad_input(tmp_path):
+    validation = pytest.importorskip("fmpy.validation", reason="the FMU export needs FMPy (pip install 'vestim[fmu]')")
+    result = cli("export", "fmu", "--observer", "ekf", "--step", "0.01", "--out", str(tmp_path / "ekf.fmu"))
+    assert result.returncode == 0, result.stderr
+    assert validation.validate_fmu(str(tmp_path / "ekf.fmu")) == []
+    imu = tmp_path / "imu.toml"
+    imu.write_text(default_vehicle_text() + "\n[imu]\nx = 0.3\n")
+    for arguments in (("--step", "0"), ("--step", "nan"), ("--vehicle", str(imu)), ("--observer", "zero-vy")):
+        result = cli("export", "fmu", *arguments, "--out", str(tmp_path / "refused.fmu"))
+        assert result.returncode == 2 and len(result.stderr.strip().splitlines()) == 1, result.stderr
+        assert sorted(path.name for path in tmp_path.iterdir()) == ["ekf.fmu", "imu.toml"]
