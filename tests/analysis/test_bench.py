@@ -1,11 +1,13 @@
 """`vestim bench`: its report, and one quick run through the command line (the timings themselves are never asserted)."""
 
 import json
+import shutil
 import subprocess
 import sys
 
 from vestim.analysis.bench import machine, report
 from vestim.analysis.bench_profile import FMA_LATENCY_CYCLES
+from vestim.deploy import exportable
 from vestim.estimators import names, smo
 
 
@@ -54,6 +56,14 @@ def test_report_names_the_latency_the_clock_estimate_assumes():
     assert "estimated clock" in clock_row
 
 
+def test_report_has_a_row_per_generated_c_step_and_flags():
+    results = _results()
+    results["c_step_ns_per_sample"] = {smo.NAME: {"-O2": 480.0, "-O2 -march=native -fno-math-errno": 118.0}}
+    text = report(results)
+    assert f"| {smo.NAME}, generated C step (`vestim export c`), cc -O2 | 480 ns/sample |" in text
+    assert "cc -O2 -march=native -fno-math-errno | 118 ns/sample |" in text
+
+
 def test_report_shows_the_spread_of_the_repetitions_when_kept():
     results = _results()
     assert "repetitions" not in report(results).split("\n", 1)[1]  # older results have no ranges: medians only
@@ -75,7 +85,7 @@ def test_quick_bench_through_the_command_line(tmp_path):
     assert set(results) == {
         "machine", "repetitions", "quick", "plant_smo_ns_per_step", "plant_smo_uncompiled_ns_per_step",
         "plant_smo_uncompiled_exact_fma_ns_per_step", "compiled_speedup", "compiled_speedup_exact_fma",
-        "estimator_ns_per_sample", "profile", "run_paper_warm_s", "run_paper_cold_s", "ranges",
+        "estimator_ns_per_sample", "c_step_ns_per_sample", "profile", "run_paper_warm_s", "run_paper_cold_s", "ranges",
     }  # fmt: skip
     assert results["quick"] is True
     assert tuple(results["estimator_ns_per_sample"]) == estimator_names
@@ -83,7 +93,11 @@ def test_quick_bench_through_the_command_line(tmp_path):
         "plant_evaluation_ns", "eight_curves_ns", "observer_step_ns", "unguarded_observer_step_ns",
         "plant_only_step_ns", "plant_smo_step_ns", "clock_ghz",
     }  # fmt: skip
-    assert set(results["ranges"]) == {"plant_smo_ns_per_step", "run_paper_warm_s", "run_paper_cold_s", *(f"{name}_ns_per_sample" for name in estimator_names)}
+    exported = exportable() if shutil.which("cc") else ()
+    assert set(results["c_step_ns_per_sample"]) == set(exported)
+    c_ranges = {f"{name}_c_{label}" for name in exported for label in results["c_step_ns_per_sample"][name]}
+    assert set(results["ranges"]) == {"plant_smo_ns_per_step", "run_paper_warm_s", "run_paper_cold_s", *(f"{name}_ns_per_sample" for name in estimator_names), *c_ranges}
     table = [line for line in result.stdout.splitlines() if line.startswith("| ")]
-    assert len(table) == 1 + 3 + len(estimator_names) + 2 + 8  # header, plant + SMO (3), estimators, run walls (2), profile (8)
+    # header, plant + SMO (3), estimators, the generated C at two sets of flags, run walls (2), profile (8)
+    assert len(table) == 1 + 3 + len(estimator_names) + 2 * len(exported) + 2 + 8
     assert result.stdout.strip().endswith(f"results in {path}")

@@ -7,6 +7,9 @@ Measured:
   function) in a subprocess, and the ratio to the compiled cost;
 - ns per sample of each model-based estimator (the registry's role ``estimator``) through
   its batch API on the paper scenario's 1 kHz rows;
+- ns per sample of the streaming step of each exported estimator's generated C (``vestim export c``),
+  compiled with the system compiler at ``-O2`` and with ``-O2 -march=native -fno-math-errno``,
+  on the same rows (skipped without a C compiler);
 - wall seconds of ``vestim run paper``, warm (numba cache filled) and cold (an empty cache:
   compilation included);
 - the profile of a step (:mod:`vestim.analysis.bench_profile`).
@@ -126,6 +129,36 @@ def estimator_ns_per_sample(repetitions: int) -> dict:
     return result
 
 
+def c_step_ns_per_sample(repetitions: int) -> dict:
+    """Each exported estimator's generated C step: ``{name: {flags: ns per sample per repetition}}``; {} without a compiler."""
+    from vestim.deploy import exportable
+    from vestim.deploy.c_export import generate_c
+    from vestim.deploy.native import FAST_FLAGS, STRICT_FLAGS, NativeEstimator, compiler
+    from vestim.errors import InputError
+    from vestim.physics.params import default_vehicle_file
+
+    try:
+        compiler()
+    except InputError:
+        return {}
+    columns = simulate(SCENARIOS["paper"], dt=COARSE_STEP)
+    rows, dts = scenario_rows(columns), np.diff(columns["t"], prepend=columns["t"][0])
+    result = {}
+    for name in exportable():
+        source = generate_c(default_vehicle_file(), name)
+        result[name] = {}
+        for label, flags in (("-O2", STRICT_FLAGS), ("-O2 -march=native -fno-math-errno", FAST_FLAGS)):
+            native = NativeEstimator(source, flags)
+
+            def once(native=native):
+                native.init()
+                return 1e9 * native.run(rows, dts)[2] / rows.shape[0]
+
+            result[name][label] = _repeat(once, repetitions)
+            native.close()
+    return result
+
+
 def run_paper_wall(cold: bool, repetitions: int) -> list[float]:
     """Wall seconds of ``vestim run paper`` in a subprocess, one value per repetition."""
     with tempfile.TemporaryDirectory() as scratch:
@@ -163,6 +196,10 @@ def run_bench(quick: bool = False, progress=print) -> dict:
     progress("estimators on a 1 kHz log ...")
     per_sample = estimator_ns_per_sample(REPETITIONS)
     results["estimator_ns_per_sample"] = {name: median(f"{name}_ns_per_sample", values) for name, values in per_sample.items()}
+    progress("generated C steps ...")
+    results["c_step_ns_per_sample"] = {
+        name: {label: median(f"{name}_c_{label}", values) for label, values in by_flags.items()} for name, by_flags in c_step_ns_per_sample(REPETITIONS).items()
+    }
     progress("profile ...")
     results["profile"] = profile(PROFILE_EVALUATIONS[index], REPETITIONS)
     wall_repetitions = 1 if quick else REPETITIONS
@@ -198,6 +235,8 @@ def report(results: dict) -> str:
             f"| the same, uncompiled with the exact fused multiply-add (integer arithmetic, bit-equal to compiled) | "
             f"{results['plant_smo_uncompiled_exact_fma_ns_per_step']:.0f} ns/step ({results['compiled_speedup_exact_fma']:.0f}x slower) |",
             *[f"| {name} on a 1 kHz log, batch API | {value:.0f} ns/sample{spread(f'{name}_ns_per_sample')} |" for name, value in e.items()],
+            *[f"| {name}, generated C step (`vestim export c`), cc {label} | {value:.0f} ns/sample{spread(f'{name}_c_{label}')} |"
+              for name, by_flags in results.get("c_step_ns_per_sample", {}).items() for label, value in by_flags.items()],
             f"| `vestim run paper`, warm (cache filled) | {results['run_paper_warm_s']:.1f} s{spread('run_paper_warm_s', 1)} |",
             f"| `vestim run paper`, cold (empty numba cache) | {results['run_paper_cold_s']:.1f} s{spread('run_paper_cold_s', 1)} |",
             *(profile_rows(results) if "profile" in results else []),

@@ -18,8 +18,11 @@ import numpy as np
 from vestim.errors import InputError
 from vestim.layout import MEASUREMENT_FIELDS, MEASUREMENT_SIZE
 
-#: The flags the C must compile with warning-free (issue: deploy).
+#: The flags the generated C compiles with warning-free: ISO C99, -O2, no floating-point contraction.
 STRICT_FLAGS = ("-std=c99", "-O2", "-Wall", "-Wextra", "-Wpedantic", "-Werror", "-ffp-contract=off")
+#: For speed on the machine that runs it: its instruction set (hardware fma, wide vectors) and a sqrt that
+#: need not set errno (so the wheel loop vectorizes).  Neither changes a result: the C still equals the kernels.
+FAST_FLAGS = STRICT_FLAGS + ("-march=native", "-fno-math-errno")
 
 #: Runs the step over n samples; times the loop with the monotonic clock (POSIX).
 HARNESS = """\
