@@ -232,3 +232,25 @@ def test_export_fmu_writes_a_valid_fmu_and_refuses_bad_input(tmp_path):
         result = cli("export", "fmu", *arguments, "--out", str(tmp_path / "refused.fmu"))
         assert result.returncode == 2 and len(result.stderr.strip().splitlines()) == 1, result.stderr
         assert sorted(path.name for path in tmp_path.iterdir()) == ["ekf.fmu", "imu.toml"]
+
+
+def test_the_example_main_of_docs_deploy_compiles_and_equals_vestim_estimate(paper_log, tmp_path):
+    text = (ROOT / "docs" / "deploy.md").read_text()
+    example = text.split("<!-- example-main -->\n```c\n", 1)[1].split("```", 1)[0]
+    assert len(example.splitlines()) <= 40
+    source = generate_c(default_vehicle_file(), "smo")
+    for name, content in source.files.items():
+        (tmp_path / name).write_text(content)
+    (tmp_path / "example.c").write_text(example)
+    compile_files([tmp_path / "example.c", tmp_path / "vestim_smo.c"], tmp_path / "estimate", tmp_path)
+    log, vehicle, frame = paper_log
+    sensors = frame[["t", "ax", "ay", "yaw_rate", "omega_fl", "omega_fr", "omega_rl", "omega_rr", "steer"]]
+    sensors.to_csv(tmp_path / "drive.csv", index=False, float_format="%.17g")
+    run = subprocess.run([str(tmp_path / "estimate"), str(tmp_path / "drive.csv")], capture_output=True, text=True, check=True)
+    (tmp_path / "out.csv").write_text(run.stdout)
+    printed = pd.read_csv(tmp_path / "out.csv")  # %.17g and pandas' parser: every double back exactly
+    expected = vestim_estimate(tmp_path / "drive.csv", vehicle, "smo")  # no friction columns: the nominal 1.0, as the example
+    assert len(printed) == len(expected)
+    for name in ("vx_hat", "vy_hat", "yaw_rate_hat"):
+        np.testing.assert_array_equal(printed[name].to_numpy(), expected[name].to_numpy())
+    assert (printed["status"] == 0).all()
