@@ -144,6 +144,7 @@ def hostile_samples(seed: int, count: int = 4000):
     rows[count // 2 : count // 2 + 50, 3:7] = 1999.0
     backwards = rng.choice(np.arange(1, count), 40, replace=False)
     times[backwards] = times[backwards - 1] - rng.choice((0.0, 1e-3), backwards.size)
+    times[rng.choice(np.arange(1, count), 6, replace=False)] = rng.choice((math.nan, math.inf), 6)  # a time that is not a number
     return times, rows
 
 
@@ -170,7 +171,7 @@ def test_hostile_input_gives_the_same_status_and_estimates_as_python(native, see
     # the C's dt: since the previous accepted sample, as the Python class computes it from the times
     dts, accepted_time = np.zeros(times.size), math.nan
     for k, t in enumerate(times):
-        dts[k] = 0.0 if math.isnan(accepted_time) else t - accepted_time
+        dts[k] = 0.0 if math.isnan(accepted_time) else t - accepted_time  # NaN or inf where t is
         if labels[k] != "rejected":
             accepted_time = t
     native.init()
