@@ -3,7 +3,7 @@
 The log is the `paper` scenario's 15 s of sensor rows (1 kHz) repeated 240 times on one
 continuous time axis (the speed jumps back at each repetition; the estimator copes).  Run:
 
-    python benchmarks/large_log.py [--format csv|parquet|both] [--keep DIR]
+    python benchmarks/large_log.py [--format csv|parquet|both] [--observer NAME ...] [--keep DIR]
 
 It prints one line per format: rows, file size, wall time and peak resident memory of the
 `vestim estimate` process (from /usr/bin/time when present, else from the resource module).
@@ -22,6 +22,7 @@ from pathlib import Path
 import numpy as np
 import pandas as pd
 
+from vestim.estimators import names
 from vestim.layout import LOG_OPTIONAL, LOG_REQUIRED
 from vestim.physics.params import default_vehicle_text
 from vestim.simulation.loop import run_scenario
@@ -48,8 +49,9 @@ def build(folder: Path, formats) -> dict:
     return paths
 
 
-def measure(log: Path, vehicle: Path) -> tuple[float, float]:
-    command = [sys.executable, "-m", "vestim", "estimate", str(log), "--vehicle", str(vehicle), "--out", str(log.with_suffix(".est.parquet"))]
+def measure(log: Path, vehicle: Path, observer: str) -> tuple[float, float]:
+    command = [sys.executable, "-m", "vestim", "estimate", str(log), "--vehicle", str(vehicle), "--observer", observer,
+               "--out", str(log.with_suffix(".est.parquet"))]  # fmt: skip
     time_tool = Path("/usr/bin/time")
     started = time.perf_counter()
     if time_tool.exists():
@@ -69,6 +71,7 @@ def main():
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--format", choices=("csv", "parquet", "both"), default="both")
     parser.add_argument("--keep", type=Path, default=None, help="folder for the files (default: a temporary one)")
+    parser.add_argument("--observer", action="append", default=None, help="estimator (repeatable; default: every model-based estimator)")
     args = parser.parse_args()
     formats = ("csv", "parquet") if args.format == "both" else (args.format,)
     with tempfile.TemporaryDirectory() as scratch:
@@ -76,10 +79,13 @@ def main():
         folder.mkdir(parents=True, exist_ok=True)
         vehicle = folder / "car.toml"
         vehicle.write_text(default_vehicle_text())
+        observers = args.observer or list(names("estimator"))
         for name, path in build(folder, formats).items():
-            wall, peak = measure(path, vehicle)
-            rows = 15000 * REPEATS
-            print(f"{name}: {rows} rows, {path.stat().st_size / 1e6:.0f} MB, vestim estimate {wall:.1f} s wall, peak memory {peak:.0f} MiB")
+            for observer in observers:
+                wall, peak = measure(path, vehicle, observer)
+                rows = 15000 * REPEATS
+                print(f"{name}, {observer}: {rows} rows, {path.stat().st_size / 1e6:.0f} MB, vestim estimate {wall:.1f} s wall, peak memory {peak:.0f} MiB",
+                      flush=True)  # fmt: skip
 
 
 if __name__ == "__main__":

@@ -138,3 +138,19 @@ def test_unit_conversions_are_exact(tmp_path):
     assert log.columns["yaw_rate"] == pytest.approx([math.pi / 200, math.pi / 100])
     assert log.columns["omega_fl"] == pytest.approx([2 * math.pi, 4 * math.pi])
     assert log.columns["steer"] == pytest.approx([-math.pi / 180, -math.pi / 90])
+
+
+def test_a_csv_read_in_many_blocks_equals_the_whole_file(drive, tmp_path, monkeypatch):
+    """Streamed in small blocks into arrays sized from the first block, which here underestimates the rows (long rows first): they grow."""
+    import vestim.io.readers as readers
+
+    frame = drive.iloc[:3000].copy()
+    frame.iloc[200:, 1:] = frame.iloc[200:, 1:].round(0)  # short rows after the first block: more rows than its rows per byte say
+    frame.to_csv(tmp_path / "drive.csv", index=False)
+    whole = read_log(tmp_path / "drive.csv")
+    monkeypatch.setattr(readers, "CSV_BLOCK_BYTES", 16 << 10)
+    streamed = read_log(tmp_path / "drive.csv")
+    for name in frame.columns:
+        assert np.array_equal(streamed.columns[name], whole.columns[name]), name
+        assert np.allclose(streamed.columns[name], frame[name], rtol=1e-15, atol=0)
+    assert len(streamed) == len(frame)

@@ -202,3 +202,26 @@ def test_estimate_takes_a_dataframe(drive, vehicle, tmp_path):
         estimate(drive.drop(columns=["steer"]), vehicle)
     with pytest.raises(InputError, match="column 'ax', row 3"):
         estimate(drive.astype({"ax": object}).assign(ax=lambda f: f["ax"].where(f.index != 2, "x")), vehicle)
+
+
+@pytest.mark.parametrize("observer", ("smo", "ekf", "ukf"))
+def test_a_log_in_chunks_gives_what_it_gives_whole(observer, drive, vehicle):
+    """Chunks of every size, with held (NaN) and skipped (implausible) samples across their edges, and irregular steps."""
+    from vestim.estimators import get
+    from vestim.pipeline.log_estimate import estimate_in_chunks
+    from vestim.pipeline.rows import held_signals
+
+    frame = drive.iloc[:4000].copy()
+    frame = frame.iloc[np.sort(np.random.default_rng(5).choice(len(frame), 3000, replace=False))]  # irregular steps
+    frame.loc[frame.index[[10, 11, 999, 1000, 1001, 2047]], "ay"] = 500.0  # implausible: skipped
+    frame.loc[frame.index[[0, 1, 1500, 2999]], "omega_fl"] = np.nan  # held
+    columns = {name: frame[name].to_numpy() for name in frame.columns}
+    signals = held_signals(columns, nominal_mu=vehicle.nominal_mu)
+    estimator = get(observer)
+    whole = estimator.run(vehicle, columns["t"], signals.rows())
+    for chunk in (1, 7, 1000, 4096):
+        chunked = estimate_in_chunks(estimator, vehicle, columns["t"], signals, chunk=chunk)
+        for state in ("vx", "vy", "yaw_rate"):
+            np.testing.assert_array_equal(getattr(chunked, state), getattr(whole, state))
+        assert list(chunked.status) == list(whole.status)
+    assert "skipped" in set(whole.status)

@@ -84,18 +84,25 @@ def batch_inputs(vehicle, times, measurements, initial):
     measurements = np.ascontiguousarray(measurements, dtype=float)
     if measurements.ndim != 2 or measurements.shape != (times.shape[0], MEASUREMENT_SIZE):
         raise ValueError(f"measurements must have shape ({times.shape[0]}, {MEASUREMENT_SIZE}), got {measurements.shape}")
+    check_times(times)
+    start = default_initial(measurements, vehicle.wheel_radius) if initial is None else check_initial(initial)
+    return times, measurements, start, np.empty((times.shape[0], ESTIMATE_SIZE))
+
+
+def check_times(times: np.ndarray) -> None:
+    """A ``ValueError`` unless ``times`` is a non-empty 1-D array of finite, strictly increasing sample times."""
     if times.ndim != 1 or times.size == 0 or not np.isfinite(times).all() or (times[1:] <= times[:-1]).any():
         raise ValueError("times must be a non-empty 1-D array of finite, strictly increasing sample times")
-    if initial is None:
-        if measurements.shape[0] and np.isfinite(measurements[0]).all():
-            first = measurements[0]  # the common case, without a pass over the whole log
-        else:
-            finite = np.flatnonzero(np.isfinite(measurements).all(axis=1))
-            first = measurements[finite[0]] if finite.size else np.zeros(MEASUREMENT_SIZE)
-        start = initial_from_measurement(first, vehicle.wheel_radius)  # from the first complete sample
+
+
+def default_initial(measurements: np.ndarray, wheel_radius: float) -> np.ndarray:
+    """The initial estimate from the first sample without a NaN or inf (:func:`initial_from_measurement`; from zeros if there is none)."""
+    if measurements.shape[0] and np.isfinite(measurements[0]).all():
+        first = measurements[0]  # the common case, without a pass over the whole log
     else:
-        start = check_initial(initial)
-    return times, measurements, start, np.empty((times.shape[0], ESTIMATE_SIZE))
+        finite = np.flatnonzero(np.isfinite(measurements).all(axis=1))
+        first = measurements[finite[0]] if finite.size else np.zeros(MEASUREMENT_SIZE)
+    return initial_from_measurement(first, wheel_radius)
 
 
 def check_initial(initial) -> np.ndarray:
@@ -169,6 +176,8 @@ __all__ = [
     "Sample",
     "StateEstimate",
     "batch_inputs",
+    "check_times",
+    "default_initial",
     "check_initial",
     "initial_from_measurement",
 ]

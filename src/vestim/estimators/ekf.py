@@ -24,7 +24,7 @@ from vestim.estimators.process import (
     transition_jacobian_into,
 )
 from vestim.estimators.registry import Estimator, register
-from vestim.estimators.streaming import KalmanStreaming, guard_kalman, kalman_batch, kalman_export_plan, run_kalman
+from vestim.estimators.streaming import KalmanRunner, KalmanStreaming, guard_kalman, kalman_batch, kalman_export_plan, run_kalman
 from vestim.estimators.kalman import covariance_predict, joseph_update, joseph_workspace
 from vestim.estimators.small_linalg import cholesky_lower
 from vestim.estimators.tuning import DEFAULT_TUNING, KalmanTuning
@@ -107,8 +107,13 @@ def ekf_cycle(arguments, x, P, P0, previous, current, dt, unit):
 
 
 @njit(cache=True)
-def _ekf_batch(arguments, times, measurements, x, P, out, flags):
-    kalman_batch(ekf_cycle, arguments, times, measurements, x, P, out, flags)
+def _ekf_batch(arguments, times, measurements, x, P, P0, carry, carry_time, out, flags):
+    kalman_batch(ekf_cycle, arguments, times, measurements, x, P, P0, carry, carry_time, out, flags)
+
+
+def ekf_runner(vehicle: Vehicle, tuning: KalmanTuning, initial=None) -> KalmanRunner:
+    """The EKF over a log in chunks (:class:`~vestim.estimators.streaming.KalmanRunner`)."""
+    return KalmanRunner(_ekf_batch, ekf_arguments(kernel_parameters(vehicle), tuning), vehicle, tuning, initial)
 
 
 #: The C names of the cycle's arguments but the workspace (:func:`~vestim.estimators.streaming.kalman_export_plan`).
@@ -139,6 +144,7 @@ register(Estimator(
     batch=run_ekf,
     defaults=DEFAULT_TUNING,
     export=export_plan,
+    runner=ekf_runner,
     streaming=ExtendedKalmanFilter,
 ))  # fmt: skip
 

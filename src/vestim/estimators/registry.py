@@ -59,6 +59,7 @@ class Estimator:
     estimates: tuple[str, ...] = ESTIMATE_FIELDS  # the states it estimates (a reference may give only vx or vy)
     uses_friction: bool = True  # reads the friction entries of the measurement rows
     tune: Callable | None = None  # baselines: (vehicle, times, measurements, score, hints) -> options chosen on a fit part
+    runner: Callable | None = None  # (vehicle, options, initial) -> .run(times, rows, out, flags, next_time): a log in chunks
     export: Callable | None = None  # (vehicle, options) -> ExportPlan (vestim.estimators.export_plan): for `vestim export`
 
     def __post_init__(self):

@@ -23,7 +23,7 @@ import math
 import numpy as np
 from numba import njit
 
-from vestim.estimators.base import EstimateResult, Sample, StateEstimate, batch_inputs, check_initial, initial_from_measurement
+from vestim.estimators.base import EstimateResult, Sample, StateEstimate, batch_inputs, check_initial, default_initial, initial_from_measurement
 from vestim.estimators.guard import (
     FLAG_SKIPPED,
     all_finite,
@@ -222,12 +222,31 @@ def run_smo(
         what the guard did with sample k (:mod:`vestim.estimators.guard`).
     """
     times, measurements, start, out = batch_inputs(vehicle, times, measurements, initial)
-    params = kernel_parameters(vehicle)
     flags = np.zeros(times.shape[0], dtype=np.uint8)
-    _smo_batch(params.vehicle, params.tyre, gains_array(gains), times, measurements, start.copy(), out, flags, np.nan)
+    SmoRunner(vehicle, gains, start).run(times, measurements, out, flags)
     return EstimateResult(
         estimator=NAME, t=times, vx=out[:, E_VX], vy=out[:, E_VY], yaw_rate=out[:, E_YAW_RATE], status=status_labels(flags)
     )
+
+
+class SmoRunner:
+    """The observer over a log in chunks, its estimate carried from one to the next.
+
+    ``run(times, rows, out, flags, next_time)`` estimates one chunk into ``out`` (n, 3) and
+    ``flags`` (n,); ``next_time`` is the first time of the next chunk (NaN after the last), the
+    step of the chunk's last sample.  Chunks in order give what the whole log gives at once.
+    """
+
+    def __init__(self, vehicle: Vehicle, gains: ObserverGains = DEFAULT_GAINS, initial=None):
+        self._params = kernel_parameters(vehicle)
+        self._gains = gains_array(gains)
+        self._wheel_radius = vehicle.wheel_radius
+        self._estimate = None if initial is None else check_initial(initial)
+
+    def run(self, times, rows, out, flags, next_time=math.nan):
+        if self._estimate is None:
+            self._estimate = default_initial(rows, self._wheel_radius)
+        _smo_batch(self._params.vehicle, self._params.tyre, self._gains, times, rows, self._estimate, out, flags, next_time)
 
 
 class SlidingModeObserver:
@@ -311,5 +330,6 @@ register(Estimator(
     batch=run_smo,
     defaults=DEFAULT_GAINS,
     streaming=SlidingModeObserver,
+    runner=SmoRunner,
     export=export_plan,
 ))  # fmt: skip

@@ -13,11 +13,11 @@ import math
 import numpy as np
 from numba import njit
 
-from vestim.estimators.base import EstimateResult, Sample, StateEstimate, batch_inputs, check_initial, initial_from_measurement
+from vestim.estimators.base import EstimateResult, Sample, StateEstimate, batch_inputs, check_initial, default_initial, initial_from_measurement
 from vestim.estimators.export_plan import CURRENT, PREVIOUS, STEP, ExportPlan, Group, Parameter, State
 from vestim.estimators.guard import FLAG_RESET, FLAG_SKIPPED, flag_label, guard_estimate, plausible, status_labels
 from vestim.estimators.tuning import DEFAULT_TUNING, KalmanTuning
-from vestim.layout import E_VX, E_VY, E_YAW_RATE, ESTIMATE_SIZE
+from vestim.layout import E_VX, E_VY, E_YAW_RATE, ESTIMATE_SIZE, MEASUREMENT_SIZE
 from vestim.physics.model import UNIT_SIZE, WHEEL_RADIUS, kernel_parameters, unit_scratch
 from vestim.physics.params import Vehicle
 
@@ -32,32 +32,67 @@ def guard_kalman(x, P, P0, measurement, vehicle):
 
 
 @njit(inline="always")
-def kalman_batch(cycle, arguments, times, measurements, x, P, out, flags):
+def kalman_batch(cycle, arguments, times, measurements, x, P, P0, carry, carry_time, out, flags):
     """Estimates at every sample into ``out`` (n, 3) and the guard's flags, ``cycle`` once per usable sample.
 
-    Inlined into each filter's compiled batch function, which names its ``cycle``: numba
-    caches that function (a compiled function that takes another as an argument is
-    compiled again in every process).  A sample that is not plausible is not used: the
-    estimate and covariance are held and the next usable sample predicts over the gap.
+    A log may come in chunks: ``carry`` (MEASUREMENT_SIZE,) and ``carry_time`` (1,) hold the
+    last sample used before this chunk and its time (NaN: none yet), and are updated at the end,
+    so that a log in chunks gives what it gives whole.  Inlined into each filter's compiled batch
+    function, which names its ``cycle``: numba caches that function (a compiled function that
+    takes another as an argument is compiled again in every process).  A sample that is not
+    plausible is not used: the estimate and covariance are held and the next usable sample
+    predicts over the gap.
     """
     unit = unit_scratch()
-    P0 = P.copy()
-    last = -1  # the last sample used: its inputs drive the prediction to the next one
+    last = -1  # the last sample of this chunk used: its inputs drive the prediction to the next one
     for k in range(times.shape[0]):
         if not plausible(measurements[k]):
             flags[k] = FLAG_SKIPPED  # not used: the estimate and covariance are held
         else:
-            dt = times[k] - times[last] if last >= 0 else 0.0
-            x, flags[k] = cycle(arguments, x, P, P0, measurements[max(last, 0)], measurements[k], dt, unit)
+            if last >= 0:
+                dt, previous = times[k] - times[last], measurements[last]
+            elif math.isnan(carry_time[0]):
+                dt, previous = 0.0, measurements[k]  # the first sample used: no prediction
+            else:
+                dt, previous = times[k] - carry_time[0], carry
+            x, flags[k] = cycle(arguments, x, P, P0, previous, measurements[k], dt, unit)
             last = k
         out[k] = x
+    if last >= 0:
+        carry[:] = measurements[last]
+        carry_time[0] = times[last]
+
+
+class KalmanRunner:
+    """A Kalman filter over a log in chunks, its state carried from one to the next.
+
+    ``run(times, rows, out, flags, next_time)`` estimates one chunk into ``out`` (n, 3) and
+    ``flags`` (n,); chunks in order give what the whole log gives at once.  ``batch`` is the
+    filter's compiled batch function, ``arguments`` its cycle's arguments.
+    """
+
+    def __init__(self, batch, arguments, vehicle: Vehicle, tuning: KalmanTuning, initial=None):
+        self._batch = batch
+        self._arguments = arguments
+        self._wheel_radius = vehicle.wheel_radius
+        self._P0 = tuning.initial_covariance()
+        self._P = self._P0.copy()
+        self._x = None if initial is None else check_initial(initial)
+        self._carry = np.zeros(MEASUREMENT_SIZE)
+        self._carry_time = np.full(1, np.nan)
+
+    def run(self, times, rows, out, flags, next_time=math.nan):
+        """Estimate one chunk (``next_time``, the next chunk's first time, is not needed by a Kalman filter)."""
+        if self._x is None:
+            self._x = default_initial(rows, self._wheel_radius)
+        self._batch(self._arguments, times, rows, self._x, self._P, self._P0, self._carry, self._carry_time, out, flags)
 
 
 def run_kalman(name: str, batch, arguments, vehicle: Vehicle, times, measurements, tuning, initial=None) -> EstimateResult:
-    """A Kalman filter's batch API: validated inputs, ``batch(arguments, times, measurements, x, P, out, flags)``, the result."""
+    """A Kalman filter's batch API: validated inputs, the log as one chunk of a :class:`KalmanRunner`, the result."""
     times, measurements, x, out = batch_inputs(vehicle, times, measurements, initial)
     flags = np.zeros(times.shape[0], dtype=np.uint8)
-    batch(arguments, times, measurements, x, tuning.initial_covariance(), out, flags)
+    KalmanRunner(batch, arguments, vehicle, tuning, x).run(times, measurements, out, flags)
     return EstimateResult(estimator=name, t=times, vx=out[:, E_VX], vy=out[:, E_VY], yaw_rate=out[:, E_YAW_RATE], status=status_labels(flags))
 
 

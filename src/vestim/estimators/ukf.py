@@ -19,7 +19,7 @@ from vestim.estimators.guard import FLAG_COVARIANCE_RESET
 from vestim.estimators.kalman import merwe_sigma_points, merwe_weights, ukf_update, ukf_update_workspace, unscented_transform
 from vestim.estimators.process import measure_at, measured_into, transition_at
 from vestim.estimators.registry import Estimator, register
-from vestim.estimators.streaming import KalmanStreaming, guard_kalman, kalman_batch, kalman_export_plan, run_kalman
+from vestim.estimators.streaming import KalmanRunner, KalmanStreaming, guard_kalman, kalman_batch, kalman_export_plan, run_kalman
 from vestim.estimators.small_linalg import cholesky_lower
 from vestim.estimators.tuning import DEFAULT_TUNING, KalmanTuning
 from vestim.layout import ESTIMATE_SIZE, FILTER_MEASUREMENT_SIZE
@@ -107,8 +107,13 @@ def ukf_cycle(arguments, x, P, P0, previous, current, dt, unit):
 
 
 @njit(cache=True)
-def _ukf_batch(arguments, times, measurements, x, P, out, flags):
-    kalman_batch(ukf_cycle, arguments, times, measurements, x, P, out, flags)
+def _ukf_batch(arguments, times, measurements, x, P, P0, carry, carry_time, out, flags):
+    kalman_batch(ukf_cycle, arguments, times, measurements, x, P, P0, carry, carry_time, out, flags)
+
+
+def ukf_runner(vehicle: Vehicle, tuning: KalmanTuning, initial=None) -> KalmanRunner:
+    """The UKF over a log in chunks (:class:`~vestim.estimators.streaming.KalmanRunner`)."""
+    return KalmanRunner(_ukf_batch, ukf_arguments(kernel_parameters(vehicle), tuning), vehicle, tuning, initial)
 
 
 #: The C names of the cycle's arguments but the workspace (:func:`~vestim.estimators.streaming.kalman_export_plan`).
@@ -139,5 +144,6 @@ register(Estimator(
     batch=run_ukf,
     defaults=DEFAULT_TUNING,
     export=export_plan,
+    runner=ukf_runner,
     streaming=UnscentedKalmanFilter,
 ))  # fmt: skip

@@ -15,8 +15,10 @@ import numpy as np
 
 from vestim.errors import InputError
 
-#: Bytes per block when streaming a CSV file.
-CSV_BLOCK_BYTES = 16 << 20
+#: Bytes per block when streaming a CSV file: small blocks keep the reader's buffers (parsed ahead on
+#: several threads) small beside the columns; on the 1 h log 2 MB blocks peak at 700 MiB, 16 MB at 1,050
+#: MiB, and read as fast (benchmarks/large_log.py).  A CSV row must fit in a block.
+CSV_BLOCK_BYTES = 2 << 20
 #: Log file formats by suffix.
 CSV_SUFFIXES = (".csv", ".txt")
 PARQUET_SUFFIXES = (".parquet", ".pq")
@@ -96,14 +98,7 @@ def _read_csv(path: Path, wanted: set[str]) -> RawTable:
             read_options=pyarrow.csv.ReadOptions(block_size=CSV_BLOCK_BYTES),
             convert_options=pyarrow.csv.ConvertOptions(include_columns=present, column_types=numbers),
         )
-        chunks = {name: [] for name in present}
-        for batch in reader:
-            for name in present:
-                chunks[name].append(batch.column(name).to_numpy(zero_copy_only=False))
-        columns = {}
-        for name in present:
-            columns[name] = np.concatenate(chunks.pop(name)) if chunks[name] else np.empty(0)
-        return RawTable(columns=columns, names=names)
+        return RawTable(columns=_csv_columns(reader, present, path.stat().st_size), names=names)
     except pa.ArrowException as error:
         first_error = _first_line(error)
     # a value is not a number (or the table is broken): read as text so that numeric() names the row
@@ -115,6 +110,36 @@ def _read_csv(path: Path, wanted: set[str]) -> RawTable:
     except pa.ArrowException as error:
         raise InputError(f"{path}: not a readable CSV table ({_first_line(error)})") from None
     return RawTable(columns={name: table.column(name) for name in table.column_names}, names=names, deferred_error=first_error)
+
+
+def _csv_columns(reader, present: list[str], file_bytes: int) -> dict:
+    """The float64 columns of a CSV record-batch reader, each batch copied into arrays sized from the file's length.
+
+    The first block gives the rows per byte; the arrays grow (doubling) if the estimate falls
+    short.  Each batch is released as soon as it is copied, so the peak memory is the columns
+    themselves and a few blocks, not the blocks and the columns joined from them.
+    """
+    buffers, filled = {}, 0
+    for batch in reader:
+        rows = batch.num_rows
+        if not buffers:
+            capacity = max(rows, int(1.05 * rows * file_bytes / CSV_BLOCK_BYTES) + 1)
+            buffers = {name: np.empty(capacity) for name in present}
+        if filled + rows > capacity:
+            capacity = max(2 * capacity, filled + rows)
+            for name in present:
+                grown = np.empty(capacity)
+                grown[:filled] = buffers[name][:filled]
+                buffers[name] = grown
+        for name in present:
+            buffers[name][filled : filled + rows] = batch.column(name).to_numpy(zero_copy_only=False)
+        filled += rows
+        del batch
+    release_arrow_memory()
+    if not buffers:
+        return {name: np.empty(0) for name in present}
+    # a short file is estimated generously: copy rather than keep much unused room
+    return {name: buffer[:filled] if filled >= 0.9 * buffer.size else buffer[:filled].copy() for name, buffer in buffers.items()}
 
 
 def _read_parquet(path: Path, wanted: set[str]) -> RawTable:

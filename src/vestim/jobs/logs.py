@@ -16,6 +16,7 @@ from vestim.io.columns import load_column_map
 from vestim.io.files import write_json, write_table, write_text
 from vestim.io.log_checks import DEFAULT_CHECKS
 from vestim.io.logs import MAX_MISSING, Log
+from vestim.io.readers import release_arrow_memory
 from vestim.layout import ESTIMATE_FIELDS, per_wheel
 from vestim.jobs.common import RUNS_DIR, record_output
 from vestim.physics.params import DEFAULT_GAINS, load_vehicle_file
@@ -82,6 +83,8 @@ def estimate_log_file(
     started = time.perf_counter()
     outcome = estimate(log, vehicle_file.vehicle, vehicle_file.gains, initial, MAX_MISSING if max_missing is None else max_missing, observer, checks=checks)
     seconds = time.perf_counter() - started
+    del log  # the log's columns are not needed for writing: a long log's memory goes back before the table is built
+    release_arrow_memory()  # a Parquet log's columns were pyarrow's memory, which its allocator would otherwise keep
     write_table(out_path, outcome.result.to_arrow())
     settings = dict(
         log=Path(log_path).resolve(), columns=None if columns_path is None else Path(columns_path).resolve(), observer=observer,

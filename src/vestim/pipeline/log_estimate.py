@@ -9,19 +9,25 @@ last valid value of that signal (the first valid one before it appears) and the 
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 
 import numpy as np
 
 from vestim.errors import InputError
 from vestim.estimators import get
-from vestim.estimators.base import EstimateResult
+from vestim.estimators.base import EstimateResult, check_times
+from vestim.estimators.guard import status_labels
 from vestim.estimators.smo import NAME as SMO_NAME
 from vestim.io.log_checks import DEFAULT_CHECKS
 from vestim.io.logs import MAX_MISSING, Log, check_consistency
 from vestim.metrics import max_abs, rmse
 from vestim.physics.params import ObserverGains, Vehicle
-from vestim.pipeline.rows import combined_status, measurement_rows
+from vestim.layout import E_VX, E_VY, E_YAW_RATE, ESTIMATE_SIZE
+from vestim.pipeline.rows import HeldSignals, combined_status, held_signals, measurement_rows
+
+#: Samples per chunk of a log through an estimator (6 MB of measurement rows).
+CHUNK_SAMPLES = 65_536
 
 
 def measurements_from_log(log: Log, vehicle: Vehicle, max_missing: float = MAX_MISSING):
@@ -40,21 +46,44 @@ class LogEstimate:
         return self.result.to_pandas()
 
 
+def estimate_in_chunks(estimator, vehicle: Vehicle, times, signals: HeldSignals, options=None, initial=None, chunk: int = CHUNK_SAMPLES) -> EstimateResult:
+    """``estimator`` over a log a chunk of ``chunk`` samples at a time (:attr:`~vestim.estimators.registry.Estimator.runner`).
+
+    The same estimate as the whole log at once, without its whole measurement matrix: the
+    memory is the log's columns and the estimate.
+    """
+    times = np.ascontiguousarray(times, dtype=float)
+    check_times(times)
+    runner = estimator.runner(vehicle, estimator.defaults if options is None else options, initial)
+    out = np.empty((times.size, ESTIMATE_SIZE))
+    flags = np.zeros(times.size, dtype=np.uint8)
+    for start in range(0, times.size, chunk):
+        stop = min(times.size, start + chunk)
+        next_time = times[stop] if stop < times.size else math.nan
+        runner.run(times[start:stop], signals.rows(start, stop), out[start:stop], flags[start:stop], next_time)
+    return EstimateResult(estimator=estimator.name, t=times, vx=out[:, E_VX], vy=out[:, E_VY], yaw_rate=out[:, E_YAW_RATE], status=status_labels(flags))
+
+
 def reference_metrics(log: Log, result: EstimateResult) -> dict | None:
-    """RMSE and max abs error of the estimate against the log's reference vx, vy (and sideslip)."""
+    """RMSE and max abs error of the estimate against the log's reference vx, vy (and sideslip).
+
+    One state at a time, so that a long log's temporary arrays are those of one state.
+    """
     if not log.has_reference:
         return None
     metrics = {"samples": len(log), "rmse": {}, "max_abs_error": {}}
-    reference = {name: log.columns[name] for name in ("vx", "vy") if name in log.columns}
-    estimates = {"vx": result.vx, "vy": result.vy}
-    if "vx" in reference and "vy" in reference:
-        reference["beta"] = np.arctan2(reference["vy"], reference["vx"])
-        estimates["beta"] = result.sideslip
-    for name, truth in reference.items():
-        error = estimates[name] - truth
+    names = [name for name in ("vx", "vy") if name in log.columns]
+    if len(names) == 2:
+        names.append("beta")
+    for name in names:
+        if name == "beta":
+            error = result.sideslip - np.arctan2(log.columns["vy"], log.columns["vx"])
+        else:
+            error = getattr(result, name) - log.columns[name]
         valid = np.isfinite(error)
         metrics["rmse"][name] = rmse(error[valid]) if valid.any() else None
         metrics["max_abs_error"][name] = max_abs(error[valid]) if valid.any() else None
+        del error, valid
     return metrics
 
 
@@ -101,8 +130,13 @@ def estimate(
         raise InputError(f"max_missing must be a fraction in [0, 1], got {max_missing!r}")
     estimator = get(observer, "estimator")
     check_consistency(log, vehicle, checks)
-    rows, held_status = measurements_from_log(log, vehicle, max_missing)
-    estimated = estimator.run(vehicle, log.columns["t"], rows, estimator.pick_options(options, gains), initial)
+    signals = held_signals(log.columns, log.source, nominal_mu=vehicle.nominal_mu, max_missing=max_missing)
+    held_status = signals.status
+    chosen = estimator.pick_options(options, gains)
+    if estimator.runner is None:
+        estimated = estimator.run(vehicle, log.columns["t"], signals.rows(), chosen, initial)
+    else:
+        estimated = estimate_in_chunks(estimator, vehicle, log.columns["t"], signals, chosen, initial)
     result = EstimateResult(
         estimator=estimator.name, t=estimated.t, vx=estimated.vx, vy=estimated.vy, yaw_rate=estimated.yaw_rate,
         status=combined_status(held_status, estimated.status),

@@ -55,6 +55,50 @@ def _held_status(missing: dict, count: int, source: str, max_missing: float):
     return pd.Categorical.from_codes(codes, categories=list(labels))
 
 
+class HeldSignals:
+    """Signal columns ready for the estimators: missing samples held, friction scaled; rows made a chunk at a time.
+
+    Built by :func:`held_signals`; ``rows(start, stop)`` gives the measurement rows of samples
+    ``start .. stop - 1``, so a long log never needs its whole (n, MEASUREMENT_SIZE) matrix.
+    """
+
+    def __init__(self, columns: dict, count: int, status, friction_scale: float):
+        self.columns = columns  # measurement-row column -> (values (n,) or a number, is friction)
+        self.count = count
+        self.status = status  # pandas.Categorical[n]: "ok" or "held:<signals>"
+        self.friction_scale = friction_scale
+
+    def rows(self, start: int = 0, stop: int | None = None) -> np.ndarray:
+        """Measurement rows (stop - start, MEASUREMENT_SIZE) of samples ``start .. stop - 1``."""
+        stop = self.count if stop is None else stop
+        rows = np.empty((stop - start, MEASUREMENT_SIZE))
+        for column, (values, friction) in self.columns.items():
+            chunk = values if np.isscalar(values) else values[start:stop]
+            rows[:, column] = self.friction_scale * chunk if friction else chunk
+        return rows
+
+
+def held_signals(signals: dict, source: str = "measurements", friction_scale: float = 1.0, nominal_mu: float = 1.0, max_missing: float = 1.0) -> HeldSignals:
+    """The signals of :func:`measurement_rows`, checked and held, before they become rows (parameters as there)."""
+    count = signals["t"].size if "t" in signals else len(next(iter(signals.values())))
+    columns, missing = {}, {}
+    for signal, column in SIGNAL_COLUMNS.items():
+        if signal not in signals:
+            if signal.startswith("mu_"):
+                columns[column] = (float(nominal_mu), False)  # unscaled
+                continue
+            raise InputError(f"{source}: missing column '{signal}'")
+        values = signals[signal]
+        absent = ~np.isfinite(values)
+        if absent.any():
+            if absent.all():
+                raise InputError(f"{source}: column '{signal}' has no valid sample")
+            missing[signal] = absent
+            values = held(values)
+        columns[column] = (values, signal.startswith("mu_"))
+    return HeldSignals(columns, count, _held_status(missing, count, source, max_missing), friction_scale)
+
+
 def measurement_rows(signals: dict, source: str = "measurements", friction_scale: float = 1.0, nominal_mu: float = 1.0, max_missing: float = 1.0):
     """Measurement rows (n, MEASUREMENT_SIZE) from signal columns, and the status of each sample.
 
@@ -79,33 +123,25 @@ def measurement_rows(signals: dict, source: str = "measurements", friction_scale
     status : pandas.Categorical[n]
         ``"ok"`` or ``"held:<signals>"``.
     """
-    count = signals["t"].size if "t" in signals else len(next(iter(signals.values())))
-    rows = np.empty((count, MEASUREMENT_SIZE))
-    missing = {}
-    for signal, column in SIGNAL_COLUMNS.items():
-        if signal not in signals:
-            if signal.startswith("mu_"):
-                rows[:, column] = nominal_mu
-                continue
-            raise InputError(f"{source}: missing column '{signal}'")
-        values = signals[signal]
-        absent = ~np.isfinite(values)
-        if absent.any():
-            if absent.all():
-                raise InputError(f"{source}: column '{signal}' has no valid sample")
-            missing[signal] = absent
-            values = held(values)
-        rows[:, column] = friction_scale * values if signal.startswith("mu_") else values
-    return rows, _held_status(missing, count, source, max_missing)
+    prepared = held_signals(signals, source, friction_scale, nominal_mu, max_missing)
+    return prepared.rows(), prepared.status
+
+
+def _any_not_ok(status) -> bool:
+    """True if a status (a pandas.Categorical or an array of labels) has a sample other than ``ok``, without a string per sample."""
+    categories = getattr(status, "categories", None)
+    if categories is None:
+        return bool(np.any(np.asarray(status) != OK))
+    return any(label != OK and status.codes[status.codes == code].size for code, label in enumerate(categories))
 
 
 def combined_status(held_status, guarded):
     """Per-sample status from the held signals (``held:...``) and an estimator's guard, joined by ``+``."""
     import pandas as pd
 
-    if not np.any(np.asarray(guarded) != OK):
+    if not _any_not_ok(guarded):
         return held_status
-    if not np.any(np.asarray(held_status) != OK):
+    if not _any_not_ok(held_status):
         return guarded
     labels = [
         h if g == OK else g if h == OK else f"{h}+{g}"
@@ -114,4 +150,4 @@ def combined_status(held_status, guarded):
     return pd.Categorical(labels)
 
 
-__all__ = ["OK", "SIGNAL_COLUMNS", "combined_status", "held", "measurement_rows"]
+__all__ = ["OK", "SIGNAL_COLUMNS", "HeldSignals", "combined_status", "held", "held_signals", "measurement_rows"]
