@@ -210,6 +210,11 @@ def test_export_c_writes_the_folder_and_refuses_bad_input(tmp_path):
     result = cli("export", "c", "--out", str(tmp_path / "out"))
     assert result.returncode == 0, result.stderr
     assert sorted(path.name for path in (tmp_path / "out").iterdir()) == ["README.md", "vestim_smo.c", "vestim_smo.h"]
+    import os
+
+    umask = os.umask(0)
+    os.umask(umask)
+    assert (tmp_path / "out").stat().st_mode & 0o777 == 0o777 & ~umask  # the usual mode, not the staging folder's 0700
     bad = tmp_path / "bad.toml"
     bad.write_text(default_vehicle_text().replace("mass = 1500.0   ", "mass = -1.0   "))
     imu = tmp_path / "imu.toml"

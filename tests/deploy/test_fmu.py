@@ -421,7 +421,9 @@ def test_real_fmu_on_the_paper_log_equals_vestim_estimate(real_fmus, paper_log, 
     assert done.returncode == 0, done.stderr
     expected = pd.read_parquet(tmp_path / "estimate.parquet")
     fmu = np.column_stack([result[output] for output in OUTPUTS[:4]])
-    np.testing.assert_allclose(fmu[1:], expected[list(OUTPUTS[:4])].to_numpy()[:-1], rtol=1e-9, atol=0)  # the output at t_k+1 is the estimate at t_k
+    wanted = expected[list(OUTPUTS[:4])].to_numpy()[:-1]  # the output at t_k+1 is the estimate at t_k
+    np.testing.assert_array_equal(fmu[1:, :3], wanted[:, :3])  # vx, vy, r to the bit
+    np.testing.assert_allclose(fmu[1:, 3], wanted[:, 3], rtol=1e-15, atol=1e-17)  # beta: libm's atan2 against numpy's arctan2, 1 ulp
     _, status = streaming_estimates(name, times, rows)
     assert list(expected["status"].astype(str)) == ["ok"] * len(times) and not status.any()
     np.testing.assert_array_equal(result["status"][1:], status[:-1])

@@ -12,6 +12,7 @@ import builtins
 import math
 import operator
 
+from vestim.deploy.source import writes_arrays
 from vestim.deploy.values import Array, Pack, Ref, Scalar, TranslationError, literal
 from vestim.physics import fastmath
 
@@ -70,13 +71,14 @@ def _binary(translator, node):
     if left.known and right.known:
         return literal(FOLD[kind_of](left.value, right.value))
     left_code = f"(double){left.code}" if kind_of is ast.Div and left.kind == "int" and right.kind == "int" else left.code
-    return Scalar(f"({left_code} {BINARY[kind_of]} {right.code})", kind)
+    nonnegative = kind == "int" and kind_of in (ast.Add, ast.Mult, ast.BitOr, ast.BitAnd) and left.nonnegative and right.nonnegative
+    return Scalar(f"({left_code} {BINARY[kind_of]} {right.code})", kind, nonnegative=nonnegative)
 
 
 def _unary(translator, node):
     operand = scalar(translator, expression(translator, node.operand), node)
     if isinstance(node.op, ast.Not):
-        return literal(not operand.value) if operand.known else Scalar(f"(!{operand.code})", "int")
+        return literal(not operand.value) if operand.known else Scalar(f"(!{operand.code})", "int", boolean=True)
     if isinstance(node.op, ast.USub):
         return literal(-operand.value) if operand.known else Scalar(f"(-{operand.code})", operand.kind)
     if isinstance(node.op, ast.UAdd):
@@ -92,14 +94,21 @@ def _boolean(translator, node):
         values += [scalar(translator, expression(translator, value), node) for value in node.values[1:]]
     finally:
         translator.conditional -= 1
+    if not all(value.boolean for value in values):  # Python's `and`/`or` give an operand, C's 0 or 1: only truth values agree
+        raise TranslationError(f"{translator.frame.where(node)}: `and`/`or` of numbers (compare them first, e.g. `x != 0.0`)")
     if all(value.known for value in values):
         result = all(value.value for value in values) if joiner == " && " else any(value.value for value in values)
         return literal(bool(result))
-    return Scalar("(" + joiner.join(value.code for value in values) + ")", "int")
+    return Scalar("(" + joiner.join(value.code for value in values) + ")", "int", boolean=True)
 
 
 def _compare(translator, node):
-    operands = [scalar(translator, expression(translator, item), node) for item in [node.left, *node.comparators]]
+    operands = [scalar(translator, expression(translator, item), node) for item in (node.left, node.comparators[0])]
+    translator.conditional += 1  # `a < b < c`: c is evaluated only if a < b
+    try:
+        operands += [scalar(translator, expression(translator, item), node) for item in node.comparators[1:]]
+    finally:
+        translator.conditional -= 1
     parts, known = [], all(operand.known for operand in operands)
     result = True
     for (left, right), op in zip(zip(operands, operands[1:]), node.ops):
@@ -111,7 +120,7 @@ def _compare(translator, node):
             result = result and function(left.value, right.value)
     if known:
         return literal(bool(result))
-    return Scalar("(" + " && ".join(parts) + ")", "int")
+    return Scalar("(" + " && ".join(parts) + ")", "int", boolean=True)
 
 
 def _conditional(translator, node):
@@ -125,7 +134,7 @@ def _conditional(translator, node):
     finally:
         translator.conditional -= 1
     kind = "double" if "double" in (body.kind, orelse.kind) else "int"
-    return Scalar(f"({test.code} ? {body.code} : {orelse.code})", kind)
+    return Scalar(f"({test.code} ? {body.code} : {orelse.code})", kind, boolean=body.boolean and orelse.boolean)
 
 
 def _attribute(translator, node):
@@ -154,6 +163,7 @@ def _subscript(translator, node):
         if not all(isinstance(item, Scalar) and item.known for item in base.items):
             raise TranslationError(f"{translator.frame.where(node)}: a run-time index into a tuple of non-constants")
         kind = "double" if any(item.kind == "double" for item in base.items) else "int"
+        _check_index(translator, index, node)
         return Scalar(f"{translator.emitter.table(base)}[{index.code}]", kind)
     if not isinstance(base, Array):
         raise TranslationError(f"{translator.frame.where(node)}: a subscript of {type(base).__name__}")
@@ -164,7 +174,12 @@ def _array_subscript(translator, array, indices, node):
     if len(indices) > len(array.shape):
         raise TranslationError(f"{translator.frame.where(node)}: {len(indices)} indices into a {len(array.shape)}-D array")
     if all(not isinstance(index, ast.Slice) for index in indices) and len(indices) == len(array.shape):
-        return Scalar(array.element_code([scalar(translator, expression(translator, index), node) for index in indices]), "double")
+        values = [scalar(translator, expression(translator, index), node) for index in indices]
+        for value in values:
+            _check_index(translator, value, node)
+        if not translator.storing:
+            translator.counts.reads += 1
+        return Scalar(array.element_code(values), "double")
     starts, shape, strides, fixed = [], [], [], []
     for dimension, extent in enumerate(array.shape):
         index = indices[dimension] if dimension < len(indices) else ast.Slice()
@@ -177,15 +192,24 @@ def _array_subscript(translator, array, indices, node):
             shape.append(max(stop - start, 0))
             strides.append(array.strides[dimension])
         else:
-            fixed.append((dimension, scalar(translator, expression(translator, index), node)))
+            fixed.append((dimension, _check_index(translator, scalar(translator, expression(translator, index), node), node)))
     return array.view(starts, shape, strides, fixed)
+
+
+def _check_index(translator, index: Scalar, node) -> Scalar:
+    """A run-time index must be an int known to be >= 0: numba wraps a negative index, C reads before the array."""
+    if index.kind != "int" or not (index.known or index.nonnegative):
+        raise TranslationError(f"{translator.frame.where(node)}: a run-time index that may be negative or is not an integer")
+    return index
 
 
 def _call(translator, node):
     if node.keywords:
         raise TranslationError(f"{translator.frame.where(node)}: keyword arguments")
     callee = expression(translator, node.func)
+    reads_before = translator.counts.reads
     arguments = [expression(translator, argument) for argument in node.args]
+    reads_in_arguments = translator.counts.reads - reads_before
     if not isinstance(callee, Ref):
         raise TranslationError(f"{translator.frame.where(node)}: a call of {type(callee).__name__}")
     target = callee.target
@@ -198,10 +222,13 @@ def _call(translator, node):
     if target in MATH:
         name, kind = MATH[target]
         codes = ", ".join(scalar(translator, argument, node).code for argument in arguments)
-        return Scalar(f"{name}({codes})", kind)
+        return Scalar(f"{name}({codes})", kind, boolean=kind == "int")
     if getattr(target, "__module__", None) == "builtins" or target in (builtins.abs, builtins.max, builtins.min, builtins.len, builtins.float):
         return _builtin(translator, target, arguments, node)
     if hasattr(target, "py_func") or inspect_function(target):
+        if writes_arrays(target):
+            translator.counts.writing_calls += 1
+            translator.counts.reads_in_arguments += reads_in_arguments  # read before the call in Python and in C
         return translator.inline(target, arguments, node)
     raise TranslationError(f"{translator.frame.where(node)}: a call of {target!r}")
 

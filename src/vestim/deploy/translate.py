@@ -27,9 +27,10 @@ from __future__ import annotations
 import ast
 import inspect
 import itertools
-import textwrap
 
 from vestim.deploy import operations
+from vestim.deploy.loops import translate_for
+from vestim.deploy.source import kernel_source
 from vestim.deploy.values import Array, Pack, Ref, Scalar, TranslationError, python_value
 
 
@@ -82,16 +83,22 @@ class Frame:
         self.label = emitter.fresh("end")
         self.result = None  # the returned value's shape: a Scalar or a Pack of result variables
         self.jumped = False
+        stores = [target.id for target in ast.walk(node) if isinstance(target, ast.Name) and isinstance(target.ctx, ast.Store)]
+        self.single = {name for name in stores if stores.count(name) == 1}  # names assigned once: a constant stays one
+        self.loop_names = set()  # the names of the loops being translated: not assignable
+        self.ended = set()  # the names of finished loops: not readable (C has no such variable there)
 
     def where(self, node) -> str:
         return f"{self.function.__module__}.{self.function.__name__}, line {self.first_line + getattr(node, 'lineno', 1) - 1}"
 
 
-def kernel_source(function):
-    """The ``FunctionDef`` of a kernel (a numba dispatcher's ``py_func``, or a Python function)."""
-    function = getattr(function, "py_func", function)
-    tree = ast.parse(textwrap.dedent(inspect.getsource(function)))
-    return function, tree.body[0]
+class Counts:
+    """What one statement's expressions did: array elements read, calls of kernels that write arrays, the reads in their arguments."""
+
+    def __init__(self):
+        self.reads = 0
+        self.writing_calls = 0
+        self.reads_in_arguments = 0
 
 
 class Translator:
@@ -101,6 +108,8 @@ class Translator:
         self.emitter = emitter or Emitter()
         self.frames = []
         self.conditional = 0  # > 0 inside a branch of an `and`, `or` or conditional expression
+        self.counts = Counts()
+        self.storing = False  # translating an assignment's target: a subscript there is not a read
 
     # --- calls ---
     def inline(self, function, arguments, node=None):
@@ -158,7 +167,13 @@ class Translator:
         handler = getattr(self, f"_{type(node).__name__}", None)
         if handler is None:
             raise TranslationError(f"{self.frame.where(node)}: {type(node).__name__} statements are not translated")
+        outer, self.counts = self.counts, Counts()
         handler(node)
+        if self.counts.writing_calls and self.counts.reads > self.counts.reads_in_arguments:
+            raise TranslationError(
+                f"{self.frame.where(node)}: a call of a kernel that writes arrays beside an array read: Python reads the array first, the C after the call"
+            )
+        self.counts = outer
 
     def _Expr(self, node):
         if isinstance(node.value, ast.Constant) and isinstance(node.value.value, str):
@@ -189,8 +204,10 @@ class Translator:
         value = self.expression(node.value)
         if not (isinstance(current, Scalar) and isinstance(value, Scalar)) or current.known:
             raise TranslationError(f"{self.frame.where(node)}: augmented assignment of a non-variable")
-        if isinstance(node.target, ast.Name) and current.kind == "int" and value.kind == "double":
-            raise TranslationError(f"{self.frame.where(node)}: {node.target.id} turns from int to double")
+        if isinstance(node.target, ast.Name) and node.target.id in self.frame.loop_names:
+            raise TranslationError(f"{self.frame.where(node)}: assignment to the loop variable {node.target.id}")
+        if current.kind == "int" and (value.kind == "double" or isinstance(node.op, ast.Div)):
+            raise TranslationError(f"{self.frame.where(node)}: an integer that turns into a double (write `x = x / y` with x a float)")
         self.emitter.emit(f"{current.code} {operator}= {value.code};")
 
     def _If(self, node):
@@ -211,27 +228,7 @@ class Translator:
         self.emitter.depth -= 1
 
     def _For(self, node):
-        if node.orelse or not isinstance(node.target, ast.Name):
-            raise TranslationError(f"{self.frame.where(node)}: only `for name in range(...)` or over a 1-D array")
-        iterator = node.iter
-        variable = self.emitter.fresh(node.target.id)
-        if isinstance(iterator, ast.Call) and isinstance(iterator.func, ast.Name) and iterator.func.id == "range":
-            bounds = [self.expression(argument) for argument in iterator.args]
-            start, stop, step = (bounds + [None])[:3] if len(bounds) > 1 else (Scalar("0", "int", 0), bounds[0], None)
-            step_value = 1 if step is None else step.value
-            if not isinstance(step_value, int) or step_value == 0:
-                raise TranslationError(f"{self.frame.where(node)}: a range step must be a non-zero constant")
-            condition = "<" if step_value > 0 else ">"
-            self.emitter.emit(f"for (int {variable} = {start.code}; {variable} {condition} {stop.code}; {variable} += {step_value}) {{")
-            self.frame.names[node.target.id] = Scalar(variable, "int")
-        else:
-            array = self.expression(iterator)
-            if not isinstance(array, Array) or len(array.shape) != 1:
-                raise TranslationError(f"{self.frame.where(node)}: a loop over something other than range or a 1-D array")
-            self.emitter.emit(f"for (int {variable} = 0; {variable} < {array.shape[0]}; {variable} += 1) {{")
-            self.frame.names[node.target.id] = Scalar(array.element_code([Scalar(variable, "int")]), "double")
-        self.nested(node.body)
-        self.emitter.emit("}")
+        translate_for(self, node)
 
     def _Return(self, node):
         frame = self.frame
@@ -254,32 +251,47 @@ class Translator:
         elif isinstance(target, ast.Name):
             self.assign_name(target.id, value, node)
         elif isinstance(target, ast.Subscript):
-            self.store(self.expression(target), value, node)
+            self.storing = True
+            try:
+                place = self.expression(target)
+            finally:
+                self.storing = False
+            self.store(place, value, node)
         else:
             raise TranslationError(f"{frame.where(node)}: assignment to {type(target).__name__}")
 
     def temporary(self, value):
-        """A copy of a value about to be unpacked, unless nothing can change it before it is read (a constant, a call's result)."""
+        """A copy of a value about to be bound, unless nothing can change it before it is read (a constant, a call's result)."""
+        if isinstance(value, Pack):
+            return Pack(tuple(self.temporary(item) for item in value.items), value.fields)
         if not isinstance(value, Scalar) or value.known or value.code in self.emitter.results:
             return value
         variable = self.declare("item", value.kind)
         self.emitter.emit(f"{variable} = {value.code};")
-        return Scalar(variable, value.kind)
+        return Scalar(variable, value.kind, boolean=value.boolean)
 
     def assign_name(self, name, value, node):
         frame = self.frame
         if name == "_":
             return
+        if name in frame.loop_names:
+            raise TranslationError(f"{frame.where(node)}: assignment to the loop variable {name}")
+        frame.ended.discard(name)
         current = frame.names.get(name)
+        if isinstance(value, Scalar) and value.known and current is None and name in frame.single:
+            frame.names[name] = value  # e.g. `n = x.shape[0]`: known at translation time, folded where it is used
+            return
         if isinstance(value, Scalar):
             if not (isinstance(current, Scalar) and current.code in frame.variables):
+                if current is not None and not isinstance(current, Scalar):
+                    raise TranslationError(f"{frame.where(node)}: {name} was an array or a tuple and becomes a number")
                 current = Scalar(self.declare(name, value.kind), value.kind)
-                frame.names[name] = current
             if frame.variables[current.code] == "int" and value.kind == "double":
                 frame.variables[current.code] = "double"
             self.emitter.emit(f"{current.code} = {value.code};")
+            frame.names[name] = Scalar(current.code, frame.variables[current.code], boolean=value.boolean)
         elif current is None or current == value:
-            frame.names[name] = value  # an array, a tuple or a reference: a name for it, no C variable
+            frame.names[name] = self.temporary(value)  # an array, a tuple (its numbers copied) or a reference: no C variable
         else:
             raise TranslationError(f"{frame.where(node)}: {name} is bound to two different arrays or tuples")
 
@@ -301,6 +313,8 @@ class Translator:
         frame = self.frame
         if name in frame.names:
             return frame.names[name]
+        if name in frame.ended:
+            raise TranslationError(f"{frame.where(node)}: {name} is read after its loop")
         if name in frame.globals:
             return python_value(frame.globals[name])
         import builtins

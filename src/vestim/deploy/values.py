@@ -29,6 +29,8 @@ class Scalar:
     code: str  # a C expression
     kind: str  # "double" or "int"
     value: object = None  # its Python value when known at translation time, else None
+    boolean: bool = False  # a truth value (a comparison, `not`, isfinite ...): C's 0 or 1 is Python's False or True
+    nonnegative: bool = False  # an int known to be >= 0 (a run-time index must be: numba wraps negative ones, C does not)
 
     @property
     def known(self) -> bool:
@@ -97,9 +99,9 @@ class Ref:
 def literal(value) -> Scalar:
     """A Python number as a C literal that rounds to the same double (``repr`` is exact)."""
     if isinstance(value, bool):
-        return Scalar("1" if value else "0", "int", int(value))
+        return Scalar("1" if value else "0", "int", int(value), boolean=True, nonnegative=True)
     if isinstance(value, int):
-        return Scalar(str(value), "int", value)
+        return Scalar(str(value) if value >= 0 else f"({value})", "int", value, nonnegative=value >= 0)
     value = float(value)
     if math.isnan(value):
         return Scalar("NAN", "double", value)

@@ -234,7 +234,10 @@ class SmoRunner:
 
     ``run(times, rows, out, flags, next_time)`` estimates one chunk into ``out`` (n, 3) and
     ``flags`` (n,); ``next_time`` is the first time of the next chunk (NaN after the last), the
-    step of the chunk's last sample.  Chunks in order give what the whole log gives at once.
+    step of the chunk's last sample.  Chunks in order give what the whole log gives at once,
+    given the same ``initial``: without one, the estimate starts from the first sample of the
+    first chunk that has no NaN or inf (from zeros if it has none), where the whole log's batch
+    API looks at the whole log.
     """
 
     def __init__(self, vehicle: Vehicle, gains: ObserverGains = DEFAULT_GAINS, initial=None):

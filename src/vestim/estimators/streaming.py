@@ -67,8 +67,10 @@ class KalmanRunner:
     """A Kalman filter over a log in chunks, its state carried from one to the next.
 
     ``run(times, rows, out, flags, next_time)`` estimates one chunk into ``out`` (n, 3) and
-    ``flags`` (n,); chunks in order give what the whole log gives at once.  ``batch`` is the
-    filter's compiled batch function, ``arguments`` its cycle's arguments.
+    ``flags`` (n,); chunks in order give what the whole log gives at once, given the same
+    ``initial`` (without one, from the first complete sample of the first chunk, as
+    :class:`~vestim.estimators.smo.SmoRunner`).  ``batch`` is the filter's compiled batch
+    function, ``arguments`` its cycle's arguments.
     """
 
     def __init__(self, batch, arguments, vehicle: Vehicle, tuning: KalmanTuning, initial=None):

@@ -16,7 +16,8 @@ from pathlib import Path
 _FILE_MODE = 0o666
 
 
-def _current_umask() -> int:
+def current_umask() -> int:
+    """The process's file mode creation mask (read without changing it for longer than a call)."""
     mask = os.umask(0)
     os.umask(mask)
     return mask
@@ -32,7 +33,7 @@ def atomic_path(path: str | Path):
     path.parent.mkdir(parents=True, exist_ok=True)
     handle, temporary = tempfile.mkstemp(prefix=f".{path.name}.", suffix=f".tmp{path.suffix}", dir=path.parent)
     os.close(handle)
-    os.chmod(temporary, _FILE_MODE & ~_current_umask())  # mkstemp makes 0600; give the usual mode
+    os.chmod(temporary, _FILE_MODE & ~current_umask())  # mkstemp makes 0600; give the usual mode
     try:
         yield Path(temporary)
         with open(temporary, "rb+") as written:

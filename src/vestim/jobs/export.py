@@ -8,6 +8,7 @@ import tempfile
 from pathlib import Path
 
 from vestim.errors import InputError
+from vestim.io.files import current_umask
 from vestim.jobs.common import vehicle_file_or_default
 
 #: The FMU's default communication step [s]: the 1 kHz of the ESP sensors' logs.
@@ -22,6 +23,7 @@ def write_directory(out_dir: Path, files: dict) -> Path:
     parent = out_dir.parent
     parent.mkdir(parents=True, exist_ok=True)
     staging = Path(tempfile.mkdtemp(prefix=f".{out_dir.name}-", dir=parent))
+    staging.chmod(0o777 & ~current_umask())  # mkdtemp makes it private; the folder the user gets has the usual mode
     try:
         for name, text in files.items():
             (staging / name).write_text(text, encoding="utf-8")

@@ -16,7 +16,7 @@ import numpy as np
 
 from vestim.errors import InputError
 from vestim.estimators import get
-from vestim.estimators.base import EstimateResult, check_times
+from vestim.estimators.base import EstimateResult, check_times, default_initial
 from vestim.estimators.guard import status_labels
 from vestim.estimators.smo import NAME as SMO_NAME
 from vestim.io.log_checks import DEFAULT_CHECKS
@@ -54,6 +54,8 @@ def estimate_in_chunks(estimator, vehicle: Vehicle, times, signals: HeldSignals,
     """
     times = np.ascontiguousarray(times, dtype=float)
     check_times(times)
+    if initial is None:  # as the batch API: from the log's first complete sample (held signals: its first)
+        initial = default_initial(signals.rows(0, 1), vehicle.wheel_radius)
     runner = estimator.runner(vehicle, estimator.defaults if options is None else options, initial)
     out = np.empty((times.size, ESTIMATE_SIZE))
     flags = np.zeros(times.size, dtype=np.uint8)
