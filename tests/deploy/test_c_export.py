@@ -232,9 +232,13 @@ def test_export_fmu_writes_a_valid_fmu_and_refuses_bad_input(tmp_path):
     result = cli("export", "fmu", "--observer", "ekf", "--step", "0.01", "--out", str(tmp_path / "ekf.fmu"))
     assert result.returncode == 0, result.stderr
     assert validation.validate_fmu(str(tmp_path / "ekf.fmu")) == []
+    result = cli("export", "fmu", "--fmi", "3", "--out", str(tmp_path / "smo3.fmu"))
+    assert result.returncode == 0 and "FMI 3.0" in result.stdout, result.stderr
+    assert validation.validate_fmu(str(tmp_path / "smo3.fmu")) == []
+    (tmp_path / "smo3.fmu").unlink()
     imu = tmp_path / "imu.toml"
     imu.write_text(default_vehicle_text() + "\n[imu]\nx = 0.3\n")
-    for arguments in (("--step", "0"), ("--step", "nan"), ("--vehicle", str(imu)), ("--observer", "zero-vy")):
+    for arguments in (("--step", "0"), ("--step", "nan"), ("--vehicle", str(imu)), ("--observer", "zero-vy"), ("--fmi", "1")):
         result = cli("export", "fmu", *arguments, "--out", str(tmp_path / "refused.fmu"))
         assert result.returncode == 2 and len(result.stderr.strip().splitlines()) == 1, result.stderr
         assert sorted(path.name for path in tmp_path.iterdir()) == ["ekf.fmu", "imu.toml"]

@@ -136,6 +136,7 @@ def test_toy_fmu_validates_and_has_the_fmi_layout(toy_fmu):
         "sources/vestim_toy.h",
         "sources/vestim_toy.c",
         "sources/fmi2_wrapper.c",
+        "sources/fmu_core.h",
         "sources/vestim_fmu_table.h",
     }
     assert readme.startswith("# vestim_toy") and "t + h" in readme

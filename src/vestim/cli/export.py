@@ -51,8 +51,9 @@ def export_c_command(vehicle_path, observer, out_dir):
 @_observer
 @click.option("--out", "out_path", type=click.Path(dir_okay=False, path_type=Path), required=True, help="The FMU file to write (.fmu).")
 @click.option("--step", "sample_period", type=float, default=1e-3, show_default=True, help="The default experiment step [s] (the sample period).")
-def export_fmu_command(vehicle_path, observer, out_path, sample_period):
-    """An FMI 2.0 co-simulation FMU (linux64) of the estimator, built with the system C compiler.
+@click.option("--fmi", type=click.Choice(("2", "3")), default="2", show_default=True, help="FMI version: 2.0 (linux64) or 3.0 (x86_64-linux).")
+def export_fmu_command(vehicle_path, observer, out_path, sample_period, fmi):
+    """An FMI 2.0 or 3.0 co-simulation FMU (Linux, x86-64) of the estimator, built with the system C compiler.
 
     Inputs ax, ay, yaw_rate, omega_fl..omega_rr, steer, mu_fl..mu_rr; outputs vx_hat, vy_hat,
     yaw_rate_hat, beta_hat and status; the vehicle's values as tunable parameters.  Needs FMPy
@@ -62,7 +63,8 @@ def export_fmu_command(vehicle_path, observer, out_path, sample_period):
     Examples:
       vestim export fmu --out observer.fmu
       vestim export fmu --vehicle my_car.toml --observer ekf --step 0.01 --out ekf.fmu
+      vestim export fmu --fmi 3 --out observer3.fmu
     """
     from vestim.jobs.export import export_fmu
 
-    click.echo(export_fmu(vehicle_path, observer, out_path, sample_period))
+    click.echo(export_fmu(vehicle_path, observer, out_path, sample_period, fmi))

@@ -14,120 +14,35 @@
  * fmi2Warning.
  */
 
-#include <math.h>
-#include <stdarg.h>
 #include <stddef.h>
-#include <stdio.h>
 #include <string.h>
 
 #include "fmi2Functions.h"
-#include "vestim_fmu_table.h"
-
-#if defined __GNUC__
-#define VESTIM_FMU_PRINTF __attribute__((format(printf, 4, 5)))
-#else
-#define VESTIM_FMU_PRINTF
-#endif
-
-typedef enum { MODE_INSTANTIATED, MODE_INITIALIZATION, MODE_STEP, MODE_TERMINATED } vestim_fmu_mode;
+#include "fmu_core.h"
 
 typedef struct {
+    vestim_fmu_core core; /* first: the instance is its core */
     fmi2CallbackFunctions callbacks;
     char *name;
-    vestim_fmu_mode mode;
-    int initialized;              /* the estimator's init ran: its state holds the parameters in use */
-    int started;                  /* a step was accepted */
-    double last_time;             /* t of the last accepted step */
-    double time;                  /* t + h of the last step */
-    vestim_measurement inputs;
-    vestim_estimate outputs;
-    fmi2Integer status;
-    vestim_fmu_parameters parameters; /* what init starts from */
-    vestim_fmu_state state;
 } vestim_fmu_instance;
 
-static void log_error(const vestim_fmu_instance *fmu, fmi2Status status, const char *function, const char *format, ...) VESTIM_FMU_PRINTF;
-
-/* Reports one line through the environment's logger (if it gave one). */
-static void log_error(const vestim_fmu_instance *fmu, fmi2Status status, const char *function, const char *format, ...)
+static fmi2Status status_of(vestim_fmu_result result)
 {
-    char text[400];
-    va_list arguments;
-    if (fmu == NULL || fmu->callbacks.logger == NULL) {
-        return;
-    }
-    va_start(arguments, format);
-    vsnprintf(text, sizeof text, format, arguments);
-    va_end(arguments);
-    fmu->callbacks.logger(fmu->callbacks.componentEnvironment, fmu->name, status, status == fmi2Warning ? "logWarning" : "logError",
-                          "%s: %s", function, text);
+    return result == VESTIM_FMU_OK ? fmi2OK : result == VESTIM_FMU_WARNING ? fmi2Warning : fmi2Error;
 }
 
-/* Inputs at their start values, outputs 0, parameters at their start values, not initialized. */
-static void set_start_values(vestim_fmu_instance *fmu)
+static void vestim_fmu_log(const vestim_fmu_core *core, vestim_fmu_result result, const char *function, const char *text)
 {
-    size_t vr;
-    memset(&fmu->inputs, 0, sizeof fmu->inputs);
-    memset(&fmu->outputs, 0, sizeof fmu->outputs);
-    memset(&fmu->state, 0, sizeof fmu->state);
-    fmu->parameters = VESTIM_FMU_DEFAULT_PARAMETERS;
-    for (vr = 0; vr < VESTIM_FMU_REAL_COUNT; vr++) {
-        const vestim_fmu_real *entry = &vestim_fmu_reals[vr];
-        if (entry->kind == VESTIM_FMU_INPUT) {
-            *(double *)(void *)((char *)&fmu->inputs + entry->offset) = entry->start;
-        } else if (entry->kind == VESTIM_FMU_PARAMETER) {
-            *(double *)(void *)((char *)&fmu->parameters + entry->offset) = entry->start;
-        }
+    const vestim_fmu_instance *fmu = (const vestim_fmu_instance *)(const void *)core;
+    fmi2Status status = status_of(result);
+    if (fmu->callbacks.logger != NULL) {
+        fmu->callbacks.logger(fmu->callbacks.componentEnvironment, fmu->name, status, status == fmi2Warning ? "logWarning" : "logError",
+                              "%s: %s", function, text);
     }
-    fmu->status = 0;
-    fmu->initialized = 0;
-    fmu->started = 0;
-    fmu->last_time = 0.0;
-    fmu->time = 0.0;
-    fmu->mode = MODE_INSTANTIATED;
 }
-
-/* Where the Real of value reference vr lives; NULL if vr is no Real. */
-static double *real_slot(vestim_fmu_instance *fmu, fmi2ValueReference vr)
-{
-    const vestim_fmu_real *entry;
-    char *base;
-    if (vr >= VESTIM_FMU_REAL_COUNT) {
-        return NULL;
-    }
-    entry = &vestim_fmu_reals[vr];
-    if (entry->kind == VESTIM_FMU_INPUT) {
-        base = (char *)&fmu->inputs;
-    } else if (entry->kind == VESTIM_FMU_OUTPUT) {
-        base = (char *)&fmu->outputs;
-    } else {
-        base = fmu->initialized ? (char *)&fmu->state.parameters : (char *)&fmu->parameters;
-    }
-    return (double *)(void *)(base + entry->offset);
-}
-
-/* Whether the call may go on: an instance, in one of the modes allowed (a bit set of 1 << mode). */
-static int allowed(vestim_fmu_instance *fmu, const char *function, unsigned modes)
-{
-    if (fmu == NULL) {
-        return 0;
-    }
-    if (!(modes & (1u << fmu->mode))) {
-        log_error(fmu, fmi2Error, function, "not allowed in this state of the FMU");
-        return 0;
-    }
-    return 1;
-}
-
-#define ANY_MODE ((1u << MODE_INSTANTIATED) | (1u << MODE_INITIALIZATION) | (1u << MODE_STEP) | (1u << MODE_TERMINATED))
-#define SETTABLE ((1u << MODE_INSTANTIATED) | (1u << MODE_INITIALIZATION) | (1u << MODE_STEP))
 
 /* An error for a function this FMU does not provide (its capability flags say so). */
-static fmi2Status unsupported(fmi2Component c, const char *function)
-{
-    log_error((vestim_fmu_instance *)c, fmi2Error, function, "not supported by this co-simulation FMU");
-    return fmi2Error;
-}
+static fmi2Status unsupported(fmi2Component c, const char *function) { return status_of(core_unsupported((vestim_fmu_core *)c, function)); }
 
 /* ---- common functions ---- */
 
@@ -140,7 +55,7 @@ fmi2Status fmi2SetDebugLogging(fmi2Component c, fmi2Boolean loggingOn, size_t nC
     (void)loggingOn;
     (void)nCategories;
     (void)categories;
-    return allowed((vestim_fmu_instance *)c, "fmi2SetDebugLogging", ANY_MODE) ? fmi2OK : fmi2Error;
+    return allowed((vestim_fmu_core *)c, "fmi2SetDebugLogging", ANY_MODE) ? fmi2OK : fmi2Error;
 }
 
 fmi2Component fmi2Instantiate(fmi2String instanceName, fmi2Type fmuType, fmi2String fmuGUID, fmi2String fmuResourceLocation,
@@ -172,7 +87,7 @@ fmi2Component fmi2Instantiate(fmi2String instanceName, fmi2Type fmuType, fmi2Str
         return NULL;
     }
     memcpy(fmu->name, name, strlen(name) + 1);
-    set_start_values(fmu);
+    set_start_values(&fmu->core);
     return fmu;
 }
 
@@ -189,131 +104,54 @@ void fmi2FreeInstance(fmi2Component c)
 fmi2Status fmi2SetupExperiment(fmi2Component c, fmi2Boolean toleranceDefined, fmi2Real tolerance, fmi2Real startTime,
                                fmi2Boolean stopTimeDefined, fmi2Real stopTime)
 {
-    vestim_fmu_instance *fmu = (vestim_fmu_instance *)c;
     (void)toleranceDefined;
     (void)tolerance;
     (void)stopTimeDefined;
     (void)stopTime;
-    if (!allowed(fmu, "fmi2SetupExperiment", 1u << MODE_INSTANTIATED)) {
-        return fmi2Error;
-    }
-    fmu->time = startTime;
-    return fmi2OK;
+    return status_of(core_set_start_time((vestim_fmu_core *)c, "fmi2SetupExperiment", startTime));
 }
 
 fmi2Status fmi2EnterInitializationMode(fmi2Component c)
 {
-    vestim_fmu_instance *fmu = (vestim_fmu_instance *)c;
-    if (!allowed(fmu, "fmi2EnterInitializationMode", 1u << MODE_INSTANTIATED)) {
-        return fmi2Error;
-    }
-    fmu->mode = MODE_INITIALIZATION;
-    return fmi2OK;
+    return status_of(core_switch((vestim_fmu_core *)c, "fmi2EnterInitializationMode", MODE_INSTANTIATED, MODE_INITIALIZATION));
 }
 
 fmi2Status fmi2ExitInitializationMode(fmi2Component c)
 {
-    vestim_fmu_instance *fmu = (vestim_fmu_instance *)c;
-    if (!allowed(fmu, "fmi2ExitInitializationMode", 1u << MODE_INITIALIZATION)) {
-        return fmi2Error;
-    }
-    VESTIM_FMU_INIT(&fmu->state, &fmu->parameters, NULL);
-    fmu->initialized = 1;
-    fmu->mode = MODE_STEP;
-    return fmi2OK;
+    return status_of(core_exit_initialization((vestim_fmu_core *)c, "fmi2ExitInitializationMode"));
 }
 
 fmi2Status fmi2Terminate(fmi2Component c)
 {
-    vestim_fmu_instance *fmu = (vestim_fmu_instance *)c;
-    if (!allowed(fmu, "fmi2Terminate", 1u << MODE_STEP)) {
-        return fmi2Error;
-    }
-    fmu->mode = MODE_TERMINATED;
-    return fmi2OK;
+    return status_of(core_switch((vestim_fmu_core *)c, "fmi2Terminate", MODE_STEP, MODE_TERMINATED));
 }
 
 fmi2Status fmi2Reset(fmi2Component c)
 {
-    vestim_fmu_instance *fmu = (vestim_fmu_instance *)c;
-    if (!allowed(fmu, "fmi2Reset", ANY_MODE)) {
-        return fmi2Error;
-    }
-    set_start_values(fmu);
-    return fmi2OK;
+    return status_of(core_reset((vestim_fmu_core *)c, "fmi2Reset"));
 }
 
 /* ---- getting and setting values ---- */
 
 fmi2Status fmi2GetReal(fmi2Component c, const fmi2ValueReference vr[], size_t nvr, fmi2Real value[])
 {
-    vestim_fmu_instance *fmu = (vestim_fmu_instance *)c;
-    size_t i;
-    if (!allowed(fmu, "fmi2GetReal", ANY_MODE)) {
-        return fmi2Error;
-    }
-    for (i = 0; i < nvr; i++) {
-        const double *slot = real_slot(fmu, vr[i]);
-        if (slot == NULL) {
-            log_error(fmu, fmi2Error, "fmi2GetReal", "no Real variable has value reference %u", vr[i]);
-            return fmi2Error;
-        }
-        value[i] = *slot;
-    }
-    return fmi2OK;
+    return status_of(core_get_reals((vestim_fmu_core *)c, "fmi2GetReal", "Real", 0, vr, nvr, value, nvr));
 }
 
 fmi2Status fmi2SetReal(fmi2Component c, const fmi2ValueReference vr[], size_t nvr, const fmi2Real value[])
 {
-    vestim_fmu_instance *fmu = (vestim_fmu_instance *)c;
-    size_t i;
-    if (!allowed(fmu, "fmi2SetReal", SETTABLE)) {
-        return fmi2Error;
-    }
-    for (i = 0; i < nvr; i++) {
-        double *slot = real_slot(fmu, vr[i]);
-        if (slot == NULL || vestim_fmu_reals[vr[i]].kind == VESTIM_FMU_OUTPUT) {
-            log_error(fmu, fmi2Error, "fmi2SetReal", "no input or parameter has value reference %u", vr[i]);
-            return fmi2Error;
-        }
-        if (vestim_fmu_reals[vr[i]].kind == VESTIM_FMU_PARAMETER && !isfinite(value[i])) {
-            log_error(fmu, fmi2Error, "fmi2SetReal", "parameter %s must be finite, got %g", vestim_fmu_reals[vr[i]].name, value[i]);
-            return fmi2Error;
-        }
-        *slot = value[i];
-    }
-    return fmi2OK;
+    return status_of(core_set_reals((vestim_fmu_core *)c, "fmi2SetReal", vr, nvr, value, nvr));
 }
 
 fmi2Status fmi2GetInteger(fmi2Component c, const fmi2ValueReference vr[], size_t nvr, fmi2Integer value[])
 {
-    vestim_fmu_instance *fmu = (vestim_fmu_instance *)c;
-    size_t i;
-    if (!allowed(fmu, "fmi2GetInteger", ANY_MODE)) {
-        return fmi2Error;
-    }
-    for (i = 0; i < nvr; i++) {
-        if (vr[i] != VESTIM_FMU_STATUS_VR) {
-            log_error(fmu, fmi2Error, "fmi2GetInteger", "no Integer variable has value reference %u", vr[i]);
-            return fmi2Error;
-        }
-        value[i] = fmu->status;
-    }
-    return fmi2OK;
+    return status_of(core_get_status((vestim_fmu_core *)c, "fmi2GetInteger", "Integer", vr, nvr, value, nvr));
 }
 
 /* The setters and getters of types this FMU has no variable of: fine for no value reference. */
 static fmi2Status no_variables(fmi2Component c, const char *function, size_t nvr, const fmi2ValueReference vr[])
 {
-    vestim_fmu_instance *fmu = (vestim_fmu_instance *)c;
-    if (!allowed(fmu, function, ANY_MODE)) {
-        return fmi2Error;
-    }
-    if (nvr > 0) {
-        log_error(fmu, fmi2Error, function, "no variable of this type can be set or got (value reference %u)", vr[0]);
-        return fmi2Error;
-    }
-    return fmi2OK;
+    return status_of(core_no_variables((vestim_fmu_core *)c, function, nvr, vr));
 }
 
 fmi2Status fmi2SetInteger(fmi2Component c, const fmi2ValueReference vr[], size_t nvr, const fmi2Integer value[])
@@ -485,29 +323,8 @@ fmi2Status fmi2GetRealOutputDerivatives(fmi2Component c, const fmi2ValueReferenc
 
 fmi2Status fmi2DoStep(fmi2Component c, fmi2Real currentCommunicationPoint, fmi2Real communicationStepSize, fmi2Boolean noSetFMUStatePriorToCurrentPoint)
 {
-    vestim_fmu_instance *fmu = (vestim_fmu_instance *)c;
-    vestim_estimate estimate;
-    double dt;
-    int status;
     (void)noSetFMUStatePriorToCurrentPoint;
-    if (!allowed(fmu, "fmi2DoStep", 1u << MODE_STEP)) {
-        return fmi2Error;
-    }
-    /* the first step's dt is ignored by the estimator: give it the step size, a valid one */
-    dt = fmu->started ? currentCommunicationPoint - fmu->last_time : communicationStepSize;
-    estimate = fmu->outputs;
-    status = VESTIM_FMU_STEP(&fmu->state, &fmu->inputs, dt, &estimate);
-    fmu->status = status;
-    fmu->time = currentCommunicationPoint + communicationStepSize;
-    if (status == VESTIM_STATUS_REJECTED) {
-        log_error(fmu, fmi2Warning, "fmi2DoStep", "sample at t = %.17g s rejected: dt = %g s since the last accepted one is not > 0",
-                  currentCommunicationPoint, dt);
-        return fmi2Warning;
-    }
-    fmu->outputs = estimate;
-    fmu->last_time = currentCommunicationPoint;
-    fmu->started = 1;
-    return fmi2OK;
+    return status_of(core_do_step((vestim_fmu_core *)c, "fmi2DoStep", currentCommunicationPoint, communicationStepSize));
 }
 
 fmi2Status fmi2CancelStep(fmi2Component c) { return unsupported(c, "fmi2CancelStep"); }
@@ -517,19 +334,19 @@ fmi2Status fmi2GetStatus(fmi2Component c, const fmi2StatusKind s, fmi2Status *va
 {
     (void)s;
     (void)value;
-    return allowed((vestim_fmu_instance *)c, "fmi2GetStatus", ANY_MODE) ? fmi2Discard : fmi2Error;
+    return allowed((vestim_fmu_core *)c, "fmi2GetStatus", ANY_MODE) ? fmi2Discard : fmi2Error;
 }
 
 fmi2Status fmi2GetRealStatus(fmi2Component c, const fmi2StatusKind s, fmi2Real *value)
 {
-    vestim_fmu_instance *fmu = (vestim_fmu_instance *)c;
-    if (!allowed(fmu, "fmi2GetRealStatus", ANY_MODE)) {
+    vestim_fmu_core *core = (vestim_fmu_core *)c;
+    if (!allowed(core, "fmi2GetRealStatus", ANY_MODE)) {
         return fmi2Error;
     }
     if (s != fmi2LastSuccessfulTime) {
         return fmi2Discard;
     }
-    *value = fmu->time;
+    *value = core->time;
     return fmi2OK;
 }
 
@@ -537,12 +354,12 @@ fmi2Status fmi2GetIntegerStatus(fmi2Component c, const fmi2StatusKind s, fmi2Int
 {
     (void)s;
     (void)value;
-    return allowed((vestim_fmu_instance *)c, "fmi2GetIntegerStatus", ANY_MODE) ? fmi2Discard : fmi2Error;
+    return allowed((vestim_fmu_core *)c, "fmi2GetIntegerStatus", ANY_MODE) ? fmi2Discard : fmi2Error;
 }
 
 fmi2Status fmi2GetBooleanStatus(fmi2Component c, const fmi2StatusKind s, fmi2Boolean *value)
 {
-    if (!allowed((vestim_fmu_instance *)c, "fmi2GetBooleanStatus", ANY_MODE)) {
+    if (!allowed((vestim_fmu_core *)c, "fmi2GetBooleanStatus", ANY_MODE)) {
         return fmi2Error;
     }
     if (s != fmi2Terminated) {
@@ -556,5 +373,5 @@ fmi2Status fmi2GetStringStatus(fmi2Component c, const fmi2StatusKind s, fmi2Stri
 {
     (void)s;
     (void)value;
-    return allowed((vestim_fmu_instance *)c, "fmi2GetStringStatus", ANY_MODE) ? fmi2Discard : fmi2Error;
+    return allowed((vestim_fmu_core *)c, "fmi2GetStringStatus", ANY_MODE) ? fmi2Discard : fmi2Error;
 }

@@ -47,10 +47,18 @@ def export_c(vehicle_path: Path | None, observer: str, out_dir: Path) -> str:
     return f"{observer.upper()} as C99 in {out_dir}: {names} ({len(source.parameters)} parameters)"
 
 
-def export_fmu(vehicle_path: Path | None, observer: str, out_path: Path, sample_period: float = DEFAULT_SAMPLE_PERIOD) -> str:
-    """Build the FMI 2.0 co-simulation FMU of ``observer`` at ``out_path``; returns the summary line."""
+#: The FMI versions `vestim export fmu` builds.
+FMI_VERSIONS = ("2", "3")
+
+
+def export_fmu(vehicle_path: Path | None, observer: str, out_path: Path, sample_period: float = DEFAULT_SAMPLE_PERIOD, fmi: str = "2") -> str:
+    """Build the FMI ``fmi`` (2 or 3) co-simulation FMU of ``observer`` at ``out_path``; returns the summary line."""
     from vestim.deploy.c_export import generate_c
+    from vestim.deploy.fmi3 import build_fmu3
     from vestim.deploy.fmu import build_fmu
+
+    if fmi not in FMI_VERSIONS:
+        raise InputError(f"--fmi must be one of {', '.join(FMI_VERSIONS)}, got {fmi!r}")
 
     out_path = Path(out_path)
     if out_path.suffix != ".fmu":
@@ -58,5 +66,5 @@ def export_fmu(vehicle_path: Path | None, observer: str, out_path: Path, sample_
     if not sample_period > 0.0 or sample_period != sample_period or sample_period == float("inf"):
         raise InputError(f"--step must be a positive number of seconds, got {sample_period}")
     source = generate_c(vehicle_file_or_default(vehicle_path), observer)
-    build_fmu(source, out_path, sample_period)
-    return f"{observer.upper()} as an FMI 2.0 co-simulation FMU: {out_path} ({out_path.stat().st_size / 1e3:.0f} kB, step {sample_period:g} s)"
+    (build_fmu if fmi == "2" else build_fmu3)(source, out_path, sample_period)
+    return f"{observer.upper()} as an FMI {fmi}.0 co-simulation FMU: {out_path} ({out_path.stat().st_size / 1e3:.0f} kB, step {sample_period:g} s)"
