@@ -9,11 +9,12 @@ from __future__ import annotations
 
 import ast
 import builtins
+import inspect
 import math
 import operator
 
 from vestim.deploy.source import writes_arrays
-from vestim.deploy.values import Array, Pack, Ref, Scalar, TranslationError, literal
+from vestim.deploy.values import Array, Pack, Ref, Scalar, TranslationError, literal, python_value
 from vestim.physics import fastmath
 
 #: C operators of the binary operators the kernels use.
@@ -54,10 +55,6 @@ def _tuple(translator, node):
 def scalar(translator, value, node) -> Scalar:
     if not isinstance(value, Scalar):
         raise TranslationError(f"{translator.frame.where(node)}: a number is needed here, got {type(value).__name__}")
-    return value
-
-
-def truth(value) -> Scalar:
     return value
 
 
@@ -140,8 +137,6 @@ def _conditional(translator, node):
 def _attribute(translator, node):
     base = expression(translator, node.value)
     if isinstance(base, Ref):
-        from vestim.deploy.values import python_value
-
         return python_value(getattr(base.target, node.attr))
     if isinstance(base, Array):
         if node.attr == "T":
@@ -223,20 +218,14 @@ def _call(translator, node):
         name, kind = MATH[target]
         codes = ", ".join(scalar(translator, argument, node).code for argument in arguments)
         return Scalar(f"{name}({codes})", kind, boolean=kind == "int")
-    if getattr(target, "__module__", None) == "builtins" or target in (builtins.abs, builtins.max, builtins.min, builtins.len, builtins.float):
+    if getattr(target, "__module__", None) == "builtins":
         return _builtin(translator, target, arguments, node)
-    if hasattr(target, "py_func") or inspect_function(target):
+    if hasattr(target, "py_func") or inspect.isfunction(target):
         if writes_arrays(target):
             translator.counts.writing_calls += 1
             translator.counts.reads_in_arguments += reads_in_arguments  # read before the call in Python and in C
         return translator.inline(target, arguments, node)
     raise TranslationError(f"{translator.frame.where(node)}: a call of {target!r}")
-
-
-def inspect_function(target) -> bool:
-    import inspect
-
-    return inspect.isfunction(target)
 
 
 def _builtin(translator, target, arguments, node):

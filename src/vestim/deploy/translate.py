@@ -211,7 +211,7 @@ class Translator:
         self.emitter.emit(f"{current.code} {operator}= {value.code};")
 
     def _If(self, node):
-        test = operations.truth(self.expression(node.test))
+        test = self.expression(node.test)
         if test.known:
             self.block(node.body if test.value else node.orelse)
             return

@@ -132,7 +132,9 @@ def _any_not_ok(status) -> bool:
     categories = getattr(status, "categories", None)
     if categories is None:
         return bool(np.any(np.asarray(status) != OK))
-    return any(label != OK and status.codes[status.codes == code].size for code, label in enumerate(categories))
+    if OK not in categories:
+        return len(status) > 0
+    return bool(np.any(status.codes != categories.get_loc(OK)))  # a missing label (code -1) is not ok either
 
 
 def combined_status(held_status, guarded):
