@@ -32,7 +32,7 @@ def drive(request, tmp_path_factory):
     log = folder / "drive.csv"
     frame.to_csv(log, index=False)
     result = subprocess.run(
-        [sys.executable, "-m", "vestim", "estimate", str(log), "--vehicle", str(VEHICLE), "--metrics", str(folder / "metrics.json")],
+        [sys.executable, "-m", "vestim", "estimate", str(log), "--vehicle", str(VEHICLE), "--metrics", str(folder / "metrics.json"), "--friction", "known"],
         capture_output=True, text=True,
     )  # fmt: skip
     assert result.returncode == 0, result.stderr
@@ -61,3 +61,23 @@ def test_longitudinal_velocity_within_bounds(drive):
     name, frame, estimate, _ = drive
     rmse = float(np.sqrt(np.mean((estimate["vx_hat"] - frame["vx"]) ** 2)))
     assert rmse <= 0.25, (name, rmse)
+
+
+def test_estimating_the_friction_costs_little_here(drive):
+    """The friction estimated (the default for a log without mu_* columns) on a car whose tyres are not vestim's.
+
+    What differs here is the tyre model, not the friction: the estimate reads the mismatch as
+    friction and vy gets worse (docs/friction.md).  Bounded: never more than 1.5x the error with
+    the friction known, and within the absolute bound above.
+    """
+    from vestim.io.logs import Log
+    from vestim.physics.params import load_vehicle_file
+    from vestim.pipeline.log_estimate import estimate
+
+    name, frame, known, _ = drive
+    vehicle_file = load_vehicle_file(VEHICLE)
+    estimated = estimate(Log.from_pandas(frame.drop(columns=[c for c in frame.columns if c.startswith("mu_")])), vehicle_file.vehicle, vehicle_file.gains)
+    assert estimated.friction == "estimate"
+    rmse_known = float(np.sqrt(np.mean((known["vy_hat"] - frame["vy"]) ** 2)))
+    rmse = estimated.metrics["rmse"]["vy"]
+    assert rmse <= 0.10 and rmse <= 1.5 * rmse_known, (name, rmse, rmse_known)

@@ -17,7 +17,7 @@ from vestim.io.logs import read_log
 from vestim.layout import LOG_REQUIRED
 from vestim.physics.params import default_vehicle, default_vehicle_text, load_vehicle_file
 from vestim.pipeline.sources import load_log
-from vestim.simulation.scenarios import load_scenario_file
+from vestim.simulation.scenario_files import load_scenario_file
 from vestim.simulation.sensors import load_sensors
 
 ROOT = Path(__file__).resolve().parents[1]

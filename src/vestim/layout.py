@@ -78,6 +78,8 @@ E_YAW_RATE = ESTIMATE_FIELDS.index("yaw_rate")
 ESTIMATE_SIZE = len(ESTIMATE_FIELDS)
 #: Columns of an estimate table (`vestim estimate`): time, the estimate, sideslip [rad], status.
 ESTIMATE_COLUMNS = ("t", *(f"{name}_hat" for name in ESTIMATE_FIELDS), "beta_hat", "status")
+#: Columns of an estimate table on the friction: what the estimator used per wheel [-], known or estimated.
+FRICTION_COLUMNS = (*per_wheel("mu_hat"), "friction_status")
 
 # --- several estimators side by side (estimates.parquet of `vestim compare` and `validate`) ---
 #: Separates an estimator's name from its column: ``smo.vx_hat``, ``ekf.status``.

@@ -5,7 +5,7 @@ from __future__ import annotations
 import numpy as np
 
 from vestim.constants import SCORE_FROM
-from vestim.layout import ESTIMATE_FIELDS
+from vestim.layout import ESTIMATE_FIELDS, per_wheel
 
 #: Error bands that define convergence, per state (m/s, m/s, rad/s).
 CONVERGENCE_BAND = {"vx": 0.1, "vy": 0.05, "yaw_rate": 0.01}
@@ -46,7 +46,9 @@ def estimation_metrics(columns, t_from: float = SCORE_FROM) -> dict:
     dict
         ``{"t_from": .., "rmse": {...}, "max_abs_error": {...}, "convergence_time": {...}}``
         keyed by ``vx``, ``vy``, ``yaw_rate`` (SI units); a convergence time is None
-        when the error never settles in its band (:data:`CONVERGENCE_BAND`).
+        when the error never settles in its band (:data:`CONVERGENCE_BAND`).  With the
+        friction used (``mu_hat_*``) and the road's (``mu_*``), also ``"friction"``: the RMSE and
+        max error of the friction used over every wheel, and its last value per wheel.
     """
     t = np.asarray(columns["t"], dtype=float)
     window = t >= t_from
@@ -58,4 +60,8 @@ def estimation_metrics(columns, t_from: float = SCORE_FROM) -> dict:
         result["rmse"][name] = rmse(error[window])
         result["max_abs_error"][name] = max_abs(error[window])
         result["convergence_time"][name] = convergence_time(t, error, CONVERGENCE_BAND[name])
+    used, truth = per_wheel("mu_hat"), per_wheel("mu")
+    if all(name in columns for name in used + truth):  # the friction used against the road's, every wheel
+        error = np.concatenate([np.asarray(columns[hat], dtype=float)[window] - np.asarray(columns[name], dtype=float)[window] for hat, name in zip(used, truth)])
+        result["friction"] = {"rmse": rmse(error), "max_abs_error": max_abs(error), "end": [float(np.asarray(columns[hat])[-1]) for hat in used]}
     return result

@@ -273,7 +273,32 @@ def _draw_state_figures(result, directory: Path, pngs) -> list[Path]:
     figure.suptitle(f"{result.scenario}: state estimates and errors (Figs 8-10); error axes scaled to t >= {ERROR_AXIS_FROM:g} s")
     _tight(figure)
     paths.append(pngs.write(figure, directory / "estimates.png"))
+    if all(f"mu_hat_{wheel}" in c for wheel in WHEELS):
+        paths.append(pngs.write(_friction_figure(result), directory / "friction_estimate.png"))
     return paths
+
+
+def _friction_figure(result):
+    """The road's friction and the friction the estimator used, per wheel (``friction_estimate.png``)."""
+    c = result.columns
+    t = c["t"]
+    figure = _figure()
+    axes = figure.subplots(2, 2, sharex=True, sharey=True)
+    for axis, wheel in zip(axes.flat, WHEELS):
+        axis.plot(*_envelope(t, c[f"mu_{wheel}"]), lw=1.6, label="road")
+        axis.plot(*_envelope(t, c[f"mu_hat_{wheel}"]), lw=1.0, ls="--", label=f"{result.estimator.upper()} used")
+        axis.set_title(wheel, y=TITLE_HEIGHT)
+        axis.grid(True, alpha=0.3)
+    axes[0, 0].legend(loc="best")
+    for axis in axes[:, 0]:
+        axis.set_ylabel("friction [-]")
+    for axis in axes[1]:
+        axis.set_xlabel("time [s]")
+    status = np.asarray(c.get("friction_status", ()), dtype=object)
+    how = "estimated online" if status.size and status[0] != "known" else "told (known)"
+    figure.suptitle(f"{result.scenario}: the road's friction and the friction the estimator used ({how})")
+    _tight(figure)
+    return figure
 
 
 def plot_estimates(estimate, reference=None, path=None):

@@ -8,7 +8,8 @@ import sys
 from vestim.analysis.bench import machine, report
 from vestim.analysis.bench_profile import FMA_LATENCY_CYCLES
 from vestim.deploy import exportable
-from vestim.estimators import names, smo
+from vestim.estimators import get, names, smo
+from vestim.estimators.friction import ESTIMATED_SUFFIX
 
 
 def test_machine_names_the_cpu():
@@ -81,7 +82,7 @@ def test_quick_bench_through_the_command_line(tmp_path):
     result = subprocess.run([sys.executable, "-m", "vestim", "bench", "--quick", "--json", str(path)], capture_output=True, text=True)
     assert result.returncode == 0, result.stderr
     results = json.loads(path.read_text())
-    estimator_names = names("estimator")
+    estimator_names = tuple(name + suffix for name in names("estimator") for suffix in ("", ESTIMATED_SUFFIX) if suffix == "" or get(name).adapts_friction)
     assert set(results) == {
         "machine", "repetitions", "quick", "plant_smo_ns_per_step", "plant_smo_uncompiled_ns_per_step",
         "plant_smo_uncompiled_exact_fma_ns_per_step", "compiled_speedup", "compiled_speedup_exact_fma",

@@ -25,8 +25,12 @@ def test_writes_the_files(noisy):
     out, table = noisy
     assert {"comparison.csv", "comparison.md", "estimates.png", "errors.png"} <= {p.name for p in out.iterdir()}
     assert list(table.reset_index().columns) == list(TABLE_COLUMNS)
-    assert list(table.index) == ["smo", "ekf", "ukf", "wheel_speed_vx", "zero_vy", "open_loop"]
-    assert "| `smo` |" in (out / "comparison.md").read_text()
+    assert list(table.index) == ["smo", "smo+mu", "ekf", "ekf+mu", "ukf", "ukf+mu", "wheel_speed_vx", "zero_vy", "open_loop"]
+    assert list(table["friction"].fillna("")) == ["known", "estimate"] * 3 + [""] * 3
+    assert "| `smo` | known |" in (out / "comparison.md").read_text()
+    estimates = pd.read_parquet(out / "estimates.parquet")
+    assert {"smo+mu.mu_hat_fl", "smo+mu.friction_status", "ukf.mu_hat_rr"} <= set(estimates.columns)
+    assert "wheel_speed_vx.mu_hat_fl" not in estimates.columns
 
 
 def test_noisy_paper_acceptance(noisy):
@@ -35,6 +39,8 @@ def test_noisy_paper_acceptance(noisy):
     assert best_vy <= table.loc["zero_vy", "rmse_vy"] / 5
     for name in ("ekf", "ukf"):
         assert table.loc[name, "rmse_vx"] <= 0.3 and table.loc[name, "rmse_vy"] <= 0.3
+    for name in ("smo", "ekf", "ukf"):  # the friction right and estimated: not spoiled by the noise
+        assert table.loc[f"{name}+mu", "rmse_vy"] <= table.loc[name, "rmse_vy"] + 2e-3, name
     assert np.isnan(table.loc["zero_vy", "rmse_vx"]) and np.isnan(table.loc["wheel_speed_vx", "rmse_vy"])
     assert (table["ns_per_sample"] > 0).all()
 

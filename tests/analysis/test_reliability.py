@@ -76,3 +76,14 @@ def test_the_docs_table_lists_every_case():
     for case in cases():
         for estimator in ("smo", "ekf", "ukf"):
             assert f"| `{case.name}` ({case.kind}) | {case.window[0]:g}-{case.window[1]:g} | {estimator} |" in text
+
+
+def test_the_study_with_the_friction_estimated(tmp_path):
+    rows = run_study(["dropout", "locked-wheel"], friction="estimate")
+    assert {row["friction"] for row in rows} == {"estimate"}
+    assert all(row["finite"] for row in rows)
+    from vestim.analysis.reliability import to_markdown
+
+    assert "| smo+mu |" in to_markdown(rows)
+    with pytest.raises(InputError, match="friction must be one of"):
+        run_study(["dropout"], friction="guess")

@@ -144,3 +144,18 @@ def test_batches_cover_every_run_once_in_order(count, workers):
     assert [index for batch in made for index in batch] == todo
     assert max(len(batch) for batch in made) <= RUNS_PER_TASK
     assert len(made) >= min(count, TASKS_PER_WORKER * workers)
+
+
+def test_a_sweep_with_the_friction_estimated_is_its_own(tmp_path):
+    from vestim.jobs.studies import sweep_and_write
+
+    out = tmp_path / "mu"
+    summary = sweep_and_write("paper-mu", 2, seed=3, workers=1, out_dir=out, dt=STEP, friction="estimate")
+    runs = pd.read_parquet(out / "runs.parquet")
+    assert set(runs["friction"]) == {"estimate"} and runs["rmse_mu"].notna().all()
+    assert "--friction estimate --seed" in summary  # the replay command says so
+    known = run_sweep("paper-mu", 2, tmp_path / "known", seed=3, workers=1, dt=STEP)
+    assert set(known.runs["friction"]) == {"known"} and (known.runs["seed"] == runs["seed"]).all()  # the same draws
+    assert not np.array_equal(known.runs["rmse_vy"], runs["rmse_vy"])
+    with pytest.raises(InputError, match="another --friction"):
+        run_sweep("paper-mu", 3, out, seed=3, workers=1, dt=STEP, resume=True)

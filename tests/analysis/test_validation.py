@@ -17,7 +17,7 @@ def test_stanford_protocol(tmp_path):
     out = tmp_path / "stanford"
     result = subprocess.run(
         [sys.executable, "-m", "vestim", "validate", str(DATASET), "--vehicle", str(ROOT / "examples/vehicles/stanford_base.toml"),
-         "--columns", str(ROOT / "examples/columns/stanford_filtered.toml"), "--split", "300", "--out", str(out), "--report"],
+         "--columns", str(ROOT / "examples/columns/stanford_filtered.toml"), "--split", "300", "--out", str(out), "--report", "--friction", "known"],
         capture_output=True, text=True,
     )  # fmt: skip
     assert result.returncode == 0, result.stderr
@@ -30,3 +30,20 @@ def test_stanford_protocol(tmp_path):
         assert (out / name).exists()
     report = (out / "report.html").read_text()
     assert 'data-figure="estimates"' in report and "split: fit | score" in report and "linear_kf" in report
+    assert set(table.loc[["smo", "ekf", "ukf"], "friction"]) == {"known"}
+
+
+@pytest.mark.skipif(not DATASET.is_dir(), reason="../shared/datasets/stanford-20140222 not present (a user's clone has no shared/)")
+def test_stanford_with_the_friction_estimated(tmp_path):
+    """The default for this log (no mu_* columns): the friction estimated.  Worse than known on this dry drive (docs/friction.md), but bounded."""
+    out = tmp_path / "stanford"
+    result = subprocess.run(
+        [sys.executable, "-m", "vestim", "validate", str(DATASET), "--vehicle", str(ROOT / "examples/vehicles/stanford_base.toml"),
+         "--columns", str(ROOT / "examples/columns/stanford_filtered.toml"), "--split", "300", "--out", str(out)],
+        capture_output=True, text=True,
+    )  # fmt: skip
+    assert result.returncode == 0, result.stderr
+    table = pd.read_csv(out / "validation.csv").set_index("estimator")
+    assert set(table.loc[["smo", "ekf", "ukf"], "friction"]) == {"estimate"}
+    assert table.loc[["smo", "ekf", "ukf"], "rmse_beta_deg"].max() <= 0.7
+    assert table.loc[["smo", "ekf", "ukf"], "rmse_beta_deg"].min() < table.loc["zero_vy", "rmse_beta_deg"] / 2

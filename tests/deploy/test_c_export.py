@@ -59,8 +59,9 @@ def paper_log(tmp_path_factory):
 
 
 def vestim_estimate(log: Path, vehicle: Path, observer: str) -> pd.DataFrame:
+    """`vestim estimate` with the friction known: the exported C is the observer told the friction."""
     out = log.with_name(f"{log.stem}_{observer}.parquet")
-    command = [sys.executable, "-m", "vestim", "estimate", str(log), "--vehicle", str(vehicle), "--observer", observer, "--out", str(out)]
+    command = [sys.executable, "-m", "vestim", "estimate", str(log), "--vehicle", str(vehicle), "--observer", observer, "--out", str(out), "--friction", "known"]
     result = subprocess.run(command, capture_output=True, text=True)
     assert result.returncode == 0, result.stderr
     return pd.read_parquet(out)

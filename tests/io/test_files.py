@@ -65,7 +65,7 @@ def _estimate_complete(path, rows):
     """The estimate file, if it exists, has every row and the status column."""
     if path.exists():
         table = pd.read_csv(path)
-        assert len(table) == rows and list(table.columns)[-1] == "status", path
+        assert len(table) == rows and list(table.columns)[-1] == "friction_status", path
 
 
 def test_killing_vestim_estimate_never_leaves_a_partial_file(tmp_path, vehicle):

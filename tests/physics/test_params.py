@@ -138,3 +138,17 @@ def test_the_imu_table_is_the_accelerometers_position():
     assert parse(BASE + TYRE).imu is None and parse(BASE + TYRE + "[imu]\ny = 0.1\n").imu.x == 0.0
     again = parse(vehicle_to_toml(parsed.vehicle, parsed.gains, imu=parsed.imu))  # written back, read back
     assert again.imu == parsed.imu and again.vehicle == parsed.vehicle
+
+
+def test_the_friction_table_sets_the_online_friction_estimate():
+    from vestim.analysis.identify import vehicle_to_toml
+    from vestim.physics.adaptation import DEFAULT_FRICTION
+
+    parsed = parse(BASE + TYRE + "[friction]\nlower = 0.2\nforgetting_time = 0.5\n")
+    assert parsed.friction == DEFAULT_FRICTION.replace(lower=0.2, forgetting_time=0.5)
+    assert parse(BASE + TYRE).friction is None
+    again = parse(vehicle_to_toml(parsed.vehicle, parsed.gains, friction=parsed.friction))  # written back, read back
+    assert again.friction == parsed.friction
+    for table, key in (("[friction]\nlower = -1\n", "friction.lower"), ("[friction]\nrate = 1\n", "friction.rate"), ("[friction]\nupper = 'x'\n", "friction.upper")):
+        with pytest.raises(ParameterError, match=key):
+            parse(BASE + TYRE + table)

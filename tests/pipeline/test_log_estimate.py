@@ -11,7 +11,7 @@ import pytest
 from vestim.errors import InputError
 from vestim.estimators import run_smo
 from vestim.io.logs import read_log
-from vestim.layout import LOG_REQUIRED
+from vestim.layout import FRICTION_COLUMNS, LOG_REQUIRED
 from vestim.physics.params import default_vehicle_text
 from vestim.pipeline.log_estimate import estimate
 from vestim.pipeline.steps import scenario_rows as measurements_from
@@ -56,7 +56,8 @@ def test_cli_writes_the_estimate_and_metrics(drive, files):
     result = vestim("estimate", str(log), "--vehicle", str(vehicle), "--metrics", str(folder / "m.json"))
     assert result.returncode == 0, result.stderr
     out = pd.read_csv(folder / "drive_estimate.csv")
-    assert list(out.columns) == ["t", "vx_hat", "vy_hat", "yaw_rate_hat", "beta_hat", "status"]
+    assert list(out.columns) == ["t", "vx_hat", "vy_hat", "yaw_rate_hat", "beta_hat", "status", *FRICTION_COLUMNS]
+    assert set(out["friction_status"]) == {"known"}  # the log has mu_* columns: the friction is known
     assert np.allclose(out["beta_hat"], np.arctan2(out["vy_hat"], out["vx_hat"]))
     metrics = json.loads((folder / "m.json").read_text())
     assert metrics["rmse"]["vx"] < 0.01
@@ -225,3 +226,33 @@ def test_a_log_in_chunks_gives_what_it_gives_whole(observer, drive, vehicle):
             np.testing.assert_array_equal(getattr(chunked, state), getattr(whole, state))
         assert list(chunked.status) == list(whole.status)
     assert "skipped" in set(whole.status)
+
+
+def test_a_log_without_friction_columns_has_its_friction_estimated(drive, files):
+    folder, vehicle = files
+    log = folder / "no_mu.csv"
+    drive.drop(columns=["mu_fl", "mu_fr", "mu_rl", "mu_rr"]).to_csv(log, index=False)
+    result = vestim("estimate", str(log), "--vehicle", str(vehicle), "--out", str(folder / "est.csv"))
+    assert result.returncode == 0, result.stderr
+    assert "friction estimated (mu_hat" in result.stdout
+    out = pd.read_csv(folder / "est.csv")
+    assert set(out["friction_status"]) == {"adapting", "frozen"}
+    manifest = json.loads((folder / "est.manifest.json").read_text())
+    assert manifest["settings"]["friction"] == "estimate"
+    known = vestim("estimate", str(log), "--vehicle", str(vehicle), "--out", str(folder / "known.csv"), "--friction", "known")
+    assert known.returncode == 0 and set(pd.read_csv(folder / "known.csv")["friction_status"]) == {"known"}
+
+
+def test_bad_friction_settings_are_one_line_errors_and_write_nothing(drive, files):
+    folder, vehicle = files
+    log = folder / "drive.csv"
+    drive.to_csv(log, index=False)
+    bad = folder / "bad.toml"
+    bad.write_text(default_vehicle_text() + "\n[friction]\nlower = 1.5\nupper = 1.0\n")
+    for arguments, fragment in (
+        (("--vehicle", str(bad), "--friction", "estimate"), "friction bounds"),
+        (("--vehicle", str(vehicle), "--friction", "guess"), "'--friction'"),
+    ):
+        result = vestim("estimate", str(log), *arguments, "--out", str(folder / "out.csv"))
+        assert result.returncode == 2 and len(result.stderr.strip().splitlines()) == 1 and fragment in result.stderr, result.stderr
+        assert not (folder / "out.csv").exists()

@@ -125,12 +125,15 @@ def _expected_compare_traces() -> dict:
     from vestim.estimators import estimators
     from vestim.layout import MEASUREMENT_FIELDS
 
-    compared = list(estimators(*COMPARED_ROLES))
+    # an estimator that can estimate the friction is compared with it known and estimated (smo, smo+mu)
+    compared = [e for e in estimators(*COMPARED_ROLES) for _ in range(2 if e.uses_friction and e.adapts_friction else 1)]
     has = {state: sum(state in e.estimates for e in compared) for state in ("vx", "vy", "yaw_rate")}
     has["sideslip"] = sum({"vx", "vy"} <= set(e.estimates) for e in compared)
-    # four panels with the truth; the errors of each; every measured signal and what drove the car; one band of every estimator's status
+    # four panels with the truth; the errors of each; every measured signal and what drove the car; the friction each
+    # estimator that reads it used, per wheel; one band of every estimator's status
     drive = 8  # torque_* and brake_* of the simulated car
-    return {"estimates": sum(has.values()) + 4, "errors": sum(has.values()), "inputs": len(MEASUREMENT_FIELDS) + drive, "status": 1}
+    friction = 4 * sum(e.uses_friction for e in compared)
+    return {"estimates": sum(has.values()) + 4, "errors": sum(has.values()), "inputs": len(MEASUREMENT_FIELDS) + drive, "further-estimates": friction, "status": 1}
 
 
 def test_every_plot_has_its_traces(opened):
@@ -143,8 +146,8 @@ def test_every_plot_has_its_traces(opened):
 
         log = pd.read_csv(path.parent / "drive.csv")
         inputs = [c for c in log.columns if c not in ("t", "vx", "vy", "yaw_rate")]
-        # vx, vy, sideslip, yaw rate: the reference and the estimate; errors of each; the log's inputs; the status band
-        assert traces == {"estimates": 8, "errors": 4, "inputs": len(inputs), "status": 1}
+        # vx, vy, sideslip, yaw rate: the reference and the estimate; errors of each; the log's inputs; the friction used per wheel; the status band
+        assert traces == {"estimates": 8, "errors": 4, "inputs": len(inputs), "further-estimates": 4, "status": 1}
 
 
 def test_a_screenshot_is_not_blank(opened):

@@ -67,8 +67,8 @@ def test_estimate_report_sits_beside_the_estimate(paper_log, tmp_path):
     manifest, _ = read_manifest(out)
     assert set(manifest.metrics["rmse"]) == {"vx", "vy", "beta"} and manifest.metrics["rmse"]["vy"] < 0.05  # errors against the log's reference
     html = report.read_text()
-    assert figure_ids(html) == ["estimates", "errors", "inputs", "status"]
-    assert "Errors against the log" in html
+    assert figure_ids(html) == ["estimates", "errors", "inputs", "further-estimates", "status"]  # further: the friction used
+    assert "Errors against the log" in html and "friction estimates" in html
 
 
 def test_compare_writes_the_estimates_side_by_side(tmp_path):
@@ -85,7 +85,7 @@ def test_compare_writes_the_estimates_side_by_side(tmp_path):
     comparison = pd.read_csv(out / "comparison.csv").set_index("estimator")
     scored = table["t"] >= 2.0
     assert np.sqrt(np.mean(errors[scored] ** 2)) == pytest.approx(comparison.loc["smo", "rmse_vx"], rel=1e-9)
-    assert figure_ids((out / "report.html").read_text()) == ["estimates", "errors", "inputs", "status"]
+    assert figure_ids((out / "report.html").read_text()) == ["estimates", "errors", "inputs", "further-estimates", "status"]
 
 
 def test_sweep_and_reliability_reports(tmp_path):

@@ -96,7 +96,7 @@ EXAMPLE = __import__("pathlib").Path(__file__).resolve().parents[2] / "examples"
 
 def test_a_scenario_file_gives_its_inputs_at_the_breakpoints_and_linear_between():
     from vestim.layout import IN_BRAKE, IN_MU, IN_STEER, IN_TORQUE
-    from vestim.simulation.scenarios import get_scenario
+    from vestim.simulation.scenario_files import get_scenario
 
     scenario = get_scenario(str(EXAMPLE))
     assert (scenario.name, scenario.duration, scenario.truth_initial, scenario.observer_initial, scenario.condition) == (
@@ -132,7 +132,7 @@ def test_a_scenario_file_gives_its_inputs_at_the_breakpoints_and_linear_between(
 )
 def test_a_bad_scenario_file_is_a_one_line_error_naming_file_and_key(tmp_path, text, message):
     from vestim.errors import InputError
-    from vestim.simulation.scenarios import load_scenario_file
+    from vestim.simulation.scenario_files import load_scenario_file
 
     path = tmp_path / "bad.toml"
     path.write_text(text)

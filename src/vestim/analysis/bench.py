@@ -31,6 +31,8 @@ from vestim.analysis.bench_profile import PROFILE_EVALUATIONS, profile, profile_
 from vestim.constants import COARSE_STEP, PAPER_STEP
 from vestim.estimators import estimators
 from vestim.io.files import write_json
+from vestim.estimators.friction import ESTIMATED_SUFFIX
+from vestim.physics.adaptation import DEFAULT_FRICTION
 from vestim.physics.params import default_vehicle
 from vestim.pipeline.steps import scenario_rows, simulate
 from vestim.simulation.loop import run_scenario
@@ -112,20 +114,24 @@ def uncompiled_ns_per_step(steps: int, repetitions: int, fma: str = "exact") -> 
 
 
 def estimator_ns_per_sample(repetitions: int) -> dict:
-    """Each model-based estimator's ns per sample through its batch API: name -> one value per repetition."""
+    """Each model-based estimator's ns per sample through its batch API: name -> one value per repetition.
+
+    An estimator that can estimate the friction is timed again doing so, as ``<name>+mu``.
+    """
     columns = simulate(SCENARIOS["paper"], dt=COARSE_STEP)
     times, rows = columns["t"], scenario_rows(columns)
     vehicle = default_vehicle()
     result = {}
     for estimator in estimators("estimator"):
-        estimator.run(vehicle, times[:WARM_UP_SAMPLES], rows[:WARM_UP_SAMPLES])
+        for friction in (None, DEFAULT_FRICTION) if estimator.adapts_friction else (None,):
+            estimator.run(vehicle, times[:WARM_UP_SAMPLES], rows[:WARM_UP_SAMPLES], None, None, friction)
 
-        def once(estimator=estimator):
-            started = time.perf_counter()
-            estimator.run(vehicle, times, rows)
-            return 1e9 * (time.perf_counter() - started) / times.size
+            def once(estimator=estimator, friction=friction):
+                started = time.perf_counter()
+                estimator.run(vehicle, times, rows, None, None, friction)
+                return 1e9 * (time.perf_counter() - started) / times.size
 
-        result[estimator.name] = _repeat(once, repetitions)
+            result[estimator.name + ("" if friction is None else ESTIMATED_SUFFIX)] = _repeat(once, repetitions)
     return result
 
 
@@ -223,6 +229,10 @@ def report(results: dict) -> str:
         low, high = ranges[key]
         return f" (repetitions {low:.{digits}f}-{high:.{digits}f})"
 
+    def ratio(name):
+        base = name.removesuffix(ESTIMATED_SUFFIX)
+        return f", {e[name] / e[base]:.2f}x {base}" if name != base and base in e else ""
+
     return "\n".join(
         [
             f"machine: {m['cpu']}, {m['cores']} cores, Python {m['python']} ({'quick' if results['quick'] else 'full'}, medians of {results['repetitions']})",
@@ -234,7 +244,8 @@ def report(results: dict) -> str:
             f"{results['plant_smo_uncompiled_ns_per_step']:.0f} ns/step ({results['compiled_speedup']:.0f}x slower) |",
             f"| the same, uncompiled with the exact fused multiply-add (integer arithmetic, bit-equal to compiled) | "
             f"{results['plant_smo_uncompiled_exact_fma_ns_per_step']:.0f} ns/step ({results['compiled_speedup_exact_fma']:.0f}x slower) |",
-            *[f"| {name} on a 1 kHz log, batch API | {value:.0f} ns/sample{spread(f'{name}_ns_per_sample')} |" for name, value in e.items()],
+            *[f"| {name} on a 1 kHz log, batch API{' (friction estimated)' if name.endswith(ESTIMATED_SUFFIX) else ''} | {value:.0f} ns/sample"
+              f"{spread(f'{name}_ns_per_sample')}{ratio(name)} |" for name, value in e.items()],
             *[f"| {name}, generated C step (`vestim export c`), cc {label} | {value:.0f} ns/sample{spread(f'{name}_c_{label}')} |"
               for name, by_flags in results.get("c_step_ns_per_sample", {}).items() for label, value in by_flags.items()],
             f"| `vestim run paper`, warm (cache filled) | {results['run_paper_warm_s']:.1f} s{spread('run_paper_warm_s', 1)} |",

@@ -6,8 +6,8 @@ observer's samples are, so the CPU cannot overlap them):
 
 - one plant-model evaluation (:func:`vestim.physics.plant.input_derivative`);
 - the eight tyre curves alone (:func:`vestim.physics.fastmath.magic_formula_lanes`);
-- one observer step (:func:`vestim.estimators.smo.guarded_smo_step`, and
-  :func:`~vestim.estimators.smo.smo_step` without the guard).
+- one observer step (:func:`vestim.estimators.smo_equations.guarded_smo_step`, and
+  :func:`~vestim.estimators.smo_equations.smo_step` without the guard).
 
 Then the simulation loop at the paper's step without the observer (it runs once a second:
 four chained plant evaluations plus the RK4 bookkeeping) and with it (the observer runs in a
@@ -26,7 +26,7 @@ from numba import njit
 
 from vestim.constants import COARSE_STEP, PAPER_STEP
 from vestim.estimators import smo
-from vestim.estimators.smo import gains_array, guarded_smo_step, smo_step
+from vestim.estimators.smo_equations import gains_array, guarded_smo_step, smo_step
 from vestim.layout import E_VX, E_VY, E_YAW_RATE, IN_BRAKE, IN_MU, IN_STEER, IN_TORQUE, INPUT_SIZE, S_OMEGA, S_VX, S_VY, S_YAW_RATE, STATE_SIZE, WHEELS
 from vestim.physics.fastmath import fused_multiply_add, magic_formula_lanes
 from vestim.physics.model import LAT_B, LONG_B, LONG_C, LONG_D, LONG_E, kernel_parameters, unit_scratch
@@ -88,8 +88,8 @@ def _curve_chain(slips, stiffness_b, shape_c, peak_d, curvature_e, count):
 def _observer_chain(vehicle, tyre, gains, estimate, measurement, dt, count, guarded):
     """``count`` observer steps on one measurement, each from the previous estimate.
 
-    ``guarded``: :func:`~vestim.estimators.smo.guarded_smo_step`, else
-    :func:`~vestim.estimators.smo.smo_step` (the model evaluation and eqs 42-44 alone).
+    ``guarded``: :func:`~vestim.estimators.smo_equations.guarded_smo_step`, else
+    :func:`~vestim.estimators.smo_equations.smo_step` (the model evaluation and eqs 42-44 alone).
     """
     unit = unit_scratch()
     vx_hat, vy_hat, yaw_rate_hat = estimate[E_VX], estimate[E_VY], estimate[E_YAW_RATE]

@@ -19,10 +19,12 @@ from vestim.constants import COARSE_STEP, SCORE_FROM
 from vestim.errors import InputError
 from vestim.estimators import estimators, get
 from vestim.estimators.base import check_initial
+from vestim.estimators.friction import ESTIMATED_SUFFIX, FRICTION_ESTIMATE_MODE, FRICTION_KNOWN_MODE
 from vestim.io.log_checks import DEFAULT_CHECKS
 from vestim.io.logs import Log, check_consistency
 from vestim.layout import ESTIMATE_FIELDS, per_wheel
 from vestim.metrics import CONVERGENCE_BAND, convergence_time, max_abs, rmse
+from vestim.physics.adaptation import DEFAULT_FRICTION, FrictionAdaptation
 from vestim.physics.params import ObserverGains, Vehicle
 from vestim.pipeline.rows import measurement_rows
 from vestim.pipeline.steps import scenario_rows, sense, simulate
@@ -30,7 +32,7 @@ from vestim.pipeline.tables import measurement_inputs, side_by_side
 from vestim.plots import MAX_POINTS, pyplot, save_figure
 
 #: Columns of comparison.csv, in order.
-TABLE_COLUMNS = ("estimator", "rmse_vx", "rmse_vy", "rmse_yaw_rate", "max_abs_vx", "max_abs_vy", "convergence_time_vx", "ns_per_sample")
+TABLE_COLUMNS = ("estimator", "friction", "rmse_vx", "rmse_vy", "rmse_yaw_rate", "max_abs_vx", "max_abs_vy", "convergence_time_vx", "ns_per_sample")
 #: The roles of the estimators a comparison runs (:mod:`vestim.estimators.registry`).
 COMPARED_ROLES = ("estimator", "reference")
 #: Samples of the warm-up call before timing an estimator (loads its compiled code).
@@ -50,6 +52,8 @@ class ComparisonData:
     t_from: float  # errors over t >= t_from
     initial: np.ndarray | None  # common initial state, None: each from the first sample
     drive: dict = field(default_factory=dict)  # what drove a simulated car (torque_*, brake_*), for the side-by-side table; empty for a log
+    friction: tuple = (FRICTION_KNOWN_MODE, FRICTION_ESTIMATE_MODE)  # the friction modes to run every estimator that adapts with
+    adaptation: FrictionAdaptation = DEFAULT_FRICTION  # the settings of "estimate"
 
 
 @dataclass(frozen=True)
@@ -58,7 +62,7 @@ class Comparison:
 
     data: ComparisonData
     rows: list  # dicts keyed by TABLE_COLUMNS
-    estimates: dict  # name -> EstimateResult
+    estimates: dict  # name (``smo``, ``smo+mu`` with the friction estimated) -> EstimateResult
 
     def to_pandas(self):
         import pandas as pd
@@ -67,7 +71,7 @@ class Comparison:
 
     def side_by_side(self):
         """Every estimate beside the truth and the inputs, one row per sample (:func:`vestim.pipeline.tables.side_by_side`)."""
-        results = {name: (estimate, get(name).estimates) for name, estimate in self.estimates.items()}
+        results = {name: (estimate, get(name.removesuffix(ESTIMATED_SUFFIX)).estimates) for name, estimate in self.estimates.items()}
         return side_by_side(self.data.times, self.data.truth, {**measurement_inputs(self.data.measurements), **self.data.drive}, results)
 
     def to_markdown(self) -> str:
@@ -80,6 +84,8 @@ class Comparison:
                 value = row[column]
                 if column == "estimator":
                     cells.append(f"`{value}`")
+                elif column == "friction":
+                    cells.append(value or "")
                 elif value is None or (isinstance(value, float) and not np.isfinite(value)):
                     cells.append("")
                 elif column == "ns_per_sample":
@@ -96,10 +102,10 @@ def _timed(function, *args, **kwargs):
     return result, time.perf_counter() - started
 
 
-def _row(estimator, estimate, data: ComparisonData, window: np.ndarray, seconds: float) -> dict:
+def _row(estimator, label: str, mode: str | None, estimate, data: ComparisonData, window: np.ndarray, seconds: float) -> dict:
     """One table row: errors of the states ``estimator`` estimates (NaN for the others; the yaw rate always)."""
     errors = {state: getattr(estimate, state) - data.truth[state] for state in ESTIMATE_FIELDS}
-    row = {"estimator": estimator.name}
+    row = {"estimator": label, "friction": mode}
     for state in ESTIMATE_FIELDS:
         row[f"rmse_{state}"] = rmse(errors[state][window])
     row["max_abs_vx"] = max_abs(errors["vx"][window])
@@ -122,9 +128,13 @@ def run_comparison(data: ComparisonData) -> Comparison:
     estimates, rows = {}, []
     for estimator in estimators(*COMPARED_ROLES):
         options = estimator.pick_options(*data.options)
-        estimator.run(data.vehicle, data.times[:WARM_UP_SAMPLES], data.measurements[:WARM_UP_SAMPLES], options, data.initial)  # load its code
-        estimates[estimator.name], seconds = _timed(estimator.run, data.vehicle, data.times, data.measurements, options, data.initial)
-        rows.append(_row(estimator, estimates[estimator.name], data, window, seconds))
+        modes = [mode for mode in data.friction if mode == FRICTION_KNOWN_MODE or estimator.adapts_friction] if estimator.uses_friction else [None]
+        for mode in modes or [FRICTION_KNOWN_MODE]:
+            settings = data.adaptation if mode == FRICTION_ESTIMATE_MODE else None
+            label = estimator.name + (ESTIMATED_SUFFIX if settings is not None else "")
+            estimator.run(data.vehicle, data.times[:WARM_UP_SAMPLES], data.measurements[:WARM_UP_SAMPLES], options, data.initial, settings)  # load its code
+            estimates[label], seconds = _timed(estimator.run, data.vehicle, data.times, data.measurements, options, data.initial, settings)
+            rows.append(_row(estimator, label, mode, estimates[label], data, window, seconds))
     return Comparison(data=data, rows=rows, estimates=estimates)
 
 
@@ -136,7 +146,7 @@ def scenario_data(scenario, vehicle: Vehicle, gains: ObserverGains | None = None
     """
     gains = scenario.gains if gains is None else gains
     columns = simulate(scenario, vehicle, gains, dt=dt, observer=False)  # every estimator runs on the recorded sensors
-    rows = scenario_rows(sense(columns, sensors), scenario.observer_friction)
+    rows = scenario_rows(sense(columns, sensors), scenario.observer_friction, scenario.observer_told_friction)
     return ComparisonData(
         label=scenario.name + ("" if sensors is None else f" ({sensors.name} sensors)"),
         times=columns["t"],
@@ -193,9 +203,9 @@ def plot_comparison(comparison: Comparison, directory) -> list:
     data = comparison.data
     stride = max(1, data.times.size // MAX_POINTS)
     t = data.times[::stride]
-    compared = [estimator for estimator in estimators(*COMPARED_ROLES) if estimator.name in comparison.estimates]
-    model_based = [estimator for estimator in compared if estimator.role == "estimator"]
-    styles = {estimator.name: ESTIMATOR_STYLES[index % len(ESTIMATOR_STYLES)] for index, estimator in enumerate(model_based)}
+    compared = [(label, get(label.removesuffix(ESTIMATED_SUFFIX))) for label in comparison.estimates]
+    model_based = [label for label, estimator in compared if estimator.role == "estimator"]
+    styles = {label: ESTIMATOR_STYLES[index % len(ESTIMATOR_STYLES)] for index, label in enumerate(model_based)}
     settled_window = data.times >= data.t_from
     paths = []
     for kind in ("estimates", "errors"):
@@ -204,14 +214,14 @@ def plot_comparison(comparison: Comparison, directory) -> list:
             truth = data.truth[state][::stride]
             if kind == "estimates":
                 axis.plot(t, truth, color="k", lw=1.8, label="truth")
-            shown = [estimator for estimator in compared if state in estimator.estimates and (state != "yaw_rate" or estimator.role == "estimator")]
-            for estimator in shown:
-                values = getattr(comparison.estimates[estimator.name], state)[::stride]
-                axis.plot(t, values if kind == "estimates" else values - truth, ls=styles.get(estimator.name, ":"), lw=1.1, label=estimator.name)
+            shown = [label for label, estimator in compared if state in estimator.estimates and (state != "yaw_rate" or estimator.role == "estimator")]
+            for label in shown:
+                values = getattr(comparison.estimates[label], state)[::stride]
+                axis.plot(t, values if kind == "estimates" else values - truth, ls=styles.get(label, ":"), lw=1.1, label=label)
             axis.set_ylabel(STATE_LABELS[state] if kind == "estimates" else f"error {STATE_LABELS[state]}")
             axis.grid(True, alpha=0.3)
             if kind == "errors":
-                settled = np.abs(np.concatenate([getattr(comparison.estimates[e.name], state)[settled_window] - data.truth[state][settled_window] for e in model_based]))
+                settled = np.abs(np.concatenate([getattr(comparison.estimates[label], state)[settled_window] - data.truth[state][settled_window] for label in model_based]))
                 if settled.size and np.isfinite(settled).all() and settled.max() > 0:
                     axis.set_ylim(-1.2 * settled.max(), 1.2 * settled.max())
         axes[0].legend(loc="best", fontsize=8, ncol=3)

@@ -26,7 +26,7 @@ file's ``wheel_radius`` when the two differ by more than :data:`ROLLING_RADIUS_M
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass
+from dataclasses import dataclass, fields
 
 import numpy as np
 
@@ -271,8 +271,8 @@ def plot_fit(fit: TyreFit, path) -> None:
     save_figure(figure, Path(path))
 
 
-def vehicle_to_toml(vehicle: Vehicle, gains=None, header: str = "", imu=None) -> str:
-    """A vehicle file (TOML) that :func:`vestim.physics.params.load_vehicle_file` reads back to ``vehicle``."""
+def vehicle_to_toml(vehicle: Vehicle, gains=None, header: str = "", imu=None, friction=None) -> str:
+    """A vehicle file (TOML) that :func:`vestim.physics.params.load_vehicle_file` reads back to ``vehicle`` (and its tables)."""
     def curve(table, c):
         return f"[{table}]\nB = {c.B!r}\nC = {c.C!r}\nD = {c.D!r}\nE = {c.E!r}\n"
 
@@ -292,4 +292,6 @@ def vehicle_to_toml(vehicle: Vehicle, gains=None, header: str = "", imu=None) ->
         lines.append("\n[observer]\n" + "".join(f"{name} = {getattr(gains, name)!r}\n" for name in ("k_vx", "k_vy", "k_r", "eta_force", "eta_yaw")))
     if imu is not None:
         lines.append(f"\n[imu]\nx = {imu.x!r}\ny = {imu.y!r}\n")
+    if friction is not None:
+        lines.append("\n[friction]\n" + "".join(f"{item.name} = {getattr(friction, item.name)!r}\n" for item in fields(friction)))
     return "".join(lines)

@@ -23,6 +23,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from vestim.estimators.friction import ESTIMATED_SUFFIX, FRICTION_ESTIMATE_MODE, check_friction_mode
+from vestim.physics.adaptation import DEFAULT_FRICTION
 from vestim.checks import first_unknown
 from vestim.constants import COARSE_STEP
 from vestim.errors import InputError
@@ -45,7 +47,7 @@ STUDY_STEP = COARSE_STEP
 STUDY_SEED = 1
 #: Columns of reliability.csv, in order.
 TABLE_COLUMNS = (
-    "case", "kind", "estimator", "window_start", "window_end",
+    "case", "kind", "estimator", "friction", "window_start", "window_end",
     "rmse_vx_during", "rmse_vy_during", "max_error_during", "rmse_vx_after", "rmse_vy_after",
     "recovery_time", "finite", "flagged_samples",
 )  # fmt: skip
@@ -124,20 +126,28 @@ def _rmse(error: np.ndarray) -> float | None:
     return rmse(error) if error.size else None
 
 
-def run_case(case: Case, vehicle: Vehicle | None = None, dt: float = STUDY_STEP) -> list[dict]:
-    """The table rows of one case, one per registered estimator."""
+def run_case(case: Case, vehicle: Vehicle | None = None, dt: float = STUDY_STEP, friction: str | None = None, adaptation=None) -> list[dict]:
+    """The table rows of one case, one per registered estimator.
+
+    ``friction`` (``known`` or ``estimate``; default the case's scenario's) says what the
+    estimators do with the friction; ``adaptation`` the settings of ``estimate`` (default: the defaults).
+    """
     vehicle = default_vehicle() if vehicle is None else vehicle
     scenario = SCENARIOS[case.scenario]
     columns = simulate(scenario, vehicle, dt=dt, observer=False)  # every estimator runs on the recorded sensors below
     truth_finite = all(np.isfinite(values).all() for name, values in columns.items() if not name.endswith("_hat"))
-    rows = scenario_rows(_windowed_faults(case, columns), scenario.observer_friction)
+    rows = scenario_rows(_windowed_faults(case, columns), scenario.observer_friction, scenario.observer_told_friction)
     t = columns["t"]
     start, end = case.window
     during = (t >= start) & (t < end)
     after = t >= end
     table = []
+    mode = scenario.friction if friction is None else check_friction_mode(friction)
+    settings = (DEFAULT_FRICTION if adaptation is None else adaptation) if mode == FRICTION_ESTIMATE_MODE else None
     for estimator in estimators("estimator"):
-        result = estimator.run(scenario.observer_vehicle(vehicle), t, rows, estimator.pick_options(scenario.gains))
+        if settings is not None and not estimator.adapts_friction:
+            continue  # not an estimator of the friction: it has no row with it estimated
+        result = estimator.run(scenario.observer_vehicle(vehicle), t, rows, estimator.pick_options(scenario.gains), None, settings)
         error_vx = result.vx - columns["vx"]
         error_vy = result.vy - columns["vy"]
         finite = bool(truth_finite and np.isfinite(result.vx).all() and np.isfinite(result.vy).all() and np.isfinite(result.yaw_rate).all())
@@ -147,6 +157,7 @@ def run_case(case: Case, vehicle: Vehicle | None = None, dt: float = STUDY_STEP)
                 "case": case.name,
                 "kind": case.kind,
                 "estimator": estimator.name,
+                "friction": mode,
                 "window_start": start,
                 "window_end": end,
                 "rmse_vx_during": _rmse(error_vx[during]),
@@ -162,12 +173,12 @@ def run_case(case: Case, vehicle: Vehicle | None = None, dt: float = STUDY_STEP)
     return table
 
 
-def run_study(names=None, vehicle: Vehicle | None = None, dt: float = STUDY_STEP, progress=None) -> list[dict]:
-    """Every case's rows (see :data:`TABLE_COLUMNS`); ``progress(done, total)`` after each case."""
+def run_study(names=None, vehicle: Vehicle | None = None, dt: float = STUDY_STEP, progress=None, friction: str | None = None, adaptation=None) -> list[dict]:
+    """Every case's rows (see :data:`TABLE_COLUMNS`); ``progress(done, total)`` after each case; ``friction``, ``adaptation`` as :func:`run_case`."""
     selected = cases(names)
     rows = []
     for index, case in enumerate(selected):
-        rows.extend(run_case(case, vehicle, dt))
+        rows.extend(run_case(case, vehicle, dt, friction, adaptation))
         if progress is not None:
             progress(index + 1, len(selected))
     return rows
@@ -187,7 +198,7 @@ def to_markdown(rows: list[dict]) -> str:
     for row in rows:
         recovery = "never" if row["recovery_time"] is None else f"{row['recovery_time']:.2f}"
         lines.append(
-            f"| `{row['case']}` ({row['kind']}) | {row['window_start']:g}-{row['window_end']:g} | {row['estimator']} "
+            f"| `{row['case']}` ({row['kind']}) | {row['window_start']:g}-{row['window_end']:g} | {row['estimator']}{ESTIMATED_SUFFIX if row['friction'] == FRICTION_ESTIMATE_MODE else ''} "
             f"| {number(row['rmse_vx_during'])} / {number(row['rmse_vy_during'])} | {number(row['max_error_during'])} "
             f"| {number(row['rmse_vx_after'])} / {number(row['rmse_vy_after'])} | {recovery} | {'yes' if row['finite'] else 'NO'} "
             f"| {row['flagged_samples']} |"

@@ -34,7 +34,7 @@ from vestim.metrics import estimation_metrics
 from vestim.physics.params import default_vehicle
 from vestim.pipeline.steps import estimate_scenario, simulate, with_estimates
 from vestim.plots import pyplot, save_figure
-from vestim.simulation.scenarios import get_scenario
+from vestim.simulation.scenario_files import get_scenario
 
 #: Default plant step of a sweep run [s] (RK4; the observer runs on the 1 kHz sensor rows).
 SWEEP_STEP = COARSE_STEP
@@ -47,37 +47,41 @@ RETRIES = 3
 STATES = ESTIMATE_FIELDS
 
 
-def simulate_run(scenario, vehicle, gains, setup: RunSetup, dt: float = SWEEP_STEP, observer: str = SMO_NAME):
-    """Truth, noisy 1 kHz sensors and the estimate of one run by the estimator ``observer``: the recorded columns."""
+def simulate_run(scenario, vehicle, gains, setup: RunSetup, dt: float = SWEEP_STEP, observer: str = SMO_NAME, friction=None):
+    """Truth, noisy 1 kHz sensors and the estimate of one run by the estimator ``observer``: the recorded columns.
+
+    ``friction`` (a FrictionAdaptation): the estimator estimates the friction, from the one the run's draw tells it.
+    """
     estimator = get(observer, "estimator")
     columns = simulate(scenario, vehicle, gains, dt=dt, observer=False)  # the estimate is made below, on the sensors
     result, sensed = estimate_scenario(
         estimator, scenario, vehicle, columns, setup.sensors, estimator.pick_options(gains),
-        friction_scale=setup.friction, observer_vehicle=setup.vehicle, initial=setup.initial,
+        friction_scale=setup.friction, observer_vehicle=setup.vehicle, initial=setup.initial, friction=friction,
     )  # fmt: skip
     return with_estimates(columns, result, sensed)
 
 
-def sweep_run(scenario_name: str, vehicle, gains, spread: Spread, run_index: int, run_seed: int, dt: float, observer: str) -> dict:
+def sweep_run(scenario_name: str, vehicle, gains, spread: Spread, run_index: int, run_seed: int, dt: float, observer: str, friction=None) -> dict:
     """One run of a sweep, as a flat row: index, seed, draws, errors, status.  Never raises."""
-    row = {"run": run_index, "seed": run_seed, "status": "ok"}
+    row = {"run": run_index, "seed": run_seed, "status": "ok", "friction": "known" if friction is None else "estimate"}
     for name in spread.quantities:
         row[f"draw_{name}"] = float("nan")
     for state in STATES:
         row[f"rmse_{state}"] = row[f"max_abs_{state}"] = float("nan")
-    row["convergence_time_vx"] = float("nan")
+    row["convergence_time_vx"] = row["rmse_mu"] = float("nan")
     started = time.perf_counter()
     try:
         scenario = get_scenario(scenario_name)
         for name, value in spread.sample(run_seed).items():  # recorded first: a failing run keeps its draws
             row[f"draw_{name}"] = value
         setup = setup_run(scenario, vehicle, spread, run_seed)
-        metrics = estimation_metrics(simulate_run(scenario, vehicle, gains, setup, dt, observer))
+        metrics = estimation_metrics(simulate_run(scenario, vehicle, gains, setup, dt, observer, friction))
         for state in STATES:
             row[f"rmse_{state}"] = metrics["rmse"][state]
             row[f"max_abs_{state}"] = metrics["max_abs_error"][state]
         settled = metrics["convergence_time"]["vx"]
         row["convergence_time_vx"] = float("nan") if settled is None else settled
+        row["rmse_mu"] = metrics.get("friction", {}).get("rmse", float("nan"))
         if not all(math.isfinite(row[f"rmse_{state}"]) for state in STATES):
             row["status"] = "failed: non-finite estimate"
     except Exception as error:  # a failing run is recorded, not dropped
@@ -132,15 +136,19 @@ def run_sweep(
     dt: float = SWEEP_STEP,
     observer: str = SMO_NAME,
     progress=None,
+    friction=None,
 ) -> SweepResult:
     """Run (or finish) a sweep and write ``runs.parquet``, ``summary.json`` and figures into ``out_dir``.
 
     ``observer`` is a registered estimator's name; ``scheduler`` an existing dask scheduler's
     address (else a local cluster of ``workers`` processes); ``resume`` finishes the sweep
-    whose runs are in ``out_dir`` without computing them again.
+    whose runs are in ``out_dir`` without computing them again; ``friction`` (a
+    FrictionAdaptation) makes the estimator estimate the friction.
     """
     scenario = get_scenario(scenario_name)
-    get(observer, "estimator")  # an unknown name fails here, not in every run
+    estimator = get(observer, "estimator")  # an unknown name fails here, not in every run
+    if friction is not None:
+        estimator.check_adapts()
     vehicle = default_vehicle() if vehicle is None else vehicle
     gains = scenario.gains if gains is None else gains
     spread = default_spread() if spread is None else spread
@@ -158,12 +166,15 @@ def run_sweep(
         mismatched = [int(r) for r, s in zip(done["run"], done["seed"]) if r < runs and seeds[int(r)] != int(s)]
         if mismatched:
             raise InputError(f"{out_dir}: run {mismatched[0]} was made with another root seed; resume with the same seed")
+        mode = "known" if friction is None else "estimate"
+        if "friction" in done and (done["friction"] != mode).any():
+            raise InputError(f"{out_dir}: its runs were made with another --friction than '{mode}'; resume with the same")
     todo = [index for index in range(runs) if index not in done_runs]
     started = time.perf_counter()
     if todo:
         def submit(client, batch):
             return client.submit(
-                sweep_runs, scenario.name, vehicle, gains, spread, batch, [seeds[index] for index in batch], dt, observer,
+                sweep_runs, scenario.name, vehicle, gains, spread, batch, [seeds[index] for index in batch], dt, observer, friction,
                 key=f"vestim-runs-{seed}-{batch[0]}-{batch[-1]}", retries=RETRIES, pure=False,
             )  # fmt: skip
 
@@ -175,6 +186,7 @@ def run_sweep(
     table = _read_parts(parts)
     table = table[table["run"] < runs].sort_values("run").drop_duplicates("run").reset_index(drop=True)
     summary = summarize(table, scenario_name, spread, seed, dt, observer)
+    summary["friction"] = "known" if friction is None else "estimate"
     summary["wall_time_s"] = time.perf_counter() - started
     summary["runs_computed"] = len(todo)
     write_table(out_dir / "runs.parquet", table)
@@ -189,9 +201,9 @@ def batches(todo: list, workers: int) -> list[list]:
     return [todo[start : start + size] for start in range(0, len(todo), size)]
 
 
-def sweep_runs(scenario_name: str, vehicle, gains, spread: Spread, run_indices: list, run_seeds_: list, dt: float, observer: str) -> list[dict]:
+def sweep_runs(scenario_name: str, vehicle, gains, spread: Spread, run_indices: list, run_seeds_: list, dt: float, observer: str, friction=None) -> list[dict]:
     """Several runs in one task (:func:`sweep_run` each): the vehicle, gains and spread cross to the worker once for all of them."""
-    return [sweep_run(scenario_name, vehicle, gains, spread, index, run_seed, dt, observer) for index, run_seed in zip(run_indices, run_seeds_)]
+    return [sweep_run(scenario_name, vehicle, gains, spread, index, run_seed, dt, observer, friction) for index, run_seed in zip(run_indices, run_seeds_)]
 
 
 def _compute(todo: list, submit, parts: Path, workers: int, scheduler: str | None, progress) -> None:
@@ -233,7 +245,9 @@ def summarize(table, scenario_name, spread: Spread, seed: int, dt: float, observ
         "influence_on_rmse_vy": {},
         "worst_runs": [],
     }
-    for column in [f"rmse_{s}" for s in STATES] + [f"max_abs_{s}" for s in STATES] + ["convergence_time_vx"]:
+    for column in [f"rmse_{s}" for s in STATES] + [f"max_abs_{s}" for s in STATES] + ["convergence_time_vx", "rmse_mu"]:
+        if column not in ok:  # runs of a sweep made before the column existed
+            continue
         values = ok[column].to_numpy(dtype=float)
         values = values[np.isfinite(values)]
         summary["percentiles"][column] = {p: (float(np.percentile(values, int(p[1:]))) if values.size else None) for p in ("p50", "p90", "p99")}

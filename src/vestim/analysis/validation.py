@@ -20,15 +20,17 @@ import numpy as np
 from vestim.analysis.identify import fit_tyres
 from vestim.errors import InputError
 from vestim.estimators import estimators
+from vestim.estimators.friction import FRICTION_ESTIMATE_MODE, FRICTION_KNOWN_MODE, check_friction_mode
 from vestim.io.log_checks import DEFAULT_CHECKS
 from vestim.io.logs import check_consistency
 from vestim.metrics import max_abs, rmse
+from vestim.physics.adaptation import DEFAULT_FRICTION
 from vestim.physics.params import ObserverGains, Vehicle
-from vestim.pipeline.log_estimate import measurements_from_log
+from vestim.pipeline.log_estimate import default_friction_mode, measurements_from_log
 from vestim.plots import pyplot, save_figure
 
 #: Columns of the validation table.
-TABLE = ("estimator", "rmse_beta_deg", "max_abs_beta_deg", "rmse_vy", "rmse_vx")
+TABLE = ("estimator", "friction", "rmse_beta_deg", "max_abs_beta_deg", "rmse_vy", "rmse_vx")
 
 
 @dataclass(frozen=True)
@@ -43,7 +45,7 @@ class Validation:
     def to_markdown(self) -> str:
         lines = ["| " + " | ".join(TABLE) + " |", "|" + "---|" * len(TABLE)]
         for row in self.rows:
-            cells = [f"`{row['estimator']}`"] + [("" if not np.isfinite(row[c]) else f"{row[c]:.3f}") for c in TABLE[1:]]
+            cells = [f"`{row['estimator']}`", row["friction"] or ""] + [("" if not np.isfinite(row[c]) else f"{row[c]:.3f}") for c in TABLE[2:]]
             lines.append("| " + " | ".join(cells) + " |")
         return "\n".join(lines) + "\n"
 
@@ -53,8 +55,11 @@ def _beta_error_deg(result, reference) -> np.ndarray:
     return np.degrees(np.arctan2(result.vy, result.vx) - reference["beta"])
 
 
-def _scored(vehicle: Vehicle, gains: ObserverGains, fit, t, rows, reference, fit_part) -> dict:
-    """Every estimator, baseline and vy reference run over the whole log: name -> (estimator, result, tuned options)."""
+def _scored(vehicle: Vehicle, gains: ObserverGains, fit, t, rows, reference, fit_part, adaptation=None) -> dict:
+    """Every estimator, baseline and vy reference run over the whole log: name -> (estimator, result, tuned options).
+
+    With ``adaptation`` (a FrictionAdaptation) the estimators that can estimate the friction do.
+    """
     runs = {}
     for estimator in estimators("estimator", "baseline", "reference"):
         if "vy" not in estimator.estimates:
@@ -62,12 +67,19 @@ def _scored(vehicle: Vehicle, gains: ObserverGains, fit, t, rows, reference, fit
         options = estimator.pick_options(gains)
         if estimator.tune is not None:  # chosen on the fit part only
             options = estimator.tune(vehicle, t, rows, lambda result: rmse(_beta_error_deg(result, reference)[fit_part]), {"cornering_stiffness": fit.cornering_stiffness})
-        runs[estimator.name] = (estimator, estimator.run(vehicle, t, rows, options), options)
+        settings = adaptation if estimator.adapts_friction else None
+        runs[estimator.name] = (estimator, estimator.run(vehicle, t, rows, options, None, settings), options)
     return runs
 
 
-def validate(log, base_vehicle: Vehicle, gains: ObserverGains, split: float, checks: str = DEFAULT_CHECKS) -> Validation:
-    """Fit on ``t < split``, score every estimator on ``t >= split`` (``checks``: :func:`vestim.io.log_checks.check_consistency`'s mode)."""
+def validate(
+    log, base_vehicle: Vehicle, gains: ObserverGains, split: float, checks: str = DEFAULT_CHECKS, friction: str | None = None, adaptation=None
+) -> Validation:  # fmt: skip
+    """Fit on ``t < split``, score every estimator on ``t >= split`` (``checks``: :func:`vestim.io.log_checks.check_consistency`'s mode).
+
+    ``friction``: ``known`` or ``estimate`` (default: ``known`` for a log with friction columns,
+    else ``estimate``); ``adaptation`` the settings of ``estimate`` (default: the defaults).
+    """
     t = log.columns["t"]
     if not (t[0] < split < t[-1]):
         raise InputError(f"{log.source}: the split time {split:g} s must lie inside the log ({t[0]:g} .. {t[-1]:g} s)")
@@ -78,12 +90,15 @@ def validate(log, base_vehicle: Vehicle, gains: ObserverGains, split: float, che
     reference = {"t": t, "vx": log.columns["vx"], "vy": log.columns["vy"]}
     reference["beta"] = np.arctan2(reference["vy"], reference["vx"])
     fit_part, evaluation = t < split, t >= split
-    runs = _scored(vehicle, gains, fit, t, rows_measured, reference, fit_part)
+    mode = default_friction_mode(log) if friction is None else check_friction_mode(friction)
+    settings = (DEFAULT_FRICTION if adaptation is None else adaptation) if mode == FRICTION_ESTIMATE_MODE else None
+    runs = _scored(vehicle, gains, fit, t, rows_measured, reference, fit_part, settings)
     rows = []
-    for name, (_, result, _) in runs.items():
+    for name, (estimator, result, _) in runs.items():
         beta_error = _beta_error_deg(result, reference)[evaluation]
         rows.append({
             "estimator": name,
+            "friction": (mode if estimator.adapts_friction else FRICTION_KNOWN_MODE) if estimator.uses_friction else None,
             "rmse_beta_deg": rmse(beta_error),
             "max_abs_beta_deg": max_abs(beta_error),
             "rmse_vy": rmse((result.vy - reference["vy"])[evaluation]),

@@ -8,7 +8,7 @@ from pathlib import Path
 import click
 
 from vestim.cli.options import (
-    checks_option, columns_option, command_line, initial_state, initial_state_or_source, observer_option, report_option, sensors_option, spread_file, progress_bar,
+    checks_option, columns_option, command_line, friction_option, initial_state, initial_state_or_source, observer_option, report_option, sensors_option, spread_file, progress_bar,
     three_gains,
 )  # fmt: skip
 from vestim.constants import COARSE_STEP
@@ -75,7 +75,8 @@ def vehicle_command():
 @click.option("--spread", "spread_path", type=click.Path(path_type=Path), default=None,
               help="With --seed: the sweep's spread file [default: the default spread].")
 @report_option()
-def run_command(scenario, out_dir, vehicle_path, dt, observer_rate, no_plots, observer, sensors, seed, spread_path, report):
+@friction_option("the scenario's: known for the paper's, estimate for mu-step and wet")
+def run_command(scenario, out_dir, vehicle_path, dt, observer_rate, no_plots, observer, sensors, seed, spread_path, report, friction):
     """Simulate SCENARIO with the truth plant and the sliding mode observer.
 
     SCENARIO is a name from `vestim scenarios` or a scenario file (*.toml, format in
@@ -93,11 +94,13 @@ def run_command(scenario, out_dir, vehicle_path, dt, observer_rate, no_plots, ob
       vestim run locked-wheel --dt 1e-4                          # an edge scenario
       vestim run examples/scenarios/split_brake_turn.toml        # a scenario file
       vestim run paper --dt 1e-4 --report                        # and an interactive report.html
+      vestim run paper-mu --friction estimate --dt 1e-4          # the observer estimates the friction
+      vestim run mu-step --dt 1e-4                               # mu 1.0 -> 0.5 at 6 s, estimated
     """
     from vestim.jobs.run import replay_and_write, run_and_write
 
     if seed is not None:
-        click.echo(replay_and_write(scenario, seed, spread_file(spread_path), out_dir, vehicle_path, dt, not no_plots, observer, report, command_line()))
+        click.echo(replay_and_write(scenario, seed, spread_file(spread_path), out_dir, vehicle_path, dt, not no_plots, observer, report, command_line(), friction))
         return
     if spread_path is not None:
         raise click.UsageError("--spread replays a sweep run and needs --seed")
@@ -113,7 +116,7 @@ def run_command(scenario, out_dir, vehicle_path, dt, observer_rate, no_plots, ob
 
     summary = run_and_write(scenario, out_dir=out_dir, vehicle_path=vehicle_path, dt=dt,
                             observer_rate=observer_rate, plots=not no_plots, make_progress=make_progress, observer=observer,
-                            sensors=sensors, report=report, command=command_line())
+                            sensors=sensors, report=report, command=command_line(), friction=friction)
     click.echo(summary)
 
 
@@ -137,12 +140,14 @@ def run_command(scenario, out_dir, vehicle_path, dt, observer_rate, no_plots, ob
 @click.option("--scheduler", default=None, metavar="ADDRESS", help="Several logs: an existing dask scheduler, e.g. tcp://host:8786, instead of local workers.")
 @click.option("--resume", is_flag=True, help="Several logs: skip the logs whose estimate is already in --out.")
 @checks_option()
-def estimate_command(logs, vehicle_path, out_path, columns_path, initial, metrics_path, max_missing, observer, sensors, report, workers, scheduler, resume, checks):
+@friction_option("known for a log with mu_* columns, else estimate")
+def estimate_command(logs, vehicle_path, out_path, columns_path, initial, metrics_path, max_missing, observer, sensors, report, workers, scheduler, resume, checks, friction):
     """Estimate vx, vy, yaw rate and sideslip of recorded drives (CSV, Parquet, MF4).
 
     LOG has vestim's columns (t, ax, ay, yaw_rate, omega_fl..rr, steer; optional
     mu_fl..rr and a reference vx, vy; SI, ISO 8855), or any layout with --columns.
-    Writes t, vx_hat, vy_hat, yaw_rate_hat, beta_hat, status; beside it, its manifest
+    Writes t, vx_hat, vy_hat, yaw_rate_hat, beta_hat, status, the friction used
+    mu_hat_fl..rr and friction_status (known, adapting, frozen); beside it, its manifest
     (<stem>.manifest.json) and with --report an HTML report (<stem>.report.html).
 
     Several logs, a folder of logs (searched in its subfolders; a folder of .txt signals is
@@ -156,6 +161,7 @@ def estimate_command(logs, vehicle_path, out_path, columns_path, initial, metric
       vestim estimate drive.mf4 --vehicle car.toml --columns can.toml --out est.parquet
       vestim estimate drive.parquet --vehicle car.toml --init 25,0,0 --metrics errors.json
       vestim estimate drive.csv --vehicle car.toml --observer ukf --report
+      vestim estimate drive.csv --vehicle car.toml --friction estimate  # mu_* columns as a start only
       vestim estimate campaign/ --vehicle car.toml --out runs/campaign --workers 2
       vestim estimate 'campaign/**/*.parquet' --vehicle car.toml --out runs/campaign --resume
     """
@@ -169,7 +175,7 @@ def estimate_command(logs, vehicle_path, out_path, columns_path, initial, metric
         return bar, lambda done, count: bar.update(task, completed=done, total=count)
 
     summary, failed = estimate_logs(logs, vehicle_path, out_path, columns_path, initial, metrics_path, max_missing, observer, sensors,
-                                    workers, scheduler, resume, report, command_line(), make_progress, checks)  # fmt: skip
+                                    workers, scheduler, resume, report, command_line(), make_progress, checks, friction)  # fmt: skip
     click.echo(summary)
     if failed:
         sys.exit(1)
@@ -188,7 +194,8 @@ def estimate_command(logs, vehicle_path, out_path, columns_path, initial, metric
               help="Common initial state: from the first sample (default), the scenario's observer state, or given.")
 @report_option()
 @checks_option()
-def compare_command(source, vehicle_path, sensors, out_dir, columns_path, dt, initial, report, checks):
+@friction_option("both: every estimator that can with the friction known and estimated (smo and smo+mu ...)")
+def compare_command(source, vehicle_path, sensors, out_dir, columns_path, dt, initial, report, checks, friction):
     """Run every registered estimator and the references on the same data, side by side.
 
     Writes comparison.csv, comparison.md, estimates.parquet (every estimate, the truth and the
@@ -201,10 +208,11 @@ def compare_command(source, vehicle_path, sensors, out_dir, columns_path, dt, in
       vestim compare paper --sensors esp --out runs/compare-noisy
       vestim compare paper --init scenario        # from the paper's initial error
       vestim compare drive.csv --vehicle car.toml --report
+      vestim compare wet --friction estimate      # only with the friction estimated
     """
     from vestim.jobs.studies import compare_and_write
 
-    click.echo(compare_and_write(source, vehicle_path, sensors, out_dir, columns_path, dt, initial, report, command_line(), checks))
+    click.echo(compare_and_write(source, vehicle_path, sensors, out_dir, columns_path, dt, initial, report, command_line(), checks, friction))
 
 
 @cli.command("sweep")
@@ -221,7 +229,8 @@ def compare_command(source, vehicle_path, sensors, out_dir, columns_path, dt, in
 @click.option("--dt", type=float, default=None, help="Plant step of each run [s] [default: 1e-4].")
 @observer_option()
 @report_option()
-def sweep_command(scenario, runs, spread_path, seed, workers, scheduler, out_dir, resume, vehicle_path, dt, observer, report):
+@friction_option("the scenario's: known for the paper's, estimate for mu-step and wet")
+def sweep_command(scenario, runs, spread_path, seed, workers, scheduler, out_dir, resume, vehicle_path, dt, observer, report, friction):
     """Monte Carlo robustness sweep of SCENARIO on dask.distributed.
 
     Writes runs.parquet (one row per run), summary.json (percentiles, worst runs),
@@ -233,6 +242,7 @@ def sweep_command(scenario, runs, spread_path, seed, workers, scheduler, out_dir
       vestim sweep paper --runs 1000 --spread spread.toml --out runs/big --resume
       vestim sweep paper-mu --runs 200 --scheduler tcp://127.0.0.1:8786
       vestim sweep paper-mu --runs 200 --report     # histograms, influence, worst runs in report.html
+      vestim sweep paper-mu --runs 200 --friction estimate   # the observer estimates the friction
     """
     from rich.progress import BarColumn, MofNCompleteColumn, TextColumn, TimeRemainingColumn
 
@@ -241,52 +251,8 @@ def sweep_command(scenario, runs, spread_path, seed, workers, scheduler, out_dir
     with progress_bar(TextColumn(f"sweep {scenario}"), BarColumn(), MofNCompleteColumn(), TimeRemainingColumn()) as bar:
         task = bar.add_task("runs", total=runs)
         summary = sweep_and_write(scenario, runs, spread_file(spread_path), seed, workers, scheduler, out_dir, resume, vehicle_path, dt, observer, spread_path=spread_path,
-                                  progress=lambda done, total: bar.update(task, completed=done), report=report, command=command_line())
+                                  progress=lambda done, total: bar.update(task, completed=done), report=report, command=command_line(), friction=friction)
     click.echo(summary)
-
-
-@cli.command("fit-tyre")
-@click.argument("log", type=click.Path(path_type=Path))
-@click.option("--vehicle", "vehicle_path", type=click.Path(path_type=Path), required=True, help="Vehicle file (TOML): mass and geometry, starting curves.")
-@click.option("--out", "out_path", type=click.Path(dir_okay=False, path_type=Path), default=None, help="Fitted vehicle file [default: LOG stem + _fitted.toml].")
-@click.option("--plot", "plot_path", type=click.Path(dir_okay=False, path_type=Path), default=None, help="Figure of force against slip with the fitted curves (PNG).")
-@columns_option()
-@click.option("--until", type=float, default=None, help="Fit only on samples with t < UNTIL [s] [default: all].")
-def fit_tyre_command(log, vehicle_path, out_path, plot_path, columns_path, until):
-    """Identify the lateral Magic Formula curves (front, rear) from a drive with a velocity reference.
-
-    Axle forces from ay and the yaw acceleration, slip angles from the reference vx, vy;
-    robust least squares; also the yaw inertia and CG position where the data determine them.
-
-    \b
-    Example:
-      vestim fit-tyre ../shared/datasets/stanford-20140222 --vehicle examples/vehicles/stanford_base.toml \\
-          --columns examples/columns/stanford_filtered.toml --until 300 --out fitted.toml --plot fit.png
-    """
-    from vestim.jobs.logs import fit_tyre_and_write
-
-    click.echo(fit_tyre_and_write(log, vehicle_path, out_path, plot_path, columns_path, until))
-
-
-@cli.command("validate")
-@click.argument("log", type=click.Path(path_type=Path))
-@click.option("--vehicle", "vehicle_path", type=click.Path(path_type=Path), required=True, help="Base vehicle file (TOML).")
-@click.option("--split", type=float, required=True, help="Fit on t < SPLIT, score on t >= SPLIT [s].")
-@columns_option()
-@click.option("--out", "out_dir", type=click.Path(file_okay=False, path_type=Path), default=None, help="Output folder [default: runs/validate-LOG].")
-@report_option()
-@checks_option()
-def validate_command(log, vehicle_path, split, columns_path, out_dir, report, checks):
-    """Fit the tyres on the first part of a drive, score every estimator on the rest.
-
-    \b
-    Example (the Stanford protocol: fit on the first 150 s, score on the last 150 s):
-      vestim validate ../shared/datasets/stanford-20140222 --vehicle examples/vehicles/stanford_base.toml \\
-          --columns examples/columns/stanford_filtered.toml --split 300 --out runs/stanford --report
-    """
-    from vestim.jobs.logs import validate_and_write
-
-    click.echo(validate_and_write(log, vehicle_path, split, out_dir, columns_path, report, command_line(), checks))
 
 
 @cli.command("bench")
@@ -340,7 +306,8 @@ def stability_command(vehicle_path, gains, envelope_path, json_path, plot_path, 
 @click.option("--vehicle", "vehicle_path", type=click.Path(path_type=Path), default=None, help="Vehicle file (TOML) [default: the default vehicle].")
 @click.option("--dt", type=float, default=None, help="Plant step [s] [default: 1e-4]; sensors are sampled at 1 kHz.")
 @report_option()
-def reliability_command(out_dir, names, vehicle_path, dt, report):
+@friction_option("known: the cases' scenarios tell the estimators the friction")
+def reliability_command(out_dir, names, vehicle_path, dt, report, friction):
     """Every estimator through sensor faults and edge-of-envelope driving.
 
     Faults (bias, quantisation, delay, dropout, stuck and dead wheel sensors) act on the
@@ -353,6 +320,7 @@ def reliability_command(out_dir, names, vehicle_path, dt, report):
     Examples:
       vestim reliability
       vestim reliability --case locked-wheel --case dropout --out runs/rel --report
+      vestim reliability --friction estimate          # the estimators estimate the friction
     """
     from rich.progress import BarColumn, MofNCompleteColumn, TextColumn
 
@@ -361,7 +329,7 @@ def reliability_command(out_dir, names, vehicle_path, dt, report):
     with progress_bar(TextColumn("reliability"), BarColumn(), MofNCompleteColumn()) as bar:
         task = bar.add_task("cases", total=None)
         summary = reliability_and_write(out_dir, names or None, vehicle_path, dt, progress=lambda done, total: bar.update(task, completed=done, total=total),
-                                        report=report, command=command_line())
+                                        report=report, command=command_line(), friction=friction)
     click.echo(summary)
 
 
@@ -388,5 +356,8 @@ def report_command(output, out_path):
 
 
 from vestim.cli.export import export_group  # noqa: E402  (its own module: this one is full)
+from vestim.cli.real_data import fit_tyre_command, validate_command  # noqa: E402
 
 cli.add_command(export_group)
+cli.add_command(fit_tyre_command)
+cli.add_command(validate_command)

@@ -31,6 +31,17 @@ def sensors_option(help_text: str):
     return click.option("--sensors", "sensors", default=None, metavar="FILE|esp", callback=sensor_model, help=help_text)
 
 
+def friction_option(default_text: str):
+    """``--friction known|estimate``: the friction the estimators are told, or estimated online (None: the command's default)."""
+    from vestim.estimators.friction import FRICTION_MODES
+
+    return click.option(
+        "--friction", "friction", type=click.Choice(FRICTION_MODES), default=None,
+        help="known: the estimators use the friction they are told (a log's mu_* columns, the scenario's, else the vehicle's nominal); "
+             f"estimate: they estimate it online from there (docs/friction.md; the vehicle file's [friction] table) [default: {default_text}].",
+    )  # fmt: skip
+
+
 def columns_option(help_text: str = "Column map (TOML) for a log not in vestim's schema (names, units, signs, steering ratio)."):
     """``--columns FILE``: a column map's path, as ``columns_path``."""
     return click.option("--columns", "columns_path", type=click.Path(path_type=Path), default=None, help=help_text)

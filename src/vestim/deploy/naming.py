@@ -1,14 +1,14 @@
 """Names and units of every parameter the exported C holds, from the kernels' layout constants.
 
 The flat arrays of :mod:`vestim.physics.model` (vehicle, tyre) and the observer gains of
-:mod:`vestim.estimators.smo` have their entries named here, by the constants that place them;
+:mod:`vestim.estimators.smo_equations` have their entries named here, by the constants that place them;
 a Kalman filter's matrices are named by their indices (``Q_density[0,0]``).
 ``tests/deploy/test_c_export.py`` checks that the blocks below cover every entry once.
 """
 
 from __future__ import annotations
 
-from vestim.estimators import smo
+from vestim.estimators import smo_equations as smo
 from vestim.layout import WHEELS
 from vestim.physics import model
 

@@ -17,7 +17,9 @@ from dataclasses import dataclass
 import numpy as np
 
 from vestim.errors import InputError
-from vestim.layout import ESTIMATE_SIZE, M_OMEGA, M_YAW_RATE, MEASUREMENT_SIZE
+from vestim.estimators.friction import FRICTION_KNOWN, friction_labels
+from vestim.estimators.guard import status_labels
+from vestim.layout import E_VX, E_VY, E_YAW_RATE, ESTIMATE_SIZE, FRICTION_COLUMNS, M_MU, M_OMEGA, M_YAW_RATE, MEASUREMENT_SIZE, WHEEL_COUNT
 from vestim.plots import plot_estimates
 
 
@@ -61,6 +63,8 @@ class StateEstimate:
     vy: float  # m/s
     yaw_rate: float  # rad/s
     status: str = "ok"  # or what the estimator's guard did with this sample (vestim.estimators.guard)
+    mu: tuple[float, float, float, float] | None = None  # -, the friction used per wheel fl, fr, rl, rr (NaN before a usable sample)
+    friction_status: str = "known"  # "known" (told), or estimated: "adapting" or "frozen" (vestim.estimators.friction)
 
     @property
     def sideslip(self) -> float:
@@ -123,6 +127,8 @@ class EstimateResult:
     vy: np.ndarray  # m/s
     yaw_rate: np.ndarray  # rad/s
     status: object = None  # per sample: "ok" or why it is degraded (array or pandas.Categorical)
+    mu: np.ndarray | None = None  # (n, 4) -, the friction used per wheel fl, fr, rl, rr
+    friction: object = None  # per sample: "known", "adapting" or "frozen" (pandas.Categorical)
 
     @property
     def sideslip(self) -> np.ndarray:
@@ -144,6 +150,11 @@ class EstimateResult:
         )
         if self.status is not None:
             frame["status"] = self.status
+        if self.mu is not None:
+            for wheel, column in enumerate(FRICTION_COLUMNS[:WHEEL_COUNT]):
+                frame[column] = self.mu[:, wheel]
+        if self.friction is not None:
+            frame[FRICTION_COLUMNS[-1]] = self.friction
         return frame
 
     def to_arrow(self):
@@ -160,10 +171,15 @@ class EstimateResult:
                 "beta_hat": self.sideslip,
             }
         )
-        if self.status is not None:
-            categories = self.status if isinstance(self.status, pd.Categorical) else pd.Categorical(self.status)
-            status = pa.DictionaryArray.from_arrays(categories.codes, pa.array(list(categories.categories), pa.string()))
-            table = table.append_column("status", status)
+        for name, labels in (("status", self.status), (None, self.mu), (FRICTION_COLUMNS[-1], self.friction)):
+            if labels is None:
+                continue
+            if name is None:  # the friction per wheel
+                for wheel, column in enumerate(FRICTION_COLUMNS[:WHEEL_COUNT]):
+                    table = table.append_column(column, pa.array(np.ascontiguousarray(labels[:, wheel])))
+                continue
+            categories = labels if isinstance(labels, pd.Categorical) else pd.Categorical(labels)
+            table = table.append_column(name, pa.DictionaryArray.from_arrays(categories.codes, pa.array(list(categories.categories), pa.string())))
         return table
 
     def plot(self, reference=None, path=None):
@@ -171,7 +187,39 @@ class EstimateResult:
         return plot_estimates(self, reference=reference, path=path)
 
 
+@dataclass(frozen=True)
+class EstimateArrays:
+    """Where an estimator writes its estimates of a log (or of a chunk of one: :meth:`part`)."""
+
+    estimate: np.ndarray  # (n, ESTIMATE_SIZE): vx, vy [m/s], yaw rate [rad/s]
+    flags: np.ndarray  # uint8 (n,): what the guard did (vestim.estimators.guard)
+    mu: np.ndarray  # (n, 4): the friction used per wheel [-]
+    friction: np.ndarray  # uint8 (n,): the friction status code (vestim.estimators.friction)
+
+    @classmethod
+    def empty(cls, count: int) -> "EstimateArrays":
+        return cls(np.empty((count, ESTIMATE_SIZE)), np.zeros(count, dtype=np.uint8), np.empty((count, WHEEL_COUNT)), np.zeros(count, dtype=np.uint8))
+
+    def part(self, start: int, stop: int) -> "EstimateArrays":
+        """Views of samples ``start .. stop - 1``."""
+        return EstimateArrays(self.estimate[start:stop], self.flags[start:stop], self.mu[start:stop], self.friction[start:stop])
+
+    def told(self, rows: np.ndarray) -> None:
+        """The friction was told: the rows' friction entries, status ``known``."""
+        self.mu[:] = rows[:, M_MU : M_MU + WHEEL_COUNT]
+        self.friction[:] = FRICTION_KNOWN
+
+    def result(self, name: str, times: np.ndarray) -> "EstimateResult":
+        """The :class:`EstimateResult` of these arrays."""
+        estimate = self.estimate
+        return EstimateResult(
+            estimator=name, t=times, vx=estimate[:, E_VX], vy=estimate[:, E_VY], yaw_rate=estimate[:, E_YAW_RATE], status=status_labels(self.flags),
+            mu=self.mu, friction=friction_labels(self.friction),
+        )  # fmt: skip
+
+
 __all__ = [
+    "EstimateArrays",
     "EstimateResult",
     "Sample",
     "StateEstimate",

@@ -24,12 +24,13 @@ from vestim.estimators.process import (
     transition_jacobian_into,
 )
 from vestim.estimators.registry import Estimator, register
-from vestim.estimators.streaming import KalmanRunner, KalmanStreaming, guard_kalman, kalman_batch, kalman_export_plan, run_kalman
+from vestim.estimators.streaming import KalmanRunner, adaptive_cycle, KalmanStreaming, guard_kalman, kalman_batch, kalman_export_plan, run_kalman
 from vestim.estimators.kalman import covariance_predict, joseph_update, joseph_workspace
 from vestim.estimators.small_linalg import cholesky_lower
 from vestim.estimators.tuning import DEFAULT_TUNING, KalmanTuning
 from vestim.layout import ESTIMATE_SIZE, FILTER_MEASUREMENT_SIZE
 from vestim.physics.model import kernel_parameters
+from vestim.physics.adaptation import FrictionAdaptation
 from vestim.physics.params import Vehicle
 
 #: The name the EKF is registered under.
@@ -107,13 +108,19 @@ def ekf_cycle(arguments, x, P, P0, previous, current, dt, unit):
 
 
 @njit(cache=True)
-def _ekf_batch(arguments, times, measurements, x, P, P0, carry, carry_time, out, flags):
-    kalman_batch(ekf_cycle, arguments, times, measurements, x, P, P0, carry, carry_time, out, flags)
+def adaptive_ekf_cycle(arguments, settings, friction, x, P, P0, previous, current, dt, unit, told_previous, told_current):
+    """:func:`ekf_cycle` with the friction adapted (:func:`~vestim.estimators.streaming.adaptive_cycle`)."""
+    return adaptive_cycle(ekf_cycle, arguments, settings, friction, x, P, P0, previous, current, dt, unit, told_previous, told_current)
 
 
-def ekf_runner(vehicle: Vehicle, tuning: KalmanTuning, initial=None) -> KalmanRunner:
+@njit(cache=True)
+def _ekf_batch(arguments, settings, friction, adapt, times, measurements, x, P, P0, carry, carry_time, out, flags, mu_out, friction_out):
+    kalman_batch(ekf_cycle, arguments, settings, friction, adapt, times, measurements, x, P, P0, carry, carry_time, out, flags, mu_out, friction_out)
+
+
+def ekf_runner(vehicle: Vehicle, tuning: KalmanTuning, initial=None, friction: FrictionAdaptation | None = None) -> KalmanRunner:
     """The EKF over a log in chunks (:class:`~vestim.estimators.streaming.KalmanRunner`)."""
-    return KalmanRunner(_ekf_batch, ekf_arguments(kernel_parameters(vehicle), tuning), vehicle, tuning, initial)
+    return KalmanRunner(_ekf_batch, ekf_arguments(kernel_parameters(vehicle), tuning), vehicle, tuning, initial, friction)
 
 
 #: The C names of the cycle's arguments but the workspace (:func:`~vestim.estimators.streaming.kalman_export_plan`).
@@ -125,15 +132,16 @@ def export_plan(vehicle: Vehicle, tuning: KalmanTuning):
     return kalman_export_plan(ekf_cycle, ekf_arguments, EXPORT_NAMES, vehicle, tuning)
 
 
-def run_ekf(vehicle: Vehicle, times, measurements, tuning: KalmanTuning = DEFAULT_TUNING, initial=None) -> EstimateResult:
+def run_ekf(vehicle: Vehicle, times, measurements, tuning: KalmanTuning = DEFAULT_TUNING, initial=None, friction: FrictionAdaptation | None = None) -> EstimateResult:
     """The EKF over a whole log (arrays as for :func:`vestim.estimators.smo.run_smo`)."""
-    return run_kalman(NAME, _ekf_batch, ekf_arguments(kernel_parameters(vehicle), tuning), vehicle, times, measurements, tuning, initial)
+    return run_kalman(NAME, _ekf_batch, ekf_arguments(kernel_parameters(vehicle), tuning), vehicle, times, measurements, tuning, initial, friction)
 
 
 class ExtendedKalmanFilter(KalmanStreaming):
     """The EKF for streaming use: ``ExtendedKalmanFilter(vehicle, tuning, initial).step(sample)`` returns the filtered estimate at ``sample.t``."""
 
     cycle = staticmethod(ekf_cycle)
+    adaptive_cycle = staticmethod(adaptive_ekf_cycle)
     arguments = staticmethod(ekf_arguments)
 
 
@@ -145,6 +153,7 @@ register(Estimator(
     defaults=DEFAULT_TUNING,
     export=export_plan,
     runner=ekf_runner,
+    adapts_friction=True,
     streaming=ExtendedKalmanFilter,
 ))  # fmt: skip
 

@@ -1,6 +1,6 @@
 """The process and measurement models of the Kalman filters, on the one vehicle model.
 
-State ``x = (vx, vy, r)``.  With the forces of :func:`~vestim.estimators.smo.estimated_forces`
+State ``x = (vx, vy, r)``.  With the forces of :func:`~vestim.estimators.smo_equations.estimated_forces`
 (loads from the measured accelerations, the measured wheel speeds, steer and friction as
 inputs, held over a step)::
 
@@ -28,7 +28,7 @@ from __future__ import annotations
 import numpy as np
 from numba import njit
 
-from vestim.estimators.smo import estimated_forces_at
+from vestim.estimators.smo_equations import estimated_forces_at
 from vestim.layout import (
     E_VX,
     E_VY,

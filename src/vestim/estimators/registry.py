@@ -58,8 +58,9 @@ class Estimator:
     streaming: type | None = None  # (vehicle, options, initial) -> object with .step(sample)
     estimates: tuple[str, ...] = ESTIMATE_FIELDS  # the states it estimates (a reference may give only vx or vy)
     uses_friction: bool = True  # reads the friction entries of the measurement rows
+    adapts_friction: bool = False  # takes friction= (a FrictionAdaptation): estimates the friction online (--friction estimate)
     tune: Callable | None = None  # baselines: (vehicle, times, measurements, score, hints) -> options chosen on a fit part
-    runner: Callable | None = None  # (vehicle, options, initial) -> .run(times, rows, out, flags, next_time): a log in chunks
+    runner: Callable | None = None  # (vehicle, options, initial[, friction]) -> .run(times, rows, arrays, next_time): a log in chunks
     export: Callable | None = None  # (vehicle, options) -> ExportPlan (vestim.estimators.export_plan): for `vestim export`
 
     def __post_init__(self):
@@ -74,11 +75,21 @@ class Estimator:
         """The type of its options (that of :attr:`defaults`)."""
         return type(self.defaults)
 
-    def run(self, vehicle, times, measurements, options=None, initial=None):
-        """:attr:`batch` with :attr:`defaults` where ``options`` is None."""
+    def run(self, vehicle, times, measurements, options=None, initial=None, friction=None):
+        """:attr:`batch` with :attr:`defaults` where ``options`` is None; ``friction`` (a FrictionAdaptation) adapts the friction."""
         if options is not None and not isinstance(options, self.options_type):
             raise TypeError(f"{self.name} takes options of type {self.options_type.__name__}, got {type(options).__name__}")
-        return self.batch(vehicle, times, measurements, self.defaults if options is None else options, initial)
+        chosen = self.defaults if options is None else options
+        if friction is None:
+            return self.batch(vehicle, times, measurements, chosen, initial)
+        self.check_adapts()
+        return self.batch(vehicle, times, measurements, chosen, initial, friction=friction)
+
+    def check_adapts(self) -> None:
+        """An :class:`InputError` unless this estimator can estimate the friction (``--friction estimate``)."""
+        if not self.adapts_friction:
+            able = ", ".join(estimator.name for estimator in _REGISTRY.values() if estimator.adapts_friction)
+            raise InputError(f"estimator '{self.name}' cannot estimate the friction (--friction estimate: {able}); use --friction known")
 
     def pick_options(self, *candidates):
         """The first of ``candidates`` that is this estimator's options type, else None (its defaults).

@@ -13,12 +13,24 @@ import math
 import numpy as np
 from numba import njit
 
-from vestim.estimators.base import EstimateResult, Sample, StateEstimate, batch_inputs, check_initial, default_initial, initial_from_measurement
+from vestim.estimators.base import EstimateArrays, EstimateResult, Sample, StateEstimate, batch_inputs, check_initial, default_initial, initial_from_measurement
 from vestim.estimators.export_plan import CURRENT, PREVIOUS, STEP, ExportPlan, Group, Parameter, State
-from vestim.estimators.guard import FLAG_RESET, FLAG_SKIPPED, flag_label, guard_estimate, plausible, status_labels
+from vestim.estimators.friction import (
+    F_SCALE,
+    F_STATUS,
+    FRICTION_FROZEN,
+    FRICTION_LABELS,
+    FrictionTracker,
+    adapt_friction,
+    restart_friction,
+    told_row,
+)
+from vestim.estimators.guard import FLAG_RESET, FLAG_SKIPPED, flag_label, guard_estimate, plausible
+from vestim.estimators.smo_equations import estimated_forces_at
 from vestim.estimators.tuning import DEFAULT_TUNING, KalmanTuning
-from vestim.layout import E_VX, E_VY, E_YAW_RATE, ESTIMATE_SIZE, MEASUREMENT_SIZE
+from vestim.layout import E_VX, E_VY, E_YAW_RATE, ESTIMATE_SIZE, M_MU, MEASUREMENT_SIZE, WHEEL_COUNT
 from vestim.physics.model import UNIT_SIZE, WHEEL_RADIUS, kernel_parameters, unit_scratch
+from vestim.physics.adaptation import FrictionAdaptation
 from vestim.physics.params import Vehicle
 
 
@@ -32,7 +44,26 @@ def guard_kalman(x, P, P0, measurement, vehicle):
 
 
 @njit(inline="always")
-def kalman_batch(cycle, arguments, times, measurements, x, P, P0, carry, carry_time, out, flags):
+def adaptive_cycle(cycle, arguments, settings, friction, x, P, P0, previous, current, dt, unit, told_previous, told_current):
+    """``cycle`` with the friction ``theta mu_i`` (:mod:`vestim.estimators.friction`), ``theta`` then adapted at the updated state.
+
+    ``told_previous``, ``told_current`` (float64[MEASUREMENT_SIZE]) are scratch for the rows
+    the cycle uses.  A reset state restarts the friction too.
+    """
+    told_row(friction, previous, told_previous)
+    told_row(friction, current, told_current)
+    x, flags = cycle(arguments, x, P, P0, told_previous, told_current, dt, unit)
+    vehicle, tyre = arguments[0], arguments[1]
+    told_x, told_y, told_moment = estimated_forces_at(vehicle, tyre, x[E_VX], x[E_VY], x[E_YAW_RATE], current, unit)  # at the told friction
+    scale = friction[F_SCALE]
+    adapt_friction(settings, friction, vehicle, current, x[E_YAW_RATE], scale * told_x, scale * told_y, told_moment, dt)
+    if flags & FLAG_RESET:
+        restart_friction(settings, friction)
+    return x, flags
+
+
+@njit(inline="always")
+def kalman_batch(cycle, arguments, settings, friction, adapt, times, measurements, x, P, P0, carry, carry_time, out, flags, mu_out, friction_out):
     """Estimates at every sample into ``out`` (n, 3) and the guard's flags, ``cycle`` once per usable sample.
 
     A log may come in chunks: ``carry`` (MEASUREMENT_SIZE,) and ``carry_time`` (1,) hold the
@@ -41,13 +72,20 @@ def kalman_batch(cycle, arguments, times, measurements, x, P, P0, carry, carry_t
     function, which names its ``cycle``: numba caches that function (a compiled function that
     takes another as an argument is compiled again in every process).  A sample that is not
     plausible is not used: the estimate and covariance are held and the next usable sample
-    predicts over the gap.
+    predicts over the gap.  With ``adapt`` the friction is adapted (:func:`adaptive_cycle`);
+    ``mu_out[k]`` is the friction used with sample k, ``friction_out[k]`` its status.
     """
     unit = unit_scratch()
+    told_previous = np.empty(MEASUREMENT_SIZE)
+    told_current = np.empty(MEASUREMENT_SIZE)
     last = -1  # the last sample of this chunk used: its inputs drive the prediction to the next one
     for k in range(times.shape[0]):
+        if adapt:  # else the runner copies the told friction (EstimateArrays.told)
+            for wheel in range(WHEEL_COUNT):
+                mu_out[k, wheel] = friction[F_SCALE] * measurements[k, M_MU + wheel]
         if not plausible(measurements[k]):
             flags[k] = FLAG_SKIPPED  # not used: the estimate and covariance are held
+            friction[F_STATUS] = FRICTION_FROZEN
         else:
             if last >= 0:
                 dt, previous = times[k] - times[last], measurements[last]
@@ -55,8 +93,13 @@ def kalman_batch(cycle, arguments, times, measurements, x, P, P0, carry, carry_t
                 dt, previous = 0.0, measurements[k]  # the first sample used: no prediction
             else:
                 dt, previous = times[k] - carry_time[0], carry
-            x, flags[k] = cycle(arguments, x, P, P0, previous, measurements[k], dt, unit)
+            if adapt:
+                x, flags[k] = adaptive_cycle(cycle, arguments, settings, friction, x, P, P0, previous, measurements[k], dt, unit, told_previous, told_current)
+            else:
+                x, flags[k] = cycle(arguments, x, P, P0, previous, measurements[k], dt, unit)
             last = k
+        if adapt:
+            friction_out[k] = int(friction[F_STATUS])
         out[k] = x
     if last >= 0:
         carry[:] = measurements[last]
@@ -66,15 +109,16 @@ def kalman_batch(cycle, arguments, times, measurements, x, P, P0, carry, carry_t
 class KalmanRunner:
     """A Kalman filter over a log in chunks, its state carried from one to the next.
 
-    ``run(times, rows, out, flags, next_time)`` estimates one chunk into ``out`` (n, 3) and
-    ``flags`` (n,); chunks in order give what the whole log gives at once, given the same
+    ``run(times, rows, arrays, next_time)`` estimates one chunk into ``arrays`` (an
+    :class:`~vestim.estimators.base.EstimateArrays`); chunks in order give what the whole log gives at once, given the same
     ``initial`` (without one, from the first complete sample of the first chunk, as
     :class:`~vestim.estimators.smo.SmoRunner`).  ``batch`` is the filter's compiled batch
     function, ``arguments`` its cycle's arguments.
     """
 
-    def __init__(self, batch, arguments, vehicle: Vehicle, tuning: KalmanTuning, initial=None):
+    def __init__(self, batch, arguments, vehicle: Vehicle, tuning: KalmanTuning, initial=None, friction: FrictionAdaptation | None = None):
         self._batch = batch
+        self._friction = FrictionTracker(friction)
         self._arguments = arguments
         self._wheel_radius = vehicle.wheel_radius
         self._P0 = tuning.initial_covariance()
@@ -83,35 +127,46 @@ class KalmanRunner:
         self._carry = np.zeros(MEASUREMENT_SIZE)
         self._carry_time = np.full(1, np.nan)
 
-    def run(self, times, rows, out, flags, next_time=math.nan):
-        """Estimate one chunk (``next_time``, the next chunk's first time, is not needed by a Kalman filter)."""
+    def run(self, times, rows, arrays: EstimateArrays, next_time=math.nan):
+        """Estimate one chunk into ``arrays`` (``next_time``, the next chunk's first time, is not needed by a Kalman filter)."""
         if self._x is None:
             self._x = default_initial(rows, self._wheel_radius)
-        self._batch(self._arguments, times, rows, self._x, self._P, self._P0, self._carry, self._carry_time, out, flags)
+        tracker = self._friction
+        self._batch(
+            self._arguments, tracker.settings, tracker.state, tracker.adapts, times, rows, self._x, self._P, self._P0, self._carry, self._carry_time,
+            arrays.estimate, arrays.flags, arrays.mu, arrays.friction,
+        )  # fmt: skip
+        if not tracker.adapts:
+            arrays.told(rows)
 
 
-def run_kalman(name: str, batch, arguments, vehicle: Vehicle, times, measurements, tuning, initial=None) -> EstimateResult:
+def run_kalman(name: str, batch, arguments, vehicle: Vehicle, times, measurements, tuning, initial=None, friction=None) -> EstimateResult:
     """A Kalman filter's batch API: validated inputs, the log as one chunk of a :class:`KalmanRunner`, the result."""
-    times, measurements, x, out = batch_inputs(vehicle, times, measurements, initial)
-    flags = np.zeros(times.shape[0], dtype=np.uint8)
-    KalmanRunner(batch, arguments, vehicle, tuning, x).run(times, measurements, out, flags)
-    return EstimateResult(estimator=name, t=times, vx=out[:, E_VX], vy=out[:, E_VY], yaw_rate=out[:, E_YAW_RATE], status=status_labels(flags))
+    times, measurements, x, _ = batch_inputs(vehicle, times, measurements, initial)
+    arrays = EstimateArrays.empty(times.shape[0])
+    KalmanRunner(batch, arguments, vehicle, tuning, x, friction).run(times, measurements, arrays)
+    return arrays.result(name, times)
 
 
 class KalmanStreaming:
     """Shared ``step()`` of the EKF and UKF classes.
 
-    Subclasses give ``cycle`` (their compiled cycle, a staticmethod) and ``arguments``
-    (a staticmethod ``(params, tuning) -> the cycle's arguments``).
+    Subclasses give ``cycle`` (their compiled cycle, a staticmethod), ``adaptive_cycle``
+    (:func:`adaptive_cycle` of it, compiled, a staticmethod) and ``arguments`` (a staticmethod
+    ``(params, tuning) -> the cycle's arguments``).  With ``friction`` the friction is adapted.
     """
 
     cycle = None
+    adaptive_cycle = None
     arguments = None
 
-    def __init__(self, vehicle: Vehicle, tuning: KalmanTuning = DEFAULT_TUNING, initial=None):
+    def __init__(self, vehicle: Vehicle, tuning: KalmanTuning = DEFAULT_TUNING, initial=None, friction: FrictionAdaptation | None = None):
         if not isinstance(vehicle, Vehicle):
             raise TypeError("vehicle must be a vestim.Vehicle")
         self.vehicle = vehicle
+        self._friction = FrictionTracker(friction)
+        self._told_previous = np.empty(MEASUREMENT_SIZE)
+        self._told_current = np.empty(MEASUREMENT_SIZE)
         self.tuning = tuning
         self._params = kernel_parameters(vehicle)
         self._arguments = self.arguments(self._params, tuning)
@@ -142,8 +197,10 @@ class KalmanStreaming:
             raise ValueError(f"sample time {sample.t} s is not after the previous one ({self._last_time} s)")
         self._last_time = sample.t
         flags = 0
+        used = self._friction.used(row)
         if not plausible(row):
             flags = FLAG_SKIPPED
+            self._friction.freeze()
             if self._x is None:  # nothing to hold yet: start from the defaults, with what is finite
                 self._x = self._initial.copy() if self._initial is not None else np.zeros(ESTIMATE_SIZE)
                 flags |= guard_estimate(self._x, np.nan_to_num(row), self.vehicle.wheel_radius)
@@ -157,9 +214,17 @@ class KalmanStreaming:
             self._x, flags = self._cycle(previous, row, dt)
             self._previous = row
             self._time = sample.t
-        return StateEstimate(t=sample.t, vx=float(self._x[E_VX]), vy=float(self._x[E_VY]), yaw_rate=float(self._x[E_YAW_RATE]), status=flag_label(flags))
+        return StateEstimate(
+            t=sample.t, vx=float(self._x[E_VX]), vy=float(self._x[E_VY]), yaw_rate=float(self._x[E_YAW_RATE]), status=flag_label(flags),
+            mu=used, friction_status=FRICTION_LABELS[self._friction.status()],
+        )
 
     def _cycle(self, previous, current, dt):
+        tracker = self._friction
+        if tracker.adapts:
+            return self.adaptive_cycle(
+                self._arguments, tracker.settings, tracker.state, self._x, self._P, self._P0, previous, current, dt, self._unit, self._told_previous, self._told_current
+            )
         return self.cycle(self._arguments, self._x, self._P, self._P0, previous, current, dt, self._unit)
 
 

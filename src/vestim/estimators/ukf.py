@@ -19,11 +19,12 @@ from vestim.estimators.guard import FLAG_COVARIANCE_RESET
 from vestim.estimators.kalman import merwe_sigma_points, merwe_weights, ukf_update, ukf_update_workspace, unscented_transform
 from vestim.estimators.process import measure_at, measured_into, transition_at
 from vestim.estimators.registry import Estimator, register
-from vestim.estimators.streaming import KalmanRunner, KalmanStreaming, guard_kalman, kalman_batch, kalman_export_plan, run_kalman
+from vestim.estimators.streaming import KalmanRunner, adaptive_cycle, KalmanStreaming, guard_kalman, kalman_batch, kalman_export_plan, run_kalman
 from vestim.estimators.small_linalg import cholesky_lower
 from vestim.estimators.tuning import DEFAULT_TUNING, KalmanTuning
 from vestim.layout import ESTIMATE_SIZE, FILTER_MEASUREMENT_SIZE
 from vestim.physics.model import kernel_parameters
+from vestim.physics.adaptation import FrictionAdaptation
 from vestim.physics.params import Vehicle
 
 #: The name the UKF is registered under.
@@ -107,13 +108,19 @@ def ukf_cycle(arguments, x, P, P0, previous, current, dt, unit):
 
 
 @njit(cache=True)
-def _ukf_batch(arguments, times, measurements, x, P, P0, carry, carry_time, out, flags):
-    kalman_batch(ukf_cycle, arguments, times, measurements, x, P, P0, carry, carry_time, out, flags)
+def adaptive_ukf_cycle(arguments, settings, friction, x, P, P0, previous, current, dt, unit, told_previous, told_current):
+    """:func:`ukf_cycle` with the friction adapted (:func:`~vestim.estimators.streaming.adaptive_cycle`)."""
+    return adaptive_cycle(ukf_cycle, arguments, settings, friction, x, P, P0, previous, current, dt, unit, told_previous, told_current)
 
 
-def ukf_runner(vehicle: Vehicle, tuning: KalmanTuning, initial=None) -> KalmanRunner:
+@njit(cache=True)
+def _ukf_batch(arguments, settings, friction, adapt, times, measurements, x, P, P0, carry, carry_time, out, flags, mu_out, friction_out):
+    kalman_batch(ukf_cycle, arguments, settings, friction, adapt, times, measurements, x, P, P0, carry, carry_time, out, flags, mu_out, friction_out)
+
+
+def ukf_runner(vehicle: Vehicle, tuning: KalmanTuning, initial=None, friction: FrictionAdaptation | None = None) -> KalmanRunner:
     """The UKF over a log in chunks (:class:`~vestim.estimators.streaming.KalmanRunner`)."""
-    return KalmanRunner(_ukf_batch, ukf_arguments(kernel_parameters(vehicle), tuning), vehicle, tuning, initial)
+    return KalmanRunner(_ukf_batch, ukf_arguments(kernel_parameters(vehicle), tuning), vehicle, tuning, initial, friction)
 
 
 #: The C names of the cycle's arguments but the workspace (:func:`~vestim.estimators.streaming.kalman_export_plan`).
@@ -125,15 +132,16 @@ def export_plan(vehicle: Vehicle, tuning: KalmanTuning):
     return kalman_export_plan(ukf_cycle, ukf_arguments, EXPORT_NAMES, vehicle, tuning)
 
 
-def run_ukf(vehicle: Vehicle, times, measurements, tuning: KalmanTuning = DEFAULT_TUNING, initial=None) -> EstimateResult:
+def run_ukf(vehicle: Vehicle, times, measurements, tuning: KalmanTuning = DEFAULT_TUNING, initial=None, friction: FrictionAdaptation | None = None) -> EstimateResult:
     """The UKF over a whole log (arrays as for :func:`vestim.estimators.smo.run_smo`)."""
-    return run_kalman(NAME, _ukf_batch, ukf_arguments(kernel_parameters(vehicle), tuning), vehicle, times, measurements, tuning, initial)
+    return run_kalman(NAME, _ukf_batch, ukf_arguments(kernel_parameters(vehicle), tuning), vehicle, times, measurements, tuning, initial, friction)
 
 
 class UnscentedKalmanFilter(KalmanStreaming):
     """The UKF for streaming use: ``UnscentedKalmanFilter(vehicle, tuning, initial).step(sample)`` returns the filtered estimate at ``sample.t``."""
 
     cycle = staticmethod(ukf_cycle)
+    adaptive_cycle = staticmethod(adaptive_ukf_cycle)
     arguments = staticmethod(ukf_arguments)
 
 
@@ -145,5 +153,6 @@ register(Estimator(
     defaults=DEFAULT_TUNING,
     export=export_plan,
     runner=ukf_runner,
+    adapts_friction=True,
     streaming=UnscentedKalmanFilter,
 ))  # fmt: skip

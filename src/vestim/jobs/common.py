@@ -4,6 +4,8 @@ from __future__ import annotations
 
 from pathlib import Path
 
+from vestim.estimators.friction import FRICTION_ESTIMATE_MODE, check_friction_mode
+from vestim.physics.adaptation import DEFAULT_FRICTION
 from vestim.physics.params import VehicleFile, default_vehicle_file, load_vehicle_file
 
 #: Default parent folder of the jobs' output folders.
@@ -36,7 +38,7 @@ def record_output(output: Path, job: str, files: dict, vehicle_file: VehicleFile
     manifest = Manifest(
         job=job, files=files, command=command,
         vehicle_source=None if vehicle_file is None else vehicle_file.source,
-        vehicle_toml=None if vehicle_file is None else vehicle_to_toml(vehicle_file.vehicle, gains, imu=vehicle_file.imu),
+        vehicle_toml=None if vehicle_file is None else vehicle_to_toml(vehicle_file.vehicle, gains, imu=vehicle_file.imu, friction=vehicle_file.friction),
         settings={key: (str(value) if isinstance(value, Path) else value) for key, value in (settings or {}).items()},
         metrics=metrics,
     )  # fmt: skip
@@ -46,3 +48,12 @@ def record_output(output: Path, job: str, files: dict, vehicle_file: VehicleFile
     from vestim.report import write_report
 
     return f"\nreport in {write_report(output)}"
+
+
+def friction_choice(friction: str | None, scenario, vehicle_file, estimator):
+    """``(mode, adaptation)``: ``--friction`` or the scenario's default, and the settings to estimate with (None for ``known``)."""
+    mode = scenario.friction if friction is None else check_friction_mode(friction)
+    if mode != FRICTION_ESTIMATE_MODE:
+        return mode, None
+    estimator.check_adapts()
+    return mode, DEFAULT_FRICTION if vehicle_file.friction is None else vehicle_file.friction

@@ -6,11 +6,13 @@ import time
 from dataclasses import dataclass
 from pathlib import Path
 
+import numpy as np
 import pandas as pd
 
 from vestim.analysis.identify import fit_tyres, plot_fit, vehicle_to_toml
 from vestim.analysis.validation import plot_validation, validate
 from vestim.errors import InputError
+from vestim.estimators.friction import FRICTION_ADAPTING, FRICTION_ESTIMATE_MODE, FRICTION_LABELS
 from vestim.estimators.smo import NAME as SMO_NAME
 from vestim.io.columns import load_column_map
 from vestim.io.files import write_json, write_table, write_text
@@ -61,6 +63,7 @@ class EstimateRecord:
     metrics: dict | None  # against the log's reference, if it has one
     seconds: float  # the estimation's wall time (not the reading and writing)
     report_line: str = ""  # "\nreport in ..." with a report
+    friction: str = ""  # "known", or what was estimated ("estimate: mu_hat 0.62 at the end, adapting 31% of the samples")
 
 
 def status_counts(status) -> dict:
@@ -69,11 +72,23 @@ def status_counts(status) -> dict:
     return {str(label): int(count) for label, count in counts.items() if count}
 
 
+def friction_summary(mode: str, result) -> str:
+    """One phrase on the friction an estimate used: ``known``, or the estimate's last value and how often it adapted."""
+    if mode != FRICTION_ESTIMATE_MODE or result.mu is None:
+        return mode
+    adapting = float(np.mean(np.asarray(result.friction) == FRICTION_LABELS[FRICTION_ADAPTING]))
+    return f"estimated (mu_hat {np.nanmax(result.mu[-1]):.3g} at the end, adapting {100 * adapting:.0f}% of the samples)"
+
+
 def estimate_log_file(
     log_path: Path, vehicle_file, out_path: Path, columns_path: Path | None = None, initial=None, max_missing: float | None = None,
     observer: str = SMO_NAME, sensors=None, report: bool = False, command: str | None = None, checks: str = DEFAULT_CHECKS,
+    friction: str | None = None,
 ) -> EstimateRecord:  # fmt: skip
-    """Read one log, estimate its state, write the estimate, its manifest (and report): the record."""
+    """Read one log, estimate its state, write the estimate, its manifest (and report): the record.
+
+    ``friction``: ``known``, ``estimate`` or None (``known`` if the log has friction columns, else ``estimate``).
+    """
     out_path = Path(out_path)
     if out_path.suffix.lower() not in (".csv", ".parquet"):
         raise InputError(f"{out_path}: the estimate is written as .csv or .parquet")
@@ -81,7 +96,10 @@ def estimate_log_file(
     if sensors is not None:
         log = Log(columns=sensors.apply(log.columns), source=log.source)
     started = time.perf_counter()
-    outcome = estimate(log, vehicle_file.vehicle, vehicle_file.gains, initial, MAX_MISSING if max_missing is None else max_missing, observer, checks=checks)
+    outcome = estimate(
+        log, vehicle_file.vehicle, vehicle_file.gains, initial, MAX_MISSING if max_missing is None else max_missing, observer, checks=checks,
+        friction=friction, adaptation=vehicle_file.friction,
+    )  # fmt: skip
     seconds = time.perf_counter() - started
     del log  # the log's columns are not needed for writing: a long log's memory goes back before the table is built
     release_arrow_memory()  # a Parquet log's columns were pyarrow's memory, which its allocator would otherwise keep
@@ -89,12 +107,13 @@ def estimate_log_file(
     settings = dict(
         log=Path(log_path).resolve(), columns=None if columns_path is None else Path(columns_path).resolve(), observer=observer,
         sensors=None if sensors is None else sensors.name, initial=None if initial is None else list(initial), max_missing=max_missing, checks=checks,
+        friction=outcome.friction,
     )  # fmt: skip
     reported = record_output(out_path, "estimate", {"estimate": out_path.name}, vehicle_file, vehicle_file.gains, settings, outcome.metrics, command, report)
     t = outcome.result.t
     return EstimateRecord(
         estimate=out_path, samples=int(t.size), duration=float(t[-1] - t[0]), status_counts=status_counts(outcome.result.status),
-        metrics=outcome.metrics, seconds=seconds, report_line=reported,
+        metrics=outcome.metrics, seconds=seconds, report_line=reported, friction=friction_summary(outcome.friction, outcome.result),
     )  # fmt: skip
 
 
@@ -111,6 +130,7 @@ def estimate_and_write(
     report: bool = False,
     command: str | None = None,
     checks: str = DEFAULT_CHECKS,
+    friction: str | None = None,
 ) -> str:
     """Read a log, estimate its state, write the estimate (and metrics); return a summary.
 
@@ -122,11 +142,11 @@ def estimate_and_write(
     """
     vehicle_file = load_vehicle_file(vehicle_path)
     out_path = default_estimate_path(log_path) if out_path is None else Path(out_path)
-    record = estimate_log_file(log_path, vehicle_file, out_path, columns_path, initial, max_missing, observer, sensors, report, command, checks)
+    record = estimate_log_file(log_path, vehicle_file, out_path, columns_path, initial, max_missing, observer, sensors, report, command, checks, friction)
     held = record.samples - record.status_counts.get("ok", 0)
     lines = [
         f"{log_path}: {record.samples} samples estimated in {record.seconds:.2f} s ({1e9 * record.seconds / record.samples:.0f} ns/sample); "
-        f"{held} samples held or flagged (status column); estimate in {out_path}"
+        f"{held} samples held or flagged (status column); friction {record.friction}; estimate in {out_path}"
     ]
     if record.metrics is not None:
         rmse, worst = record.metrics["rmse"], record.metrics["max_abs_error"]
@@ -148,27 +168,30 @@ def fit_tyre_and_write(log_path: Path, vehicle_path: Path, out_path: Path | None
     fit = fit_tyres(log, vehicle_file.vehicle, until)
     out_path = Path(log_path).parent / f"{Path(log_path).stem}_fitted.toml" if out_path is None else Path(out_path)
     header = f"# vestim fit-tyre {log_path} (t < {fit.until:g} s), from {vehicle_path}\n" + "".join(f"# {line}\n" for line in fit.summary().splitlines())
-    write_text(out_path, vehicle_to_toml(fit.vehicle, vehicle_file.gains, header, vehicle_file.imu))
+    write_text(out_path, vehicle_to_toml(fit.vehicle, vehicle_file.gains, header, vehicle_file.imu, vehicle_file.friction))
     if plot_path is not None:
         plot_fit(fit, plot_path)
     return fit.summary() + f"\nfitted vehicle in {out_path}"
 
 
 def validate_and_write(log_path: Path, vehicle_path: Path, split: float, out_dir: Path | None = None, columns_path: Path | None = None,
-                       report: bool = False, command: str | None = None, checks: str = DEFAULT_CHECKS) -> str:  # fmt: skip
+                       report: bool = False, command: str | None = None, checks: str = DEFAULT_CHECKS, friction: str | None = None) -> str:  # fmt: skip
     """The fit-then-evaluate protocol on a drive; writes the table, the estimates, the fitted vehicle, figures, the manifest (and the report)."""
     started = time.perf_counter()
     vehicle_file = load_vehicle_file(vehicle_path)
     log = _read(log_path, columns_path, vehicle_file)
-    result = validate(log, vehicle_file.vehicle, vehicle_file.gains or DEFAULT_GAINS, split, checks)
+    result = validate(log, vehicle_file.vehicle, vehicle_file.gains or DEFAULT_GAINS, split, checks, friction, vehicle_file.friction)
     out_dir = RUNS_DIR / f"validate-{Path(log_path).stem}" if out_dir is None else Path(out_dir)
     write_table(out_dir / "validation.csv", pd.DataFrame(result.rows))
     write_text(out_dir / "validation.md", result.to_markdown())
-    write_text(out_dir / "fitted_vehicle.toml", vehicle_to_toml(result.fit.vehicle, vehicle_file.gains, "".join(f"# {line}\n" for line in result.fit.summary().splitlines()), vehicle_file.imu))
+    write_text(out_dir / "fitted_vehicle.toml", vehicle_to_toml(result.fit.vehicle, vehicle_file.gains, "".join(f"# {line}\n" for line in result.fit.summary().splitlines()), vehicle_file.imu, vehicle_file.friction))
     plot_fit(result.fit, out_dir / "tyre_fit.png")
     plot_validation(result, out_dir / "sideslip.png")
     write_table(out_dir / "estimates.parquet", validation_estimates(result, log))
-    settings = dict(log=Path(log_path).resolve(), columns=None if columns_path is None else Path(columns_path).resolve(), split=split, fit_summary=result.fit.summary())
+    settings = dict(
+        log=Path(log_path).resolve(), columns=None if columns_path is None else Path(columns_path).resolve(), split=split, fit_summary=result.fit.summary(),
+        friction=friction,
+    )  # fmt: skip
     reported = record_output(out_dir, "validate", VALIDATE_FILES, vehicle_file, vehicle_file.gains, settings, command=command, report=report)
     tuned = "".join(f"{name} settings chosen on the fit part: {options}\n" for name, options in result.tuned.items())
     return (

@@ -13,24 +13,26 @@ from vestim.constants import PAPER_STEP
 from vestim.estimators import get
 from vestim.estimators.smo import NAME as SMO_NAME
 from vestim.io.files import write_json, write_table
-from vestim.jobs.common import RUNS_DIR, record_output, vehicle_and_gains
+from vestim.jobs.common import RUNS_DIR, friction_choice, record_output, vehicle_and_gains
 from vestim.jobs.warm_start import WriterHeadStart
-from vestim.pipeline.steps import estimate_scenario, with_estimates
+from vestim.estimators.friction import FRICTION_ESTIMATE_MODE
+from vestim.pipeline.steps import estimate_scenario, with_estimates, with_told_friction
 from vestim.plots import plot_simulation
 from vestim.simulation.loop import LOOP_ESTIMATOR, SimulationResult, run_scenario
-from vestim.simulation.scenarios import get_scenario
+from vestim.simulation.scenario_files import get_scenario
 
 
 #: The files of a run's output folder the manifest lists: role -> name.
 RUN_FILES = {"timeseries": "timeseries.csv", "metrics": "metrics.json"}
 
 
-def replace_estimates(result: SimulationResult, scenario, vehicle, estimator, gains=None, sensors=None) -> SimulationResult:
+def replace_estimates(result: SimulationResult, scenario, vehicle, estimator, gains=None, sensors=None, friction=None) -> SimulationResult:
     """The run's estimates made again on its recorded 1 kHz sensors: by ``estimator``, through ``sensors``.
 
-    With a sensor model the faulty signals are added as ``<signal>_measured`` columns.
+    With a sensor model the faulty signals are added as ``<signal>_measured`` columns; with
+    ``friction`` (a FrictionAdaptation) the estimator estimates the friction.
     """
-    estimate, sensed = estimate_scenario(estimator, scenario, vehicle, result.columns, sensors, estimator.pick_options(gains))
+    estimate, sensed = estimate_scenario(estimator, scenario, vehicle, result.columns, sensors, estimator.pick_options(gains), friction=friction)
     columns = with_estimates(result.columns, estimate, None if sensors is None else sensed)
     return dataclasses.replace(result, columns=columns, estimator=estimator.name)
 
@@ -47,19 +49,21 @@ def run_and_write(
     sensors=None,
     report: bool = False,
     command: str | None = None,
+    friction: str | None = None,
 ) -> str:
     """Run a scenario and write ``timeseries.csv``, ``metrics.json``, figures and the manifest into ``out_dir``.
 
     ``observer`` is a registered estimator's name; ``sensors`` a
     :class:`~vestim.simulation.sensors.SensorModel` for the estimator's inputs (None: ideal
     sensors at the plant step); ``report`` adds ``report.html``; ``command`` is the command
-    line the manifest records.  Everything is validated before anything is written; each
+    line the manifest records; ``friction`` is ``known`` or ``estimate`` (default: the scenario's).  Everything is validated before anything is written; each
     file is written atomically.  Returns a short summary (errors, where the files are).
     """
     started = time.perf_counter()
     estimator = get(observer, "estimator")
     scenario = get_scenario(scenario_name)
     vehicle_file, gains = vehicle_and_gains(scenario, vehicle_path)
+    mode, adaptation = friction_choice(friction, scenario, vehicle_file, estimator)
     dt = PAPER_STEP if dt is None else dt
     out_dir = RUNS_DIR / scenario.name if out_dir is None else Path(out_dir)
 
@@ -75,47 +79,62 @@ def run_and_write(
         result = run_scenario(scenario, vehicle_file.vehicle, gains, dt=dt, observer_rate=observer_rate, progress=progress_and_head_start)
     wheel_pixels = head_start.wheel_pixels(result)  # joins the thread: matplotlib is then used by this one only
 
-    if estimator.name != LOOP_ESTIMATOR or sensors is not None:
-        result = replace_estimates(result, scenario, vehicle_file.vehicle, estimator, gains, sensors)
+    if estimator.name != LOOP_ESTIMATOR or sensors is not None or adaptation is not None:
+        result = replace_estimates(result, scenario, vehicle_file.vehicle, estimator, gains, sensors, adaptation)
+    else:
+        result = dataclasses.replace(result, columns=with_told_friction(result.columns, scenario))
     metrics = result.metrics()
     metrics.update(observer=estimator.name, sensors=None if sensors is None else sensors.name, scenario=scenario.name, dt=dt, observer_rate=observer_rate)
+    metrics["friction"] = dict(mode=mode, **metrics.get("friction", {}))
     metrics["simulation_wall_time"] = result.wall_time
     write_table(out_dir / "timeseries.csv", result.to_pandas())
     write_json(out_dir / "metrics.json", metrics)
     if plots:
         plot_simulation(result, out_dir, wheel_pixels)
-    settings = dict(scenario=scenario.name, observer=estimator.name, sensors=None if sensors is None else sensors.name, dt=dt, observer_rate=observer_rate)
+    settings = dict(scenario=scenario.name, observer=estimator.name, sensors=None if sensors is None else sensors.name, dt=dt, observer_rate=observer_rate,
+                    friction=mode)  # fmt: skip
     reported = record_output(out_dir, "run", RUN_FILES, vehicle_file, gains, settings, command=command, report=report)
     elapsed = time.perf_counter() - started
     rmse, worst = metrics["rmse"], metrics["max_abs_error"]
     return (
         f"{scenario.name}: RMSE (t >= {metrics['t_from']:g} s) vx {rmse['vx']:.3g} m/s, vy {rmse['vy']:.3g} m/s, "
         f"yaw rate {rmse['yaw_rate']:.3g} rad/s; max |error| vx {worst['vx']:.3g} m/s, vy {worst['vy']:.3g} m/s, "
-        f"yaw rate {worst['yaw_rate']:.3g} rad/s; {elapsed:.1f} s; files in {out_dir}{reported}"
+        f"yaw rate {worst['yaw_rate']:.3g} rad/s; {friction_phrase(metrics['friction'])}; {elapsed:.1f} s; files in {out_dir}{reported}"
     )
+
+
+def friction_phrase(friction: dict) -> str:
+    """``friction known`` or ``friction estimated, RMSE 0.004, at the end 0.5`` (against the road's, every wheel)."""
+    if "rmse" not in friction:
+        return f"friction {friction['mode']}"
+    verb = "estimated" if friction["mode"] == FRICTION_ESTIMATE_MODE else "known"
+    return f"friction {verb}: error RMSE {friction['rmse']:.3g}, at the end mu_hat {max(friction['end']):.3g}"
 
 
 def replay_and_write(
     scenario_name: str, seed: int, spread=None, out_dir: Path | None = None, vehicle_path: Path | None = None,
     dt: float | None = None, plots: bool = True, observer: str = SMO_NAME, report: bool = False, command: str | None = None,
+    friction: str | None = None,
 ) -> str:  # fmt: skip
     """One sweep run again, alone: its files and errors (``spread``: a :class:`~vestim.analysis.spread.Spread`, default the default spread)."""
     estimator = get(observer, "estimator")
     scenario = get_scenario(scenario_name)
     spread = default_spread() if spread is None else spread
     vehicle_file, gains = vehicle_and_gains(scenario, vehicle_path)
+    mode, adaptation = friction_choice(friction, scenario, vehicle_file, estimator)
     dt = SWEEP_STEP if dt is None else dt
     setup = setup_run(scenario, vehicle_file.vehicle, spread, seed)
-    columns = simulate_run(scenario, vehicle_file.vehicle, gains, setup, dt, estimator.name)
+    columns = simulate_run(scenario, vehicle_file.vehicle, gains, setup, dt, estimator.name, adaptation)
     result = SimulationResult(scenario=scenario.name, columns=columns, dt=dt, observer_rate=1000.0, wall_time=0.0, estimator=estimator.name)
     metrics = result.metrics()
     metrics.update(scenario=scenario.name, seed=seed, spread=spread.source, draws=setup.draws, observer=estimator.name, dt=dt)
+    metrics["friction"] = dict(mode=mode, **metrics.get("friction", {}))
     out_dir = RUNS_DIR / f"{scenario.name}-seed{seed}" if out_dir is None else Path(out_dir)
     write_table(out_dir / "timeseries.csv", result.to_pandas())
     write_json(out_dir / "metrics.json", metrics)
     if plots:
         result.plot(out_dir)
-    settings = dict(scenario=scenario.name, observer=estimator.name, seed=seed, spread=spread.source, dt=dt)
+    settings = dict(scenario=scenario.name, observer=estimator.name, seed=seed, spread=spread.source, dt=dt, friction=mode)
     reported = record_output(out_dir, "run", RUN_FILES, vehicle_file, gains, settings, command=command, report=report)
     rmse = metrics["rmse"]
     return f"{scenario.name} seed {seed}: RMSE vx {rmse['vx']:.4g} m/s, vy {rmse['vy']:.4g} m/s, yaw rate {rmse['yaw_rate']:.4g} rad/s; files in {out_dir}{reported}"

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import dataclasses
 from pathlib import Path
 
 import pandas as pd
@@ -12,15 +13,19 @@ from vestim.analysis.stability import Envelope, analyse_stability, load_envelope
 from vestim.analysis.sweep import SWEEP_STEP, run_sweep
 from vestim.constants import COARSE_STEP
 from vestim.errors import InputError
+from vestim.estimators import get
+from vestim.estimators.friction import FRICTION_MODES, check_friction_mode
 from vestim.estimators.smo import NAME as SMO_NAME
 from vestim.io.columns import load_column_map
 from vestim.io.files import write_json, write_table, write_text
 from vestim.io.log_checks import DEFAULT_CHECKS
-from vestim.jobs.common import RUNS_DIR, record_output, vehicle_and_gains, vehicle_file_or_default
+from vestim.jobs.common import RUNS_DIR, friction_choice, record_output, vehicle_and_gains, vehicle_file_or_default
+from vestim.physics.adaptation import DEFAULT_FRICTION
 from vestim.physics.params import DEFAULT_GAINS, load_vehicle_file
 from vestim.pipeline.sources import load_log
 from vestim.plots import plot_stability_region
-from vestim.simulation.scenarios import SCENARIOS, get_scenario
+from vestim.simulation.scenario_files import get_scenario
+from vestim.simulation.scenarios import SCENARIOS
 
 
 #: The files of the study jobs' output folders the manifests list: role -> name.
@@ -29,10 +34,12 @@ SWEEP_FILES = {"runs": "runs.parquet", "summary": "summary.json"}
 RELIABILITY_FILES = {"reliability": "reliability.csv"}
 
 
-def replay_command(scenario: str, spread_path: Path | None = None, observer: str = SMO_NAME, vehicle_path: Path | None = None, dt: float | None = None) -> str:
+def replay_command(
+    scenario: str, spread_path: Path | None = None, observer: str = SMO_NAME, vehicle_path: Path | None = None, dt: float | None = None, friction: str | None = None
+) -> str:  # fmt: skip
     """The command that replays one run of a sweep alone, with ``{seed}`` to fill in."""
     parts = ["vestim run", scenario]
-    for option, value in (("--spread", spread_path), ("--vehicle", vehicle_path), ("--dt", dt)):
+    for option, value in (("--spread", spread_path), ("--vehicle", vehicle_path), ("--dt", dt), ("--friction", friction)):
         if value is not None:
             parts.append(f"{option} {value}")
     if observer != SMO_NAME:
@@ -51,13 +58,15 @@ def compare_and_write(
     report: bool = False,
     command: str | None = None,
     checks: str = DEFAULT_CHECKS,
+    friction: str | None = None,
 ) -> str:
     """Run every estimator on a scenario or a log; write comparison.csv/.md, estimates.parquet, figures and the manifest.
 
     ``source`` is a scenario name, a scenario file (``.toml``) or a log; ``initial`` is
     ``"log"`` (each from the first sample), ``"scenario"`` (the scenario's observer state)
     or an initial state (vx, vy, yaw rate).  ``report`` adds ``report.html``; ``command``
-    is the command line the manifest records.
+    is the command line the manifest records.  ``friction`` (``known`` or ``estimate``) runs
+    the estimators with that friction only; by default with both (``smo`` and ``smo+mu`` ...).
     """
     if source in SCENARIOS or source.endswith(".toml"):
         scenario = get_scenario(source)
@@ -74,6 +83,8 @@ def compare_and_write(
         data = log_data(log, vehicle_file.vehicle, vehicle_file.gains or DEFAULT_GAINS, sensors, initial=initial, checks=checks)
         name = Path(source).stem
         truth_label = "reference"
+    modes = FRICTION_MODES if friction is None else (check_friction_mode(friction),)
+    data = dataclasses.replace(data, friction=modes, adaptation=DEFAULT_FRICTION if vehicle_file.friction is None else vehicle_file.friction)
     comparison = run_comparison(data)
     out_dir = RUNS_DIR / f"compare-{name}" if out_dir is None else Path(out_dir)
     write_table(out_dir / "comparison.csv", comparison.to_pandas())
@@ -82,7 +93,7 @@ def compare_and_write(
     plot_comparison(comparison, out_dir)
     settings = dict(
         source=source, sensors=None if sensors is None else sensors.name, columns=columns_path, dt=dt,
-        initial=initial if isinstance(initial, str) else list(initial), t_from=data.t_from, truth_label=truth_label,
+        initial=initial if isinstance(initial, str) else list(initial), t_from=data.t_from, truth_label=truth_label, friction=list(modes),
     )  # fmt: skip
     reported = record_output(out_dir, "compare", COMPARE_FILES, vehicle_file, gains, settings, command=command, report=report)
     return f"{data.label}: errors over t >= {data.t_from:g} s\n{comparison.to_markdown()}files in {out_dir}{reported}"
@@ -104,19 +115,22 @@ def sweep_and_write(
     spread_path: Path | None = None,
     report: bool = False,
     command: str | None = None,
+    friction: str | None = None,
 ) -> str:
     """Run a Monte Carlo sweep; return a summary with the worst runs and how to replay them.
 
     ``spread`` is a :class:`~vestim.analysis.spread.Spread` (None: the default spread);
     ``spread_path``, the file it came from, only appears in the replay commands.  ``report``
-    adds ``report.html``; ``command`` is the command line the manifest records.
+    adds ``report.html``; ``command`` is the command line the manifest records; ``friction``
+    (``known`` or ``estimate``, default the scenario's) what the estimator does with the friction.
     """
     scenario = get_scenario(scenario_name)
     vehicle_file, gains = vehicle_and_gains(scenario, vehicle_path)
+    mode, adaptation = friction_choice(friction, scenario, vehicle_file, get(observer, "estimator"))
     out_dir = RUNS_DIR / f"sweep-{scenario.name}" if out_dir is None else Path(out_dir)
     result = run_sweep(
         scenario.name, runs, out_dir, vehicle_file.vehicle, gains, spread, seed, workers, scheduler, resume,
-        SWEEP_STEP if dt is None else dt, observer, progress,
+        SWEEP_STEP if dt is None else dt, observer, progress, adaptation,
     )  # fmt: skip
     summary = result.summary
     p = summary["percentiles"]
@@ -129,10 +143,10 @@ def sweep_and_write(
         ),
         "worst runs (vy RMSE), replay one with the command shown:",
     ]
-    replay = replay_command(scenario.name, spread_path, observer, vehicle_path, dt)
+    replay = replay_command(scenario.name, spread_path, observer, vehicle_path, dt, None if mode == scenario.friction else mode)
     for worst in summary["worst_runs"]:
         lines.append(f"  run {worst['run']}: vy RMSE {worst['rmse_vy']:.4g} m/s  ->  {replay.format(seed=worst['seed'])}")
-    settings = dict(scenario=scenario.name, runs=runs, seed=seed, observer=observer, dt=summary["dt"], spread=summary["spread"], replay=replay)
+    settings = dict(scenario=scenario.name, runs=runs, seed=seed, observer=observer, dt=summary["dt"], spread=summary["spread"], replay=replay, friction=mode)
     reported = record_output(out_dir, "sweep", SWEEP_FILES, vehicle_file, gains, settings, command=command, report=report)
     lines.append(f"files in {out_dir}{reported}")
     return "\n".join(lines)
@@ -155,7 +169,9 @@ def stability_and_write(
     if gains is not None:
         observer_gains = observer_gains.replace(k_vx=gains[0], k_vy=gains[1], k_r=gains[2])
     envelope = Envelope() if envelope_path is None else load_envelope(envelope_path)
-    report = analyse_stability(vehicle_file.vehicle, observer_gains, envelope, trials=trials, region=plot_path is not None or json_path is not None)
+    report = analyse_stability(
+        vehicle_file.vehicle, observer_gains, envelope, trials=trials, region=plot_path is not None or json_path is not None, friction=vehicle_file.friction
+    )  # fmt: skip
     if json_path is not None:
         write_json(json_path, report.to_json())
     if plot_path is not None:
@@ -164,15 +180,20 @@ def stability_and_write(
 
 
 def reliability_and_write(out_dir: Path | None = None, names=None, vehicle_path: Path | None = None, dt: float | None = None, progress=None,
-                          report: bool = False, command: str | None = None) -> str:  # fmt: skip
-    """Run the fault and edge-scenario study; write reliability.csv, reliability.md and the manifest (and the report); return the table."""
+                          report: bool = False, command: str | None = None, friction: str | None = None) -> str:  # fmt: skip
+    """Run the fault and edge-scenario study; write reliability.csv, reliability.md and the manifest (and the report); return the table.
+
+    ``friction``: ``known`` or ``estimate`` (default: each case's scenario's, ``known`` for all of today's).
+    """
     vehicle_file = vehicle_file_or_default(vehicle_path)
     vehicle = None if vehicle_path is None else vehicle_file.vehicle
-    rows = run_study(names, vehicle, STUDY_STEP if dt is None else dt, progress)
+    if friction is not None:
+        check_friction_mode(friction)
+    rows = run_study(names, vehicle, STUDY_STEP if dt is None else dt, progress, friction, vehicle_file.friction)
     out_dir = RUNS_DIR / "reliability" if out_dir is None else Path(out_dir)
     table = to_markdown(rows)
     write_table(out_dir / "reliability.csv", pd.DataFrame(rows, columns=list(TABLE_COLUMNS)))
     write_text(out_dir / "reliability.md", table)
-    settings = dict(cases=None if names is None else list(names), dt=STUDY_STEP if dt is None else dt)
+    settings = dict(cases=None if names is None else list(names), dt=STUDY_STEP if dt is None else dt, friction=friction)
     reported = record_output(out_dir, "reliability", RELIABILITY_FILES, vehicle_file, vehicle_file.gains, settings, command=command, report=report)
     return f"{table}files in {out_dir}{reported}"

@@ -24,6 +24,7 @@ The vehicle file (TOML, SI units)::
     [tyre.lateral]         # optional, same two forms
     # optional per-axle overrides: [tyre.front], [tyre.front.lateral], [tyre.rear], [tyre.rear.lateral]
     [observer]             # optional: k_vx, k_vy, k_r, eta_force, eta_yaw
+    [friction]             # optional: the online friction estimate (vestim.physics.adaptation), e.g. lower, upper
 
 Which curve an axle uses, most specific first:
 
@@ -41,6 +42,7 @@ from pathlib import Path
 from vestim.checks import first_unknown, is_number, read_toml
 from vestim.constants import GRAVITY
 from vestim.errors import ParameterError
+from vestim.physics.adaptation import FrictionAdaptation
 from vestim.physics.tyre import TyreCurve
 
 _VEHICLE_KEYS = (
@@ -180,6 +182,7 @@ class VehicleFile:
     gains: ObserverGains | None
     source: str  # where it was read from (a path, or "<default>")
     imu: ImuMounting | None = None  # None: the accelerometers measure at the CG
+    friction: FrictionAdaptation | None = None  # the [friction] table: how the friction is estimated online (None: the defaults)
 
 
 def _curve_from_table(table: dict, source: str, name: str) -> TyreCurve | None:
@@ -227,7 +230,7 @@ def vehicle_from_dict(data: dict, source: str = "<dict>") -> VehicleFile:
     Raises :class:`~vestim.errors.ParameterError` with a one-line message naming
     ``source`` and the offending key.
     """
-    unknown = first_unknown(data, {"vehicle", "tyre", "observer", "imu"})
+    unknown = first_unknown(data, {"vehicle", "tyre", "observer", "imu", "friction"})
     if unknown is not None:
         raise ParameterError(f"{source}: unknown table or key '{unknown}'")
     for table_name in ("vehicle", "tyre"):
@@ -283,7 +286,8 @@ def vehicle_from_dict(data: dict, source: str = "<dict>") -> VehicleFile:
     names = [item.name for item in fields(ObserverGains)]
     gains = _number_table(data, "observer", names, source, lambda values: DEFAULT_GAINS.replace(**values))
     imu = _number_table(data, "imu", ("x", "y"), source, lambda values: ImuMounting(**values), " (the accelerometers' position x, y [m] relative to the CG)")
-    return VehicleFile(vehicle=vehicle, gains=gains, source=source, imu=imu)
+    friction = _number_table(data, "friction", [item.name for item in fields(FrictionAdaptation)], source, lambda values: FrictionAdaptation(**values))
+    return VehicleFile(vehicle=vehicle, gains=gains, source=source, imu=imu, friction=friction)
 
 
 def _number_table(data: dict, name: str, keys, source: str, build, hint: str = ""):

@@ -9,6 +9,7 @@ last valid value of that signal (the first valid one before it appears) and the 
 
 from __future__ import annotations
 
+import dataclasses
 import math
 from dataclasses import dataclass
 
@@ -16,14 +17,15 @@ import numpy as np
 
 from vestim.errors import InputError
 from vestim.estimators import get
-from vestim.estimators.base import EstimateResult, check_times, default_initial
-from vestim.estimators.guard import status_labels
+from vestim.estimators.base import EstimateArrays, EstimateResult, check_times, default_initial
+from vestim.estimators.friction import FRICTION_ESTIMATE_MODE, FRICTION_KNOWN_MODE, check_friction_mode
 from vestim.estimators.smo import NAME as SMO_NAME
 from vestim.io.log_checks import DEFAULT_CHECKS
 from vestim.io.logs import MAX_MISSING, Log, check_consistency
 from vestim.metrics import max_abs, rmse
+from vestim.layout import per_wheel
+from vestim.physics.adaptation import DEFAULT_FRICTION, FrictionAdaptation
 from vestim.physics.params import ObserverGains, Vehicle
-from vestim.layout import E_VX, E_VY, E_YAW_RATE, ESTIMATE_SIZE
 from vestim.pipeline.rows import HeldSignals, combined_status, held_signals, measurement_rows
 
 #: Samples per chunk of a log through an estimator (6 MB of measurement rows).
@@ -41,29 +43,41 @@ class LogEstimate:
 
     result: EstimateResult
     metrics: dict | None  # RMSE and max abs error of vx, vy, beta against the reference
+    friction: str = FRICTION_KNOWN_MODE  # "known" or "estimate": what the estimator did with the friction
 
     def to_pandas(self):
         return self.result.to_pandas()
 
 
-def estimate_in_chunks(estimator, vehicle: Vehicle, times, signals: HeldSignals, options=None, initial=None, chunk: int = CHUNK_SAMPLES) -> EstimateResult:
+def estimate_in_chunks(
+    estimator, vehicle: Vehicle, times, signals: HeldSignals, options=None, initial=None, chunk: int = CHUNK_SAMPLES, friction=None
+) -> EstimateResult:
     """``estimator`` over a log a chunk of ``chunk`` samples at a time (:attr:`~vestim.estimators.registry.Estimator.runner`).
 
     The same estimate as the whole log at once, without its whole measurement matrix: the
-    memory is the log's columns and the estimate.
+    memory is the log's columns and the estimate.  ``friction`` (a FrictionAdaptation) adapts the friction.
     """
     times = np.ascontiguousarray(times, dtype=float)
     check_times(times)
     if initial is None:  # as the batch API: from the log's first complete sample (held signals: its first)
         initial = default_initial(signals.rows(0, 1), vehicle.wheel_radius)
-    runner = estimator.runner(vehicle, estimator.defaults if options is None else options, initial)
-    out = np.empty((times.size, ESTIMATE_SIZE))
-    flags = np.zeros(times.size, dtype=np.uint8)
+    chosen = estimator.defaults if options is None else options
+    if friction is None:
+        runner = estimator.runner(vehicle, chosen, initial)
+    else:
+        estimator.check_adapts()
+        runner = estimator.runner(vehicle, chosen, initial, friction)
+    arrays = EstimateArrays.empty(times.size)
     for start in range(0, times.size, chunk):
         stop = min(times.size, start + chunk)
         next_time = times[stop] if stop < times.size else math.nan
-        runner.run(times[start:stop], signals.rows(start, stop), out[start:stop], flags[start:stop], next_time)
-    return EstimateResult(estimator=estimator.name, t=times, vx=out[:, E_VX], vy=out[:, E_VY], yaw_rate=out[:, E_YAW_RATE], status=status_labels(flags))
+        runner.run(times[start:stop], signals.rows(start, stop), arrays.part(start, stop), next_time)
+    return arrays.result(estimator.name, times)
+
+
+def default_friction_mode(log: Log) -> str:
+    """``known`` if the log has a friction column (``mu_*``), else ``estimate`` (no production car measures it)."""
+    return FRICTION_KNOWN_MODE if any(name in log.columns for name in per_wheel("mu")) else FRICTION_ESTIMATE_MODE
 
 
 def reference_metrics(log: Log, result: EstimateResult) -> dict | None:
@@ -98,6 +112,8 @@ def estimate(
     observer: str = SMO_NAME,
     options=None,
     checks: str = DEFAULT_CHECKS,
+    friction: str | None = None,
+    adaptation: FrictionAdaptation | None = None,
 ) -> LogEstimate:
     """Run an estimator over a whole recorded drive.
 
@@ -119,6 +135,12 @@ def estimate(
     checks : str
         ``strict``, ``warn`` (default) or ``off``: what the consistency checks do
         (:func:`vestim.io.log_checks.check_consistency`).
+    friction : {"known", "estimate"}, optional
+        ``known``: the log's ``mu_*`` columns (or the vehicle's nominal friction);
+        ``estimate``: adapted online from there (:mod:`vestim.estimators.friction`).  By
+        default ``known`` if the log has friction columns, else ``estimate``.
+    adaptation : FrictionAdaptation, optional
+        The settings of ``estimate`` (a vehicle file's ``[friction]`` table), default their defaults.
 
     Returns
     -------
@@ -131,16 +153,17 @@ def estimate(
     if not 0.0 <= max_missing <= 1.0:
         raise InputError(f"max_missing must be a fraction in [0, 1], got {max_missing!r}")
     estimator = get(observer, "estimator")
+    mode = default_friction_mode(log) if friction is None else check_friction_mode(friction)
+    settings = (DEFAULT_FRICTION if adaptation is None else adaptation) if mode == FRICTION_ESTIMATE_MODE else None
+    if settings is not None:
+        estimator.check_adapts()
     check_consistency(log, vehicle, checks)
     signals = held_signals(log.columns, log.source, nominal_mu=vehicle.nominal_mu, max_missing=max_missing)
     held_status = signals.status
     chosen = estimator.pick_options(options, gains)
     if estimator.runner is None:
-        estimated = estimator.run(vehicle, log.columns["t"], signals.rows(), chosen, initial)
+        estimated = estimator.run(vehicle, log.columns["t"], signals.rows(), chosen, initial, settings)
     else:
-        estimated = estimate_in_chunks(estimator, vehicle, log.columns["t"], signals, chosen, initial)
-    result = EstimateResult(
-        estimator=estimator.name, t=estimated.t, vx=estimated.vx, vy=estimated.vy, yaw_rate=estimated.yaw_rate,
-        status=combined_status(held_status, estimated.status),
-    )  # fmt: skip
-    return LogEstimate(result=result, metrics=reference_metrics(log, result))
+        estimated = estimate_in_chunks(estimator, vehicle, log.columns["t"], signals, chosen, initial, friction=settings)
+    result = dataclasses.replace(estimated, status=combined_status(held_status, estimated.status))
+    return LogEstimate(result=result, metrics=reference_metrics(log, result), friction=mode)

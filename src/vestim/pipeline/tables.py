@@ -3,14 +3,15 @@
 The layout (``estimates.parquet`` of `vestim compare` and `validate`): ``t``; the truth or
 reference ``vx``, ``vy``, ``yaw_rate``; the inputs by their signal names (``ax``, ``ay``,
 ``steer``, ``omega_*``, ``mu_*``); then per estimator ``<name>.<state>_hat`` for each state it
-estimates and ``<name>.status``  (:func:`vestim.layout.estimate_column`).
+estimates and ``<name>.status``  (:func:`vestim.layout.estimate_column`), and for an estimator that
+uses the friction ``<name>.mu_hat_fl`` .. ``<name>.mu_hat_rr`` and ``<name>.friction_status``.
 """
 
 from __future__ import annotations
 
 import numpy as np
 
-from vestim.layout import MEASUREMENT_FIELDS, estimate_column
+from vestim.layout import FRICTION_COLUMNS, MEASUREMENT_FIELDS, WHEEL_COUNT, estimate_column
 
 
 def side_by_side(t: np.ndarray, truth: dict, inputs: dict, results: dict):
@@ -36,6 +37,10 @@ def side_by_side(t: np.ndarray, truth: dict, inputs: dict, results: dict):
             columns[estimate_column(name, f"{state}_hat")] = np.asarray(getattr(result, state), dtype=float)
         if result.status is not None:
             columns[estimate_column(name, "status")] = pd.Categorical(np.asarray(result.status, dtype=object).astype(str))
+        if result.mu is not None:  # the friction it used
+            for wheel, column in enumerate(FRICTION_COLUMNS[:WHEEL_COUNT]):
+                columns[estimate_column(name, column)] = np.asarray(result.mu[:, wheel], dtype=float)
+            columns[estimate_column(name, FRICTION_COLUMNS[-1])] = pd.Categorical(np.asarray(result.friction, dtype=object).astype(str))
     return pd.DataFrame(columns)
 
 

@@ -14,7 +14,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from vestim.layout import ESTIMATE_FIELDS, ESTIMATOR_SEPARATOR, WHEELS, estimate_column
+from vestim.layout import ESTIMATE_FIELDS, ESTIMATOR_SEPARATOR, FRICTION_COLUMNS, WHEELS, estimate_column
 #: The input groups a report draws, in order: title -> column-name prefixes.
 INPUT_GROUPS = {
     "steering angle [rad]": ("steer",),
@@ -66,6 +66,10 @@ class Series:
         return None
 
 
+#: The friction status column of an estimator (a label per sample, not a series to draw).
+FRICTION_STATUS = FRICTION_COLUMNS[-1]
+
+
 def _numeric(frame, column: str) -> np.ndarray:
     return np.asarray(frame[column], dtype=float)
 
@@ -86,14 +90,14 @@ def series_from_wide(frame, truth_label: str = "truth", markers: tuple = ()) -> 
             entry["status"] = np.asarray(frame[column], dtype=object)
         elif part.endswith("_hat") and part[: -len("_hat")] in ESTIMATE_FIELDS:
             entry["states"][part[: -len("_hat")]] = _numeric(frame, column)
-        elif part != "beta_hat":  # the sideslip is derived from vx, vy
+        elif part not in ("beta_hat", FRICTION_STATUS):  # the sideslip is derived from vx, vy; the friction status is a label
             entry["extras"][part] = _numeric(frame, column)
     inputs = {}
     for title, prefixes in INPUT_GROUPS.items():
         group = {
             column: _numeric(frame, column)
             for column in columns
-            if ESTIMATOR_SEPARATOR not in column and any(column == p or column == f"{p}_measured" or (p.endswith("_") and column.startswith(p)) for p in prefixes)
+            if ESTIMATOR_SEPARATOR not in column and not column.startswith("mu_hat") and any(column == p or column == f"{p}_measured" or (p.endswith("_") and column.startswith(p)) for p in prefixes)
         }
         if group:
             inputs[title] = group

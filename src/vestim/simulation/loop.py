@@ -13,6 +13,7 @@ the loop.
 
 from __future__ import annotations
 
+import math
 import time
 from concurrent.futures import ThreadPoolExecutor
 from dataclasses import dataclass
@@ -25,7 +26,7 @@ from vestim.checks import is_number
 from vestim.constants import PAPER_STEP, RECORD_INTERVAL, SCORE_FROM
 from vestim.errors import InputError
 from vestim.estimators.smo import NAME as SMO_NAME
-from vestim.estimators.smo import gains_array, guarded_smo_step
+from vestim.estimators.smo_equations import gains_array, guarded_smo_step
 from vestim.layout import (
     E_VX,
     E_VY,
@@ -133,7 +134,7 @@ def recorded_inputs(scenario: Scenario, dt: float = PAPER_STEP, record_interval:
 
 @njit(cache=True, error_model="numpy", nogil=True)
 def _plant_chunk(
-    truth, table, table_dt, observer_friction, state, first_step, step_count, dt, observer_every, record_every,
+    truth, table, table_dt, observer_friction, observer_told, state, first_step, step_count, dt, observer_every, record_every,
     records, record_index, samples,
 ):  # fmt: skip
     """Run ``step_count`` plant steps from step ``first_step``; return the next record index.
@@ -180,7 +181,8 @@ def _plant_chunk(
             measurement[M_YAW_RATE] = state[S_YAW_RATE]
             for wheel in range(4):
                 measurement[M_OMEGA + wheel] = state[S_OMEGA + wheel]
-                measurement[M_MU + wheel] = observer_friction * inputs[IN_MU + wheel]
+                road = inputs[IN_MU + wheel] if math.isnan(observer_told) else observer_told
+                measurement[M_MU + wheel] = observer_friction * road
             measurement[M_STEER] = inputs[IN_STEER]
             sample += 1
         observer_countdown = _count_down(observer_countdown, observer_every)
@@ -191,6 +193,11 @@ def _plant_chunk(
     return record_index
 
 
+def _told(scenario: Scenario) -> float:
+    """The friction the scenario's observer is told on every wheel, NaN for the road's (the compiled loop's form)."""
+    return math.nan if scenario.observer_told_friction is None else scenario.observer_told_friction
+
+
 @njit(cache=True, error_model="numpy", nogil=True)
 def _observer_chunk(observer, gains, samples, estimate, first_step, step_count, dt, observer_every, record_every, records, record_index):
     """The observer over the plant steps of one :func:`_plant_chunk`; returns the next record index.
@@ -198,7 +205,7 @@ def _observer_chunk(observer, gains, samples, estimate, first_step, step_count, 
     Walks the same steps: where a row was recorded it writes the estimate columns (the
     estimate before that step's sample, as the sensors' time series are at the step's
     start), where a sample was taken it advances ``estimate`` in place by one guarded step
-    of ``observer_every * dt`` with it (:func:`~vestim.estimators.smo.guarded_smo_step`).
+    of ``observer_every * dt`` with it (:func:`~vestim.estimators.smo_equations.guarded_smo_step`).
     """
     observer_vehicle, observer_tyre = observer
     unit = unit_scratch()
@@ -363,7 +370,7 @@ def run_scenario(
             count = min(chunk_steps, step_total + 1 - step)
             samples = sample_buffers[(step // chunk_steps) % 2]
             next_record_index = _plant_chunk(
-                (truth.vehicle, truth.tyre), table, INPUT_TABLE_STEP, scenario.observer_friction, state, step, count, dt,
+                (truth.vehicle, truth.tyre), table, INPUT_TABLE_STEP, scenario.observer_friction, _told(scenario), state, step, count, dt,
                 observer_every, record_every, records, record_index, samples,
             )  # fmt: skip
             if pending is not None:

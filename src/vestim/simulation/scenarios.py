@@ -21,19 +21,22 @@ sane (no spin-out, no locked wheel, vx above 10 m/s).  See ``docs/scenarios.md``
     (:data:`PAPER_PARAMS_GAINS`).
 ``paper-mu``
     As ``paper``; the friction the observer assumes is 20% lower on all wheels.
+``mu-step``
+    12 s from 25 m/s, three lane changes (1.5 deg peak) in [1, 3], [4.5, 7.5] and [9, 11] s;
+    at t = 6 s, in the middle of the second, every wheel steps from mu = 1.0 to 0.5.  The
+    observer is told 1.0 throughout (nothing): it must estimate the friction.
+``wet``
+    15 s from 25 m/s on mu = 0.6: a lane change, braking and accelerating, a second lane
+    change while braking, using up to about 70% of the grip.  The observer is told 1.0.
 """
 
 from __future__ import annotations
 
-import math
 from dataclasses import dataclass, field
-from pathlib import Path
 from typing import Callable
 
 import numpy as np
 
-from vestim.checks import first_unknown, is_number
-from vestim.errors import InputError
 from vestim.layout import IN_BRAKE, IN_MU, IN_STEER, IN_TORQUE, INPUT_SIZE
 from vestim.physics.params import DEFAULT_GAINS, ObserverGains, Vehicle
 
@@ -104,6 +107,8 @@ class Scenario:
     observer_initial: tuple[float, float, float] = PAPER_OBSERVER_INITIAL
     observer_vehicle: Callable[[Vehicle], Vehicle] = field(default=_same_vehicle)  # truth vehicle -> observer's
     observer_friction: float = 1.0  # factor on the true friction, the friction the observer assumes
+    observer_told_friction: float | None = None  # -, the friction the observer is told on every wheel whatever the road (None: the road's)
+    friction: str = "known"  # the default of --friction: "known" (the friction told) or "estimate" (adapted online)
     gains: ObserverGains = DEFAULT_GAINS  # tuned for the default vehicle
     condition: tuple[float, float] | None = None  # (start, end) [s] of an edge scenario's hard part
 
@@ -161,6 +166,29 @@ def low_speed_steer_inputs(t: np.ndarray) -> np.ndarray:
     return _table(t, steer=0.5 * pulse(t, 1.0, 6.0, 0.5), drive_front=40.0)
 
 
+def mu_step_inputs(t: np.ndarray) -> np.ndarray:
+    """Three lane changes at 25 m/s; all wheels step from mu = 1.0 to 0.5 at t = 6 s, in the middle of the second."""
+    steer = lane_change(t, 1.0, 2.0, np.deg2rad(1.5)) + lane_change(t, 4.5, 3.0, np.deg2rad(1.5)) + lane_change(t, 9.0, 2.0, np.deg2rad(1.5))
+    return _table(t, steer=steer, mu=np.where(t < MU_STEP_TIME, 1.0, MU_STEP_LOW)[:, None])
+
+
+def wet_inputs(t: np.ndarray) -> np.ndarray:
+    """On mu = 0.6 from 25 m/s: a lane change, braking then accelerating, a second lane change while braking gently."""
+    steer = lane_change(t, 1.0, 2.0, np.deg2rad(2.2)) + lane_change(t, 8.0, 3.0, np.deg2rad(2.2))
+    braking = pulse(t, 4.0, 5.0, 0.1)
+    accelerating = pulse(t, 5.0, 6.0, 0.1)
+    gentle = smooth_step(t, 7.0, 0.3)
+    return _table(t, steer=steer, drive_front=350.0 * accelerating, brake_front=650.0 * braking + 100.0 * gentle, brake_rear=320.0 * braking + 50.0 * gentle, mu=WET_FRICTION)
+
+
+#: The `mu-step` scenario's step: when [s] and to what friction.
+MU_STEP_TIME = 6.0
+MU_STEP_LOW = 0.5
+#: The `wet` scenario's road friction.
+WET_FRICTION = 0.6
+#: Initial state of `mu-step` and `wet` (truth and observer): 25 m/s straight ahead.
+ROAD_START = (25.0, 0.0, 0.0)
+
 #: Gains retuned for a 15% parameter error (the paper's Table 2 idea): see docs/scenarios.md.
 PAPER_PARAMS_GAINS = DEFAULT_GAINS.replace(k_vx=20.0, k_vy=10.0, eta_force=200.0, eta_yaw=0.005)
 
@@ -189,6 +217,16 @@ SCENARIOS: dict[str, Scenario] = {
             observer_friction=PAPER_FRICTION_FACTOR,
         ),
         *(
+            Scenario(
+                name=name, summary=summary, duration=duration, inputs=inputs, truth_initial=ROAD_START, observer_initial=ROAD_START,
+                observer_told_friction=1.0, friction="estimate",
+            )  # fmt: skip
+            for name, summary, duration, inputs in (
+                ("mu-step", "three lane changes at 25 m/s, all wheels mu 1.0 -> 0.5 at t = 6 s; the observer is told 1.0 (friction estimated)", 12.0, mu_step_inputs),
+                ("wet", "mu 0.6 at 25 m/s: lane changes, braking and accelerating (~70% of the grip); the observer is told 1.0 (friction estimated)", 15.0, wet_inputs),
+            )
+        ),
+        *(
             Scenario(name=name, summary=summary, duration=duration, inputs=inputs, truth_initial=start, observer_initial=start, condition=condition)
             for name, summary, duration, inputs, start, condition in (
                 ("standstill-start", "edge: from standstill, pulling away on the front wheels (low-speed part [0, 4] s)", 10.0, standstill_start_inputs, (0.0, 0.0, 0.0), (0.0, 4.0)),
@@ -201,162 +239,3 @@ SCENARIOS: dict[str, Scenario] = {
         ),
     )
 }
-
-
-def get_scenario(name: str) -> Scenario:
-    """The scenario called ``name``, or the scenario file ``name`` (``*.toml``), or an :class:`InputError`."""
-    if str(name).endswith(".toml"):
-        return load_scenario_file(name)
-    try:
-        return SCENARIOS[name]
-    except KeyError:
-        raise InputError(f"unknown scenario '{name}' (known: {', '.join(SCENARIOS)}; or a scenario file *.toml)") from None
-
-
-# --- scenario files --------------------------------------------------------------------------
-
-#: Longest scenario a file may ask for [s].
-MAX_DURATION = 3600.0
-#: Largest |steer| of a scenario file [rad] (the estimators' plausibility bound).
-MAX_STEER = 1.2
-#: Largest |drive| or brake torque of a scenario file [N m].
-MAX_TORQUE = 20_000.0
-#: Friction range of a scenario file.
-FRICTION_RANGE = (0.05, 3.0)
-#: Top-level keys of a scenario file.
-SCENARIO_KEYS = ("name", "summary", "duration", "truth_initial", "observer_initial", "observer_friction", "condition", "inputs")
-#: Input keys of a scenario file: per axle / side and per wheel, and the table column of each wheel.
-_WHEEL_GROUPS = {
-    "drive": (IN_TORQUE, {"front": (0, 1), "rear": (2, 3)}),
-    "brake": (IN_BRAKE, {"front": (0, 1), "rear": (2, 3)}),
-    "mu": (IN_MU, {"left": (0, 2), "right": (1, 3)}),
-}
-_WHEEL_NAMES = ("fl", "fr", "rl", "rr")
-
-
-@dataclass(frozen=True)
-class TableInputs:
-    """Inputs from breakpoints: linear between them, held after the last (picklable)."""
-
-    t: np.ndarray  # s, strictly increasing, first 0
-    table: np.ndarray  # (len(t), INPUT_SIZE)
-
-    def __call__(self, times: np.ndarray) -> np.ndarray:
-        return np.column_stack([np.interp(times, self.t, self.table[:, column]) for column in range(INPUT_SIZE)])
-
-
-def _file_number(value, where: str, low: float = -math.inf, high: float = math.inf) -> float:
-    if not is_number(value) or not low <= value <= high:
-        bounds = "" if (low, high) == (-math.inf, math.inf) else f" in [{low:g}, {high:g}]"
-        raise InputError(f"{where} must be a finite number{bounds}, got {value!r}")
-    return float(value)
-
-
-def _file_state(value, where: str) -> tuple[float, float, float]:
-    if not isinstance(value, list) or len(value) != 3:
-        raise InputError(f"{where} must be [vx, vy, yaw_rate], got {value!r}")
-    return tuple(_file_number(item, f"{where}[{index}]", -100.0, 100.0) for index, item in enumerate(value))
-
-
-def _profile(value, count: int, where: str, low: float, high: float) -> np.ndarray:
-    """A constant or a list of ``count`` numbers as an array over the breakpoints."""
-    if isinstance(value, list):
-        if len(value) != count:
-            raise InputError(f"{where} has {len(value)} values, inputs.t has {count}")
-        return np.array([_file_number(item, f"{where}[{index}]", low, high) for index, item in enumerate(value)])
-    return np.full(count, _file_number(value, where, low, high))
-
-
-def load_scenario_file(path) -> Scenario:
-    """A :class:`Scenario` from a scenario file (TOML), validated; errors name the file and key.
-
-    Format (SI units, radians, ISO 8855; every input optional: drive and brake 0, mu 1)::
-
-        name = "my-drive"                 # default: the file's stem
-        summary = "a lane change at 20 m/s"
-        duration = 10.0                   # s
-        truth_initial = [20.0, 0.0, 0.0]  # vx [m/s], vy [m/s], yaw rate [rad/s]
-        observer_initial = [18.0, 0.0, 0.0]   # default: the truth's
-        observer_friction = 1.0           # factor on the true friction the observer assumes
-        condition = [2.0, 4.0]            # optional: the hard part, scored by `vestim reliability`-style tables
-        [inputs]                          # breakpoints, linear in between, held after the last
-        t = [0.0, 2.0, 3.0, 4.0, 10.0]    # s, from 0, strictly increasing
-        steer = [0.0, 0.0, 0.03, -0.03, 0.0]  # rad, front road-wheel angle (a number: constant)
-        drive_front = 0.0                 # N m per wheel (> 0 forwards); or drive_fl, drive_fr, ...
-        brake_rear = [0, 0, 200, 200, 0]  # N m per wheel (>= 0); brake_front or brake_fl, ...
-        mu_right = 0.5                    # road friction; mu (all), mu_left / mu_right or mu_fl, ...
-    """
-    from vestim.checks import read_toml
-
-    path = Path(path)
-    data = read_toml(path, "scenario file")
-    unknown = first_unknown(data, SCENARIO_KEYS)
-    if unknown is not None:
-        raise InputError(f"{path}: unknown key '{unknown}' (known: {', '.join(SCENARIO_KEYS)})")
-    try:
-        name = data.get("name", path.stem)
-        summary = data.get("summary", f"from {path.name}")
-        for key, value in (("name", name), ("summary", summary)):
-            if not isinstance(value, str) or not value.strip() or "\n" in value:
-                raise InputError(f"{key} must be a one-line text")
-        if "duration" not in data:
-            raise InputError("missing key 'duration' [s]")
-        duration = _file_number(data["duration"], "duration", 0.0, MAX_DURATION)
-        if duration <= 0.0:
-            raise InputError("duration must be > 0 s")
-        if "truth_initial" not in data:
-            raise InputError("missing key 'truth_initial' ([vx, vy, yaw_rate])")
-        truth_initial = _file_state(data["truth_initial"], "truth_initial")
-        observer_initial = _file_state(data["observer_initial"], "observer_initial") if "observer_initial" in data else truth_initial
-        observer_friction = _file_number(data.get("observer_friction", 1.0), "observer_friction", 0.05, 3.0)
-        condition = None
-        if "condition" in data:
-            window = data["condition"]
-            if not isinstance(window, list) or len(window) != 2:
-                raise InputError(f"condition must be [start, end] in s, got {window!r}")
-            start, end = (_file_number(item, f"condition[{index}]", 0.0, duration) for index, item in enumerate(window))
-            if not end > start:
-                raise InputError("condition: end must be after start")
-            condition = (start, end)
-        inputs = _file_inputs(data.get("inputs", {}))
-    except InputError as error:
-        raise InputError(f"{path}: {error}") from None
-    return Scenario(
-        name=name.strip(), summary=summary.strip(), duration=duration, inputs=inputs, truth_initial=truth_initial,
-        observer_initial=observer_initial, observer_friction=observer_friction, condition=condition,
-    )  # fmt: skip
-
-
-def _file_inputs(section) -> TableInputs:
-    if not isinstance(section, dict):
-        raise InputError("'inputs' must be a table ([inputs])")
-    times = section.get("t", [0.0])
-    if not isinstance(times, list) or not times:
-        raise InputError("inputs.t must be a list of times [s]")
-    t = np.array([_file_number(item, f"inputs.t[{index}]", 0.0, MAX_DURATION) for index, item in enumerate(times)])
-    if t[0] != 0.0 or np.any(np.diff(t) <= 0.0):
-        raise InputError("inputs.t must start at 0 and increase strictly")
-    if t.size == 1:  # constant inputs: two equal rows
-        t = np.array([0.0, MAX_DURATION])
-        section = {key: (value * 2 if isinstance(value, list) else value) for key, value in section.items() if key != "t"}
-    table = np.zeros((t.size, INPUT_SIZE))
-    table[:, IN_MU : IN_MU + 4] = 1.0
-    known = {"t", "steer"}
-    if "steer" in section:
-        table[:, IN_STEER] = _profile(section["steer"], t.size, "inputs.steer", -MAX_STEER, MAX_STEER)
-    for group, (column, sides) in _WHEEL_GROUPS.items():
-        low, high = (FRICTION_RANGE if group == "mu" else ((0.0, MAX_TORQUE) if group == "brake" else (-MAX_TORQUE, MAX_TORQUE)))
-        keys = {group: (0, 1, 2, 3), **{f"{group}_{side}": wheels for side, wheels in sides.items()}, **{f"{group}_{w}": (i,) for i, w in enumerate(_WHEEL_NAMES)}}
-        known |= set(keys)
-        given = [key for key in keys if key in section]
-        for key in given:
-            for other in given:
-                if key != other and set(keys[key]) & set(keys[other]):
-                    raise InputError(f"inputs.{key} and inputs.{other} both set the same wheel")
-            values = _profile(section[key], t.size, f"inputs.{key}", low, high)
-            for wheel in keys[key]:
-                table[:, column + wheel] = values
-    unknown = first_unknown(section, known)
-    if unknown is not None:
-        raise InputError(f"unknown input 'inputs.{unknown}' (steer, drive_*, brake_*, mu_*: front/rear, left/right or fl, fr, rl, rr)")
-    return TableInputs(t=t, table=table)

@@ -14,7 +14,7 @@ from numba import njit
 
 from vestim.analysis.stability.envelope import Envelope
 from vestim.analysis.stability.operating_points import sample_errors, sample_operating_points
-from vestim.estimators.smo import estimated_forces
+from vestim.estimators.smo_equations import estimated_forces
 from vestim.physics.model import kernel_parameters, unit_scratch
 from vestim.physics.params import Vehicle
 

@@ -8,10 +8,12 @@ from dataclasses import asdict, dataclass, field
 import numpy as np
 
 from vestim.analysis.stability.envelope import Envelope
+from vestim.analysis.stability.friction import FrictionObservability, friction_lines, friction_observability
 from vestim.analysis.stability.jacobian_bounds import ConstantsCheck, check_constants, error_constants
 from vestim.analysis.stability.lyapunov import simulate_lyapunov
 from vestim.analysis.stability.region import REGION_POINTS, certified_region
 from vestim.analysis.stability.sylvester import is_negative_definite, k_y_interval, k_y_paper_bound, leading_minors, q_matrix, smallest_k_rr
+from vestim.physics.adaptation import DEFAULT_FRICTION, FrictionAdaptation
 from vestim.physics.params import ObserverGains, Vehicle
 
 #: Error magnitudes (fractions of the envelope's error bound) along which Q is also checked.
@@ -40,6 +42,7 @@ class StabilityReport:
     tyre_peaks: tuple[float, float] = (math.nan, math.nan)  # slip ratio and sin(alpha) of the front tyre's peaks
     certified_region: dict = field(default_factory=dict)  # where c1 > 0 and c5 > 0 pointwise
     lyapunov_check: dict = field(default_factory=dict)  # simulated V, see simulate_lyapunov
+    friction: FrictionObservability | None = None  # where the online friction estimate is observable, its bias from a vy error
 
     def to_json(self) -> dict:
         """The JSON document ``vestim stability --json`` writes."""
@@ -67,11 +70,14 @@ class StabilityReport:
             "envelope": asdict(self.envelope),
             "certified_region": self.certified_region,
             "lyapunov_check": self.lyapunov_check,
+            "friction": None if self.friction is None else asdict(self.friction),
         }
 
 
-def analyse_stability(vehicle: Vehicle, gains: ObserverGains, envelope: Envelope | None = None, trials: int = 200, region: bool = True) -> StabilityReport:
-    """Section 3 of the paper, computed for ``vehicle`` and ``gains`` over ``envelope``."""
+def analyse_stability(
+    vehicle: Vehicle, gains: ObserverGains, envelope: Envelope | None = None, trials: int = 200, region: bool = True, friction: FrictionAdaptation | None = None
+) -> StabilityReport:  # fmt: skip
+    """Section 3 of the paper, computed for ``vehicle`` and ``gains`` over ``envelope``; ``friction``: the settings of the friction estimate analysed."""
     envelope = Envelope() if envelope is None else envelope
     c = error_constants(vehicle, envelope)
     check = check_constants(vehicle, envelope, c)
@@ -106,6 +112,7 @@ def analyse_stability(vehicle: Vehicle, gains: ObserverGains, envelope: Envelope
         tyre_peaks=(vehicle.tyre_front.longitudinal.slip_at_peak, vehicle.tyre_front.lateral.slip_at_peak),
         certified_region=certified_region(vehicle, envelope) if region else {},
         lyapunov_check=simulate_lyapunov(vehicle, gains, envelope, trials) if trials else {},
+        friction=friction_observability(vehicle, envelope, DEFAULT_FRICTION if friction is None else friction),
     )
 
 
@@ -166,6 +173,8 @@ def report_text(report: StabilityReport) -> str:
         lines.append(_region_line(report))
     if report.lyapunov_check:
         lines.append(_simulation_line(report.lyapunov_check))
+    if report.friction is not None:
+        lines.extend(friction_lines(report.friction))
     return "\n".join(lines)
 
 

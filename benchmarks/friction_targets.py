@@ -1,0 +1,118 @@
+"""The road-friction targets (docs/friction.md): every case for SMO, EKF and UKF, friction known beside estimated.
+
+Run:
+
+    python benchmarks/friction_targets.py
+
+Each case is simulated (plant step 1e-4 s, sensors at 1 kHz) and every estimator runs on the
+same rows from the same start (the first sample: vx from the wheel speeds, vy = 0, r
+measured), with the friction it is told (``known``) and estimated online (``estimate``,
+the default settings).  Errors are RMSE over t >= 2 s.  The CommonRoad rows need the test
+dependency commonroad-vehicle-models (``pip install '.[test]'``) and are left out without it.
+"""
+
+from __future__ import annotations
+
+import argparse
+import sys
+import warnings
+from pathlib import Path
+
+import numpy as np
+
+from vestim.estimators import estimators
+from vestim.physics.adaptation import DEFAULT_FRICTION
+from vestim.physics.params import default_vehicle, load_vehicle_file
+from vestim.pipeline.steps import scenario_rows, simulate
+from vestim.simulation.scenarios import SCENARIOS
+from vestim.simulation.sensors import esp
+
+ROOT = Path(__file__).resolve().parents[1]
+T_FROM = 2.0
+WHEELS = ("fl", "fr", "rl", "rr")
+
+
+def rmse(values) -> float:
+    return float(np.sqrt(np.mean(np.square(values))))
+
+
+def scenario_case(name: str, sensors=None):
+    scenario = SCENARIOS[name]
+    columns = simulate(scenario, dt=1e-4, observer=False)
+    sensed = columns if sensors is None else sensors.apply(columns)
+    rows = scenario_rows(sensed, scenario.observer_friction, scenario.observer_told_friction)
+    return scenario.observer_vehicle(default_vehicle()), columns, rows
+
+
+def straight_case():
+    from vestim.simulation.scenarios import Scenario, _table
+
+    straight = Scenario(name="straight", summary="60 s straight at 100 km/h", duration=60.0, inputs=lambda t: _table(t), truth_initial=(27.78, 0.0, 0.0))
+    columns = simulate(straight, dt=1e-3, observer=False)
+    return default_vehicle(), columns, scenario_rows(esp(seed=1).apply(columns))
+
+
+def errors(result, columns) -> dict:
+    late = columns["t"] >= T_FROM
+    truth_mu = np.column_stack([columns[f"mu_{wheel}"] for wheel in WHEELS]).max(axis=1)
+    used = result.mu.max(axis=1)
+    at_4 = np.searchsorted(columns["t"], 4.0)
+    wrong = np.flatnonzero((columns["t"] >= 6.0) & (np.abs(result.vy - columns["vy"]) > 0.05))
+    return {
+        "vx": rmse((result.vx - columns["vx"])[late]),
+        "vy": rmse((result.vy - columns["vy"])[late]),
+        "mu_error_at_4s": float(abs(used[at_4] - truth_mu[at_4])),
+        "mu_moves": float(np.ptp(used)),
+        "recovery_after_6s": float(columns["t"][wrong[-1]] - 6.0) if wrong.size else 0.0,
+    }
+
+
+def commonroad_cases():
+    sys.path.insert(0, str(ROOT / "tests"))
+    try:
+        import commonroad_drives
+    except ImportError:
+        return {}
+    from vestim.io.logs import Log
+    from vestim.pipeline.rows import measurement_rows
+
+    vehicle = load_vehicle_file(ROOT / "examples" / "vehicles" / "commonroad_vehicle2.toml").vehicle
+    cases = {}
+    for name, make in commonroad_drives.DRIVES.items():
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore", RuntimeWarning)
+            frame = make()
+        log = Log.from_pandas(frame)
+        rows, _ = measurement_rows(log.columns, name, nominal_mu=vehicle.nominal_mu)
+        columns = dict(log.columns)
+        columns.update({f"mu_{wheel}": np.full(rows.shape[0], vehicle.nominal_mu) for wheel in WHEELS})  # no truth friction: the nominal
+        cases[f"CommonRoad {name}"] = (vehicle, columns, rows)
+    return cases
+
+
+def main() -> None:
+    argparse.ArgumentParser(description=__doc__.splitlines()[0]).parse_args()  # --help only
+    cases = {
+        "paper-mu": scenario_case("paper-mu"),
+        "mu-step": scenario_case("mu-step"),
+        "wet": scenario_case("wet"),
+        "paper": scenario_case("paper"),
+        "straight 60 s, ESP noise": straight_case(),
+        "paper-mu --sensors esp": scenario_case("paper-mu", esp(seed=1)),
+        **commonroad_cases(),
+    }
+    print("| case | estimator | known vx / vy [m/s] | estimate vx / vy [m/s] | estimate: |mu error| at 4 s, mu moves, vy back after step [s] |")
+    print("|---|---|---|---|---|")
+    for case, (vehicle, columns, rows) in cases.items():
+        for estimator in estimators("estimator"):
+            known = errors(estimator.run(vehicle, columns["t"], rows), columns)
+            estimated = errors(estimator.run(vehicle, columns["t"], rows, None, None, DEFAULT_FRICTION), columns)
+            print(
+                f"| {case} | {estimator.name} | {known['vx']:.4f} / {known['vy']:.4f} | {estimated['vx']:.4f} / {estimated['vy']:.4f} | "
+                f"{estimated['mu_error_at_4s']:.3f}, {estimated['mu_moves']:.3f}, {estimated['recovery_after_6s']:.2f} |",
+                flush=True,
+            )
+
+
+if __name__ == "__main__":
+    main()

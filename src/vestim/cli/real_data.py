@@ -1,0 +1,55 @@
+"""``vestim fit-tyre`` and ``vestim validate``: a real drive's tyres fitted, and every estimator scored on it."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import click
+
+from vestim.cli.options import checks_option, columns_option, command_line, friction_option, report_option
+
+
+@click.command("fit-tyre")
+@click.argument("log", type=click.Path(path_type=Path))
+@click.option("--vehicle", "vehicle_path", type=click.Path(path_type=Path), required=True, help="Vehicle file (TOML): mass and geometry, starting curves.")
+@click.option("--out", "out_path", type=click.Path(dir_okay=False, path_type=Path), default=None, help="Fitted vehicle file [default: LOG stem + _fitted.toml].")
+@click.option("--plot", "plot_path", type=click.Path(dir_okay=False, path_type=Path), default=None, help="Figure of force against slip with the fitted curves (PNG).")
+@columns_option()
+@click.option("--until", type=float, default=None, help="Fit only on samples with t < UNTIL [s] [default: all].")
+def fit_tyre_command(log, vehicle_path, out_path, plot_path, columns_path, until):
+    """Identify the lateral Magic Formula curves (front, rear) from a drive with a velocity reference.
+
+    Axle forces from ay and the yaw acceleration, slip angles from the reference vx, vy;
+    robust least squares; also the yaw inertia and CG position where the data determine them.
+
+    \b
+    Example:
+      vestim fit-tyre ../shared/datasets/stanford-20140222 --vehicle examples/vehicles/stanford_base.toml \\
+          --columns examples/columns/stanford_filtered.toml --until 300 --out fitted.toml --plot fit.png
+    """
+    from vestim.jobs.logs import fit_tyre_and_write
+
+    click.echo(fit_tyre_and_write(log, vehicle_path, out_path, plot_path, columns_path, until))
+
+
+@click.command("validate")
+@click.argument("log", type=click.Path(path_type=Path))
+@click.option("--vehicle", "vehicle_path", type=click.Path(path_type=Path), required=True, help="Base vehicle file (TOML).")
+@click.option("--split", type=float, required=True, help="Fit on t < SPLIT, score on t >= SPLIT [s].")
+@columns_option()
+@click.option("--out", "out_dir", type=click.Path(file_okay=False, path_type=Path), default=None, help="Output folder [default: runs/validate-LOG].")
+@report_option()
+@checks_option()
+@friction_option("known for a log with mu_* columns, else estimate")
+def validate_command(log, vehicle_path, split, columns_path, out_dir, report, checks, friction):
+    """Fit the tyres on the first part of a drive, score every estimator on the rest.
+
+    \b
+    Example (the Stanford protocol: fit on the first 150 s, score on the last 150 s):
+      vestim validate ../shared/datasets/stanford-20140222 --vehicle examples/vehicles/stanford_base.toml \\
+          --columns examples/columns/stanford_filtered.toml --split 300 --out runs/stanford --report
+      (add --friction known to score them with the vehicle's nominal friction instead)
+    """
+    from vestim.jobs.logs import validate_and_write
+
+    click.echo(validate_and_write(log, vehicle_path, split, out_dir, columns_path, report, command_line(), checks, friction))
