@@ -162,3 +162,14 @@ def test_cli_bad_input_is_one_line(tmp_path):
         assert result.returncode == 2 and "Traceback" not in result.stderr
         assert len(result.stderr.strip().splitlines()) == 1 and fragment in result.stderr
         assert not (tmp_path / "out.json").exists()
+
+
+def test_the_friction_estimate_is_observable_and_its_bias_grows_with_the_vy_error(vehicle):
+    from vestim.analysis.stability import Envelope
+    from vestim.analysis.stability.friction import friction_lines, friction_observability
+
+    small, large = (friction_observability(vehicle, Envelope(error_vy=error), count=800) for error in (0.05, 0.5))
+    assert 0.5 < small.observable_fraction <= 1.0 and small.median_moment > small.excitation
+    assert 0.0 < small.bias_median < large.bias_median and small.bias_p90 < large.bias_p90
+    assert friction_observability(vehicle, Envelope(error_vy=1e-9), count=200).bias_p90 < 1e-6  # no state error, no bias
+    assert "never grows" in friction_lines(small)[0]

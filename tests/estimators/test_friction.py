@@ -13,14 +13,17 @@ import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
+from vestim.constants import GRAVITY
 from vestim.errors import InputError, ParameterError
 from vestim.estimators import get
 from vestim.estimators.base import Sample
 from vestim.estimators.friction import (
+    F_ACCELERATION_FILTERED,
     F_INFORMATION,
     F_SCALE,
     F_STATUS,
     FRICTION_ADAPTING,
+    FRICTION_FROZEN,
     adapt_friction,
     initial_friction_state,
     settings_array,
@@ -143,19 +146,27 @@ def test_the_compiled_kernel_equals_its_python(vehicle):
 
 @settings(max_examples=60, deadline=None)
 @given(seed=st.integers(0, 2**32 - 1), lower=st.floats(0.05, 0.9), width=st.floats(0.05, 1.0), dt=st.sampled_from([1e-4, 1e-3, 0.02, 0.2]))
-def test_the_friction_never_leaves_its_bounds(vehicle, seed, lower, width, dt):
+def test_the_friction_never_leaves_its_bounds_nor_outruns_its_rate(vehicle, seed, lower, width, dt):
     rng = np.random.default_rng(seed)
     adaptation = FrictionAdaptation(lower=lower, upper=min(lower + width, 2.0), force_gate=1e6, yaw_gate=100.0, settle_time=1e-4, excitation=1.0)
     flat = settings_array(adaptation)
     params = kernel_parameters(vehicle)
     state, row, _, _, _ = _random_step_inputs(rng)
-    state[F_SCALE] = 1.0
-    for _ in range(200):  # adversarial data: moments and yaw rates that fit no friction
-        row[M_YAW_RATE] = rng.normal(0, 1.0)
+    told = row[M_MU : M_MU + 4].max()
+    state[F_SCALE] = 0.5 * (adaptation.lower + adaptation.upper) / told  # inside; frozen or adapting, it stays inside
+    row[M_AX] = rng.uniform(-0.9, 0.9)  # below the braking gate: it adapts
+    for _ in range(200):  # adversarial data: moments, yaw rates and accelerations that fit no friction
+        row[M_YAW_RATE], row[M_AY] = rng.normal(0, 1.0), rng.normal(0, 8.0)
+        before = state[F_SCALE]
         adapt_friction(flat, state, params.vehicle, row, 0.0, 0.0, 0.0, rng.normal(0, 1e5), dt)
-        highest = state[F_SCALE] * row[M_MU : M_MU + 4].max()
+        highest = state[F_SCALE] * told
         assert adaptation.lower * (1 - 1e-12) <= highest <= adaptation.upper * (1 + 1e-12)
+        grip = math.sqrt(state[F_ACCELERATION_FILTERED]) / GRAVITY
+        floored = highest == pytest.approx(min(grip, adaptation.upper), rel=1e-12) and state[F_SCALE] > before
+        assert floored or abs(state[F_SCALE] - before) * told <= adaptation.rate_limit * dt * (1 + 1e-12)  # the grip floor alone may be faster
         assert 0.0 < 1.0 / state[F_INFORMATION] <= adaptation.gain_limit * (1 + 1e-12)
+        if state[F_STATUS] == FRICTION_FROZEN:
+            assert state[F_SCALE] == before or floored  # frozen: it does not move, but for the grip in use
 
 
 def test_a_reset_estimate_restarts_the_friction(vehicle):
@@ -263,6 +274,19 @@ def test_streaming_equals_batch_with_the_friction_estimated(drives, estimator):
     assert statuses == list(np.asarray(batch.friction))
     assert "adapting" in statuses and statuses[1505] == "frozen"
     assert np.isfinite(batch.vx).all() and np.ptp(batch.mu[1500:1511].max(axis=1)) == 0.0
+
+
+@pytest.mark.parametrize("estimator", ("ekf", "ukf"))
+def test_a_gap_in_the_data_restarts_the_filters(drives, estimator):
+    """After a 2 s dropout a Kalman filter predicts over the gap; the friction does not take the gap as one long step."""
+    columns = drives["paper-mu"]
+    rows = _rows("paper-mu", columns)[:6000].copy()
+    rows[2000:4000] = np.nan
+    result = get(estimator).run(get_vehicle(), columns["t"][:6000], rows, None, (27.78, 0.0, 0.0), DEFAULT_FRICTION)
+    used = result.mu.max(axis=1)
+    assert np.asarray(result.friction)[4000] == "frozen" and used[4001] == used[4000]  # the first sample after the gap: nothing learnt over it
+    assert np.isnan(used[2000:4000]).all()  # those rows' friction is missing, so is the friction used with them
+    assert np.isfinite(result.vx).all() and abs(used[-1] - 1.0) <= 0.05
 
 
 @pytest.mark.parametrize("estimator", ESTIMATORS)

@@ -13,7 +13,10 @@ regression, fitted by recursive least squares with forgetting::
     phi_f = LPF(phi)                              (F2)
     e     = (y - theta phi_f) / sigma,  z = phi_f / sigma                           (F3, F4)
     P^-1 <- P^-1 lambda / (lambda + dt) + dt z^2,   theta <- theta + P dt z e       (F5)
-    theta in [max(lower, |a|/g), upper] / max_i mu_i, |d theta/dt| max_i mu_i <= rate_limit   (F6)
+    theta max_i mu_i in [lower, upper],   |d theta/dt| max_i mu_i <= rate_limit;   theta max_i mu_i >= |a|_f / g   (F6)
+
+F5 and the first two limits of F6 act only while adapting; the last (the grip in use, ``|a|_f``
+filtered as ``r_f``) at every sample: no road holds a car at more acceleration than its friction.
 
 It adapts only when both gates hold (else ``frozen``): the estimator has converged
 (``|m a_x - F_x_hat|``, ``|m a_y - F_y_hat|`` below ``force_gate`` and ``|r - r_hat|`` below
@@ -72,8 +75,11 @@ F_YAW_RATE_FILTERED = 2  # rad/s, r_f (NaN: not started)
 F_MOMENT_FILTERED = 3  # N m, phi_f
 F_SETTLED = 4  # s, how long the convergence gates have held
 F_STATUS = 5  # the status code of the last step (FRICTION_FROZEN or FRICTION_ADAPTING)
-FRICTION_STATE_SIZE = 6
+F_ACCELERATION_FILTERED = 6  # m^2/s^4, the filtered ax^2 + ay^2 (the grip in use, squared, times g^2)
+FRICTION_STATE_SIZE = 7
 
+#: A step longer than this [s] is a gap in the data: the filters restart after it.
+GAP_TIME = 0.5
 #: 1/g [s^2/m]: the grip in use, |a| / g, without a division per sample.
 INVERSE_GRAVITY = 1.0 / GRAVITY
 #: Largest P^-1 [s] (the smallest gain: keeps P finite).
@@ -125,8 +131,13 @@ def adapt_friction(settings, state, vehicle, measurement, yaw_rate_hat, force_x_
     friction ``mu_i`` (``phi``); ``measurement`` is the row as told.
     """
     yaw_rate = measurement[M_YAW_RATE]
-    if math.isnan(state[F_YAW_RATE_FILTERED]):  # the first sample: r_f starts there, phi_f at 0 (restart_friction)
+    if dt > GAP_TIME or math.isnan(state[F_YAW_RATE_FILTERED]):  # the first sample, or a gap in the data: the filters restart
         state[F_YAW_RATE_FILTERED] = yaw_rate
+        state[F_MOMENT_FILTERED] = 0.0
+        state[F_ACCELERATION_FILTERED] = 0.0
+        state[F_SETTLED] = 0.0
+        state[F_STATUS] = FRICTION_FROZEN
+        return
     scale, information, yaw_rate_filtered, moment_filtered = state[F_SCALE], state[F_INFORMATION], state[F_YAW_RATE_FILTERED], state[F_MOMENT_FILTERED]
     tau = settings[A_FILTER_TIME]
     rate = 1.0 / (tau + dt)  # the filters' step over dt is dt * rate (backward Euler: stable at any dt)
@@ -149,16 +160,16 @@ def adapt_friction(settings, state, vehicle, measurement, yaw_rate_hat, force_x_
         error = (measured - scale * moment_filtered) * settings[A_INVERSE_MOMENT_SCALE]  # F3
         forgetting = settings[A_FORGETTING_TIME]
         information = min(max(information * forgetting / (forgetting + dt) + dt * regressor * regressor, 1.0 / settings[A_GAIN_LIMIT]), INFORMATION_CEILING)  # F5
-        gain = 1.0 / information
-        step = settings[A_RATE_LIMIT] * dt / highest  # F6: at most rate_limit per second
-        scale = min(max(scale + gain * dt * regressor * error, scale - step), scale + step)  # F5
-    if highest > 0.0:  # F6: never below the grip in use, nor outside [lower, upper]
-        accelerations = measurement[M_AX] * measurement[M_AX] + measurement[M_AY] * measurement[M_AY]
-        available = GRAVITY * scale * highest
-        if accelerations > available * available:
-            scale = math.sqrt(accelerations) * INVERSE_GRAVITY / highest
-        scale = min(max(scale, settings[A_LOWER] / highest), settings[A_UPPER] / highest)
+        candidate = scale + dt * regressor * error / information  # F5
+        candidate = min(max(candidate, settings[A_LOWER] / highest), settings[A_UPPER] / highest)  # F6: within [lower, upper] ...
+        step = settings[A_RATE_LIMIT] * dt / highest  # ... and at most rate_limit per second
+        scale = min(max(candidate, scale - step), scale + step)
     blend = dt * rate
+    accelerations = state[F_ACCELERATION_FILTERED] + blend * (measurement[M_AX] * measurement[M_AX] + measurement[M_AY] * measurement[M_AY] - state[F_ACCELERATION_FILTERED])
+    available = GRAVITY * scale * highest
+    if highest > 0.0 and accelerations > available * available:  # F6: never below the grip in use, adapting or not (physics: |a| <= mu g)
+        scale = min(math.sqrt(accelerations) * INVERSE_GRAVITY / highest, settings[A_UPPER] / highest)
+    state[F_ACCELERATION_FILTERED] = accelerations
     state[F_SCALE] = scale if math.isfinite(scale) else 1.0
     state[F_INFORMATION] = information
     state[F_SETTLED] = settled

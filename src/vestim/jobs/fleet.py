@@ -273,7 +273,8 @@ def fleet_and_write(logs: list[FleetLog], vehicle_path: Path, out_dir: Path = FL
     settings = dict(columns_path=columns_path, initial=initial, max_missing=max_missing, observer=observer, sensors=sensors, report=report, checks=checks, friction=friction)
     result = estimate_fleet(logs, vehicle_path, out_dir, settings, workers, scheduler, resume, progress)
     vehicle_file = load_vehicle_file(vehicle_path)
-    fleet_settings = dict(logs=[str(argument) for argument in arguments], columns=columns_path, observer=observer, sensors=None if sensors is None else sensors.name)
+    fleet_settings = dict(logs=[str(argument) for argument in arguments], columns=columns_path, observer=observer, sensors=None if sensors is None else sensors.name,
+                          friction=friction)  # fmt: skip
     reported = record_output(out_dir, "fleet", {"fleet": FLEET_TABLE}, vehicle_file, vehicle_file.gains, fleet_settings, command=command, report=report)
     table = result.table
     ok = table[table["status"] == "ok"]

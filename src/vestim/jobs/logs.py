@@ -74,7 +74,7 @@ def status_counts(status) -> dict:
 
 def friction_summary(mode: str, result) -> str:
     """One phrase on the friction an estimate used: ``known``, or the estimate's last value and how often it adapted."""
-    if mode != FRICTION_ESTIMATE_MODE or result.mu is None:
+    if mode != FRICTION_ESTIMATE_MODE or result.mu is None or not np.isfinite(result.mu[-1]).any():
         return mode
     adapting = float(np.mean(np.asarray(result.friction) == FRICTION_LABELS[FRICTION_ADAPTING]))
     return f"estimated (mu_hat {np.nanmax(result.mu[-1]):.3g} at the end, adapting {100 * adapting:.0f}% of the samples)"

@@ -10,6 +10,7 @@ from pathlib import Path
 from vestim.analysis.spread import default_spread, setup_run
 from vestim.analysis.sweep import SWEEP_STEP, simulate_run
 from vestim.constants import PAPER_STEP
+from vestim.errors import InputError
 from vestim.estimators import get
 from vestim.estimators.smo import NAME as SMO_NAME
 from vestim.io.files import write_json, write_table
@@ -64,6 +65,8 @@ def run_and_write(
     scenario = get_scenario(scenario_name)
     vehicle_file, gains = vehicle_and_gains(scenario, vehicle_path)
     mode, adaptation = friction_choice(friction, scenario, vehicle_file, estimator)
+    if adaptation is not None and observer_rate is not None:
+        raise InputError("--observer-rate sets the in-loop observer's rate; with the friction estimated the estimator runs on the 1 kHz sensors")
     dt = PAPER_STEP if dt is None else dt
     out_dir = RUNS_DIR / scenario.name if out_dir is None else Path(out_dir)
 

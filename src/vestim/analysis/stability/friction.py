@@ -2,15 +2,15 @@
 
 The adaptation law (:mod:`vestim.estimators.friction`, docs/friction.md) fits ``theta`` to
 ``I_z dr/dt = theta phi(x_hat)`` with ``phi = M_z(x_hat; told friction)``.  With the estimate
-right (``x_hat = x``) and the model right, the least-squares Lyapunov function
-``V = theta~^2 / (2 P)`` never grows (docs/friction.md, F7): that part needs no numbers.  What
+right (``x_hat = x``) and the model right, ``V = theta~^2 / 2`` never grows
+(docs/friction.md, F7): that part needs no numbers.  What
 the numbers say is where the assumptions fail:
 
 - **observability**: the fraction of the envelope's operating points where the yaw moment
   ``|phi|`` reaches the excitation gate (below it ``theta`` is frozen);
 - **bias from the state error**: the law regresses on ``phi(x_hat)``, so a lateral-velocity
-  error ``vy~`` gives the relative bias ``(phi(x) - phi(x - vy~)) / phi(x)`` of ``theta``; its
-  median and 90th percentile at the envelope's ``error_vy``, over the observable points.
+  error ``vy~`` gives ``theta`` the relative bias ``phi(x) / phi(x - vy~) - 1``; its median and
+  90th percentile at the envelope's ``error_vy``, over the points observable at both.
 """
 
 from __future__ import annotations
@@ -57,8 +57,8 @@ def friction_observability(vehicle: Vehicle, envelope: Envelope, settings: Frict
         wrong = states[k].copy()
         wrong[E_VY] -= envelope.error_vy
         shifted[k] = estimated_forces(params.vehicle, params.tyre, wrong, rows[k], unit)[2]
-    observable = np.abs(moment) > settings.excitation
-    bias = np.abs(moment[observable] - shifted[observable]) / np.abs(moment[observable])
+    observable = (np.abs(moment) > settings.excitation) & (np.abs(shifted) > settings.excitation)
+    bias = np.abs(moment[observable] / shifted[observable] - 1.0)  # theta fitted on phi(x_hat) where the data follow phi(x)
     return FrictionObservability(
         excitation=settings.excitation, observable_fraction=float(observable.mean()), median_moment=float(np.median(np.abs(moment))),
         error_vy=float(envelope.error_vy), bias_median=float(np.median(bias)) if bias.size else float("nan"),
@@ -69,7 +69,7 @@ def friction_observability(vehicle: Vehicle, envelope: Envelope, settings: Frict
 def friction_lines(result: FrictionObservability) -> list[str]:
     """The report's lines on the friction estimate."""
     return [
-        "Friction estimate (--friction estimate; docs/friction.md): with the state and the model right, V = theta~^2/(2P) never grows (F7).",
+        "Friction estimate (--friction estimate; docs/friction.md): with the state and the model right, |theta - theta*| never grows (F7).",
         f"  observable (|M_z/theta| > {result.excitation:g} N m) at {100 * result.observable_fraction:.0f}% of the envelope's points "
         f"(median |M_z/theta| {result.median_moment:.0f} N m); elsewhere theta is frozen.",
         f"  a vy error of {result.error_vy:g} m/s biases theta by {100 * result.bias_median:.0f}% (median) / {100 * result.bias_p90:.0f}% (p90) "
