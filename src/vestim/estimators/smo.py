@@ -33,7 +33,24 @@ NAME = "smo"
 
 
 @njit(cache=True, error_model="numpy")
-def _smo_batch(vehicle, tyre, gains, settings, friction, adapt, times, measurements, estimate, out, flags, mu_out, friction_out, next_time):
+def _smo_batch(vehicle, tyre, gains, times, measurements, estimate, out, flags, next_time):
+    """The observer with the friction it is told: :func:`_smo_loop` without the adaptation.
+
+    Its own compiled loop (the adaptive one has a branch and more live values per sample:
+    10 ns a sample).  The friction arguments are never read with ``adapt`` false: ``gains``
+    and the outputs stand in for them.
+    """
+    _smo_loop(vehicle, tyre, gains, gains, gains, False, times, measurements, estimate, out, flags, out, flags, next_time)
+
+
+@njit(cache=True, error_model="numpy")
+def _adaptive_smo_batch(vehicle, tyre, gains, settings, friction, times, measurements, estimate, out, flags, mu_out, friction_out, next_time):
+    """The observer with the friction adapted: :func:`_smo_loop` with the adaptation."""
+    _smo_loop(vehicle, tyre, gains, settings, friction, True, times, measurements, estimate, out, flags, mu_out, friction_out, next_time)
+
+
+@njit(error_model="numpy", inline="always")
+def _smo_loop(vehicle, tyre, gains, settings, friction, adapt, times, measurements, estimate, out, flags, mu_out, friction_out, next_time):
     """Estimates at every sample time into ``out`` (n, 3), ``estimate`` (and ``friction``) advanced in place.
 
     Sample k's step is ``t[k+1] - t[k]``; the last sample's step goes to ``next_time``
@@ -132,11 +149,13 @@ class SmoRunner:
         if self._estimate is None:
             self._estimate = default_initial(rows, self._wheel_radius)
         tracker = self._friction
-        _smo_batch(
-            self._params.vehicle, self._params.tyre, self._gains, tracker.settings, tracker.state, tracker.adapts, times, rows, self._estimate,
-            arrays.estimate, arrays.flags, arrays.mu, arrays.friction, next_time,
-        )  # fmt: skip
-        if not tracker.adapts:
+        if tracker.adapts:
+            _adaptive_smo_batch(
+                self._params.vehicle, self._params.tyre, self._gains, tracker.settings, tracker.state, times, rows, self._estimate,
+                arrays.estimate, arrays.flags, arrays.mu, arrays.friction, next_time,
+            )  # fmt: skip
+        else:
+            _smo_batch(self._params.vehicle, self._params.tyre, self._gains, times, rows, self._estimate, arrays.estimate, arrays.flags, next_time)
             arrays.told(rows)
 
 
