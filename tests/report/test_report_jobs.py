@@ -53,7 +53,7 @@ def test_run_report_from_the_job_and_from_the_folder_are_the_same_page(tmp_path)
     manifest, _ = read_manifest(out)
     assert manifest.job == "run" and manifest.settings["scenario"] == "paper" and manifest.command.startswith("vestim run paper")
     html = (out / "report.html").read_text()
-    assert figure_ids(html) == ["estimates", "errors", "inputs"]
+    assert figure_ids(html) == ["estimates", "errors", "inputs", "further-estimates"]  # further: the friction the observer used
     assert "vestim run paper --dt 1e-4 --report" in html and "mass = 1500.0" in html
     assert build_report(out) == html  # the same function made both
 

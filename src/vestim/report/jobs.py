@@ -13,7 +13,7 @@ import numpy as np
 
 from vestim.constants import VERSION
 from vestim.errors import InputError
-from vestim.layout import ESTIMATE_FIELDS
+from vestim.layout import ESTIMATE_FIELDS, FRICTION_COLUMNS
 from vestim.report import figures
 from vestim.report.decimate import Buckets
 from vestim.report.page import Figure, Page, Section, table_html
@@ -48,7 +48,8 @@ def _run(output, max_points: int) -> list:
     frame = output.table("timeseries")
     output.columns(frame, "timeseries", ("t", "vx", "vy", "yaw_rate"))
     observer = output.setting("observer", "estimate")
-    frame = frame.rename(columns={f"{state}_hat": estimate_column(observer, f"{state}_hat") for state in ESTIMATE_FIELDS})
+    own = (*(f"{state}_hat" for state in ESTIMATE_FIELDS), *FRICTION_COLUMNS)  # the estimator's columns: its estimates and the friction it used
+    frame = frame.rename(columns={column: estimate_column(observer, column) for column in own if column in frame})
     metrics = output.json("metrics")
     t_from = metrics.get("t_from")
     return [
