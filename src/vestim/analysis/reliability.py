@@ -23,8 +23,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from vestim.estimators.friction import ESTIMATED_SUFFIX, FRICTION_ESTIMATE_MODE, check_friction_mode
-from vestim.physics.adaptation import DEFAULT_FRICTION
+from vestim.estimators.friction import ESTIMATED_SUFFIX, FRICTION_ESTIMATE_MODE, adaptation_for
 from vestim.checks import first_unknown
 from vestim.constants import COARSE_STEP
 from vestim.errors import InputError
@@ -142,8 +141,8 @@ def run_case(case: Case, vehicle: Vehicle | None = None, dt: float = STUDY_STEP,
     during = (t >= start) & (t < end)
     after = t >= end
     table = []
-    mode = scenario.friction if friction is None else check_friction_mode(friction)
-    settings = (DEFAULT_FRICTION if adaptation is None else adaptation) if mode == FRICTION_ESTIMATE_MODE else None
+    mode = scenario.friction if friction is None else friction
+    settings = adaptation_for(mode, adaptation)
     for estimator in estimators("estimator"):
         if settings is not None and not estimator.adapts_friction:
             continue  # not an estimator of the friction: it has no row with it estimated

@@ -20,11 +20,10 @@ import numpy as np
 from vestim.analysis.identify import fit_tyres
 from vestim.errors import InputError
 from vestim.estimators import estimators
-from vestim.estimators.friction import FRICTION_ESTIMATE_MODE, FRICTION_KNOWN_MODE, check_friction_mode
+from vestim.estimators.friction import FRICTION_KNOWN_MODE, adaptation_for
 from vestim.io.log_checks import DEFAULT_CHECKS
 from vestim.io.logs import check_consistency
 from vestim.metrics import max_abs, rmse
-from vestim.physics.adaptation import DEFAULT_FRICTION
 from vestim.physics.params import ObserverGains, Vehicle
 from vestim.pipeline.log_estimate import default_friction_mode, measurements_from_log
 from vestim.plots import pyplot, save_figure
@@ -90,8 +89,8 @@ def validate(
     reference = {"t": t, "vx": log.columns["vx"], "vy": log.columns["vy"]}
     reference["beta"] = np.arctan2(reference["vy"], reference["vx"])
     fit_part, evaluation = t < split, t >= split
-    mode = default_friction_mode(log) if friction is None else check_friction_mode(friction)
-    settings = (DEFAULT_FRICTION if adaptation is None else adaptation) if mode == FRICTION_ESTIMATE_MODE else None
+    mode = default_friction_mode(log) if friction is None else friction
+    settings = adaptation_for(mode, adaptation)
     runs = _scored(vehicle, gains, fit, t, rows_measured, reference, fit_part, settings)
     rows = []
     for name, (estimator, result, _) in runs.items():

@@ -207,17 +207,19 @@ class FrictionTracker:
         scale = float(self.state[F_SCALE]) if self.adapts else 1.0
         return tuple(scale * float(row[M_MU + wheel]) for wheel in range(WHEEL_COUNT))
 
-    @property
-    def scale(self) -> float:
-        """``theta``, the friction scale on the told friction (1 when the friction is told)."""
-        return float(self.state[F_SCALE]) if self.adapts else 1.0
-
 
 def friction_labels(codes: np.ndarray):
     """Per-sample friction status (``known``, ``frozen``, ``adapting``) as a pandas.Categorical."""
     import pandas as pd
 
     return pd.Categorical.from_codes(np.asarray(codes, dtype=np.int8).reshape(-1), categories=list(FRICTION_LABELS), validate=False)
+
+
+def adaptation_for(mode: str, settings: FrictionAdaptation | None = None) -> FrictionAdaptation | None:
+    """What an estimator estimates the friction with in ``mode`` (checked): ``settings`` (default the defaults) for ``estimate``, None for ``known``."""
+    if check_friction_mode(mode) != FRICTION_ESTIMATE_MODE:
+        return None
+    return DEFAULT_FRICTION if settings is None else settings
 
 
 def check_friction_mode(mode: str) -> str:

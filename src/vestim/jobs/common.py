@@ -4,8 +4,7 @@ from __future__ import annotations
 
 from pathlib import Path
 
-from vestim.estimators.friction import FRICTION_ESTIMATE_MODE, check_friction_mode
-from vestim.physics.adaptation import DEFAULT_FRICTION
+from vestim.estimators.friction import adaptation_for
 from vestim.physics.params import VehicleFile, default_vehicle_file, load_vehicle_file
 
 #: Default parent folder of the jobs' output folders.
@@ -52,8 +51,8 @@ def record_output(output: Path, job: str, files: dict, vehicle_file: VehicleFile
 
 def friction_choice(friction: str | None, scenario, vehicle_file, estimator):
     """``(mode, adaptation)``: ``--friction`` or the scenario's default, and the settings to estimate with (None for ``known``)."""
-    mode = scenario.friction if friction is None else check_friction_mode(friction)
-    if mode != FRICTION_ESTIMATE_MODE:
-        return mode, None
-    estimator.check_adapts()
-    return mode, DEFAULT_FRICTION if vehicle_file.friction is None else vehicle_file.friction
+    mode = scenario.friction if friction is None else friction
+    adaptation = adaptation_for(mode, vehicle_file.friction)
+    if adaptation is not None:
+        estimator.check_adapts()
+    return mode, adaptation

@@ -14,13 +14,12 @@ from vestim.analysis.sweep import SWEEP_STEP, run_sweep
 from vestim.constants import COARSE_STEP
 from vestim.errors import InputError
 from vestim.estimators import get
-from vestim.estimators.friction import FRICTION_MODES, check_friction_mode
+from vestim.estimators.friction import FRICTION_ESTIMATE_MODE, FRICTION_MODES, adaptation_for, check_friction_mode
 from vestim.estimators.smo import NAME as SMO_NAME
 from vestim.io.columns import load_column_map
 from vestim.io.files import write_json, write_table, write_text
 from vestim.io.log_checks import DEFAULT_CHECKS
 from vestim.jobs.common import RUNS_DIR, friction_choice, record_output, vehicle_and_gains, vehicle_file_or_default
-from vestim.physics.adaptation import DEFAULT_FRICTION
 from vestim.physics.params import DEFAULT_GAINS, load_vehicle_file
 from vestim.pipeline.sources import load_log
 from vestim.plots import plot_stability_region
@@ -84,7 +83,7 @@ def compare_and_write(
         name = Path(source).stem
         truth_label = "reference"
     modes = FRICTION_MODES if friction is None else (check_friction_mode(friction),)
-    data = dataclasses.replace(data, friction=modes, adaptation=DEFAULT_FRICTION if vehicle_file.friction is None else vehicle_file.friction)
+    data = dataclasses.replace(data, friction=modes, adaptation=adaptation_for(FRICTION_ESTIMATE_MODE, vehicle_file.friction))
     comparison = run_comparison(data)
     out_dir = RUNS_DIR / f"compare-{name}" if out_dir is None else Path(out_dir)
     write_table(out_dir / "comparison.csv", comparison.to_pandas())

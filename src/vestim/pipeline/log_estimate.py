@@ -18,13 +18,13 @@ import numpy as np
 from vestim.errors import InputError
 from vestim.estimators import get
 from vestim.estimators.base import EstimateArrays, EstimateResult, check_times, default_initial
-from vestim.estimators.friction import FRICTION_ESTIMATE_MODE, FRICTION_KNOWN_MODE, check_friction_mode
+from vestim.estimators.friction import FRICTION_ESTIMATE_MODE, FRICTION_KNOWN_MODE, adaptation_for
 from vestim.estimators.smo import NAME as SMO_NAME
 from vestim.io.log_checks import DEFAULT_CHECKS
 from vestim.io.logs import MAX_MISSING, Log, check_consistency
 from vestim.metrics import max_abs, rmse
 from vestim.layout import per_wheel
-from vestim.physics.adaptation import DEFAULT_FRICTION, FrictionAdaptation
+from vestim.physics.adaptation import FrictionAdaptation
 from vestim.physics.params import ObserverGains, Vehicle
 from vestim.pipeline.rows import HeldSignals, combined_status, held_signals, measurement_rows
 
@@ -153,8 +153,8 @@ def estimate(
     if not 0.0 <= max_missing <= 1.0:
         raise InputError(f"max_missing must be a fraction in [0, 1], got {max_missing!r}")
     estimator = get(observer, "estimator")
-    mode = default_friction_mode(log) if friction is None else check_friction_mode(friction)
-    settings = (DEFAULT_FRICTION if adaptation is None else adaptation) if mode == FRICTION_ESTIMATE_MODE else None
+    mode = default_friction_mode(log) if friction is None else friction
+    settings = adaptation_for(mode, adaptation)
     if settings is not None:
         estimator.check_adapts()
     check_consistency(log, vehicle, checks)
