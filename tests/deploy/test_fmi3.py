@@ -12,7 +12,6 @@ import dataclasses
 import re
 import sys
 import zipfile
-from contextlib import contextmanager
 from pathlib import Path
 
 import numpy as np
@@ -21,8 +20,8 @@ import pytest
 fmpy = pytest.importorskip("fmpy", reason="the FMU export needs FMPy (pip install 'vestim[fmu]')")
 
 from fmpy import read_model_description, simulate_fmu  # noqa: E402
-from fmpy.fmi3 import FMU3Slave  # noqa: E402
 from fmpy.validation import validate_fmu  # noqa: E402
+from fmu_instances import instantiated  # noqa: E402
 
 from vestim.deploy import exportable  # noqa: E402
 from vestim.deploy import fmu as fmu_module  # noqa: E402
@@ -122,22 +121,6 @@ def test_a_tuned_parameter_changes_the_estimate(built, sources, paper_table, nam
     assert not np.array_equal(plain["vy_hat"], tuned["vy_hat"])
     tuned_fmi2 = simulate(built[name][1], table, start_values={"vehicle.mass": 1.3 * mass})
     assert all(np.array_equal(tuned[output], tuned_fmi2[output]) for output in OUTPUTS)
-
-
-@contextmanager
-def instantiated(path, folder):
-    """An FMU instantiated and initialized with FMPy's low-level FMI 3.0 API, and its value references by name."""
-    description = read_model_description(str(path))
-    unzipped = fmpy.extract(str(path), unzipdir=str(folder))
-    instance = FMU3Slave(guid=description.guid, unzipDirectory=unzipped, modelIdentifier=description.coSimulation.modelIdentifier, instanceName="test")
-    instance.instantiate()
-    instance.enterInitializationMode(startTime=0.0)
-    instance.exitInitializationMode()
-    try:
-        yield instance, {v.name: v.valueReference for v in description.modelVariables}
-    finally:
-        instance.terminate()
-        instance.freeInstance()
 
 
 def test_steps_tuning_rejection_and_unsupported_functions(built, paper_table, tmp_path):

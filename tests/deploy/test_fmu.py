@@ -11,7 +11,6 @@ import ctypes
 import re
 import sys
 import zipfile
-from contextlib import contextmanager
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -21,8 +20,8 @@ import pytest
 fmpy = pytest.importorskip("fmpy", reason="the FMU export needs FMPy (pip install 'vestim[fmu]')")
 
 from fmpy import read_model_description, simulate_fmu  # noqa: E402
-from fmpy.fmi2 import FMU2Slave  # noqa: E402
 from fmpy.validation import validate_fmu  # noqa: E402
+from fmu_instances import instantiated  # noqa: E402
 
 from vestim.deploy import fmu as fmu_module  # noqa: E402
 from vestim.deploy.fmu import build_fmu  # noqa: E402
@@ -189,23 +188,6 @@ def test_start_values_of_tunable_parameters_change_the_estimate(toy_fmu):
         start_values={"vehicle.wheel_radius": 0.5},
     )
     np.testing.assert_allclose(result["vx_hat"][1:], 20.0, rtol=1e-15)
-
-
-@contextmanager
-def instantiated(path, folder):
-    """An FMU instantiated and initialized with FMPy's low-level API, and its value references by name."""
-    description = read_model_description(str(path))
-    unzipped = fmpy.extract(str(path), unzipdir=str(folder))
-    instance = FMU2Slave(guid=description.guid, unzipDirectory=unzipped, modelIdentifier=description.coSimulation.modelIdentifier, instanceName="test")
-    instance.instantiate()
-    instance.setupExperiment(startTime=0.0)
-    instance.enterInitializationMode()
-    instance.exitInitializationMode()
-    try:
-        yield instance, {v.name: v.valueReference for v in description.modelVariables}
-    finally:
-        instance.terminate()
-        instance.freeInstance()
 
 
 @pytest.fixture
