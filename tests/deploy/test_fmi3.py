@@ -168,6 +168,7 @@ def _refused(source, folder, match, period=1e-3):
 
 def test_no_compiler_leaves_no_file(sources, empty, monkeypatch, tmp_path):
     monkeypatch.setenv("PATH", str(tmp_path / "nothing"))
+    monkeypatch.delenv("CC", raising=False)
     _refused(sources[NAMES[0]], empty, r"needs a C compiler: no 'cc' on PATH")
 
 

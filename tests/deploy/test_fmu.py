@@ -267,6 +267,7 @@ def previous(tmp_path):
 
 def test_no_compiler_is_one_line_and_leaves_no_fmu(previous, monkeypatch, tmp_path):
     monkeypatch.setenv("PATH", str(tmp_path / "empty"))
+    monkeypatch.delenv("CC", raising=False)
     with pytest.raises(InputError, match=r"needs a C compiler: no 'cc' on PATH") as error:
         build_fmu(toy_source(), previous, 1e-3)
     assert "\n" not in str(error.value)

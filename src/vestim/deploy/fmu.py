@@ -21,7 +21,6 @@ from __future__ import annotations
 
 import hashlib
 import platform
-import shutil
 import subprocess
 import sys
 import tempfile
@@ -37,6 +36,7 @@ from vestim.errors import InputError
 from vestim.deploy.fmu_variables import (
     STRUCTURED_NAME, TABLE, UNITS, Variable, check_source, fmi_headers, fmu_table, value_references,
 )  # fmt: skip
+from vestim.deploy.native import compiler
 from vestim.io.files import atomic_path
 
 if TYPE_CHECKING:  # pragma: no cover
@@ -48,8 +48,7 @@ WRAPPER = Path(__file__).with_name("fmi2_wrapper.c")
 CORE = Path(__file__).with_name("fmu_core.h")
 #: The FMI platform this module builds for.
 PLATFORM = "linux64"
-#: The compiler command and its flags (the wrapper and the generated C are strict C99).
-COMPILER = "cc"
+#: The compiler's flags (the wrapper and the generated C are strict C99); the compiler is $CC, else cc (vestim.deploy.native.compiler).
 CFLAGS = ("-std=c99", "-O2", "-ffp-contract=off", "-fPIC", "-shared", "-fvisibility=hidden", "-Wall", "-Wextra", "-Werror")
 TIMING = (
     "fmi2DoStep(t, h) runs one estimator step on the inputs set for time t, with dt the time since the previous accepted step's t;"
@@ -152,18 +151,15 @@ def compile_library(folder: Path, sources: list[str], library: str, headers: Pat
     InputError
         If there is no C compiler or it fails (its first error line).
     """
-    compiler = shutil.which(COMPILER)
-    if compiler is None:
-        raise InputError(f"vestim export fmu needs a C compiler: no {COMPILER!r} on PATH")
-    command = [compiler, *CFLAGS, "-I", str(folder), "-I", str(headers), "-o", library, *sources, "-lm"]
+    command = [compiler("vestim export fmu"), *CFLAGS, "-I", str(folder), "-I", str(headers), "-o", library, *sources, "-lm"]
     try:
         done = subprocess.run(command, cwd=folder, capture_output=True, text=True, check=False)
     except OSError as error:
-        raise InputError(f"{COMPILER} could not run: {error.strerror or error}") from None
+        raise InputError(f"{command[0]} could not run: {error.strerror or error}") from None
     if done.returncode != 0:
         lines = [line.strip() for line in (done.stderr or done.stdout).splitlines() if line.strip()]
         first = next((line for line in lines if "error" in line), lines[0] if lines else f"exit code {done.returncode}")
-        raise InputError(f"{COMPILER} could not compile the FMU's C code: {first[:300]}")
+        raise InputError(f"{command[0]} could not compile the FMU's C code: {first[:300]}")
 
 
 def add_to_zip(archive: zipfile.ZipFile, name: str, data: bytes, mode: int = 0o644) -> None:

@@ -58,12 +58,12 @@ double harness_run(vestim_@NAME@_state *state, long count, const double *rows, c
 """
 
 
-def compiler() -> str:
-    """The system C compiler (``$CC``, else ``cc``); an :class:`InputError` if there is none."""
+def compiler(needed_by: str = "vestim") -> str:
+    """The system C compiler (``$CC``, else ``cc``); an :class:`InputError` naming ``needed_by`` if there is none."""
     name = os.environ.get("CC", "cc")
     path = shutil.which(name)
     if path is None:
-        raise InputError(f"no C compiler found ('{name}' is not on PATH): install gcc or set CC")
+        raise InputError(f"{needed_by} needs a C compiler: no '{name}' on PATH (install gcc or set CC)")
     return path
 
 
