@@ -17,7 +17,7 @@ import numpy as np
 
 from vestim.estimators import run_ekf, run_ukf
 from vestim.estimators.process import measure, measured, transition
-from vestim.estimators.tuning import DEFAULT_TUNING
+from vestim.physics.kalman_tuning import DEFAULT_TUNING
 from vestim.layout import ESTIMATE_SIZE, FILTER_MEASUREMENT_SIZE
 from vestim.physics.model import kernel_parameters, unit_scratch
 from vestim.physics.params import default_vehicle

@@ -3,10 +3,11 @@
 import numpy as np
 import pytest
 
-from vestim.analysis.identify import fit_tyres, vehicle_to_toml
+from vestim.analysis.identify import fit_tyres
 from vestim.io.logs import Log
-from vestim.physics.params import AxleTyres, load_vehicle_file
+from vestim.physics.params import AxleTyres, VehicleFile, load_vehicle_file
 from vestim.physics.tyre import TyreCurve
+from vestim.physics.vehicle_writer import vehicle_file_to_toml
 from vestim.simulation.loop import run_scenario
 from vestim.simulation.scenarios import SCENARIOS
 
@@ -42,8 +43,10 @@ def test_fitted_vehicle_file_reads_back(vehicle, known, tmp_path):
     _, log = known
     fit = fit_tyres(log, vehicle, until=10.0)
     path = tmp_path / "fitted.toml"
-    path.write_text(vehicle_to_toml(fit.vehicle, None, "# test"))
-    assert load_vehicle_file(path).vehicle == fit.vehicle
+    path.write_text(vehicle_file_to_toml(fit.vehicle_file(VehicleFile(vehicle=vehicle, gains=None, source="<test>")), "# test"))
+    again = load_vehicle_file(path)
+    assert again.vehicle == fit.vehicle
+    assert again.sensors == fit.sensors  # measured on the fit part, written as [sensors]
     assert fit.until == 10.0 and fit.samples > 1000
 
 

@@ -21,10 +21,17 @@ def test_stanford_protocol(tmp_path):
         capture_output=True, text=True,
     )  # fmt: skip
     assert result.returncode == 0, result.stderr
-    table = pd.read_csv(out / "validation.csv").set_index("estimator")
-    vestim_best = table.loc[["smo", "ekf", "ukf"], "rmse_beta_deg"].min()
-    assert vestim_best <= 0.45
-    assert vestim_best < table.loc["linear_kf", "rmse_beta_deg"]
+    frame = pd.read_csv(out / "validation.csv", keep_default_na=False)
+    table = frame.set_index("estimator")
+    fitted = frame[frame["settings"] == "fitted file"].set_index("estimator")["rmse_beta_deg"]
+    tuned = frame[frame["settings"] == "tuned"].set_index("estimator")["rmse_beta_deg"]
+    assert set(fitted.index) == set(tuned.index) == {"smo", "ekf", "ukf"}
+    assert fitted.min() <= 0.45
+    assert (tuned < fitted).all()  # tuned on the fit part, better on the scored part for each estimator
+    assert tuned["smo"] <= 0.34  # the target for the SMO on the filtered signals
+    assert tuned.max() < table.loc["linear_kf", "rmse_beta_deg"]
+    fitted_file = (out / "fitted_vehicle.toml").read_text()
+    assert "[observer]" in fitted_file and "[filter]" in fitted_file and "[sensors]" in fitted_file
     assert table.loc["zero_vy", "rmse_beta_deg"] > 1.0
     for name in ("validation.md", "fitted_vehicle.toml", "tyre_fit.png", "sideslip.png", "estimates.parquet", "manifest.json"):
         assert (out / name).exists()

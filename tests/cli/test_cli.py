@@ -13,7 +13,7 @@ def vestim(*args, cwd=None):
     return subprocess.run([sys.executable, "-m", "vestim", *args], capture_output=True, text=True, cwd=cwd)
 
 
-@pytest.mark.parametrize("command", [[], ["run"], ["scenarios"], ["vehicle"], ["estimate"], ["compare"], ["stability"], ["sweep"], ["bench"], ["fit-tyre"], ["validate"], ["reliability"], ["report"]])
+@pytest.mark.parametrize("command", [[], ["run"], ["scenarios"], ["vehicle"], ["estimate"], ["compare"], ["stability"], ["sweep"], ["bench"], ["fit-tyre"], ["validate"], ["tune"], ["reliability"], ["report"]])
 def test_every_help_shows_an_example(command):
     result = vestim(*command, "--help")
     assert result.returncode == 0
@@ -135,3 +135,29 @@ def test_a_bad_option_is_one_line_naming_it(args, says):
 def test_vestim_alone_shows_the_help():
     result = vestim()
     assert result.returncode == 2 and "Commands:" in result.stdout + result.stderr
+
+
+def test_tune_writes_a_vehicle_file_with_observer_and_filter_tables(tmp_path):
+    import pandas as pd
+
+    from vestim.physics.params import load_vehicle_file
+
+    result = vestim("run", "paper", "--dt", "1e-4", "--no-plots", "--sensors", "esp", "--out", str(tmp_path / "run"))
+    assert result.returncode == 0, result.stderr
+    log = tmp_path / "run" / "timeseries.csv"
+    (tmp_path / "car.toml").write_text(vestim("vehicle").stdout)
+    car, tuned = str(tmp_path / "car.toml"), tmp_path / "tuned.toml"
+    result = vestim("tune", str(log), "--vehicle", car, "--until", "9", "--trials", "3", "--out", str(tuned))
+    assert result.returncode == 0, result.stderr
+    assert "[observer] with smo: score" in result.stdout and "[filter] with ekf: score" in result.stdout
+    written = load_vehicle_file(tuned)
+    assert written.gains is not None and written.filter is not None and written.vehicle == load_vehicle_file(car).vehicle
+    # bad input: one line, exit 2, no file
+    _assert_clean_failure(vestim("tune", str(log), "--vehicle", car, "--until", "99", "--out", str(tmp_path / "a.toml")), "--until 99 s must lie inside the log", tmp_path / "a.toml")
+    _assert_clean_failure(vestim("tune", str(log), "--vehicle", car, "--out", str(tmp_path / "a.csv")), "written as .toml", tmp_path / "a.csv")
+    _assert_clean_failure(vestim("tune", str(log), "--vehicle", car, "--trials", "0", "--out", str(tmp_path / "a.toml")), "trials must be an integer >= 1", tmp_path / "a.toml")
+    frame = pd.read_csv(log)
+    frame.drop(columns=["vy"]).to_csv(tmp_path / "no_reference.csv", index=False)
+    _assert_clean_failure(vestim("tune", str(tmp_path / "no_reference.csv"), "--vehicle", car, "--out", str(tmp_path / "a.toml")), "tuning needs a reference", tmp_path / "a.toml")
+    (tmp_path / "bad.toml").write_text(vestim("vehicle").stdout + "\n[sensors]\nay = 40\n")
+    _assert_clean_failure(vestim("tune", str(log), "--vehicle", str(tmp_path / "bad.toml"), "--out", str(tmp_path / "a.toml")), "sensors.ay", tmp_path / "a.toml")

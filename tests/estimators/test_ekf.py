@@ -64,7 +64,7 @@ def test_the_compiled_cycle_equals_its_numpy_form(vehicle, noisy_paper):
     from vestim.estimators.ekf import ekf_step
     from vestim.estimators.kalman import ekf_predict, ekf_update
     from vestim.estimators.process import measured
-    from vestim.estimators.tuning import DEFAULT_TUNING
+    from vestim.physics.kalman_tuning import DEFAULT_TUNING
 
     _, rows = noisy_paper
     p = kernel_parameters(vehicle)

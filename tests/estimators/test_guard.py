@@ -19,7 +19,7 @@ from vestim.estimators.guard import (
     is_positive_definite,
     plausible,
 )
-from vestim.estimators.tuning import DEFAULT_TUNING
+from vestim.physics.kalman_tuning import DEFAULT_TUNING
 from vestim.layout import E_VX, E_VY, E_YAW_RATE, M_AX, M_AY, M_OMEGA, M_STEER, M_YAW_RATE, MEASUREMENT_SIZE
 from vestim.physics.model import kernel_parameters, unit_scratch
 from vestim.pipeline.steps import scenario_rows

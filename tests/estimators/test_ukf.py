@@ -6,7 +6,7 @@ import pytest
 from vestim.estimators import UnscentedKalmanFilter, run_ukf
 from vestim.estimators.base import Sample
 from vestim.estimators.process import measure, measured, transition
-from vestim.estimators.tuning import DEFAULT_TUNING
+from vestim.physics.kalman_tuning import DEFAULT_TUNING
 from vestim.layout import FILTER_MEASUREMENT_SIZE
 from vestim.physics.model import kernel_parameters, unit_scratch
 from vestim.pipeline.steps import scenario_rows

@@ -3,7 +3,9 @@ import tomllib
 import pytest
 
 from vestim.errors import ParameterError
+from vestim.physics.kalman_tuning import DEFAULT_TUNING, KalmanTuning
 from vestim.physics.params import (
+    BOUNDARY_LAYER_SIGMAS,
     DEFAULT_GAINS,
     ObserverGains,
     default_vehicle_file,
@@ -11,7 +13,9 @@ from vestim.physics.params import (
     load_vehicle_file,
     vehicle_from_dict,
 )
+from vestim.physics.sensor_noise import SensorNoise
 from vestim.physics.tyre import TyreCurve
+from vestim.physics.vehicle_writer import vehicle_file_to_toml
 
 BASE = """
 [vehicle]
@@ -25,6 +29,9 @@ cg_height = 0.55
 wheel_radius = 0.31
 wheel_inertia = 1.2
 """
+
+
+OBSERVER = "[observer]\nk_vx = 3.0\nk_vy = 2.0\nk_r = 1.0\neta_force = 500.0\neta_yaw = 0.02\n"
 
 
 def parse(text):
@@ -131,24 +138,58 @@ def test_gains_are_validated():
 
 
 def test_the_imu_table_is_the_accelerometers_position():
-    from vestim.analysis.identify import vehicle_to_toml
-
     parsed = parse(BASE + TYRE + "[imu]\nx = 0.8\ny = -0.25\n")
     assert (parsed.imu.x, parsed.imu.y) == (0.8, -0.25)
     assert parse(BASE + TYRE).imu is None and parse(BASE + TYRE + "[imu]\ny = 0.1\n").imu.x == 0.0
-    again = parse(vehicle_to_toml(parsed.vehicle, parsed.gains, imu=parsed.imu))  # written back, read back
+    again = parse(vehicle_file_to_toml(parsed))  # written back, read back
     assert again.imu == parsed.imu and again.vehicle == parsed.vehicle
 
 
 def test_the_friction_table_sets_the_online_friction_estimate():
-    from vestim.analysis.identify import vehicle_to_toml
     from vestim.physics.adaptation import DEFAULT_FRICTION
 
     parsed = parse(BASE + TYRE + "[friction]\nlower = 0.2\nforgetting_time = 0.5\n")
     assert parsed.friction == DEFAULT_FRICTION.replace(lower=0.2, forgetting_time=0.5)
     assert parse(BASE + TYRE).friction is None
-    again = parse(vehicle_to_toml(parsed.vehicle, parsed.gains, friction=parsed.friction))  # written back, read back
+    again = parse(vehicle_file_to_toml(parsed))  # written back, read back
     assert again.friction == parsed.friction
     for table, key in (("[friction]\nlower = -1\n", "friction.lower"), ("[friction]\nrate = 1\n", "friction.rate"), ("[friction]\nupper = 'x'\n", "friction.upper")):
+        with pytest.raises(ParameterError, match=key):
+            parse(BASE + TYRE + table)
+
+
+def test_the_sensors_table_widens_the_smo_boundary_layers_and_the_filters_noise():
+    parsed = parse(BASE + TYRE + "[sensors]\nay = 0.9\nyaw_rate = 0.02\n")
+    assert parsed.sensors == SensorNoise(ay=0.9, yaw_rate=0.02)
+    gains = parsed.observer_gains
+    assert gains.eta_force == pytest.approx(BOUNDARY_LAYER_SIGMAS * parsed.vehicle.mass * 0.9)  # 3 m sigma_ay
+    assert gains.eta_yaw == pytest.approx(BOUNDARY_LAYER_SIGMAS * 0.02)
+    assert (gains.k_vx, gains.k_vy, gains.k_r) == (DEFAULT_GAINS.k_vx, DEFAULT_GAINS.k_vy, DEFAULT_GAINS.k_r)
+    measurement = parsed.filter_tuning.measurement
+    assert measurement[1] == pytest.approx((DEFAULT_TUNING.measurement[1] ** 2 - 0.1**2 + 0.9**2) ** 0.5)
+    assert measurement[0] == pytest.approx(DEFAULT_TUNING.measurement[0])  # ax at its ESP-typical level: unchanged
+    # no [sensors]: the shipped defaults exactly; an [observer] table wins over the noise rule
+    plain = parse(BASE + TYRE)
+    assert plain.sensors is None and plain.observer_gains == DEFAULT_GAINS and plain.filter_tuning == DEFAULT_TUNING
+    assert parse(BASE + TYRE + OBSERVER + "[sensors]\nay = 0.9\n").observer_gains == parse(BASE + TYRE + OBSERVER).gains
+    # a quiet sensor never narrows the layers below the shipped ones
+    quiet = parse(BASE + TYRE + "[sensors]\nax = 0.001\nay = 0.001\nyaw_rate = 0.0001\n").observer_gains
+    assert (quiet.eta_force, quiet.eta_yaw) == (DEFAULT_GAINS.eta_force, DEFAULT_GAINS.eta_yaw)
+    assert parse(vehicle_file_to_toml(parsed)).sensors == parsed.sensors  # written back, read back
+    for table, key in (("[sensors]\nay = -1\n", "sensors.ay"), ("[sensors]\nay = 50\n", "sensors.ay"), ("[sensors]\nspeed = 1\n", "sensors.speed"),
+                       ("[sensors]\nsteer = 'x'\n", "sensors.steer"), ("[sensors]\nyaw_rate = nan\n", "sensors.yaw_rate")):
+        with pytest.raises(ParameterError, match=key):
+            parse(BASE + TYRE + table)
+
+
+def test_the_filter_table_sets_the_kalman_filters_noise_by_name():
+    parsed = parse(BASE + TYRE + "[filter]\nmeasurement_ay = 0.7\nprocess_vy = 0.2\nalpha = 0.5\n")
+    tuning = parsed.filter_tuning
+    assert tuning.measurement == (DEFAULT_TUNING.measurement[0], 0.7, *DEFAULT_TUNING.measurement[2:])
+    assert tuning.process[1] == 0.2 and tuning.alpha == 0.5
+    assert parse(vehicle_file_to_toml(parsed)).filter == tuning  # written back, read back
+    assert KalmanTuning.from_table(DEFAULT_TUNING.to_table()) == DEFAULT_TUNING
+    for table, key in (("[filter]\nmeasurement_ay = 0\n", "filter.measurement_ay"), ("[filter]\nmeasurement = 1\n", "filter.measurement"),
+                       ("[filter]\nprocess_vx = 'a'\n", "filter.process_vx")):
         with pytest.raises(ParameterError, match=key):
             parse(BASE + TYRE + table)

@@ -160,8 +160,11 @@ def scenario_data(scenario, vehicle: Vehicle, gains: ObserverGains | None = None
     )
 
 
-def log_data(log, vehicle: Vehicle, gains: ObserverGains | None = None, sensors=None, initial="log", checks: str = DEFAULT_CHECKS) -> ComparisonData:
-    """A recorded log with a reference vx, vy (its measured yaw rate stands for the truth's)."""
+def log_data(log, vehicle: Vehicle, options: tuple = (), sensors=None, initial="log", checks: str = DEFAULT_CHECKS) -> ComparisonData:
+    """A recorded log with a reference vx, vy (its measured yaw rate stands for the truth's).
+
+    ``options``: the estimator options the context gives (a vehicle file's :meth:`~vestim.physics.params.VehicleFile.options`).
+    """
     if "vx" not in log.columns or "vy" not in log.columns:
         raise InputError(f"{log.source}: comparing estimators needs a reference 'vx' and 'vy' in the log")
     if initial == "scenario":
@@ -175,7 +178,7 @@ def log_data(log, vehicle: Vehicle, gains: ObserverGains | None = None, sensors=
         measurements=rows,
         truth={"vx": log.columns["vx"], "vy": log.columns["vy"], "yaw_rate": log.columns["yaw_rate"]},
         vehicle=vehicle,
-        options=() if gains is None else (gains,),
+        options=tuple(options),
         t_from=float(log.columns["t"][0]),
         initial=_initial(initial, None),
     )

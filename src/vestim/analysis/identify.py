@@ -26,7 +26,7 @@ file's ``wheel_radius`` when the two differ by more than :data:`ROLLING_RADIUS_M
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass, fields
+from dataclasses import dataclass, replace
 
 import numpy as np
 
@@ -35,7 +35,8 @@ from vestim.errors import InputError
 from vestim.layout import WHEELS
 from vestim.physics.free_rolling import free_rolling_wheel_speed
 from vestim.physics.mounting import yaw_acceleration as yaw_rate_derivative
-from vestim.physics.params import AxleTyres, Vehicle
+from vestim.physics.params import AxleTyres, Vehicle, VehicleFile
+from vestim.physics.sensor_noise import SensorNoise, measure_sensor_noise
 from vestim.physics.tyre import TyreCurve
 from vestim.plots import pyplot, save_figure
 
@@ -76,6 +77,11 @@ class TyreFit:
     rolling_radius: float | None = None  # m, from the wheel speeds (None: too few free-rolling samples)
     rolling_samples: int = 0  # free-rolling samples it came from
     base_wheel_radius: float | None = None  # m, the vehicle file's (the fitted vehicle's differs if the rolling radius replaced it)
+    sensors: SensorNoise | None = None  # the sensors' noise levels measured on the fit part
+
+    def vehicle_file(self, base: VehicleFile) -> VehicleFile:
+        """``base`` with the fitted vehicle, and the noise levels measured here where ``base`` gives no ``[sensors]``."""
+        return replace(base, vehicle=self.vehicle, sensors=self.sensors if base.sensors is None else base.sensors)
 
     def summary(self) -> str:
         v = self.vehicle
@@ -93,6 +99,12 @@ class TyreFit:
             used = (f"replaces the file's {self.base_wheel_radius:.4g} m" if v.wheel_radius != self.base_wheel_radius
                     else f"within {ROLLING_RADIUS_MIN_CHANGE:.1%} of the file's {v.wheel_radius:.4g} m: kept")  # fmt: skip
             lines.append(f"  rolling radius from the wheel speeds: {self.rolling_radius:.4g} m on {self.rolling_samples} free-rolling samples ({used})")
+        if self.sensors is not None:
+            n = self.sensors
+            lines.append(
+                f"  sensor noise on the fit part: ax {n.ax:.3g} m/s^2, ay {n.ay:.3g} m/s^2, yaw rate {n.yaw_rate:.3g} rad/s, "
+                f"wheel speed {n.wheel_speed:.3g} rad/s, steer {n.steer:.3g} rad"
+            )  # fmt: skip
         return "\n".join(lines)
 
 
@@ -236,7 +248,10 @@ def fit_tyres(log, vehicle: Vehicle, until: float | None = None) -> TyreFit:
         "sin_alpha_front": np.sin(alpha_front), "sin_alpha_rear": np.sin(alpha_rear),
         "force_front": measured_front / load_front, "force_rear": measured_rear / load_rear,
     }  # fmt: skip
+    fit_part = c["t"] < until
+    sensors = measure_sensor_noise({name: values[fit_part] for name, values in c.items()})
     return TyreFit(
+        sensors=sensors,
         vehicle=fitted,
         determined=determined,
         rms_lateral=float(np.sqrt(np.mean(lateral**2))),
@@ -269,29 +284,3 @@ def plot_fit(fit: TyreFit, path) -> None:
     figure.suptitle(f"Lateral tyre curves fitted on t < {fit.until:g} s ({fit.samples} samples)")
     figure.tight_layout()
     save_figure(figure, Path(path))
-
-
-def vehicle_to_toml(vehicle: Vehicle, gains=None, header: str = "", imu=None, friction=None) -> str:
-    """A vehicle file (TOML) that :func:`vestim.physics.params.load_vehicle_file` reads back to ``vehicle`` (and its tables)."""
-    def curve(table, c):
-        return f"[{table}]\nB = {c.B!r}\nC = {c.C!r}\nD = {c.D!r}\nE = {c.E!r}\n"
-
-    lines = [header.rstrip() + "\n" if header else ""]
-    lines.append("[vehicle]\n" + "".join(f"{name} = {getattr(vehicle, name)!r}\n" for name in (
-        "mass", "yaw_inertia", "lf", "lr", "track_front", "track_rear", "cg_height", "wheel_radius", "wheel_inertia")))
-    front, rear = vehicle.tyre_front, vehicle.tyre_rear
-    base = front.longitudinal.scaled(vehicle.nominal_mu / front.longitudinal.D)
-    lines.append("\n" + curve("tyre", base))
-    if front.longitudinal != base:
-        lines.append("\n" + curve("tyre.front", front.longitudinal))
-    lines.append("\n" + curve("tyre.front.lateral", front.lateral))
-    if rear.longitudinal != base:
-        lines.append("\n" + curve("tyre.rear", rear.longitudinal))
-    lines.append("\n" + curve("tyre.rear.lateral", rear.lateral))
-    if gains is not None:
-        lines.append("\n[observer]\n" + "".join(f"{name} = {getattr(gains, name)!r}\n" for name in ("k_vx", "k_vy", "k_r", "eta_force", "eta_yaw")))
-    if imu is not None:
-        lines.append(f"\n[imu]\nx = {imu.x!r}\ny = {imu.y!r}\n")
-    if friction is not None:
-        lines.append("\n[friction]\n" + "".join(f"{item.name} = {getattr(friction, item.name)!r}\n" for item in fields(friction)))
-    return "".join(lines)

@@ -7,7 +7,9 @@ with the fitted vehicle and is scored on ``t >= T`` against the log's reference:
 (beta) RMSE and max error, vy and vx RMSE.  The baselines (the linear single-track Kalman
 filter) get the same fitted vehicle and have their settings chosen on ``t < T``
 (:attr:`vestim.estimators.registry.Estimator.tune`, with the cornering stiffnesses fitted on
-the same samples as a hint); vestim's estimators run with their defaults, the references
+the same samples as a hint); vestim's estimators run twice: with the fitted file's settings
+(the noise-aware defaults, from the sensor noise measured on the fit part) and with the
+settings `vestim tune` chose on ``t < T`` (:mod:`vestim.analysis.tune`); the references
 that estimate vy (vy = 0, open-loop integration) for scale.
 """
 
@@ -18,18 +20,19 @@ from dataclasses import dataclass
 import numpy as np
 
 from vestim.analysis.identify import fit_tyres
+from vestim.analysis.tune import DEFAULT_TRIALS, tune
 from vestim.errors import InputError
 from vestim.estimators import estimators
 from vestim.estimators.friction import FRICTION_KNOWN_MODE, adaptation_for
 from vestim.io.log_checks import DEFAULT_CHECKS
 from vestim.io.logs import check_consistency
 from vestim.metrics import max_abs, rmse
-from vestim.physics.params import ObserverGains, Vehicle
+from vestim.physics.params import VehicleFile
 from vestim.pipeline.log_estimate import default_friction_mode, measurements_from_log
 from vestim.plots import pyplot, save_figure
 
 #: Columns of the validation table.
-TABLE = ("estimator", "friction", "rmse_beta_deg", "max_abs_beta_deg", "rmse_vy", "rmse_vx")
+TABLE = ("estimator", "settings", "friction", "rmse_beta_deg", "max_abs_beta_deg", "rmse_vy", "rmse_vx")
 
 
 @dataclass(frozen=True)
@@ -40,11 +43,13 @@ class Validation:
     split: float
     reference: dict  # "t", "vx", "vy", "beta"
     tuned: dict  # name -> the options a baseline chose on the fit part
+    vehicle_file: VehicleFile  # the fitted (and tuned) vehicle file the estimators ran with
+    tuning: object = None  # the TuneResult (None: not tuned)
 
     def to_markdown(self) -> str:
         lines = ["| " + " | ".join(TABLE) + " |", "|" + "---|" * len(TABLE)]
         for row in self.rows:
-            cells = [f"`{row['estimator']}`", row["friction"] or ""] + [("" if not np.isfinite(row[c]) else f"{row[c]:.3f}") for c in TABLE[2:]]
+            cells = [f"`{row['estimator']}`", row["settings"], row["friction"] or ""] + [("" if not np.isfinite(row[c]) else f"{row[c]:.3f}") for c in TABLE[3:]]
             lines.append("| " + " | ".join(cells) + " |")
         return "\n".join(lines) + "\n"
 
@@ -54,16 +59,17 @@ def _beta_error_deg(result, reference) -> np.ndarray:
     return np.degrees(np.arctan2(result.vy, result.vx) - reference["beta"])
 
 
-def _scored(vehicle: Vehicle, gains: ObserverGains, fit, t, rows, reference, fit_part, adaptation=None) -> dict:
-    """Every estimator, baseline and vy reference run over the whole log: name -> (estimator, result, tuned options).
+def _scored(vehicle_file: VehicleFile, fit, t, rows, reference, fit_part, adaptation=None, roles=("estimator", "baseline", "reference")) -> dict:
+    """Every estimator, baseline and vy reference of ``roles`` run over the whole log: name -> (estimator, result, tuned options).
 
-    With ``adaptation`` (a FrictionAdaptation) the estimators that can estimate the friction do.
+    The estimators take the options of ``vehicle_file``; with ``adaptation`` (a
+    FrictionAdaptation) the estimators that can estimate the friction do.
     """
-    runs = {}
-    for estimator in estimators("estimator", "baseline", "reference"):
+    vehicle, runs = vehicle_file.vehicle, {}
+    for estimator in estimators(*roles):
         if "vy" not in estimator.estimates:
             continue  # scored by sideslip: a vx-only reference says nothing
-        options = estimator.pick_options(gains)
+        options = estimator.pick_options(*vehicle_file.options())
         if estimator.tune is not None:  # chosen on the fit part only
             options = estimator.tune(vehicle, t, rows, lambda result: rmse(_beta_error_deg(result, reference)[fit_part]), {"cornering_stiffness": fit.cornering_stiffness})
         settings = adaptation if estimator.adapts_friction else None
@@ -71,41 +77,59 @@ def _scored(vehicle: Vehicle, gains: ObserverGains, fit, t, rows, reference, fit
     return runs
 
 
-def validate(
-    log, base_vehicle: Vehicle, gains: ObserverGains, split: float, checks: str = DEFAULT_CHECKS, friction: str | None = None, adaptation=None
-) -> Validation:  # fmt: skip
-    """Fit on ``t < split``, score every estimator on ``t >= split`` (``checks``: :func:`vestim.io.log_checks.check_consistency`'s mode).
-
-    ``friction``: ``known`` or ``estimate`` (default: ``known`` for a log with friction columns,
-    else ``estimate``); ``adaptation`` the settings of ``estimate`` (default: the defaults).
-    """
-    t = log.columns["t"]
-    if not (t[0] < split < t[-1]):
-        raise InputError(f"{log.source}: the split time {split:g} s must lie inside the log ({t[0]:g} .. {t[-1]:g} s)")
-    fit = fit_tyres(log, base_vehicle, until=split)
-    vehicle = fit.vehicle
-    check_consistency(log, vehicle, checks)
-    rows_measured, _ = measurements_from_log(log, vehicle)
-    reference = {"t": t, "vx": log.columns["vx"], "vy": log.columns["vy"]}
-    reference["beta"] = np.arctan2(reference["vy"], reference["vx"])
-    fit_part, evaluation = t < split, t >= split
-    mode = default_friction_mode(log) if friction is None else friction
-    settings = adaptation_for(mode, adaptation)
-    runs = _scored(vehicle, gains, fit, t, rows_measured, reference, fit_part, settings)
+def _rows(runs: dict, label: str, mode: str, reference, evaluation) -> list:
     rows = []
     for name, (estimator, result, _) in runs.items():
         beta_error = _beta_error_deg(result, reference)[evaluation]
         rows.append({
             "estimator": name,
+            "settings": label if estimator.role == "estimator" else ("fit part" if estimator.tune is not None else ""),
             "friction": (mode if estimator.adapts_friction else FRICTION_KNOWN_MODE) if estimator.uses_friction else None,
             "rmse_beta_deg": rmse(beta_error),
             "max_abs_beta_deg": max_abs(beta_error),
             "rmse_vy": rmse((result.vy - reference["vy"])[evaluation]),
             "rmse_vx": rmse((result.vx - reference["vx"])[evaluation]),
         })  # fmt: skip
+    return rows
+
+
+def validate(
+    log, base: VehicleFile, split: float, checks: str = DEFAULT_CHECKS, friction: str | None = None, trials: int = DEFAULT_TRIALS, seed: int = 0, progress=None
+) -> Validation:  # fmt: skip
+    """Fit on ``t < split``, tune on ``t < split``, score every estimator on ``t >= split``.
+
+    ``base`` is the vehicle file the fit starts from (its tables are kept; a missing
+    ``[sensors]`` is measured on the fit part).  ``trials`` per options type for
+    :func:`vestim.analysis.tune.tune` (0: no tuning; the estimators are then scored with the
+    fitted file's settings only).  ``checks``: :func:`vestim.io.log_checks.check_consistency`'s
+    mode; ``friction``: ``known`` or ``estimate`` (default: ``known`` for a log with friction
+    columns, else ``estimate``), with the file's ``[friction]`` settings.
+    """
+    t = log.columns["t"]
+    if not (t[0] < split < t[-1]):
+        raise InputError(f"{log.source}: the split time {split:g} s must lie inside the log ({t[0]:g} .. {t[-1]:g} s)")
+    fit = fit_tyres(log, base.vehicle, until=split)
+    fitted = fit.vehicle_file(base)
+    check_consistency(log, fitted.vehicle, checks)
+    tuning = None if trials == 0 else tune(log, fitted, until=split, trials=trials, seed=seed, friction=friction, progress=progress)
+    rows_measured, _ = measurements_from_log(log, fitted.vehicle)
+    reference = {"t": t, "vx": log.columns["vx"], "vy": log.columns["vy"]}
+    reference["beta"] = np.arctan2(reference["vy"], reference["vx"])
+    fit_part, evaluation = t < split, t >= split
+    mode = default_friction_mode(log) if friction is None else friction
+    settings = adaptation_for(mode, base.friction)
+    runs = _scored(fitted, fit, t, rows_measured, reference, fit_part, settings)
+    rows = _rows(runs, "fitted file", mode, reference, evaluation)
+    if tuning is not None:
+        tuned_runs = _scored(tuning.vehicle_file, fit, t, rows_measured, reference, fit_part, settings, roles=("estimator",))
+        rows = [row for row in rows if row["settings"] == "fitted file"] + _rows(tuned_runs, "tuned", mode, reference, evaluation) + [
+            row for row in rows if row["settings"] != "fitted file"
+        ]  # fmt: skip
+        runs = runs | tuned_runs
     return Validation(
         fit=fit, rows=rows, estimates={name: run[1] for name, run in runs.items()}, split=split, reference=reference,
-        tuned={name: run[2] for name, run in runs.items() if run[0].tune is not None},
+        tuned={name: run[2] for name, run in runs.items() if run[0].tune is not None}, vehicle_file=fitted if tuning is None else tuning.vehicle_file,
+        tuning=tuning,
     )  # fmt: skip
 
 

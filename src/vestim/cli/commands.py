@@ -356,8 +356,9 @@ def report_command(output, out_path):
 
 
 from vestim.cli.export import export_group  # noqa: E402  (its own module: this one is full)
-from vestim.cli.real_data import fit_tyre_command, validate_command  # noqa: E402
+from vestim.cli.real_data import fit_tyre_command, tune_command, validate_command  # noqa: E402
 
 cli.add_command(export_group)
 cli.add_command(fit_tyre_command)
 cli.add_command(validate_command)
+cli.add_command(tune_command)

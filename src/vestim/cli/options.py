@@ -121,3 +121,13 @@ def command_line() -> str | None:
     context = click.get_current_context(silent=True)
     root = None if context is None else context.find_root()
     return getattr(root, "obj", None) if isinstance(getattr(root, "obj", None), str) else None
+
+
+def trials_option(what: str):
+    """``--trials N``: the tuning's trials per estimator settings (:data:`vestim.analysis.tune.DEFAULT_TRIALS` by default)."""
+    from vestim.analysis.tune import DEFAULT_TRIALS
+
+    return click.option(
+        "--trials", type=click.IntRange(min=0), default=DEFAULT_TRIALS, show_default=True,
+        help=f"Trials of the tuning's search ({what}).",
+    )  # fmt: skip

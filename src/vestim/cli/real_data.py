@@ -1,4 +1,4 @@
-"""``vestim fit-tyre`` and ``vestim validate``: a real drive's tyres fitted, and every estimator scored on it."""
+"""``vestim fit-tyre``, ``tune`` and ``validate``: a real drive's tyres fitted, the estimators tuned on it, and every estimator scored on it."""
 
 from __future__ import annotations
 
@@ -6,7 +6,7 @@ from pathlib import Path
 
 import click
 
-from vestim.cli.options import checks_option, columns_option, command_line, friction_option, report_option
+from vestim.cli.options import checks_option, columns_option, command_line, friction_option, progress_bar, report_option, trials_option
 
 
 @click.command("fit-tyre")
@@ -41,8 +41,10 @@ def fit_tyre_command(log, vehicle_path, out_path, plot_path, columns_path, until
 @report_option()
 @checks_option()
 @friction_option("known for a log with mu_* columns, else estimate")
-def validate_command(log, vehicle_path, split, columns_path, out_dir, report, checks, friction):
-    """Fit the tyres on the first part of a drive, score every estimator on the rest.
+@trials_option("0: no tuning, the fitted file's settings only")
+@click.option("--seed", type=click.IntRange(min=0), default=0, show_default=True, help="Seed of the tuning's sampler.")
+def validate_command(log, vehicle_path, split, columns_path, out_dir, report, checks, friction, trials, seed):
+    """Fit the tyres and tune the estimators on the first part of a drive, score every estimator on the rest.
 
     \b
     Example (the Stanford protocol: fit on the first 150 s, score on the last 150 s):
@@ -52,4 +54,40 @@ def validate_command(log, vehicle_path, split, columns_path, out_dir, report, ch
     """
     from vestim.jobs.logs import validate_and_write
 
-    click.echo(validate_and_write(log, vehicle_path, split, out_dir, columns_path, report, command_line(), checks, friction))
+    click.echo(validate_and_write(log, vehicle_path, split, out_dir, columns_path, report, command_line(), checks, friction, trials, seed, _trial_progress))
+
+
+def _trial_progress():
+    """A progress bar over the tuning's trials: (bar, progress(done, total))."""
+    from rich.progress import BarColumn, MofNCompleteColumn, TextColumn, TimeRemainingColumn
+
+    bar = progress_bar(TextColumn("tune"), BarColumn(), MofNCompleteColumn(), TimeRemainingColumn())
+    task = bar.add_task("trials", total=None)
+    return bar, lambda done, total: bar.update(task, completed=done, total=total)
+
+
+@click.command("tune")
+@click.argument("log", type=click.Path(path_type=Path))
+@click.option("--vehicle", "vehicle_path", type=click.Path(path_type=Path), required=True, help="Vehicle file (TOML), e.g. from vestim fit-tyre.")
+@click.option("--out", "out_path", type=click.Path(dir_okay=False, path_type=Path), required=True, help="Tuned vehicle file (TOML).")
+@columns_option()
+@click.option("--until", type=float, default=None, help="Tune only on samples with t < UNTIL [s] [default: all].")
+@trials_option("per estimator settings: the SMO's, the Kalman filters'")
+@click.option("--seed", type=click.IntRange(min=0), default=0, show_default=True, help="Seed of the sampler: the same log and seed give the same settings.")
+@friction_option("known for a log with mu_* columns, else estimate")
+def tune_command(log, vehicle_path, out_path, columns_path, until, trials, seed, friction):
+    """Choose the SMO's gains and the Kalman filters' noise on a drive with a velocity reference.
+
+    Optuna's seeded TPE search with pruning, scored by sideslip and vx RMSE on t < UNTIL;
+    writes the vehicle file with its [observer] and [filter] tables chosen.
+
+    \b
+    Example (the Stanford drive: fit the tyres, then tune on the same part):
+      vestim fit-tyre ../shared/datasets/stanford-20140222 --vehicle examples/vehicles/stanford_base.toml \\
+          --columns examples/columns/stanford.toml --until 300 --out fitted.toml
+      vestim tune ../shared/datasets/stanford-20140222 --vehicle fitted.toml \\
+          --columns examples/columns/stanford.toml --until 300 --out tuned.toml
+    """
+    from vestim.jobs.logs import tune_and_write
+
+    click.echo(tune_and_write(log, vehicle_path, out_path, columns_path, until, trials, seed, friction, _trial_progress))

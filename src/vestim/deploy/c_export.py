@@ -124,7 +124,7 @@ def generate_c(vehicle_file: VehicleFile, observer: str, options=None) -> CSourc
     if vehicle_file.imu is not None:
         raise InputError(f"{vehicle_file.source}: the [imu] table (accelerometer mounting) is not exported: the C takes accelerations at the CG")
     if options is None:
-        options = estimator.pick_options(vehicle_file.gains) or estimator.defaults
+        options = estimator.pick_options(*vehicle_file.options()) or estimator.defaults
     spec = _spec(estimator.export(vehicle_file.vehicle, options))
     body, tables = _kernel_functions(observer, spec)
     header = _header(observer, spec, vehicle_file.source)

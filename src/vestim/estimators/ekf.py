@@ -23,11 +23,12 @@ from vestim.estimators.process import (
     transition_into,
     transition_jacobian_into,
 )
+from vestim.estimators.search import KALMAN_SEARCH
 from vestim.estimators.registry import Estimator, register
 from vestim.estimators.streaming import KalmanRunner, adaptive_cycle, KalmanStreaming, guard_kalman, kalman_batch, kalman_export_plan, run_kalman
 from vestim.estimators.kalman import covariance_predict, joseph_update, joseph_workspace
 from vestim.estimators.small_linalg import cholesky_lower
-from vestim.estimators.tuning import DEFAULT_TUNING, KalmanTuning
+from vestim.physics.kalman_tuning import DEFAULT_TUNING, KalmanTuning
 from vestim.layout import ESTIMATE_SIZE, FILTER_MEASUREMENT_SIZE
 from vestim.physics.model import kernel_parameters
 from vestim.physics.adaptation import FrictionAdaptation
@@ -155,6 +156,7 @@ register(Estimator(
     runner=ekf_runner,
     adapts_friction=True,
     streaming=ExtendedKalmanFilter,
+    search=KALMAN_SEARCH,
 ))  # fmt: skip
 
 __all__ = ["NAME", "ExtendedKalmanFilter", "ekf_step", "guarded_ekf_step", "run_ekf"]

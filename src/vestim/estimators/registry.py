@@ -62,6 +62,7 @@ class Estimator:
     tune: Callable | None = None  # baselines: (vehicle, times, measurements, score, hints) -> options chosen on a fit part
     runner: Callable | None = None  # (vehicle, options, initial[, friction]) -> .run(times, rows, arrays, next_time): a log in chunks
     export: Callable | None = None  # (vehicle, options) -> ExportPlan (vestim.estimators.export_plan): for `vestim export`
+    search: object = None  # a SearchSpace (vestim.estimators.search): what `vestim tune` may choose of its options (None: not tuned)
 
     def __post_init__(self):
         if self.role not in ROLES:

@@ -21,6 +21,7 @@ from vestim.estimators.friction import (
     FrictionTracker,
 )
 from vestim.estimators.guard import FLAG_SKIPPED, all_finite, flag_label, guard_estimate, guard_state, plausible
+from vestim.estimators.search import SMO_SEARCH
 from vestim.estimators.registry import Estimator, register
 from vestim.estimators.smo_equations import adaptive_smo_update, gains_array, guarded_adaptive_smo_step, guarded_smo_step, smo_update
 from vestim.layout import E_VX, E_VY, E_YAW_RATE, ESTIMATE_SIZE, M_MU, MEASUREMENT_SIZE, WHEEL_COUNT
@@ -253,4 +254,5 @@ register(Estimator(
     runner=SmoRunner,
     export=export_plan,
     adapts_friction=True,
+    search=SMO_SEARCH,
 ))  # fmt: skip

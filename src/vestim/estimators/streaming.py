@@ -27,7 +27,7 @@ from vestim.estimators.friction import (
 )
 from vestim.estimators.guard import FLAG_RESET, FLAG_SKIPPED, flag_label, guard_estimate, plausible
 from vestim.estimators.smo_equations import estimated_forces_at
-from vestim.estimators.tuning import DEFAULT_TUNING, KalmanTuning
+from vestim.physics.kalman_tuning import DEFAULT_TUNING, KalmanTuning
 from vestim.layout import E_VX, E_VY, E_YAW_RATE, ESTIMATE_SIZE, M_MU, MEASUREMENT_SIZE, WHEEL_COUNT
 from vestim.physics.model import UNIT_SIZE, WHEEL_RADIUS, kernel_parameters, unit_scratch
 from vestim.physics.adaptation import FrictionAdaptation

@@ -18,10 +18,11 @@ from vestim.estimators.base import EstimateResult
 from vestim.estimators.guard import FLAG_COVARIANCE_RESET
 from vestim.estimators.kalman import merwe_sigma_points, merwe_weights, ukf_update, ukf_update_workspace, unscented_transform
 from vestim.estimators.process import measure_at, measured_into, transition_at
+from vestim.estimators.search import KALMAN_SEARCH
 from vestim.estimators.registry import Estimator, register
 from vestim.estimators.streaming import KalmanRunner, adaptive_cycle, KalmanStreaming, guard_kalman, kalman_batch, kalman_export_plan, run_kalman
 from vestim.estimators.small_linalg import cholesky_lower
-from vestim.estimators.tuning import DEFAULT_TUNING, KalmanTuning
+from vestim.physics.kalman_tuning import DEFAULT_TUNING, KalmanTuning
 from vestim.layout import ESTIMATE_SIZE, FILTER_MEASUREMENT_SIZE
 from vestim.physics.model import kernel_parameters
 from vestim.physics.adaptation import FrictionAdaptation
@@ -155,4 +156,5 @@ register(Estimator(
     runner=ukf_runner,
     adapts_friction=True,
     streaming=UnscentedKalmanFilter,
+    search=KALMAN_SEARCH,
 ))  # fmt: skip

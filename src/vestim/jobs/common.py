@@ -31,13 +31,15 @@ def record_output(output: Path, job: str, files: dict, vehicle_file: VehicleFile
     roles to the file names written there; ``settings`` are the job's settings (JSON values,
     paths as text).  Returns the line to add to the job's summary ("" without a report).
     """
-    from vestim.analysis.identify import vehicle_to_toml
+    from dataclasses import replace
+
+    from vestim.physics.vehicle_writer import vehicle_file_to_toml
     from vestim.io.manifest import Manifest, write_manifest
 
     manifest = Manifest(
         job=job, files=files, command=command,
         vehicle_source=None if vehicle_file is None else vehicle_file.source,
-        vehicle_toml=None if vehicle_file is None else vehicle_to_toml(vehicle_file.vehicle, gains, imu=vehicle_file.imu, friction=vehicle_file.friction),
+        vehicle_toml=None if vehicle_file is None else vehicle_file_to_toml(replace(vehicle_file, gains=gains)),
         settings={key: (str(value) if isinstance(value, Path) else value) for key, value in (settings or {}).items()},
         metrics=metrics,
     )  # fmt: skip

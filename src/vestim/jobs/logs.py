@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import contextlib
 import time
 from dataclasses import dataclass
 from pathlib import Path
@@ -9,7 +10,8 @@ from pathlib import Path
 import numpy as np
 import pandas as pd
 
-from vestim.analysis.identify import fit_tyres, plot_fit, vehicle_to_toml
+from vestim.analysis.identify import fit_tyres, plot_fit
+from vestim.analysis.tune import DEFAULT_TRIALS, tune
 from vestim.analysis.validation import plot_validation, validate
 from vestim.errors import InputError
 from vestim.estimators.friction import FRICTION_ADAPTING, FRICTION_ESTIMATE_MODE, FRICTION_LABELS
@@ -21,7 +23,8 @@ from vestim.io.logs import MAX_MISSING, Log
 from vestim.io.readers import release_arrow_memory
 from vestim.layout import ESTIMATE_FIELDS, per_wheel
 from vestim.jobs.common import RUNS_DIR, record_output
-from vestim.physics.params import DEFAULT_GAINS, load_vehicle_file
+from vestim.physics.params import load_vehicle_file
+from vestim.physics.vehicle_writer import vehicle_file_to_toml
 from vestim.pipeline.log_estimate import estimate
 from vestim.pipeline.sources import load_log
 from vestim.pipeline.tables import side_by_side
@@ -97,8 +100,8 @@ def estimate_log_file(
         log = Log(columns=sensors.apply(log.columns), source=log.source)
     started = time.perf_counter()
     outcome = estimate(
-        log, vehicle_file.vehicle, vehicle_file.gains, initial, MAX_MISSING if max_missing is None else max_missing, observer, checks=checks,
-        friction=friction, adaptation=vehicle_file.friction,
+        log, vehicle_file.vehicle, vehicle_file.observer_gains, initial, MAX_MISSING if max_missing is None else max_missing, observer,
+        options=vehicle_file.filter_tuning, checks=checks, friction=friction, adaptation=vehicle_file.friction,
     )  # fmt: skip
     seconds = time.perf_counter() - started
     del log  # the log's columns are not needed for writing: a long log's memory goes back before the table is built
@@ -168,33 +171,53 @@ def fit_tyre_and_write(log_path: Path, vehicle_path: Path, out_path: Path | None
     fit = fit_tyres(log, vehicle_file.vehicle, until)
     out_path = Path(log_path).parent / f"{Path(log_path).stem}_fitted.toml" if out_path is None else Path(out_path)
     header = f"# vestim fit-tyre {log_path} (t < {fit.until:g} s), from {vehicle_path}\n" + "".join(f"# {line}\n" for line in fit.summary().splitlines())
-    write_text(out_path, vehicle_to_toml(fit.vehicle, vehicle_file.gains, header, vehicle_file.imu, vehicle_file.friction))
+    write_text(out_path, vehicle_file_to_toml(fit.vehicle_file(vehicle_file), header))
     if plot_path is not None:
         plot_fit(fit, plot_path)
     return fit.summary() + f"\nfitted vehicle in {out_path}"
 
 
 def validate_and_write(log_path: Path, vehicle_path: Path, split: float, out_dir: Path | None = None, columns_path: Path | None = None,
-                       report: bool = False, command: str | None = None, checks: str = DEFAULT_CHECKS, friction: str | None = None) -> str:  # fmt: skip
-    """The fit-then-evaluate protocol on a drive; writes the table, the estimates, the fitted vehicle, figures, the manifest (and the report)."""
+                       report: bool = False, command: str | None = None, checks: str = DEFAULT_CHECKS, friction: str | None = None,
+                       trials: int = DEFAULT_TRIALS, seed: int = 0, make_progress=None) -> str:  # fmt: skip
+    """The fit-tune-evaluate protocol on a drive; writes the table, the estimates, the fitted (and tuned) vehicle, figures, the manifest (and the report)."""
     started = time.perf_counter()
     vehicle_file = load_vehicle_file(vehicle_path)
     log = _read(log_path, columns_path, vehicle_file)
-    result = validate(log, vehicle_file.vehicle, vehicle_file.gains or DEFAULT_GAINS, split, checks, friction, vehicle_file.friction)
+    bar, progress = (contextlib.nullcontext(), None) if make_progress is None or trials == 0 else make_progress()
+    with bar:
+        result = validate(log, vehicle_file, split, checks, friction, trials, seed, progress)
     out_dir = RUNS_DIR / f"validate-{Path(log_path).stem}" if out_dir is None else Path(out_dir)
     write_table(out_dir / "validation.csv", pd.DataFrame(result.rows))
     write_text(out_dir / "validation.md", result.to_markdown())
-    write_text(out_dir / "fitted_vehicle.toml", vehicle_to_toml(result.fit.vehicle, vehicle_file.gains, "".join(f"# {line}\n" for line in result.fit.summary().splitlines()), vehicle_file.imu, vehicle_file.friction))
+    summary = result.fit.summary() + ("" if result.tuning is None else "\n" + result.tuning.summary())
+    write_text(out_dir / "fitted_vehicle.toml", vehicle_file_to_toml(result.vehicle_file, "".join(f"# {line}\n" for line in summary.splitlines())))
     plot_fit(result.fit, out_dir / "tyre_fit.png")
     plot_validation(result, out_dir / "sideslip.png")
     write_table(out_dir / "estimates.parquet", validation_estimates(result, log))
     settings = dict(
-        log=Path(log_path).resolve(), columns=None if columns_path is None else Path(columns_path).resolve(), split=split, fit_summary=result.fit.summary(),
-        friction=friction,
+        log=Path(log_path).resolve(), columns=None if columns_path is None else Path(columns_path).resolve(), split=split, fit_summary=summary,
+        friction=friction, trials=trials, seed=seed,
     )  # fmt: skip
-    reported = record_output(out_dir, "validate", VALIDATE_FILES, vehicle_file, vehicle_file.gains, settings, command=command, report=report)
+    reported = record_output(out_dir, "validate", VALIDATE_FILES, result.vehicle_file, result.vehicle_file.gains, settings, command=command, report=report)
     tuned = "".join(f"{name} settings chosen on the fit part: {options}\n" for name, options in result.tuned.items())
     return (
-        f"{log_path}: fitted on t < {split:g} s, scored on t >= {split:g} s\n{result.fit.summary()}\n"
+        f"{log_path}: fitted and tuned on t < {split:g} s, scored on t >= {split:g} s\n{summary}\n"
         f"{tuned}{result.to_markdown()}{time.perf_counter() - started:.1f} s; files in {out_dir}{reported}"
     )
+
+
+def tune_and_write(log_path: Path, vehicle_path: Path, out_path: Path, columns_path: Path | None = None, until: float | None = None,
+                   trials: int = DEFAULT_TRIALS, seed: int = 0, friction: str | None = None, make_progress=None) -> str:  # fmt: skip
+    """`vestim tune`: choose the estimators' settings on ``t < until`` and write the vehicle file with its ``[observer]`` and ``[filter]`` tables."""
+    out_path = Path(out_path)
+    if out_path.suffix.lower() != ".toml":
+        raise InputError(f"{out_path}: the tuned vehicle file is written as .toml")
+    vehicle_file = load_vehicle_file(vehicle_path)
+    log = _read(log_path, columns_path, vehicle_file)
+    bar, progress = (contextlib.nullcontext(), None) if make_progress is None else make_progress()
+    with bar:
+        result = tune(log, vehicle_file, until, trials, seed, friction, progress)
+    header = f"# vestim tune {log_path} (t < {result.until:g} s), from {vehicle_path}\n" + "".join(f"# {line}\n" for line in result.summary().splitlines())
+    write_text(out_path, vehicle_file_to_toml(result.vehicle_file, header))
+    return result.summary() + f"\ntuned vehicle file in {out_path}"

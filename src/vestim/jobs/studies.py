@@ -20,7 +20,7 @@ from vestim.io.columns import load_column_map
 from vestim.io.files import write_json, write_table, write_text
 from vestim.io.log_checks import DEFAULT_CHECKS
 from vestim.jobs.common import RUNS_DIR, friction_choice, record_output, vehicle_and_gains, vehicle_file_or_default
-from vestim.physics.params import DEFAULT_GAINS, load_vehicle_file
+from vestim.physics.params import load_vehicle_file
 from vestim.pipeline.sources import load_log
 from vestim.plots import plot_stability_region
 from vestim.simulation.scenario_files import get_scenario
@@ -78,8 +78,8 @@ def compare_and_write(
             raise InputError(f"'{source}' is not a scenario ({', '.join(SCENARIOS)}); comparing on a log needs a vehicle file")
         vehicle_file = load_vehicle_file(vehicle_path)
         log = load_log(source, None if columns_path is None else load_column_map(columns_path), vehicle_file.vehicle, vehicle_file.imu)
-        gains = vehicle_file.gains
-        data = log_data(log, vehicle_file.vehicle, vehicle_file.gains or DEFAULT_GAINS, sensors, initial=initial, checks=checks)
+        gains = vehicle_file.observer_gains
+        data = log_data(log, vehicle_file.vehicle, vehicle_file.options(), sensors, initial=initial, checks=checks)
         name = Path(source).stem
         truth_label = "reference"
     modes = FRICTION_MODES if friction is None else (check_friction_mode(friction),)
@@ -164,7 +164,7 @@ def stability_and_write(
     ``gains`` (k_vx, k_vy, k_r) replace the vehicle file's (or the default) gains.
     """
     vehicle_file = vehicle_file_or_default(vehicle_path)
-    observer_gains = vehicle_file.gains or DEFAULT_GAINS
+    observer_gains = vehicle_file.observer_gains
     if gains is not None:
         observer_gains = observer_gains.replace(k_vx=gains[0], k_vy=gains[1], k_r=gains[2])
     envelope = Envelope() if envelope_path is None else load_envelope(envelope_path)

@@ -25,6 +25,8 @@ The vehicle file (TOML, SI units)::
     # optional per-axle overrides: [tyre.front], [tyre.front.lateral], [tyre.rear], [tyre.rear.lateral]
     [observer]             # optional: k_vx, k_vy, k_r, eta_force, eta_yaw
     [friction]             # optional: the online friction estimate (vestim.physics.adaptation), e.g. lower, upper
+    [sensors]              # optional: noise standard deviations ax, ay, yaw_rate, wheel_speed, steer (vestim.physics.sensor_noise)
+    [filter]               # optional: the EKF's and UKF's noise settings (vestim.physics.kalman_tuning), e.g. measurement_ay
 
 Which curve an axle uses, most specific first:
 
@@ -43,6 +45,8 @@ from vestim.checks import first_unknown, is_number, read_toml
 from vestim.constants import GRAVITY
 from vestim.errors import ParameterError
 from vestim.physics.adaptation import FrictionAdaptation
+from vestim.physics.kalman_tuning import DEFAULT_TUNING, FILTER_KEYS, SIGMA_POINT_KEYS, KalmanTuning
+from vestim.physics.sensor_noise import SensorNoise
 from vestim.physics.tyre import TyreCurve
 
 _VEHICLE_KEYS = (
@@ -176,13 +180,55 @@ class ImuMounting:
 
 @dataclass(frozen=True)
 class VehicleFile:
-    """What a vehicle file holds: the vehicle and, if given, observer gains and the accelerometers' mounting."""
+    """What a vehicle file holds: the vehicle and, if given, observer gains, noise levels, filter settings and the accelerometers' mounting."""
 
     vehicle: Vehicle
-    gains: ObserverGains | None
+    gains: ObserverGains | None  # the [observer] table as given (None: none)
     source: str  # where it was read from (a path, or "<default>")
     imu: ImuMounting | None = None  # None: the accelerometers measure at the CG
     friction: FrictionAdaptation | None = None  # the [friction] table: how the friction is estimated online (None: the defaults)
+    sensors: SensorNoise | None = None  # the [sensors] table: the sensors' noise levels (None: ESP-typical)
+    filter: KalmanTuning | None = None  # the [filter] table: the EKF's and UKF's noise settings (None: from the noise levels)
+
+    @property
+    def observer_gains(self) -> ObserverGains:
+        """The SMO's gains: the ``[observer]`` table, else :func:`noise_aware_gains` of ``[sensors]``, else :data:`DEFAULT_GAINS`."""
+        if self.gains is not None:
+            return self.gains
+        return DEFAULT_GAINS if self.sensors is None else noise_aware_gains(self.vehicle, self.sensors)
+
+    @property
+    def filter_tuning(self) -> KalmanTuning:
+        """The Kalman filters' settings: the ``[filter]`` table, else the defaults widened by ``[sensors]`` (:meth:`KalmanTuning.for_noise`)."""
+        if self.filter is not None:
+            return self.filter
+        return DEFAULT_TUNING if self.sensors is None else DEFAULT_TUNING.for_noise(self.sensors, self.vehicle.wheel_radius)
+
+    def options(self) -> tuple:
+        """Every estimator's options this file gives, for :meth:`Estimator.pick_options <vestim.estimators.registry.Estimator.pick_options>`."""
+        return (self.observer_gains, self.filter_tuning)
+
+
+#: Boundary layers of the noise-aware SMO, in standard deviations of the noise they must absorb.
+BOUNDARY_LAYER_SIGMAS = 3.0
+
+
+def noise_aware_gains(vehicle: Vehicle, noise: SensorNoise, base: ObserverGains | None = None) -> ObserverGains:
+    """The SMO's gains for sensors of noise ``noise``: boundary layers (eq 50) wide enough for the noise, never narrower than ``base``'s.
+
+    ``eta_force = max(base, 3 m max(sigma_ax, sigma_ay))`` [N]: the force channels compare
+    ``m a`` with the model's forces, so accelerometer noise enters them as ``m sigma``;
+    ``eta_yaw = max(base, 3 sigma_yaw_rate)`` [rad/s].  Inside the layer the correction is
+    linear with the gain ``k / eta``, which then falls as the noise grows, as a Kalman gain
+    does; the switching gains ``k`` (the largest correction, set by the model uncertainty in
+    the paper's Lyapunov condition) stay ``base``'s.  ``base`` defaults to
+    :data:`DEFAULT_GAINS`, which this rule gives for ESP-typical noise on a car up to 1,333 kg.
+    """
+    base = DEFAULT_GAINS if base is None else base
+    return base.replace(
+        eta_force=max(base.eta_force, BOUNDARY_LAYER_SIGMAS * vehicle.mass * max(noise.ax, noise.ay)),
+        eta_yaw=max(base.eta_yaw, BOUNDARY_LAYER_SIGMAS * noise.yaw_rate),
+    )
 
 
 def _curve_from_table(table: dict, source: str, name: str) -> TyreCurve | None:
@@ -230,7 +276,7 @@ def vehicle_from_dict(data: dict, source: str = "<dict>") -> VehicleFile:
     Raises :class:`~vestim.errors.ParameterError` with a one-line message naming
     ``source`` and the offending key.
     """
-    unknown = first_unknown(data, {"vehicle", "tyre", "observer", "imu", "friction"})
+    unknown = first_unknown(data, {"vehicle", "tyre", "observer", "imu", "friction", "sensors", "filter"})
     if unknown is not None:
         raise ParameterError(f"{source}: unknown table or key '{unknown}'")
     for table_name in ("vehicle", "tyre"):
@@ -287,7 +333,9 @@ def vehicle_from_dict(data: dict, source: str = "<dict>") -> VehicleFile:
     gains = _number_table(data, "observer", names, source, lambda values: DEFAULT_GAINS.replace(**values))
     imu = _number_table(data, "imu", ("x", "y"), source, lambda values: ImuMounting(**values), " (the accelerometers' position x, y [m] relative to the CG)")
     friction = _number_table(data, "friction", [item.name for item in fields(FrictionAdaptation)], source, lambda values: FrictionAdaptation(**values))
-    return VehicleFile(vehicle=vehicle, gains=gains, source=source, imu=imu, friction=friction)
+    sensors = _number_table(data, "sensors", [item.name for item in fields(SensorNoise)], source, lambda values: SensorNoise(**values), " (noise standard deviations: ax, ay, yaw_rate, wheel_speed, steer)")
+    tuning = _number_table(data, "filter", (*FILTER_KEYS, *SIGMA_POINT_KEYS), source, KalmanTuning.from_table)
+    return VehicleFile(vehicle=vehicle, gains=gains, source=source, imu=imu, friction=friction, sensors=sensors, filter=tuning)
 
 
 def _number_table(data: dict, name: str, keys, source: str, build, hint: str = ""):

@@ -35,9 +35,13 @@ import numpy as np
 from vestim.checks import first_unknown, is_number, read_toml
 from vestim.errors import InputError
 from vestim.layout import SENSOR_CHANNELS, WHEELS
+from vestim.physics.sensor_noise import ESP_SENSOR_NOISE
 
-#: ESP-like noise levels (standard deviations, SI).
-ESP_NOISE = {"ax": 0.1, "ay": 0.1, "yaw_rate": 0.005, "steer": 0.002, **{f"omega_{w}": 0.1 for w in WHEELS}}
+#: ESP-like noise levels (standard deviations, SI): the vehicle file's default ``[sensors]`` levels, per channel.
+ESP_NOISE = {
+    "ax": ESP_SENSOR_NOISE.ax, "ay": ESP_SENSOR_NOISE.ay, "yaw_rate": ESP_SENSOR_NOISE.yaw_rate, "steer": ESP_SENSOR_NOISE.steer,
+    **{f"omega_{w}": ESP_SENSOR_NOISE.wheel_speed for w in WHEELS},
+}  # fmt: skip
 #: Default seed of the noise.
 DEFAULT_SEED = 0
 

@@ -1,0 +1,180 @@
+"""Tuning on a reference drive: `vestim tune` chooses the estimators' settings on the part of a drive that has a velocity reference.
+
+Every registered estimator with a search space (:attr:`vestim.estimators.registry.Estimator.search`)
+is tuned once per options type: the SMO's :class:`~vestim.physics.params.ObserverGains` (the
+vehicle file's ``[observer]``), the Kalman filters' :class:`~vestim.physics.kalman_tuning.KalmanTuning`
+(``[filter]``, one for the EKF and the UKF: tuned by the first registered, the EKF).
+
+The search is optuna's TPE sampler (seeded: the same log and seed give the same settings)
+over log-uniform ranges.  Its first trial is the file's own settings, so that tuning never
+returns a worse score on the tuning part than it started from.  Each trial runs the estimator
+over the tuning part from its first sample, in :data:`PRUNE_SEGMENTS` pieces through the
+estimator's runner, and reports the score so far after each: a trial whose score is worse
+than the median of the earlier trials at the same point is pruned (optuna's median pruner).
+Why optuna and not scipy's optimisers: the score of an observer over a drive is noisy in its
+settings and costly per run, and TPE with pruning spends fewer full runs than a population
+search; it also gives seeding and a trial history for free.
+
+The score: sideslip RMSE [deg] plus :data:`VX_WEIGHT` deg per m/s of vx RMSE, over the
+tuning part (``t < until``); nothing after ``until`` is read.
+"""
+
+from __future__ import annotations
+
+import math
+import time
+from dataclasses import dataclass, replace
+
+import numpy as np
+
+from vestim.errors import InputError
+from vestim.estimators import estimators
+from vestim.estimators.base import EstimateArrays, default_initial
+from vestim.estimators.friction import adaptation_for
+from vestim.physics.kalman_tuning import KalmanTuning
+from vestim.physics.params import ObserverGains, VehicleFile
+from vestim.pipeline.log_estimate import default_friction_mode, measurements_from_log
+
+#: Trials per options type by default.
+DEFAULT_TRIALS = 150
+#: Pieces of the tuning part after which a trial reports its score so far (and may be pruned).
+PRUNE_SEGMENTS = 4
+#: Trials before the pruner prunes any (the median needs a few to mean something).
+PRUNE_STARTUP_TRIALS = 10
+#: Weight of vx in the score: degrees of sideslip RMSE per m/s of vx RMSE.
+VX_WEIGHT = 0.1
+#: The score of a trial whose estimate is not finite (it diverged).
+DIVERGED_SCORE = 1.0e3
+#: Fewest samples of the tuning part.
+MIN_TUNE_SAMPLES = 500
+#: Where each options type is written in the vehicle file.
+TABLES = {ObserverGains: "observer", KalmanTuning: "filter"}
+
+
+@dataclass(frozen=True)
+class Tuned:
+    """What tuning one options type gave."""
+
+    estimator: str  # the estimator it was tuned with
+    table: str  # the vehicle file's table it goes to
+    before: float  # the score of the file's settings on the tuning part
+    after: float  # the best score found
+    options: object  # the settings chosen
+    trials: int
+    pruned: int
+
+
+@dataclass(frozen=True)
+class TuneResult:
+    """The tuned vehicle file and what tuning found."""
+
+    vehicle_file: VehicleFile  # the input file with [observer] and [filter] chosen
+    tuned: tuple  # Tuned, one per options type
+    until: float  # s: tuned on t < until
+    samples: int
+    seconds: float
+
+    def summary(self) -> str:
+        lines = [f"tuned on {self.samples} samples with t < {self.until:g} s in {self.seconds:.1f} s (score: sideslip RMSE [deg] + {VX_WEIGHT:g} x vx RMSE [m/s])"]
+        for item in self.tuned:
+            lines.append(
+                f"  [{item.table}] with {item.estimator}: score {item.before:.4g} -> {item.after:.4g} "
+                f"({item.trials} trials, {item.pruned} pruned)"
+            )  # fmt: skip
+        return "\n".join(lines)
+
+
+def _score(result_vx, result_vy, vx, beta) -> float:
+    error = np.degrees(np.arctan2(result_vy, result_vx) - beta)
+    if not (np.all(np.isfinite(error)) and np.all(np.isfinite(result_vx))):
+        return DIVERGED_SCORE
+    return float(math.sqrt(np.mean(error**2)) + VX_WEIGHT * math.sqrt(np.mean((result_vx - vx) ** 2)))
+
+
+class _Objective:
+    """One estimator over the tuning part, a piece at a time: ``objective(trial)`` for optuna."""
+
+    def __init__(self, estimator, vehicle, times, rows, reference, friction, pruned_error):
+        self.estimator, self.vehicle, self.times, self.rows, self.friction = estimator, vehicle, times, rows, friction
+        self.vx, self.beta = reference
+        self.initial = default_initial(rows[:1], vehicle.wheel_radius)
+        self.bounds = np.linspace(0, times.size, PRUNE_SEGMENTS + 1).astype(int)
+        self.pruned_error = pruned_error
+
+    def run(self, options, trial=None) -> float:
+        arguments = (self.vehicle, options, self.initial) if self.friction is None else (self.vehicle, options, self.initial, self.friction)
+        runner = self.estimator.runner(*arguments)
+        arrays = EstimateArrays.empty(self.times.size)
+        score = DIVERGED_SCORE
+        for step, (start, stop) in enumerate(zip(self.bounds[:-1], self.bounds[1:])):
+            next_time = self.times[stop] if stop < self.times.size else math.nan
+            runner.run(self.times[start:stop], self.rows[start:stop], arrays.part(start, stop), next_time)
+            estimate = arrays.estimate[:stop]
+            score = _score(estimate[:, 0], estimate[:, 1], self.vx[:stop], self.beta[:stop])
+            if trial is not None:
+                trial.report(score, step)
+                if score >= DIVERGED_SCORE or trial.should_prune():
+                    raise self.pruned_error()
+        return score
+
+
+def tune(log, vehicle_file: VehicleFile, until: float | None = None, trials: int = DEFAULT_TRIALS, seed: int = 0,
+         friction: str | None = None, progress=None) -> TuneResult:  # fmt: skip
+    """Choose every tunable estimator's settings on ``t < until`` of ``log`` (default: the whole log); see the module docstring.
+
+    ``friction``: ``known`` or ``estimate`` (default: as `vestim estimate` would, from the
+    log's columns); the estimators are tuned as they will run.  ``progress(done, total)`` is
+    called after each trial.  A log without a reference vx and vy, an ``until`` outside the
+    log, too few samples or ``trials`` < 1 give a one-line :class:`InputError`.
+    """
+    import optuna
+
+    started = time.perf_counter()
+    columns = log.columns
+    if "vx" not in columns or "vy" not in columns:
+        raise InputError(f"{log.source}: tuning needs a reference 'vx' and 'vy' in the log (map them in a column map)")
+    t = columns["t"]
+    if until is not None and not (t[0] < until <= t[-1]):
+        raise InputError(f"{log.source}: --until {until:g} s must lie inside the log ({t[0]:g} .. {t[-1]:g} s)")
+    if isinstance(trials, bool) or not isinstance(trials, int) or trials < 1:
+        raise InputError(f"the number of trials must be an integer >= 1, got {trials!r}")
+    part = np.ones(t.size, dtype=bool) if until is None else t < until
+    reference = (columns["vx"][part], np.arctan2(columns["vy"][part], columns["vx"][part]))
+    usable = np.isfinite(reference[0]) & np.isfinite(reference[1])
+    if np.count_nonzero(usable) < MIN_TUNE_SAMPLES or not usable.all():
+        raise InputError(
+            f"{log.source}: the tuning part needs at least {MIN_TUNE_SAMPLES} samples, every one with a finite reference vx and vy "
+            f"(it has {np.count_nonzero(part)}, {np.count_nonzero(~usable)} without)"
+        )  # fmt: skip
+    vehicle = vehicle_file.vehicle
+    rows, _ = measurements_from_log(log, vehicle)
+    times, rows = np.ascontiguousarray(t[part]), np.ascontiguousarray(rows[part])
+    settings = adaptation_for(default_friction_mode(log) if friction is None else friction, vehicle_file.friction)
+    optuna.logging.set_verbosity(optuna.logging.WARNING)
+    chosen, results = {}, []
+    candidates = [estimator for estimator in estimators("estimator") if estimator.search is not None and estimator.runner is not None]
+    kinds = list(dict.fromkeys(estimator.options_type for estimator in candidates))
+    total = trials * len(kinds)
+    for index, kind in enumerate(kinds):
+        estimator = next(e for e in candidates if e.options_type is kind)
+        objective = _Objective(estimator, vehicle, times, rows, reference, settings if estimator.adapts_friction else None, optuna.TrialPruned)
+        start = estimator.pick_options(*vehicle_file.options()) or estimator.defaults
+        before = objective.run(start)
+        sampler = optuna.samplers.TPESampler(seed=seed + index)
+        study = optuna.create_study(direction="minimize", sampler=sampler, pruner=optuna.pruners.MedianPruner(n_startup_trials=PRUNE_STARTUP_TRIALS))
+        study.enqueue_trial(estimator.search.start(vehicle, start), skip_if_exists=True)
+
+        def trial_score(trial, estimator=estimator, objective=objective):
+            return objective.run(estimator.search.options(vehicle, trial.suggest_float), trial)
+
+        done = index * trials
+        study.optimize(trial_score, n_trials=trials, callbacks=[(lambda _study, _trial, base=done: progress(base + len(_study.trials), total))] if progress else [])
+        complete = [trial for trial in study.trials if trial.state == optuna.trial.TrialState.COMPLETE]
+        best = min(complete, key=lambda trial: trial.value) if complete else None
+        options = start if best is None or best.value >= before else estimator.search.options(vehicle, lambda name, *_, **__: best.params[name])
+        after = before if best is None else min(before, best.value)
+        pruned = sum(trial.state == optuna.trial.TrialState.PRUNED for trial in study.trials)
+        chosen[TABLES[kind]] = options
+        results.append(Tuned(estimator.name, TABLES[kind], before, after, options, len(study.trials), pruned))
+    tuned_file = replace(vehicle_file, gains=chosen.get("observer", vehicle_file.gains), filter=chosen.get("filter", vehicle_file.filter))
+    return TuneResult(tuned_file, tuple(results), float(t[part][-1]) if until is None else float(until), int(times.size), time.perf_counter() - started)

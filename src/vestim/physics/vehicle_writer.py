@@ -1,0 +1,51 @@
+"""A vehicle file written back: the TOML that :func:`vestim.physics.params.load_vehicle_file` reads to the same :class:`VehicleFile`."""
+
+from __future__ import annotations
+
+from dataclasses import fields
+
+from vestim.physics.params import VehicleFile
+
+#: The [vehicle] table's keys, in the order a file lists them.
+VEHICLE_KEYS = ("mass", "yaw_inertia", "lf", "lr", "track_front", "track_rear", "cg_height", "wheel_radius", "wheel_inertia")
+
+
+def _table(name: str, values: dict) -> str:
+    return f"\n[{name}]\n" + "".join(f"{key} = {value!r}\n" for key, value in values.items())
+
+
+def _fields(settings) -> dict:
+    return {item.name: getattr(settings, item.name) for item in fields(settings)}
+
+
+def _curve(name: str, curve) -> str:
+    return _table(name, {"B": curve.B, "C": curve.C, "D": curve.D, "E": curve.E})
+
+
+def vehicle_file_to_toml(vehicle_file: VehicleFile, header: str = "") -> str:
+    """The vehicle file's text: ``header`` (comment lines), the vehicle, the tyres, and every optional table it has.
+
+    The tyres are written as B, C, D, E per axle (exactly, with ``repr``); the optional tables
+    (``[observer]``, ``[sensors]``, ``[filter]``, ``[imu]``, ``[friction]``) only where the file has them.
+    """
+    vehicle = vehicle_file.vehicle
+    parts = [header.rstrip() + "\n" if header else ""]
+    parts.append(_table("vehicle", {name: getattr(vehicle, name) for name in VEHICLE_KEYS}).lstrip("\n"))
+    front, rear = vehicle.tyre_front, vehicle.tyre_rear
+    base = front.longitudinal.scaled(vehicle.nominal_mu / front.longitudinal.D)
+    parts.append(_curve("tyre", base))
+    if front.longitudinal != base:
+        parts.append(_curve("tyre.front", front.longitudinal))
+    parts.append(_curve("tyre.front.lateral", front.lateral))
+    if rear.longitudinal != base:
+        parts.append(_curve("tyre.rear", rear.longitudinal))
+    parts.append(_curve("tyre.rear.lateral", rear.lateral))
+    optional = {
+        "observer": None if vehicle_file.gains is None else _fields(vehicle_file.gains),
+        "sensors": None if vehicle_file.sensors is None else _fields(vehicle_file.sensors),
+        "filter": None if vehicle_file.filter is None else vehicle_file.filter.to_table(),
+        "imu": None if vehicle_file.imu is None else _fields(vehicle_file.imu),
+        "friction": None if vehicle_file.friction is None else _fields(vehicle_file.friction),
+    }
+    parts.extend(_table(name, values) for name, values in optional.items() if values is not None)
+    return "".join(parts)

@@ -1,0 +1,88 @@
+"""Tuning on a reference drive: seeded, never worse than where it started, and blind to what comes after --until."""
+
+import dataclasses
+
+import numpy as np
+import pytest
+
+from vestim.analysis.tune import tune
+from vestim.errors import InputError
+from vestim.estimators import get
+from vestim.io.logs import Log
+from vestim.physics.params import default_vehicle_file
+from vestim.pipeline.log_estimate import measurements_from_log
+from vestim.simulation.loop import run_scenario
+from vestim.simulation.scenarios import SCENARIOS
+from vestim.simulation.sensors import SensorModel
+
+UNTIL = 9.0
+KEPT = ("t", "ax", "ay", "yaw_rate", "steer", "vx", "vy", "omega_fl", "omega_fr", "omega_rl", "omega_rr", "mu_fl", "mu_fr", "mu_rl", "mu_rr")
+
+
+@pytest.fixture(scope="module")
+def noisy_log(vehicle):
+    """The paper drive at 1 kHz with noisier-than-ESP accelerometers (0.5 m/s^2)."""
+    columns = run_scenario(SCENARIOS["paper"], vehicle, dt=1e-4).columns
+    decimated = {name: np.ascontiguousarray(columns[name][::10]) for name in KEPT}
+    sensed = SensorModel(noise={"ax": 0.5, "ay": 0.5, "yaw_rate": 0.005}, seed=4).apply(decimated)
+    return Log(columns=sensed, source="paper-noisy")
+
+
+@pytest.fixture(scope="module")
+def tuned(noisy_log):
+    return tune(noisy_log, default_vehicle_file(), until=UNTIL, trials=12, seed=1)
+
+
+def _score(name, vehicle_file, log):
+    """The score tune reports, recomputed from a plain batch run over the tuning part."""
+    part = log.columns["t"] < UNTIL
+    rows, _ = measurements_from_log(log, vehicle_file.vehicle)
+    estimator = get(name)
+    result = estimator.run(vehicle_file.vehicle, log.columns["t"][part], rows[part], estimator.pick_options(*vehicle_file.options()))
+    vx, vy = log.columns["vx"][part], log.columns["vy"][part]
+    beta_error = np.degrees(np.arctan2(result.vy, result.vx) - np.arctan2(vy, vx))
+    return np.sqrt(np.mean(beta_error**2)) + 0.1 * np.sqrt(np.mean((result.vx - vx) ** 2))
+
+
+def test_tunes_the_smo_and_the_kalman_filters_into_their_tables(tuned, noisy_log):
+    assert {item.table: item.estimator for item in tuned.tuned} == {"observer": "smo", "filter": "ekf"}
+    assert tuned.vehicle_file.gains is not None and tuned.vehicle_file.filter is not None
+    for item in tuned.tuned:
+        assert item.after <= item.before and item.trials == 12
+    assert tuned.until == UNTIL and tuned.samples == int(np.count_nonzero(noisy_log.columns["t"] < UNTIL))
+    assert any(item.after < item.before for item in tuned.tuned)  # the noisy accelerometers: the shipped settings are not the best
+
+
+def test_the_reported_scores_are_what_the_estimators_give(tuned, noisy_log):
+    by_table = {item.table: item for item in tuned.tuned}
+    assert _score("smo", tuned.vehicle_file, noisy_log) == pytest.approx(by_table["observer"].after, rel=1e-9)
+    assert _score("ekf", tuned.vehicle_file, noisy_log) == pytest.approx(by_table["filter"].after, rel=1e-9)
+    assert _score("smo", default_vehicle_file(), noisy_log) == pytest.approx(by_table["observer"].before, rel=1e-9)
+
+
+def test_the_same_seed_gives_the_same_settings_and_nothing_after_until_enters(tuned, noisy_log):
+    columns = dict(noisy_log.columns)
+    after = columns["t"] >= UNTIL
+    for name in ("vx", "vy", "ax", "ay", "yaw_rate"):
+        columns[name] = np.where(after, columns[name] * 3.0 + 7.0, columns[name])  # the scored part changed beyond recognition
+    again = tune(Log(columns=columns, source="changed"), default_vehicle_file(), until=UNTIL, trials=12, seed=1)
+    assert again.vehicle_file.gains == tuned.vehicle_file.gains
+    assert again.vehicle_file.filter == tuned.vehicle_file.filter
+
+
+def test_bad_input_is_one_line(noisy_log):
+    vehicle_file = default_vehicle_file()
+    without = Log(columns={k: v for k, v in noisy_log.columns.items() if k != "vy"}, source="no-vy")
+    with pytest.raises(InputError, match="reference 'vx' and 'vy'"):
+        tune(without, vehicle_file, trials=1)
+    with pytest.raises(InputError, match="--until 99 s must lie inside the log"):
+        tune(noisy_log, vehicle_file, until=99.0, trials=1)
+    with pytest.raises(InputError, match="trials must be an integer >= 1"):
+        tune(noisy_log, vehicle_file, trials=0)
+    with pytest.raises(InputError, match="at least 500 samples"):
+        tune(noisy_log, vehicle_file, until=0.2, trials=1)
+    gap = dict(noisy_log.columns)
+    gap["vx"] = gap["vx"].copy()
+    gap["vx"][100] = np.nan
+    with pytest.raises(InputError, match="1 without"):
+        tune(Log(columns=gap, source="gap"), dataclasses.replace(vehicle_file), until=UNTIL, trials=1)
