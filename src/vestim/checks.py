@@ -8,9 +8,10 @@ from __future__ import annotations
 
 import math
 import tomllib
+from dataclasses import fields
 from pathlib import Path
 
-from vestim.errors import InputError, VestimError
+from vestim.errors import InputError, ParameterError, VestimError
 
 
 def read_toml(path: str | Path, what: str, error: type[VestimError] = InputError) -> dict:
@@ -60,3 +61,12 @@ def single_table(data: dict, path, name: str, expected: str, error: type[VestimE
     if not isinstance(table, dict):
         raise error(f"{path}: '{name}' must be a table")
     return table
+
+
+def positive_fields(settings, table: str) -> None:
+    """Every field of the frozen dataclass ``settings`` a finite number > 0, stored as a float; else a :class:`ParameterError` naming ``table.field``."""
+    for item in fields(settings):
+        value = getattr(settings, item.name)
+        if not is_number(value) or value <= 0.0:
+            raise ParameterError(f"{table}.{item.name} must be a finite number > 0, got {value!r}")
+        object.__setattr__(settings, item.name, float(value))

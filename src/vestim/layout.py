@@ -80,6 +80,8 @@ ESTIMATE_SIZE = len(ESTIMATE_FIELDS)
 ESTIMATE_COLUMNS = ("t", *(f"{name}_hat" for name in ESTIMATE_FIELDS), "beta_hat", "status")
 #: Columns of an estimate table on the friction: what the estimator used per wheel [-], known or estimated.
 FRICTION_COLUMNS = (*per_wheel("mu_hat"), "friction_status")
+#: Columns of an estimate table on the sensor offsets removed (``--offsets estimate``): ax, ay [m/s^2], yaw rate [rad/s], steer [rad].
+OFFSET_COLUMNS = ("ax_bias_hat", "ay_bias_hat", "yaw_rate_bias_hat", "steer_offset_hat")
 
 # --- several estimators side by side (estimates.parquet of `vestim compare` and `validate`) ---
 #: Separates an estimator's name from its column: ``smo.vx_hat``, ``ekf.status``.

@@ -161,3 +161,29 @@ def test_tune_writes_a_vehicle_file_with_observer_and_filter_tables(tmp_path):
     _assert_clean_failure(vestim("tune", str(tmp_path / "no_reference.csv"), "--vehicle", car, "--out", str(tmp_path / "a.toml")), "tuning needs a reference", tmp_path / "a.toml")
     (tmp_path / "bad.toml").write_text(vestim("vehicle").stdout + "\n[sensors]\nay = 40\n")
     _assert_clean_failure(vestim("tune", str(log), "--vehicle", str(tmp_path / "bad.toml"), "--out", str(tmp_path / "a.toml")), "sensors.ay", tmp_path / "a.toml")
+
+
+def test_offsets_estimate_on_run_and_estimate(tmp_path):
+    import pandas as pd
+
+    biased = tmp_path / "biased.toml"
+    biased.write_text("seed = 0\n[bias]\nay = 0.3\nsteer = 0.02\n")
+    result = vestim("run", "paper", "--dt", "1e-4", "--no-plots", "--sensors", str(biased), "--offsets", "estimate", "--out", str(tmp_path / "run"))
+    assert result.returncode == 0, result.stderr
+    assert "sensor offsets at the end:" in result.stdout
+    metrics = json.loads((tmp_path / "run" / "metrics.json").read_text())
+    offsets = dict(zip(metrics["offsets"]["channels"], metrics["offsets"]["end"]))
+    assert offsets["ay"] == pytest.approx(0.3, rel=0.2) and offsets["steer"] == pytest.approx(0.02, rel=0.2)
+    assert metrics["offsets"]["truth"] == [0.0, 0.3, 0.0, 0.02] and metrics["rmse"]["vy"] <= 0.05
+    (tmp_path / "car.toml").write_text(vestim("vehicle").stdout)
+    out = tmp_path / "e.csv"
+    result = vestim("estimate", str(tmp_path / "run" / "timeseries.csv"), "--vehicle", str(tmp_path / "car.toml"), "--offsets", "estimate", "--out", str(out))
+    assert result.returncode == 0, result.stderr
+    frame = pd.read_csv(out)
+    assert {"ax_bias_hat", "ay_bias_hat", "yaw_rate_bias_hat", "steer_offset_hat"} <= set(frame.columns)
+    result = vestim("estimate", str(tmp_path / "run" / "timeseries.csv"), "--vehicle", str(tmp_path / "car.toml"), "--out", str(tmp_path / "f.csv"))
+    assert "ay_bias_hat" not in pd.read_csv(tmp_path / "f.csv").columns  # off by default
+    (tmp_path / "bad.toml").write_text(vestim("vehicle").stdout + "\n[offsets]\nay_bound = -1\n")
+    _assert_clean_failure(vestim("estimate", str(tmp_path / "run" / "timeseries.csv"), "--vehicle", str(tmp_path / "bad.toml"), "--offsets", "estimate",
+                                 "--out", str(tmp_path / "g.csv")), "offsets.ay_bound", tmp_path / "g.csv")  # fmt: skip
+    _assert_clean_failure(vestim("run", "paper", "--seed", "1", "--offsets", "estimate", "--out", str(tmp_path / "h")), "--offsets estimate is not", tmp_path / "h")

@@ -91,12 +91,14 @@ def test_toy_appears_in_reliability():
 
 def test_toy_appears_in_validate(paper_log):
     from vestim.analysis.validation import validate
-    from vestim.physics.params import DEFAULT_GAINS, default_vehicle
+    from vestim.physics.params import default_vehicle_file
 
     with registered(toy()):
-        result = validate(paper_log, default_vehicle(), DEFAULT_GAINS, split=8.0)
+        result = validate(paper_log, default_vehicle_file(), split=8.0, trials=3)
     names_scored = [row["estimator"] for row in result.rows]
     assert TOY in names_scored and "linear_kf" in names_scored
+    tuned = [row["estimator"] for row in result.rows if row["settings"] == "tuned"]
+    assert "smo" in tuned and TOY not in tuned  # the toy has no search space: scored with the file's settings only
 
 
 def test_toy_appears_in_sweep(tmp_path):

@@ -59,14 +59,16 @@ def _beta_error_deg(result, reference) -> np.ndarray:
     return np.degrees(np.arctan2(result.vy, result.vx) - reference["beta"])
 
 
-def _scored(vehicle_file: VehicleFile, fit, t, rows, reference, fit_part, adaptation=None, roles=("estimator", "baseline", "reference")) -> dict:
-    """Every estimator, baseline and vy reference of ``roles`` run over the whole log: name -> (estimator, result, tuned options).
+def _scored(vehicle_file: VehicleFile, fit, t, rows, reference, fit_part, adaptation=None, tuned_only=False) -> dict:
+    """Every estimator, baseline and vy reference run over the whole log (``tuned_only``: the estimators `vestim tune` tunes): name -> (estimator, result, tuned options).
 
     The estimators take the options of ``vehicle_file``; with ``adaptation`` (a
     FrictionAdaptation) the estimators that can estimate the friction do.
     """
     vehicle, runs = vehicle_file.vehicle, {}
-    for estimator in estimators(*roles):
+    for estimator in estimators("estimator") if tuned_only else estimators("estimator", "baseline", "reference"):
+        if tuned_only and (estimator.search is None or estimator.runner is None):
+            continue
         if "vy" not in estimator.estimates:
             continue  # scored by sideslip: a vx-only reference says nothing
         options = estimator.pick_options(*vehicle_file.options())
@@ -121,7 +123,7 @@ def validate(
     runs = _scored(fitted, fit, t, rows_measured, reference, fit_part, settings)
     rows = _rows(runs, "fitted file", mode, reference, evaluation)
     if tuning is not None:
-        tuned_runs = _scored(tuning.vehicle_file, fit, t, rows_measured, reference, fit_part, settings, roles=("estimator",))
+        tuned_runs = _scored(tuning.vehicle_file, fit, t, rows_measured, reference, fit_part, settings, tuned_only=True)
         rows = [row for row in rows if row["settings"] == "fitted file"] + _rows(tuned_runs, "tuned", mode, reference, evaluation) + [
             row for row in rows if row["settings"] != "fitted file"
         ]  # fmt: skip

@@ -8,7 +8,7 @@ from pathlib import Path
 import click
 
 from vestim.cli.options import (
-    checks_option, columns_option, command_line, friction_option, initial_state, initial_state_or_source, observer_option, report_option, sensors_option, spread_file, progress_bar,
+    checks_option, columns_option, command_line, friction_option, initial_state, initial_state_or_source, observer_option, offsets_option, report_option, sensors_option, spread_file, progress_bar,
     three_gains,
 )  # fmt: skip
 from vestim.constants import COARSE_STEP
@@ -76,7 +76,8 @@ def vehicle_command():
               help="With --seed: the sweep's spread file [default: the default spread].")
 @report_option()
 @friction_option("the scenario's: known for the paper's, estimate for mu-step and wet")
-def run_command(scenario, out_dir, vehicle_path, dt, observer_rate, no_plots, observer, sensors, seed, spread_path, report, friction):
+@offsets_option()
+def run_command(scenario, out_dir, vehicle_path, dt, observer_rate, no_plots, observer, sensors, seed, spread_path, report, friction, offsets):
     """Simulate SCENARIO with the truth plant and the sliding mode observer.
 
     SCENARIO is a name from `vestim scenarios` or a scenario file (*.toml, format in
@@ -96,9 +97,12 @@ def run_command(scenario, out_dir, vehicle_path, dt, observer_rate, no_plots, ob
       vestim run paper --dt 1e-4 --report                        # and an interactive report.html
       vestim run paper-mu --friction estimate --dt 1e-4          # the observer estimates the friction
       vestim run mu-step --dt 1e-4                               # mu 1.0 -> 0.5 at 6 s, estimated
+      vestim run paper --sensors biased.toml --offsets estimate  # sensor offsets learnt and removed
     """
     from vestim.jobs.run import replay_and_write, run_and_write
 
+    if seed is not None and offsets != "off":
+        raise click.UsageError("--offsets estimate is not for a sweep run's replay (--seed)")
     if seed is not None:
         click.echo(replay_and_write(scenario, seed, spread_file(spread_path), out_dir, vehicle_path, dt, not no_plots, observer, report, command_line(), friction))
         return
@@ -116,7 +120,7 @@ def run_command(scenario, out_dir, vehicle_path, dt, observer_rate, no_plots, ob
 
     summary = run_and_write(scenario, out_dir=out_dir, vehicle_path=vehicle_path, dt=dt,
                             observer_rate=observer_rate, plots=not no_plots, make_progress=make_progress, observer=observer,
-                            sensors=sensors, report=report, command=command_line(), friction=friction)
+                            sensors=sensors, report=report, command=command_line(), friction=friction, offsets=offsets)
     click.echo(summary)
 
 
@@ -141,13 +145,16 @@ def run_command(scenario, out_dir, vehicle_path, dt, observer_rate, no_plots, ob
 @click.option("--resume", is_flag=True, help="Several logs: skip the logs whose estimate is already in --out.")
 @checks_option()
 @friction_option("known for a log with mu_* columns, else estimate")
-def estimate_command(logs, vehicle_path, out_path, columns_path, initial, metrics_path, max_missing, observer, sensors, report, workers, scheduler, resume, checks, friction):
+@offsets_option()
+def estimate_command(logs, vehicle_path, out_path, columns_path, initial, metrics_path, max_missing, observer, sensors, report, workers, scheduler, resume, checks, friction,
+                     offsets):  # fmt: skip
     """Estimate vx, vy, yaw rate and sideslip of recorded drives (CSV, Parquet, MF4).
 
     LOG has vestim's columns (t, ax, ay, yaw_rate, omega_fl..rr, steer; optional
     mu_fl..rr and a reference vx, vy; SI, ISO 8855), or any layout with --columns.
     Writes t, vx_hat, vy_hat, yaw_rate_hat, beta_hat, status, the friction used
-    mu_hat_fl..rr and friction_status (known, adapting, frozen); beside it, its manifest
+    mu_hat_fl..rr and friction_status (known, adapting, frozen), with --offsets estimate the
+    sensor offsets removed (ax_bias_hat, ay_bias_hat, yaw_rate_bias_hat, steer_offset_hat); beside it, its manifest
     (<stem>.manifest.json) and with --report an HTML report (<stem>.report.html).
 
     Several logs, a folder of logs (searched in its subfolders; a folder of .txt signals is
@@ -162,6 +169,7 @@ def estimate_command(logs, vehicle_path, out_path, columns_path, initial, metric
       vestim estimate drive.parquet --vehicle car.toml --init 25,0,0 --metrics errors.json
       vestim estimate drive.csv --vehicle car.toml --observer ukf --report
       vestim estimate drive.csv --vehicle car.toml --friction estimate  # mu_* columns as a start only
+      vestim estimate drive.csv --vehicle car.toml --offsets estimate  # sensor offsets learnt and removed
       vestim estimate campaign/ --vehicle car.toml --out runs/campaign --workers 2
       vestim estimate 'campaign/**/*.parquet' --vehicle car.toml --out runs/campaign --resume
     """
@@ -175,7 +183,7 @@ def estimate_command(logs, vehicle_path, out_path, columns_path, initial, metric
         return bar, lambda done, count: bar.update(task, completed=done, total=count)
 
     summary, failed = estimate_logs(logs, vehicle_path, out_path, columns_path, initial, metrics_path, max_missing, observer, sensors,
-                                    workers, scheduler, resume, report, command_line(), make_progress, checks, friction)  # fmt: skip
+                                    workers, scheduler, resume, report, command_line(), make_progress, checks, friction, offsets)  # fmt: skip
     click.echo(summary)
     if failed:
         sys.exit(1)

@@ -131,3 +131,12 @@ def trials_option(what: str):
         "--trials", type=click.IntRange(min=0), default=DEFAULT_TRIALS, show_default=True,
         help=f"Trials of the tuning's search ({what}).",
     )  # fmt: skip
+
+
+def offsets_option():
+    """``--offsets off|estimate``: the sensor offsets (ax, ay, yaw rate, steer) not estimated, or estimated online and removed."""
+    return click.option(
+        "--offsets", type=click.Choice(("off", "estimate")), default="off", show_default=True,
+        help="estimate: learn the ax, ay, yaw-rate biases and the steering offset online where the drive makes them observable, and "
+             "remove them before the estimator (docs/real-data.md; the vehicle file's [offsets] table).",
+    )  # fmt: skip

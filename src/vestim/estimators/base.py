@@ -19,7 +19,7 @@ import numpy as np
 from vestim.errors import InputError
 from vestim.estimators.friction import FRICTION_KNOWN, friction_labels
 from vestim.estimators.guard import status_labels
-from vestim.layout import E_VX, E_VY, E_YAW_RATE, ESTIMATE_SIZE, FRICTION_COLUMNS, M_MU, M_OMEGA, M_YAW_RATE, MEASUREMENT_SIZE, WHEEL_COUNT
+from vestim.layout import E_VX, E_VY, E_YAW_RATE, ESTIMATE_SIZE, FRICTION_COLUMNS, M_MU, M_OMEGA, M_YAW_RATE, MEASUREMENT_SIZE, OFFSET_COLUMNS, WHEEL_COUNT
 from vestim.plots import plot_estimates
 
 
@@ -65,6 +65,7 @@ class StateEstimate:
     status: str = "ok"  # or what the estimator's guard did with this sample (vestim.estimators.guard)
     mu: tuple[float, float, float, float] | None = None  # -, the friction used per wheel fl, fr, rl, rr (NaN before a usable sample)
     friction_status: str = "known"  # "known" (told), or estimated: "adapting" or "frozen" (vestim.estimators.friction)
+    offsets: tuple[float, float, float, float] | None = None  # the sensor offsets removed: ax, ay [m/s^2], yaw rate [rad/s], steer [rad] (None: not estimated)
 
     @property
     def sideslip(self) -> float:
@@ -129,6 +130,7 @@ class EstimateResult:
     status: object = None  # per sample: "ok" or why it is degraded (array or pandas.Categorical)
     mu: np.ndarray | None = None  # (n, 4) -, the friction used per wheel fl, fr, rl, rr
     friction: object = None  # per sample: "known", "adapting" or "frozen" (pandas.Categorical)
+    offsets: np.ndarray | None = None  # (n, 4): the sensor offsets removed, ax, ay [m/s^2], yaw rate [rad/s], steer [rad] (vestim.estimators.offsets)
 
     @property
     def sideslip(self) -> np.ndarray:
@@ -155,6 +157,9 @@ class EstimateResult:
                 frame[column] = self.mu[:, wheel]
         if self.friction is not None:
             frame[FRICTION_COLUMNS[-1]] = self.friction
+        if self.offsets is not None:
+            for index, column in enumerate(OFFSET_COLUMNS):
+                frame[column] = self.offsets[:, index]
         return frame
 
     def to_arrow(self):
@@ -180,6 +185,9 @@ class EstimateResult:
                 continue
             categories = labels if isinstance(labels, pd.Categorical) else pd.Categorical(labels)
             table = table.append_column(name, pa.DictionaryArray.from_arrays(categories.codes, pa.array(list(categories.categories), pa.string())))
+        if self.offsets is not None:
+            for index, column in enumerate(OFFSET_COLUMNS):
+                table = table.append_column(column, pa.array(np.ascontiguousarray(self.offsets[:, index])))
         return table
 
     def plot(self, reference=None, path=None):

@@ -4,7 +4,9 @@ from __future__ import annotations
 
 from pathlib import Path
 
+from vestim.errors import InputError
 from vestim.estimators.friction import adaptation_for
+from vestim.physics.offsets import DEFAULT_OFFSETS
 from vestim.physics.params import VehicleFile, default_vehicle_file, load_vehicle_file
 
 #: Default parent folder of the jobs' output folders.
@@ -58,3 +60,14 @@ def friction_choice(friction: str | None, scenario, vehicle_file, estimator):
     if adaptation is not None:
         estimator.check_adapts()
     return mode, adaptation
+
+
+#: What ``--offsets`` takes: the sensor offsets not estimated, or estimated and removed (:mod:`vestim.estimators.offsets`).
+OFFSET_MODES = (OFFSETS_OFF := "off", "estimate")
+
+
+def offset_tracking(mode: str, vehicle_file):
+    """The OffsetTracking ``--offsets`` asks for: None for ``off``, the file's ``[offsets]`` (or the defaults) for ``estimate``."""
+    if mode not in OFFSET_MODES:
+        raise InputError(f"offsets must be one of {', '.join(OFFSET_MODES)}, got {mode!r}")
+    return None if mode == OFFSETS_OFF else (vehicle_file.offsets or DEFAULT_OFFSETS)

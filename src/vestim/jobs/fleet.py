@@ -259,7 +259,7 @@ def fleet_markdown(table) -> str:
 def fleet_and_write(logs: list[FleetLog], vehicle_path: Path, out_dir: Path = FLEET_DIR, columns_path: Path | None = None, initial=None,
                     max_missing: float | None = None, observer: str = SMO_NAME, sensors=None, workers: int = 2,
                     scheduler: str | None = None, resume: bool = False, report: bool = False, progress=None, command: str | None = None,
-                    checks: str = DEFAULT_CHECKS, arguments=(), friction: str | None = None) -> tuple[str, int]:  # fmt: skip
+                    checks: str = DEFAULT_CHECKS, arguments=(), friction: str | None = None, offsets: str = "off") -> tuple[str, int]:  # fmt: skip
     """`vestim estimate` on the ``logs`` of :func:`find_logs` (asked for as ``arguments``): the summary and the number that failed.
 
     ``report``: each log's report and the fleet's.
@@ -270,11 +270,12 @@ def fleet_and_write(logs: list[FleetLog], vehicle_path: Path, out_dir: Path = FL
     out_dir = Path(out_dir)
     if out_dir.exists() and not out_dir.is_dir():
         raise InputError(f"{out_dir}: the output of several logs is a folder")
-    settings = dict(columns_path=columns_path, initial=initial, max_missing=max_missing, observer=observer, sensors=sensors, report=report, checks=checks, friction=friction)
+    settings = dict(columns_path=columns_path, initial=initial, max_missing=max_missing, observer=observer, sensors=sensors, report=report, checks=checks, friction=friction,
+                    offsets=offsets)  # fmt: skip
     result = estimate_fleet(logs, vehicle_path, out_dir, settings, workers, scheduler, resume, progress)
     vehicle_file = load_vehicle_file(vehicle_path)
     fleet_settings = dict(logs=[str(argument) for argument in arguments], columns=columns_path, observer=observer, sensors=None if sensors is None else sensors.name,
-                          friction=friction)  # fmt: skip
+                          friction=friction, offsets=offsets)  # fmt: skip
     reported = record_output(out_dir, "fleet", {"fleet": FLEET_TABLE}, vehicle_file, vehicle_file.gains, fleet_settings, command=command, report=report)
     table = result.table
     ok = table[table["status"] == "ok"]
@@ -293,7 +294,8 @@ def fleet_and_write(logs: list[FleetLog], vehicle_path: Path, out_dir: Path = FL
 def estimate_logs(arguments, vehicle_path: Path, out_path: Path | None = None, columns_path: Path | None = None, initial=None,
                   metrics_path: Path | None = None, max_missing: float | None = None, observer: str = SMO_NAME, sensors=None,
                   workers: int = 2, scheduler: str | None = None, resume: bool = False, report: bool = False,
-                  command: str | None = None, make_progress=None, checks: str = DEFAULT_CHECKS, friction: str | None = None) -> tuple[str, int]:  # fmt: skip
+                  command: str | None = None, make_progress=None, checks: str = DEFAULT_CHECKS, friction: str | None = None,
+                  offsets: str = "off") -> tuple[str, int]:  # fmt: skip
     """`vestim estimate LOG [LOG ...]`: one log as always, several (or a folder of logs, a glob) as a fleet.
 
     Returns the summary and the number of logs that failed.  ``make_progress(total)`` gives a
@@ -307,8 +309,9 @@ def estimate_logs(arguments, vehicle_path: Path, out_path: Path | None = None, c
     logs, fleet = find_logs(arguments, exclude=fleet_dir)  # once: the fleet is estimated from this list
     if not fleet:
         summary = estimate_and_write(
-            logs[0].path, vehicle_path, out_path, columns_path, initial, metrics_path, max_missing, observer, sensors, report, command, checks, friction
-        )
+            logs[0].path, vehicle_path, out_path, columns_path, initial, metrics_path, max_missing, observer, sensors, report, command, checks, friction,
+            offsets,
+        )  # fmt: skip
         return summary, 0
     if metrics_path is not None:
         raise InputError(f"--metrics is for one log; the errors of each log of a fleet are in {FLEET_TABLE}")
@@ -319,7 +322,7 @@ def estimate_logs(arguments, vehicle_path: Path, out_path: Path | None = None, c
     bar, progress = (contextlib.nullcontext(), None) if make_progress is None else make_progress(len(logs))
     with bar:
         return fleet_and_write(logs, vehicle_path, fleet_dir, columns_path, initial, max_missing, observer, sensors, workers, scheduler, resume, report, progress,
-                               command, checks, arguments, friction)  # fmt: skip
+                               command, checks, arguments, friction, offsets)  # fmt: skip
 
 
 __all__ = ["FLEET_COLUMNS", "FleetLog", "FleetResult", "estimate_fleet", "estimate_logs", "estimate_path", "find_logs", "fleet_and_write", "is_signal_folder"]

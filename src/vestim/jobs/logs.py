@@ -22,7 +22,7 @@ from vestim.io.log_checks import DEFAULT_CHECKS
 from vestim.io.logs import MAX_MISSING, Log
 from vestim.io.readers import release_arrow_memory
 from vestim.layout import ESTIMATE_FIELDS, per_wheel
-from vestim.jobs.common import RUNS_DIR, record_output
+from vestim.jobs.common import OFFSETS_OFF, RUNS_DIR, offset_tracking, record_output
 from vestim.physics.params import load_vehicle_file
 from vestim.physics.vehicle_writer import vehicle_file_to_toml
 from vestim.pipeline.log_estimate import estimate
@@ -67,6 +67,7 @@ class EstimateRecord:
     seconds: float  # the estimation's wall time (not the reading and writing)
     report_line: str = ""  # "\nreport in ..." with a report
     friction: str = ""  # "known", or what was estimated ("estimate: mu_hat 0.62 at the end, adapting 31% of the samples")
+    offsets: str = ""  # "", or the sensor offsets removed at the end ("; offsets at the end: ax ... ")
 
 
 def status_counts(status) -> dict:
@@ -83,14 +84,23 @@ def friction_summary(mode: str, result) -> str:
     return f"estimated (mu_hat {np.nanmax(result.mu[-1]):.3g} at the end, adapting {100 * adapting:.0f}% of the samples)"
 
 
+def offsets_summary(result) -> str:
+    """``""`` without estimated offsets, else the phrase on the offsets removed at the end of a drive."""
+    if result.offsets is None:
+        return ""
+    ax, ay, yaw_rate, steer = result.offsets[-1]
+    return f"; sensor offsets at the end: ax {ax:.3g} m/s^2, ay {ay:.3g} m/s^2, yaw rate {yaw_rate:.3g} rad/s, steer {steer:.3g} rad"
+
+
 def estimate_log_file(
     log_path: Path, vehicle_file, out_path: Path, columns_path: Path | None = None, initial=None, max_missing: float | None = None,
     observer: str = SMO_NAME, sensors=None, report: bool = False, command: str | None = None, checks: str = DEFAULT_CHECKS,
-    friction: str | None = None,
+    friction: str | None = None, offsets: str = OFFSETS_OFF,
 ) -> EstimateRecord:  # fmt: skip
     """Read one log, estimate its state, write the estimate, its manifest (and report): the record.
 
-    ``friction``: ``known``, ``estimate`` or None (``known`` if the log has friction columns, else ``estimate``).
+    ``friction``: ``known``, ``estimate`` or None (``known`` if the log has friction columns, else ``estimate``);
+    ``offsets``: ``off`` or ``estimate`` (the sensor offsets estimated and removed, with the file's ``[offsets]`` settings).
     """
     out_path = Path(out_path)
     if out_path.suffix.lower() not in (".csv", ".parquet"):
@@ -102,6 +112,7 @@ def estimate_log_file(
     outcome = estimate(
         log, vehicle_file.vehicle, vehicle_file.observer_gains, initial, MAX_MISSING if max_missing is None else max_missing, observer,
         options=vehicle_file.filter_tuning, checks=checks, friction=friction, adaptation=vehicle_file.friction,
+        offsets=offset_tracking(offsets, vehicle_file),
     )  # fmt: skip
     seconds = time.perf_counter() - started
     del log  # the log's columns are not needed for writing: a long log's memory goes back before the table is built
@@ -110,13 +121,14 @@ def estimate_log_file(
     settings = dict(
         log=Path(log_path).resolve(), columns=None if columns_path is None else Path(columns_path).resolve(), observer=observer,
         sensors=None if sensors is None else sensors.name, initial=None if initial is None else list(initial), max_missing=max_missing, checks=checks,
-        friction=outcome.friction,
+        friction=outcome.friction, offsets=offsets,
     )  # fmt: skip
     reported = record_output(out_path, "estimate", {"estimate": out_path.name}, vehicle_file, vehicle_file.gains, settings, outcome.metrics, command, report)
     t = outcome.result.t
     return EstimateRecord(
         estimate=out_path, samples=int(t.size), duration=float(t[-1] - t[0]), status_counts=status_counts(outcome.result.status),
         metrics=outcome.metrics, seconds=seconds, report_line=reported, friction=friction_summary(outcome.friction, outcome.result),
+        offsets=offsets_summary(outcome.result),
     )  # fmt: skip
 
 
@@ -134,6 +146,7 @@ def estimate_and_write(
     command: str | None = None,
     checks: str = DEFAULT_CHECKS,
     friction: str | None = None,
+    offsets: str = OFFSETS_OFF,
 ) -> str:
     """Read a log, estimate its state, write the estimate (and metrics); return a summary.
 
@@ -145,11 +158,11 @@ def estimate_and_write(
     """
     vehicle_file = load_vehicle_file(vehicle_path)
     out_path = default_estimate_path(log_path) if out_path is None else Path(out_path)
-    record = estimate_log_file(log_path, vehicle_file, out_path, columns_path, initial, max_missing, observer, sensors, report, command, checks, friction)
+    record = estimate_log_file(log_path, vehicle_file, out_path, columns_path, initial, max_missing, observer, sensors, report, command, checks, friction, offsets)
     held = record.samples - record.status_counts.get("ok", 0)
     lines = [
         f"{log_path}: {record.samples} samples estimated in {record.seconds:.2f} s ({1e9 * record.seconds / record.samples:.0f} ns/sample); "
-        f"{held} samples held or flagged (status column); friction {record.friction}; estimate in {out_path}"
+        f"{held} samples held or flagged (status column); friction {record.friction}{record.offsets}; estimate in {out_path}"
     ]
     if record.metrics is not None:
         rmse, worst = record.metrics["rmse"], record.metrics["max_abs_error"]

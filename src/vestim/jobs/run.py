@@ -14,7 +14,9 @@ from vestim.errors import InputError
 from vestim.estimators import get
 from vestim.estimators.smo import NAME as SMO_NAME
 from vestim.io.files import write_json, write_table
-from vestim.jobs.common import RUNS_DIR, friction_choice, record_output, vehicle_and_gains
+from vestim.jobs.common import OFFSETS_OFF, RUNS_DIR, friction_choice, offset_tracking, record_output, vehicle_and_gains
+from vestim.layout import OFFSET_COLUMNS
+from vestim.physics.offsets import OFFSET_CHANNELS
 from vestim.jobs.warm_start import WriterHeadStart
 from vestim.estimators.friction import FRICTION_ESTIMATE_MODE
 from vestim.pipeline.steps import estimate_scenario, with_estimates, with_told_friction
@@ -27,13 +29,14 @@ from vestim.simulation.scenario_files import get_scenario
 RUN_FILES = {"timeseries": "timeseries.csv", "metrics": "metrics.json"}
 
 
-def replace_estimates(result: SimulationResult, scenario, vehicle, estimator, gains=None, sensors=None, friction=None) -> SimulationResult:
+def replace_estimates(result: SimulationResult, scenario, vehicle, estimator, gains=None, sensors=None, friction=None, offsets=None) -> SimulationResult:
     """The run's estimates made again on its recorded 1 kHz sensors: by ``estimator``, through ``sensors``.
 
     With a sensor model the faulty signals are added as ``<signal>_measured`` columns; with
-    ``friction`` (a FrictionAdaptation) the estimator estimates the friction.
+    ``friction`` (a FrictionAdaptation) the estimator estimates the friction; with ``offsets``
+    (an OffsetTracking) the sensor offsets are estimated and removed first.
     """
-    estimate, sensed = estimate_scenario(estimator, scenario, vehicle, result.columns, sensors, estimator.pick_options(gains), friction=friction)
+    estimate, sensed = estimate_scenario(estimator, scenario, vehicle, result.columns, sensors, estimator.pick_options(gains), friction=friction, offsets=offsets)
     columns = with_estimates(result.columns, estimate, None if sensors is None else sensed)
     return dataclasses.replace(result, columns=columns, estimator=estimator.name)
 
@@ -51,13 +54,14 @@ def run_and_write(
     report: bool = False,
     command: str | None = None,
     friction: str | None = None,
+    offsets: str = OFFSETS_OFF,
 ) -> str:
     """Run a scenario and write ``timeseries.csv``, ``metrics.json``, figures and the manifest into ``out_dir``.
 
     ``observer`` is a registered estimator's name; ``sensors`` a
     :class:`~vestim.simulation.sensors.SensorModel` for the estimator's inputs (None: ideal
     sensors at the plant step); ``report`` adds ``report.html``; ``command`` is the command
-    line the manifest records; ``friction`` is ``known`` or ``estimate`` (default: the scenario's).  Everything is validated before anything is written; each
+    line the manifest records; ``friction`` is ``known`` or ``estimate`` (default: the scenario's); ``offsets`` ``off`` or ``estimate``.  Everything is validated before anything is written; each
     file is written atomically.  Returns a short summary (errors, where the files are).
     """
     started = time.perf_counter()
@@ -65,8 +69,9 @@ def run_and_write(
     scenario = get_scenario(scenario_name)
     vehicle_file, gains = vehicle_and_gains(scenario, vehicle_path)
     mode, adaptation = friction_choice(friction, scenario, vehicle_file, estimator)
-    if adaptation is not None and observer_rate is not None:
-        raise InputError("--observer-rate sets the in-loop observer's rate; with the friction estimated the estimator runs on the 1 kHz sensors")
+    tracking = offset_tracking(offsets, vehicle_file)
+    if (adaptation is not None or tracking is not None) and observer_rate is not None:
+        raise InputError("--observer-rate sets the in-loop observer's rate; with the friction or the offsets estimated the estimator runs on the 1 kHz sensors")
     dt = PAPER_STEP if dt is None else dt
     out_dir = RUNS_DIR / scenario.name if out_dir is None else Path(out_dir)
 
@@ -82,28 +87,47 @@ def run_and_write(
         result = run_scenario(scenario, vehicle_file.vehicle, gains, dt=dt, observer_rate=observer_rate, progress=progress_and_head_start)
     wheel_pixels = head_start.wheel_pixels(result)  # joins the thread: matplotlib is then used by this one only
 
-    if estimator.name != LOOP_ESTIMATOR or sensors is not None or adaptation is not None:
-        result = replace_estimates(result, scenario, vehicle_file.vehicle, estimator, gains, sensors, adaptation)
+    if estimator.name != LOOP_ESTIMATOR or sensors is not None or adaptation is not None or tracking is not None:
+        result = replace_estimates(result, scenario, vehicle_file.vehicle, estimator, gains, sensors, adaptation, tracking)
     else:
         result = dataclasses.replace(result, columns=with_told_friction(result.columns, scenario))
     metrics = result.metrics()
     metrics.update(observer=estimator.name, sensors=None if sensors is None else sensors.name, scenario=scenario.name, dt=dt, observer_rate=observer_rate)
     metrics["friction"] = dict(mode=mode, **metrics.get("friction", {}))
+    metrics["offsets"] = offset_metrics(offsets, result.columns, sensors)
     metrics["simulation_wall_time"] = result.wall_time
     write_table(out_dir / "timeseries.csv", result.to_pandas())
     write_json(out_dir / "metrics.json", metrics)
     if plots:
         plot_simulation(result, out_dir, wheel_pixels)
     settings = dict(scenario=scenario.name, observer=estimator.name, sensors=None if sensors is None else sensors.name, dt=dt, observer_rate=observer_rate,
-                    friction=mode)  # fmt: skip
+                    friction=mode, offsets=offsets)  # fmt: skip
     reported = record_output(out_dir, "run", RUN_FILES, vehicle_file, gains, settings, command=command, report=report)
     elapsed = time.perf_counter() - started
     rmse, worst = metrics["rmse"], metrics["max_abs_error"]
     return (
         f"{scenario.name}: RMSE (t >= {metrics['t_from']:g} s) vx {rmse['vx']:.3g} m/s, vy {rmse['vy']:.3g} m/s, "
         f"yaw rate {rmse['yaw_rate']:.3g} rad/s; max |error| vx {worst['vx']:.3g} m/s, vy {worst['vy']:.3g} m/s, "
-        f"yaw rate {worst['yaw_rate']:.3g} rad/s; {friction_phrase(metrics['friction'])}; {elapsed:.1f} s; files in {out_dir}{reported}"
+        f"yaw rate {worst['yaw_rate']:.3g} rad/s; {friction_phrase(metrics['friction'])}{offsets_phrase(metrics['offsets'])}; {elapsed:.1f} s; files in {out_dir}{reported}"
     )
+
+
+def offset_metrics(mode: str, columns: dict, sensors=None) -> dict:
+    """What metrics.json says of the sensor offsets: the mode; estimated, the offsets at the end and the sensor model's biases (the truth)."""
+    if OFFSET_COLUMNS[0] not in columns:
+        return {"mode": mode}
+    end = [float(columns[column][-1]) for column in OFFSET_COLUMNS]
+    truth = [float((sensors.bias if sensors is not None else {}).get(channel, 0.0)) for channel in OFFSET_CHANNELS]
+    return {"mode": mode, "channels": list(OFFSET_CHANNELS), "end": end, "truth": truth}
+
+
+def offsets_phrase(offsets: dict) -> str:
+    """``""`` unless the offsets were estimated, else ``; offsets at the end ax ... (true ...)``."""
+    if "end" not in offsets:
+        return ""
+    units = {"ax": "m/s^2", "ay": "m/s^2", "yaw_rate": "rad/s", "steer": "rad"}
+    parts = [f"{channel} {end:.3g} {units[channel]} (true {true:.3g})" for channel, end, true in zip(offsets["channels"], offsets["end"], offsets["truth"])]
+    return "; sensor offsets at the end: " + ", ".join(parts)
 
 
 def friction_phrase(friction: dict) -> str:

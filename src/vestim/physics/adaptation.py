@@ -7,9 +7,9 @@ log's ``mu_*`` columns, a scenario's, or the vehicle's nominal): see
 
 from __future__ import annotations
 
-from dataclasses import dataclass, fields, replace
+from dataclasses import dataclass, replace
 
-from vestim.checks import is_number
+from vestim.checks import positive_fields
 from vestim.errors import ParameterError
 
 #: Widest friction bounds a user may set: no road is below 0.05 or above 2 (racing slicks are ~1.7).
@@ -40,11 +40,7 @@ class FrictionAdaptation:
     braking_gate: float = 1.0  # m/s^2, |a_x| above which (braking, driving) the friction is frozen: combined slip and load transfer
 
     def __post_init__(self):
-        for item in fields(self):
-            value = getattr(self, item.name)
-            if not is_number(value) or value <= 0.0:
-                raise ParameterError(f"friction.{item.name} must be a finite number > 0, got {value!r}")
-            object.__setattr__(self, item.name, float(value))
+        positive_fields(self, "friction")
         low, high = FRICTION_BOUND_RANGE
         if not low <= self.lower < self.upper <= high:
             raise ParameterError(

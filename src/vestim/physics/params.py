@@ -27,6 +27,7 @@ The vehicle file (TOML, SI units)::
     [friction]             # optional: the online friction estimate (vestim.physics.adaptation), e.g. lower, upper
     [sensors]              # optional: noise standard deviations ax, ay, yaw_rate, wheel_speed, steer (vestim.physics.sensor_noise)
     [filter]               # optional: the EKF's and UKF's noise settings (vestim.physics.kalman_tuning), e.g. measurement_ay
+    [offsets]              # optional: the online sensor-offset estimate (vestim.physics.offsets), e.g. ay_bound
 
 Which curve an axle uses, most specific first:
 
@@ -45,6 +46,7 @@ from vestim.checks import first_unknown, is_number, read_toml
 from vestim.constants import GRAVITY
 from vestim.errors import ParameterError
 from vestim.physics.adaptation import FrictionAdaptation
+from vestim.physics.offsets import OffsetTracking
 from vestim.physics.kalman_tuning import DEFAULT_TUNING, FILTER_KEYS, SIGMA_POINT_KEYS, KalmanTuning
 from vestim.physics.sensor_noise import SensorNoise
 from vestim.physics.tyre import TyreCurve
@@ -189,6 +191,7 @@ class VehicleFile:
     friction: FrictionAdaptation | None = None  # the [friction] table: how the friction is estimated online (None: the defaults)
     sensors: SensorNoise | None = None  # the [sensors] table: the sensors' noise levels (None: ESP-typical)
     filter: KalmanTuning | None = None  # the [filter] table: the EKF's and UKF's noise settings (None: from the noise levels)
+    offsets: OffsetTracking | None = None  # the [offsets] table: how the sensor offsets are estimated (None: the defaults)
 
     @property
     def observer_gains(self) -> ObserverGains:
@@ -276,7 +279,7 @@ def vehicle_from_dict(data: dict, source: str = "<dict>") -> VehicleFile:
     Raises :class:`~vestim.errors.ParameterError` with a one-line message naming
     ``source`` and the offending key.
     """
-    unknown = first_unknown(data, {"vehicle", "tyre", "observer", "imu", "friction", "sensors", "filter"})
+    unknown = first_unknown(data, {"vehicle", "tyre", "observer", "imu", "friction", "sensors", "filter", "offsets"})
     if unknown is not None:
         raise ParameterError(f"{source}: unknown table or key '{unknown}'")
     for table_name in ("vehicle", "tyre"):
@@ -335,7 +338,8 @@ def vehicle_from_dict(data: dict, source: str = "<dict>") -> VehicleFile:
     friction = _number_table(data, "friction", [item.name for item in fields(FrictionAdaptation)], source, lambda values: FrictionAdaptation(**values))
     sensors = _number_table(data, "sensors", [item.name for item in fields(SensorNoise)], source, lambda values: SensorNoise(**values), " (noise standard deviations: ax, ay, yaw_rate, wheel_speed, steer)")
     tuning = _number_table(data, "filter", (*FILTER_KEYS, *SIGMA_POINT_KEYS), source, KalmanTuning.from_table)
-    return VehicleFile(vehicle=vehicle, gains=gains, source=source, imu=imu, friction=friction, sensors=sensors, filter=tuning)
+    offsets = _number_table(data, "offsets", [item.name for item in fields(OffsetTracking)], source, lambda values: OffsetTracking(**values))
+    return VehicleFile(vehicle=vehicle, gains=gains, source=source, imu=imu, friction=friction, sensors=sensors, filter=tuning, offsets=offsets)
 
 
 def _number_table(data: dict, name: str, keys, source: str, build, hint: str = ""):

@@ -26,7 +26,7 @@ def vehicle_file_to_toml(vehicle_file: VehicleFile, header: str = "") -> str:
     """The vehicle file's text: ``header`` (comment lines), the vehicle, the tyres, and every optional table it has.
 
     The tyres are written as B, C, D, E per axle (exactly, with ``repr``); the optional tables
-    (``[observer]``, ``[sensors]``, ``[filter]``, ``[imu]``, ``[friction]``) only where the file has them.
+    (``[observer]``, ``[sensors]``, ``[filter]``, ``[imu]``, ``[friction]``, ``[offsets]``) only where the file has them.
     """
     vehicle = vehicle_file.vehicle
     parts = [header.rstrip() + "\n" if header else ""]
@@ -46,6 +46,7 @@ def vehicle_file_to_toml(vehicle_file: VehicleFile, header: str = "") -> str:
         "filter": None if vehicle_file.filter is None else vehicle_file.filter.to_table(),
         "imu": None if vehicle_file.imu is None else _fields(vehicle_file.imu),
         "friction": None if vehicle_file.friction is None else _fields(vehicle_file.friction),
+        "offsets": None if vehicle_file.offsets is None else _fields(vehicle_file.offsets),
     }
     parts.extend(_table(name, values) for name, values in optional.items() if values is not None)
     return "".join(parts)

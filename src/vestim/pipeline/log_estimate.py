@@ -19,12 +19,14 @@ from vestim.errors import InputError
 from vestim.estimators import get
 from vestim.estimators.base import EstimateArrays, EstimateResult, check_times, default_initial
 from vestim.estimators.friction import FRICTION_ESTIMATE_MODE, FRICTION_KNOWN_MODE, adaptation_for
+from vestim.estimators.offsets import OFFSET_COUNT, OffsetCompensator
 from vestim.estimators.smo import NAME as SMO_NAME
 from vestim.io.log_checks import DEFAULT_CHECKS
 from vestim.io.logs import MAX_MISSING, Log, check_consistency
 from vestim.metrics import max_abs, rmse
 from vestim.layout import per_wheel
 from vestim.physics.adaptation import FrictionAdaptation
+from vestim.physics.offsets import OffsetTracking
 from vestim.physics.params import ObserverGains, Vehicle
 from vestim.pipeline.rows import HeldSignals, combined_status, held_signals, measurement_rows
 
@@ -50,12 +52,13 @@ class LogEstimate:
 
 
 def estimate_in_chunks(
-    estimator, vehicle: Vehicle, times, signals: HeldSignals, options=None, initial=None, chunk: int = CHUNK_SAMPLES, friction=None
+    estimator, vehicle: Vehicle, times, signals: HeldSignals, options=None, initial=None, chunk: int = CHUNK_SAMPLES, friction=None, offsets=None
 ) -> EstimateResult:
     """``estimator`` over a log a chunk of ``chunk`` samples at a time (:attr:`~vestim.estimators.registry.Estimator.runner`).
 
     The same estimate as the whole log at once, without its whole measurement matrix: the
-    memory is the log's columns and the estimate.  ``friction`` (a FrictionAdaptation) adapts the friction.
+    memory is the log's columns and the estimate.  ``friction`` (a FrictionAdaptation) adapts the friction;
+    ``offsets`` (an OffsetTracking) estimates the sensor offsets and removes them from each chunk first.
     """
     times = np.ascontiguousarray(times, dtype=float)
     check_times(times)
@@ -68,11 +71,16 @@ def estimate_in_chunks(
         estimator.check_adapts()
         runner = estimator.runner(vehicle, chosen, initial, friction)
     arrays = EstimateArrays.empty(times.size)
+    compensator, removed = (None, None) if offsets is None else (OffsetCompensator(vehicle, offsets), np.empty((times.size, OFFSET_COUNT)))
     for start in range(0, times.size, chunk):
         stop = min(times.size, start + chunk)
         next_time = times[stop] if stop < times.size else math.nan
-        runner.run(times[start:stop], signals.rows(start, stop), arrays.part(start, stop), next_time)
-    return arrays.result(estimator.name, times)
+        rows = signals.rows(start, stop)
+        if compensator is not None:
+            compensator.compensate(times[start:stop], rows, removed[start:stop])
+        runner.run(times[start:stop], rows, arrays.part(start, stop), next_time)
+    result = arrays.result(estimator.name, times)
+    return result if removed is None else dataclasses.replace(result, offsets=removed)
 
 
 def default_friction_mode(log: Log) -> str:
@@ -114,6 +122,7 @@ def estimate(
     checks: str = DEFAULT_CHECKS,
     friction: str | None = None,
     adaptation: FrictionAdaptation | None = None,
+    offsets: OffsetTracking | None = None,
 ) -> LogEstimate:
     """Run an estimator over a whole recorded drive.
 
@@ -141,6 +150,9 @@ def estimate(
         default ``known`` if the log has friction columns, else ``estimate``.
     adaptation : FrictionAdaptation, optional
         The settings of ``estimate`` (a vehicle file's ``[friction]`` table), default their defaults.
+    offsets : OffsetTracking, optional
+        Estimate the sensor offsets online and remove them before the estimator
+        (:mod:`vestim.estimators.offsets`; ``result.offsets``); default: not estimated.
 
     Returns
     -------
@@ -162,8 +174,11 @@ def estimate(
     held_status = signals.status
     chosen = estimator.pick_options(options, gains)
     if estimator.runner is None:
-        estimated = estimator.run(vehicle, log.columns["t"], signals.rows(), chosen, initial, settings)
+        rows = signals.rows()
+        removed = None if offsets is None else OffsetCompensator(vehicle, offsets).compensate(log.columns["t"], rows)
+        estimated = estimator.run(vehicle, log.columns["t"], rows, chosen, initial, settings)
+        estimated = estimated if removed is None else dataclasses.replace(estimated, offsets=removed)
     else:
-        estimated = estimate_in_chunks(estimator, vehicle, log.columns["t"], signals, chosen, initial, friction=settings)
+        estimated = estimate_in_chunks(estimator, vehicle, log.columns["t"], signals, chosen, initial, friction=settings, offsets=offsets)
     result = dataclasses.replace(estimated, status=combined_status(held_status, estimated.status))
     return LogEstimate(result=result, metrics=reference_metrics(log, result), friction=mode)

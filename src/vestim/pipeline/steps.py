@@ -12,11 +12,14 @@
 
 from __future__ import annotations
 
+import dataclasses
+
 import numpy as np
 
 from vestim.constants import COARSE_STEP
 from vestim.estimators.friction import FRICTION_KNOWN, FRICTION_LABELS
-from vestim.layout import FRICTION_COLUMNS, M_MU, SENSOR_CHANNELS, WHEEL_COUNT, per_wheel
+from vestim.estimators.offsets import OffsetCompensator
+from vestim.layout import FRICTION_COLUMNS, M_MU, OFFSET_COLUMNS, SENSOR_CHANNELS, WHEEL_COUNT, per_wheel
 from vestim.pipeline.rows import measurement_rows
 from vestim.simulation.loop import run_scenario
 
@@ -56,6 +59,8 @@ def with_estimates(columns: dict, result, sensed: dict | None = None) -> dict:
     updated.update(vx_hat=result.vx, vy_hat=result.vy, yaw_rate_hat=result.yaw_rate)
     if result.mu is not None:
         updated.update(zip(FRICTION_COLUMNS, (*result.mu.T, np.asarray(result.friction))))
+    if result.offsets is not None:
+        updated.update(zip(OFFSET_COLUMNS, result.offsets.T))
     return updated
 
 
@@ -71,19 +76,23 @@ def with_told_friction(columns: dict, scenario) -> dict:
 
 
 def estimate_scenario(
-    estimator, scenario, vehicle, columns: dict, sensors=None, options=None, friction_scale=None, observer_vehicle=None, initial=None, friction=None
+    estimator, scenario, vehicle, columns: dict, sensors=None, options=None, friction_scale=None, observer_vehicle=None, initial=None, friction=None,
+    offsets=None,
 ):  # fmt: skip
     """Run ``estimator`` on a scenario run's sensors: the result and the sensed columns.
 
     The estimator gets the scenario's observer vehicle, friction factor and initial state,
     or ``observer_vehicle``, ``friction_scale`` and ``initial`` where given (a sweep run's draws);
-    with ``friction`` (a FrictionAdaptation) it estimates the friction from the one it is told.
+    with ``friction`` (a FrictionAdaptation) it estimates the friction from the one it is told;
+    with ``offsets`` (an OffsetTracking) the sensor offsets are estimated and removed first.
     """
     sensed = sense(columns, sensors)
     rows = scenario_rows(sensed, scenario.observer_friction if friction_scale is None else friction_scale, scenario.observer_told_friction)
     start = scenario.observer_initial if initial is None else initial
     vehicle = scenario.observer_vehicle(vehicle) if observer_vehicle is None else observer_vehicle
-    return estimator.run(vehicle, columns["t"], rows, options, start, friction), sensed
+    removed = None if offsets is None else OffsetCompensator(vehicle, offsets).compensate(columns["t"], rows)
+    result = estimator.run(vehicle, columns["t"], rows, options, start, friction)
+    return (result if removed is None else dataclasses.replace(result, offsets=removed)), sensed
 
 
 __all__ = ["estimate_scenario", "scenario_rows", "sense", "simulate", "with_estimates"]
