@@ -4,7 +4,7 @@ import numpy as np
 import pytest
 
 from vestim.errors import ParameterError
-from vestim.physics.sensor_noise import ESP_SENSOR_NOISE, MEASURED_FLOOR, SensorNoise, measure_sensor_noise, white_noise_level
+from vestim.physics.sensor_noise import ESP_SENSOR_NOISE, MEASURED_FLOOR, SensorNoise, measure_sensor_noise, noisier_than_assumed, white_noise_level
 
 
 def _drive(count=20_000, dt=0.01, seed=3):
@@ -55,3 +55,11 @@ def test_a_missing_or_short_channel_keeps_the_esp_level_and_a_clean_one_the_floo
 def test_non_physical_levels_are_refused_naming_the_key(field, value):
     with pytest.raises(ParameterError, match=f"sensors.{field}"):
         SensorNoise(**{field: value})
+
+
+def test_a_log_much_noisier_than_assumed_is_named_in_one_line():
+    columns, _ = _drive()  # ax 0.4, ay 0.9 m/s^2, yaw rate 0.004 rad/s
+    message = noisier_than_assumed(columns, ESP_SENSOR_NOISE, "drive.csv")
+    assert message.startswith("drive.csv: the sensors are noisier") and "\n" not in message
+    assert "ax 0.4" in message and "ay 0.9" in message and "yaw_rate" not in message  # 4x and 9x ESP; the gyro is not
+    assert noisier_than_assumed(columns, SensorNoise(ax=0.4, ay=0.9), "drive.csv") is None  # told: nothing to say

@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import contextlib
 import time
+import warnings
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -13,7 +14,7 @@ import pandas as pd
 from vestim.analysis.identify import fit_tyres, plot_fit
 from vestim.analysis.tune import DEFAULT_TRIALS, tune
 from vestim.analysis.validation import plot_validation, validate
-from vestim.errors import InputError
+from vestim.errors import InputError, VestimWarning
 from vestim.estimators.friction import FRICTION_ADAPTING, FRICTION_ESTIMATE_MODE, FRICTION_LABELS
 from vestim.estimators.smo import NAME as SMO_NAME
 from vestim.io.columns import load_column_map
@@ -24,6 +25,7 @@ from vestim.io.readers import release_arrow_memory
 from vestim.layout import ESTIMATE_FIELDS, per_wheel
 from vestim.jobs.common import OFFSETS_OFF, RUNS_DIR, offset_tracking, record_output
 from vestim.physics.params import load_vehicle_file
+from vestim.physics.sensor_noise import ESP_SENSOR_NOISE, noisier_than_assumed
 from vestim.physics.vehicle_writer import vehicle_file_to_toml
 from vestim.pipeline.log_estimate import estimate
 from vestim.pipeline.sources import load_log
@@ -108,6 +110,10 @@ def estimate_log_file(
     log = _read(log_path, columns_path, vehicle_file)
     if sensors is not None:
         log = Log(columns=sensors.apply(log.columns), source=log.source)
+    if checks != "off" and vehicle_file.gains is None and vehicle_file.filter is None:  # the settings follow from [sensors]: are they right?
+        noisier = noisier_than_assumed(log.columns, vehicle_file.sensors or ESP_SENSOR_NOISE, log.source)
+        if noisier is not None:
+            warnings.warn(noisier, VestimWarning, stacklevel=2)
     started = time.perf_counter()
     outcome = estimate(
         log, vehicle_file.vehicle, vehicle_file.observer_gains, initial, MAX_MISSING if max_missing is None else max_missing, observer,

@@ -86,3 +86,33 @@ def measure_sensor_noise(columns: dict) -> SensorNoise:
         typical = getattr(ESP_SENSOR_NOISE, name)
         measured[name] = typical if not np.isfinite(level) else min(max(level, MEASURED_FLOOR * typical), NOISE_LIMITS[name])
     return SensorNoise(**measured)
+
+
+#: A channel whose measured noise is this many times what the estimators assume is warned about.
+NOISIER_FACTOR = 3.0
+#: The noise of a long log is measured on its first this many samples.
+NOISE_CHECK_SAMPLES = 200_000
+#: The channels whose noise sets the estimators' settings, and their units.
+NOISE_SETTING_CHANNELS = {"ax": "m/s^2", "ay": "m/s^2", "yaw_rate": "rad/s"}
+
+
+def noisier_than_assumed(columns: dict, assumed: SensorNoise, source: str) -> str | None:
+    """A one-line warning if a log's accelerometers or gyro are much noisier than ``assumed`` (else None).
+
+    Measured (:func:`white_noise_level`) on the first :data:`NOISE_CHECK_SAMPLES` samples; a
+    channel :data:`NOISIER_FACTOR` times noisier than assumed is named, with the level to give.
+    """
+    found = []
+    for channel, unit in NOISE_SETTING_CHANNELS.items():
+        if channel not in columns:
+            continue
+        level = white_noise_level(np.asarray(columns[channel])[:NOISE_CHECK_SAMPLES])
+        expected = getattr(assumed, channel)
+        if np.isfinite(level) and level > NOISIER_FACTOR * expected:
+            found.append(f"{channel} {level:.3g} {unit} ({level / expected:.0f}x the {expected:.3g} assumed)")
+    if not found:
+        return None
+    return (
+        f"{source}: the sensors are noisier than the estimators assume: {', '.join(found)}; give them in the vehicle file's [sensors] "
+        "(vestim fit-tyre measures them), or tune the estimators (vestim tune); going on"
+    )
