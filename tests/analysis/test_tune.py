@@ -65,6 +65,7 @@ def test_the_same_seed_gives_the_same_settings_and_nothing_after_until_enters(tu
     after = columns["t"] >= UNTIL
     for name in ("vx", "vy", "ax", "ay", "yaw_rate"):
         columns[name] = np.where(after, columns[name] * 3.0 + 7.0, columns[name])  # the scored part changed beyond recognition
+    columns["steer"] = np.where(after, np.nan, columns["steer"])  # and missing: more than the held samples' limit over the whole log
     again = tune(Log(columns=columns, source="changed"), default_vehicle_file(), until=UNTIL, trials=12, seed=1)
     assert again.vehicle_file.gains == tuned.vehicle_file.gains
     assert again.vehicle_file.filter == tuned.vehicle_file.filter
@@ -86,3 +87,19 @@ def test_bad_input_is_one_line(noisy_log):
     gap["vx"][100] = np.nan
     with pytest.raises(InputError, match="1 without"):
         tune(Log(columns=gap, source="gap"), dataclasses.replace(vehicle_file), until=UNTIL, trials=1)
+
+
+def test_a_log_estimate_refuses_is_refused(noisy_log):
+    flipped = dict(noisy_log.columns)
+    flipped["ay"] = -flipped["ay"]  # another axis convention: a sign mistake
+    with pytest.raises(InputError, match="opposite signs"):
+        tune(Log(columns=flipped, source="flipped"), default_vehicle_file(), until=UNTIL, trials=1)
+
+
+def test_what_is_not_searched_stays_the_files(noisy_log):
+    from vestim.physics.kalman_tuning import DEFAULT_TUNING
+
+    own = DEFAULT_TUNING.replace(alpha=0.5, kappa=1.0, initial=(3.0, 0.5, 0.2))
+    result = tune(noisy_log, dataclasses.replace(default_vehicle_file(), filter=own), until=UNTIL, trials=4, seed=2)
+    chosen = result.vehicle_file.filter
+    assert (chosen.alpha, chosen.kappa, chosen.initial) == (0.5, 1.0, (3.0, 0.5, 0.2))

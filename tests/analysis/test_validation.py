@@ -30,6 +30,8 @@ def test_stanford_protocol(tmp_path):
     assert (tuned < fitted).all()  # tuned on the fit part, better on the scored part for each estimator
     assert tuned["smo"] <= 0.34  # the issue's target for the SMO on the filtered signals
     assert tuned.max() < table.loc["linear_kf", "rmse_beta_deg"]
+    estimates = pd.read_parquet(out / "estimates.parquet")
+    assert {"smo.vy_hat", "smo+tuned.vy_hat", "ekf+tuned.vy_hat"} <= set(estimates.columns)  # both settings' estimates, apart
     fitted_file = (out / "fitted_vehicle.toml").read_text()
     assert "[observer]" in fitted_file and "[filter]" in fitted_file and "[sensors]" in fitted_file
     assert table.loc["zero_vy", "rmse_beta_deg"] > 1.0

@@ -155,7 +155,7 @@ def test_tune_writes_a_vehicle_file_with_observer_and_filter_tables(tmp_path):
     # bad input: one line, exit 2, no file
     _assert_clean_failure(vestim("tune", str(log), "--vehicle", car, "--until", "99", "--out", str(tmp_path / "a.toml")), "--until 99 s must lie inside the log", tmp_path / "a.toml")
     _assert_clean_failure(vestim("tune", str(log), "--vehicle", car, "--out", str(tmp_path / "a.csv")), "written as .toml", tmp_path / "a.csv")
-    _assert_clean_failure(vestim("tune", str(log), "--vehicle", car, "--trials", "0", "--out", str(tmp_path / "a.toml")), "trials must be an integer >= 1", tmp_path / "a.toml")
+    _assert_clean_failure(vestim("tune", str(log), "--vehicle", car, "--trials", "0", "--out", str(tmp_path / "a.toml")), "Invalid value for '--trials'", tmp_path / "a.toml")
     frame = pd.read_csv(log)
     frame.drop(columns=["vy"]).to_csv(tmp_path / "no_reference.csv", index=False)
     _assert_clean_failure(vestim("tune", str(tmp_path / "no_reference.csv"), "--vehicle", car, "--out", str(tmp_path / "a.toml")), "tuning needs a reference", tmp_path / "a.toml")
@@ -187,3 +187,16 @@ def test_offsets_estimate_on_run_and_estimate(tmp_path):
     _assert_clean_failure(vestim("estimate", str(tmp_path / "run" / "timeseries.csv"), "--vehicle", str(tmp_path / "bad.toml"), "--offsets", "estimate",
                                  "--out", str(tmp_path / "g.csv")), "offsets.ay_bound", tmp_path / "g.csv")  # fmt: skip
     _assert_clean_failure(vestim("run", "paper", "--seed", "1", "--offsets", "estimate", "--out", str(tmp_path / "h")), "--offsets estimate is not", tmp_path / "h")
+
+
+def test_run_takes_the_vehicle_files_filter_table(tmp_path):
+    car = tmp_path / "car.toml"
+    car.write_text(vestim("vehicle").stdout)
+    loose = tmp_path / "loose.toml"
+    loose.write_text(car.read_text() + "\n[filter]\nmeasurement_ay = 3.0\nmeasurement_ax = 3.0\n")
+    vy = {}
+    for name, path in (("car", car), ("loose", loose)):
+        result = vestim("run", "paper", "--dt", "1e-4", "--no-plots", "--observer", "ukf", "--sensors", "esp", "--vehicle", str(path), "--out", str(tmp_path / name))
+        assert result.returncode == 0, result.stderr
+        vy[name] = json.loads((tmp_path / name / "metrics.json").read_text())["rmse"]["vy"]
+    assert vy["loose"] != vy["car"]  # the [filter] table reached the UKF

@@ -164,3 +164,24 @@ def test_understeer_gradient_of_a_car_with_a_weaker_front_axle_is_positive(vehic
 def test_bad_settings_are_refused_naming_the_key(changes, key):
     with pytest.raises(ParameterError, match=key):
         OffsetTracking(**changes)
+
+
+def test_a_non_finite_time_is_skipped_and_learning_goes_on(vehicle, paper_run):
+    rows = scenario_rows(sense(paper_run, SensorModel(bias=BIAS)), 1.0)
+    t = paper_run["t"].copy()
+    clean = OffsetCompensator(vehicle).compensate(t, rows.copy())
+    t_broken = t.copy()
+    t_broken[0] = np.nan  # the very first sample
+    broken = OffsetCompensator(vehicle).compensate(t_broken, rows.copy())
+    assert broken[-1] == pytest.approx(clean[-1], rel=1e-3, abs=1e-6)
+
+
+def test_arrays_of_the_wrong_shape_are_refused(vehicle):
+    compensator = OffsetCompensator(vehicle)
+    t = np.arange(10) * 0.01
+    with pytest.raises(ValueError, match="rows must be"):
+        compensator.compensate(t, np.zeros((5, MEASUREMENT_SIZE)))
+    with pytest.raises(ValueError, match="rows must be"):
+        compensator.compensate(t, np.zeros((10, 5)))
+    with pytest.raises(ValueError, match="offsets must be"):
+        compensator.compensate(t, np.zeros((10, MEASUREMENT_SIZE)), np.zeros((10, 3)))

@@ -99,6 +99,7 @@ def test_toy_appears_in_validate(paper_log):
     assert TOY in names_scored and "linear_kf" in names_scored
     tuned = [row["estimator"] for row in result.rows if row["settings"] == "tuned"]
     assert "smo" in tuned and TOY not in tuned  # the toy has no search space: scored with the file's settings only
+    assert {"smo", "smo+tuned", TOY} <= set(result.estimates) and f"{TOY}+tuned" not in result.estimates
 
 
 def test_toy_appears_in_sweep(tmp_path):

@@ -138,11 +138,13 @@ def run_comparison(data: ComparisonData) -> Comparison:
     return Comparison(data=data, rows=rows, estimates=estimates)
 
 
-def scenario_data(scenario, vehicle: Vehicle, gains: ObserverGains | None = None, sensors=None, dt: float = COARSE_STEP, initial="log") -> ComparisonData:
+def scenario_data(scenario, vehicle: Vehicle, gains: ObserverGains | None = None, sensors=None, dt: float = COARSE_STEP, initial="log",
+                  tuning=None) -> ComparisonData:  # fmt: skip
     """The truth of ``scenario`` and its (optionally noisy) 1 kHz sensor rows.
 
     ``gains`` (default: the scenario's) are the observer gains of the truth run and of every
-    estimator that takes :class:`~vestim.physics.params.ObserverGains`.
+    estimator that takes :class:`~vestim.physics.params.ObserverGains`; ``tuning`` (a
+    KalmanTuning, default the filters' own) those of the Kalman filters.
     """
     gains = scenario.gains if gains is None else gains
     columns = simulate(scenario, vehicle, gains, dt=dt, observer=False)  # every estimator runs on the recorded sensors
@@ -153,7 +155,7 @@ def scenario_data(scenario, vehicle: Vehicle, gains: ObserverGains | None = None
         measurements=rows,
         truth={name: columns[name] for name in ESTIMATE_FIELDS},
         vehicle=scenario.observer_vehicle(vehicle),
-        options=(gains,),
+        options=(gains,) if tuning is None else (gains, tuning),
         t_from=SCORE_FROM,
         initial=_initial(initial, scenario.observer_initial),
         drive={name: columns[name] for name in (*per_wheel("torque"), *per_wheel("brake"))},

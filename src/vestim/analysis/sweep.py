@@ -47,21 +47,22 @@ RETRIES = 3
 STATES = ESTIMATE_FIELDS
 
 
-def simulate_run(scenario, vehicle, gains, setup: RunSetup, dt: float = SWEEP_STEP, observer: str = SMO_NAME, friction=None):
+def simulate_run(scenario, vehicle, gains, setup: RunSetup, dt: float = SWEEP_STEP, observer: str = SMO_NAME, friction=None, tuning=None):
     """Truth, noisy 1 kHz sensors and the estimate of one run by the estimator ``observer``: the recorded columns.
 
-    ``friction`` (a FrictionAdaptation): the estimator estimates the friction, from the one the run's draw tells it.
+    ``friction`` (a FrictionAdaptation): the estimator estimates the friction, from the one the run's draw tells it;
+    ``tuning`` (a KalmanTuning, the vehicle file's): the Kalman filters' settings.
     """
     estimator = get(observer, "estimator")
     columns = simulate(scenario, vehicle, gains, dt=dt, observer=False)  # the estimate is made below, on the sensors
     result, sensed = estimate_scenario(
-        estimator, scenario, vehicle, columns, setup.sensors, estimator.pick_options(gains),
+        estimator, scenario, vehicle, columns, setup.sensors, estimator.pick_options(gains, tuning),
         friction_scale=setup.friction, observer_vehicle=setup.vehicle, initial=setup.initial, friction=friction,
     )  # fmt: skip
     return with_estimates(columns, result, sensed)
 
 
-def sweep_run(scenario_name: str, vehicle, gains, spread: Spread, run_index: int, run_seed: int, dt: float, observer: str, friction=None) -> dict:
+def sweep_run(scenario_name: str, vehicle, gains, spread: Spread, run_index: int, run_seed: int, dt: float, observer: str, friction=None, tuning=None) -> dict:
     """One run of a sweep, as a flat row: index, seed, draws, errors, status.  Never raises."""
     row = {"run": run_index, "seed": run_seed, "status": "ok", "friction": "known" if friction is None else "estimate"}
     for name in spread.quantities:
@@ -75,7 +76,7 @@ def sweep_run(scenario_name: str, vehicle, gains, spread: Spread, run_index: int
         for name, value in spread.sample(run_seed).items():  # recorded first: a failing run keeps its draws
             row[f"draw_{name}"] = value
         setup = setup_run(scenario, vehicle, spread, run_seed)
-        metrics = estimation_metrics(simulate_run(scenario, vehicle, gains, setup, dt, observer, friction))
+        metrics = estimation_metrics(simulate_run(scenario, vehicle, gains, setup, dt, observer, friction, tuning))
         for state in STATES:
             row[f"rmse_{state}"] = metrics["rmse"][state]
             row[f"max_abs_{state}"] = metrics["max_abs_error"][state]
@@ -137,13 +138,14 @@ def run_sweep(
     observer: str = SMO_NAME,
     progress=None,
     friction=None,
+    tuning=None,
 ) -> SweepResult:
     """Run (or finish) a sweep and write ``runs.parquet``, ``summary.json`` and figures into ``out_dir``.
 
     ``observer`` is a registered estimator's name; ``scheduler`` an existing dask scheduler's
     address (else a local cluster of ``workers`` processes); ``resume`` finishes the sweep
     whose runs are in ``out_dir`` without computing them again; ``friction`` (a
-    FrictionAdaptation) makes the estimator estimate the friction.
+    FrictionAdaptation) makes the estimator estimate the friction; ``tuning`` (a KalmanTuning) sets the Kalman filters.
     """
     scenario = get_scenario(scenario_name)
     estimator = get(observer, "estimator")  # an unknown name fails here, not in every run
@@ -174,7 +176,7 @@ def run_sweep(
     if todo:
         def submit(client, batch):
             return client.submit(
-                sweep_runs, scenario.name, vehicle, gains, spread, batch, [seeds[index] for index in batch], dt, observer, friction,
+                sweep_runs, scenario.name, vehicle, gains, spread, batch, [seeds[index] for index in batch], dt, observer, friction, tuning,
                 key=f"vestim-runs-{seed}-{batch[0]}-{batch[-1]}", retries=RETRIES, pure=False,
             )  # fmt: skip
 
@@ -201,9 +203,10 @@ def batches(todo: list, workers: int) -> list[list]:
     return [todo[start : start + size] for start in range(0, len(todo), size)]
 
 
-def sweep_runs(scenario_name: str, vehicle, gains, spread: Spread, run_indices: list, run_seeds_: list, dt: float, observer: str, friction=None) -> list[dict]:
+def sweep_runs(scenario_name: str, vehicle, gains, spread: Spread, run_indices: list, run_seeds_: list, dt: float, observer: str, friction=None,
+               tuning=None) -> list[dict]:  # fmt: skip
     """Several runs in one task (:func:`sweep_run` each): the vehicle, gains and spread cross to the worker once for all of them."""
-    return [sweep_run(scenario_name, vehicle, gains, spread, index, run_seed, dt, observer, friction) for index, run_seed in zip(run_indices, run_seeds_)]
+    return [sweep_run(scenario_name, vehicle, gains, spread, index, run_seed, dt, observer, friction, tuning) for index, run_seed in zip(run_indices, run_seeds_)]
 
 
 def _compute(todo: list, submit, parts: Path, workers: int, scheduler: str | None, progress) -> None:

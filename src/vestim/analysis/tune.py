@@ -21,6 +21,7 @@ tuning part (``t < until``); nothing after ``until`` is read.
 
 from __future__ import annotations
 
+import dataclasses
 import math
 import time
 from dataclasses import dataclass, replace
@@ -31,6 +32,8 @@ from vestim.errors import InputError
 from vestim.estimators import estimators
 from vestim.estimators.base import EstimateArrays, default_initial
 from vestim.estimators.friction import adaptation_for
+from vestim.io.log_checks import DEFAULT_CHECKS
+from vestim.io.logs import check_consistency
 from vestim.physics.kalman_tuning import KalmanTuning
 from vestim.physics.params import ObserverGains, VehicleFile
 from vestim.pipeline.log_estimate import default_friction_mode, measurements_from_log
@@ -119,13 +122,15 @@ class _Objective:
 
 
 def tune(log, vehicle_file: VehicleFile, until: float | None = None, trials: int = DEFAULT_TRIALS, seed: int = 0,
-         friction: str | None = None, progress=None) -> TuneResult:  # fmt: skip
+         friction: str | None = None, progress=None, checks: str = DEFAULT_CHECKS) -> TuneResult:  # fmt: skip
     """Choose every tunable estimator's settings on ``t < until`` of ``log`` (default: the whole log); see the module docstring.
 
     ``friction``: ``known`` or ``estimate`` (default: as `vestim estimate` would, from the
     log's columns); the estimators are tuned as they will run.  ``progress(done, total)`` is
-    called after each trial.  A log without a reference vx and vy, an ``until`` outside the
-    log, too few samples or ``trials`` < 1 give a one-line :class:`InputError`.
+    called after each trial.  The log is cut at ``until`` before anything else reads it (the
+    consistency checks of ``checks``, the held samples' limits and first values), so nothing
+    after ``until`` enters.  A log without a reference vx and vy, an ``until`` outside the log,
+    too few samples or ``trials`` < 1 give a one-line :class:`InputError`.
     """
     import optuna
 
@@ -139,16 +144,19 @@ def tune(log, vehicle_file: VehicleFile, until: float | None = None, trials: int
     if isinstance(trials, bool) or not isinstance(trials, int) or trials < 1:
         raise InputError(f"the number of trials must be an integer >= 1, got {trials!r}")
     part = np.ones(t.size, dtype=bool) if until is None else t < until
-    reference = (columns["vx"][part], np.arctan2(columns["vy"][part], columns["vx"][part]))
+    log = dataclasses.replace(log, columns={name: values[part] for name, values in columns.items()})  # the tuning part only, from here on
+    columns, t = log.columns, log.columns["t"]
+    reference = (columns["vx"], np.arctan2(columns["vy"], columns["vx"]))
     usable = np.isfinite(reference[0]) & np.isfinite(reference[1])
     if np.count_nonzero(usable) < MIN_TUNE_SAMPLES or not usable.all():
         raise InputError(
             f"{log.source}: the tuning part needs at least {MIN_TUNE_SAMPLES} samples, every one with a finite reference vx and vy "
-            f"(it has {np.count_nonzero(part)}, {np.count_nonzero(~usable)} without)"
+            f"(it has {t.size}, {np.count_nonzero(~usable)} without)"
         )  # fmt: skip
     vehicle = vehicle_file.vehicle
+    check_consistency(log, vehicle, checks)
     rows, _ = measurements_from_log(log, vehicle)
-    times, rows = np.ascontiguousarray(t[part]), np.ascontiguousarray(rows[part])
+    times, rows = np.ascontiguousarray(t), np.ascontiguousarray(rows)
     settings = adaptation_for(default_friction_mode(log) if friction is None else friction, vehicle_file.friction)
     optuna.logging.set_verbosity(optuna.logging.WARNING)
     chosen, results = {}, []
@@ -165,16 +173,16 @@ def tune(log, vehicle_file: VehicleFile, until: float | None = None, trials: int
         study.enqueue_trial(estimator.search.start(vehicle, start), skip_if_exists=True)
 
         def trial_score(trial, estimator=estimator, objective=objective):
-            return objective.run(estimator.search.options(vehicle, trial.suggest_float), trial)
+            return objective.run(estimator.search.options(vehicle, trial.suggest_float, start), trial)
 
         done = index * trials
         study.optimize(trial_score, n_trials=trials, callbacks=[(lambda _study, _trial, base=done: progress(base + len(_study.trials), total))] if progress else [])
         complete = [trial for trial in study.trials if trial.state == optuna.trial.TrialState.COMPLETE]
         best = min(complete, key=lambda trial: trial.value) if complete else None
-        options = start if best is None or best.value >= before else estimator.search.options(vehicle, lambda name, *_, **__: best.params[name])
+        options = start if best is None or best.value >= before else estimator.search.options(vehicle, lambda name, *_, **__: best.params[name], start)
         after = before if best is None else min(before, best.value)
         pruned = sum(trial.state == optuna.trial.TrialState.PRUNED for trial in study.trials)
         chosen[TABLES[kind]] = options
         results.append(Tuned(estimator.name, TABLES[kind], before, after, options, len(study.trials), pruned))
     tuned_file = replace(vehicle_file, gains=chosen.get("observer", vehicle_file.gains), filter=chosen.get("filter", vehicle_file.filter))
-    return TuneResult(tuned_file, tuple(results), float(t[part][-1]) if until is None else float(until), int(times.size), time.perf_counter() - started)
+    return TuneResult(tuned_file, tuple(results), float(t[-1]) if until is None else float(until), int(times.size), time.perf_counter() - started)

@@ -31,6 +31,8 @@ from vestim.physics.params import VehicleFile
 from vestim.pipeline.log_estimate import default_friction_mode, measurements_from_log
 from vestim.plots import pyplot, save_figure
 
+#: Appended to an estimator's name for its estimate with the tuned settings (``smo+tuned``) in the estimates and figures.
+TUNED_SUFFIX = "+tuned"
 #: Columns of the validation table.
 TABLE = ("estimator", "settings", "friction", "rmse_beta_deg", "max_abs_beta_deg", "rmse_vy", "rmse_vx")
 
@@ -39,7 +41,7 @@ TABLE = ("estimator", "settings", "friction", "rmse_beta_deg", "max_abs_beta_deg
 class Validation:
     fit: object  # TyreFit
     rows: list  # dicts keyed by TABLE, scored on t >= split
-    estimates: dict  # name -> EstimateResult
+    estimates: dict  # name -> EstimateResult (name + TUNED_SUFFIX: with the tuned settings)
     split: float
     reference: dict  # "t", "vx", "vy", "beta"
     tuned: dict  # name -> the options a baseline chose on the fit part
@@ -113,7 +115,7 @@ def validate(
     fit = fit_tyres(log, base.vehicle, until=split)
     fitted = fit.vehicle_file(base)
     check_consistency(log, fitted.vehicle, checks)
-    tuning = None if trials == 0 else tune(log, fitted, until=split, trials=trials, seed=seed, friction=friction, progress=progress)
+    tuning = None if trials == 0 else tune(log, fitted, until=split, trials=trials, seed=seed, friction=friction, progress=progress, checks=checks)
     rows_measured, _ = measurements_from_log(log, fitted.vehicle)
     reference = {"t": t, "vx": log.columns["vx"], "vy": log.columns["vy"]}
     reference["beta"] = np.arctan2(reference["vy"], reference["vx"])
@@ -127,7 +129,7 @@ def validate(
         rows = [row for row in rows if row["settings"] == "fitted file"] + _rows(tuned_runs, "tuned", mode, reference, evaluation) + [
             row for row in rows if row["settings"] != "fitted file"
         ]  # fmt: skip
-        runs = runs | tuned_runs
+        runs = runs | {name + TUNED_SUFFIX: run for name, run in tuned_runs.items()}
     return Validation(
         fit=fit, rows=rows, estimates={name: run[1] for name, run in runs.items()}, split=split, reference=reference,
         tuned={name: run[2] for name, run in runs.items() if run[0].tune is not None}, vehicle_file=fitted if tuning is None else tuning.vehicle_file,
@@ -148,7 +150,8 @@ def plot_validation(validation: Validation, path) -> None:
     window = t >= validation.split
     figure, axes = plt.subplots(2, 1, figsize=(11.0, 6.5), sharex=True)
     axes[0].plot(t[window], np.degrees(validation.reference["beta"][window]), color="k", lw=1.6, label="reference (INS)")
-    shown = [estimator.name for estimator in estimators("estimator", "baseline") if estimator.name in validation.estimates]
+    names = [estimator.name for estimator in estimators("estimator", "baseline")]
+    shown = [label for name in names for label in (name, name + TUNED_SUFFIX) if label in validation.estimates]
     for index, name in enumerate(shown):
         beta = np.degrees(np.arctan2(validation.estimates[name].vy, validation.estimates[name].vx))
         style = STYLES[index % len(STYLES)]

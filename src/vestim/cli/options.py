@@ -123,12 +123,12 @@ def command_line() -> str | None:
     return getattr(root, "obj", None) if isinstance(getattr(root, "obj", None), str) else None
 
 
-def trials_option(what: str):
-    """``--trials N``: the tuning's trials per estimator settings (:data:`vestim.analysis.tune.DEFAULT_TRIALS` by default)."""
+def trials_option(what: str, minimum: int = 1):
+    """``--trials N`` (N >= ``minimum``): the tuning's trials per estimator settings (:data:`vestim.analysis.tune.DEFAULT_TRIALS` by default)."""
     from vestim.analysis.tune import DEFAULT_TRIALS
 
     return click.option(
-        "--trials", type=click.IntRange(min=0), default=DEFAULT_TRIALS, show_default=True,
+        "--trials", type=click.IntRange(min=minimum), default=DEFAULT_TRIALS, show_default=True,
         help=f"Trials of the tuning's search ({what}).",
     )  # fmt: skip
 

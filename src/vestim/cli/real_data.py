@@ -41,7 +41,7 @@ def fit_tyre_command(log, vehicle_path, out_path, plot_path, columns_path, until
 @report_option()
 @checks_option()
 @friction_option("known for a log with mu_* columns, else estimate")
-@trials_option("0: no tuning, the fitted file's settings only")
+@trials_option("0: no tuning, the fitted file's settings only", minimum=0)
 @click.option("--seed", type=click.IntRange(min=0), default=0, show_default=True, help="Seed of the tuning's sampler.")
 def validate_command(log, vehicle_path, split, columns_path, out_dir, report, checks, friction, trials, seed):
     """Fit the tyres and tune the estimators on the first part of a drive, score every estimator on the rest.
@@ -75,7 +75,8 @@ def _trial_progress():
 @trials_option("per estimator settings: the SMO's, the Kalman filters'")
 @click.option("--seed", type=click.IntRange(min=0), default=0, show_default=True, help="Seed of the sampler: the same log and seed give the same settings.")
 @friction_option("known for a log with mu_* columns, else estimate")
-def tune_command(log, vehicle_path, out_path, columns_path, until, trials, seed, friction):
+@checks_option()
+def tune_command(log, vehicle_path, out_path, columns_path, until, trials, seed, friction, checks):
     """Choose the SMO's gains and the Kalman filters' noise on a drive with a velocity reference.
 
     Optuna's seeded TPE search with pruning, scored by sideslip and vx RMSE on t < UNTIL;
@@ -90,4 +91,4 @@ def tune_command(log, vehicle_path, out_path, columns_path, until, trials, seed,
     """
     from vestim.jobs.logs import tune_and_write
 
-    click.echo(tune_and_write(log, vehicle_path, out_path, columns_path, until, trials, seed, friction, _trial_progress))
+    click.echo(tune_and_write(log, vehicle_path, out_path, columns_path, until, trials, seed, friction, _trial_progress, checks))

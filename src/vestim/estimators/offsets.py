@@ -35,12 +35,13 @@ non-finite signal changes nothing and is corrected with the offsets as they are.
 from __future__ import annotations
 
 import dataclasses
+import math
 
 import numpy as np
 from numba import njit
 
 from vestim.constants import GRAVITY
-from vestim.layout import M_AX, M_AY, M_OMEGA, M_STEER, M_YAW_RATE
+from vestim.layout import M_AX, M_AY, M_OMEGA, M_STEER, M_YAW_RATE, MEASUREMENT_SIZE
 from vestim.physics.offsets import DEFAULT_OFFSETS, OffsetTracking
 
 #: A step longer than this [s] is a gap in the data: the filters restart.
@@ -63,9 +64,9 @@ O_OFFSET = O_STARTED + 1  # OFFSET_COUNT entries
 O_VARIANCE = O_OFFSET + OFFSET_COUNT  # OFFSET_COUNT entries
 STATE_SIZE = O_VARIANCE + OFFSET_COUNT
 # the settings and the vehicle, as the kernel takes them (one flat array)
-(P_FILTER_TIME, P_SETTLE_TIME, P_MIN_SPEED, P_STILL_SPEED, P_YAW_ACCELERATION_GATE, P_LATERAL_JERK_GATE, P_LONGITUDINAL_JERK_GATE,
- P_STEER_RATE_GATE, P_LINEAR_RANGE, P_FREE_ROLLING, P_WHEELBASE, P_UNDERSTEER, P_WHEEL_RADIUS, P_TRACK_REAR) = range(14)  # fmt: skip
-P_BOUND = 14  # OFFSET_COUNT entries
+(P_FILTER_TIME, P_SETTLE_TIME, P_MIN_SPEED, P_STILL_SPEED, P_STILL_ACCELERATION, P_YAW_ACCELERATION_GATE, P_LATERAL_JERK_GATE,
+ P_LONGITUDINAL_JERK_GATE, P_STEER_RATE_GATE, P_LINEAR_RANGE, P_FREE_ROLLING, P_WHEELBASE, P_UNDERSTEER, P_WHEEL_RADIUS, P_TRACK_REAR) = range(15)  # fmt: skip
+P_BOUND = 15  # OFFSET_COUNT entries
 P_DRIFT = P_BOUND + OFFSET_COUNT
 P_NOISE = P_DRIFT + OFFSET_COUNT
 PARAMETER_SIZE = P_NOISE + OFFSET_COUNT
@@ -84,7 +85,7 @@ def offset_parameters(vehicle, settings: OffsetTracking) -> np.ndarray:
     """The kernel's flat parameter array of ``settings`` on ``vehicle``."""
     parameters = np.empty(PARAMETER_SIZE)
     parameters[:P_WHEELBASE] = (
-        settings.filter_time, settings.settle_time, settings.min_speed, settings.still_speed, settings.yaw_acceleration_gate,
+        settings.filter_time, settings.settle_time, settings.min_speed, settings.still_speed, settings.still_acceleration, settings.yaw_acceleration_gate,
         settings.lateral_jerk_gate, settings.longitudinal_jerk_gate, settings.steer_rate_gate, settings.linear_range, settings.free_rolling,
     )  # fmt: skip
     parameters[P_WHEELBASE : P_BOUND] = (vehicle.wheelbase, understeer_gradient(vehicle), vehicle.wheel_radius, vehicle.track_rear)
@@ -143,6 +144,8 @@ def offset_step(parameters, state, t, row, signals):
     for index in range(SIGNAL_COUNT):
         if not np.isfinite(signals[index]):
             return False
+    if not np.isfinite(t):
+        return False
     dt = t - state[O_PREVIOUS_TIME]
     if state[O_STARTED] != 0.0 and not dt > 0.0:
         return False  # time not after the last sample used: nothing to learn from
@@ -161,7 +164,7 @@ def offset_step(parameters, state, t, row, signals):
         and abs(state[O_RATE + SIGNAL_AX]) < parameters[P_LONGITUDINAL_JERK_GATE]
         and abs(state[O_RATE + SIGNAL_STEER]) < parameters[P_STEER_RATE_GATE]
     )  # fmt: skip
-    still = abs(speed) < parameters[P_STILL_SPEED] and abs(state[O_RATE + SIGNAL_SPEED]) < parameters[P_LONGITUDINAL_JERK_GATE]
+    still = abs(speed) < parameters[P_STILL_SPEED] and abs(state[O_RATE + SIGNAL_SPEED]) < parameters[P_STILL_ACCELERATION]
     state[O_STEADY_TIME] = state[O_STEADY_TIME] + dt if steady else 0.0
     state[O_STILL_TIME] = state[O_STILL_TIME] + dt if still else 0.0
     settle = parameters[P_SETTLE_TIME]
@@ -201,6 +204,10 @@ def compensate_chunk(parameters, state, times, rows, offsets):
             offsets[sample, offset] = state[O_OFFSET + offset]
 
 
+def _writable_floats(array, shape) -> bool:
+    return isinstance(array, np.ndarray) and array.dtype == np.float64 and array.shape == shape and array.flags.c_contiguous and array.flags.writeable
+
+
 class OffsetCompensator:
     """The offsets of one drive, learnt and removed a chunk (or a sample) at a time; constructed valid.
 
@@ -224,9 +231,17 @@ class OffsetCompensator:
         return tuple(float(value) for value in self._state[O_OFFSET : O_OFFSET + OFFSET_COUNT])
 
     def compensate(self, times, rows, offsets=None) -> np.ndarray:
-        """Correct ``rows`` (n, MEASUREMENT_SIZE, C-contiguous floats) in place; returns the offsets used per sample (n, 4), into ``offsets`` if given."""
+        """Correct ``rows`` (n, MEASUREMENT_SIZE, C-contiguous floats) in place; returns the offsets used per sample (n, 4), into ``offsets`` if given.
+
+        Rows, times or an ``offsets`` array of other shapes or types are a ``ValueError``.
+        """
         times = np.ascontiguousarray(times, dtype=float)
-        out = np.empty((times.shape[0], OFFSET_COUNT)) if offsets is None else offsets
+        count = times.shape[0]
+        if times.ndim != 1 or not _writable_floats(rows, (count, MEASUREMENT_SIZE)):
+            raise ValueError(f"rows must be a C-contiguous, writable float64 array of shape ({count}, {MEASUREMENT_SIZE}) for {count} times")
+        out = np.empty((count, OFFSET_COUNT)) if offsets is None else offsets
+        if not _writable_floats(out, (count, OFFSET_COUNT)):
+            raise ValueError(f"offsets must be a C-contiguous, writable float64 array of shape ({count}, {OFFSET_COUNT})")
         compensate_chunk(self._parameters, self._state, times, rows, out)
         return out
 
@@ -246,6 +261,8 @@ class OffsetCompensated:
         self._compensator = OffsetCompensator(vehicle, settings)
 
     def step(self, sample):
+        if not math.isfinite(sample.t):
+            return dataclasses.replace(self._estimator.step(sample), offsets=self._compensator.offsets)  # the estimator refuses it before anything is learnt from it
         row = np.ascontiguousarray(sample.to_row()).reshape(1, -1)
         self._compensator.compensate(np.array([sample.t]), row)
         corrected = dataclasses.replace(sample, ax=float(row[0, M_AX]), ay=float(row[0, M_AY]), yaw_rate=float(row[0, M_YAW_RATE]), steer=float(row[0, M_STEER]))

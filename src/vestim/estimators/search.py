@@ -11,7 +11,7 @@ from dataclasses import dataclass, fields
 from typing import Callable
 
 from vestim.physics.kalman_tuning import FILTER_KEYS, KalmanTuning
-from vestim.physics.params import DEFAULT_GAINS, ObserverGains, Vehicle
+from vestim.physics.params import ObserverGains, Vehicle
 
 
 @dataclass(frozen=True)
@@ -19,12 +19,12 @@ class SearchSpace:
     """Log-uniform ranges of an estimator's settings, and how settings are built from values and read back."""
 
     ranges: Callable  # (vehicle) -> {name: (low, high)}, SI units
-    build: Callable  # ({name: value}) -> options
+    build: Callable  # ({name: value}, base options) -> options: base with the values
     read: Callable  # (options) -> {name: value}
 
-    def options(self, vehicle: Vehicle, suggest) -> object:
-        """The options ``suggest(name, low, high, log=True)`` picks in each range (optuna's ``trial.suggest_float``)."""
-        return self.build({name: suggest(name, low, high, log=True) for name, (low, high) in self.ranges(vehicle).items()})
+    def options(self, vehicle: Vehicle, suggest, base) -> object:
+        """``base`` with the values ``suggest(name, low, high, log=True)`` picks in each range (optuna's ``trial.suggest_float``); what is not searched stays ``base``'s."""
+        return self.build({name: suggest(name, low, high, log=True) for name, (low, high) in self.ranges(vehicle).items()}, base)
 
     def start(self, vehicle: Vehicle, options) -> dict:
         """``options`` as values of the ranges (clipped into them): a first trial."""
@@ -50,12 +50,12 @@ def _kalman_ranges(vehicle: Vehicle) -> dict:
 #: The SMO's gains and boundary layers (paper eqs 42-44, 50).
 SMO_SEARCH = SearchSpace(
     ranges=_smo_ranges,
-    build=lambda values: DEFAULT_GAINS.replace(**values),
+    build=lambda values, base: base.replace(**values),
     read=lambda gains: {item.name: getattr(gains, item.name) for item in fields(ObserverGains)},
 )
 #: The Kalman filters' process and measurement noise (not the initial uncertainty, which a drive forgets).
 KALMAN_SEARCH = SearchSpace(
     ranges=_kalman_ranges,
-    build=lambda values: KalmanTuning.from_table(values),
+    build=lambda values, base: KalmanTuning.from_table(values, base),
     read=lambda tuning: {key: value for key, value in tuning.to_table().items() if key in FILTER_KEYS},
 )

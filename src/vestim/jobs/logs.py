@@ -13,7 +13,7 @@ import pandas as pd
 
 from vestim.analysis.identify import fit_tyres, plot_fit
 from vestim.analysis.tune import DEFAULT_TRIALS, tune
-from vestim.analysis.validation import plot_validation, validate
+from vestim.analysis.validation import TUNED_SUFFIX, plot_validation, validate
 from vestim.errors import InputError, VestimWarning
 from vestim.estimators.friction import FRICTION_ADAPTING, FRICTION_ESTIMATE_MODE, FRICTION_LABELS
 from vestim.estimators.smo import NAME as SMO_NAME
@@ -42,7 +42,7 @@ def validation_estimates(result, log):
 
     inputs = {name: log.columns[name] for name in ("ax", "ay", "steer", *per_wheel("omega"), *per_wheel("mu")) if name in log.columns}
     truth = {name: log.columns[name] for name in ESTIMATE_FIELDS}
-    results = {name: (estimate, get(name).estimates) for name, estimate in result.estimates.items()}
+    results = {name: (estimate, get(name.removesuffix(TUNED_SUFFIX)).estimates) for name, estimate in result.estimates.items()}
     return side_by_side(log.columns["t"], truth, inputs, results)
 
 
@@ -227,7 +227,7 @@ def validate_and_write(log_path: Path, vehicle_path: Path, split: float, out_dir
 
 
 def tune_and_write(log_path: Path, vehicle_path: Path, out_path: Path, columns_path: Path | None = None, until: float | None = None,
-                   trials: int = DEFAULT_TRIALS, seed: int = 0, friction: str | None = None, make_progress=None) -> str:  # fmt: skip
+                   trials: int = DEFAULT_TRIALS, seed: int = 0, friction: str | None = None, make_progress=None, checks: str = DEFAULT_CHECKS) -> str:  # fmt: skip
     """`vestim tune`: choose the estimators' settings on ``t < until`` and write the vehicle file with its ``[observer]`` and ``[filter]`` tables."""
     out_path = Path(out_path)
     if out_path.suffix.lower() != ".toml":
@@ -236,7 +236,7 @@ def tune_and_write(log_path: Path, vehicle_path: Path, out_path: Path, columns_p
     log = _read(log_path, columns_path, vehicle_file)
     bar, progress = (contextlib.nullcontext(), None) if make_progress is None else make_progress()
     with bar:
-        result = tune(log, vehicle_file, until, trials, seed, friction, progress)
+        result = tune(log, vehicle_file, until, trials, seed, friction, progress, checks)
     header = f"# vestim tune {log_path} (t < {result.until:g} s), from {vehicle_path}\n" + "".join(f"# {line}\n" for line in result.summary().splitlines())
     write_text(out_path, vehicle_file_to_toml(result.vehicle_file, header))
     return result.summary() + f"\ntuned vehicle file in {out_path}"

@@ -29,14 +29,16 @@ from vestim.simulation.scenario_files import get_scenario
 RUN_FILES = {"timeseries": "timeseries.csv", "metrics": "metrics.json"}
 
 
-def replace_estimates(result: SimulationResult, scenario, vehicle, estimator, gains=None, sensors=None, friction=None, offsets=None) -> SimulationResult:
+def replace_estimates(result: SimulationResult, scenario, vehicle, estimator, gains=None, sensors=None, friction=None, offsets=None, tuning=None) -> SimulationResult:
     """The run's estimates made again on its recorded 1 kHz sensors: by ``estimator``, through ``sensors``.
 
     With a sensor model the faulty signals are added as ``<signal>_measured`` columns; with
     ``friction`` (a FrictionAdaptation) the estimator estimates the friction; with ``offsets``
-    (an OffsetTracking) the sensor offsets are estimated and removed first.
+    (an OffsetTracking) the sensor offsets are estimated and removed first; ``tuning`` (a
+    KalmanTuning, the vehicle file's) is the Kalman filters' settings.
     """
-    estimate, sensed = estimate_scenario(estimator, scenario, vehicle, result.columns, sensors, estimator.pick_options(gains), friction=friction, offsets=offsets)
+    options = estimator.pick_options(gains, tuning)
+    estimate, sensed = estimate_scenario(estimator, scenario, vehicle, result.columns, sensors, options, friction=friction, offsets=offsets)
     columns = with_estimates(result.columns, estimate, None if sensors is None else sensed)
     return dataclasses.replace(result, columns=columns, estimator=estimator.name)
 
@@ -88,7 +90,7 @@ def run_and_write(
     wheel_pixels = head_start.wheel_pixels(result)  # joins the thread: matplotlib is then used by this one only
 
     if estimator.name != LOOP_ESTIMATOR or sensors is not None or adaptation is not None or tracking is not None:
-        result = replace_estimates(result, scenario, vehicle_file.vehicle, estimator, gains, sensors, adaptation, tracking)
+        result = replace_estimates(result, scenario, vehicle_file.vehicle, estimator, gains, sensors, adaptation, tracking, vehicle_file.filter_tuning)
     else:
         result = dataclasses.replace(result, columns=with_told_friction(result.columns, scenario))
     metrics = result.metrics()
@@ -151,7 +153,7 @@ def replay_and_write(
     mode, adaptation = friction_choice(friction, scenario, vehicle_file, estimator)
     dt = SWEEP_STEP if dt is None else dt
     setup = setup_run(scenario, vehicle_file.vehicle, spread, seed)
-    columns = simulate_run(scenario, vehicle_file.vehicle, gains, setup, dt, estimator.name, adaptation)
+    columns = simulate_run(scenario, vehicle_file.vehicle, gains, setup, dt, estimator.name, adaptation, vehicle_file.filter_tuning)
     result = SimulationResult(scenario=scenario.name, columns=columns, dt=dt, observer_rate=1000.0, wall_time=0.0, estimator=estimator.name)
     metrics = result.metrics()
     metrics.update(scenario=scenario.name, seed=seed, spread=spread.source, draws=setup.draws, observer=estimator.name, dt=dt)

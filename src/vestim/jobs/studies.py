@@ -70,7 +70,7 @@ def compare_and_write(
     if source in SCENARIOS or source.endswith(".toml"):
         scenario = get_scenario(source)
         vehicle_file, gains = vehicle_and_gains(scenario, vehicle_path)
-        data = scenario_data(scenario, vehicle_file.vehicle, gains, sensors, dt=dt, initial=initial)
+        data = scenario_data(scenario, vehicle_file.vehicle, gains, sensors, dt=dt, initial=initial, tuning=vehicle_file.filter_tuning)
         name = scenario.name + ("" if sensors is None else f"-{sensors.name}")
         truth_label = "truth"
     else:
@@ -129,7 +129,7 @@ def sweep_and_write(
     out_dir = RUNS_DIR / f"sweep-{scenario.name}" if out_dir is None else Path(out_dir)
     result = run_sweep(
         scenario.name, runs, out_dir, vehicle_file.vehicle, gains, spread, seed, workers, scheduler, resume,
-        SWEEP_STEP if dt is None else dt, observer, progress, adaptation,
+        SWEEP_STEP if dt is None else dt, observer, progress, adaptation, vehicle_file.filter_tuning,
     )  # fmt: skip
     summary = result.summary
     p = summary["percentiles"]

@@ -24,6 +24,7 @@ class OffsetTracking:
     settle_time: float = 0.2  # s, how long the car must be steady (or still) before an offset learns
     min_speed: float = 5.0  # m/s, slowest speed at which the moving relations are used
     still_speed: float = 0.1  # m/s, fastest wheel speed x radius that counts as standing still
+    still_acceleration: float = 0.2  # m/s^2, |dv/dt| of the wheel speeds below which a car that slow is at rest
     yaw_acceleration_gate: float = 0.02  # rad/s^2, |dr/dt| above which the car is not steady
     lateral_jerk_gate: float = 0.3  # m/s^3, |d ay/dt| above which the car is not steady
     longitudinal_jerk_gate: float = 0.5  # m/s^3, |d ax/dt| above which the car is not steady

@@ -11,7 +11,7 @@ VEHICLE_KEYS = ("mass", "yaw_inertia", "lf", "lr", "track_front", "track_rear", 
 
 
 def _table(name: str, values: dict) -> str:
-    return f"\n[{name}]\n" + "".join(f"{key} = {value!r}\n" for key, value in values.items())
+    return f"\n[{name}]\n" + "".join(f"{key} = {float(value)!r}\n" for key, value in values.items())  # float: numpy scalars print as np.float64(...)
 
 
 def _fields(settings) -> dict:
