@@ -32,6 +32,7 @@ from vestim.constants import COARSE_STEP, PAPER_STEP
 from vestim.estimators import estimators
 from vestim.io.files import write_json
 from vestim.estimators.friction import ESTIMATED_SUFFIX
+from vestim.estimators.offsets import OffsetCompensator
 from vestim.physics.adaptation import DEFAULT_FRICTION
 from vestim.physics.params import default_vehicle
 from vestim.pipeline.steps import scenario_rows, simulate
@@ -135,6 +136,22 @@ def estimator_ns_per_sample(repetitions: int) -> dict:
     return result
 
 
+def offsets_ns_per_sample(repetitions: int) -> list[float]:
+    """The sensor-offset compensator (``--offsets estimate``) over the paper's 1 kHz log: ns per sample, one value per repetition."""
+    columns = simulate(SCENARIOS["paper"], dt=COARSE_STEP)
+    times, rows = columns["t"], scenario_rows(columns)
+    vehicle = default_vehicle()
+    OffsetCompensator(vehicle).compensate(times[:WARM_UP_SAMPLES], rows[:WARM_UP_SAMPLES].copy())
+
+    def once():
+        work = rows.copy()
+        started = time.perf_counter()
+        OffsetCompensator(vehicle).compensate(times, work)
+        return 1e9 * (time.perf_counter() - started) / times.size
+
+    return _repeat(once, repetitions)
+
+
 def c_step_ns_per_sample(repetitions: int) -> dict:
     """Each exported estimator's generated C step: ``{name: {flags: ns per sample per repetition}}``; {} without a compiler."""
     from vestim.deploy import exportable
@@ -202,6 +219,7 @@ def run_bench(quick: bool = False, progress=print) -> dict:
     progress("estimators on a 1 kHz log ...")
     per_sample = estimator_ns_per_sample(REPETITIONS)
     results["estimator_ns_per_sample"] = {name: median(f"{name}_ns_per_sample", values) for name, values in per_sample.items()}
+    results["offsets_ns_per_sample"] = median("offsets_ns_per_sample", offsets_ns_per_sample(REPETITIONS))
     progress("generated C steps ...")
     results["c_step_ns_per_sample"] = {
         name: {label: median(f"{name}_c_{label}", values) for label, values in by_flags.items()} for name, by_flags in c_step_ns_per_sample(REPETITIONS).items()
@@ -246,6 +264,8 @@ def report(results: dict) -> str:
             f"{results['plant_smo_uncompiled_exact_fma_ns_per_step']:.0f} ns/step ({results['compiled_speedup_exact_fma']:.0f}x slower) |",
             *[f"| {name} on a 1 kHz log, batch API{' (friction estimated)' if name.endswith(ESTIMATED_SUFFIX) else ''} | {value:.0f} ns/sample"
               f"{spread(f'{name}_ns_per_sample')}{ratio(name)} |" for name, value in e.items()],
+            *([f"| the sensor-offset compensator (`--offsets estimate`), before any of them | {results['offsets_ns_per_sample']:.0f} ns/sample"
+               f"{spread('offsets_ns_per_sample')} |"] if "offsets_ns_per_sample" in results else []),
             *[f"| {name}, generated C step (`vestim export c`), cc {label} | {value:.0f} ns/sample{spread(f'{name}_c_{label}')} |"
               for name, by_flags in results.get("c_step_ns_per_sample", {}).items() for label, value in by_flags.items()],
             f"| `vestim run paper`, warm (cache filled) | {results['run_paper_warm_s']:.1f} s{spread('run_paper_warm_s', 1)} |",
