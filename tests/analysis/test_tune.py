@@ -103,3 +103,16 @@ def test_what_is_not_searched_stays_the_files(noisy_log):
     result = tune(noisy_log, dataclasses.replace(default_vehicle_file(), filter=own), until=UNTIL, trials=4, seed=2)
     chosen = result.vehicle_file.filter
     assert (chosen.alpha, chosen.kappa, chosen.initial) == (0.5, 1.0, (3.0, 0.5, 0.2))
+
+
+def test_with_offsets_it_tunes_on_the_corrected_signals(vehicle):
+    from vestim.physics.offsets import DEFAULT_OFFSETS
+
+    columns = run_scenario(SCENARIOS["paper"], vehicle, dt=1e-4).columns
+    decimated = {name: np.ascontiguousarray(columns[name][::10]) for name in KEPT}
+    log = Log(columns=SensorModel(bias={"ay": 0.3, "steer": 0.02}).apply(decimated), source="biased")
+    plain = tune(log, default_vehicle_file(), until=UNTIL, trials=2, seed=1)
+    corrected = tune(log, default_vehicle_file(), until=UNTIL, trials=2, seed=1, offsets=DEFAULT_OFFSETS)
+    before = {item.table: item.before for item in plain.tuned}, {item.table: item.before for item in corrected.tuned}
+    for table in ("observer", "filter"):
+        assert before[1][table] < 0.5 * before[0][table]  # the file's own settings score far better once the offsets are removed

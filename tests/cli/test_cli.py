@@ -187,6 +187,11 @@ def test_offsets_estimate_on_run_and_estimate(tmp_path):
     _assert_clean_failure(vestim("estimate", str(tmp_path / "run" / "timeseries.csv"), "--vehicle", str(tmp_path / "bad.toml"), "--offsets", "estimate",
                                  "--out", str(tmp_path / "g.csv")), "offsets.ay_bound", tmp_path / "g.csv")  # fmt: skip
     _assert_clean_failure(vestim("run", "paper", "--seed", "1", "--offsets", "estimate", "--out", str(tmp_path / "h")), "--offsets estimate is not", tmp_path / "h")
+    result = vestim("compare", "paper", "--sensors", str(biased), "--offsets", "estimate", "--friction", "known", "--out", str(tmp_path / "compare"))
+    assert result.returncode == 0, result.stderr
+    assert "sensor offsets learnt online and removed before every estimator; at the end: ax" in result.stdout
+    table = pd.read_csv(tmp_path / "compare" / "comparison.csv").set_index("estimator")
+    assert table.loc[["smo", "ekf", "ukf"], "rmse_vy"].max() <= 0.05
 
 
 def test_run_takes_the_vehicle_files_filter_table(tmp_path):

@@ -32,6 +32,7 @@ from vestim.errors import InputError
 from vestim.estimators import estimators
 from vestim.estimators.base import EstimateArrays, default_initial
 from vestim.estimators.friction import adaptation_for
+from vestim.estimators.offsets import OffsetCompensator
 from vestim.io.log_checks import DEFAULT_CHECKS
 from vestim.io.logs import check_consistency
 from vestim.physics.kalman_tuning import KalmanTuning
@@ -122,11 +123,12 @@ class _Objective:
 
 
 def tune(log, vehicle_file: VehicleFile, until: float | None = None, trials: int = DEFAULT_TRIALS, seed: int = 0,
-         friction: str | None = None, progress=None, checks: str = DEFAULT_CHECKS) -> TuneResult:  # fmt: skip
+         friction: str | None = None, progress=None, checks: str = DEFAULT_CHECKS, offsets=None) -> TuneResult:  # fmt: skip
     """Choose every tunable estimator's settings on ``t < until`` of ``log`` (default: the whole log); see the module docstring.
 
     ``friction``: ``known`` or ``estimate`` (default: as `vestim estimate` would, from the
-    log's columns); the estimators are tuned as they will run.  ``progress(done, total)`` is
+    log's columns); the estimators are tuned as they will run, with ``offsets`` (an
+    OffsetTracking) on the signals less the sensor offsets learnt online.  ``progress(done, total)`` is
     called after each trial.  The log is cut at ``until`` before anything else reads it (the
     consistency checks of ``checks``, the held samples' limits and first values), so nothing
     after ``until`` enters.  A log without a reference vx and vy, an ``until`` outside the log,
@@ -157,6 +159,8 @@ def tune(log, vehicle_file: VehicleFile, until: float | None = None, trials: int
     check_consistency(log, vehicle, checks)
     rows, _ = measurements_from_log(log, vehicle)
     times, rows = np.ascontiguousarray(t), np.ascontiguousarray(rows)
+    if offsets is not None:
+        OffsetCompensator(vehicle, offsets).compensate(times, rows)
     settings = adaptation_for(default_friction_mode(log) if friction is None else friction, vehicle_file.friction)
     optuna.logging.set_verbosity(optuna.logging.WARNING)
     chosen, results = {}, []

@@ -21,6 +21,7 @@ import numpy as np
 
 from vestim.analysis.identify import fit_tyres
 from vestim.analysis.tune import DEFAULT_TRIALS, tune
+from vestim.estimators.offsets import OffsetCompensator
 from vestim.errors import InputError
 from vestim.estimators import estimators
 from vestim.estimators.friction import FRICTION_KNOWN_MODE, adaptation_for
@@ -47,6 +48,7 @@ class Validation:
     tuned: dict  # name -> the options a baseline chose on the fit part
     vehicle_file: VehicleFile  # the fitted (and tuned) vehicle file the estimators ran with
     tuning: object = None  # the TuneResult (None: not tuned)
+    offsets: np.ndarray | None = None  # (n, 4) the sensor offsets removed before every estimator (None: not estimated)
 
     def to_markdown(self) -> str:
         lines = ["| " + " | ".join(TABLE) + " |", "|" + "---|" * len(TABLE)]
@@ -98,7 +100,8 @@ def _rows(runs: dict, label: str, mode: str, reference, evaluation) -> list:
 
 
 def validate(
-    log, base: VehicleFile, split: float, checks: str = DEFAULT_CHECKS, friction: str | None = None, trials: int = DEFAULT_TRIALS, seed: int = 0, progress=None
+    log, base: VehicleFile, split: float, checks: str = DEFAULT_CHECKS, friction: str | None = None, trials: int = DEFAULT_TRIALS, seed: int = 0, progress=None,
+    offsets=None,
 ) -> Validation:  # fmt: skip
     """Fit on ``t < split``, tune on ``t < split``, score every estimator on ``t >= split``.
 
@@ -107,7 +110,9 @@ def validate(
     :func:`vestim.analysis.tune.tune` (0: no tuning; the estimators are then scored with the
     fitted file's settings only).  ``checks``: :func:`vestim.io.log_checks.check_consistency`'s
     mode; ``friction``: ``known`` or ``estimate`` (default: ``known`` for a log with friction
-    columns, else ``estimate``), with the file's ``[friction]`` settings.
+    columns, else ``estimate``), with the file's ``[friction]`` settings; ``offsets`` (an
+    OffsetTracking): every estimator, tuned and scored, on the signals less the sensor offsets
+    learnt online (:mod:`vestim.estimators.offsets`).
     """
     t = log.columns["t"]
     if not (t[0] < split < t[-1]):
@@ -115,8 +120,9 @@ def validate(
     fit = fit_tyres(log, base.vehicle, until=split)
     fitted = fit.vehicle_file(base)
     check_consistency(log, fitted.vehicle, checks)
-    tuning = None if trials == 0 else tune(log, fitted, until=split, trials=trials, seed=seed, friction=friction, progress=progress, checks=checks)
+    tuning = None if trials == 0 else tune(log, fitted, until=split, trials=trials, seed=seed, friction=friction, progress=progress, checks=checks, offsets=offsets)
     rows_measured, _ = measurements_from_log(log, fitted.vehicle)
+    removed = None if offsets is None else OffsetCompensator(fitted.vehicle, offsets).compensate(t, rows_measured)
     reference = {"t": t, "vx": log.columns["vx"], "vy": log.columns["vy"]}
     reference["beta"] = np.arctan2(reference["vy"], reference["vx"])
     fit_part, evaluation = t < split, t >= split
@@ -133,7 +139,7 @@ def validate(
     return Validation(
         fit=fit, rows=rows, estimates={name: run[1] for name, run in runs.items()}, split=split, reference=reference,
         tuned={name: run[2] for name, run in runs.items() if run[0].tune is not None}, vehicle_file=fitted if tuning is None else tuning.vehicle_file,
-        tuning=tuning,
+        tuning=tuning, offsets=removed,
     )  # fmt: skip
 
 

@@ -203,7 +203,8 @@ def estimate_command(logs, vehicle_path, out_path, columns_path, initial, metric
 @report_option()
 @checks_option()
 @friction_option("both: every estimator that can with the friction known and estimated (smo and smo+mu ...)")
-def compare_command(source, vehicle_path, sensors, out_dir, columns_path, dt, initial, report, checks, friction):
+@offsets_option()
+def compare_command(source, vehicle_path, sensors, out_dir, columns_path, dt, initial, report, checks, friction, offsets):
     """Run every registered estimator and the references on the same data, side by side.
 
     Writes comparison.csv, comparison.md, estimates.parquet (every estimate, the truth and the
@@ -220,7 +221,7 @@ def compare_command(source, vehicle_path, sensors, out_dir, columns_path, dt, in
     """
     from vestim.jobs.studies import compare_and_write
 
-    click.echo(compare_and_write(source, vehicle_path, sensors, out_dir, columns_path, dt, initial, report, command_line(), checks, friction))
+    click.echo(compare_and_write(source, vehicle_path, sensors, out_dir, columns_path, dt, initial, report, command_line(), checks, friction, offsets))
 
 
 @cli.command("sweep")

@@ -6,7 +6,7 @@ from pathlib import Path
 
 import click
 
-from vestim.cli.options import checks_option, columns_option, command_line, friction_option, progress_bar, report_option, trials_option
+from vestim.cli.options import checks_option, columns_option, command_line, friction_option, offsets_option, progress_bar, report_option, trials_option
 
 
 @click.command("fit-tyre")
@@ -43,7 +43,8 @@ def fit_tyre_command(log, vehicle_path, out_path, plot_path, columns_path, until
 @friction_option("known for a log with mu_* columns, else estimate")
 @trials_option("0: no tuning, the fitted file's settings only", minimum=0)
 @click.option("--seed", type=click.IntRange(min=0), default=0, show_default=True, help="Seed of the tuning's sampler.")
-def validate_command(log, vehicle_path, split, columns_path, out_dir, report, checks, friction, trials, seed):
+@offsets_option()
+def validate_command(log, vehicle_path, split, columns_path, out_dir, report, checks, friction, trials, seed, offsets):
     """Fit the tyres and tune the estimators on the first part of a drive, score every estimator on the rest.
 
     \b
@@ -54,7 +55,7 @@ def validate_command(log, vehicle_path, split, columns_path, out_dir, report, ch
     """
     from vestim.jobs.logs import validate_and_write
 
-    click.echo(validate_and_write(log, vehicle_path, split, out_dir, columns_path, report, command_line(), checks, friction, trials, seed, _trial_progress))
+    click.echo(validate_and_write(log, vehicle_path, split, out_dir, columns_path, report, command_line(), checks, friction, trials, seed, _trial_progress, offsets))
 
 
 def _trial_progress():
@@ -76,7 +77,8 @@ def _trial_progress():
 @click.option("--seed", type=click.IntRange(min=0), default=0, show_default=True, help="Seed of the sampler: the same log and seed give the same settings.")
 @friction_option("known for a log with mu_* columns, else estimate")
 @checks_option()
-def tune_command(log, vehicle_path, out_path, columns_path, until, trials, seed, friction, checks):
+@offsets_option()
+def tune_command(log, vehicle_path, out_path, columns_path, until, trials, seed, friction, checks, offsets):
     """Choose the SMO's gains and the Kalman filters' noise on a drive with a velocity reference.
 
     Optuna's seeded TPE search with pruning, scored by sideslip and vx RMSE on t < UNTIL;
@@ -91,4 +93,4 @@ def tune_command(log, vehicle_path, out_path, columns_path, until, trials, seed,
     """
     from vestim.jobs.logs import tune_and_write
 
-    click.echo(tune_and_write(log, vehicle_path, out_path, columns_path, until, trials, seed, friction, _trial_progress, checks))
+    click.echo(tune_and_write(log, vehicle_path, out_path, columns_path, until, trials, seed, friction, _trial_progress, checks, offsets))

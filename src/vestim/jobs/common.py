@@ -71,3 +71,11 @@ def offset_tracking(mode: str, vehicle_file):
     if mode not in OFFSET_MODES:
         raise InputError(f"offsets must be one of {', '.join(OFFSET_MODES)}, got {mode!r}")
     return None if mode == OFFSETS_OFF else (vehicle_file.offsets or DEFAULT_OFFSETS)
+
+
+def offsets_summary(offsets, lead: str = "; sensor offsets at the end: ") -> str:
+    """``""`` without estimated offsets (None), else ``lead`` and the offsets removed at the end of a drive (``offsets``: (n, 4))."""
+    if offsets is None:
+        return ""
+    ax, ay, yaw_rate, steer = offsets[-1]
+    return f"{lead}ax {ax:.3g} m/s^2, ay {ay:.3g} m/s^2, yaw rate {yaw_rate:.3g} rad/s, steer {steer:.3g} rad"

@@ -23,7 +23,7 @@ from vestim.io.log_checks import DEFAULT_CHECKS
 from vestim.io.logs import MAX_MISSING, Log
 from vestim.io.readers import release_arrow_memory
 from vestim.layout import ESTIMATE_FIELDS, per_wheel
-from vestim.jobs.common import OFFSETS_OFF, RUNS_DIR, offset_tracking, record_output
+from vestim.jobs.common import OFFSETS_OFF, RUNS_DIR, offset_tracking, offsets_summary, record_output
 from vestim.physics.params import load_vehicle_file
 from vestim.physics.sensor_noise import ESP_SENSOR_NOISE, noisier_than_assumed
 from vestim.physics.vehicle_writer import vehicle_file_to_toml
@@ -86,14 +86,6 @@ def friction_summary(mode: str, result) -> str:
     return f"estimated (mu_hat {np.nanmax(result.mu[-1]):.3g} at the end, adapting {100 * adapting:.0f}% of the samples)"
 
 
-def offsets_summary(result) -> str:
-    """``""`` without estimated offsets, else the phrase on the offsets removed at the end of a drive."""
-    if result.offsets is None:
-        return ""
-    ax, ay, yaw_rate, steer = result.offsets[-1]
-    return f"; sensor offsets at the end: ax {ax:.3g} m/s^2, ay {ay:.3g} m/s^2, yaw rate {yaw_rate:.3g} rad/s, steer {steer:.3g} rad"
-
-
 def estimate_log_file(
     log_path: Path, vehicle_file, out_path: Path, columns_path: Path | None = None, initial=None, max_missing: float | None = None,
     observer: str = SMO_NAME, sensors=None, report: bool = False, command: str | None = None, checks: str = DEFAULT_CHECKS,
@@ -134,7 +126,7 @@ def estimate_log_file(
     return EstimateRecord(
         estimate=out_path, samples=int(t.size), duration=float(t[-1] - t[0]), status_counts=status_counts(outcome.result.status),
         metrics=outcome.metrics, seconds=seconds, report_line=reported, friction=friction_summary(outcome.friction, outcome.result),
-        offsets=offsets_summary(outcome.result),
+        offsets=offsets_summary(outcome.result.offsets),
     )  # fmt: skip
 
 
@@ -198,14 +190,14 @@ def fit_tyre_and_write(log_path: Path, vehicle_path: Path, out_path: Path | None
 
 def validate_and_write(log_path: Path, vehicle_path: Path, split: float, out_dir: Path | None = None, columns_path: Path | None = None,
                        report: bool = False, command: str | None = None, checks: str = DEFAULT_CHECKS, friction: str | None = None,
-                       trials: int = DEFAULT_TRIALS, seed: int = 0, make_progress=None) -> str:  # fmt: skip
+                       trials: int = DEFAULT_TRIALS, seed: int = 0, make_progress=None, offsets: str = OFFSETS_OFF) -> str:  # fmt: skip
     """The fit-tune-evaluate protocol on a drive; writes the table, the estimates, the fitted (and tuned) vehicle, figures, the manifest (and the report)."""
     started = time.perf_counter()
     vehicle_file = load_vehicle_file(vehicle_path)
     log = _read(log_path, columns_path, vehicle_file)
     bar, progress = (contextlib.nullcontext(), None) if make_progress is None or trials == 0 else make_progress()
     with bar:
-        result = validate(log, vehicle_file, split, checks, friction, trials, seed, progress)
+        result = validate(log, vehicle_file, split, checks, friction, trials, seed, progress, offset_tracking(offsets, vehicle_file))
     out_dir = RUNS_DIR / f"validate-{Path(log_path).stem}" if out_dir is None else Path(out_dir)
     write_table(out_dir / "validation.csv", pd.DataFrame(result.rows))
     write_text(out_dir / "validation.md", result.to_markdown())
@@ -216,18 +208,20 @@ def validate_and_write(log_path: Path, vehicle_path: Path, split: float, out_dir
     write_table(out_dir / "estimates.parquet", validation_estimates(result, log))
     settings = dict(
         log=Path(log_path).resolve(), columns=None if columns_path is None else Path(columns_path).resolve(), split=split, fit_summary=summary,
-        friction=friction, trials=trials, seed=seed,
+        friction=friction, trials=trials, seed=seed, offsets=offsets,
     )  # fmt: skip
     reported = record_output(out_dir, "validate", VALIDATE_FILES, result.vehicle_file, result.vehicle_file.gains, settings, command=command, report=report)
     tuned = "".join(f"{name} settings chosen on the fit part: {options}\n" for name, options in result.tuned.items())
+    removed = offsets_summary(result.offsets, "sensor offsets learnt online and removed before every estimator; at the end: ") + ("" if result.offsets is None else "\n")
     return (
-        f"{log_path}: fitted and tuned on t < {split:g} s, scored on t >= {split:g} s\n{summary}\n"
+        f"{log_path}: fitted and tuned on t < {split:g} s, scored on t >= {split:g} s\n{summary}\n{removed}"
         f"{tuned}{result.to_markdown()}{time.perf_counter() - started:.1f} s; files in {out_dir}{reported}"
     )
 
 
 def tune_and_write(log_path: Path, vehicle_path: Path, out_path: Path, columns_path: Path | None = None, until: float | None = None,
-                   trials: int = DEFAULT_TRIALS, seed: int = 0, friction: str | None = None, make_progress=None, checks: str = DEFAULT_CHECKS) -> str:  # fmt: skip
+                   trials: int = DEFAULT_TRIALS, seed: int = 0, friction: str | None = None, make_progress=None, checks: str = DEFAULT_CHECKS,
+                   offsets: str = OFFSETS_OFF) -> str:  # fmt: skip
     """`vestim tune`: choose the estimators' settings on ``t < until`` and write the vehicle file with its ``[observer]`` and ``[filter]`` tables."""
     out_path = Path(out_path)
     if out_path.suffix.lower() != ".toml":
@@ -236,7 +230,7 @@ def tune_and_write(log_path: Path, vehicle_path: Path, out_path: Path, columns_p
     log = _read(log_path, columns_path, vehicle_file)
     bar, progress = (contextlib.nullcontext(), None) if make_progress is None else make_progress()
     with bar:
-        result = tune(log, vehicle_file, until, trials, seed, friction, progress, checks)
+        result = tune(log, vehicle_file, until, trials, seed, friction, progress, checks, offset_tracking(offsets, vehicle_file))
     header = f"# vestim tune {log_path} (t < {result.until:g} s), from {vehicle_path}\n" + "".join(f"# {line}\n" for line in result.summary().splitlines())
     write_text(out_path, vehicle_file_to_toml(result.vehicle_file, header))
     return result.summary() + f"\ntuned vehicle file in {out_path}"

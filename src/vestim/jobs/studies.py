@@ -19,7 +19,8 @@ from vestim.estimators.smo import NAME as SMO_NAME
 from vestim.io.columns import load_column_map
 from vestim.io.files import write_json, write_table, write_text
 from vestim.io.log_checks import DEFAULT_CHECKS
-from vestim.jobs.common import RUNS_DIR, friction_choice, record_output, vehicle_and_gains, vehicle_file_or_default
+from vestim.estimators.offsets import OffsetCompensator
+from vestim.jobs.common import OFFSETS_OFF, RUNS_DIR, friction_choice, offset_tracking, offsets_summary, record_output, vehicle_and_gains, vehicle_file_or_default
 from vestim.physics.params import load_vehicle_file
 from vestim.pipeline.sources import load_log
 from vestim.plots import plot_stability_region
@@ -58,6 +59,7 @@ def compare_and_write(
     command: str | None = None,
     checks: str = DEFAULT_CHECKS,
     friction: str | None = None,
+    offsets: str = OFFSETS_OFF,
 ) -> str:
     """Run every estimator on a scenario or a log; write comparison.csv/.md, estimates.parquet, figures and the manifest.
 
@@ -66,6 +68,7 @@ def compare_and_write(
     or an initial state (vx, vy, yaw rate).  ``report`` adds ``report.html``; ``command``
     is the command line the manifest records.  ``friction`` (``known`` or ``estimate``) runs
     the estimators with that friction only; by default with both (``smo`` and ``smo+mu`` ...).
+    ``offsets`` ``estimate``: the sensor offsets are learnt and removed before every estimator.
     """
     if source in SCENARIOS or source.endswith(".toml"):
         scenario = get_scenario(source)
@@ -82,6 +85,8 @@ def compare_and_write(
         data = log_data(log, vehicle_file.vehicle, vehicle_file.options(), sensors, initial=initial, checks=checks)
         name = Path(source).stem
         truth_label = "reference"
+    tracking = offset_tracking(offsets, vehicle_file)
+    removed = None if tracking is None else OffsetCompensator(data.vehicle, tracking).compensate(data.times, data.measurements)
     modes = FRICTION_MODES if friction is None else (check_friction_mode(friction),)
     data = dataclasses.replace(data, friction=modes, adaptation=adaptation_for(FRICTION_ESTIMATE_MODE, vehicle_file.friction))
     comparison = run_comparison(data)
@@ -92,10 +97,11 @@ def compare_and_write(
     plot_comparison(comparison, out_dir)
     settings = dict(
         source=source, sensors=None if sensors is None else sensors.name, columns=columns_path, dt=dt,
-        initial=initial if isinstance(initial, str) else list(initial), t_from=data.t_from, truth_label=truth_label, friction=list(modes),
+        initial=initial if isinstance(initial, str) else list(initial), t_from=data.t_from, truth_label=truth_label, friction=list(modes), offsets=offsets,
     )  # fmt: skip
     reported = record_output(out_dir, "compare", COMPARE_FILES, vehicle_file, gains, settings, command=command, report=report)
-    return f"{data.label}: errors over t >= {data.t_from:g} s\n{comparison.to_markdown()}files in {out_dir}{reported}"
+    removed_line = offsets_summary(removed, "sensor offsets learnt online and removed before every estimator; at the end: ") + ("" if removed is None else "\n")
+    return f"{data.label}: errors over t >= {data.t_from:g} s\n{removed_line}{comparison.to_markdown()}files in {out_dir}{reported}"
 
 
 def sweep_and_write(
