@@ -32,7 +32,7 @@ from vestim.errors import InputError
 from vestim.estimators import estimators
 from vestim.estimators.base import EstimateArrays, default_initial
 from vestim.estimators.friction import adaptation_for
-from vestim.estimators.offsets import OffsetCompensator
+from vestim.estimators.offsets import remove_offsets
 from vestim.io.log_checks import DEFAULT_CHECKS
 from vestim.io.logs import check_consistency
 from vestim.physics.kalman_tuning import KalmanTuning
@@ -159,12 +159,11 @@ def tune(log, vehicle_file: VehicleFile, until: float | None = None, trials: int
     check_consistency(log, vehicle, checks)
     rows, _ = measurements_from_log(log, vehicle)
     times, rows = np.ascontiguousarray(t), np.ascontiguousarray(rows)
-    if offsets is not None:
-        OffsetCompensator(vehicle, offsets).compensate(times, rows)
+    remove_offsets(vehicle, offsets, times, rows)
     settings = adaptation_for(default_friction_mode(log) if friction is None else friction, vehicle_file.friction)
     optuna.logging.set_verbosity(optuna.logging.WARNING)
     chosen, results = {}, []
-    candidates = [estimator for estimator in estimators("estimator") if estimator.search is not None and estimator.runner is not None]
+    candidates = [estimator for estimator in estimators("estimator") if estimator.tunable]
     kinds = list(dict.fromkeys(estimator.options_type for estimator in candidates))
     total = trials * len(kinds)
     for index, kind in enumerate(kinds):

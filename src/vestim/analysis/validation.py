@@ -21,7 +21,7 @@ import numpy as np
 
 from vestim.analysis.identify import fit_tyres
 from vestim.analysis.tune import DEFAULT_TRIALS, tune
-from vestim.estimators.offsets import OffsetCompensator
+from vestim.estimators.offsets import remove_offsets
 from vestim.errors import InputError
 from vestim.estimators import estimators
 from vestim.estimators.friction import FRICTION_KNOWN_MODE, adaptation_for
@@ -71,7 +71,7 @@ def _scored(vehicle_file: VehicleFile, fit, t, rows, reference, fit_part, adapta
     """
     vehicle, runs = vehicle_file.vehicle, {}
     for estimator in estimators("estimator") if tuned_only else estimators("estimator", "baseline", "reference"):
-        if tuned_only and (estimator.search is None or estimator.runner is None):
+        if tuned_only and not estimator.tunable:
             continue
         if "vy" not in estimator.estimates:
             continue  # scored by sideslip: a vx-only reference says nothing
@@ -122,7 +122,7 @@ def validate(
     check_consistency(log, fitted.vehicle, checks)
     tuning = None if trials == 0 else tune(log, fitted, until=split, trials=trials, seed=seed, friction=friction, progress=progress, checks=checks, offsets=offsets)
     rows_measured, _ = measurements_from_log(log, fitted.vehicle)
-    removed = None if offsets is None else OffsetCompensator(fitted.vehicle, offsets).compensate(t, rows_measured)
+    removed = remove_offsets(fitted.vehicle, offsets, t, rows_measured)
     reference = {"t": t, "vx": log.columns["vx"], "vy": log.columns["vy"]}
     reference["beta"] = np.arctan2(reference["vy"], reference["vx"])
     fit_part, evaluation = t < split, t >= split

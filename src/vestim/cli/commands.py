@@ -99,9 +99,10 @@ def run_command(scenario, out_dir, vehicle_path, dt, observer_rate, no_plots, ob
       vestim run mu-step --dt 1e-4                               # mu 1.0 -> 0.5 at 6 s, estimated
       vestim run paper --sensors biased.toml --offsets estimate  # sensor offsets learnt and removed
     """
+    from vestim.estimators.offsets import OFFSETS_OFF
     from vestim.jobs.run import replay_and_write, run_and_write
 
-    if seed is not None and offsets != "off":
+    if seed is not None and offsets != OFFSETS_OFF:
         raise click.UsageError("--offsets estimate is not for a sweep run's replay (--seed)")
     if seed is not None:
         click.echo(replay_and_write(scenario, seed, spread_file(spread_path), out_dir, vehicle_path, dt, not no_plots, observer, report, command_line(), friction))

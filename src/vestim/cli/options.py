@@ -135,8 +135,10 @@ def trials_option(what: str, minimum: int = 1):
 
 def offsets_option():
     """``--offsets off|estimate``: the sensor offsets (ax, ay, yaw rate, steer) not estimated, or estimated online and removed."""
+    from vestim.estimators.offsets import OFFSET_MODES, OFFSETS_OFF
+
     return click.option(
-        "--offsets", type=click.Choice(("off", "estimate")), default="off", show_default=True,
+        "--offsets", type=click.Choice(OFFSET_MODES), default=OFFSETS_OFF, show_default=True,
         help="estimate: learn the ax, ay, yaw-rate biases and the steering offset online where the drive makes them observable, and "
              "remove them before the estimator (docs/real-data.md; the vehicle file's [offsets] table).",
     )  # fmt: skip

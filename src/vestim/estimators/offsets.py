@@ -44,6 +44,8 @@ from vestim.constants import GRAVITY
 from vestim.layout import M_AX, M_AY, M_OMEGA, M_STEER, M_YAW_RATE, MEASUREMENT_SIZE
 from vestim.physics.offsets import DEFAULT_OFFSETS, OffsetTracking
 
+#: What ``--offsets`` takes: the sensor offsets not estimated, or estimated online and removed.
+OFFSET_MODES = (OFFSETS_OFF := "off", "estimate")
 #: A step longer than this [s] is a gap in the data: the filters restart.
 MAX_GAP = 0.5
 
@@ -246,6 +248,11 @@ class OffsetCompensator:
         return out
 
 
+def remove_offsets(vehicle, settings: OffsetTracking | None, times, rows) -> np.ndarray | None:
+    """The offsets of a whole log learnt and removed from ``rows`` in place (see :class:`OffsetCompensator`): (n, 4), or None (and ``rows`` untouched) without ``settings``."""
+    return None if settings is None else OffsetCompensator(vehicle, settings).compensate(times, rows)
+
+
 class OffsetCompensated:
     """A streaming estimator fed with offset-corrected samples: ``step(sample)`` gives its :class:`StateEstimate` with ``offsets``.
 
@@ -269,4 +276,4 @@ class OffsetCompensated:
         return dataclasses.replace(self._estimator.step(corrected), offsets=self._compensator.offsets)
 
 
-__all__ = ["OffsetCompensated", "OffsetCompensator", "understeer_gradient"]
+__all__ = ["OFFSET_MODES", "OffsetCompensated", "OffsetCompensator", "remove_offsets", "understeer_gradient"]

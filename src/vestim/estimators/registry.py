@@ -86,6 +86,11 @@ class Estimator:
         self.check_adapts()
         return self.batch(vehicle, times, measurements, chosen, initial, friction=friction)
 
+    @property
+    def tunable(self) -> bool:
+        """`vestim tune` can tune it: it has a search space and a runner (the trials run in pieces, to be pruned)."""
+        return self.search is not None and self.runner is not None
+
     def check_adapts(self) -> None:
         """An :class:`InputError` unless this estimator can estimate the friction (``--friction estimate``)."""
         if not self.adapts_friction:

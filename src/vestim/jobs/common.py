@@ -6,6 +6,7 @@ from pathlib import Path
 
 from vestim.errors import InputError
 from vestim.estimators.friction import adaptation_for
+from vestim.estimators.offsets import OFFSET_MODES, OFFSETS_OFF
 from vestim.physics.offsets import DEFAULT_OFFSETS
 from vestim.physics.params import VehicleFile, default_vehicle_file, load_vehicle_file
 
@@ -60,10 +61,6 @@ def friction_choice(friction: str | None, scenario, vehicle_file, estimator):
     if adaptation is not None:
         estimator.check_adapts()
     return mode, adaptation
-
-
-#: What ``--offsets`` takes: the sensor offsets not estimated, or estimated and removed (:mod:`vestim.estimators.offsets`).
-OFFSET_MODES = (OFFSETS_OFF := "off", "estimate")
 
 
 def offset_tracking(mode: str, vehicle_file):

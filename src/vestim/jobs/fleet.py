@@ -21,6 +21,7 @@ from pathlib import Path
 import numpy as np
 
 from vestim.errors import InputError, VestimError, VestimWarning
+from vestim.estimators.offsets import OFFSETS_OFF
 from vestim.estimators.smo import NAME as SMO_NAME
 from vestim.io.files import write_table, write_text
 from vestim.io.log_checks import DEFAULT_CHECKS
@@ -259,7 +260,7 @@ def fleet_markdown(table) -> str:
 def fleet_and_write(logs: list[FleetLog], vehicle_path: Path, out_dir: Path = FLEET_DIR, columns_path: Path | None = None, initial=None,
                     max_missing: float | None = None, observer: str = SMO_NAME, sensors=None, workers: int = 2,
                     scheduler: str | None = None, resume: bool = False, report: bool = False, progress=None, command: str | None = None,
-                    checks: str = DEFAULT_CHECKS, arguments=(), friction: str | None = None, offsets: str = "off") -> tuple[str, int]:  # fmt: skip
+                    checks: str = DEFAULT_CHECKS, arguments=(), friction: str | None = None, offsets: str = OFFSETS_OFF) -> tuple[str, int]:  # fmt: skip
     """`vestim estimate` on the ``logs`` of :func:`find_logs` (asked for as ``arguments``): the summary and the number that failed.
 
     ``report``: each log's report and the fleet's.
@@ -295,7 +296,7 @@ def estimate_logs(arguments, vehicle_path: Path, out_path: Path | None = None, c
                   metrics_path: Path | None = None, max_missing: float | None = None, observer: str = SMO_NAME, sensors=None,
                   workers: int = 2, scheduler: str | None = None, resume: bool = False, report: bool = False,
                   command: str | None = None, make_progress=None, checks: str = DEFAULT_CHECKS, friction: str | None = None,
-                  offsets: str = "off") -> tuple[str, int]:  # fmt: skip
+                  offsets: str = OFFSETS_OFF) -> tuple[str, int]:  # fmt: skip
     """`vestim estimate LOG [LOG ...]`: one log as always, several (or a folder of logs, a glob) as a fleet.
 
     Returns the summary and the number of logs that failed.  ``make_progress(total)`` gives a

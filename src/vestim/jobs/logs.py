@@ -23,7 +23,8 @@ from vestim.io.log_checks import DEFAULT_CHECKS
 from vestim.io.logs import MAX_MISSING, Log
 from vestim.io.readers import release_arrow_memory
 from vestim.layout import ESTIMATE_FIELDS, per_wheel
-from vestim.jobs.common import OFFSETS_OFF, RUNS_DIR, offset_tracking, offsets_summary, record_output
+from vestim.estimators.offsets import OFFSETS_OFF
+from vestim.jobs.common import RUNS_DIR, offset_tracking, offsets_summary, record_output
 from vestim.physics.params import load_vehicle_file
 from vestim.physics.sensor_noise import ESP_SENSOR_NOISE, noisier_than_assumed
 from vestim.physics.vehicle_writer import vehicle_file_to_toml

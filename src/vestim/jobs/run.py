@@ -14,7 +14,8 @@ from vestim.errors import InputError
 from vestim.estimators import get
 from vestim.estimators.smo import NAME as SMO_NAME
 from vestim.io.files import write_json, write_table
-from vestim.jobs.common import OFFSETS_OFF, RUNS_DIR, friction_choice, offset_tracking, record_output, vehicle_and_gains
+from vestim.estimators.offsets import OFFSETS_OFF
+from vestim.jobs.common import RUNS_DIR, friction_choice, offset_tracking, record_output, vehicle_and_gains
 from vestim.layout import OFFSET_COLUMNS
 from vestim.physics.offsets import OFFSET_CHANNELS
 from vestim.jobs.warm_start import WriterHeadStart

@@ -19,8 +19,8 @@ from vestim.estimators.smo import NAME as SMO_NAME
 from vestim.io.columns import load_column_map
 from vestim.io.files import write_json, write_table, write_text
 from vestim.io.log_checks import DEFAULT_CHECKS
-from vestim.estimators.offsets import OffsetCompensator
-from vestim.jobs.common import OFFSETS_OFF, RUNS_DIR, friction_choice, offset_tracking, offsets_summary, record_output, vehicle_and_gains, vehicle_file_or_default
+from vestim.estimators.offsets import OFFSETS_OFF, remove_offsets
+from vestim.jobs.common import RUNS_DIR, friction_choice, offset_tracking, offsets_summary, record_output, vehicle_and_gains, vehicle_file_or_default
 from vestim.physics.params import load_vehicle_file
 from vestim.pipeline.sources import load_log
 from vestim.plots import plot_stability_region
@@ -86,7 +86,7 @@ def compare_and_write(
         name = Path(source).stem
         truth_label = "reference"
     tracking = offset_tracking(offsets, vehicle_file)
-    removed = None if tracking is None else OffsetCompensator(data.vehicle, tracking).compensate(data.times, data.measurements)
+    removed = remove_offsets(data.vehicle, tracking, data.times, data.measurements)
     modes = FRICTION_MODES if friction is None else (check_friction_mode(friction),)
     data = dataclasses.replace(data, friction=modes, adaptation=adaptation_for(FRICTION_ESTIMATE_MODE, vehicle_file.friction))
     comparison = run_comparison(data)

@@ -19,7 +19,7 @@ from vestim.errors import InputError
 from vestim.estimators import get
 from vestim.estimators.base import EstimateArrays, EstimateResult, check_times, default_initial
 from vestim.estimators.friction import FRICTION_ESTIMATE_MODE, FRICTION_KNOWN_MODE, adaptation_for
-from vestim.estimators.offsets import OFFSET_COUNT, OffsetCompensator
+from vestim.estimators.offsets import OFFSET_COUNT, OffsetCompensator, remove_offsets
 from vestim.estimators.smo import NAME as SMO_NAME
 from vestim.io.log_checks import DEFAULT_CHECKS
 from vestim.io.logs import MAX_MISSING, Log, check_consistency
@@ -175,7 +175,7 @@ def estimate(
     chosen = estimator.pick_options(options, gains)
     if estimator.runner is None:
         rows = signals.rows()
-        removed = None if offsets is None else OffsetCompensator(vehicle, offsets).compensate(log.columns["t"], rows)
+        removed = remove_offsets(vehicle, offsets, log.columns["t"], rows)
         estimated = estimator.run(vehicle, log.columns["t"], rows, chosen, initial, settings)
         estimated = estimated if removed is None else dataclasses.replace(estimated, offsets=removed)
     else:

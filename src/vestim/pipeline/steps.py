@@ -18,7 +18,7 @@ import numpy as np
 
 from vestim.constants import COARSE_STEP
 from vestim.estimators.friction import FRICTION_KNOWN, FRICTION_LABELS
-from vestim.estimators.offsets import OffsetCompensator
+from vestim.estimators.offsets import remove_offsets
 from vestim.layout import FRICTION_COLUMNS, M_MU, OFFSET_COLUMNS, SENSOR_CHANNELS, WHEEL_COUNT, per_wheel
 from vestim.pipeline.rows import measurement_rows
 from vestim.simulation.loop import run_scenario
@@ -90,7 +90,7 @@ def estimate_scenario(
     rows = scenario_rows(sensed, scenario.observer_friction if friction_scale is None else friction_scale, scenario.observer_told_friction)
     start = scenario.observer_initial if initial is None else initial
     vehicle = scenario.observer_vehicle(vehicle) if observer_vehicle is None else observer_vehicle
-    removed = None if offsets is None else OffsetCompensator(vehicle, offsets).compensate(columns["t"], rows)
+    removed = remove_offsets(vehicle, offsets, columns["t"], rows)
     result = estimator.run(vehicle, columns["t"], rows, options, start, friction)
     return (result if removed is None else dataclasses.replace(result, offsets=removed)), sensed
 
