@@ -11,7 +11,7 @@ import pandas as pd
 import pytest
 
 from vestim.analysis.spread import Distribution, Spread, default_spread, load_spread, run_seeds
-from vestim.analysis.sweep import run_sweep
+from vestim.analysis.sweep import run_sweep, sweep_run, sweep_runs, sweep_truth
 from vestim.errors import InputError
 
 STEP = 1e-3  # coarse plant step: these tests are about the machinery, not the numbers
@@ -66,6 +66,22 @@ def test_failing_runs_are_recorded(tmp_path):
     assert all("friction" in status for status in failed["status"])
     assert (failed["draw_friction"] < -1).all() and np.isnan(failed["rmse_vy"]).all()
     assert result.summary["failed"] == len(failed)
+
+
+def test_the_shared_truth_gives_each_run_the_numbers_it_gets_alone(two_workers):
+    # the sweep simulates the truth once; a run that simulates its own (a replay) must get the same row
+    from vestim.physics.params import default_vehicle
+    from vestim.simulation.scenario_files import get_scenario
+
+    scenario, vehicle, spread = get_scenario("paper-mu"), default_vehicle(), default_spread()
+    seeds = [int(s) for s in two_workers.runs["seed"]]
+    alone = [sweep_run("paper-mu", vehicle, scenario.gains, spread, index, seed, STEP, "smo") for index, seed in enumerate(seeds)]
+    truth = sweep_truth(scenario, vehicle, scenario.gains, STEP)
+    shared = sweep_runs("paper-mu", vehicle, scenario.gains, spread, list(range(4)), seeds, STEP, "smo", truth=truth)
+    assert _numbers(pd.DataFrame(alone)).equals(_numbers(pd.DataFrame(shared)))
+    assert _numbers(pd.DataFrame(shared)).equals(_numbers(two_workers.runs))
+    with pytest.raises(ValueError, match="read-only"):
+        truth["vx"][0] = 0.0  # no run can change what the next one reads
 
 
 def test_run_seeds_are_stable_and_independent():

@@ -1,10 +1,12 @@
 """Monte Carlo robustness sweeps: `vestim sweep`, on dask.distributed.
 
-Each run draws the uncertain quantities of a :class:`Spread` from its own seed, simulates the
-scenario's truth, records the sensors at 1 kHz with ESP-level noise (seeded from the same run
-seed), runs the observer on them with its perturbed vehicle, friction and initial state, and
-scores it.  A run depends on nothing but ``(scenario, spread, run seed, dt, observer)``, so
-its numbers do not depend on how runs are scheduled: 1 worker, 2 workers or a cluster.
+Each run draws the uncertain quantities of a :class:`Spread` from its own seed, records the
+sensors of the scenario's truth at 1 kHz with ESP-level noise (seeded from the same run seed),
+runs the observer on them with its perturbed vehicle, friction and initial state, and scores
+it.  Every draw acts on the observer, never on the truth, so the truth is the same in every
+run: a sweep simulates it once (:func:`sweep_truth`) and sends it to each worker once.  A run
+depends on nothing but ``(scenario, spread, run seed, dt, observer)``, so its numbers do not
+depend on how runs are scheduled: 1 worker, 2 workers or a cluster.
 
 Runs are computed by a ``dask.distributed`` client: a ``LocalCluster`` with ``workers``
 processes by default, or an existing scheduler (``tcp://host:8786``).  Finished runs are
@@ -47,14 +49,32 @@ RETRIES = 3
 STATES = ESTIMATE_FIELDS
 
 
-def simulate_run(scenario, vehicle, gains, setup: RunSetup, dt: float = SWEEP_STEP, observer: str = SMO_NAME, friction=None, tuning=None):
+def sweep_truth(scenario, vehicle, gains, dt: float = SWEEP_STEP) -> dict:
+    """The truth every run of a sweep of ``scenario`` shares: the plant's recorded columns, read-only.
+
+    The plant alone (``observer=False``): each run makes its estimate on its own noisy sensors.
+    The arrays are read-only, so no run can change what the next one reads.
+    """
+    return _read_only(simulate(scenario, vehicle, gains, dt=dt, observer=False))
+
+
+def _read_only(columns: dict) -> dict:
+    """``columns`` with every array made read-only (in place; also after they cross to a worker)."""
+    for values in columns.values():
+        np.asarray(values).setflags(write=False)
+    return columns
+
+
+def simulate_run(scenario, vehicle, gains, setup: RunSetup, dt: float = SWEEP_STEP, observer: str = SMO_NAME, friction=None, tuning=None,
+                 truth: dict | None = None):  # fmt: skip
     """Truth, noisy 1 kHz sensors and the estimate of one run by the estimator ``observer``: the recorded columns.
 
     ``friction`` (a FrictionAdaptation): the estimator estimates the friction, from the one the run's draw tells it;
-    ``tuning`` (a KalmanTuning, the vehicle file's): the Kalman filters' settings.
+    ``tuning`` (a KalmanTuning, the vehicle file's): the Kalman filters' settings;
+    ``truth``: the sweep's :func:`sweep_truth` (simulated here when not given).
     """
     estimator = get(observer, "estimator")
-    columns = simulate(scenario, vehicle, gains, dt=dt, observer=False)  # the estimate is made below, on the sensors
+    columns = sweep_truth(scenario, vehicle, gains, dt) if truth is None else truth  # the estimate is made below, on the sensors
     result, sensed = estimate_scenario(
         estimator, scenario, vehicle, columns, setup.sensors, estimator.pick_options(gains, tuning),
         friction_scale=setup.friction, observer_vehicle=setup.vehicle, initial=setup.initial, friction=friction,
@@ -62,8 +82,12 @@ def simulate_run(scenario, vehicle, gains, setup: RunSetup, dt: float = SWEEP_ST
     return with_estimates(columns, result, sensed)
 
 
-def sweep_run(scenario_name: str, vehicle, gains, spread: Spread, run_index: int, run_seed: int, dt: float, observer: str, friction=None, tuning=None) -> dict:
-    """One run of a sweep, as a flat row: index, seed, draws, errors, status.  Never raises."""
+def sweep_run(scenario_name: str, vehicle, gains, spread: Spread, run_index: int, run_seed: int, dt: float, observer: str, friction=None, tuning=None,
+              truth: dict | None = None) -> dict:  # fmt: skip
+    """One run of a sweep, as a flat row: index, seed, draws, errors, status.  Never raises.
+
+    ``truth``: the sweep's :func:`sweep_truth`, shared by its runs (simulated by the run when not given).
+    """
     row = {"run": run_index, "seed": run_seed, "status": "ok", "friction": "known" if friction is None else "estimate"}
     for name in spread.quantities:
         row[f"draw_{name}"] = float("nan")
@@ -76,7 +100,7 @@ def sweep_run(scenario_name: str, vehicle, gains, spread: Spread, run_index: int
         for name, value in spread.sample(run_seed).items():  # recorded first: a failing run keeps its draws
             row[f"draw_{name}"] = value
         setup = setup_run(scenario, vehicle, spread, run_seed)
-        metrics = estimation_metrics(simulate_run(scenario, vehicle, gains, setup, dt, observer, friction, tuning))
+        metrics = estimation_metrics(simulate_run(scenario, vehicle, gains, setup, dt, observer, friction, tuning, truth))
         for state in STATES:
             row[f"rmse_{state}"] = metrics["rmse"][state]
             row[f"max_abs_{state}"] = metrics["max_abs_error"][state]
@@ -174,9 +198,11 @@ def run_sweep(
     todo = [index for index in range(runs) if index not in done_runs]
     started = time.perf_counter()
     if todo:
-        def submit(client, batch):
+        truth = _shared_truth(scenario, vehicle, gains, dt)
+
+        def submit(client, batch, shared):
             return client.submit(
-                sweep_runs, scenario.name, vehicle, gains, spread, batch, [seeds[index] for index in batch], dt, observer, friction, tuning,
+                sweep_runs, scenario.name, vehicle, gains, spread, batch, [seeds[index] for index in batch], dt, observer, friction, tuning, shared,
                 key=f"vestim-runs-{seed}-{batch[0]}-{batch[-1]}", retries=RETRIES, pure=False,
             )  # fmt: skip
 
@@ -184,7 +210,7 @@ def run_sweep(
             if progress is not None:
                 progress(len(done_runs) + finished, runs)
 
-        _compute(todo, submit, parts, workers, scheduler, report)
+        _compute(todo, submit, parts, workers, scheduler, report, truth)
     table = _read_parts(parts)
     table = table[table["run"] < runs].sort_values("run").drop_duplicates("run").reset_index(drop=True)
     summary = summarize(table, scenario_name, spread, seed, dt, observer)
@@ -204,18 +230,35 @@ def batches(todo: list, workers: int) -> list[list]:
 
 
 def sweep_runs(scenario_name: str, vehicle, gains, spread: Spread, run_indices: list, run_seeds_: list, dt: float, observer: str, friction=None,
-               tuning=None) -> list[dict]:  # fmt: skip
-    """Several runs in one task (:func:`sweep_run` each): the vehicle, gains and spread cross to the worker once for all of them."""
-    return [sweep_run(scenario_name, vehicle, gains, spread, index, run_seed, dt, observer, friction, tuning) for index, run_seed in zip(run_indices, run_seeds_)]
+               tuning=None, truth: dict | None = None) -> list[dict]:  # fmt: skip
+    """Several runs in one task (:func:`sweep_run` each): the vehicle, gains and spread cross to the worker once for all of them.
+
+    ``truth``: the sweep's :func:`sweep_truth`; without it, the task simulates it once for its runs.
+    """
+    truth = _shared_truth(get_scenario(scenario_name), vehicle, gains, dt) if truth is None else _read_only(truth)
+    return [sweep_run(scenario_name, vehicle, gains, spread, index, run_seed, dt, observer, friction, tuning, truth)
+            for index, run_seed in zip(run_indices, run_seeds_)]  # fmt: skip
 
 
-def _compute(todo: list, submit, parts: Path, workers: int, scheduler: str | None, progress) -> None:
-    """Compute the runs ``todo`` on dask in batches (``submit(client, batch)`` -> rows), writing part files as they finish."""
+def _shared_truth(scenario, vehicle, gains, dt: float) -> dict | None:
+    """:func:`sweep_truth`, or None when the plant fails: then each run simulates it again and records the failure as its status."""
+    try:
+        return sweep_truth(scenario, vehicle, gains, dt)
+    except Exception:  # noqa: BLE001 - recorded per run by sweep_run
+        return None
+
+
+def _compute(todo: list, submit, parts: Path, workers: int, scheduler: str | None, progress, truth: dict | None) -> None:
+    """Compute the runs ``todo`` on dask in batches (``submit(client, batch, shared)`` -> rows), writing part files as they finish.
+
+    ``truth`` is sent to every worker once (``shared``, a dask future), not with every task.
+    """
     from dask.distributed import as_completed
 
     client, cluster = dask_client(workers, scheduler)
     try:
-        futures = [submit(client, batch) for batch in batches(todo, workers)]
+        shared = None if truth is None else client.scatter([truth], broadcast=True, hash=False)[0]  # a list: one future for the whole dict
+        futures = [submit(client, batch, shared) for batch in batches(todo, workers)]
         pending, last_write, finished = [], time.perf_counter(), 0
         for future in as_completed(futures):
             rows = future.result()
