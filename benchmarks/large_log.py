@@ -1,9 +1,10 @@
 """A 1 h drive at 1 kHz (3.6 million rows) through `vestim estimate`: wall time and peak memory.
 
 The log is the `paper` scenario's 15 s of sensor rows (1 kHz) repeated 240 times on one
-continuous time axis (the speed jumps back at each repetition; the estimator copes).  Run:
+continuous time axis (the speed jumps back at each repetition; the estimator copes); ``--hours``
+makes it longer or shorter, to show that the peak memory does not grow with the length.  Run:
 
-    python benchmarks/large_log.py [--format csv|parquet|both] [--observer NAME ...] [--keep DIR]
+    python benchmarks/large_log.py [--format csv|parquet|both] [--observer NAME ...] [--hours H] [--keep DIR]
 
 It prints one line per format: rows, file size, wall time and peak resident memory of the
 `vestim estimate` process (from /usr/bin/time when present, else from the resource module).
@@ -31,10 +32,10 @@ from vestim.simulation.scenarios import SCENARIOS
 REPEATS = 240  # 240 x 15 s = 1 h
 
 
-def build(folder: Path, formats) -> dict:
+def build(folder: Path, formats, repeats: int = REPEATS) -> dict:
     columns = run_scenario(SCENARIOS["paper"], dt=1e-3).columns
     rows = columns["t"].size - 1  # drop the last row: the next repetition starts there
-    frame = pd.DataFrame({name: np.tile(columns[name][:rows], REPEATS) for name in LOG_REQUIRED + LOG_OPTIONAL})
+    frame = pd.DataFrame({name: np.tile(columns[name][:rows], repeats) for name in LOG_REQUIRED + LOG_OPTIONAL})
     frame["t"] = np.arange(len(frame)) * 1e-3
     paths = {}
     if "parquet" in formats:
@@ -72,7 +73,9 @@ def main():
     parser.add_argument("--format", choices=("csv", "parquet", "both"), default="both")
     parser.add_argument("--keep", type=Path, default=None, help="folder for the files (default: a temporary one)")
     parser.add_argument("--observer", action="append", default=None, help="estimator (repeatable; default: every model-based estimator)")
+    parser.add_argument("--hours", type=float, default=1.0, help="length of the drive [h] (default 1)")
     args = parser.parse_args()
+    repeats = max(1, round(args.hours * REPEATS))
     formats = ("csv", "parquet") if args.format == "both" else (args.format,)
     with tempfile.TemporaryDirectory() as scratch:
         folder = args.keep or Path(scratch)
@@ -80,10 +83,10 @@ def main():
         vehicle = folder / "car.toml"
         vehicle.write_text(default_vehicle_text())
         observers = args.observer or list(names("estimator"))
-        for name, path in build(folder, formats).items():
+        for name, path in build(folder, formats, repeats).items():
             for observer in observers:
                 wall, peak = measure(path, vehicle, observer)
-                rows = 15000 * REPEATS
+                rows = 15000 * repeats
                 print(f"{name}, {observer}: {rows} rows, {path.stat().st_size / 1e6:.0f} MB, vestim estimate {wall:.1f} s wall, peak memory {peak:.0f} MiB",
                       flush=True)  # fmt: skip
 

@@ -64,19 +64,61 @@ def write_table(path: str | Path, frame) -> Path:
 
     Floats are written in their shortest round-trip form (pyarrow), so a CSV reads back exactly.
     """
-    import pyarrow as pa
-    import pyarrow.csv
-    import pyarrow.parquet
+    with table_writer(path) as writer:
+        writer.write(frame)
+    return Path(path)
 
+
+class TableWriter:
+    """Writes a table to one file in parts (:meth:`write`), each part a DataFrame or pyarrow Table with the same columns.
+
+    Made by :func:`table_writer`, which renames the file into place when every part is written.
+    Parquet: a row group or more per part; CSV: the header once, then the rows.  ``text_labels``:
+    Parquet's text-label (dictionary) columns are written as plain strings, for a table of many
+    parts (pyarrow's writer keeps 4 bytes per row of a dictionary column until it closes).
+    """
+
+    def __init__(self, temporary: Path, parquet: bool, text_labels: bool = False):
+        self._temporary, self._parquet, self._text_labels = temporary, parquet, text_labels
+        self._sink = self._writer = None
+        self.rows = 0
+
+    def write(self, frame) -> None:
+        import pyarrow as pa
+        import pyarrow.csv
+        import pyarrow.parquet
+
+        table = frame if isinstance(frame, pa.Table) else pa.Table.from_pandas(frame, preserve_index=False)
+        if self._parquet:
+            labels = pa.string() if self._text_labels else pa.dictionary(pa.int32(), pa.string())  # one type for every part: one schema
+            fields = [pa.field(f.name, labels if pa.types.is_dictionary(f.type) else f.type) for f in table.schema]
+            table = table.cast(pa.schema(fields, metadata=table.schema.metadata))
+            if self._writer is None:
+                self._writer = pyarrow.parquet.ParquetWriter(self._temporary, table.schema)
+            self._writer.write_table(table)
+        else:  # CSV has no dictionary type: write the text
+            table = pa.table({name: (column.cast(pa.string()) if pa.types.is_dictionary(column.type) else column) for name, column in zip(table.column_names, table.columns)})
+            if self._sink is None:
+                self._sink = open(self._temporary, "wb")
+                self._sink.write((",".join(table.column_names) + "\n").encode("utf-8"))
+            pyarrow.csv.write_csv(table, self._sink, pyarrow.csv.WriteOptions(include_header=False, quoting_style="none"))
+        self.rows += table.num_rows
+
+    def _close(self) -> None:
+        for handle in (self._writer, self._sink):
+            if handle is not None:
+                handle.close()
+
+
+@contextmanager
+def table_writer(path: str | Path, text_labels: bool = False):
+    """A :class:`TableWriter` onto ``path``, written atomically: the file appears whole when the block ends, or not at all."""
     path = Path(path)
-    table = frame if isinstance(frame, pa.Table) else pa.Table.from_pandas(frame, preserve_index=False)
-    if path.suffix.lower() != ".parquet":  # CSV has no dictionary type: write the text
-        table = pa.table({name: (column.cast(pa.string()) if pa.types.is_dictionary(column.type) else column) for name, column in zip(table.column_names, table.columns)})
     with atomic_path(path) as temporary:
-        if path.suffix.lower() == ".parquet":
-            pyarrow.parquet.write_table(table, temporary)
-        else:
-            with open(temporary, "wb") as sink:
-                sink.write((",".join(table.column_names) + "\n").encode("utf-8"))
-                pyarrow.csv.write_csv(table, sink, pyarrow.csv.WriteOptions(include_header=False, quoting_style="none"))
-    return path
+        writer = TableWriter(temporary, path.suffix.lower() == ".parquet", text_labels)
+        try:
+            yield writer
+        finally:
+            writer._close()
+        if writer.rows == 0 and writer._writer is None and writer._sink is None:
+            raise ValueError(f"{path}: no part of the table was written")

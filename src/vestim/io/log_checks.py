@@ -4,7 +4,8 @@ The checks take a :class:`vestim.io.logs.Log` (its ``columns`` and ``source``; n
 here, which would be an import cycle with :mod:`vestim.io.logs`) and two numbers of the
 vehicle, ``wheel_radius`` and ``wheelbase``, read as attributes (any object that has them
 will do: vestim.io does not depend on the physics).
-Long logs are checked on about :data:`CHECK_SAMPLES` evenly spaced samples.
+Long logs are checked on :data:`CHECK_SAMPLES` to twice as many evenly spaced samples
+(:class:`CheckSample`, which gathers them a part of a log at a time).
 """
 
 from __future__ import annotations
@@ -44,19 +45,75 @@ STEER_GAIN_LOW = 0.1
 YAW_RATIO_HIGH = 10.0
 
 
-def _check_stride(count: int) -> int:
-    return max(1, count // CHECK_SAMPLES)
+#: The columns the checks read (the reference vx where the log has it).
+CHECKED_COLUMNS = ("t", "ay", "yaw_rate", "steer", *(f"omega_{w}" for w in WHEELS), "vx")
 
 
-def _mean_wheel_speed(log, stride: int) -> np.ndarray:
-    wheels = [log.columns[f"omega_{w}"][::stride] for w in WHEELS]
+class CheckSample:
+    """Evenly spaced samples of a log for the consistency checks, gathered a part at a time (:meth:`add`).
+
+    Every ``stride``-th sample of :data:`CHECKED_COLUMNS`, and the integral of ``ax`` over time
+    (trapezoids at every sample, not only the kept ones).  The stride doubles whenever more
+    than twice :data:`CHECK_SAMPLES` are kept, so a log of any length keeps at most that many.
+    """
+
+    def __init__(self, source: str):
+        self.source = source
+        self.stride = 1
+        self.count = 0  # samples seen
+        self.columns = {}  # name -> list of kept arrays, joined by :meth:`finish`
+        self._integral, self._last = 0.0, None  # integral of ax up to the last sample seen, and that sample's (t, ax)
+
+    @classmethod
+    def of(cls, log) -> "CheckSample":
+        """The sample of a whole log."""
+        sample = cls(log.source)
+        sample.add(log.columns)
+        return sample.finish()
+
+    def add(self, columns: dict) -> None:
+        """Take the next part of the log (its columns, name -> array)."""
+        t, ax = np.asarray(columns["t"], dtype=float), np.asarray(columns["ax"], dtype=float)
+        if t.size == 0:
+            return
+        previous_t, previous_ax = (t[0], ax[0]) if self._last is None else self._last
+        times, values = np.concatenate(([previous_t], t)), np.concatenate(([previous_ax], ax))
+        integral = self._integral + np.cumsum(0.5 * (values[1:] + values[:-1]) * np.diff(times))
+        self._integral, self._last = float(integral[-1]), (float(t[-1]), float(ax[-1]))
+        picked = slice((-self.count) % self.stride, None, self.stride)
+        for name in CHECKED_COLUMNS:  # copies: a view would keep the whole part alive
+            if name in columns:
+                self.columns.setdefault(name, []).append(np.asarray(columns[name], dtype=float)[picked].copy())
+        self.columns.setdefault("ax_integral", []).append(integral[picked].copy())
+        self.count += t.size
+        while sum(part.size for part in self.columns["t"]) > 2 * CHECK_SAMPLES:
+            self._thin()
+
+    def _thin(self) -> None:
+        """Keep every other kept sample (those of the doubled stride: the first sample is always kept)."""
+        for name, parts in self.columns.items():
+            joined = np.concatenate(parts)
+            self.columns[name] = [joined[::2]]
+        self.stride *= 2
+
+    def finish(self) -> "CheckSample":
+        """Join the kept parts (after the last :meth:`add`)."""
+        self.columns = {name: np.concatenate(parts) for name, parts in self.columns.items()}
+        return self
+
+    def __len__(self) -> int:
+        return int(self.columns["t"].size) if "t" in self.columns else 0
+
+
+def _mean_wheel_speed(sample: CheckSample) -> np.ndarray:
+    wheels = [sample.columns[f"omega_{w}"] for w in WHEELS]
     with np.errstate(invalid="ignore"), warnings.catch_warnings():
         warnings.simplefilter("ignore", RuntimeWarning)  # all-NaN rows give NaN, which the checks skip
         return np.nanmean(np.column_stack(wheels), axis=1)
 
 
 def check_wheel_speed_units(log, wheel_radius: float, mode: str = DEFAULT_CHECKS) -> None:
-    """Refuse wheel speeds whose scale says m/s, km/h, mph, rpm or deg/s rather than rad/s.
+    """Refuse wheel speeds whose scale says m/s, km/h, mph, rpm or deg/s rather than rad/s (``log``: a Log or its :class:`CheckSample`).
 
     With a reference ``vx`` in the log the scale is ``s = median(mean wheel speed * R / vx)``;
     without one it is the least-squares slope of the change of ``mean wheel speed * R`` over
@@ -68,19 +125,18 @@ def check_wheel_speed_units(log, wheel_radius: float, mode: str = DEFAULT_CHECKS
     """
     if check_mode(mode) == "off":
         return
-    stride = _check_stride(len(log))
-    omega = _mean_wheel_speed(log, stride)
-    t = log.columns["t"][::stride]
-    if "vx" in log.columns:
-        speed = log.columns["vx"][::stride]
+    sample = log if isinstance(log, CheckSample) else CheckSample.of(log)
+    omega = _mean_wheel_speed(sample)
+    t = sample.columns["t"]
+    if "vx" in sample.columns:
+        speed = sample.columns["vx"]
         usable = np.isfinite(speed) & np.isfinite(omega) & (speed > 3.0)
         if np.count_nonzero(usable) < CONSISTENCY_MIN_SAMPLES:
             return
         scale = float(np.median(omega[usable] * wheel_radius / speed[usable]))
         evidence = "the reference vx"
     else:
-        full_t, ax = log.columns["t"], log.columns["ax"]
-        integral = np.concatenate(([0.0], np.cumsum(0.5 * (ax[1:] + ax[:-1]) * np.diff(full_t))))[::stride]
+        integral = sample.columns["ax_integral"]
         ends = np.searchsorted(t, t + WHEEL_CHECK_WINDOW)
         inside = ends < t.size
         starts, ends = np.flatnonzero(inside), ends[inside]
@@ -97,18 +153,18 @@ def check_wheel_speed_units(log, wheel_radius: float, mode: str = DEFAULT_CHECKS
     unit, expected = min(candidates.items(), key=lambda item: abs(math.log(scale / item[1])))
     if abs(scale / expected - 1.0) <= WHEEL_SCALE_TOLERANCE:
         raise InputError(
-            f"{log.source}: columns 'omega_*' look like {unit}, not rad/s (wheel speed x radius / speed = {scale:.3f} from {evidence}); "
+            f"{sample.source}: columns 'omega_*' look like {unit}, not rad/s (wheel speed x radius / speed = {scale:.3f} from {evidence}); "
             f"map them in a column map: unit = \"{unit}\""
         )
     if mode == "strict":
         raise InputError(
-            f"{log.source}: columns 'omega_*' disagree with the vehicle speed by a factor {scale:.3f} (from {evidence}): "
+            f"{sample.source}: columns 'omega_*' disagree with the vehicle speed by a factor {scale:.3f} (from {evidence}): "
             "check their unit and the vehicle's wheel_radius"
         )
     direction, radius = ("below", "too small") if scale < 1.0 else ("above", "too large")
     cause = "or an ax bias" if evidence == "the integral of ax" else "or the tyres' rolling radius differs from it"
     warnings.warn(
-        f"{log.source}: wheel speeds x wheel_radius are {abs(scale - 1.0):.1%} {direction} {evidence} (factor {scale:.3f}): "
+        f"{sample.source}: wheel speeds x wheel_radius are {abs(scale - 1.0):.1%} {direction} {evidence} (factor {scale:.3f}): "
         f"wheel_radius {radius}, {cause}; going on (--checks strict refuses this)",
         VestimWarning, stacklevel=2,
     )  # fmt: skip
@@ -122,30 +178,31 @@ def check_consistency(log, vehicle, mode: str = DEFAULT_CHECKS) -> None:
     - steer against the kinematic yaw rate ``v delta / L`` (degrees, or a steering-wheel angle,
       read far too large), and their signs.
 
-    ``vehicle`` is used for its ``wheel_radius`` [m] and ``wheelbase`` [m] only.  The sign and
-    deg/s checks refuse in ``strict`` and ``warn`` mode alike; ``off`` checks nothing.
+    ``log`` is a Log or its :class:`CheckSample`.  ``vehicle`` is used for its ``wheel_radius``
+    [m] and ``wheelbase`` [m] only.  The sign and deg/s checks refuse in ``strict`` and ``warn``
+    mode alike; ``off`` checks nothing.
     """
-    check_wheel_speed_units(log, vehicle.wheel_radius, mode)
-    if mode == "off":
+    if check_mode(mode) == "off":
         return
-    stride = _check_stride(len(log))
-    omega = _mean_wheel_speed(log, stride)
-    speed = log.columns["vx"][::stride] if "vx" in log.columns else omega * vehicle.wheel_radius
-    yaw_rate, ay, steer = (log.columns[name][::stride] for name in ("yaw_rate", "ay", "steer"))
+    sample = log if isinstance(log, CheckSample) else CheckSample.of(log)
+    check_wheel_speed_units(sample, vehicle.wheel_radius, mode)
+    omega = _mean_wheel_speed(sample)
+    speed = sample.columns["vx"] if "vx" in sample.columns else omega * vehicle.wheel_radius
+    yaw_rate, ay, steer = (sample.columns[name] for name in ("yaw_rate", "ay", "steer"))
     turning = np.isfinite(speed) & np.isfinite(yaw_rate) & np.isfinite(ay) & (speed > 5.0) & (np.abs(ay) > 1.0) & (np.abs(yaw_rate) > 0.02)
     if np.count_nonzero(turning) >= CONSISTENCY_MIN_SAMPLES:
         ratio = np.median(yaw_rate[turning] * speed[turning] / ay[turning])
         if ratio < 0:
-            raise InputError(f"{log.source}: columns 'yaw_rate' and 'ay' have opposite signs in turns: one uses another axis convention (sign = -1 in a column map)")
+            raise InputError(f"{sample.source}: columns 'yaw_rate' and 'ay' have opposite signs in turns: one uses another axis convention (sign = -1 in a column map)")
         if ratio > YAW_RATIO_HIGH:
-            raise InputError(f"{log.source}: column 'yaw_rate' is {ratio:.1f} times ay / speed in turns: it looks like deg/s (map it in a column map: unit = \"deg/s\")")
+            raise InputError(f"{sample.source}: column 'yaw_rate' is {ratio:.1f} times ay / speed in turns: it looks like deg/s (map it in a column map: unit = \"deg/s\")")
     steering = np.isfinite(speed) & np.isfinite(yaw_rate) & np.isfinite(steer) & (speed > 5.0) & (np.abs(steer) > 0.005) & (np.abs(yaw_rate) > 0.02)
     if np.count_nonzero(steering) >= CONSISTENCY_MIN_SAMPLES:
         gain = np.median(yaw_rate[steering] * vehicle.wheelbase / (speed[steering] * steer[steering]))
         if gain < 0:
-            raise InputError(f"{log.source}: columns 'steer' and 'yaw_rate' have opposite signs: one uses another axis convention (sign = -1 in a column map)")
+            raise InputError(f"{sample.source}: columns 'steer' and 'yaw_rate' have opposite signs: one uses another axis convention (sign = -1 in a column map)")
         if gain < STEER_GAIN_LOW:
             raise InputError(
-                f"{log.source}: column 'steer' is {1 / gain:.0f} times the road-wheel angle the yaw rate implies: it looks like degrees or a "
+                f"{sample.source}: column 'steer' is {1 / gain:.0f} times the road-wheel angle the yaw rate implies: it looks like degrees or a "
                 "steering-wheel angle (map it in a column map: unit = \"deg\", steering_ratio)"
             )

@@ -20,6 +20,7 @@ names the file, the column and the row.
 from __future__ import annotations
 
 import math
+from collections.abc import Iterator
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -28,7 +29,7 @@ import numpy as np
 from vestim.errors import InputError
 from vestim.io.columns import UNITS, ColumnMap, ColumnSpec, load_column_map
 from vestim.io.log_checks import check_consistency, check_wheel_speed_units
-from vestim.io.readers import RawTable, numeric, read_table, release_arrow_memory
+from vestim.io.readers import RawTable, iter_table, numeric, read_table, release_arrow_memory
 from vestim.layout import LOG_OPTIONAL, LOG_REQUIRED
 
 __all__ = [
@@ -40,7 +41,9 @@ __all__ = [
     "Log",
     "check_consistency",
     "check_log",
+    "check_log_part",
     "check_wheel_speed_units",
+    "iter_log",
     "load_column_map",
     "read_log",
 ]
@@ -62,6 +65,8 @@ class Log:
     #: Signals the column map asks to synthesize (``omega_*``, free rolling) and that are not
     #: in :attr:`columns` yet: while any are, the log is incomplete and not yet checked.
     synthesize: tuple[str, ...] = ()
+    #: The file's row (0 = the first data row) of the first sample: a part of a log (:func:`iter_log`) starts later.
+    first_row: int = 0
 
     @property
     def has_reference(self) -> bool:
@@ -122,28 +127,56 @@ def read_log(path: str | Path, columns: ColumnMap | None = None, wheel_radius: f
         then they are listed in :attr:`Log.synthesize`, absent from the columns, and the log
         is not checked yet (:func:`vestim.pipeline.sources.load_log` completes and checks it).
     """
+    path, column_map, specs = _prepare(path, columns)
+    log = _converted(path, read_table(path, _wanted(specs)), column_map, specs, wheel_radius)
+    if log.columns["t"].size == 0:
+        raise InputError(f"{path}: no data rows")
+    if not log.synthesize:
+        check_log(log)
+    release_arrow_memory()
+    return log
+
+
+def iter_log(path: str | Path, columns: ColumnMap | None = None, wheel_radius: float | None = None, rows: int = 65_536) -> Iterator[Log]:
+    """A log file in our schema a part of about ``rows`` samples at a time (:attr:`Log.first_row`), unchecked.
+
+    The parts of :func:`read_log`'s log, read as they are needed (CSV and Parquet; MF4/MDF
+    files and folders are read whole, then cut: :func:`vestim.io.readers.iter_table`), so a
+    pass over a long log holds one part.  Each part is converted to SI; checking them (with
+    :func:`check_log_part`) is the caller's.  A file without data rows gives one empty part.
+    """
+    path, column_map, specs = _prepare(path, columns)
+    for raw in iter_table(path, _wanted(specs), rows):
+        yield _converted(path, raw, column_map, specs, wheel_radius)
+
+
+def _prepare(path, columns: ColumnMap | None):
     path = Path(path)
     column_map = ColumnMap() if columns is None else columns
     if not path.exists():
         raise InputError(f"{path}: log file not found")
-    specs = {signal: column_map.spec(signal) for signal in LOG_REQUIRED + LOG_OPTIONAL}
-    raw = read_table(path, {spec.name for spec in specs.values() if spec.name is not None})
+    return path, column_map, {signal: column_map.spec(signal) for signal in LOG_REQUIRED + LOG_OPTIONAL}
+
+
+def _wanted(specs: dict) -> set:
+    return {spec.name for spec in specs.values() if spec.name is not None}
+
+
+def _converted(path: Path, raw: RawTable, column_map: ColumnMap, specs: dict, wheel_radius: float | None) -> Log:
+    """The columns of ``raw`` (a file, or a part of one) in our schema and units."""
     result = {}
     for signal, spec in specs.items():
         if spec.synthesize is not None:
             continue
         source_values = _source_column(path, raw, column_map, signal, spec)
         if source_values is not None:
-            result[signal] = _to_si(path, signal, spec, numeric(path, spec.name, signal, source_values), wheel_radius)
+            result[signal] = _to_si(path, signal, spec, numeric(path, spec.name, signal, source_values, raw.first_row), wheel_radius)
     if raw.deferred_error is not None:  # the fast reader failed but every column parsed as numbers
         raise InputError(f"{path}: not a readable CSV table ({raw.deferred_error})")
-    if not result or result["t"].size == 0:
+    if not result:
         raise InputError(f"{path}: no data rows")
-    log = Log(columns=result, source=str(path), synthesize=tuple(signal for signal, spec in specs.items() if spec.synthesize is not None))
-    if not log.synthesize:
-        check_log(log)
-    release_arrow_memory()
-    return log
+    synthesize = tuple(signal for signal, spec in specs.items() if spec.synthesize is not None)
+    return Log(columns=result, source=str(path), synthesize=synthesize, first_row=raw.first_row)
 
 
 def _source_column(path: Path, raw: RawTable, column_map: ColumnMap, signal: str, spec: ColumnSpec):
@@ -175,30 +208,39 @@ def _to_si(path: Path, signal: str, spec: ColumnSpec, values: np.ndarray, wheel_
 
 def check_log(log: Log) -> None:
     """Refuse logs whose time, units or signs look wrong (one-line :class:`InputError`)."""
-    path = log.source
+    check_log_part(log)
+    if log.columns["t"].size < 2:
+        raise InputError(f"{log.source}: a log needs at least two samples, got {log.columns['t'].size}")
+
+
+def check_log_part(log: Log, previous_time: float | None = None) -> None:
+    """:func:`check_log` on a part of a log (:func:`iter_log`): ``previous_time`` [s] is the last time of the part before it.
+
+    Rows are named as the file numbers them (from :attr:`Log.first_row`).
+    """
+    path, first = log.source, log.first_row
     t = log.columns["t"]
     bad = np.flatnonzero(~np.isfinite(t))
     if bad.size:
-        raise InputError(f"{path}: column 't', row {bad[0] + 1}: time is missing or not finite")
-    if t.size < 2:
-        raise InputError(f"{path}: a log needs at least two samples, got {t.size}")
-    steps = np.diff(t)
+        raise InputError(f"{path}: column 't', row {first + bad[0] + 1}: time is missing or not finite")
+    steps = np.diff(t) if previous_time is None else np.diff(t, prepend=previous_time)
     bad = np.flatnonzero(~(steps > 0))
     if bad.size:
-        row = bad[0] + 1
-        raise InputError(f"{path}: column 't', row {row + 1}: time {t[row]:.9g} s is not after the previous {t[row - 1]:.9g} s (time must increase strictly)")
+        row = bad[0] + (1 if previous_time is None else 0)  # within t
+        before = t[row - 1] if row > 0 else previous_time
+        raise InputError(f"{path}: column 't', row {first + row + 1}: time {t[row]:.9g} s is not after the previous {before:.9g} s (time must increase strictly)")
     steer = log.columns["steer"]
     if np.nanmax(np.abs(steer), initial=0.0) > STEER_LIMIT:
         row = int(np.nanargmax(np.abs(steer)))
         raise InputError(
-            f"{path}: column 'steer', row {row + 1}: {steer[row]:.4g} rad is beyond 90 deg: it looks like degrees or a steering-wheel "
+            f"{path}: column 'steer', row {first + row + 1}: {steer[row]:.4g} rad is beyond 90 deg: it looks like degrees or a steering-wheel "
             "angle (map it in a column map: unit = \"deg\", steering_ratio)"
         )
     yaw_rate = log.columns["yaw_rate"]
     if np.nanmax(np.abs(yaw_rate), initial=0.0) > YAW_RATE_LIMIT:
         row = int(np.nanargmax(np.abs(yaw_rate)))
-        raise InputError(f"{path}: column 'yaw_rate', row {row + 1}: {yaw_rate[row]:.4g} rad/s looks like deg/s (map it in a column map: unit = \"deg/s\")")
+        raise InputError(f"{path}: column 'yaw_rate', row {first + row + 1}: {yaw_rate[row]:.4g} rad/s looks like deg/s (map it in a column map: unit = \"deg/s\")")
     for name, values in log.columns.items():
         if name != "t" and np.any(np.isinf(values)):
             row = int(np.flatnonzero(np.isinf(values))[0])
-            raise InputError(f"{path}: column '{name}', row {row + 1}: value is infinite")
+            raise InputError(f"{path}: column '{name}', row {first + row + 1}: value is infinite")

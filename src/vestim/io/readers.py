@@ -8,7 +8,8 @@ A reader returns the source columns it was asked for, unconverted, as a :class:`
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from collections.abc import Iterator
+from dataclasses import dataclass, replace
 from pathlib import Path
 
 import numpy as np
@@ -19,6 +20,8 @@ from vestim.errors import InputError
 #: several threads) small beside the columns; on the 1 h log 2 MB blocks peak at 700 MiB, 16 MB at 1,050
 #: MiB, and read as fast (benchmarks/large_log.py).  A CSV row must fit in a block.
 CSV_BLOCK_BYTES = 2 << 20
+#: Bytes a Parquet file is read in, a part at a time (:func:`iter_table`).
+PARQUET_BUFFER_BYTES = 1 << 20
 #: Log file formats by suffix.
 CSV_SUFFIXES = (".csv", ".txt")
 PARQUET_SUFFIXES = (".parquet", ".pq")
@@ -39,6 +42,8 @@ class RawTable:
     #: CSV: why the fast reader failed although every column may still parse as numbers;
     #: raised (as "not a readable CSV table") only after :func:`numeric` named no bad row.
     deferred_error: str | None = None
+    #: The file's row (0 = the first data row) of these columns' first value: a part of a file (:func:`iter_table`).
+    first_row: int = 0
 
 
 def read_table(path: Path, wanted: set[str]) -> RawTable:
@@ -53,6 +58,117 @@ def read_table(path: Path, wanted: set[str]) -> RawTable:
     if suffix in CSV_SUFFIXES or suffix == "":
         return _read_csv(path, wanted)
     raise InputError(f"{path}: unknown log format '{suffix}' (CSV, Parquet, MF4/MDF or a folder of .txt signals)")
+
+
+def iter_table(path: Path, wanted: set[str], rows: int) -> Iterator[RawTable]:
+    """The columns of :func:`read_table` in consecutive parts of about ``rows`` rows each (:attr:`RawTable.first_row`).
+
+    CSV and Parquet files are read a part at a time, so the memory is a part's, whatever the
+    file's length; MF4/MDF files and folders of signals are read whole, then cut.  A file
+    without data rows gives one empty part.
+    """
+    suffix = path.suffix.lower()
+    if not path.is_dir() and suffix in PARQUET_SUFFIXES:
+        yield from _iter_parquet(path, wanted, rows)
+    elif not path.is_dir() and (suffix in CSV_SUFFIXES or suffix == ""):
+        yield from _iter_csv(path, wanted, rows)
+    else:
+        yield from _cut(read_table(path, wanted), rows)
+
+
+def _cut(table: RawTable, rows: int, start: int = 0) -> Iterator[RawTable]:
+    """``table`` from its row ``start`` on, in parts of ``rows`` rows (at least one part)."""
+    count = max([len(values) for values in table.columns.values()], default=0)
+    for first in range(start, max(count, start + 1), rows):
+        part = {name: values[first : first + rows] for name, values in table.columns.items()}
+        time = None if table.time is None else table.time[first : first + rows]
+        yield replace(table, columns=part, time=time, first_row=table.first_row + first)
+
+
+def _open_csv(path: Path, present: list[str]):
+    """A pyarrow record-batch reader of a CSV file's columns ``present``, as float64, in blocks of :data:`CSV_BLOCK_BYTES`."""
+    import pyarrow as pa
+    import pyarrow.csv
+
+    return pyarrow.csv.open_csv(
+        path,
+        read_options=pyarrow.csv.ReadOptions(block_size=CSV_BLOCK_BYTES),
+        convert_options=pyarrow.csv.ConvertOptions(include_columns=present, column_types={name: pa.float64() for name in present}),
+    )
+
+
+def _csv_text(path: Path, present: list[str], names: list[str], first_error: str) -> RawTable:
+    """A CSV file's columns as text, for :func:`numeric` to name the row that is not a number (the fast reader failed with ``first_error``)."""
+    import pyarrow as pa
+    import pyarrow.csv
+
+    try:
+        table = pyarrow.csv.read_csv(
+            path,
+            convert_options=pyarrow.csv.ConvertOptions(include_columns=present, column_types={name: pa.string() for name in present}),
+        )
+    except pa.ArrowException as error:
+        raise InputError(f"{path}: not a readable CSV table ({_first_line(error)})") from None
+    return RawTable(columns={name: table.column(name) for name in table.column_names}, names=names, deferred_error=first_error)
+
+
+def _iter_csv(path: Path, wanted: set[str], rows: int) -> Iterator[RawTable]:
+    import pyarrow as pa
+
+    names = _csv_header(path)
+    present = [name for name in names if name in wanted]
+    first, pending, count = 0, [], 0
+    try:
+        for batch in _open_csv(path, present):
+            pending.append(batch)
+            count += batch.num_rows
+            if count >= rows:
+                yield RawTable(columns=_joined(pending, present), names=names, first_row=first)
+                first, pending, count = first + count, [], 0
+                release_arrow_memory()  # the parsed blocks' memory, which the allocator would otherwise keep a while
+        if pending or first == 0:
+            yield RawTable(columns=_joined(pending, present), names=names, first_row=first)
+        return
+    except pa.ArrowException as error:
+        first_error = _first_line(error)
+    yield from _cut(_csv_text(path, present, names, first_error), rows, start=first)  # the rest of the file, as text
+
+
+def _joined(batches: list, present: list[str]) -> dict:
+    """The float64 columns of consecutive record batches."""
+    return {name: np.concatenate([batch.column(name).to_numpy(zero_copy_only=False) for batch in batches]) if batches else np.empty(0) for name in present}
+
+
+def _iter_parquet(path: Path, wanted: set[str], rows: int) -> Iterator[RawTable]:
+    import pyarrow as pa
+    import pyarrow.parquet
+
+    try:
+        # no pre-buffering: it keeps every column chunk read until the file is closed (the memory grew with the file);
+        # a buffered stream reads a column chunk a MB at a time
+        parquet = pyarrow.parquet.ParquetFile(path, pre_buffer=False, buffer_size=PARQUET_BUFFER_BYTES)
+        names = parquet.schema_arrow.names
+        duplicated = sorted({name for name in names if names.count(name) > 1})
+        if duplicated:
+            raise InputError(f"{path}: column '{duplicated[0]}' appears more than once")
+        present = [name for name in names if name in wanted]
+        first = 0
+        for batch in parquet.iter_batches(batch_size=rows, columns=present) if present else ():
+            yield RawTable(columns={name: _parquet_values(batch.column(name)) for name in present}, names=names, first_row=first)
+            first += batch.num_rows
+        if first == 0:
+            yield RawTable(columns={name: np.empty(0) for name in present}, names=names)
+    except (pa.ArrowException, OSError) as error:
+        raise InputError(f"{path}: not a readable Parquet file ({_first_line(error)})") from None
+
+
+def _parquet_values(column):
+    """A Parquet column as float64 if its type is a number (may be read-only: columns are not modified), else as it is, for :func:`numeric`."""
+    import pyarrow as pa
+
+    if pa.types.is_integer(column.type) or pa.types.is_floating(column.type) or pa.types.is_null(column.type):
+        return column.to_numpy(zero_copy_only=False).astype(float, copy=False)
+    return column
 
 
 def _first_line(error: BaseException) -> str:
@@ -86,30 +202,14 @@ def _csv_header(path: Path) -> list[str]:
 
 def _read_csv(path: Path, wanted: set[str]) -> RawTable:
     import pyarrow as pa
-    import pyarrow.csv
 
     names = _csv_header(path)
     present = [name for name in names if name in wanted]
-    numbers = {name: pa.float64() for name in present}
-    try:
-        # fast path: stream record batches straight into float64 arrays, one column at a time
-        reader = pyarrow.csv.open_csv(
-            path,
-            read_options=pyarrow.csv.ReadOptions(block_size=CSV_BLOCK_BYTES),
-            convert_options=pyarrow.csv.ConvertOptions(include_columns=present, column_types=numbers),
-        )
-        return RawTable(columns=_csv_columns(reader, present, path.stat().st_size), names=names)
+    try:  # fast path: stream record batches straight into float64 arrays, one column at a time
+        return RawTable(columns=_csv_columns(_open_csv(path, present), present, path.stat().st_size), names=names)
     except pa.ArrowException as error:
         first_error = _first_line(error)
-    # a value is not a number (or the table is broken): read as text so that numeric() names the row
-    try:
-        table = pyarrow.csv.read_csv(
-            path,
-            convert_options=pyarrow.csv.ConvertOptions(include_columns=present, column_types={name: pa.string() for name in present}),
-        )
-    except pa.ArrowException as error:
-        raise InputError(f"{path}: not a readable CSV table ({_first_line(error)})") from None
-    return RawTable(columns={name: table.column(name) for name in table.column_names}, names=names, deferred_error=first_error)
+    return _csv_text(path, present, names, first_error)  # a value is not a number (or the table is broken): numeric() names the row
 
 
 def _csv_columns(reader, present: list[str], file_bytes: int) -> dict:
@@ -155,12 +255,7 @@ def _read_parquet(path: Path, wanted: set[str]) -> RawTable:
         columns = {}
         for name in names:
             if name in wanted:  # one column at a time keeps the peak memory near the arrays themselves
-                column = parquet.read(columns=[name]).column(0)
-                numeric = pa.types.is_integer(column.type) or pa.types.is_floating(column.type) or pa.types.is_null(column.type)
-                if numeric:
-                    columns[name] = column.to_numpy().astype(float, copy=False)  # may be read-only: columns are not modified
-                else:
-                    columns[name] = column
+                columns[name] = _parquet_values(parquet.read(columns=[name]).column(0))
     except (pa.ArrowException, OSError) as error:
         raise InputError(f"{path}: not a readable Parquet file ({_first_line(error)})") from None
     return RawTable(columns=columns, names=names)
@@ -202,8 +297,8 @@ def _read_folder(path: Path, wanted: set[str]) -> RawTable:
     return RawTable(columns=columns, names=list(files))
 
 
-def numeric(path: Path, source_name: str, signal: str, values) -> np.ndarray:
-    """A source column of a :class:`RawTable` as float64; a non-number names the column and the row."""
+def numeric(path: Path, source_name: str, signal: str, values, first_row: int = 0) -> np.ndarray:
+    """A source column of a :class:`RawTable` as float64; a non-number names the column and the row (the values' first is the file's ``first_row``)."""
     import pyarrow as pa
 
     if isinstance(values, np.ndarray):
@@ -220,6 +315,7 @@ def numeric(path: Path, source_name: str, signal: str, values) -> np.ndarray:
     if bad.size:
         row = int(bad[0])
         item = str(text.iloc[row])
+        row += first_row
         shown = item if len(item) <= 30 else item[:27] + "..."
         label = f"'{source_name}'" if source_name == signal else f"'{source_name}' ({signal})"
         raise InputError(f"{path}: column {label}, row {row + 1}: {shown!r} is not a number")

@@ -182,7 +182,7 @@ def _existing(log: FleetLog, out_dir: Path) -> dict | None:
     import pyarrow.parquet as pq
 
     from vestim.io.manifest import read_manifest
-    from vestim.jobs.logs import status_counts
+    from vestim.pipeline.log_stream import status_counts
 
     path = estimate_path(out_dir, log)
     try:

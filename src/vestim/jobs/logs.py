@@ -15,10 +15,11 @@ from vestim.analysis.identify import fit_tyres, plot_fit
 from vestim.analysis.tune import DEFAULT_TRIALS, tune
 from vestim.analysis.validation import TUNED_SUFFIX, plot_validation, validate
 from vestim.errors import InputError, VestimWarning
-from vestim.estimators.friction import FRICTION_ADAPTING, FRICTION_ESTIMATE_MODE, FRICTION_LABELS
+from vestim.estimators import get
+from vestim.estimators.friction import FRICTION_ESTIMATE_MODE
 from vestim.estimators.smo import NAME as SMO_NAME
 from vestim.io.columns import load_column_map
-from vestim.io.files import write_json, write_table, write_text
+from vestim.io.files import table_writer, write_json, write_table, write_text
 from vestim.io.log_checks import DEFAULT_CHECKS
 from vestim.io.logs import MAX_MISSING, Log
 from vestim.io.readers import release_arrow_memory
@@ -28,8 +29,8 @@ from vestim.jobs.common import RUNS_DIR, offset_tracking, offsets_summary, recor
 from vestim.physics.params import load_vehicle_file
 from vestim.physics.sensor_noise import ESP_SENSOR_NOISE, noisier_than_assumed
 from vestim.physics.vehicle_writer import vehicle_file_to_toml
-from vestim.pipeline.log_estimate import estimate
-from vestim.pipeline.sources import load_log
+from vestim.pipeline.log_stream import estimate_parts
+from vestim.pipeline.sources import cut_log, load_log, log_parts
 from vestim.pipeline.tables import side_by_side
 
 
@@ -73,18 +74,11 @@ class EstimateRecord:
     offsets: str = ""  # "", or the sensor offsets removed at the end ("; offsets at the end: ax ... ")
 
 
-def status_counts(status) -> dict:
-    """Samples per status label (labels that occur only) of a status column: array, Series or Categorical."""
-    counts = pd.Series(status).astype(str).value_counts(sort=False)
-    return {str(label): int(count) for label, count in counts.items() if count}
-
-
-def friction_summary(mode: str, result) -> str:
-    """One phrase on the friction an estimate used: ``known``, or the estimate's last value and how often it adapted."""
-    if mode != FRICTION_ESTIMATE_MODE or result.mu is None or not np.isfinite(result.mu[-1]).any():
+def friction_summary(mode: str, last_mu, adapting: float) -> str:
+    """One phrase on the friction an estimate used: ``known``, or its last value (``last_mu``, per wheel) and how often (``adapting``, a fraction) it adapted."""
+    if mode != FRICTION_ESTIMATE_MODE or last_mu is None or not np.isfinite(last_mu).any():
         return mode
-    adapting = float(np.mean(np.asarray(result.friction) == FRICTION_LABELS[FRICTION_ADAPTING]))
-    return f"estimated (mu_hat {np.nanmax(result.mu[-1]):.3g} at the end, adapting {100 * adapting:.0f}% of the samples)"
+    return f"estimated (mu_hat {np.nanmax(last_mu):.3g} at the end, adapting {100 * adapting:.0f}% of the samples)"
 
 
 def estimate_log_file(
@@ -94,40 +88,52 @@ def estimate_log_file(
 ) -> EstimateRecord:  # fmt: skip
     """Read one log, estimate its state, write the estimate, its manifest (and report): the record.
 
+    The log is read twice, a part at a time (:func:`vestim.pipeline.log_stream.estimate_parts`),
+    and its estimate written as it is made, so the memory does not grow with the log's length;
+    with ``sensors`` (a "what if": the sensor model's draws span the whole log) it is read whole.
     ``friction``: ``known``, ``estimate`` or None (``known`` if the log has friction columns, else ``estimate``);
     ``offsets``: ``off`` or ``estimate`` (the sensor offsets estimated and removed, with the file's ``[offsets]`` settings).
     """
     out_path = Path(out_path)
     if out_path.suffix.lower() not in (".csv", ".parquet"):
         raise InputError(f"{out_path}: the estimate is written as .csv or .parquet")
-    log = _read(log_path, columns_path, vehicle_file)
-    if sensors is not None:
+    max_missing = MAX_MISSING if max_missing is None else max_missing
+    if not 0.0 <= max_missing <= 1.0:
+        raise InputError(f"max_missing must be a fraction in [0, 1], got {max_missing!r}")
+    estimator = get(observer, "estimator")
+    if friction == FRICTION_ESTIMATE_MODE:
+        estimator.check_adapts()
+    column_map = None if columns_path is None else load_column_map(columns_path)
+    if sensors is None:
+        open_parts = lambda: log_parts(log_path, column_map, vehicle_file.vehicle, vehicle_file.imu)  # noqa: E731
+    else:
+        log = _read(log_path, columns_path, vehicle_file)
         log = Log(columns=sensors.apply(log.columns), source=log.source)
-    if checks != "off" and vehicle_file.gains is None and vehicle_file.filter is None:  # the settings follow from [sensors]: are they right?
-        noisier = noisier_than_assumed(log.columns, vehicle_file.sensors or ESP_SENSOR_NOISE, log.source)
-        if noisier is not None:
-            warnings.warn(noisier, VestimWarning, stacklevel=2)
-    started = time.perf_counter()
-    outcome = estimate(
-        log, vehicle_file.vehicle, vehicle_file.observer_gains, initial, MAX_MISSING if max_missing is None else max_missing, observer,
-        options=vehicle_file.filter_tuning, checks=checks, friction=friction, adaptation=vehicle_file.friction,
-        offsets=offset_tracking(offsets, vehicle_file),
-    )  # fmt: skip
-    seconds = time.perf_counter() - started
-    del log  # the log's columns are not needed for writing: a long log's memory goes back before the table is built
-    release_arrow_memory()  # a Parquet log's columns were pyarrow's memory, which its allocator would otherwise keep
-    write_table(out_path, outcome.result.to_arrow())
+        open_parts = lambda: cut_log(log)  # noqa: E731
+
+    def scanned(scan):  # the settings follow from [sensors]: are they right?
+        if checks != "off" and vehicle_file.gains is None and vehicle_file.filter is None:
+            noisier = noisier_than_assumed(scan.noise_head, vehicle_file.sensors or ESP_SENSOR_NOISE, scan.source)
+            if noisier is not None:
+                warnings.warn(noisier, VestimWarning, stacklevel=4)
+
+    with table_writer(out_path, text_labels=True) as writer:  # the labels as text: a dictionary column's memory grows with the rows
+        outcome = estimate_parts(
+            open_parts, str(log_path), estimator, vehicle_file.vehicle, estimator.pick_options(vehicle_file.filter_tuning, vehicle_file.observer_gains),
+            initial, max_missing, checks, friction, vehicle_file.friction, offset_tracking(offsets, vehicle_file),
+            write=lambda part: writer.write(part.to_arrow()), scanned=scanned,
+        )  # fmt: skip
+    release_arrow_memory()
     settings = dict(
         log=Path(log_path).resolve(), columns=None if columns_path is None else Path(columns_path).resolve(), observer=observer,
         sensors=None if sensors is None else sensors.name, initial=None if initial is None else list(initial), max_missing=max_missing, checks=checks,
         friction=outcome.friction, offsets=offsets,
     )  # fmt: skip
     reported = record_output(out_path, "estimate", {"estimate": out_path.name}, vehicle_file, vehicle_file.gains, settings, outcome.metrics, command, report)
-    t = outcome.result.t
     return EstimateRecord(
-        estimate=out_path, samples=int(t.size), duration=float(t[-1] - t[0]), status_counts=status_counts(outcome.result.status),
-        metrics=outcome.metrics, seconds=seconds, report_line=reported, friction=friction_summary(outcome.friction, outcome.result),
-        offsets=offsets_summary(outcome.result.offsets),
+        estimate=out_path, samples=outcome.samples, duration=outcome.duration, status_counts=outcome.status_counts, metrics=outcome.metrics,
+        seconds=outcome.seconds, report_line=reported, friction=friction_summary(outcome.friction, outcome.last_mu, outcome.adapting),
+        offsets=offsets_summary(None if outcome.last_offsets is None else outcome.last_offsets[None, :]),
     )  # fmt: skip
 
 

@@ -17,9 +17,9 @@ import numpy as np
 
 from vestim.errors import InputError
 from vestim.estimators import get
-from vestim.estimators.base import EstimateArrays, EstimateResult, check_times, default_initial
+from vestim.estimators.base import EstimateArrays, EstimateResult, check_times
 from vestim.estimators.friction import FRICTION_ESTIMATE_MODE, FRICTION_KNOWN_MODE, adaptation_for
-from vestim.estimators.offsets import OFFSET_COUNT, OffsetCompensator, remove_offsets
+from vestim.estimators.offsets import OFFSET_COUNT, remove_offsets
 from vestim.estimators.smo import NAME as SMO_NAME
 from vestim.io.log_checks import DEFAULT_CHECKS
 from vestim.io.logs import MAX_MISSING, Log, check_consistency
@@ -28,6 +28,7 @@ from vestim.layout import per_wheel
 from vestim.physics.adaptation import FrictionAdaptation
 from vestim.physics.offsets import OffsetTracking
 from vestim.physics.params import ObserverGains, Vehicle
+from vestim.pipeline.log_stream import PartEstimator
 from vestim.pipeline.rows import HeldSignals, combined_status, held_signals, measurement_rows
 
 #: Samples per chunk of a log through an estimator (6 MB of measurement rows).
@@ -62,23 +63,13 @@ def estimate_in_chunks(
     """
     times = np.ascontiguousarray(times, dtype=float)
     check_times(times)
-    if initial is None:  # as the batch API: from the log's first complete sample (held signals: its first)
-        initial = default_initial(signals.rows(0, 1), vehicle.wheel_radius)
-    chosen = estimator.defaults if options is None else options
-    if friction is None:
-        runner = estimator.runner(vehicle, chosen, initial)
-    else:
-        estimator.check_adapts()
-        runner = estimator.runner(vehicle, chosen, initial, friction)
+    stepper = PartEstimator(estimator, vehicle, estimator.defaults if options is None else options, initial, friction, offsets)
     arrays = EstimateArrays.empty(times.size)
-    compensator, removed = (None, None) if offsets is None else (OffsetCompensator(vehicle, offsets), np.empty((times.size, OFFSET_COUNT)))
+    removed = np.empty((times.size, OFFSET_COUNT)) if stepper.removes_offsets else None
     for start in range(0, times.size, chunk):
         stop = min(times.size, start + chunk)
         next_time = times[stop] if stop < times.size else math.nan
-        rows = signals.rows(start, stop)
-        if compensator is not None:
-            compensator.compensate(times[start:stop], rows, removed[start:stop])
-        runner.run(times[start:stop], rows, arrays.part(start, stop), next_time)
+        stepper.estimate_into(times[start:stop], signals.rows(start, stop), arrays.part(start, stop), None if removed is None else removed[start:stop], next_time)
     result = arrays.result(estimator.name, times)
     return result if removed is None else dataclasses.replace(result, offsets=removed)
 

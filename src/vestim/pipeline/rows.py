@@ -24,19 +24,31 @@ SIGNAL_COLUMNS = {
 OK = "ok"
 
 
-def held(values: np.ndarray) -> np.ndarray:
-    """Forward-fill NaNs with the last valid value; leading NaNs take the first valid value (a copy)."""
+def held(values: np.ndarray, before: float | None = None) -> np.ndarray:
+    """Forward-fill NaNs with the last valid value (a copy); leading NaNs take ``before``, by default the first valid value."""
     valid = np.isfinite(values)
     index = np.where(valid, np.arange(values.size), 0)
     np.maximum.accumulate(index, out=index)
     filled = values[index]
-    first = np.flatnonzero(valid)[0]
-    filled[:first] = values[first]
+    found = np.flatnonzero(valid)
+    first = found[0] if found.size else values.size
+    filled[:first] = values[first] if before is None else before
     return filled
 
 
-def _held_status(missing: dict, count: int, source: str, max_missing: float):
-    """The per-sample status of the held signals; refuses more than ``max_missing`` of the samples held."""
+def check_missing(missing_counts: dict, any_missing: int, count: int, source: str, max_missing: float) -> None:
+    """Refuse a log where more than ``max_missing`` of the ``count`` samples miss a measurement.
+
+    ``missing_counts``: signal -> its missing samples; ``any_missing``: the samples that miss one or more.
+    """
+    fraction = any_missing / count if count else 0.0
+    if fraction > max_missing:
+        worst = max(missing_counts, key=missing_counts.get)
+        raise InputError(f"{source}: {100 * fraction:.1f}% of the samples miss a measurement (limit {100 * max_missing:g}%; most in '{worst}')")
+
+
+def _held_status(missing: dict, count: int):
+    """The per-sample status of the held signals (``missing``: signal -> the samples it misses)."""
     import pandas as pd
 
     codes = np.zeros(count, dtype=np.int32)
@@ -45,10 +57,6 @@ def _held_status(missing: dict, count: int, source: str, max_missing: float):
         any_missing = np.zeros(count, dtype=bool)
         for absent in missing.values():
             any_missing |= absent
-        fraction = float(any_missing.mean())
-        if fraction > max_missing:
-            worst = max(missing, key=lambda signal: missing[signal].sum())
-            raise InputError(f"{source}: {100 * fraction:.1f}% of the samples miss a measurement (limit {100 * max_missing:g}%; most in '{worst}')")
         for row in np.flatnonzero(any_missing):
             label = "held:" + "+".join(signal for signal, absent in missing.items() if absent[row])
             codes[row] = labels.setdefault(label, len(labels))
@@ -78,25 +86,65 @@ class HeldSignals:
         return rows
 
 
+class SignalHolder:
+    """Holds the missing samples of a log given a part at a time (:meth:`part`): each signal's last valid value carries over.
+
+    ``first_valid``: each present signal's first valid value in the whole log (what its samples
+    before that take), as :meth:`vestim.pipeline.log_stream.LogScan` finds it.  The parts'
+    :class:`HeldSignals` are those of the whole log, cut.
+    """
+
+    def __init__(self, first_valid: dict, source: str = "measurements", friction_scale: float = 1.0, nominal_mu: float = 1.0):
+        for signal in SIGNAL_COLUMNS:
+            if signal in first_valid and not np.isfinite(first_valid[signal]):
+                raise InputError(f"{source}: column '{signal}' has no valid sample")
+        self._last = dict(first_valid)
+        self._source, self._friction_scale, self._nominal_mu = source, friction_scale, nominal_mu
+
+    def part(self, signals: dict) -> HeldSignals:
+        """The held signals of the next part (name -> array; a signal the log lacks must lack in every part)."""
+        count = signals["t"].size if "t" in signals else len(next(iter(signals.values())))
+        columns, missing = {}, {}
+        for signal, column in SIGNAL_COLUMNS.items():
+            if signal not in signals:
+                if signal.startswith("mu_"):
+                    columns[column] = (float(self._nominal_mu), False)  # unscaled
+                    continue
+                raise InputError(f"{self._source}: missing column '{signal}'")
+            values = signals[signal]
+            absent = ~np.isfinite(values)
+            if absent.any():
+                missing[signal] = absent
+                valid = np.flatnonzero(~absent)
+                values = held(values, self._last[signal])
+                if valid.size:
+                    self._last[signal] = float(values[valid[-1]])
+            elif count:
+                self._last[signal] = float(values[-1])
+            columns[column] = (values, signal.startswith("mu_"))
+        return HeldSignals(columns, count, _held_status(missing, count), self._friction_scale)
+
+
+def first_valid_values(signals: dict) -> dict:
+    """Each signal's first finite value (NaN for a signal without one)."""
+    found = {}
+    for signal in SIGNAL_COLUMNS:
+        if signal in signals:
+            valid = np.flatnonzero(np.isfinite(signals[signal]))
+            found[signal] = float(signals[signal][valid[0]]) if valid.size else float("nan")
+    return found
+
+
 def held_signals(signals: dict, source: str = "measurements", friction_scale: float = 1.0, nominal_mu: float = 1.0, max_missing: float = 1.0) -> HeldSignals:
     """The signals of :func:`measurement_rows`, checked and held, before they become rows (parameters as there)."""
     count = signals["t"].size if "t" in signals else len(next(iter(signals.values())))
-    columns, missing = {}, {}
-    for signal, column in SIGNAL_COLUMNS.items():
-        if signal not in signals:
-            if signal.startswith("mu_"):
-                columns[column] = (float(nominal_mu), False)  # unscaled
-                continue
-            raise InputError(f"{source}: missing column '{signal}'")
-        values = signals[signal]
-        absent = ~np.isfinite(values)
-        if absent.any():
-            if absent.all():
-                raise InputError(f"{source}: column '{signal}' has no valid sample")
-            missing[signal] = absent
-            values = held(values)
-        columns[column] = (values, signal.startswith("mu_"))
-    return HeldSignals(columns, count, _held_status(missing, count, source, max_missing), friction_scale)
+    absent = {signal: ~np.isfinite(signals[signal]) for signal in SIGNAL_COLUMNS if signal in signals}
+    any_missing = np.zeros(count, dtype=bool)
+    for mask in absent.values():
+        any_missing |= mask
+    holder = SignalHolder(first_valid_values(signals), source, friction_scale, nominal_mu)  # refuses a signal without a valid sample
+    check_missing({signal: int(mask.sum()) for signal, mask in absent.items()}, int(any_missing.sum()), count, source, max_missing)
+    return holder.part(signals)
 
 
 def measurement_rows(signals: dict, source: str = "measurements", friction_scale: float = 1.0, nominal_mu: float = 1.0, max_missing: float = 1.0):
@@ -152,4 +200,7 @@ def combined_status(held_status, guarded):
     return pd.Categorical(labels)
 
 
-__all__ = ["OK", "SIGNAL_COLUMNS", "HeldSignals", "combined_status", "held", "held_signals", "measurement_rows"]
+__all__ = [
+    "OK", "SIGNAL_COLUMNS", "HeldSignals", "SignalHolder", "check_missing", "combined_status", "first_valid_values", "held", "held_signals",
+    "measurement_rows",
+]  # fmt: skip

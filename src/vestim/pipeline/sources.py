@@ -8,15 +8,23 @@ so :func:`load_log` computes them here with
 
 from __future__ import annotations
 
+from collections.abc import Iterator
 from dataclasses import replace
 from pathlib import Path
 
+import numpy as np
+
 from vestim.errors import InputError
 from vestim.io.columns import ColumnMap
-from vestim.io.logs import Log, check_log, read_log
+from vestim.io.logs import Log, check_log, iter_log, read_log
 from vestim.layout import WHEELS
 from vestim.physics.free_rolling import free_rolling_wheel_speed
-from vestim.physics.mounting import acceleration_at_cg, yaw_acceleration
+from vestim.physics.mounting import YAW_ACCELERATION_WINDOW, acceleration_at_cg, yaw_acceleration
+
+#: Samples per part of a log read a part at a time (:func:`log_parts`): 65,536 rows of 15 columns are 8 MB.
+PART_SAMPLES = 65_536
+#: Neighbouring samples the yaw-acceleration fit of a part reads on each side, in fit windows (it needs half of one).
+MOUNTING_MARGIN_WINDOWS = 2
 
 
 def load_log(path: str | Path, columns: ColumnMap | None = None, vehicle=None, imu=None) -> Log:
@@ -40,6 +48,47 @@ def load_log(path: str | Path, columns: ColumnMap | None = None, vehicle=None, i
         log = _synthesize(log, columns, vehicle)
         check_log(log)
     return log if imu is None or (imu.x == 0.0 and imu.y == 0.0) else _at_cg(log, imu)
+
+
+def log_parts(path: str | Path, columns: ColumnMap | None = None, vehicle=None, imu=None, rows: int | None = None) -> Iterator[Log]:
+    """:func:`load_log`'s log a part of ``rows`` samples (default :data:`PART_SAMPLES`) at a time (:func:`vestim.io.logs.iter_log`), completed as there.
+
+    The synthesized wheel speeds are computed part by part (they are pointwise); the
+    accelerations are moved to the CG with the neighbouring parts' samples at the edges, so the
+    parts are the whole log's, cut.  The parts are not checked (:func:`vestim.pipeline.log_stream.scan_log` does).
+    """
+    rows = PART_SAMPLES if rows is None else rows
+    parts = iter_log(path, columns, wheel_radius=None if vehicle is None else vehicle.wheel_radius, rows=rows)
+    parts = (_synthesize(part, columns, vehicle) if part.synthesize else part for part in parts)
+    if imu is None or (imu.x == 0.0 and imu.y == 0.0):
+        yield from parts
+        return
+    previous, current = None, next(parts, None)
+    while current is not None:
+        following = next(parts, None)
+        yield _part_at_cg(previous, current, following, imu)
+        previous, current = current, following
+
+
+def cut_log(log: Log, rows: int | None = None) -> Iterator[Log]:
+    """An in-memory log as consecutive parts of ``rows`` samples (views; default :data:`PART_SAMPLES`), for a pass that takes parts."""
+    rows, count = PART_SAMPLES if rows is None else rows, len(log)
+    for start in range(0, max(count, 1), rows):
+        yield replace(log, columns={name: values[start : start + rows] for name, values in log.columns.items()}, first_row=log.first_row + start)
+
+
+def _part_at_cg(previous: Log | None, current: Log, following: Log | None, imu) -> Log:
+    """A part's ax, ay moved to the CG, its yaw acceleration fitted over its neighbours' edge samples too."""
+    t = current.columns["t"]
+    step = float(np.median(np.diff(t))) if t.size > 1 else 1.0
+    margin = MOUNTING_MARGIN_WINDOWS * int(round(YAW_ACCELERATION_WINDOW / step)) + 2 if step > 0 else 0
+    before = {} if previous is None else {name: previous.columns[name][-margin:] for name in ("t", "yaw_rate")}
+    after = {} if following is None else {name: following.columns[name][:margin] for name in ("t", "yaw_rate")}
+    joined = {name: np.concatenate([side[name] for side in (before, current.columns, after) if side]) for name in ("t", "yaw_rate")}
+    start = before["t"].size if before else 0
+    alpha = yaw_acceleration(joined["t"], joined["yaw_rate"])[start : start + t.size]
+    ax, ay = acceleration_at_cg(current.columns["ax"], current.columns["ay"], current.columns["yaw_rate"], alpha, imu.x, imu.y)
+    return replace(current, columns={**current.columns, "ax": ax, "ay": ay})
 
 
 def _at_cg(log: Log, imu) -> Log:

@@ -1,0 +1,253 @@
+"""A log through an estimator a part at a time, in two passes: the memory is a part's, whatever the log's length.
+
+A long log (hours at 1 kHz) does not fit in memory as columns, nor its estimate as a table.
+:func:`estimate_parts` reads it twice from its source (a callable that gives the parts again,
+:func:`vestim.pipeline.sources.log_parts`):
+
+1. **the scan** (:func:`scan_log`): every part checked (:func:`vestim.io.logs.check_log_part`,
+   time increasing across the parts too), the samples each signal misses, its first valid
+   value, the evenly spaced samples of the consistency checks
+   (:class:`vestim.io.log_checks.CheckSample`) and the first samples of the noise check;
+2. **the estimate**: each part's missing samples held (:class:`vestim.pipeline.rows.SignalHolder`,
+   the last valid value carried over), its sensor offsets removed, the estimator's runner
+   advanced over it (its state carried over), and its estimate handed to ``write`` and scored
+   against the reference as it goes (:class:`ErrorSums`).
+
+Nothing is written before the scan has passed, so a bad log leaves no partial output.  The
+estimate equals the whole log's at once bit for bit (tests/pipeline/test_log_stream.py).
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+import time
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from vestim.errors import InputError
+from vestim.estimators.base import EstimateArrays, default_initial
+from vestim.estimators.friction import FRICTION_ADAPTING, FRICTION_ESTIMATE_MODE, FRICTION_KNOWN_MODE, FRICTION_LABELS, adaptation_for
+from vestim.estimators.offsets import OFFSET_COUNT, OffsetCompensator
+from vestim.io.log_checks import CheckSample, check_consistency
+from vestim.io.logs import check_log_part
+from vestim.layout import per_wheel
+from vestim.pipeline.rows import SIGNAL_COLUMNS, SignalHolder, check_missing, combined_status
+
+#: The noise check (:func:`vestim.physics.sensor_noise.noisier_than_assumed`) reads a log's first this many samples.
+NOISE_HEAD_SAMPLES = 200_000
+#: The channels the noise check reads.
+NOISE_CHANNELS = ("ax", "ay", "yaw_rate")
+
+
+@dataclass
+class LogScan:
+    """What the first pass over a log found: its length, what it misses, and the samples the checks read."""
+
+    source: str
+    count: int = 0  # samples
+    first_time: float = math.nan  # s
+    last_time: float = math.nan  # s
+    columns: set = field(default_factory=set)  # the signals the log has
+    first_valid: dict = field(default_factory=dict)  # signal -> its first finite value (NaN while none)
+    missing: dict = field(default_factory=dict)  # signal -> samples it misses
+    any_missing: int = 0  # samples that miss one signal or more
+    sample: CheckSample | None = None  # the consistency checks' samples
+    noise_head: dict = field(default_factory=dict)  # channel -> its first NOISE_HEAD_SAMPLES samples
+
+    @property
+    def has_reference(self) -> bool:
+        return "vx" in self.columns or "vy" in self.columns
+
+    @property
+    def has_friction(self) -> bool:
+        return any(name in self.columns for name in per_wheel("mu"))
+
+    @property
+    def duration(self) -> float:
+        return self.last_time - self.first_time
+
+
+def scan_log(parts, source: str) -> LogScan:
+    """The first pass: check every part of a log (an iterable of :class:`~vestim.io.logs.Log` parts) and gather what the second needs."""
+    scan = LogScan(source=source, sample=CheckSample(source))
+    head = {channel: [] for channel in NOISE_CHANNELS}
+    for part in parts:
+        t = part.columns["t"]
+        if t.size == 0:
+            continue
+        check_log_part(part, None if scan.count == 0 else scan.last_time)
+        scan.columns |= set(part.columns)
+        any_missing = np.zeros(t.size, dtype=bool)
+        for signal in SIGNAL_COLUMNS:
+            if signal not in part.columns:
+                continue
+            absent = ~np.isfinite(part.columns[signal])
+            scan.missing[signal] = scan.missing.get(signal, 0) + int(np.count_nonzero(absent))
+            any_missing |= absent
+            if not np.isfinite(scan.first_valid.get(signal, math.nan)) and not absent.all():
+                scan.first_valid[signal] = float(part.columns[signal][np.argmin(absent)])
+            scan.first_valid.setdefault(signal, math.nan)
+        scan.any_missing += int(np.count_nonzero(any_missing))
+        scan.sample.add(part.columns)
+        for channel, kept in head.items():
+            room = NOISE_HEAD_SAMPLES - sum(piece.size for piece in kept)
+            if channel in part.columns and room > 0:
+                kept.append(np.array(part.columns[channel][:room]))
+        scan.first_time = float(t[0]) if scan.count == 0 else scan.first_time
+        scan.last_time, scan.count = float(t[-1]), scan.count + int(t.size)
+    if scan.count == 0:
+        raise InputError(f"{source}: no data rows")
+    if scan.count < 2:
+        raise InputError(f"{source}: a log needs at least two samples, got {scan.count}")
+    scan.sample.finish()
+    scan.noise_head = {channel: np.concatenate(kept) for channel, kept in head.items() if kept}
+    return scan
+
+
+class ErrorSums:
+    """RMSE and largest error of the estimate against a log's reference, summed a part at a time."""
+
+    def __init__(self, names: list[str]):
+        self._sums = {name: [0.0, 0, 0.0] for name in names}  # sum of squares, samples, max |error|
+
+    @classmethod
+    def for_columns(cls, columns) -> "ErrorSums | None":
+        """For a log with these columns (vx, vy, and the sideslip where it has both); None without a reference."""
+        names = [name for name in ("vx", "vy") if name in columns]
+        return None if not names else cls(names + (["beta"] if len(names) == 2 else []))
+
+    def add(self, reference: dict, result) -> None:
+        """A part's errors (``reference``: its columns; ``result``: its EstimateResult)."""
+        for name, sums in self._sums.items():
+            if name == "beta":
+                error = result.sideslip - np.arctan2(reference["vy"], reference["vx"])
+            else:
+                error = getattr(result, name) - reference[name]
+            error = error[np.isfinite(error)]
+            if error.size:
+                sums[0] += float(np.sum(error**2))
+                sums[1] += int(error.size)
+                sums[2] = max(sums[2], float(np.max(np.abs(error))))
+
+    def metrics(self, samples: int) -> dict:
+        """As :func:`vestim.pipeline.log_estimate.reference_metrics`: ``samples``, ``rmse`` and ``max_abs_error`` per state (None without a valid sample)."""
+        rmse = {name: (math.sqrt(total / count) if count else None) for name, (total, count, _) in self._sums.items()}
+        worst = {name: (largest if count else None) for name, (_, count, largest) in self._sums.items()}
+        return {"samples": samples, "rmse": rmse, "max_abs_error": worst}
+
+
+class PartEstimator:
+    """An estimator advanced over consecutive parts of a log (:meth:`estimate`), its state and the offsets' carried over."""
+
+    def __init__(self, estimator, vehicle, options, initial, friction=None, offsets=None):
+        self.name = estimator.name
+        self._make = lambda start: estimator.runner(vehicle, options, start) if friction is None else estimator.runner(vehicle, options, start, friction)
+        if friction is not None:
+            estimator.check_adapts()
+        self._initial, self._wheel_radius, self._runner = initial, vehicle.wheel_radius, None
+        self._compensator = None if offsets is None else OffsetCompensator(vehicle, offsets)
+
+    @property
+    def removes_offsets(self) -> bool:
+        return self._compensator is not None
+
+    def estimate(self, times: np.ndarray, rows: np.ndarray, next_time: float = math.nan):
+        """The EstimateResult of the next part (``rows`` its measurement rows, changed in place by the offsets; ``next_time`` the time after it)."""
+        arrays = EstimateArrays.empty(times.size)
+        removed = np.empty((times.size, OFFSET_COUNT)) if self.removes_offsets else None
+        self.estimate_into(times, rows, arrays, removed, next_time)
+        result = arrays.result(self.name, times)
+        return result if removed is None else dataclasses.replace(result, offsets=removed)
+
+    def estimate_into(self, times: np.ndarray, rows: np.ndarray, arrays: EstimateArrays, removed: np.ndarray | None, next_time: float = math.nan) -> None:
+        """:meth:`estimate` into ``arrays`` (and the offsets removed into ``removed``, (n, 4), where they are estimated)."""
+        if self._runner is None:  # as the batch API: from the log's first complete sample (held signals: its first)
+            self._runner = self._make(default_initial(rows[:1], self._wheel_radius) if self._initial is None else self._initial)
+        if self._compensator is not None:
+            self._compensator.compensate(times, rows, removed)
+        self._runner.run(times, rows, arrays, next_time)
+
+
+@dataclass(frozen=True)
+class StreamedEstimate:
+    """What estimating a log a part at a time gave, besides the parts handed to ``write``."""
+
+    samples: int
+    duration: float  # s
+    status_counts: dict  # status label -> samples
+    metrics: dict | None  # against the reference, if the log has one
+    friction: str  # "known" or "estimate"
+    last_mu: np.ndarray | None  # the friction used per wheel at the last sample
+    adapting: float  # the fraction of samples whose friction was adapting
+    last_offsets: np.ndarray | None  # the sensor offsets removed at the last sample (4,)
+    seconds: float  # in the estimator and the offsets (not the reading, the holding or the writing)
+    scan: LogScan
+
+
+def _with_following(parts):
+    """(part, the next part or None) over an iterable of parts with samples."""
+    iterator = (part for part in parts if part.columns["t"].size)
+    current = next(iterator, None)
+    while current is not None:
+        following = next(iterator, None)
+        yield current, following
+        current = following
+
+
+def estimate_parts(open_parts, source: str, estimator, vehicle, options=None, initial=None, max_missing: float = 1.0, checks: str = "warn",
+                   friction: str | None = None, adaptation=None, offsets=None, write=None, scanned=None) -> StreamedEstimate:  # fmt: skip
+    """Estimate a log given by ``open_parts()`` (called twice: it gives the parts again) a part at a time.
+
+    ``estimator``: a registry record with a runner; ``options``: its options (picked); ``friction``:
+    ``known``, ``estimate`` or None (``known`` if the log has friction columns); ``adaptation``: the
+    FrictionAdaptation settings of ``estimate`` (None: their defaults); ``offsets``: an
+    OffsetTracking or None; ``write(result)``: takes each part's EstimateResult (its ``status``
+    joined with the held signals'); ``scanned(scan)``: called after the scan, before any estimate
+    (the caller's own checks on the :class:`LogScan`).
+    """
+    if not 0.0 <= max_missing <= 1.0:
+        raise InputError(f"max_missing must be a fraction in [0, 1], got {max_missing!r}")
+    scan = scan_log(open_parts(), source)
+    mode = friction if friction is not None else (FRICTION_KNOWN_MODE if scan.has_friction else FRICTION_ESTIMATE_MODE)
+    settings = adaptation_for(mode, adaptation)
+    check_consistency(scan.sample, vehicle, checks)
+    check_missing(scan.missing, scan.any_missing, scan.count, source, max_missing)
+    holder = SignalHolder(scan.first_valid, source, nominal_mu=vehicle.nominal_mu)
+    if scanned is not None:
+        scanned(scan)
+    stepper = PartEstimator(estimator, vehicle, options, initial, settings, offsets)
+    errors = ErrorSums.for_columns(scan.columns)
+    counts, adapting, last, seconds = {}, 0, None, 0.0
+    for part, following in _with_following(open_parts()):
+        signals = holder.part(part.columns)
+        times, rows = np.ascontiguousarray(part.columns["t"], dtype=float), signals.rows()
+        started = time.perf_counter()
+        result = stepper.estimate(times, rows, math.nan if following is None else float(following.columns["t"][0]))
+        seconds += time.perf_counter() - started
+        result = dataclasses.replace(result, status=combined_status(signals.status, result.status))
+        for label, count in status_counts(result.status).items():
+            counts[label] = counts.get(label, 0) + count
+        adapting += int(np.count_nonzero(np.asarray(result.friction) == FRICTION_LABELS[FRICTION_ADAPTING]))
+        if errors is not None:
+            errors.add(part.columns, result)
+        if write is not None:
+            write(result)
+        last = result
+    return StreamedEstimate(
+        samples=scan.count, duration=scan.duration, status_counts=counts, metrics=None if errors is None else errors.metrics(scan.count),
+        friction=mode, last_mu=None if last.mu is None else last.mu[-1].copy(), adapting=adapting / scan.count,
+        last_offsets=None if last.offsets is None else last.offsets[-1].copy(), seconds=seconds, scan=scan,
+    )  # fmt: skip
+
+
+def status_counts(status) -> dict:
+    """Samples per status label (labels that occur only) of a status column: array, Series or Categorical."""
+    import pandas as pd
+
+    counts = pd.Series(status).astype(str).value_counts(sort=False)
+    return {str(label): int(count) for label, count in counts.items() if count}
+
+
+__all__ = ["ErrorSums", "LogScan", "PartEstimator", "StreamedEstimate", "estimate_parts", "scan_log", "status_counts"]

@@ -1,0 +1,146 @@
+"""A log a part at a time: the same estimate, checks and errors as the whole log at once, and no partial output."""
+
+import warnings
+
+import numpy as np
+import pandas as pd
+import pytest
+
+import vestim.pipeline.sources as sources
+from vestim.errors import InputError
+from vestim.io.log_checks import CheckSample
+from vestim.io.logs import iter_log, read_log
+from vestim.jobs.common import offset_tracking
+from vestim.jobs.logs import estimate_log_file
+from vestim.layout import LOG_REQUIRED
+from vestim.physics.params import default_vehicle_text, load_vehicle_file
+from vestim.pipeline.log_estimate import estimate
+from vestim.pipeline.log_stream import scan_log
+from vestim.pipeline.sources import load_log
+from vestim.simulation.loop import run_scenario
+from vestim.simulation.scenarios import SCENARIOS
+
+PART = 997  # rows per part: not a divisor of anything, so parts end everywhere
+
+
+@pytest.fixture(scope="module")
+def drive():
+    columns = run_scenario(SCENARIOS["paper"], dt=1e-3).columns
+    frame = pd.DataFrame({name: columns[name] for name in list(LOG_REQUIRED) + ["vx", "vy"]})
+    frame.loc[PART - 3 : PART + 5, "ax"] = np.nan  # a hole across the first parts' boundary
+    frame.loc[: 2 * PART + 10, "omega_rl"] = np.nan  # a signal missing for its first two parts and more
+    frame.loc[5 * PART, "steer"] = np.nan  # a hole on a part's first sample
+    return frame
+
+
+@pytest.fixture()
+def small_parts(monkeypatch):
+    import vestim.io.readers as readers
+
+    monkeypatch.setattr(sources, "PART_SAMPLES", PART)
+    monkeypatch.setattr(readers, "CSV_BLOCK_BYTES", 16 << 10)  # a CSV part is at least a block: about 130 rows here
+
+
+def _vehicle(tmp_path, extra="", observer=True):
+    text = default_vehicle_text()
+    if not observer:  # the settings then follow from [sensors], and the noise is checked
+        start = text.index("[observer]")
+        end = text.find("\n[", start + 1)
+        text = text[:start] + (text[end + 1 :] if end >= 0 else "")
+    path = tmp_path / "car.toml"
+    path.write_text(text + extra)
+    return load_vehicle_file(path)
+
+
+def _write(frame, path):
+    if path.suffix == ".parquet":
+        frame.to_parquet(path, index=False)
+    else:
+        frame.to_csv(path, index=False)
+    return path
+
+
+@pytest.mark.parametrize("observer", ["smo", "ekf", "ukf"])
+@pytest.mark.parametrize("suffix", [".csv", ".parquet"])
+def test_a_log_read_a_part_at_a_time_gives_the_whole_logs_estimate(drive, tmp_path, small_parts, observer, suffix):
+    vehicle_file = _vehicle(tmp_path)
+    log = _write(drive, tmp_path / f"drive{suffix}")
+    record = estimate_log_file(log, vehicle_file, tmp_path / "streamed.parquet", observer=observer, friction="estimate", offsets="estimate")
+    whole = estimate(load_log(log), vehicle_file.vehicle, vehicle_file.observer_gains, observer=observer, options=vehicle_file.filter_tuning,
+                     friction="estimate", offsets=offset_tracking("estimate", vehicle_file))  # fmt: skip
+    streamed = pd.read_parquet(tmp_path / "streamed.parquet")
+    expected = whole.to_pandas()
+    assert list(streamed.columns) == list(expected.columns)
+    for column in expected.columns:
+        if expected[column].dtype.kind == "f":
+            assert np.array_equal(streamed[column].to_numpy(), expected[column].to_numpy(), equal_nan=True), column
+        else:
+            assert list(streamed[column].astype(str)) == list(expected[column].astype(str)), column
+    assert record.samples == len(drive) and record.status_counts == {k: int(v) for k, v in expected["status"].astype(str).value_counts().items()}
+    for name in ("vx", "vy", "beta"):
+        assert record.metrics["rmse"][name] == pytest.approx(whole.metrics["rmse"][name], rel=1e-12)
+        assert record.metrics["max_abs_error"][name] == whole.metrics["max_abs_error"][name]
+
+
+def test_accelerometers_away_from_the_cg_are_moved_across_part_edges(drive, tmp_path, small_parts):
+    vehicle_file = _vehicle(tmp_path, "\n[imu]\nx = 0.8\ny = -0.3\n")
+    log = _write(drive, tmp_path / "drive.csv")
+    whole = load_log(log, vehicle=vehicle_file.vehicle, imu=vehicle_file.imu)
+    parts = list(sources.log_parts(log, vehicle=vehicle_file.vehicle, imu=vehicle_file.imu))
+    assert len(parts) > 10
+    for name in ("ax", "ay"):
+        joined = np.concatenate([part.columns[name] for part in parts])
+        assert np.allclose(joined, whole.columns[name], rtol=0, atol=1e-12, equal_nan=True), name
+
+
+def test_the_checks_sample_of_the_parts_is_the_whole_logs(drive, tmp_path, monkeypatch):
+    import vestim.io.log_checks as log_checks
+
+    monkeypatch.setattr(log_checks, "CHECK_SAMPLES", 1000)  # the stride doubles a few times on this log
+    log = _write(drive, tmp_path / "drive.parquet")
+    whole = CheckSample.of(read_log(log))
+    parts = CheckSample(str(log))
+    for part in iter_log(log, rows=PART):
+        parts.add(part.columns)
+    parts.finish()
+    assert parts.stride == whole.stride == 8 and len(parts) == len(whole)
+    for name, values in whole.columns.items():
+        assert np.allclose(parts.columns[name], values, rtol=1e-12, atol=1e-12, equal_nan=True), name
+
+
+@pytest.mark.parametrize("suffix", [".csv", ".parquet"])
+def test_errors_in_a_later_part_name_the_files_row_and_write_nothing(drive, tmp_path, small_parts, suffix):
+    vehicle_file = _vehicle(tmp_path)
+    late = 3 * PART + 17  # a row of the fourth part
+    text = drive.copy()
+    text["ay"] = text["ay"].map(repr)  # a text column (Parquet: of type string)
+    text.loc[late, "ay"] = "1,5"  # not a number
+    out = tmp_path / "out.csv"
+    with pytest.raises(InputError, match=rf"column 'ay', row {late + 1}: '1,5' is not a number"):
+        estimate_log_file(_write(text, tmp_path / f"text{suffix}"), vehicle_file, out)
+    assert not out.exists() and not list(tmp_path.glob(".out.csv*"))
+    backwards = drive.copy()
+    backwards.loc[2 * PART, "t"] = backwards.loc[2 * PART - 1, "t"]  # the first time of the third part repeats the last of the second
+    with pytest.raises(InputError, match=rf"column 't', row {2 * PART + 1}: time .* is not after the previous"):
+        estimate_log_file(_write(backwards, tmp_path / f"backwards{suffix}"), vehicle_file, out)
+    assert not out.exists()
+
+
+def test_the_scan_counts_what_the_log_misses(drive, tmp_path, small_parts):
+    log = _write(drive, tmp_path / "drive.csv")
+    scan = scan_log(sources.log_parts(log), str(log))
+    assert scan.count == len(drive) and scan.missing["ax"] == 9 and scan.missing["omega_rl"] == 2 * PART + 11 and scan.missing["steer"] == 1
+    assert scan.any_missing == 2 * PART + 11 + 1  # the ax hole is inside the omega_rl one
+    assert scan.first_valid["omega_rl"] == drive["omega_rl"].iloc[2 * PART + 11]
+    assert scan.duration == pytest.approx(drive["t"].iloc[-1] - drive["t"].iloc[0])
+    with pytest.raises(InputError, match="no data rows"):
+        scan_log(sources.log_parts(_write(drive.iloc[:0], tmp_path / "empty.csv")), "empty")
+
+
+def test_a_noisy_logs_warning_comes_from_its_first_samples(drive, tmp_path, small_parts):
+    noisy = drive.copy()
+    noisy["ay"] += np.random.default_rng(3).normal(0.0, 1.0, len(noisy))
+    with warnings.catch_warnings(record=True) as caught:
+        warnings.simplefilter("always")
+        estimate_log_file(_write(noisy, tmp_path / "noisy.csv"), _vehicle(tmp_path, observer=False), tmp_path / "out.csv")
+    assert any("noisier than the estimators assume: ay" in str(w.message) for w in caught)
