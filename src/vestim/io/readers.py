@@ -92,7 +92,8 @@ def _open_csv(path: Path, present: list[str]):
 
     return pyarrow.csv.open_csv(
         path,
-        read_options=pyarrow.csv.ReadOptions(block_size=CSV_BLOCK_BYTES),
+        # one thread: parsing ahead on several made the peak memory vary from run to run by a third
+        read_options=pyarrow.csv.ReadOptions(block_size=CSV_BLOCK_BYTES, use_threads=False),
         convert_options=pyarrow.csv.ConvertOptions(include_columns=present, column_types={name: pa.float64() for name in present}),
     )
 
@@ -153,7 +154,7 @@ def _iter_parquet(path: Path, wanted: set[str], rows: int) -> Iterator[RawTable]
             raise InputError(f"{path}: column '{duplicated[0]}' appears more than once")
         present = [name for name in names if name in wanted]
         first = 0
-        for batch in parquet.iter_batches(batch_size=rows, columns=present) if present else ():
+        for batch in parquet.iter_batches(batch_size=rows, columns=present, use_threads=False) if present else ():  # one thread: as CSV
             yield RawTable(columns={name: _parquet_values(batch.column(name)) for name in present}, names=names, first_row=first)
             first += batch.num_rows
         if first == 0:
