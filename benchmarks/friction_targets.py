@@ -2,13 +2,20 @@
 
 Run:
 
-    python benchmarks/friction_targets.py
+    python benchmarks/friction_targets.py [--commonroad-scales]
 
 Each case is simulated (plant step 1e-4 s, sensors at 1 kHz) and every estimator runs on the
 same rows from the same start (the first sample: vx from the wheel speeds, vy = 0, r
 measured), with the friction it is told (``known``) and estimated online (``estimate``,
 the default settings).  Errors are RMSE over t >= 2 s.  The CommonRoad rows need the test
 dependency commonroad-vehicle-models (``pip install '.[test]'``) and are left out without it.
+
+``--commonroad-scales`` asks instead what a friction estimate could reach on the CommonRoad
+drives at best: each estimator told the vehicle's friction scaled by a constant on the front
+axle and another on the rear (a grid), the best single scale and the best pair by the worst of
+the three drives, beside the scale the online estimate settles at (its mean over t >= 2 s); and
+the scale each balance gives at the true state (least squares over t >= 2 s of the model's
+forces at the CommonRoad truth against ``m a_y`` and against ``I_z dr/dt``).
 """
 
 from __future__ import annotations
@@ -90,8 +97,67 @@ def commonroad_cases():
     return cases
 
 
+#: The friction scales per axle ``--commonroad-scales`` tries.
+SCALES = (0.7, 0.8, 0.9, 1.0, 1.1, 1.2, 1.35, 1.5)
+
+
+def commonroad_scales() -> None:
+    """The vy RMSE of each estimator on the CommonRoad drives with constant friction scales per axle (see the module's docstring)."""
+    from vestim.layout import M_MU
+
+    cases = commonroad_cases()
+    if not cases:
+        raise SystemExit("the CommonRoad drives need commonroad-vehicle-models (pip install '.[test]')")
+    print("| estimator | front, rear scale | " + " | ".join(f"{name} vy [m/s]" for name in cases) + " |")
+    print("|---|---|" + "---|" * len(cases))
+    for estimator in estimators("estimator"):
+        table = {}
+        for front in SCALES:
+            for rear in SCALES:
+                row = []
+                for vehicle, columns, rows in cases.values():
+                    told = rows.copy()
+                    told[:, M_MU : M_MU + 2] *= front
+                    told[:, M_MU + 2 : M_MU + 4] *= rear
+                    row.append(errors(estimator.run(vehicle, columns["t"], told), columns)["vy"])
+                table[(front, rear)] = row
+        single = min((key for key in table if key[0] == key[1]), key=lambda key: max(table[key]))
+        pair = min(table, key=lambda key: max(table[key]))
+        online = []
+        for vehicle, columns, rows in cases.values():
+            result = estimator.run(vehicle, columns["t"], rows, None, None, DEFAULT_FRICTION)
+            online.append(float(np.mean(result.mu.max(axis=1)[columns["t"] >= T_FROM]) / vehicle.nominal_mu))
+        for label, key in (("1, 1 (told right)", (1.0, 1.0)), (f"{single[0]:g}, {single[1]:g} (best single)", single), (f"{pair[0]:g}, {pair[1]:g} (best pair)", pair)):
+            print(f"| {estimator.name} | {label} | " + " | ".join(f"{value:.4f}" for value in table[key]) + " |")
+        print(f"| {estimator.name} | the online estimate's mean scale | " + " | ".join(f"{value:.3f}" for value in online) + " |", flush=True)
+    balances = [balance_scales(vehicle, columns) for vehicle, columns, _ in cases.values()]
+    print("| (the truth) | the scale from m a_y = theta F_y, at the true state | " + " | ".join(f"{force:.3f}" for force, _ in balances) + " |")
+    print("| (the truth) | the scale from I_z dr/dt = theta M_z, at the true state | " + " | ".join(f"{moment:.3f}" for _, moment in balances) + " |")
+
+
+def balance_scales(vehicle, columns) -> tuple[float, float]:
+    """The friction scale that fits the lateral-force balance, and the one that fits the yaw-moment balance, with the model at the true state."""
+    from vestim.physics import model
+
+    parameters, unit = model.kernel_parameters(vehicle), model.unit_scratch()
+    mu = np.full(len(WHEELS), vehicle.nominal_mu)
+    late = np.flatnonzero(columns["t"] >= T_FROM)
+    force_y, moment_z = np.empty(late.size), np.empty(late.size)
+    for index, k in enumerate(late):
+        omega = np.array([columns[f"omega_{wheel}"][k] for wheel in WHEELS])
+        model.unit_forces(parameters.vehicle, parameters.tyre, columns["vx"][k], columns["vy"][k], columns["yaw_rate"][k], omega, columns["steer"][k], mu, unit)
+        _, force_y[index], moment_z[index] = model.resultant_forces(parameters.vehicle, unit, columns["ax"][k], columns["ay"][k])
+    lateral = vehicle.mass * columns["ay"][late]
+    yaw = vehicle.yaw_inertia * np.gradient(columns["yaw_rate"], columns["t"])[late]
+    return float(lateral @ force_y / (force_y @ force_y)), float(yaw @ moment_z / (moment_z @ moment_z))
+
+
 def main() -> None:
-    argparse.ArgumentParser(description=__doc__.splitlines()[0]).parse_args()  # --help only
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--commonroad-scales", action="store_true", help="the CommonRoad drives with constant friction scales per axle instead")
+    if parser.parse_args().commonroad_scales:
+        commonroad_scales()
+        return
     cases = {
         "paper-mu": scenario_case("paper-mu"),
         "mu-step": scenario_case("mu-step"),
