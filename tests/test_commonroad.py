@@ -63,12 +63,13 @@ def test_longitudinal_velocity_within_bounds(drive):
     assert rmse <= 0.25, (name, rmse)
 
 
-def test_estimating_the_friction_costs_little_here(drive):
+def test_the_friction_estimate_finds_the_grip_of_tyres_that_are_not_vestims(drive):
     """The friction estimated (the default for a log without mu_* columns) on a car whose tyres are not vestim's.
 
-    What differs here is the tyre model, not the friction: the estimate reads the mismatch as
-    friction and vy gets worse (docs/friction.md).  Bounded: never more than 1.5x the error with
-    the friction known, and within the absolute bound above.
+    Told 1.1 times the file's friction, every estimator meets vy <= 0.04 on these drives
+    (docs/friction.md); the estimate finds about that where the yaw moment excites it and the
+    car neither brakes nor drives hard, and meets the target.  The weave accelerates at 1.5
+    m/s^2 throughout, above the braking gate: the friction stays frozen at the file's.
     """
     from vestim.io.logs import Log
     from vestim.physics.params import load_vehicle_file
@@ -78,6 +79,13 @@ def test_estimating_the_friction_costs_little_here(drive):
     vehicle_file = load_vehicle_file(VEHICLE)
     estimated = estimate(Log.from_pandas(frame.drop(columns=[c for c in frame.columns if c.startswith("mu_")])), vehicle_file.vehicle, vehicle_file.gains)
     assert estimated.friction == "estimate"
-    rmse_known = float(np.sqrt(np.mean((known["vy_hat"] - frame["vy"]) ** 2)))
-    rmse = estimated.metrics["rmse"]["vy"]
-    assert rmse <= 0.10 and rmse <= 1.5 * rmse_known, (name, rmse, rmse_known)
+    late = frame["t"].to_numpy() >= 2.0
+    rmse_known = float(np.sqrt(np.mean((known["vy_hat"] - frame["vy"])[late] ** 2)))
+    rmse = float(np.sqrt(np.mean((estimated.result.vy - frame["vy"].to_numpy())[late] ** 2)))
+    scale = estimated.result.mu.max(axis=1)[late] / vehicle_file.vehicle.nominal_mu
+    if name == "weave-accelerating":
+        assert set(np.asarray(estimated.result.friction)) == {"frozen"}
+        assert np.all(scale == 1.0) and rmse == pytest.approx(rmse_known, rel=1e-9)
+    else:
+        assert 1.03 < np.mean(scale) < 1.15, (name, np.mean(scale))
+        assert rmse <= 0.04 and rmse < 0.7 * rmse_known, (name, rmse, rmse_known)
