@@ -60,6 +60,16 @@ def _write(frame, path):
     return path
 
 
+def _assert_same_estimate(path, expected):
+    streamed = pd.read_parquet(path)
+    assert list(streamed.columns) == list(expected.columns)
+    for column in expected.columns:
+        if expected[column].dtype.kind == "f":
+            assert np.array_equal(streamed[column].to_numpy(), expected[column].to_numpy(), equal_nan=True), column
+        else:
+            assert list(streamed[column].astype(str)) == list(expected[column].astype(str)), column
+
+
 @pytest.mark.parametrize("observer", ["smo", "ekf", "ukf"])
 @pytest.mark.parametrize("suffix", [".csv", ".parquet"])
 def test_a_log_read_a_part_at_a_time_gives_the_whole_logs_estimate(drive, tmp_path, small_parts, observer, suffix):
@@ -68,18 +78,24 @@ def test_a_log_read_a_part_at_a_time_gives_the_whole_logs_estimate(drive, tmp_pa
     record = estimate_log_file(log, vehicle_file, tmp_path / "streamed.parquet", observer=observer, friction="estimate", offsets="estimate")
     whole = estimate(load_log(log), vehicle_file.vehicle, vehicle_file.observer_gains, observer=observer, options=vehicle_file.filter_tuning,
                      friction="estimate", offsets=offset_tracking("estimate", vehicle_file))  # fmt: skip
-    streamed = pd.read_parquet(tmp_path / "streamed.parquet")
     expected = whole.to_pandas()
-    assert list(streamed.columns) == list(expected.columns)
-    for column in expected.columns:
-        if expected[column].dtype.kind == "f":
-            assert np.array_equal(streamed[column].to_numpy(), expected[column].to_numpy(), equal_nan=True), column
-        else:
-            assert list(streamed[column].astype(str)) == list(expected[column].astype(str)), column
+    _assert_same_estimate(tmp_path / "streamed.parquet", expected)
     assert record.samples == len(drive) and record.status_counts == {k: int(v) for k, v in expected["status"].astype(str).value_counts().items()}
     for name in ("vx", "vy", "beta"):
-        assert record.metrics["rmse"][name] == pytest.approx(whole.metrics["rmse"][name], rel=1e-12)
+        assert record.metrics["rmse"][name] == pytest.approx(whole.metrics["rmse"][name], rel=1e-12)  # summed by part: the last digit may differ
         assert record.metrics["max_abs_error"][name] == whole.metrics["max_abs_error"][name]
+
+
+@pytest.mark.parametrize("suffix", [".csv", ".parquet"])
+def test_accelerometers_away_from_the_cg_give_the_whole_logs_estimate(drive, tmp_path, small_parts, suffix):
+    vehicle_file = _vehicle(tmp_path, "\n[imu]\nx = 0.8\ny = -0.3\n")
+    gappy = drive.copy()
+    gappy.loc[PART - 150 : PART + 150, "yaw_rate"] = np.nan  # a gap in the yaw rate across a part's edge: bridged alike
+    gappy = gappy.iloc[: 6 * PART + 1]  # a last part of one sample
+    log = _write(gappy, tmp_path / f"drive{suffix}")
+    estimate_log_file(log, vehicle_file, tmp_path / "streamed.parquet", max_missing=0.5)  # the omega_rl hole is a third of this shorter log
+    whole = estimate(load_log(log, vehicle=vehicle_file.vehicle, imu=vehicle_file.imu), vehicle_file.vehicle, vehicle_file.observer_gains, max_missing=0.5)
+    _assert_same_estimate(tmp_path / "streamed.parquet", whole.to_pandas())
 
 
 def test_accelerometers_away_from_the_cg_are_moved_across_part_edges(drive, tmp_path, small_parts):
@@ -87,10 +103,16 @@ def test_accelerometers_away_from_the_cg_are_moved_across_part_edges(drive, tmp_
     log = _write(drive, tmp_path / "drive.csv")
     whole = load_log(log, vehicle=vehicle_file.vehicle, imu=vehicle_file.imu)
     parts = list(sources.log_parts(log, vehicle=vehicle_file.vehicle, imu=vehicle_file.imu))
-    assert len(parts) > 10
+    assert len(parts) > 10 and all(len(part) == PART for part in parts[:-1])  # the file's blocks re-cut: parts end where the rows do
+    at_sensor = read_log(log)
     for name in ("ax", "ay"):
         joined = np.concatenate([part.columns[name] for part in parts])
-        assert np.allclose(joined, whole.columns[name], rtol=0, atol=1e-12, equal_nan=True), name
+        assert np.array_equal(joined, whole.columns[name], equal_nan=True), name
+        assert not np.allclose(joined, at_sensor.columns[name])  # moved
+    bad = drive.copy()
+    bad.loc[3 * PART + 5, "t"] = np.nan  # refused by the scan, not by the move to the CG
+    with pytest.raises(InputError, match=rf"column 't', row {3 * PART + 6}: time is missing"):
+        estimate_log_file(_write(bad, tmp_path / "bad.csv"), vehicle_file, tmp_path / "out.csv")
 
 
 def test_the_checks_sample_of_the_parts_is_the_whole_logs(drive, tmp_path, monkeypatch):
@@ -119,11 +141,26 @@ def test_errors_in_a_later_part_name_the_files_row_and_write_nothing(drive, tmp_
     with pytest.raises(InputError, match=rf"column 'ay', row {late + 1}: '1,5' is not a number"):
         estimate_log_file(_write(text, tmp_path / f"text{suffix}"), vehicle_file, out)
     assert not out.exists() and not list(tmp_path.glob(".out.csv*"))
+    just_after = drive.copy()
+    just_after["ay"] = just_after["ay"].map(repr)
+    just_after.loc[PART + 3, "ay"] = "1,5"  # in the rows the fast reader had parsed but not yet handed out
+    with pytest.raises(InputError, match=rf"column 'ay', row {PART + 4}: '1,5' is not a number"):
+        estimate_log_file(_write(just_after, tmp_path / f"after{suffix}"), vehicle_file, out)
     backwards = drive.copy()
     backwards.loc[2 * PART, "t"] = backwards.loc[2 * PART - 1, "t"]  # the first time of the third part repeats the last of the second
     with pytest.raises(InputError, match=rf"column 't', row {2 * PART + 1}: time .* is not after the previous"):
         estimate_log_file(_write(backwards, tmp_path / f"backwards{suffix}"), vehicle_file, out)
     assert not out.exists()
+
+
+def test_a_refused_log_leaves_no_file_and_no_folder(drive, tmp_path, small_parts):
+    vehicle_file = _vehicle(tmp_path)
+    empty = drive.copy()
+    empty["ay"] = np.nan
+    out = tmp_path / "new" / "folder" / "out.parquet"
+    with pytest.raises(InputError, match="column 'ay' has no valid sample"):  # as the whole log says, not the fraction missing
+        estimate_log_file(_write(empty, tmp_path / "empty.csv"), vehicle_file, out)
+    assert not (tmp_path / "new").exists()
 
 
 def test_the_scan_counts_what_the_log_misses(drive, tmp_path, small_parts):

@@ -69,11 +69,65 @@ def iter_table(path: Path, wanted: set[str], rows: int) -> Iterator[RawTable]:
     """
     suffix = path.suffix.lower()
     if not path.is_dir() and suffix in PARQUET_SUFFIXES:
-        yield from _iter_parquet(path, wanted, rows)
+        yield from _exactly(_iter_parquet(path, wanted, rows), rows)
     elif not path.is_dir() and (suffix in CSV_SUFFIXES or suffix == ""):
-        yield from _iter_csv(path, wanted, rows)
+        yield from _exactly(_iter_csv(path, wanted, rows), rows)
     else:
         yield from _cut(read_table(path, wanted), rows)
+
+
+def _exactly(parts: Iterator[RawTable], rows: int) -> Iterator[RawTable]:
+    """Consecutive parts re-cut to exactly ``rows`` rows each (the last may be shorter): the parts end where the rows do, whatever the file's blocks.
+
+    A CSV part read as text (the fast reader failed: the file is refused further on, by
+    :func:`numeric` or its deferred error) is not joined to numbers before it: the rows
+    before it go out as they are.
+    """
+    pending, yielded = None, False
+    for part in parts:
+        if pending is not None and _is_text(pending) != _is_text(part):
+            yield pending
+            pending, yielded = None, True
+        pending = part if pending is None else _joined_parts(pending, part)
+        while _row_count(pending) >= rows:
+            head, pending = _split(pending, rows)
+            yield head
+            yielded = True
+    if pending is not None and (_row_count(pending) or not yielded):
+        yield pending
+
+
+def _is_text(table: RawTable) -> bool:
+    return any(not isinstance(values, np.ndarray) for values in table.columns.values())
+
+
+def _row_count(table: RawTable) -> int:
+    return max([len(values) for values in table.columns.values()], default=0)
+
+
+def _joined_parts(first: RawTable, second: RawTable) -> RawTable:
+    """Two consecutive parts of the same kind as one (the second's deferred error kept)."""
+    import pyarrow as pa
+
+    def join(a, b):
+        return np.concatenate([a, b]) if isinstance(a, np.ndarray) else pa.chunked_array([*_chunks(a), *_chunks(b)])
+
+    columns = {name: join(values, second.columns[name]) for name, values in first.columns.items()}
+    time = None if first.time is None else np.concatenate([first.time, second.time])
+    return replace(first, columns=columns, time=time, deferred_error=second.deferred_error)
+
+
+def _chunks(values):
+    return values.chunks if hasattr(values, "chunks") else [values]
+
+
+def _split(table: RawTable, rows: int) -> tuple[RawTable, RawTable]:
+    """The first ``rows`` rows of a part, and the rest (a deferred error goes with the last rows: it is raised after they are read)."""
+    head = {name: values[:rows] for name, values in table.columns.items()}
+    tail = {name: values[rows:] for name, values in table.columns.items()}
+    times = (None, None) if table.time is None else (table.time[:rows], table.time[rows:])
+    rest = replace(table, columns=tail, time=times[1], first_row=table.first_row + rows)
+    return replace(table, columns=head, time=times[0], deferred_error=None if _row_count(rest) else table.deferred_error), rest
 
 
 def _cut(table: RawTable, rows: int, start: int = 0) -> Iterator[RawTable]:
@@ -124,18 +178,20 @@ def _iter_csv(path: Path, wanted: set[str], rows: int) -> Iterator[RawTable]:
             pending.append(batch)
             count += batch.num_rows
             if count >= rows:
-                yield RawTable(columns=_joined(pending, present), names=names, first_row=first)
+                yield RawTable(columns=_batch_columns(pending, present), names=names, first_row=first)
                 first, pending, count = first + count, [], 0
                 release_arrow_memory()  # the parsed blocks' memory, which the allocator would otherwise keep a while
         if pending or first == 0:
-            yield RawTable(columns=_joined(pending, present), names=names, first_row=first)
+            yield RawTable(columns=_batch_columns(pending, present), names=names, first_row=first)
         return
     except pa.ArrowException as error:
         first_error = _first_line(error)
-    yield from _cut(_csv_text(path, present, names, first_error), rows, start=first)  # the rest of the file, as text
+    pieces = list(_cut(_csv_text(path, present, names, first_error), rows, start=first))  # the rest of the file, as text
+    for index, piece in enumerate(pieces):  # the deferred error on the last part only: numeric() names a bad row of any part first
+        yield piece if index == len(pieces) - 1 else replace(piece, deferred_error=None)
 
 
-def _joined(batches: list, present: list[str]) -> dict:
+def _batch_columns(batches: list, present: list[str]) -> dict:
     """The float64 columns of consecutive record batches."""
     return {name: np.concatenate([batch.column(name).to_numpy(zero_copy_only=False) for batch in batches]) if batches else np.empty(0) for name in present}
 

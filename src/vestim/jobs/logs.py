@@ -117,11 +117,17 @@ def estimate_log_file(
             if noisier is not None:
                 warnings.warn(noisier, VestimWarning, stacklevel=4)
 
-    with table_writer(out_path, text_labels=True) as writer:  # the labels as text: a dictionary column's memory grows with the rows
+    with contextlib.ExitStack() as opened:
+        writers = []
+
+        def write(part):  # the output opened with the first part: a log the scan refuses leaves no file, nor folder
+            if not writers:  # the labels as text: a dictionary column's memory grows with the rows
+                writers.append(opened.enter_context(table_writer(out_path, text_labels=True)))
+            writers[0].write(part.to_arrow())
+
         outcome = estimate_parts(
             open_parts, str(log_path), estimator, vehicle_file.vehicle, estimator.pick_options(vehicle_file.filter_tuning, vehicle_file.observer_gains),
-            initial, max_missing, checks, friction, vehicle_file.friction, offset_tracking(offsets, vehicle_file),
-            write=lambda part: writer.write(part.to_arrow()), scanned=scanned,
+            initial, max_missing, checks, friction, vehicle_file.friction, offset_tracking(offsets, vehicle_file), write=write, scanned=scanned,
         )  # fmt: skip
     release_arrow_memory()
     settings = dict(

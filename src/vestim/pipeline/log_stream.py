@@ -213,8 +213,8 @@ def estimate_parts(open_parts, source: str, estimator, vehicle, options=None, in
     mode = friction if friction is not None else (FRICTION_KNOWN_MODE if scan.has_friction else FRICTION_ESTIMATE_MODE)
     settings = adaptation_for(mode, adaptation)
     check_consistency(scan.sample, vehicle, checks)
+    holder = SignalHolder(scan.first_valid, source, nominal_mu=vehicle.nominal_mu)  # a signal without a valid sample, before the fraction
     check_missing(scan.missing, scan.any_missing, scan.count, source, max_missing)
-    holder = SignalHolder(scan.first_valid, source, nominal_mu=vehicle.nominal_mu)
     if scanned is not None:
         scanned(scan)
     stepper = PartEstimator(estimator, vehicle, options, initial, settings, offsets)

@@ -47,7 +47,10 @@ def load_log(path: str | Path, columns: ColumnMap | None = None, vehicle=None, i
     if log.synthesize:
         log = _synthesize(log, columns, vehicle)
         check_log(log)
-    return log if imu is None or (imu.x == 0.0 and imu.y == 0.0) else _at_cg(log, imu)
+    if imu is None or (imu.x == 0.0 and imu.y == 0.0):
+        return log
+    moved = list(_moved_to_cg(cut_log(log), imu))  # part by part, as log_parts does: the same values
+    return replace(log, columns={**log.columns, **{name: np.concatenate([part.columns[name] for part in moved]) for name in ("ax", "ay")}})
 
 
 def log_parts(path: str | Path, columns: ColumnMap | None = None, vehicle=None, imu=None, rows: int | None = None) -> Iterator[Log]:
@@ -60,9 +63,11 @@ def log_parts(path: str | Path, columns: ColumnMap | None = None, vehicle=None, 
     rows = PART_SAMPLES if rows is None else rows
     parts = iter_log(path, columns, wheel_radius=None if vehicle is None else vehicle.wheel_radius, rows=rows)
     parts = (_synthesize(part, columns, vehicle) if part.synthesize else part for part in parts)
-    if imu is None or (imu.x == 0.0 and imu.y == 0.0):
-        yield from parts
-        return
+    yield from (parts if imu is None or (imu.x == 0.0 and imu.y == 0.0) else _moved_to_cg(parts, imu))
+
+
+def _moved_to_cg(parts: Iterator[Log], imu) -> Iterator[Log]:
+    """Parts with their ax, ay moved to the CG, each with its neighbours at hand (:func:`_part_at_cg`)."""
     previous, current = None, next(parts, None)
     while current is not None:
         following = next(parts, None)
@@ -78,24 +83,27 @@ def cut_log(log: Log, rows: int | None = None) -> Iterator[Log]:
 
 
 def _part_at_cg(previous: Log | None, current: Log, following: Log | None, imu) -> Log:
-    """A part's ax, ay moved to the CG, its yaw acceleration fitted over its neighbours' edge samples too."""
+    """A part's ax, ay moved to the CG, its yaw acceleration fitted over its neighbours' edge samples too.
+
+    A part whose time is not finite and increasing is left as it is: the scan refuses it.
+    The margin is :data:`MOUNTING_MARGIN_WINDOWS` fit windows at the median step of the part
+    (with the part before for a part of one sample).
+    """
     t = current.columns["t"]
-    step = float(np.median(np.diff(t))) if t.size > 1 else 1.0
-    margin = MOUNTING_MARGIN_WINDOWS * int(round(YAW_ACCELERATION_WINDOW / step)) + 2 if step > 0 else 0
+    near = t if t.size > 1 or previous is None else np.concatenate([previous.columns["t"][-1:], t])
+    steps = np.diff(near)
+    if not np.all(np.isfinite(t)) or steps.size == 0 or not np.all(steps > 0):
+        return current
+    margin = MOUNTING_MARGIN_WINDOWS * int(round(YAW_ACCELERATION_WINDOW / float(np.median(steps)))) + 2
     before = {} if previous is None else {name: previous.columns[name][-margin:] for name in ("t", "yaw_rate")}
     after = {} if following is None else {name: following.columns[name][:margin] for name in ("t", "yaw_rate")}
     joined = {name: np.concatenate([side[name] for side in (before, current.columns, after) if side]) for name in ("t", "yaw_rate")}
     start = before["t"].size if before else 0
+    if not np.all(np.diff(joined["t"]) > 0):  # a neighbour's time is not finite or increasing: the scan refuses the log there
+        joined, start = {name: current.columns[name] for name in ("t", "yaw_rate")}, 0
     alpha = yaw_acceleration(joined["t"], joined["yaw_rate"])[start : start + t.size]
     ax, ay = acceleration_at_cg(current.columns["ax"], current.columns["ay"], current.columns["yaw_rate"], alpha, imu.x, imu.y)
     return replace(current, columns={**current.columns, "ax": ax, "ay": ay})
-
-
-def _at_cg(log: Log, imu) -> Log:
-    """The log with its ax, ay moved from the accelerometers' mounting to the CG."""
-    yaw_rate = log.columns["yaw_rate"]
-    ax, ay = acceleration_at_cg(log.columns["ax"], log.columns["ay"], yaw_rate, yaw_acceleration(log.columns["t"], yaw_rate), imu.x, imu.y)
-    return replace(log, columns={**log.columns, "ax": ax, "ay": ay})
 
 
 def _synthesize(log: Log, columns: ColumnMap, vehicle) -> Log:
