@@ -181,3 +181,26 @@ def test_a_noisy_logs_warning_comes_from_its_first_samples(drive, tmp_path, smal
         warnings.simplefilter("always")
         estimate_log_file(_write(noisy, tmp_path / "noisy.csv"), _vehicle(tmp_path, observer=False), tmp_path / "out.csv")
     assert any("noisier than the estimators assume: ay" in str(w.message) for w in caught)
+
+
+def test_a_short_log_is_read_once_and_a_long_one_twice(drive, tmp_path, monkeypatch):
+    import vestim.pipeline.log_stream as log_stream
+    from vestim.estimators import get
+
+    vehicle_file = _vehicle(tmp_path)
+    log = _write(drive, tmp_path / "drive.csv")
+    opened = []
+
+    def open_parts():
+        opened.append(1)
+        return sources.log_parts(log, rows=PART)
+
+    estimator = get("smo", "estimator")
+    results = {}
+    for limit in (len(drive), len(drive) - 1):  # the whole log fits, or one sample too many
+        monkeypatch.setattr(log_stream, "REPLAY_SAMPLES", limit)
+        opened.clear()
+        parts = []
+        log_stream.estimate_parts(open_parts, str(log), estimator, vehicle_file.vehicle, vehicle_file.observer_gains, write=parts.append)
+        results[len(opened)] = np.concatenate([part.vy for part in parts])
+    assert sorted(results) == [1, 2] and np.array_equal(results[1], results[2])

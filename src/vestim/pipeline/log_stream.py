@@ -186,6 +186,28 @@ class StreamedEstimate:
     scan: LogScan
 
 
+#: A log of at most this many samples is read once: the scan's parts are kept for the estimate (a part's memory).
+REPLAY_SAMPLES = 65_536
+
+
+class _Replay:
+    """The scan's parts, kept for the second pass while the log is short (:data:`REPLAY_SAMPLES`): a fleet's short logs are read once."""
+
+    def __init__(self):
+        self.parts = []  # None once the log is longer than REPLAY_SAMPLES
+
+    def keeping(self, parts):
+        held = 0
+        for part in parts:
+            if self.parts is not None:
+                held += part.columns["t"].size
+                if held <= REPLAY_SAMPLES:
+                    self.parts.append(part)
+                else:
+                    self.parts = None
+            yield part
+
+
 def _with_following(parts):
     """(part, the next part or None) over an iterable of parts with samples."""
     iterator = (part for part in parts if part.columns["t"].size)
@@ -209,7 +231,8 @@ def estimate_parts(open_parts, source: str, estimator, vehicle, options=None, in
     """
     if not 0.0 <= max_missing <= 1.0:
         raise InputError(f"max_missing must be a fraction in [0, 1], got {max_missing!r}")
-    scan = scan_log(open_parts(), source)
+    replay = _Replay()
+    scan = scan_log(replay.keeping(open_parts()), source)
     mode = friction if friction is not None else (FRICTION_KNOWN_MODE if scan.has_friction else FRICTION_ESTIMATE_MODE)
     settings = adaptation_for(mode, adaptation)
     check_consistency(scan.sample, vehicle, checks)
@@ -220,7 +243,7 @@ def estimate_parts(open_parts, source: str, estimator, vehicle, options=None, in
     stepper = PartEstimator(estimator, vehicle, options, initial, settings, offsets)
     errors = ErrorSums.for_columns(scan.columns)
     counts, adapting, last, seconds = {}, 0, None, 0.0
-    for part, following in _with_following(open_parts()):
+    for part, following in _with_following(replay.parts if replay.parts is not None else open_parts()):
         signals = holder.part(part.columns)
         times, rows = np.ascontiguousarray(part.columns["t"], dtype=float), signals.rows()
         started = time.perf_counter()
