@@ -9,7 +9,7 @@ from __future__ import annotations
 import json
 import os
 import tempfile
-from contextlib import contextmanager
+from contextlib import ExitStack, contextmanager
 from pathlib import Path
 
 #: Mode of written files before the umask (as open() would create them).
@@ -72,16 +72,21 @@ def write_table(path: str | Path, frame) -> Path:
 class TableWriter:
     """Writes a table to one file in parts (:meth:`write`), each part a DataFrame or pyarrow Table with the same columns.
 
-    Made by :func:`table_writer`, which renames the file into place when every part is written.
-    Parquet: a row group or more per part; CSV: the header once, then the rows.  ``text_labels``:
-    Parquet's text-label (dictionary) columns are written as plain strings, for a table of many
-    parts (pyarrow's writer keeps 4 bytes per row of a dictionary column until it closes).
+    Made by :func:`table_writer`, which creates the file (and its folder) with the first part
+    and renames it into place when every part is written.  Parquet: a row group or more per
+    part; CSV: the header once, then the rows.  ``text_labels``: Parquet's text-label
+    (dictionary) columns are written as plain strings, for a table of many parts (pyarrow's
+    writer keeps 4 bytes per row of a dictionary column until it closes).
     """
 
-    def __init__(self, temporary: Path, parquet: bool, text_labels: bool = False):
-        self._temporary, self._parquet, self._text_labels = temporary, parquet, text_labels
+    def __init__(self, open_temporary, parquet: bool, text_labels: bool = False):
+        self._open_temporary, self._parquet, self._text_labels = open_temporary, parquet, text_labels
         self._sink = self._writer = None
-        self.rows = 0
+
+    @property
+    def started(self) -> bool:
+        """Whether a part has been written (the temporary file exists)."""
+        return self._writer is not None or self._sink is not None
 
     def write(self, frame) -> None:
         import pyarrow as pa
@@ -94,17 +99,16 @@ class TableWriter:
             fields = [pa.field(f.name, labels if pa.types.is_dictionary(f.type) else f.type) for f in table.schema]
             table = table.cast(pa.schema(fields, metadata=table.schema.metadata))
             if self._writer is None:
-                self._writer = pyarrow.parquet.ParquetWriter(self._temporary, table.schema)
+                self._writer = pyarrow.parquet.ParquetWriter(self._open_temporary(), table.schema)
             self._writer.write_table(table)
         else:  # CSV has no dictionary type: write the text
             table = pa.table({name: (column.cast(pa.string()) if pa.types.is_dictionary(column.type) else column) for name, column in zip(table.column_names, table.columns)})
             if self._sink is None:
-                self._sink = open(self._temporary, "wb")
+                self._sink = open(self._open_temporary(), "wb")
                 self._sink.write((",".join(table.column_names) + "\n").encode("utf-8"))
             pyarrow.csv.write_csv(table, self._sink, pyarrow.csv.WriteOptions(include_header=False, quoting_style="none"))
-        self.rows += table.num_rows
 
-    def _close(self) -> None:
+    def close(self) -> None:
         for handle in (self._writer, self._sink):
             if handle is not None:
                 handle.close()
@@ -112,13 +116,17 @@ class TableWriter:
 
 @contextmanager
 def table_writer(path: str | Path, text_labels: bool = False):
-    """A :class:`TableWriter` onto ``path``, written atomically: the file appears whole when the block ends, or not at all."""
+    """A :class:`TableWriter` onto ``path``, written atomically: the file appears whole when the block ends, or not at all.
+
+    Nothing is created before the first part is written, so a block that fails before it leaves
+    no file and no new folder; a block that writes no part is an error.
+    """
     path = Path(path)
-    with atomic_path(path) as temporary:
-        writer = TableWriter(temporary, path.suffix.lower() == ".parquet", text_labels)
+    with ExitStack() as opened:
+        writer = TableWriter(lambda: opened.enter_context(atomic_path(path)), path.suffix.lower() == ".parquet", text_labels)
         try:
             yield writer
         finally:
-            writer._close()
-        if writer.rows == 0 and writer._writer is None and writer._sink is None:
+            writer.close()
+        if not writer.started:
             raise ValueError(f"{path}: no part of the table was written")

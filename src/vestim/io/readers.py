@@ -93,8 +93,8 @@ def _exactly(parts: Iterator[RawTable], rows: int) -> Iterator[RawTable]:
             head, pending = _split(pending, rows)
             yield head
             yielded = True
-    if pending is not None and (_row_count(pending) or not yielded):
-        yield pending
+    if pending is not None and (_row_count(pending) or not yielded or pending.deferred_error is not None):
+        yield pending  # the rest; at least one part; and a deferred error is never dropped
 
 
 def _is_text(table: RawTable) -> bool:
@@ -132,8 +132,7 @@ def _split(table: RawTable, rows: int) -> tuple[RawTable, RawTable]:
 
 def _cut(table: RawTable, rows: int, start: int = 0) -> Iterator[RawTable]:
     """``table`` from its row ``start`` on, in parts of ``rows`` rows (at least one part)."""
-    count = max([len(values) for values in table.columns.values()], default=0)
-    for first in range(start, max(count, start + 1), rows):
+    for first in range(start, max(_row_count(table), start + 1), rows):
         part = {name: values[first : first + rows] for name, values in table.columns.items()}
         time = None if table.time is None else table.time[first : first + rows]
         yield replace(table, columns=part, time=time, first_row=table.first_row + first)
@@ -186,9 +185,7 @@ def _iter_csv(path: Path, wanted: set[str], rows: int) -> Iterator[RawTable]:
         return
     except pa.ArrowException as error:
         first_error = _first_line(error)
-    pieces = list(_cut(_csv_text(path, present, names, first_error), rows, start=first))  # the rest of the file, as text
-    for index, piece in enumerate(pieces):  # the deferred error on the last part only: numeric() names a bad row of any part first
-        yield piece if index == len(pieces) - 1 else replace(piece, deferred_error=None)
+    yield _split(_csv_text(path, present, names, first_error), first)[1]  # the rest of the file, as text (_exactly cuts it)
 
 
 def _batch_columns(batches: list, present: list[str]) -> dict:
@@ -205,9 +202,7 @@ def _iter_parquet(path: Path, wanted: set[str], rows: int) -> Iterator[RawTable]
         # a buffered stream reads a column chunk a MB at a time
         parquet = pyarrow.parquet.ParquetFile(path, pre_buffer=False, buffer_size=PARQUET_BUFFER_BYTES)
         names = parquet.schema_arrow.names
-        duplicated = sorted({name for name in names if names.count(name) > 1})
-        if duplicated:
-            raise InputError(f"{path}: column '{duplicated[0]}' appears more than once")
+        _refuse_duplicates(path, names)
         present = [name for name in names if name in wanted]
         first = 0
         for batch in parquet.iter_batches(batch_size=rows, columns=present, use_threads=False) if present else ():  # one thread: as CSV
@@ -226,6 +221,13 @@ def _parquet_values(column):
     if pa.types.is_integer(column.type) or pa.types.is_floating(column.type) or pa.types.is_null(column.type):
         return column.to_numpy(zero_copy_only=False).astype(float, copy=False)
     return column
+
+
+def _refuse_duplicates(path: Path, names: list, where: str = "") -> None:
+    """A one-line error naming the first column (in sorted order) that ``names`` holds more than once."""
+    duplicated = sorted({name for name in names if names.count(name) > 1})
+    if duplicated:
+        raise InputError(f"{path}: column '{duplicated[0]}' appears more than once{where}")
 
 
 def _first_line(error: BaseException) -> str:
@@ -251,9 +253,7 @@ def _csv_header(path: Path) -> list[str]:
         names = next(csv.reader([header]))
     except (csv.Error, StopIteration):
         names = []
-    duplicated = sorted({name for name in names if names.count(name) > 1})
-    if duplicated:
-        raise InputError(f"{path}: column '{duplicated[0]}' appears more than once in the header")
+    _refuse_duplicates(path, names, " in the header")
     return names
 
 
@@ -306,9 +306,7 @@ def _read_parquet(path: Path, wanted: set[str]) -> RawTable:
     try:
         parquet = pyarrow.parquet.ParquetFile(path)
         names = parquet.schema_arrow.names
-        duplicated = sorted({name for name in names if names.count(name) > 1})
-        if duplicated:
-            raise InputError(f"{path}: column '{duplicated[0]}' appears more than once")
+        _refuse_duplicates(path, names)
         columns = {}
         for name in names:
             if name in wanted:  # one column at a time keeps the peak memory near the arrays themselves

@@ -98,11 +98,7 @@ def estimate_log_file(
     if out_path.suffix.lower() not in (".csv", ".parquet"):
         raise InputError(f"{out_path}: the estimate is written as .csv or .parquet")
     max_missing = MAX_MISSING if max_missing is None else max_missing
-    if not 0.0 <= max_missing <= 1.0:
-        raise InputError(f"max_missing must be a fraction in [0, 1], got {max_missing!r}")
     estimator = get(observer, "estimator")
-    if friction == FRICTION_ESTIMATE_MODE:
-        estimator.check_adapts()
     column_map = None if columns_path is None else load_column_map(columns_path)
     if sensors is None:
         open_parts = lambda: log_parts(log_path, column_map, vehicle_file.vehicle, vehicle_file.imu)  # noqa: E731
@@ -117,17 +113,13 @@ def estimate_log_file(
             if noisier is not None:
                 warnings.warn(noisier, VestimWarning, stacklevel=4)
 
-    with contextlib.ExitStack() as opened:
-        writers = []
-
-        def write(part):  # the output opened with the first part: a log the scan refuses leaves no file, nor folder
-            if not writers:  # the labels as text: a dictionary column's memory grows with the rows
-                writers.append(opened.enter_context(table_writer(out_path, text_labels=True)))
-            writers[0].write(part.to_arrow())
-
+    # the output appears with the first estimated part (a log the scan refuses leaves no file, nor folder);
+    # the labels as text: a dictionary column's memory grows with the rows
+    with table_writer(out_path, text_labels=True) as writer:
         outcome = estimate_parts(
             open_parts, str(log_path), estimator, vehicle_file.vehicle, estimator.pick_options(vehicle_file.filter_tuning, vehicle_file.observer_gains),
-            initial, max_missing, checks, friction, vehicle_file.friction, offset_tracking(offsets, vehicle_file), write=write, scanned=scanned,
+            initial, max_missing, checks, friction, vehicle_file.friction, offset_tracking(offsets, vehicle_file),
+            write=lambda part: writer.write(part.to_arrow()), scanned=scanned,
         )  # fmt: skip
     release_arrow_memory()
     settings = dict(

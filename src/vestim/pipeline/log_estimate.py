@@ -15,7 +15,6 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from vestim.errors import InputError
 from vestim.estimators import get
 from vestim.estimators.base import EstimateArrays, EstimateResult, check_times
 from vestim.estimators.friction import FRICTION_ESTIMATE_MODE, FRICTION_KNOWN_MODE, adaptation_for
@@ -23,13 +22,12 @@ from vestim.estimators.offsets import OFFSET_COUNT, remove_offsets
 from vestim.estimators.smo import NAME as SMO_NAME
 from vestim.io.log_checks import DEFAULT_CHECKS
 from vestim.io.logs import MAX_MISSING, Log, check_consistency
-from vestim.metrics import max_abs, rmse
 from vestim.layout import per_wheel
 from vestim.physics.adaptation import FrictionAdaptation
 from vestim.physics.offsets import OffsetTracking
 from vestim.physics.params import ObserverGains, Vehicle
-from vestim.pipeline.log_stream import PartEstimator
-from vestim.pipeline.rows import HeldSignals, combined_status, held_signals, measurement_rows
+from vestim.pipeline.log_stream import ErrorSums, PartEstimator
+from vestim.pipeline.rows import HeldSignals, check_max_missing, combined_status, held_signals, measurement_rows
 
 #: Samples per chunk of a log through an estimator (6 MB of measurement rows).
 CHUNK_SAMPLES = 65_536
@@ -80,26 +78,12 @@ def default_friction_mode(log: Log) -> str:
 
 
 def reference_metrics(log: Log, result: EstimateResult) -> dict | None:
-    """RMSE and max abs error of the estimate against the log's reference vx, vy (and sideslip).
-
-    One state at a time, so that a long log's temporary arrays are those of one state.
-    """
-    if not log.has_reference:
+    """RMSE and max abs error of the estimate against the log's reference vx, vy (and sideslip): :class:`~vestim.pipeline.log_stream.ErrorSums` of the whole log."""
+    errors = ErrorSums.for_columns(log.columns)
+    if errors is None:
         return None
-    metrics = {"samples": len(log), "rmse": {}, "max_abs_error": {}}
-    names = [name for name in ("vx", "vy") if name in log.columns]
-    if len(names) == 2:
-        names.append("beta")
-    for name in names:
-        if name == "beta":
-            error = result.sideslip - np.arctan2(log.columns["vy"], log.columns["vx"])
-        else:
-            error = getattr(result, name) - log.columns[name]
-        valid = np.isfinite(error)
-        metrics["rmse"][name] = rmse(error[valid]) if valid.any() else None
-        metrics["max_abs_error"][name] = max_abs(error[valid]) if valid.any() else None
-        del error, valid
-    return metrics
+    errors.add(log.columns, result)
+    return errors.metrics(len(log))
 
 
 def estimate(
@@ -153,8 +137,7 @@ def estimate(
     """
     if not isinstance(log, Log):
         log = Log.from_pandas(log)
-    if not 0.0 <= max_missing <= 1.0:
-        raise InputError(f"max_missing must be a fraction in [0, 1], got {max_missing!r}")
+    check_max_missing(max_missing)
     estimator = get(observer, "estimator")
     mode = default_friction_mode(log) if friction is None else friction
     settings = adaptation_for(mode, adaptation)

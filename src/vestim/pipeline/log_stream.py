@@ -33,7 +33,7 @@ from vestim.estimators.offsets import OFFSET_COUNT, OffsetCompensator
 from vestim.io.log_checks import CheckSample, check_consistency
 from vestim.io.logs import check_log_part
 from vestim.layout import per_wheel
-from vestim.pipeline.rows import SIGNAL_COLUMNS, SignalHolder, check_missing, combined_status
+from vestim.pipeline.rows import SIGNAL_COLUMNS, SignalHolder, check_max_missing, check_missing, combined_status, first_valid_values
 
 #: The noise check (:func:`vestim.physics.sensor_noise.noisier_than_assumed`) reads a log's first this many samples.
 NOISE_HEAD_SAMPLES = 200_000
@@ -81,15 +81,14 @@ def scan_log(parts, source: str) -> LogScan:
         scan.columns |= set(part.columns)
         any_missing = np.zeros(t.size, dtype=bool)
         for signal in SIGNAL_COLUMNS:
-            if signal not in part.columns:
-                continue
-            absent = ~np.isfinite(part.columns[signal])
-            scan.missing[signal] = scan.missing.get(signal, 0) + int(np.count_nonzero(absent))
-            any_missing |= absent
-            if not np.isfinite(scan.first_valid.get(signal, math.nan)) and not absent.all():
-                scan.first_valid[signal] = float(part.columns[signal][np.argmin(absent)])
-            scan.first_valid.setdefault(signal, math.nan)
+            if signal in part.columns:
+                absent = ~np.isfinite(part.columns[signal])
+                scan.missing[signal] = scan.missing.get(signal, 0) + int(np.count_nonzero(absent))
+                any_missing |= absent
         scan.any_missing += int(np.count_nonzero(any_missing))
+        for signal, value in first_valid_values(part.columns).items():  # NaN until a part has a valid sample
+            if not np.isfinite(scan.first_valid.get(signal, math.nan)):
+                scan.first_valid[signal] = value
         scan.sample.add(part.columns)
         for channel, kept in head.items():
             room = NOISE_HEAD_SAMPLES - sum(piece.size for piece in kept)
@@ -229,8 +228,9 @@ def estimate_parts(open_parts, source: str, estimator, vehicle, options=None, in
     joined with the held signals'); ``scanned(scan)``: called after the scan, before any estimate
     (the caller's own checks on the :class:`LogScan`).
     """
-    if not 0.0 <= max_missing <= 1.0:
-        raise InputError(f"max_missing must be a fraction in [0, 1], got {max_missing!r}")
+    check_max_missing(max_missing)
+    if friction == FRICTION_ESTIMATE_MODE:  # before a long log is read
+        estimator.check_adapts()
     replay = _Replay()
     scan = scan_log(replay.keeping(open_parts()), source)
     mode = friction if friction is not None else (FRICTION_KNOWN_MODE if scan.has_friction else FRICTION_ESTIMATE_MODE)

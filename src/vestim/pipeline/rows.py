@@ -36,6 +36,12 @@ def held(values: np.ndarray, before: float | None = None) -> np.ndarray:
     return filled
 
 
+def check_max_missing(max_missing: float) -> None:
+    """Refuse a ``max_missing`` that is not a fraction in [0, 1] (one line)."""
+    if not 0.0 <= max_missing <= 1.0:
+        raise InputError(f"max_missing must be a fraction in [0, 1], got {max_missing!r}")
+
+
 def check_missing(missing_counts: dict, any_missing: int, count: int, source: str, max_missing: float) -> None:
     """Refuse a log where more than ``max_missing`` of the ``count`` samples miss a measurement.
 
@@ -201,6 +207,6 @@ def combined_status(held_status, guarded):
 
 
 __all__ = [
-    "OK", "SIGNAL_COLUMNS", "HeldSignals", "SignalHolder", "check_missing", "combined_status", "first_valid_values", "held", "held_signals",
+    "OK", "SIGNAL_COLUMNS", "HeldSignals", "SignalHolder", "check_max_missing", "check_missing", "combined_status", "first_valid_values", "held", "held_signals",
     "measurement_rows",
 ]  # fmt: skip
