@@ -50,6 +50,27 @@ def test_fitted_vehicle_file_reads_back(vehicle, known, tmp_path):
     assert fit.until == 10.0 and fit.samples > 1000
 
 
+def test_noisy_inertial_signals_get_the_prefilter_and_the_noise_behind_it(vehicle, known):
+    from dataclasses import replace
+
+    from vestim.physics.prefilter import Prefilter
+
+    _, log = known
+    decimated = Log(columns={name: values[::10] for name, values in log.columns.items()}, source="sim")  # 1 kHz -> 100 Hz
+    assert fit_tyres(decimated, vehicle, until=6.0).prefilter is None  # a noise-free simulation: nothing to filter
+    noisy = dict(decimated.columns)
+    noisy["ay"] = noisy["ay"] + np.random.default_rng(0).normal(0.0, 0.8, noisy["ay"].size)
+    fit = fit_tyres(Log(columns=noisy, source="sim"), vehicle, until=6.0)
+    gain = Prefilter(10.0).noise_gain(100.0)
+    assert fit.prefilter == Prefilter(10.0) and fit.sensors.ay == pytest.approx(0.8 * gain, rel=0.1)  # measured raw, reported behind the filter
+    assert "low-passed at 10 Hz" in fit.summary()
+    base = VehicleFile(vehicle=vehicle, gains=None, source="<test>")
+    assert fit.vehicle_file(base).prefilter == Prefilter(10.0)
+    own = fit_tyres(Log(columns=noisy, source="sim"), vehicle, until=6.0, prefilter=Prefilter(5.0))  # the file's own is kept
+    assert own.prefilter is None and own.vehicle_file(replace(base, prefilter=Prefilter(5.0))).prefilter == Prefilter(5.0)
+    assert own.sensors.ay == pytest.approx(0.8 * Prefilter(5.0).noise_gain(100.0), rel=0.1)
+
+
 def test_needs_a_reference(vehicle, known):
     _, log = known
     without = Log(columns={k: v for k, v in log.columns.items() if k != "vy"}, source="no-vy")

@@ -182,6 +182,18 @@ def test_the_sensors_table_widens_the_smo_boundary_layers_and_the_filters_noise(
             parse(BASE + TYRE + table)
 
 
+def test_the_prefilter_table_gives_the_cutoff_and_is_written_back():
+    from vestim.physics.prefilter import Prefilter
+
+    parsed = parse(BASE + TYRE + "[prefilter]\ncutoff = 12\n")
+    assert parsed.prefilter == Prefilter(12.0) and parse(BASE + TYRE).prefilter is None
+    assert parse(vehicle_file_to_toml(parsed)).prefilter == parsed.prefilter
+    for table, key in (("[prefilter]\ncutoff = 0\n", "prefilter.cutoff"), ("[prefilter]\norder = 2\n", "prefilter.order"),
+                       ("[prefilter]\ncutoff = 'fast'\n", "prefilter.cutoff"), ("prefilter = 10\n", "prefilter")):  # fmt: skip
+        with pytest.raises(ParameterError, match=key):
+            parse(BASE + TYRE + table)
+
+
 def test_the_filter_table_sets_the_kalman_filters_noise_by_name():
     parsed = parse(BASE + TYRE + "[filter]\nmeasurement_ay = 0.7\nprocess_vy = 0.2\nalpha = 0.5\n")
     tuning = parsed.filter_tuning

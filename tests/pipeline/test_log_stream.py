@@ -98,6 +98,26 @@ def test_accelerometers_away_from_the_cg_give_the_whole_logs_estimate(drive, tmp
     _assert_same_estimate(tmp_path / "streamed.parquet", whole.to_pandas())
 
 
+@pytest.mark.parametrize("observer", ["smo", "ekf"])
+def test_a_prefiltered_log_read_a_part_at_a_time_gives_the_whole_logs_estimate(drive, tmp_path, small_parts, observer):
+    vehicle_file = _vehicle(tmp_path, "\n[imu]\nx = 0.8\ny = -0.3\n\n[prefilter]\ncutoff = 20.0\n")
+    noisy = drive.copy()
+    rng = np.random.default_rng(7)
+    for name in ("ax", "ay"):
+        noisy[name] += rng.normal(0.0, 0.5, len(noisy))
+    noisy.loc[3 * PART - 2 : 3 * PART + 2, "ay"] = np.nan  # a hole across an edge: the filter's state skips it alike
+    log = _write(noisy, tmp_path / "drive.parquet")
+    estimate_log_file(log, vehicle_file, tmp_path / "streamed.parquet", observer=observer, max_missing=0.5)
+    loaded = load_log(log, vehicle=vehicle_file.vehicle, imu=vehicle_file.imu, prefilter=vehicle_file.prefilter)
+    parts = list(sources.log_parts(log, vehicle=vehicle_file.vehicle, imu=vehicle_file.imu, prefilter=vehicle_file.prefilter))
+    for name in ("ax", "ay", "yaw_rate"):
+        assert np.array_equal(np.concatenate([part.columns[name] for part in parts]), loaded.columns[name], equal_nan=True), name
+    unfiltered = load_log(log, vehicle=vehicle_file.vehicle, imu=vehicle_file.imu)
+    assert np.nanstd(np.diff(loaded.columns["ay"])) < 0.1 * np.nanstd(np.diff(unfiltered.columns["ay"]))  # it did filter
+    whole = estimate(loaded, vehicle_file.vehicle, vehicle_file.observer_gains, observer=observer, options=vehicle_file.filter_tuning, max_missing=0.5)
+    _assert_same_estimate(tmp_path / "streamed.parquet", whole.to_pandas())
+
+
 def test_accelerometers_away_from_the_cg_are_moved_across_part_edges(drive, tmp_path, small_parts):
     vehicle_file = _vehicle(tmp_path, "\n[imu]\nx = 0.8\ny = -0.3\n")
     log = _write(drive, tmp_path / "drive.csv")

@@ -36,7 +36,9 @@ from vestim.layout import WHEELS
 from vestim.physics.free_rolling import free_rolling_wheel_speed
 from vestim.physics.mounting import yaw_acceleration as yaw_rate_derivative
 from vestim.physics.params import AxleTyres, Vehicle, VehicleFile
+from vestim.physics.prefilter import NOISY_FACTOR, Prefilter, chosen_prefilter, filtered_noise, sample_rate
 from vestim.physics.sensor_noise import SensorNoise, measure_sensor_noise
+from vestim.pipeline.sources import prefiltered_log
 from vestim.physics.tyre import TyreCurve
 from vestim.plots import pyplot, save_figure
 
@@ -77,11 +79,15 @@ class TyreFit:
     rolling_radius: float | None = None  # m, from the wheel speeds (None: too few free-rolling samples)
     rolling_samples: int = 0  # free-rolling samples it came from
     base_wheel_radius: float | None = None  # m, the vehicle file's (the fitted vehicle's differs if the rolling radius replaced it)
-    sensors: SensorNoise | None = None  # the sensors' noise levels measured on the fit part
+    sensors: SensorNoise | None = None  # the sensors' noise levels measured on the fit part (behind the prefilter)
+    prefilter: Prefilter | None = None  # the prefilter the noise called for (None: none, or the vehicle file's own)
 
     def vehicle_file(self, base: VehicleFile) -> VehicleFile:
-        """``base`` with the fitted vehicle, and the noise levels measured here where ``base`` gives no ``[sensors]``."""
-        return replace(base, vehicle=self.vehicle, sensors=self.sensors if base.sensors is None else base.sensors)
+        """``base`` with the fitted vehicle, and the noise levels and prefilter chosen here where ``base`` gives none."""
+        return replace(
+            base, vehicle=self.vehicle, sensors=self.sensors if base.sensors is None else base.sensors,
+            prefilter=self.prefilter if base.prefilter is None else base.prefilter,
+        )  # fmt: skip
 
     def summary(self) -> str:
         v = self.vehicle
@@ -99,6 +105,8 @@ class TyreFit:
             used = (f"replaces the file's {self.base_wheel_radius:.4g} m" if v.wheel_radius != self.base_wheel_radius
                     else f"within {ROLLING_RADIUS_MIN_CHANGE:.1%} of the file's {v.wheel_radius:.4g} m: kept")  # fmt: skip
             lines.append(f"  rolling radius from the wheel speeds: {self.rolling_radius:.4g} m on {self.rolling_samples} free-rolling samples ({used})")
+        if self.prefilter is not None:
+            lines.append(f"  prefilter: ax, ay, yaw rate low-passed at {self.prefilter.cutoff:g} Hz (their noise is {NOISY_FACTOR:g}x ESP-typical or more); the noise below is behind it")
         if self.sensors is not None:
             n = self.sensors
             lines.append(
@@ -214,12 +222,25 @@ def fit_rolling_radius(log, vehicle: Vehicle, until: float) -> tuple[float | Non
     return float(vehicle.wheel_radius * np.median(ratios)), int(ratios.size)
 
 
-def fit_tyres(log, vehicle: Vehicle, until: float | None = None) -> TyreFit:
-    """Fit the lateral curves (and Iz, lf where determined) on the samples with ``t < until``."""
+def fit_tyres(log, vehicle: Vehicle, until: float | None = None, prefilter: Prefilter | None = None) -> TyreFit:
+    """Fit the lateral curves (and Iz, lf where determined) on the samples with ``t < until``.
+
+    ``log`` as read, not prefiltered: the sensor noise is measured on its fit part, then the
+    fit runs on it through ``prefilter`` (a vehicle file's ``[prefilter]``) or, without one,
+    through the prefilter the noise calls for (:func:`vestim.physics.prefilter.chosen_prefilter`:
+    none for ESP-typical noise).  The noise levels returned are those behind the prefilter.
+    """
     c = log.columns
     if "vx" not in c or "vy" not in c:
         raise InputError(f"{log.source}: fitting tyres needs a reference 'vx' and 'vy' in the log")
     until = float(c["t"][-1]) + 1.0 if until is None else float(until)
+    measured = measure_sensor_noise({name: values[c["t"] < until] for name, values in c.items()})
+    rate = sample_rate(c["t"])
+    chosen = chosen_prefilter(measured, rate) if prefilter is None else None
+    used = prefilter if prefilter is not None else chosen
+    sensors = filtered_noise(measured, used, rate)
+    log = prefiltered_log(log, used)
+    c = log.columns
     s = _fit_samples(log, vehicle, until)
     fixed_values, determined = _solve(s, vehicle)
     mass, length = vehicle.mass, vehicle.wheelbase
@@ -248,10 +269,9 @@ def fit_tyres(log, vehicle: Vehicle, until: float | None = None) -> TyreFit:
         "sin_alpha_front": np.sin(alpha_front), "sin_alpha_rear": np.sin(alpha_rear),
         "force_front": measured_front / load_front, "force_rear": measured_rear / load_rear,
     }  # fmt: skip
-    fit_part = c["t"] < until
-    sensors = measure_sensor_noise({name: values[fit_part] for name, values in c.items()})
     return TyreFit(
         sensors=sensors,
+        prefilter=chosen,
         vehicle=fitted,
         determined=determined,
         rms_lateral=float(np.sqrt(np.mean(lateral**2))),

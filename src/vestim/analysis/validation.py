@@ -30,6 +30,7 @@ from vestim.io.logs import check_consistency
 from vestim.metrics import max_abs, rmse
 from vestim.physics.params import VehicleFile
 from vestim.pipeline.log_estimate import default_friction_mode, measurements_from_log
+from vestim.pipeline.sources import prefiltered_log
 from vestim.plots import pyplot, save_figure
 
 #: Appended to an estimator's name for its estimate with the tuned settings (``smo+tuned``) in the estimates and figures.
@@ -106,7 +107,8 @@ def validate(
     """Fit on ``t < split``, tune on ``t < split``, score every estimator on ``t >= split``.
 
     ``base`` is the vehicle file the fit starts from (its tables are kept; a missing
-    ``[sensors]`` is measured on the fit part).  ``trials`` per options type for
+    ``[sensors]`` is measured on the fit part, a missing ``[prefilter]`` chosen from that noise).
+    ``log`` as read, not prefiltered: the estimators are tuned and scored behind the fitted file's prefilter.  ``trials`` per options type for
     :func:`vestim.analysis.tune.tune` (0: no tuning; the estimators are then scored with the
     fitted file's settings only).  ``checks``: :func:`vestim.io.log_checks.check_consistency`'s
     mode; ``friction``: ``known`` or ``estimate`` (default: ``known`` for a log with friction
@@ -117,8 +119,9 @@ def validate(
     t = log.columns["t"]
     if not (t[0] < split < t[-1]):
         raise InputError(f"{log.source}: the split time {split:g} s must lie inside the log ({t[0]:g} .. {t[-1]:g} s)")
-    fit = fit_tyres(log, base.vehicle, until=split)
+    fit = fit_tyres(log, base.vehicle, until=split, prefilter=base.prefilter)
     fitted = fit.vehicle_file(base)
+    log = prefiltered_log(log, fitted.prefilter)  # what the estimators see, tuned and scored
     check_consistency(log, fitted.vehicle, checks)
     tuning = None if trials == 0 else tune(log, fitted, until=split, trials=trials, seed=seed, friction=friction, progress=progress, checks=checks, offsets=offsets)
     rows_measured, _ = measurements_from_log(log, fitted.vehicle)

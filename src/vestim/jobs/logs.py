@@ -30,7 +30,7 @@ from vestim.physics.params import load_vehicle_file
 from vestim.physics.sensor_noise import ESP_SENSOR_NOISE, noisier_than_assumed
 from vestim.physics.vehicle_writer import vehicle_file_to_toml
 from vestim.pipeline.log_stream import estimate_parts
-from vestim.pipeline.sources import cut_log, load_log, log_parts
+from vestim.pipeline.sources import cut_log, load_log, log_parts, prefiltered_log
 from vestim.pipeline.tables import side_by_side
 
 
@@ -55,8 +55,10 @@ def default_estimate_path(log_path: Path) -> Path:
     return log_path.parent / f"{name}_estimate.csv"
 
 
-def _read(log_path: Path, columns_path: Path | None, vehicle_file):
-    return load_log(log_path, None if columns_path is None else load_column_map(columns_path), vehicle_file.vehicle, vehicle_file.imu)
+def _read(log_path: Path, columns_path: Path | None, vehicle_file, prefiltered: bool = True):
+    """The log read with the vehicle file's ``[imu]``, and through its ``[prefilter]`` unless ``prefiltered`` is false (a fit measures the noise first)."""
+    column_map = None if columns_path is None else load_column_map(columns_path)
+    return load_log(log_path, column_map, vehicle_file.vehicle, vehicle_file.imu, vehicle_file.prefilter if prefiltered else None)
 
 
 @dataclass(frozen=True)
@@ -101,10 +103,10 @@ def estimate_log_file(
     estimator = get(observer, "estimator")
     column_map = None if columns_path is None else load_column_map(columns_path)
     if sensors is None:
-        open_parts = lambda: log_parts(log_path, column_map, vehicle_file.vehicle, vehicle_file.imu)  # noqa: E731
+        open_parts = lambda: log_parts(log_path, column_map, vehicle_file.vehicle, vehicle_file.imu, prefilter=vehicle_file.prefilter)  # noqa: E731
     else:
-        log = _read(log_path, columns_path, vehicle_file)
-        log = Log(columns=sensors.apply(log.columns), source=log.source)
+        log = _read(log_path, columns_path, vehicle_file, prefiltered=False)
+        log = prefiltered_log(Log(columns=sensors.apply(log.columns), source=log.source), vehicle_file.prefilter)  # the noise, then the filter
         open_parts = lambda: cut_log(log)  # noqa: E731
 
     def scanned(scan):  # the settings follow from [sensors]: are they right?
@@ -183,8 +185,8 @@ def fit_tyre_and_write(log_path: Path, vehicle_path: Path, out_path: Path | None
                        columns_path: Path | None = None, until: float | None = None) -> str:  # fmt: skip
     """Fit the lateral tyre curves of a drive; write the fitted vehicle file and the figure."""
     vehicle_file = load_vehicle_file(vehicle_path)
-    log = _read(log_path, columns_path, vehicle_file)
-    fit = fit_tyres(log, vehicle_file.vehicle, until)
+    log = _read(log_path, columns_path, vehicle_file, prefiltered=False)
+    fit = fit_tyres(log, vehicle_file.vehicle, until, vehicle_file.prefilter)
     out_path = Path(log_path).parent / f"{Path(log_path).stem}_fitted.toml" if out_path is None else Path(out_path)
     header = f"# vestim fit-tyre {log_path} (t < {fit.until:g} s), from {vehicle_path}\n" + "".join(f"# {line}\n" for line in fit.summary().splitlines())
     write_text(out_path, vehicle_file_to_toml(fit.vehicle_file(vehicle_file), header))
@@ -199,7 +201,7 @@ def validate_and_write(log_path: Path, vehicle_path: Path, split: float, out_dir
     """The fit-tune-evaluate protocol on a drive; writes the table, the estimates, the fitted (and tuned) vehicle, figures, the manifest (and the report)."""
     started = time.perf_counter()
     vehicle_file = load_vehicle_file(vehicle_path)
-    log = _read(log_path, columns_path, vehicle_file)
+    log = _read(log_path, columns_path, vehicle_file, prefiltered=False)  # validate prefilters it after the fit
     bar, progress = (contextlib.nullcontext(), None) if make_progress is None or trials == 0 else make_progress()
     with bar:
         result = validate(log, vehicle_file, split, checks, friction, trials, seed, progress, offset_tracking(offsets, vehicle_file))

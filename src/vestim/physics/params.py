@@ -28,6 +28,7 @@ The vehicle file (TOML, SI units)::
     [sensors]              # optional: noise standard deviations ax, ay, yaw_rate, wheel_speed, steer (vestim.physics.sensor_noise)
     [filter]               # optional: the EKF's and UKF's noise settings (vestim.physics.kalman_tuning), e.g. measurement_ay
     [offsets]              # optional: the online sensor-offset estimate (vestim.physics.offsets), e.g. ay_bound
+    [prefilter]            # optional: cutoff [Hz] of a causal low-pass on ax, ay, yaw rate (vestim.physics.prefilter)
 
 Which curve an axle uses, most specific first:
 
@@ -48,6 +49,7 @@ from vestim.errors import ParameterError
 from vestim.physics.adaptation import FrictionAdaptation
 from vestim.physics.offsets import OffsetTracking
 from vestim.physics.kalman_tuning import DEFAULT_TUNING, FILTER_KEYS, SIGMA_POINT_KEYS, KalmanTuning
+from vestim.physics.prefilter import Prefilter
 from vestim.physics.sensor_noise import SensorNoise
 from vestim.physics.tyre import TyreCurve
 
@@ -192,6 +194,7 @@ class VehicleFile:
     sensors: SensorNoise | None = None  # the [sensors] table: the sensors' noise levels (None: ESP-typical)
     filter: KalmanTuning | None = None  # the [filter] table: the EKF's and UKF's noise settings (None: from the noise levels)
     offsets: OffsetTracking | None = None  # the [offsets] table: how the sensor offsets are estimated (None: the defaults)
+    prefilter: Prefilter | None = None  # the [prefilter] table: the low-pass on ax, ay, yaw rate (None: none)
 
     @property
     def observer_gains(self) -> ObserverGains:
@@ -279,7 +282,7 @@ def vehicle_from_dict(data: dict, source: str = "<dict>") -> VehicleFile:
     Raises :class:`~vestim.errors.ParameterError` with a one-line message naming
     ``source`` and the offending key.
     """
-    unknown = first_unknown(data, {"vehicle", "tyre", "observer", "imu", "friction", "sensors", "filter", "offsets"})
+    unknown = first_unknown(data, {"vehicle", "tyre", "observer", "imu", "friction", "sensors", "filter", "offsets", "prefilter"})
     if unknown is not None:
         raise ParameterError(f"{source}: unknown table or key '{unknown}'")
     for table_name in ("vehicle", "tyre"):
@@ -339,7 +342,8 @@ def vehicle_from_dict(data: dict, source: str = "<dict>") -> VehicleFile:
     sensors = _number_table(data, "sensors", [item.name for item in fields(SensorNoise)], source, lambda values: SensorNoise(**values), " (noise standard deviations: ax, ay, yaw_rate, wheel_speed, steer)")
     tuning = _number_table(data, "filter", (*FILTER_KEYS, *SIGMA_POINT_KEYS), source, KalmanTuning.from_table)
     offsets = _number_table(data, "offsets", [item.name for item in fields(OffsetTracking)], source, lambda values: OffsetTracking(**values))
-    return VehicleFile(vehicle=vehicle, gains=gains, source=source, imu=imu, friction=friction, sensors=sensors, filter=tuning, offsets=offsets)
+    prefilter = _number_table(data, "prefilter", ("cutoff",), source, lambda values: Prefilter(**values), " (the low-pass cutoff [Hz])")
+    return VehicleFile(vehicle=vehicle, gains=gains, source=source, imu=imu, friction=friction, sensors=sensors, filter=tuning, offsets=offsets, prefilter=prefilter)
 
 
 def _number_table(data: dict, name: str, keys, source: str, build, hint: str = ""):

@@ -47,6 +47,7 @@ def vehicle_file_to_toml(vehicle_file: VehicleFile, header: str = "") -> str:
         "imu": None if vehicle_file.imu is None else _fields(vehicle_file.imu),
         "friction": None if vehicle_file.friction is None else _fields(vehicle_file.friction),
         "offsets": None if vehicle_file.offsets is None else _fields(vehicle_file.offsets),
+        "prefilter": None if vehicle_file.prefilter is None else _fields(vehicle_file.prefilter),
     }
     parts.extend(_table(name, values) for name, values in optional.items() if values is not None)
     return "".join(parts)

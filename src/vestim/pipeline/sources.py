@@ -19,6 +19,7 @@ from vestim.io.columns import ColumnMap
 from vestim.io.logs import Log, check_log, iter_log, read_log
 from vestim.layout import WHEELS
 from vestim.physics.free_rolling import free_rolling_wheel_speed
+from vestim.physics.prefilter import PREFILTER_CHANNELS, filter_signal, sample_rate
 from vestim.physics.mounting import YAW_ACCELERATION_WINDOW, acceleration_at_cg, yaw_acceleration
 
 #: Samples per part of a log read a part at a time (:func:`log_parts`): 65,536 rows of 15 columns are 8 MB.
@@ -27,8 +28,8 @@ PART_SAMPLES = 65_536
 MOUNTING_MARGIN_WINDOWS = 2
 
 
-def load_log(path: str | Path, columns: ColumnMap | None = None, vehicle=None, imu=None) -> Log:
-    """Read a log file into our schema, with its synthesized wheel speeds and its accelerations at the CG; checked.
+def load_log(path: str | Path, columns: ColumnMap | None = None, vehicle=None, imu=None, prefilter=None) -> Log:
+    """Read a log file into our schema, with its synthesized wheel speeds, its accelerations at the CG, prefiltered; checked.
 
     Parameters
     ----------
@@ -42,18 +43,32 @@ def load_log(path: str | Path, columns: ColumnMap | None = None, vehicle=None, i
     imu : ImuMounting, optional
         Where the log's accelerometers sit (a vehicle file's ``[imu]``): ax, ay are moved to
         the CG (:func:`vestim.physics.mounting.acceleration_at_cg`).  None: measured at the CG.
+    prefilter : Prefilter, optional
+        A vehicle file's ``[prefilter]``: ax, ay and the yaw rate low-passed (after the move to
+        the CG; :func:`prefiltered_log`).  None: used as they come.
     """
     log = read_log(path, columns, wheel_radius=None if vehicle is None else vehicle.wheel_radius)
     if log.synthesize:
         log = _synthesize(log, columns, vehicle)
         check_log(log)
-    if imu is None or (imu.x == 0.0 and imu.y == 0.0):
+    if imu is not None and (imu.x != 0.0 or imu.y != 0.0):
+        moved = list(_moved_to_cg(cut_log(log), imu))  # part by part, as log_parts does: the same values
+        log = replace(log, columns={**log.columns, **{name: np.concatenate([part.columns[name] for part in moved]) for name in ("ax", "ay")}})
+    return prefiltered_log(log, prefilter)
+
+
+def prefiltered_log(log: Log, prefilter) -> Log:
+    """``log`` with ax, ay and the yaw rate through ``prefilter`` (a :class:`~vestim.physics.prefilter.Prefilter`; None: ``log`` itself).
+
+    Part by part, as :func:`log_parts` filters a log read in parts: the same values.
+    """
+    if prefilter is None:
         return log
-    moved = list(_moved_to_cg(cut_log(log), imu))  # part by part, as log_parts does: the same values
-    return replace(log, columns={**log.columns, **{name: np.concatenate([part.columns[name] for part in moved]) for name in ("ax", "ay")}})
+    parts = list(_prefiltered(cut_log(log), prefilter))
+    return replace(log, columns={**log.columns, **{name: np.concatenate([part.columns[name] for part in parts]) for name in PREFILTER_CHANNELS if name in log.columns}})
 
 
-def log_parts(path: str | Path, columns: ColumnMap | None = None, vehicle=None, imu=None, rows: int | None = None) -> Iterator[Log]:
+def log_parts(path: str | Path, columns: ColumnMap | None = None, vehicle=None, imu=None, rows: int | None = None, prefilter=None) -> Iterator[Log]:
     """:func:`load_log`'s log a part of ``rows`` samples (default :data:`PART_SAMPLES`) at a time (:func:`vestim.io.logs.iter_log`), completed as there.
 
     The synthesized wheel speeds are computed part by part (they are pointwise); the
@@ -63,7 +78,32 @@ def log_parts(path: str | Path, columns: ColumnMap | None = None, vehicle=None, 
     rows = PART_SAMPLES if rows is None else rows
     parts = iter_log(path, columns, wheel_radius=None if vehicle is None else vehicle.wheel_radius, rows=rows)
     parts = (_synthesize(part, columns, vehicle) if part.synthesize else part for part in parts)
-    yield from (parts if imu is None or (imu.x == 0.0 and imu.y == 0.0) else _moved_to_cg(parts, imu))
+    parts = parts if imu is None or (imu.x == 0.0 and imu.y == 0.0) else _moved_to_cg(parts, imu)
+    yield from (parts if prefilter is None else _prefiltered(parts, prefilter))
+
+
+def _prefiltered(parts: Iterator[Log], prefilter) -> Iterator[Log]:
+    """Parts with ax, ay and the yaw rate low-passed, the filter's state carried from part to part.
+
+    The filter is designed at the first part's sample rate (:func:`vestim.physics.prefilter.sample_rate`).
+    A first part whose time gives no rate is passed on unfiltered: the scan refuses the log there.
+    """
+    coefficients, states = None, {}
+    for part in parts:
+        t = part.columns["t"]
+        if coefficients is None:
+            rate = sample_rate(t)
+            if not np.isfinite(rate):
+                yield part
+                continue
+            coefficients, step = prefilter.coefficients(rate, part.source), 1.0 / rate
+        filtered = {}
+        for name in PREFILTER_CHANNELS:
+            if name in part.columns:
+                state = states.setdefault(name, np.array([0.0, 0.0, np.nan]))
+                filtered[name] = np.empty(t.size)
+                filter_signal(*coefficients, np.asarray(t, dtype=float), np.asarray(part.columns[name], dtype=float), step, state, filtered[name])
+        yield replace(part, columns={**part.columns, **filtered})
 
 
 def _moved_to_cg(parts: Iterator[Log], imu) -> Iterator[Log]:
