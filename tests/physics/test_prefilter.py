@@ -99,3 +99,19 @@ def test_the_sample_rate_is_the_median_of_the_first_steps():
     t[3] += 0.004  # jitter
     assert sample_rate(t) == pytest.approx(50.0)
     assert math.isnan(sample_rate(np.array([1.0]))) and math.isnan(sample_rate(np.array([1.0, np.nan])))
+
+
+def test_a_run_over_chunks_of_one_sample_streams_the_whole_log():
+    from vestim.physics.prefilter import PrefilterRun
+
+    rng = np.random.default_rng(6)
+    t = np.arange(600) / RATE
+    columns = {"ax": rng.normal(0.0, 1.0, 600), "ay": rng.normal(0.0, 1.0, 600), "yaw_rate": rng.normal(0.0, 0.1, 600), "steer": np.zeros(600)}
+    whole = PrefilterRun(Prefilter(10.0), RATE).apply(t, columns)
+    assert set(whole) == {"ax", "ay", "yaw_rate"} and np.array_equal(whole["ay"], _run(columns["ay"]))
+    run = PrefilterRun(Prefilter(10.0), RATE)
+    streamed = [run.apply(t[k : k + 1], {name: values[k : k + 1] for name, values in columns.items()}) for k in range(600)]
+    for name in whole:
+        assert np.array_equal(np.concatenate([sample[name] for sample in streamed]), whole[name]), name
+    with pytest.raises(TypeError, match="Prefilter"):
+        PrefilterRun(10.0, RATE)

@@ -112,6 +112,33 @@ def filter_signal(b, a, t, values, step, state, out):
         out[k] = y
 
 
+class PrefilterRun:
+    """A prefilter running over a log in order, chunk by chunk (a chunk of one sample streams it).
+
+    ``PrefilterRun(Prefilter(10.0), rate=100.0)``, then ``run.apply(t, {"ax": ..., "ay": ...,
+    "yaw_rate": ...})`` for each chunk: the filtered arrays of the channels of
+    :data:`PREFILTER_CHANNELS` given (others are not returned), each filter's state carried to
+    the next chunk, so that chunks give what the whole log gives.
+    """
+
+    def __init__(self, prefilter: Prefilter, rate: float, source: str = "the log"):
+        if not isinstance(prefilter, Prefilter):
+            raise TypeError(f"prefilter must be a vestim Prefilter, got {type(prefilter).__name__}")
+        self.prefilter, self.rate = prefilter, float(rate)
+        self._b, self._a = prefilter.coefficients(self.rate, source)
+        self._states = {channel: np.array([0.0, 0.0, math.nan]) for channel in PREFILTER_CHANNELS}
+
+    def apply(self, t, columns: dict) -> dict:
+        """The chunk's filtered channels (float64 arrays): ``t`` [s] its times, ``columns`` channel -> values."""
+        t = np.ascontiguousarray(t, dtype=float)
+        filtered = {}
+        for channel in PREFILTER_CHANNELS:
+            if channel in columns:
+                filtered[channel] = np.empty(t.size)
+                filter_signal(self._b, self._a, t, np.ascontiguousarray(columns[channel], dtype=float), 1.0 / self.rate, self._states[channel], filtered[channel])
+        return filtered
+
+
 def chosen_prefilter(noise: SensorNoise, rate: float) -> Prefilter | None:
     """The prefilter ``fit-tyre`` writes for sensors of ``noise`` at ``rate`` [Hz], or None.
 
@@ -132,4 +159,4 @@ def filtered_noise(noise: SensorNoise, prefilter: Prefilter | None, rate: float)
     return noise.replace(**{channel: getattr(noise, channel) * gain for channel in PREFILTER_CHANNELS})
 
 
-__all__ = ["DEFAULT_CUTOFF", "PREFILTER_CHANNELS", "Prefilter", "chosen_prefilter", "filter_signal", "filtered_noise", "sample_rate"]
+__all__ = ["DEFAULT_CUTOFF", "PREFILTER_CHANNELS", "Prefilter", "PrefilterRun", "chosen_prefilter", "filter_signal", "filtered_noise", "sample_rate"]

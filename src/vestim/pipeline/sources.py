@@ -19,7 +19,7 @@ from vestim.io.columns import ColumnMap
 from vestim.io.logs import Log, check_log, iter_log, read_log
 from vestim.layout import WHEELS
 from vestim.physics.free_rolling import free_rolling_wheel_speed
-from vestim.physics.prefilter import PREFILTER_CHANNELS, filter_signal, sample_rate
+from vestim.physics.prefilter import PREFILTER_CHANNELS, PrefilterRun, sample_rate
 from vestim.physics.mounting import YAW_ACCELERATION_WINDOW, acceleration_at_cg, yaw_acceleration
 
 #: Samples per part of a log read a part at a time (:func:`log_parts`): 65,536 rows of 15 columns are 8 MB.
@@ -83,27 +83,21 @@ def log_parts(path: str | Path, columns: ColumnMap | None = None, vehicle=None, 
 
 
 def _prefiltered(parts: Iterator[Log], prefilter) -> Iterator[Log]:
-    """Parts with ax, ay and the yaw rate low-passed, the filter's state carried from part to part.
+    """Parts with ax, ay and the yaw rate low-passed, the filter's state carried from part to part (:class:`~vestim.physics.prefilter.PrefilterRun`).
 
     The filter is designed at the first part's sample rate (:func:`vestim.physics.prefilter.sample_rate`).
     A first part whose time gives no rate is passed on unfiltered: the scan refuses the log there.
     """
-    coefficients, states = None, {}
+    run = None
     for part in parts:
         t = part.columns["t"]
-        if coefficients is None:
+        if run is None:
             rate = sample_rate(t)
             if not np.isfinite(rate):
                 yield part
                 continue
-            coefficients, step = prefilter.coefficients(rate, part.source), 1.0 / rate
-        filtered = {}
-        for name in PREFILTER_CHANNELS:
-            if name in part.columns:
-                state = states.setdefault(name, np.array([0.0, 0.0, np.nan]))
-                filtered[name] = np.empty(t.size)
-                filter_signal(*coefficients, np.asarray(t, dtype=float), np.asarray(part.columns[name], dtype=float), step, state, filtered[name])
-        yield replace(part, columns={**part.columns, **filtered})
+            run = PrefilterRun(prefilter, rate, part.source)
+        yield replace(part, columns={**part.columns, **run.apply(t, part.columns)})
 
 
 def _moved_to_cg(parts: Iterator[Log], imu) -> Iterator[Log]:
