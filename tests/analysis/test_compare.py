@@ -74,3 +74,21 @@ def test_esp_noise_is_seeded_and_at_the_stated_levels():
     assert np.array_equal(first["ax"], second["ax"])
     assert np.std(first["ax"]) == pytest.approx(0.1, rel=0.02)
     assert np.std(first["yaw_rate"]) == pytest.approx(0.005, rel=0.02)
+
+
+def test_a_log_gets_the_sensors_noise_then_the_prefilter():
+    from vestim.analysis.compare import log_data
+    from vestim.io.logs import Log
+    from vestim.layout import M_AY
+    from vestim.physics.prefilter import Prefilter
+    from vestim.pipeline.sources import prefiltered_log
+    from vestim.simulation.loop import run_scenario
+
+    columns = run_scenario(SCENARIOS["paper"], dt=1e-3).columns
+    log = Log(columns={name: columns[name] for name in ("t", "ax", "ay", "yaw_rate", "steer", "vx", "vy", "omega_fl", "omega_fr", "omega_rl", "omega_rr")}, source="sim")
+    prefilter = Prefilter(10.0)
+    data = log_data(log, default_vehicle(), sensors=esp(seed=1), prefilter=prefilter)
+    clean = prefiltered_log(log, prefilter).columns["ay"]
+    behind = np.std(data.measurements[1000:, M_AY] - clean[1000:])
+    assert behind == pytest.approx(0.1 * prefilter.noise_gain(1000.0), rel=0.1)  # ESP-like ay noise, filtered after it is added, not before
+    assert np.array_equal(data.truth["vy"], log.columns["vy"])  # the reference as read

@@ -69,6 +69,8 @@ def test_noisy_inertial_signals_get_the_prefilter_and_the_noise_behind_it(vehicl
     own = fit_tyres(Log(columns=noisy, source="sim"), vehicle, until=6.0, prefilter=Prefilter(5.0))  # the file's own is kept
     assert own.prefilter is None and own.vehicle_file(replace(base, prefilter=Prefilter(5.0))).prefilter == Prefilter(5.0)
     assert own.sensors.ay == pytest.approx(0.8 * Prefilter(5.0).noise_gain(100.0), rel=0.1)
+    stated = replace(base, sensors=fit.sensors.replace(ay=0.9))  # a file's own [sensors], in front of the filter fit-tyre adds
+    assert fit.vehicle_file(stated).sensors.ay == pytest.approx(0.9 * gain) and fit.vehicle_file(stated).prefilter == Prefilter(10.0)
 
 
 def test_needs_a_reference(vehicle, known):

@@ -220,7 +220,9 @@ def test_export_c_writes_the_folder_and_refuses_bad_input(tmp_path):
     bad.write_text(default_vehicle_text().replace("mass = 1500.0   ", "mass = -1.0   "))
     imu = tmp_path / "imu.toml"
     imu.write_text(default_vehicle_text() + "\n[imu]\nx = 0.3\n")
-    for arguments in (("--vehicle", str(bad)), ("--vehicle", str(imu)), ("--observer", "linear-kf"), ("--vehicle", str(tmp_path / "none.toml"))):
+    prefiltered = tmp_path / "prefiltered.toml"
+    prefiltered.write_text(default_vehicle_text() + "\n[prefilter]\ncutoff = 10.0\n")
+    for arguments in (("--vehicle", str(bad)), ("--vehicle", str(imu)), ("--vehicle", str(prefiltered)), ("--observer", "linear-kf"), ("--vehicle", str(tmp_path / "none.toml"))):
         result = cli("export", "c", *arguments, "--out", str(tmp_path / "refused"))
         assert result.returncode == 2, result.stderr
         assert len(result.stderr.strip().splitlines()) == 1 and result.stderr.startswith("vestim: error:"), result.stderr

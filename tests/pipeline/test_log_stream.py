@@ -203,6 +203,35 @@ def test_a_noisy_logs_warning_comes_from_its_first_samples(drive, tmp_path, smal
     assert any("noisier than the estimators assume: ay" in str(w.message) for w in caught)
 
 
+def test_behind_a_prefilter_the_warning_measures_the_noise_in_front_of_it(drive, tmp_path, small_parts):
+    from vestim.physics.prefilter import Prefilter
+
+    noisy = drive.copy()
+    noisy["ay"] += np.random.default_rng(3).normal(0.0, 1.0, len(noisy))
+    vehicle_file = _vehicle(tmp_path, "\n[prefilter]\ncutoff = 10.0\n", observer=False)
+    with warnings.catch_warnings(record=True) as caught:
+        warnings.simplefilter("always")
+        estimate_log_file(_write(noisy, tmp_path / "noisy.csv"), vehicle_file, tmp_path / "out.csv")
+    gain = Prefilter(10.0).noise_gain(1000.0)  # 0.15 at 1 kHz: 1 m/s^2 is 1.5x ESP-typical behind it, not worth a line
+    assert gain < 0.3 and not any("noisier" in str(w.message) for w in caught)
+    noisy["ay"] += np.random.default_rng(4).normal(0.0, 4.0, len(noisy))  # 4.1 m/s^2: 6x ESP-typical behind it
+    with warnings.catch_warnings(record=True) as caught:
+        warnings.simplefilter("always")
+        estimate_log_file(_write(noisy, tmp_path / "noisier.csv"), vehicle_file, tmp_path / "out.csv")
+    assert any("ay 0.6" in str(w.message) and "behind the prefilter" in str(w.message) for w in caught), [str(w.message) for w in caught]
+
+
+def test_a_prefilter_refuses_a_log_whose_rate_changes(drive, tmp_path, small_parts):
+    burst = drive.iloc[::10].reset_index(drop=True)  # 100 Hz
+    start = drive.iloc[:300].copy()  # ... after 0.3 s at 1 kHz
+    burst["t"] += start["t"].iloc[-1] + 0.01
+    log = _write(pd.concat([start, burst], ignore_index=True), tmp_path / "burst.csv")
+    vehicle_file = _vehicle(tmp_path, "\n[prefilter]\ncutoff = 10.0\n")
+    with pytest.raises(InputError, match=r"burst.csv: row 301: the sample rate changes from 1000 Hz \(the first samples\) to 100 Hz"):
+        estimate_log_file(log, vehicle_file, tmp_path / "out.parquet", max_missing=0.5)
+    assert not (tmp_path / "out.parquet").exists()
+
+
 def test_a_short_log_is_read_once_and_a_long_one_twice(drive, tmp_path, monkeypatch):
     import vestim.pipeline.log_stream as log_stream
     from vestim.estimators import get

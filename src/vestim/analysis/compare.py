@@ -27,6 +27,7 @@ from vestim.metrics import CONVERGENCE_BAND, convergence_time, max_abs, rmse
 from vestim.physics.adaptation import DEFAULT_FRICTION, FrictionAdaptation
 from vestim.physics.params import ObserverGains, Vehicle
 from vestim.pipeline.rows import measurement_rows
+from vestim.pipeline.sources import prefiltered_log
 from vestim.pipeline.steps import scenario_rows, sense, simulate
 from vestim.pipeline.tables import measurement_inputs, side_by_side
 from vestim.plots import MAX_POINTS, pyplot, save_figure
@@ -162,16 +163,17 @@ def scenario_data(scenario, vehicle: Vehicle, gains: ObserverGains | None = None
     )
 
 
-def log_data(log, vehicle: Vehicle, options: tuple = (), sensors=None, initial="log", checks: str = DEFAULT_CHECKS) -> ComparisonData:
+def log_data(log, vehicle: Vehicle, options: tuple = (), sensors=None, initial="log", checks: str = DEFAULT_CHECKS, prefilter=None) -> ComparisonData:
     """A recorded log with a reference vx, vy (its measured yaw rate stands for the truth's).
 
     ``options``: the estimator options the context gives (a vehicle file's :meth:`~vestim.physics.params.VehicleFile.options`).
+    ``log`` as read: the estimators get its signals with the ``sensors``' noise, then through ``prefilter``.
     """
     if "vx" not in log.columns or "vy" not in log.columns:
         raise InputError(f"{log.source}: comparing estimators needs a reference 'vx' and 'vy' in the log")
     if initial == "scenario":
         raise InputError("a log has no scenario initial state: start from the log or from a given state")
-    noisy = Log(columns=sense(log.columns, sensors), source=log.source)
+    noisy = prefiltered_log(Log(columns=sense(log.columns, sensors), source=log.source), prefilter)
     check_consistency(noisy, vehicle, checks)
     rows, _ = measurement_rows(noisy.columns, noisy.source, nominal_mu=vehicle.nominal_mu)
     return ComparisonData(

@@ -81,13 +81,18 @@ class TyreFit:
     base_wheel_radius: float | None = None  # m, the vehicle file's (the fitted vehicle's differs if the rolling radius replaced it)
     sensors: SensorNoise | None = None  # the sensors' noise levels measured on the fit part (behind the prefilter)
     prefilter: Prefilter | None = None  # the prefilter the noise called for (None: none, or the vehicle file's own)
+    rate: float = math.nan  # Hz, the log's sample rate (the prefilter's design rate)
 
     def vehicle_file(self, base: VehicleFile) -> VehicleFile:
-        """``base`` with the fitted vehicle, and the noise levels and prefilter chosen here where ``base`` gives none."""
-        return replace(
-            base, vehicle=self.vehicle, sensors=self.sensors if base.sensors is None else base.sensors,
-            prefilter=self.prefilter if base.prefilter is None else base.prefilter,
-        )  # fmt: skip
+        """``base`` with the fitted vehicle, and the noise levels and prefilter chosen here where ``base`` gives none.
+
+        Where the prefilter is chosen here and ``base`` has ``[sensors]`` of its own, those are
+        scaled by the filter's noise gain: they were the noise in front of it.
+        """
+        sensors = self.sensors if base.sensors is None else base.sensors
+        if base.sensors is not None and self.prefilter is not None:
+            sensors = filtered_noise(base.sensors, self.prefilter, self.rate)
+        return replace(base, vehicle=self.vehicle, sensors=sensors, prefilter=self.prefilter if base.prefilter is None else base.prefilter)
 
     def summary(self) -> str:
         v = self.vehicle
@@ -106,7 +111,10 @@ class TyreFit:
                     else f"within {ROLLING_RADIUS_MIN_CHANGE:.1%} of the file's {v.wheel_radius:.4g} m: kept")  # fmt: skip
             lines.append(f"  rolling radius from the wheel speeds: {self.rolling_radius:.4g} m on {self.rolling_samples} free-rolling samples ({used})")
         if self.prefilter is not None:
-            lines.append(f"  prefilter: ax, ay, yaw rate low-passed at {self.prefilter.cutoff:g} Hz (their noise is {NOISY_FACTOR:g}x ESP-typical or more); the noise below is behind it")
+            lines.append(
+                f"  prefilter: ax, ay, yaw rate low-passed at {self.prefilter.cutoff:g} Hz (their noise is {NOISY_FACTOR:g}x ESP-typical or more); "
+                "the noise below is behind it (a vehicle file's own [sensors] are scaled to it too)"
+            )
         if self.sensors is not None:
             n = self.sensors
             lines.append(
@@ -238,7 +246,7 @@ def fit_tyres(log, vehicle: Vehicle, until: float | None = None, prefilter: Pref
     rate = sample_rate(c["t"])
     chosen = chosen_prefilter(measured, rate) if prefilter is None else None
     used = prefilter if prefilter is not None else chosen
-    sensors = filtered_noise(measured, used, rate)
+    sensors = filtered_noise(measured, used, rate, log.source)
     log = prefiltered_log(log, used)
     c = log.columns
     s = _fit_samples(log, vehicle, until)
@@ -272,6 +280,7 @@ def fit_tyres(log, vehicle: Vehicle, until: float | None = None, prefilter: Pref
     return TyreFit(
         sensors=sensors,
         prefilter=chosen,
+        rate=rate,
         vehicle=fitted,
         determined=determined,
         rms_lateral=float(np.sqrt(np.mean(lateral**2))),

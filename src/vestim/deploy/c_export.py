@@ -116,13 +116,15 @@ def generate_c(vehicle_file: VehicleFile, observer: str, options=None) -> CSourc
     """The C of ``observer`` on the vehicle of ``vehicle_file`` (its gains or the filter's default tuning).
 
     Raises :class:`~vestim.errors.InputError` for an estimator that does not export or a vehicle
-    file the C cannot take (an ``[imu]`` table: the C takes accelerations at the CG).
+    file the C cannot take (an ``[imu]`` table: the C takes accelerations at the CG; a ``[prefilter]``: its inputs as they come).
     """
     estimator = registry.get(observer)
     if estimator.export is None:
         raise InputError(f"cannot export estimator '{observer}' as C (exportable: {', '.join(exportable())})")
     if vehicle_file.imu is not None:
         raise InputError(f"{vehicle_file.source}: the [imu] table (accelerometer mounting) is not exported: the C takes accelerations at the CG")
+    if vehicle_file.prefilter is not None:
+        raise InputError(f"{vehicle_file.source}: the [prefilter] table (a low-pass on ax, ay, yaw rate) is not exported: filter the C's inputs, and export without the table")
     if options is None:
         options = estimator.pick_options(*vehicle_file.options()) or estimator.defaults
     spec = _spec(estimator.export(vehicle_file.vehicle, options))

@@ -29,7 +29,8 @@ from vestim.jobs.common import RUNS_DIR, offset_tracking, offsets_summary, recor
 from vestim.physics.params import load_vehicle_file
 from vestim.physics.sensor_noise import ESP_SENSOR_NOISE, noisier_than_assumed
 from vestim.physics.vehicle_writer import vehicle_file_to_toml
-from vestim.pipeline.log_stream import estimate_parts
+from vestim.physics.prefilter import sample_rate
+from vestim.pipeline.log_stream import estimate_parts, noise_head
 from vestim.pipeline.sources import cut_log, load_log, log_parts, prefiltered_log
 from vestim.pipeline.tables import side_by_side
 
@@ -102,16 +103,23 @@ def estimate_log_file(
     max_missing = MAX_MISSING if max_missing is None else max_missing
     estimator = get(observer, "estimator")
     column_map = None if columns_path is None else load_column_map(columns_path)
+    prefilter = vehicle_file.prefilter
     if sensors is None:
-        open_parts = lambda: log_parts(log_path, column_map, vehicle_file.vehicle, vehicle_file.imu, prefilter=vehicle_file.prefilter)  # noqa: E731
+        raw_parts = lambda: log_parts(log_path, column_map, vehicle_file.vehicle, vehicle_file.imu)  # noqa: E731
+        open_parts = raw_parts if prefilter is None else lambda: log_parts(log_path, column_map, vehicle_file.vehicle, vehicle_file.imu, prefilter=prefilter)  # noqa: E731
     else:
         log = _read(log_path, columns_path, vehicle_file, prefiltered=False)
-        log = prefiltered_log(Log(columns=sensors.apply(log.columns), source=log.source), vehicle_file.prefilter)  # the noise, then the filter
-        open_parts = lambda: cut_log(log)  # noqa: E731
+        noisy = Log(columns=sensors.apply(log.columns), source=log.source)
+        filtered = prefiltered_log(noisy, prefilter)  # the noise, then the filter
+        raw_parts, open_parts = (lambda: cut_log(noisy)), (lambda: cut_log(filtered))
 
     def scanned(scan):  # the settings follow from [sensors]: are they right?
         if checks != "off" and vehicle_file.gains is None and vehicle_file.filter is None:
-            noisier = noisier_than_assumed(scan.noise_head, vehicle_file.sensors or ESP_SENSOR_NOISE, scan.source)
+            head, gain = scan.noise_head, 1.0
+            if prefilter is not None:  # measured in front of the filter, scaled by its gain
+                head = noise_head(raw_parts())
+                gain = prefilter.noise_gain(sample_rate(head["t"]), scan.source)
+            noisier = noisier_than_assumed(head, vehicle_file.sensors or ESP_SENSOR_NOISE, scan.source, gain)
             if noisier is not None:
                 warnings.warn(noisier, VestimWarning, stacklevel=4)
 

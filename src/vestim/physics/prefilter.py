@@ -44,6 +44,8 @@ NOISY_FACTOR = 3.0
 RATE_STEPS = 256
 #: A step longer than this many sample steps is a gap: the filter restarts after it.
 GAP_STEPS = 5.0
+#: A part of a log whose median step is off the first samples' by more than this fraction is refused.
+RATE_TOLERANCE = 0.1
 #: Samples of the impulse response summed for the white-noise gain (the filter has decayed long before).
 IMPULSE_SAMPLES = 20_000
 
@@ -70,9 +72,9 @@ class Prefilter:
         b, a = butter(2, self.cutoff / (0.5 * rate))
         return np.asarray(b, dtype=float), np.asarray(a, dtype=float)
 
-    def noise_gain(self, rate: float) -> float:
+    def noise_gain(self, rate: float, source: str = "the log") -> float:
         """Standard deviation out per standard deviation in, for white noise at ``rate`` [Hz]: ``sqrt(sum h_k^2)``."""
-        b, a = self.coefficients(rate)
+        b, a = self.coefficients(rate, source)
         impulse = np.zeros(IMPULSE_SAMPLES)
         impulse[1] = 1.0  # after one sample of zero: the filter starts at rest at 0
         response = np.empty(IMPULSE_SAMPLES)
@@ -128,9 +130,23 @@ class PrefilterRun:
         self._b, self._a = prefilter.coefficients(self.rate, source)
         self._states = {channel: np.array([0.0, 0.0, math.nan]) for channel in PREFILTER_CHANNELS}
 
-    def apply(self, t, columns: dict) -> dict:
-        """The chunk's filtered channels (float64 arrays): ``t`` [s] its times, ``columns`` channel -> values."""
+    def apply(self, t, columns: dict, source: str = "the log", first_row: int = 0) -> dict:
+        """The chunk's filtered channels (float64 arrays): ``t`` [s] its times, ``columns`` channel -> values.
+
+        A chunk of more than :data:`RATE_STEPS` steps whose median step is not the filter's
+        (within :data:`RATE_TOLERANCE`) is refused in one line naming ``source`` and the row
+        (``first_row`` is the chunk's, 0 = the first data row) where the step changes: the
+        filter was designed for another rate.
+        """
         t = np.ascontiguousarray(t, dtype=float)
+        steps = np.diff(t)
+        usable = steps[np.isfinite(steps) & (steps > 0)]
+        if usable.size > RATE_STEPS and abs(float(np.median(usable)) * self.rate - 1.0) > RATE_TOLERANCE:
+            off = np.flatnonzero(np.abs(steps * self.rate - 1.0) > RATE_TOLERANCE)  # the first step off the filter's (not NaN)
+            raise InputError(
+                f"{source}: row {first_row + int(off[0]) + 2}: the sample rate changes from {self.rate:.4g} Hz (the first samples) to "
+                f"{1.0 / float(np.median(usable)):.4g} Hz: the [prefilter] needs a steady rate (resample the log, or remove [prefilter])"
+            )
         filtered = {}
         for channel in PREFILTER_CHANNELS:
             if channel in columns:
@@ -151,11 +167,11 @@ def chosen_prefilter(noise: SensorNoise, rate: float) -> Prefilter | None:
     return Prefilter(DEFAULT_CUTOFF)
 
 
-def filtered_noise(noise: SensorNoise, prefilter: Prefilter | None, rate: float) -> SensorNoise:
+def filtered_noise(noise: SensorNoise, prefilter: Prefilter | None, rate: float, source: str = "the log") -> SensorNoise:
     """The noise the estimators see behind ``prefilter``: the filtered channels' levels times its white-noise gain."""
     if prefilter is None:
         return noise
-    gain = prefilter.noise_gain(rate)
+    gain = prefilter.noise_gain(rate, source)
     return noise.replace(**{channel: getattr(noise, channel) * gain for channel in PREFILTER_CHANNELS})
 
 

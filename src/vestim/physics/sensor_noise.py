@@ -96,20 +96,24 @@ NOISE_CHECK_SAMPLES = 200_000
 NOISE_SETTING_CHANNELS = {"ax": "m/s^2", "ay": "m/s^2", "yaw_rate": "rad/s"}
 
 
-def noisier_than_assumed(columns: dict, assumed: SensorNoise, source: str) -> str | None:
+def noisier_than_assumed(columns: dict, assumed: SensorNoise, source: str, gain: float = 1.0) -> str | None:
     """A one-line warning if a log's accelerometers or gyro are much noisier than ``assumed`` (else None).
 
     Measured (:func:`white_noise_level`) on the first :data:`NOISE_CHECK_SAMPLES` samples; a
     channel :data:`NOISIER_FACTOR` times noisier than assumed is named, with the level to give.
+    ``gain``: the columns are in front of a prefilter of this white-noise gain, and the
+    estimators see their noise times it (second differences do not see low-passed noise, so
+    the noise is measured in front of the filter).
     """
     found = []
     for channel, unit in NOISE_SETTING_CHANNELS.items():
         if channel not in columns:
             continue
-        level = white_noise_level(np.asarray(columns[channel])[:NOISE_CHECK_SAMPLES])
+        level = gain * white_noise_level(np.asarray(columns[channel])[:NOISE_CHECK_SAMPLES])
         expected = getattr(assumed, channel)
         if np.isfinite(level) and level > NOISIER_FACTOR * expected:
-            found.append(f"{channel} {level:.3g} {unit} ({level / expected:.0f}x the {expected:.3g} assumed)")
+            behind = " behind the prefilter" if gain != 1.0 else ""
+            found.append(f"{channel} {level:.3g} {unit}{behind} ({level / expected:.0f}x the {expected:.3g} assumed)")
     if not found:
         return None
     return (

@@ -69,6 +69,26 @@ class LogScan:
         return self.last_time - self.first_time
 
 
+def _keep_head(head: dict, columns: dict) -> bool:
+    """Append to ``head`` (channel -> list of arrays) what ``columns`` has of each channel's first :data:`NOISE_HEAD_SAMPLES`; true once all are full."""
+    full = True
+    for channel, kept in head.items():
+        room = NOISE_HEAD_SAMPLES - sum(piece.size for piece in kept)
+        if channel in columns and room > 0:
+            kept.append(np.array(columns[channel][:room]))
+            full &= kept[-1].size == room
+    return full
+
+
+def noise_head(parts) -> dict:
+    """The first :data:`NOISE_HEAD_SAMPLES` samples of each noise channel and of ``t`` in a log's parts (reads no further than that)."""
+    head = {channel: [] for channel in ("t", *NOISE_CHANNELS)}
+    for part in parts:
+        if _keep_head(head, part.columns):
+            break
+    return {channel: np.concatenate(kept) for channel, kept in head.items() if kept}
+
+
 def scan_log(parts, source: str) -> LogScan:
     """The first pass: check every part of a log (an iterable of :class:`~vestim.io.logs.Log` parts) and gather what the second needs."""
     scan = LogScan(source=source, sample=CheckSample(source))
@@ -90,10 +110,7 @@ def scan_log(parts, source: str) -> LogScan:
             if not np.isfinite(scan.first_valid.get(signal, math.nan)):
                 scan.first_valid[signal] = value
         scan.sample.add(part.columns)
-        for channel, kept in head.items():
-            room = NOISE_HEAD_SAMPLES - sum(piece.size for piece in kept)
-            if channel in part.columns and room > 0:
-                kept.append(np.array(part.columns[channel][:room]))
+        _keep_head(head, part.columns)
         scan.first_time = float(t[0]) if scan.count == 0 else scan.first_time
         scan.last_time, scan.count = float(t[-1]), scan.count + int(t.size)
     if scan.count == 0:

@@ -97,7 +97,7 @@ def _prefiltered(parts: Iterator[Log], prefilter) -> Iterator[Log]:
                 yield part
                 continue
             run = PrefilterRun(prefilter, rate, part.source)
-        yield replace(part, columns={**part.columns, **run.apply(t, part.columns)})
+        yield replace(part, columns={**part.columns, **run.apply(t, part.columns, part.source, part.first_row)})
 
 
 def _moved_to_cg(parts: Iterator[Log], imu) -> Iterator[Log]:
