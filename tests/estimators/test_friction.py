@@ -218,9 +218,10 @@ def test_a_right_model_is_not_spoiled(drives, estimator):
     assert np.abs(result.mu - truth).max() <= 0.02
 
 
-def test_mu_step_is_followed_by_the_smo(drives):
+@pytest.mark.parametrize("estimator", ESTIMATORS)
+def test_mu_step_is_followed(drives, estimator):
     columns = drives["mu-step"]
-    result = _estimate(drives, "mu-step", "smo")
+    result = _estimate(drives, "mu-step", estimator)
     t = columns["t"]
     assert _rmse(result, columns, "vy") <= 0.08
     wrong = np.flatnonzero((t >= 6.0) & (np.abs(result.vy - columns["vy"]) > 0.05))
@@ -228,13 +229,23 @@ def test_mu_step_is_followed_by_the_smo(drives):
     assert abs(result.mu[-1].max() - 0.5) <= 0.05
 
 
-@pytest.mark.parametrize("estimator", ("ekf", "ukf"))
-def test_mu_step_halves_the_kalman_filters_error(drives, estimator):
-    columns = drives["mu-step"]
-    known = _estimate(drives, "mu-step", estimator, None)
-    result = _estimate(drives, "mu-step", estimator)
-    assert _rmse(result, columns, "vy") <= 0.5 * _rmse(known, columns, "vy")
-    assert abs(result.mu[-1].max() - 0.5) <= 0.05
+def test_the_kalman_filters_consider_the_friction_change_in_their_covariance():
+    """F8: nothing while the friction holds; a rank-one widening along g; a density (two half steps at the same rate add what one step does)."""
+    from vestim.estimators.streaming import consider_friction_change
+
+    for kernel in (consider_friction_change, consider_friction_change.py_func):
+        P = np.diag([1.0, 2.0, 3.0])
+        kernel(P, 1.0, -2.0, 0.5, 0.0, 1e-3, 0.3)
+        assert np.array_equal(P, np.diag([1.0, 2.0, 3.0]))  # the friction held: P as it was
+        added = np.zeros((3, 3))
+        kernel(added, 1.0, -2.0, 0.5, 0.002, 1e-3, 0.3)
+        assert np.array_equal(added, added.T) and np.linalg.matrix_rank(added, tol=1e-12) == 1 and added[1, 1] > 0.0
+        assert np.abs(added @ np.array([2.0, 1.0, 0.0])).max() < 1e-18  # nothing across g = (1, -2, 0.5)
+        assert np.all(np.linalg.eigvalsh(added) > -1e-18)
+        halves = np.zeros((3, 3))
+        kernel(halves, 1.0, -2.0, 0.5, 0.001, 5e-4, 0.3)
+        kernel(halves, 1.0, -2.0, 0.5, 0.001, 5e-4, 0.3)
+        assert np.allclose(halves, added, rtol=1e-13, atol=0.0)
 
 
 @pytest.mark.parametrize("estimator", ESTIMATORS)

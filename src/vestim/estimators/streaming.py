@@ -16,6 +16,7 @@ from numba import njit
 from vestim.estimators.base import EstimateArrays, EstimateResult, Sample, StateEstimate, batch_inputs, check_initial, default_initial, initial_from_measurement
 from vestim.estimators.export_plan import CURRENT, PREVIOUS, STEP, ExportPlan, Group, Parameter, State
 from vestim.estimators.friction import (
+    A_FORGETTING_TIME,
     F_SCALE,
     F_STATUS,
     FRICTION_FROZEN,
@@ -29,7 +30,7 @@ from vestim.estimators.guard import FLAG_RESET, FLAG_SKIPPED, flag_label, guard_
 from vestim.estimators.smo_equations import estimated_forces_at
 from vestim.physics.kalman_tuning import DEFAULT_TUNING, KalmanTuning
 from vestim.layout import E_VX, E_VY, E_YAW_RATE, ESTIMATE_SIZE, M_MU, MEASUREMENT_SIZE, WHEEL_COUNT
-from vestim.physics.model import UNIT_SIZE, WHEEL_RADIUS, kernel_parameters, unit_scratch
+from vestim.physics.model import MASS, UNIT_SIZE, WHEEL_RADIUS, YAW_INERTIA, kernel_parameters, unit_scratch
 from vestim.physics.adaptation import FrictionAdaptation
 from vestim.physics.params import Vehicle
 
@@ -44,8 +45,31 @@ def guard_kalman(x, P, P0, measurement, vehicle):
 
 
 @njit(inline="always")
+def consider_friction_change(P, rate_x, rate_y, rate_yaw, change, dt, memory):
+    """``P`` widened in place for a change ``change`` of the friction scale over ``dt`` [s] (eq F8, docs/friction.md).
+
+    The friction is a scalar filter beside the state's, without their cross-covariance, so
+    ``P`` would not know that the model just changed. The state derivatives move with the
+    friction as ``g = (F_x / m, F_y / m, M_z / I_z)`` at the told friction (the model is linear
+    in it); the friction error the state carries is what the friction moved over its memory
+    ``lambda`` (``memory``, the forgetting time), ``lambda dtheta/dt``, correlated over
+    ``lambda``: process noise of density ``g g^T (lambda dtheta/dt)^2 lambda``, so that over
+    the step ``P += g g^T lambda^3 change^2 / dt``. Zero while the friction holds.
+    """
+    if change == 0.0 or dt <= 0.0:
+        return
+    spread = memory * memory * memory * change * change / dt  # lambda^3 (d theta)^2 / dt
+    rates = (rate_x, rate_y, rate_yaw)  # g [m/s^2, m/s^2, rad/s^2] per unit friction scale
+    for row in range(ESTIMATE_SIZE):
+        for column in range(ESTIMATE_SIZE):
+            P[row, column] += spread * rates[row] * rates[column]  # P += g g^T lambda^3 (d theta)^2 / dt
+
+
+@njit(inline="always")
 def adaptive_cycle(cycle, arguments, settings, friction, x, P, P0, previous, current, dt, unit, told_previous, told_current):
     """``cycle`` with the friction ``theta mu_i`` (:mod:`vestim.estimators.friction`), ``theta`` then adapted at the updated state.
+
+    ``P`` is then widened for the friction's change (:func:`consider_friction_change`).
 
     ``told_previous``, ``told_current`` (float64[MEASUREMENT_SIZE]) are scratch for the rows
     the cycle uses.  A reset state restarts the friction too.
@@ -57,6 +81,7 @@ def adaptive_cycle(cycle, arguments, settings, friction, x, P, P0, previous, cur
     told_x, told_y, told_moment = estimated_forces_at(vehicle, tyre, x[E_VX], x[E_VY], x[E_YAW_RATE], current, unit)  # at the told friction
     scale = friction[F_SCALE]
     adapt_friction(settings, friction, vehicle, current, x[E_YAW_RATE], scale * told_x, scale * told_y, told_moment, dt)
+    consider_friction_change(P, told_x / vehicle[MASS], told_y / vehicle[MASS], told_moment / vehicle[YAW_INERTIA], friction[F_SCALE] - scale, dt, settings[A_FORGETTING_TIME])
     if flags & FLAG_RESET:
         restart_friction(settings, friction)
     return x, flags
