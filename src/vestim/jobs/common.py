@@ -2,9 +2,10 @@
 
 from __future__ import annotations
 
+import warnings
 from pathlib import Path
 
-from vestim.errors import InputError
+from vestim.errors import InputError, VestimWarning
 from vestim.estimators.friction import adaptation_for
 from vestim.estimators.offsets import OFFSET_MODES, OFFSETS_OFF
 from vestim.physics.offsets import DEFAULT_OFFSETS
@@ -20,8 +21,13 @@ def vehicle_file_or_default(vehicle_path: Path | None) -> VehicleFile:
 
 
 def vehicle_and_gains(scenario, vehicle_path: Path | None):
-    """The truth's vehicle file and the observer gains: the file's ``[observer]`` if it has one, else the scenario's."""
+    """The truth's vehicle file and the observer gains: the file's ``[observer]`` if it has one, else the scenario's.
+
+    A ``[prefilter]`` in the file is for logs: a one-line warning says that the scenario's simulated sensors are used as they come.
+    """
     vehicle_file = vehicle_file_or_default(vehicle_path)
+    if vehicle_file.prefilter is not None:
+        warnings.warn(f"{vehicle_file.source}: the [prefilter] table applies to logs; the scenario's simulated sensors are used as they come", VestimWarning, stacklevel=2)
     gains = vehicle_file.gains if vehicle_path is not None and vehicle_file.gains is not None else scenario.gains
     return vehicle_file, gains
 
