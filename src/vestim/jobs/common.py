@@ -20,14 +20,17 @@ def vehicle_file_or_default(vehicle_path: Path | None) -> VehicleFile:
     return default_vehicle_file() if vehicle_path is None else load_vehicle_file(vehicle_path)
 
 
-def vehicle_and_gains(scenario, vehicle_path: Path | None):
-    """The truth's vehicle file and the observer gains: the file's ``[observer]`` if it has one, else the scenario's.
-
-    A ``[prefilter]`` in the file is for logs: a one-line warning says that the scenario's simulated sensors are used as they come.
-    """
+def scenario_vehicle_file(vehicle_path: Path | None) -> VehicleFile:
+    """:func:`vehicle_file_or_default` for a simulated drive: a ``[prefilter]`` (for logs) gets a one-line warning that the simulated sensors are used as they come."""
     vehicle_file = vehicle_file_or_default(vehicle_path)
     if vehicle_file.prefilter is not None:
-        warnings.warn(f"{vehicle_file.source}: the [prefilter] table applies to logs; the scenario's simulated sensors are used as they come", VestimWarning, stacklevel=2)
+        warnings.warn(f"{vehicle_file.source}: the [prefilter] table applies to logs; the scenario's simulated sensors are used as they come", VestimWarning, stacklevel=3)
+    return vehicle_file
+
+
+def vehicle_and_gains(scenario, vehicle_path: Path | None):
+    """The truth's vehicle file (:func:`scenario_vehicle_file`) and the observer gains: the file's ``[observer]`` if it has one, else the scenario's."""
+    vehicle_file = scenario_vehicle_file(vehicle_path)
     gains = vehicle_file.gains if vehicle_path is not None and vehicle_file.gains is not None else scenario.gains
     return vehicle_file, gains
 

@@ -20,7 +20,7 @@ from vestim.io.columns import load_column_map
 from vestim.io.files import write_json, write_table, write_text
 from vestim.io.log_checks import DEFAULT_CHECKS
 from vestim.estimators.offsets import OFFSETS_OFF, remove_offsets
-from vestim.jobs.common import RUNS_DIR, friction_choice, offset_tracking, offsets_summary, record_output, vehicle_and_gains, vehicle_file_or_default
+from vestim.jobs.common import RUNS_DIR, friction_choice, offset_tracking, offsets_summary, record_output, scenario_vehicle_file, vehicle_and_gains, vehicle_file_or_default
 from vestim.physics.params import load_vehicle_file
 from vestim.pipeline.sources import load_log
 from vestim.plots import plot_stability_region
@@ -190,7 +190,7 @@ def reliability_and_write(out_dir: Path | None = None, names=None, vehicle_path:
 
     ``friction``: ``known`` or ``estimate`` (default: each case's scenario's, ``known`` for all of today's).
     """
-    vehicle_file = vehicle_file_or_default(vehicle_path)
+    vehicle_file = scenario_vehicle_file(vehicle_path)
     vehicle = None if vehicle_path is None else vehicle_file.vehicle
     if friction is not None:
         check_friction_mode(friction)
