@@ -230,22 +230,29 @@ def test_mu_step_is_followed(drives, estimator):
 
 
 def test_the_kalman_filters_consider_the_friction_change_in_their_covariance():
-    """F8: nothing while the friction holds; a rank-one widening along g; a density (two half steps at the same rate add what one step does)."""
+    """F8: nothing while the friction holds; a rank-one widening along g, exactly symmetric; a density; a jump counts as the fastest move."""
     from vestim.estimators.streaming import consider_friction_change
 
+    rng = np.random.default_rng(8)
     for kernel in (consider_friction_change, consider_friction_change.py_func):
         P = np.diag([1.0, 2.0, 3.0])
-        kernel(P, 1.0, -2.0, 0.5, 0.0, 1e-3, 0.3)
+        kernel(P, 1.0, -2.0, 0.5, 0.0, 1e-3, 0.3, 0.002)
         assert np.array_equal(P, np.diag([1.0, 2.0, 3.0]))  # the friction held: P as it was
+        g = rng.normal(0.0, 3.0, 3)
         added = np.zeros((3, 3))
-        kernel(added, 1.0, -2.0, 0.5, 0.002, 1e-3, 0.3)
-        assert np.array_equal(added, added.T) and np.linalg.matrix_rank(added, tol=1e-12) == 1 and added[1, 1] > 0.0
-        assert np.abs(added @ np.array([2.0, 1.0, 0.0])).max() < 1e-18  # nothing across g = (1, -2, 0.5)
-        assert np.all(np.linalg.eigvalsh(added) > -1e-18)
+        kernel(added, *g, 0.002, 1e-3, 0.3, 0.002)
+        assert np.array_equal(added, added.T) and np.linalg.matrix_rank(added, tol=1e-12) == 1 and np.all(np.diag(added) > 0.0)
+        across = np.cross(g, [1.0, 0.0, 0.0])
+        assert np.abs(added @ across).max() < 1e-12 * np.abs(added).max()  # nothing across g
         halves = np.zeros((3, 3))
-        kernel(halves, 1.0, -2.0, 0.5, 0.001, 5e-4, 0.3)
-        kernel(halves, 1.0, -2.0, 0.5, 0.001, 5e-4, 0.3)
-        assert np.allclose(halves, added, rtol=1e-13, atol=0.0)
+        kernel(halves, *g, 0.001, 5e-4, 0.3, 0.001)
+        kernel(halves, *g, 0.001, 5e-4, 0.3, 0.001)
+        assert np.allclose(halves, added, rtol=1e-13, atol=0.0)  # two half steps at the same rate: what one step adds
+        jump = np.zeros((3, 3))
+        kernel(jump, *g, 0.5, 1e-3, 0.3, 0.002)  # the grip floor jumping in one sample: counted as the fastest move
+        assert np.allclose(jump, added, rtol=1e-13, atol=0.0)
+        kernel(jump, *g, -0.5, 1e-9, 0.3, 2e-9)
+        assert np.isfinite(jump).all() and np.abs(jump).max() < 2 * np.abs(added).max()  # no 1/dt blow-up
 
 
 @pytest.mark.parametrize("estimator", ESTIMATORS)

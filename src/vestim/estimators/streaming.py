@@ -17,6 +17,7 @@ from vestim.estimators.base import EstimateArrays, EstimateResult, Sample, State
 from vestim.estimators.export_plan import CURRENT, PREVIOUS, STEP, ExportPlan, Group, Parameter, State
 from vestim.estimators.friction import (
     A_FORGETTING_TIME,
+    A_RATE_LIMIT,
     F_SCALE,
     F_STATUS,
     FRICTION_FROZEN,
@@ -45,7 +46,7 @@ def guard_kalman(x, P, P0, measurement, vehicle):
 
 
 @njit(inline="always")
-def consider_friction_change(P, rate_x, rate_y, rate_yaw, change, dt, memory):
+def consider_friction_change(P, rate_x, rate_y, rate_yaw, change, dt, memory, fastest):
     """``P`` widened in place for a change ``change`` of the friction scale over ``dt`` [s] (eq F8, docs/friction.md).
 
     The friction is a scalar filter beside the state's, without their cross-covariance, so
@@ -54,22 +55,32 @@ def consider_friction_change(P, rate_x, rate_y, rate_yaw, change, dt, memory):
     in it); the friction error the state carries is what the friction moved over its memory
     ``lambda`` (``memory``, the forgetting time), ``lambda dtheta/dt``, correlated over
     ``lambda``: process noise of density ``g g^T (lambda dtheta/dt)^2 lambda``, so that over
-    the step ``P += g g^T lambda^3 change^2 / dt``. Zero while the friction holds.
+    the step ``P += g g^T lambda^3 change^2 / dt``. Nothing where the friction does not move.
+    The change counts at most ``fastest``, the law's own fastest move over ``dt`` (its rate
+    limit): a jump of the grip floor in one sample (a log's told friction dropping) is not a
+    rate, and would widen ``P`` as ``1/dt``.
     """
     if change == 0.0 or dt <= 0.0:
         return
-    spread = memory * memory * memory * change * change / dt  # lambda^3 (d theta)^2 / dt
-    rates = (rate_x, rate_y, rate_yaw)  # g [m/s^2, m/s^2, rad/s^2] per unit friction scale
+    change = min(max(change, -fastest), fastest)
+    scale = math.sqrt(memory * memory * memory / dt)  # sqrt(lambda^3 / dt)
+    v0, v1, v2 = scale * change * rate_x, scale * change * rate_y, scale * change * rate_yaw  # g d theta sqrt(lambda^3 / dt)
+    if not (math.isfinite(v0) and math.isfinite(v1) and math.isfinite(v2)):
+        return
+    vector = (v0, v1, v2)
     for row in range(ESTIMATE_SIZE):
-        for column in range(ESTIMATE_SIZE):
-            P[row, column] += spread * rates[row] * rates[column]  # P += g g^T lambda^3 (d theta)^2 / dt
+        for column in range(row + 1):
+            added = vector[row] * vector[column]  # P += v v^T, written to both triangles: exactly symmetric
+            P[row, column] += added
+            if column != row:
+                P[column, row] += added
 
 
 @njit(inline="always")
 def adaptive_cycle(cycle, arguments, settings, friction, x, P, P0, previous, current, dt, unit, told_previous, told_current):
     """``cycle`` with the friction ``theta mu_i`` (:mod:`vestim.estimators.friction`), ``theta`` then adapted at the updated state.
 
-    ``P`` is then widened for the friction's change (:func:`consider_friction_change`).
+    ``P`` is then widened for the friction's change (:func:`consider_friction_change`), unless the state was reset.
 
     ``told_previous``, ``told_current`` (float64[MEASUREMENT_SIZE]) are scratch for the rows
     the cycle uses.  A reset state restarts the friction too.
@@ -81,9 +92,15 @@ def adaptive_cycle(cycle, arguments, settings, friction, x, P, P0, previous, cur
     told_x, told_y, told_moment = estimated_forces_at(vehicle, tyre, x[E_VX], x[E_VY], x[E_YAW_RATE], current, unit)  # at the told friction
     scale = friction[F_SCALE]
     adapt_friction(settings, friction, vehicle, current, x[E_YAW_RATE], scale * told_x, scale * told_y, told_moment, dt)
-    consider_friction_change(P, told_x / vehicle[MASS], told_y / vehicle[MASS], told_moment / vehicle[YAW_INERTIA], friction[F_SCALE] - scale, dt, settings[A_FORGETTING_TIME])
     if flags & FLAG_RESET:
-        restart_friction(settings, friction)
+        restart_friction(settings, friction)  # P is P0 again: nothing to consider
+    else:
+        highest = 0.0
+        for wheel in range(WHEEL_COUNT):
+            highest = max(highest, current[M_MU + wheel])
+        if highest > 0.0:
+            fastest = settings[A_RATE_LIMIT] * dt / highest  # the law's fastest move of theta over dt (F6)
+            consider_friction_change(P, told_x / vehicle[MASS], told_y / vehicle[MASS], told_moment / vehicle[YAW_INERTIA], friction[F_SCALE] - scale, dt, settings[A_FORGETTING_TIME], fastest)
     return x, flags
 
 
