@@ -123,6 +123,21 @@ def told_row(state, measurement, row):
 
 
 @njit(cache=True, inline="always")
+def highest_told_friction(measurement):
+    """The largest friction ``max_i mu_i`` the row tells (the projection F6 bounds ``theta`` times it)."""
+    highest = 0.0
+    for wheel in range(WHEEL_COUNT):
+        highest = max(highest, measurement[M_MU + wheel])
+    return highest
+
+
+@njit(cache=True, inline="always")
+def fastest_friction_step(settings, highest, dt):
+    """The largest change of ``theta`` over ``dt`` [s] (F6: ``rate_limit`` per second on ``theta max_i mu_i``)."""
+    return settings[A_RATE_LIMIT] * dt / highest
+
+
+@njit(cache=True, inline="always")
 def adapt_friction(settings, state, vehicle, measurement, yaw_rate_hat, force_x_hat, force_y_hat, moment, dt):
     """One step of eqs F1-F6 over ``dt`` [s]: ``theta``, the filters and the status code in ``state``.
 
@@ -149,9 +164,7 @@ def adapt_friction(settings, state, vehicle, measurement, yaw_rate_hat, force_x_
     )
     settled = state[F_SETTLED] + dt if converged else 0.0
     status = FRICTION_FROZEN
-    highest = 0.0
-    for wheel in range(WHEEL_COUNT):
-        highest = max(highest, measurement[M_MU + wheel])
+    highest = highest_told_friction(measurement)
     excited = abs(moment_filtered) > settings[A_EXCITATION] and abs(measurement[M_AX]) < settings[A_BRAKING_GATE]
     if settled >= settings[A_SETTLE_TIME] and excited and highest > 0.0:
         status = FRICTION_ADAPTING
@@ -162,7 +175,7 @@ def adapt_friction(settings, state, vehicle, measurement, yaw_rate_hat, force_x_
         information = min(max(information * forgetting / (forgetting + dt) + dt * regressor * regressor, 1.0 / settings[A_GAIN_LIMIT]), INFORMATION_CEILING)  # F5
         candidate = scale + dt * regressor * error / information  # F5
         candidate = min(max(candidate, settings[A_LOWER] / highest), settings[A_UPPER] / highest)  # F6: within [lower, upper] ...
-        step = settings[A_RATE_LIMIT] * dt / highest  # ... and at most rate_limit per second
+        step = fastest_friction_step(settings, highest, dt)  # ... and at most rate_limit per second
         scale = min(max(candidate, scale - step), scale + step)
     blend = dt * rate
     accelerations = state[F_ACCELERATION_FILTERED] + blend * (measurement[M_AX] * measurement[M_AX] + measurement[M_AY] * measurement[M_AY] - state[F_ACCELERATION_FILTERED])

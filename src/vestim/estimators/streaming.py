@@ -17,13 +17,14 @@ from vestim.estimators.base import EstimateArrays, EstimateResult, Sample, State
 from vestim.estimators.export_plan import CURRENT, PREVIOUS, STEP, ExportPlan, Group, Parameter, State
 from vestim.estimators.friction import (
     A_FORGETTING_TIME,
-    A_RATE_LIMIT,
     F_SCALE,
     F_STATUS,
     FRICTION_FROZEN,
     FRICTION_LABELS,
     FrictionTracker,
     adapt_friction,
+    fastest_friction_step,
+    highest_told_friction,
     restart_friction,
     told_row,
 )
@@ -95,11 +96,9 @@ def adaptive_cycle(cycle, arguments, settings, friction, x, P, P0, previous, cur
     if flags & FLAG_RESET:
         restart_friction(settings, friction)  # P is P0 again: nothing to consider
     else:
-        highest = 0.0
-        for wheel in range(WHEEL_COUNT):
-            highest = max(highest, current[M_MU + wheel])
+        highest = highest_told_friction(current)
         if highest > 0.0:
-            fastest = settings[A_RATE_LIMIT] * dt / highest  # the law's fastest move of theta over dt (F6)
+            fastest = fastest_friction_step(settings, highest, dt)  # the law's fastest move of theta over dt (F6)
             consider_friction_change(P, told_x / vehicle[MASS], told_y / vehicle[MASS], told_moment / vehicle[YAW_INERTIA], friction[F_SCALE] - scale, dt, settings[A_FORGETTING_TIME], fastest)
     return x, flags
 

@@ -106,7 +106,7 @@ def estimate_log_file(
     prefilter = vehicle_file.prefilter
     if sensors is None:
         raw_parts = lambda: log_parts(log_path, column_map, vehicle_file.vehicle, vehicle_file.imu)  # noqa: E731
-        open_parts = raw_parts if prefilter is None else lambda: log_parts(log_path, column_map, vehicle_file.vehicle, vehicle_file.imu, prefilter=prefilter)  # noqa: E731
+        open_parts = lambda: log_parts(log_path, column_map, vehicle_file.vehicle, vehicle_file.imu, prefilter=prefilter)  # noqa: E731
     else:
         log = _read(log_path, columns_path, vehicle_file, prefiltered=False)
         noisy = Log(columns=sensors.apply(log.columns), source=log.source)

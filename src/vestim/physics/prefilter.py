@@ -61,11 +61,15 @@ class Prefilter:
             raise ParameterError(f"prefilter.cutoff must be a frequency > 0 and <= {CUTOFF_LIMIT:g} Hz, got {self.cutoff!r}")
         object.__setattr__(self, "cutoff", float(self.cutoff))
 
+    def fits(self, rate: float) -> bool:
+        """Whether a log at ``rate`` [Hz] can take this cutoff: below :data:`CUTOFF_FRACTION` of the rate."""
+        return math.isfinite(rate) and self.cutoff < CUTOFF_FRACTION * rate
+
     def coefficients(self, rate: float, source: str = "the log") -> tuple[np.ndarray, np.ndarray]:
         """``(b, a)`` of the filter at ``rate`` [Hz] (scipy's Butterworth design); refuses a cutoff too close to Nyquist (one line)."""
         from scipy.signal import butter
 
-        if not (math.isfinite(rate) and self.cutoff < CUTOFF_FRACTION * rate):
+        if not self.fits(rate):
             raise InputError(
                 f"{source}: [prefilter] cutoff {self.cutoff:g} Hz must be below {CUTOFF_FRACTION:g} x the sample rate ({rate:.4g} Hz): lower it or remove [prefilter]"
             )
@@ -162,9 +166,8 @@ def chosen_prefilter(noise: SensorNoise, rate: float) -> Prefilter | None:
     than ESP-typical or more and the rate allows it; else none.
     """
     noisy = any(getattr(noise, channel) >= NOISY_FACTOR * getattr(ESP_SENSOR_NOISE, channel) for channel in PREFILTER_CHANNELS)
-    if not noisy or not (math.isfinite(rate) and DEFAULT_CUTOFF < CUTOFF_FRACTION * rate):
-        return None
-    return Prefilter(DEFAULT_CUTOFF)
+    chosen = Prefilter(DEFAULT_CUTOFF)
+    return chosen if noisy and chosen.fits(rate) else None
 
 
 def filtered_noise(noise: SensorNoise, prefilter: Prefilter | None, rate: float, source: str = "the log") -> SensorNoise:

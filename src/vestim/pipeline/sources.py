@@ -51,9 +51,8 @@ def load_log(path: str | Path, columns: ColumnMap | None = None, vehicle=None, i
     if log.synthesize:
         log = _synthesize(log, columns, vehicle)
         check_log(log)
-    if imu is not None and (imu.x != 0.0 or imu.y != 0.0):
-        moved = list(_moved_to_cg(cut_log(log), imu))  # part by part, as log_parts does: the same values
-        log = replace(log, columns={**log.columns, **{name: np.concatenate([part.columns[name] for part in moved]) for name in ("ax", "ay")}})
+    if _moves(imu):
+        log = _part_by_part(log, lambda parts: _moved_to_cg(parts, imu), ("ax", "ay"))
     return prefiltered_log(log, prefilter)
 
 
@@ -62,10 +61,18 @@ def prefiltered_log(log: Log, prefilter) -> Log:
 
     Part by part, as :func:`log_parts` filters a log read in parts: the same values.
     """
-    if prefilter is None:
-        return log
-    parts = list(_prefiltered(cut_log(log), prefilter))
-    return replace(log, columns={**log.columns, **{name: np.concatenate([part.columns[name] for part in parts]) for name in PREFILTER_CHANNELS if name in log.columns}})
+    return log if prefilter is None else _part_by_part(log, lambda parts: _prefiltered(parts, prefilter), PREFILTER_CHANNELS)
+
+
+def _part_by_part(log: Log, transform, names) -> Log:
+    """``log`` with the columns ``names`` as ``transform`` (a pass over parts, as :func:`log_parts` makes one) gives them on its parts: the same values."""
+    parts = list(transform(cut_log(log)))
+    return replace(log, columns={**log.columns, **{name: np.concatenate([part.columns[name] for part in parts]) for name in names if name in log.columns}})
+
+
+def _moves(imu) -> bool:
+    """Whether an ``[imu]`` mounting moves the accelerations (None, or at the CG: no)."""
+    return imu is not None and (imu.x != 0.0 or imu.y != 0.0)
 
 
 def log_parts(path: str | Path, columns: ColumnMap | None = None, vehicle=None, imu=None, rows: int | None = None, prefilter=None) -> Iterator[Log]:
@@ -78,7 +85,7 @@ def log_parts(path: str | Path, columns: ColumnMap | None = None, vehicle=None, 
     rows = PART_SAMPLES if rows is None else rows
     parts = iter_log(path, columns, wheel_radius=None if vehicle is None else vehicle.wheel_radius, rows=rows)
     parts = (_synthesize(part, columns, vehicle) if part.synthesize else part for part in parts)
-    parts = parts if imu is None or (imu.x == 0.0 and imu.y == 0.0) else _moved_to_cg(parts, imu)
+    parts = _moved_to_cg(parts, imu) if _moves(imu) else parts
     yield from (parts if prefilter is None else _prefiltered(parts, prefilter))
 
 
