@@ -214,6 +214,7 @@ def test_a_right_model_is_not_spoiled(drives, estimator):
     result = _estimate(drives, "paper", estimator, initial="log")
     for state in ("vx", "vy"):
         assert _rmse(result, columns, state) <= _rmse(known, columns, state) + 1e-3
+        assert _rmse(result, columns, state) <= 1e-3  # the row: the right model stays right
     truth = np.column_stack([columns[f"mu_{wheel}"] for wheel in ("fl", "fr", "rl", "rr")])  # the mu-split from 6 s
     assert np.abs(result.mu - truth).max() <= 0.02
 

@@ -13,8 +13,9 @@ inputs, held over a step)::
 
 ``v_wheels(x)`` is the mean wheel-frame longitudinal velocity ``V_x,i`` of the four wheel
 centres (as the model computes it for the slips, eq 25),
-what free-rolling wheels would show: a pseudo-measurement with a loose noise (about 1 m/s,
-it is biased by the slip) that keeps vx observable when the tyre-force channel is not,
+what free-rolling wheels would show: a pseudo-measurement with a loose noise (3 m/s by
+default: it is biased by the slip, on `paper` at the true state by 0.61 m/s RMS and up to
+1.7 m/s while braking, for seconds at a time) that keeps vx observable when the tyre-force channel is not,
 beyond the tyre's peak slip (where its slope has the wrong sign and a linearising filter
 would diverge, e.g. from the paper's initial error of -20% on vx).
 

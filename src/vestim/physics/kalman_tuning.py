@@ -37,7 +37,7 @@ class KalmanTuning:
     """
 
     process: tuple[float, float, float] = (0.05, 0.05, 0.02)  # m/s^2/sqrt(Hz), m/s^2/sqrt(Hz), rad/s^2/sqrt(Hz)
-    measurement: tuple[float, float, float, float] = (0.3, 0.3, 0.01, 1.0)  # ax, ay [m/s^2], yaw rate [rad/s], wheel speed [m/s]
+    measurement: tuple[float, float, float, float] = (0.3, 0.3, 0.01, 3.0)  # ax, ay [m/s^2], yaw rate [rad/s], wheel speed [m/s]
     initial: tuple[float, float, float] = (6.0, 1.0, 0.5)  # m/s, m/s, rad/s
     alpha: float = 1.0  # UKF sigma-point spread (with kappa = 0: lambda = 0, well-conditioned weights)
     beta: float = 2.0  # UKF prior knowledge (2: Gaussian)
