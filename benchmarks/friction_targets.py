@@ -2,7 +2,7 @@
 
 Run:
 
-    python benchmarks/friction_targets.py [--commonroad-scales]
+    python benchmarks/friction_targets.py [--commonroad-scales | --weave-settings]
 
 Each case is simulated (plant step 1e-4 s, sensors at 1 kHz) and every estimator runs on the
 same rows from the same start (the first sample: vx from the wheel speeds, vy = 0, r
@@ -16,6 +16,11 @@ axle and another on the rear (a grid), the best single scale and the best pair b
 the three drives, beside the scale the online estimate settles at (its mean over t >= 2 s); and
 the scale each balance gives at the true state (least squares over t >= 2 s of the model's
 forces at the CommonRoad truth against ``m a_y`` and against ``I_z dr/dt``).
+
+``--weave-settings`` asks what the friction law's settings trade on the CommonRoad weave
+(accelerating at about 1.4 m/s^2 throughout, above the default braking gate): the SMO's vy with
+the gate opened and the law's memory, filter and excitation changed one at a time, beside
+`mu-step` (vy and the time back within 0.05 m/s after the step) and braking in a turn.
 """
 
 from __future__ import annotations
@@ -152,11 +157,48 @@ def balance_scales(vehicle, columns) -> tuple[float, float]:
     return float(lateral @ force_y / (force_y @ force_y)), float(yaw @ moment_z / (moment_z @ moment_z))
 
 
+#: The friction law's settings ``--weave-settings`` tries, each beside the defaults.
+WEAVE_SETTINGS = (
+    {},
+    {"braking_gate": 1.5},
+    {"braking_gate": 2.0},
+    {"braking_gate": 1.5, "forgetting_time": 0.5},
+    {"braking_gate": 1.5, "filter_time": 0.2},
+    {"braking_gate": 1.5, "excitation": 600.0},
+    {"braking_gate": 1.5, "excitation": 150.0},
+)
+
+
+def weave_settings() -> None:
+    """The SMO on the CommonRoad weave, `mu-step` and braking in a turn with the settings of :data:`WEAVE_SETTINGS` (see the module's docstring)."""
+    cases = commonroad_cases()
+    if not cases:
+        raise SystemExit("the CommonRoad drives need commonroad-vehicle-models (pip install '.[test]')")
+    chosen = {name: cases[f"CommonRoad {name}"] for name in ("weave-accelerating", "braking-in-a-turn")}
+    chosen["mu-step"] = scenario_case("mu-step")
+    smo = next(estimator for estimator in estimators("estimator") if estimator.name == "smo")
+    print("| settings changed | weave vy [m/s] | braking in a turn vy [m/s] | mu-step vy [m/s], back after [s] |")
+    print("|---|---|---|---|")
+    for changes in WEAVE_SETTINGS:
+        found = {}
+        for name, (vehicle, columns, rows) in chosen.items():
+            found[name] = errors(smo.run(vehicle, columns["t"], rows, None, None, DEFAULT_FRICTION.replace(**changes)), columns)
+        label = ", ".join(f"{key} {value:g}" for key, value in changes.items()) or "none (the defaults)"
+        step = found["mu-step"]
+        print(f"| {label} | {found['weave-accelerating']['vy']:.4f} | {found['braking-in-a-turn']['vy']:.4f} | {step['vy']:.4f}, {step['recovery_after_6s']:.2f} |", flush=True)
+
+
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    parser.add_argument("--commonroad-scales", action="store_true", help="the CommonRoad drives with constant friction scales per axle instead")
-    if parser.parse_args().commonroad_scales:
+    choice = parser.add_mutually_exclusive_group()
+    choice.add_argument("--commonroad-scales", action="store_true", help="the CommonRoad drives with constant friction scales per axle instead")
+    choice.add_argument("--weave-settings", action="store_true", help="what the friction law's settings trade on the CommonRoad weave instead")
+    arguments = parser.parse_args()
+    if arguments.commonroad_scales:
         commonroad_scales()
+        return
+    if arguments.weave_settings:
+        weave_settings()
         return
     cases = {
         "paper-mu": scenario_case("paper-mu"),
