@@ -18,9 +18,10 @@ the scale each balance gives at the true state (least squares over t >= 2 s of t
 forces at the CommonRoad truth against ``m a_y`` and against ``I_z dr/dt``).
 
 ``--weave-settings`` asks what the friction law's settings trade on the CommonRoad weave
-(accelerating at about 1.4 m/s^2 throughout, above the default braking gate): the SMO's vy with
-the gate opened and the law's memory, filter and excitation changed one at a time, beside
-`mu-step` (vy and the time back within 0.05 m/s after the step) and braking in a turn.
+(accelerating at 1.3-1.5 m/s^2 throughout, above the default braking gate): the SMO's vy with
+the gate opened and the law's memory, filter and excitation changed one at a time, with the
+share of the weave it adapts and the scale it uses there (mean, 5th-95th percentile, over t >= 2
+s), beside `mu-step` (vy and the time back within 0.05 m/s after the step) and braking in a turn.
 """
 
 from __future__ import annotations
@@ -177,15 +178,25 @@ def weave_settings() -> None:
     chosen = {name: cases[f"CommonRoad {name}"] for name in ("weave-accelerating", "braking-in-a-turn")}
     chosen["mu-step"] = scenario_case("mu-step")
     smo = next(estimator for estimator in estimators("estimator") if estimator.name == "smo")
-    print("| settings changed | weave vy [m/s] | braking in a turn vy [m/s] | mu-step vy [m/s], back after [s] |")
-    print("|---|---|---|---|")
+    print("| settings changed | weave vy [m/s] | weave: adapting, scale mean (5-95%) | braking in a turn vy [m/s] | mu-step vy [m/s], back after [s] |")
+    print("|---|---|---|---|---|")
     for changes in WEAVE_SETTINGS:
-        found = {}
+        found, results = {}, {}
         for name, (vehicle, columns, rows) in chosen.items():
-            found[name] = errors(smo.run(vehicle, columns["t"], rows, None, None, DEFAULT_FRICTION.replace(**changes)), columns)
+            results[name] = smo.run(vehicle, columns["t"], rows, None, None, DEFAULT_FRICTION.replace(**changes))
+            found[name] = errors(results[name], columns)
+        vehicle, columns, _ = chosen["weave-accelerating"]
+        late = columns["t"] >= T_FROM
+        scale = results["weave-accelerating"].mu.max(axis=1)[late] / vehicle.nominal_mu
+        adapting = np.mean(np.asarray(results["weave-accelerating"].friction)[late] == "adapting")
+        low, high = np.quantile(scale, [0.05, 0.95])
         label = ", ".join(f"{key} {value:g}" for key, value in changes.items()) or "none (the defaults)"
-        step = found["mu-step"]
-        print(f"| {label} | {found['weave-accelerating']['vy']:.4f} | {found['braking-in-a-turn']['vy']:.4f} | {step['vy']:.4f}, {step['recovery_after_6s']:.2f} |", flush=True)
+        weave, step = found["weave-accelerating"], found["mu-step"]
+        print(
+            f"| {label} | {weave['vy']:.4f} | {adapting:.0%}, {scale.mean():.3f} ({low:.3f}-{high:.3f}) | "
+            f"{found['braking-in-a-turn']['vy']:.4f} | {step['vy']:.4f}, {step['recovery_after_6s']:.2f} |",
+            flush=True,
+        )
 
 
 def main() -> None:

@@ -6,7 +6,7 @@ import numpy as np
 
 from vestim.estimators.process import measure, measured
 from vestim.layout import Z_WHEEL_SPEED
-from vestim.physics.kalman_tuning import DEFAULT_TUNING
+from vestim.physics.kalman_tuning import DEFAULT_TUNING, FILTER_KEYS
 from vestim.physics.model import kernel_parameters, unit_scratch
 from vestim.physics.params import default_vehicle
 from vestim.pipeline.steps import scenario_rows, simulate
@@ -16,8 +16,9 @@ from vestim.simulation.scenarios import SCENARIOS
 def test_the_wheel_speed_noise_covers_the_slip_bias_of_the_pseudo_measurement():
     """On `paper` with the model right, the pseudo-measurement's error at the true state is the slip velocity alone.
 
-    It lasts for seconds at a time (braking, accelerating), so no white noise below it describes
-    it: the default must be above its largest value, and is not so loose that it says nothing.
+    It lasts for seconds at a time (braking, accelerating: above 0.5 m/s for 6.6 s at a stretch),
+    so no white noise below it describes it: the default must be above its largest value, and is
+    not so loose that it says nothing.
     """
     scenario = SCENARIOS["paper"]
     columns = simulate(scenario, dt=1e-3, observer=False)
@@ -30,5 +31,9 @@ def test_the_wheel_speed_noise_covers_the_slip_bias_of_the_pseudo_measurement():
         for row, vx, vy, yaw_rate in zip(rows, columns["vx"], columns["vy"], columns["yaw_rate"])
     ])  # fmt: skip
     largest = np.abs(error).max()
-    assert 0.3 < np.sqrt(np.mean(error**2)) < largest  # a bias, not a rounding: the wheels slip
-    assert largest < DEFAULT_TUNING.measurement[Z_WHEEL_SPEED] < 3 * largest
+    assert np.sqrt(np.mean(error**2)) > 0.3  # the wheels slip: not a rounding
+    above = np.concatenate(([0], (np.abs(error) > 0.5).astype(int), [0]))
+    edges = np.flatnonzero(np.diff(above))  # starts and ends of the stretches above 0.5 m/s
+    assert np.max(edges[1::2] - edges[::2]) * 1e-3 > 1.0  # one lasts more than a second: a bias, not a noise
+    wheel_speed_noise = DEFAULT_TUNING.measurement[FILTER_KEYS["measurement_wheel_speed"][1]]
+    assert largest < wheel_speed_noise < 3 * largest
