@@ -28,7 +28,8 @@ def test_stanford_protocol(tmp_path):
     assert set(fitted.index) == set(tuned.index) == {"smo", "ekf", "ukf"}
     assert fitted.min() <= 0.45
     assert (tuned < fitted).all()  # tuned on the fit part, better on the scored part for each estimator
-    assert tuned["smo"] <= 0.34  # the issue's target for the SMO on the filtered signals
+    assert tuned["smo"] <= 0.34  # the issue's targets on the filtered signals: SMO 0.34, EKF and UKF 0.32 deg
+    assert tuned[["ekf", "ukf"]].max() <= 0.32
     assert tuned.max() < table.loc["linear_kf", "rmse_beta_deg"]
     estimates = pd.read_parquet(out / "estimates.parquet")
     assert {"smo.vy_hat", "smo+tuned.vy_hat", "ekf+tuned.vy_hat"} <= set(estimates.columns)  # both settings' estimates, apart
@@ -56,3 +57,20 @@ def test_stanford_with_the_friction_estimated(tmp_path):
     assert set(table.loc[["smo", "ekf", "ukf"], "friction"]) == {"estimate"}
     assert table.loc[["smo", "ekf", "ukf"], "rmse_beta_deg"].max() <= 0.7
     assert table.loc[["smo", "ekf", "ukf"], "rmse_beta_deg"].min() < table.loc["zero_vy", "rmse_beta_deg"] / 2
+
+
+@pytest.mark.skipif(not DATASET.is_dir(), reason="../shared/datasets/stanford-20140222 not present (a user's clone has no shared/)")
+def test_stanford_raw_signals_tuned_meet_the_targets(tmp_path):
+    """The raw ax, ay, yaw rate (the prefilter fit-tyre chooses), friction known: the issue's targets after tune."""
+    out = tmp_path / "stanford-raw"
+    result = subprocess.run(
+        [sys.executable, "-m", "vestim", "validate", str(DATASET), "--vehicle", str(ROOT / "examples/vehicles/stanford_base.toml"),
+         "--columns", str(ROOT / "examples/columns/stanford.toml"), "--split", "300", "--out", str(out), "--friction", "known"],
+        capture_output=True, text=True,
+    )  # fmt: skip
+    assert result.returncode == 0, result.stderr
+    table = pd.read_csv(out / "validation.csv").set_index(["estimator", "settings"])["rmse_beta_deg"]
+    assert table[("smo", "fitted file")] <= 0.50  # the defaults, no tune
+    assert table[("smo", "tuned")] <= 0.40
+    assert max(table[("ekf", "tuned")], table[("ukf", "tuned")]) <= 0.36
+    assert max(table[(name, "tuned")] for name in ("smo", "ekf", "ukf")) < table[("linear_kf", "fit part")]

@@ -37,3 +37,29 @@ def test_the_wheel_speed_noise_covers_the_slip_bias_of_the_pseudo_measurement():
     assert np.max(edges[1::2] - edges[::2]) * 1e-3 > 1.0  # one lasts more than a second: a bias, not a noise
     wheel_speed_noise = DEFAULT_TUNING.measurement[FILTER_KEYS["measurement_wheel_speed"][1]]
     assert largest < wheel_speed_noise < 3 * largest
+
+
+def test_without_measurements_the_kalman_velocities_are_the_accelerations_integrated():
+    """The filters' process takes vx, vy from the measured ax, ay and yaw rate, not from the model's forces.
+
+    With the measurements given next to no weight, the EKF's and the UKF's vx, vy are the
+    open-loop integral of ax, ay (:func:`~vestim.estimators.references.open_loop_reference`,
+    written apart from the filters), whatever the model: here its mass is 30% high, which
+    would move a prediction from the model's forces by 30% of F / m.
+    """
+    from vestim.estimators import run_ekf, run_ukf
+    from vestim.estimators.references import open_loop_reference
+
+    scenario = SCENARIOS["paper"]
+    columns = simulate(scenario, dt=1e-3, observer=False)
+    rows = scenario_rows(columns, scenario.observer_friction, scenario.observer_told_friction)[:3000]
+    times = columns["t"][:3000]
+    wrong = default_vehicle().replace(mass=1.3 * default_vehicle().mass)
+    deaf = DEFAULT_TUNING.replace(measurement=(1e9, 1e9, 1e9, 1e9))
+    initial = np.array([columns["vx"][0], columns["vy"][0], columns["yaw_rate"][0]])
+    integral = open_loop_reference(wrong, times, rows, initial)
+    assert np.ptp(integral.vy) > 0.3  # the lane change moves vy: the comparison says something
+    for run in (run_ekf, run_ukf):
+        result = run(wrong, times, rows, deaf, initial)
+        assert np.max(np.abs(result.vx - integral.vx)) < 1e-6
+        assert np.max(np.abs(result.vy - integral.vy)) < 1e-6

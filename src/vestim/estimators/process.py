@@ -2,14 +2,26 @@
 
 State ``x = (vx, vy, r)``.  With the forces of :func:`~vestim.estimators.smo_equations.estimated_forces`
 (loads from the measured accelerations, the measured wheel speeds, steer and friction as
-inputs, held over a step)::
+inputs, held over a step) and the measured ``a_x, a_y, r_m``::
 
-    d vx/dt = F_x(x) / m + vy r        (eq 39 with a_x = F_x / m)
-    d vy/dt = F_y(x) / m - vx r        (eq 40)
+    d vx/dt = a_x + vy r_m             (eq 39, the SMO's eq 42 without its correction)
+    d vy/dt = a_y - vx r_m             (eq 40, the SMO's eq 43 without its correction)
     d r/dt  = M_z(x) / I_z             (eq 41)
     x_next  = x + dt f(x)              (explicit Euler over the sample step)
     h(x)    = (F_x(x) / m, F_y(x) / m, r, v_wheels(x))
     z       = (ax, ay, yaw rate, R mean(omega_i))
+
+The velocities follow the measured accelerations (a kinematic process, as the SMO's), and
+the tyre model enters through ``h``, where its error is a measurement noise: on a real car
+the model's force error (road bank, roll, a fitted tyre) is large and changes with the
+manoeuvre, the accelerometers' is small. With the model's forces in the process instead
+(``d vy/dt = F_y(x) / m - vx r``, before this change) the Stanford drive's sideslip RMSE after
+`vestim tune` was 0.345 deg with the filtered signals and 0.342 with the raw ones; with this
+process 0.295 and 0.289 (``benchmarks/real_data_targets.py``); on `paper` with ideal sensors vx
+0.0009 -> 0.0011 m/s (the accelerometers' noise now enters the process). The process noise
+stands for what the measured accelerations and yaw rate get wrong (noise, bias, the road's bank
+and grade); the one correlation this neglects (``a_y`` in the process and in ``z``) the SMO
+neglects too.
 
 ``v_wheels(x)`` is the mean wheel-frame longitudinal velocity ``V_x,i`` of the four wheel
 centres (as the model computes it for the slips, eq 25),
@@ -54,11 +66,11 @@ JACOBIAN_STEPS = (1e-5, 1e-5, 1e-6)
 
 @njit(cache=True, error_model="numpy", inline="always")
 def transition_at(vehicle, tyre, vx, vy, yaw_rate, measurement, dt, unit):
-    """``x + dt f(x)`` at ``x = (vx, vy, r)``: three numbers."""
-    force_x, force_y, moment_z = estimated_forces_at(vehicle, tyre, vx, vy, yaw_rate, measurement, unit)
+    """``x + dt f(x)`` at ``x = (vx, vy, r)``: three numbers (vx, vy from the measured accelerations and yaw rate, r from the model's yaw moment)."""
+    _, _, moment_z = estimated_forces_at(vehicle, tyre, vx, vy, yaw_rate, measurement, unit)
     return (
-        vx + dt * (force_x / vehicle[MASS] + vy * yaw_rate),
-        vy + dt * (force_y / vehicle[MASS] - vx * yaw_rate),
+        vx + dt * (measurement[M_AX] + vy * measurement[M_YAW_RATE]),
+        vy + dt * (measurement[M_AY] - vx * measurement[M_YAW_RATE]),
         yaw_rate + dt * moment_z / vehicle[YAW_INERTIA],
     )
 
