@@ -10,7 +10,7 @@ log's default): sideslip RMSE [deg] on t >= 300 s of the fitted file's settings 
 noise-aware defaults) and of the tuned ones, beside the linear single-track KF.  Offsets:
 `paper` through a sensor file with an ay bias and a steering offset, every estimator from the
 first sample, with and without ``--offsets estimate``: vy RMSE over t >= 2 s and the offsets
-at t = 10 s.  About two minutes.
+at t = 10 s; then the same with ESP noise on top for six seeds.  About three minutes.
 """
 
 from __future__ import annotations
@@ -30,13 +30,15 @@ from vestim.physics.params import default_vehicle, load_vehicle_file
 from vestim.pipeline.sources import load_log
 from vestim.pipeline.steps import estimate_scenario, scenario_rows, sense, simulate
 from vestim.simulation.scenarios import SCENARIOS
-from vestim.simulation.sensors import SensorModel
+from vestim.simulation.sensors import ESP_NOISE, SensorModel
 
 ROOT = Path(__file__).resolve().parents[1]
 DATASET = ROOT.parent / "shared" / "datasets" / "stanford-20140222"
 SPLIT = 300.0
 #: The issue's case: an ay bias [m/s^2] and a steering offset [rad].
 BIAS = {"ay": 0.3, "steer": 0.02}
+#: Seeds of the ESP noise on top of that bias (the spread of what the offsets learn).
+NOISE_SEEDS = range(6)
 
 
 def stanford(dataset: Path) -> None:
@@ -75,6 +77,18 @@ def offsets() -> None:
             learnt = result.offsets
         at_ten = learnt[np.searchsorted(columns["t"], 10.0)]
         print(f"| {estimator.name} | {vy['off']:.4f} | {vy['estimate']:.4f} | {', '.join(f'{value:.4g}' for value in at_ten)} |")
+    print(f"\nthe same with ESP noise on top, seeds {NOISE_SEEDS.start}-{NOISE_SEEDS.stop - 1}: vy RMSE with --offsets estimate; ay bias and steering offset at t = 10 s")
+    print("| seed | smo | ekf | ukf | ay, steer at 10 s |")
+    print("|---|---|---|---|---|")
+    for seed in NOISE_SEEDS:
+        noisy = SensorModel(noise=dict(ESP_NOISE), bias=BIAS, seed=seed)
+        start = default_initial(scenario_rows(sense(columns, noisy), 1.0)[:1], vehicle.wheel_radius)
+        cells = []
+        for estimator in estimators("estimator"):
+            result, _ = estimate_scenario(estimator, scenario, vehicle, columns, noisy, initial=start, offsets=DEFAULT_OFFSETS)
+            cells.append(f"{float(np.sqrt(np.mean((result.vy - columns['vy'])[late] ** 2))):.4f}")
+        at_ten = result.offsets[np.searchsorted(columns["t"], 10.0)]
+        print(f"| {seed} | {' | '.join(cells)} | {at_ten[OFFSET_CHANNELS.index('ay')]:.3f}, {at_ten[OFFSET_CHANNELS.index('steer')]:.4f} |")
 
 
 def main() -> None:
