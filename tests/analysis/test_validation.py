@@ -61,7 +61,7 @@ def test_stanford_with_the_friction_estimated(tmp_path):
 
 @pytest.mark.skipif(not DATASET.is_dir(), reason="../shared/datasets/stanford-20140222 not present (a user's clone has no shared/)")
 def test_stanford_raw_signals_tuned_meet_the_targets(tmp_path):
-    """The raw ax, ay, yaw rate (the prefilter fit-tyre chooses), friction known: the issue's targets after tune."""
+    """The raw ax, ay, yaw rate (the prefilter fit-tyre chooses), friction known: the issue's targets, the SMO at its defaults and all three after tune."""
     out = tmp_path / "stanford-raw"
     result = subprocess.run(
         [sys.executable, "-m", "vestim", "validate", str(DATASET), "--vehicle", str(ROOT / "examples/vehicles/stanford_base.toml"),

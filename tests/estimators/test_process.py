@@ -5,7 +5,7 @@ from __future__ import annotations
 import numpy as np
 
 from vestim.estimators.process import measure, measured
-from vestim.layout import Z_WHEEL_SPEED
+from vestim.layout import M_MU, WHEEL_COUNT, Z_WHEEL_SPEED
 from vestim.physics.kalman_tuning import DEFAULT_TUNING, FILTER_KEYS
 from vestim.physics.model import kernel_parameters, unit_scratch
 from vestim.physics.params import default_vehicle
@@ -44,17 +44,18 @@ def test_without_measurements_the_kalman_velocities_are_the_accelerations_integr
 
     With the measurements given next to no weight, the EKF's and the UKF's vx, vy are the
     open-loop integral of ax, ay (:func:`~vestim.estimators.references.open_loop_reference`,
-    written apart from the filters), whatever the model: here its mass is 30% high, which
-    would move a prediction from the model's forces by 30% of F / m.
+    written apart from the filters), whatever the model: here the friction is told 30% low,
+    which would move a prediction from the model's forces (linear in the friction) by 30% of F / m.
     """
     from vestim.estimators import run_ekf, run_ukf
     from vestim.estimators.references import open_loop_reference
 
     scenario = SCENARIOS["paper"]
     columns = simulate(scenario, dt=1e-3, observer=False)
-    rows = scenario_rows(columns, scenario.observer_friction, scenario.observer_told_friction)[:3000]
+    rows = scenario_rows(columns, scenario.observer_friction, scenario.observer_told_friction)[:3000].copy()
+    rows[:, M_MU : M_MU + WHEEL_COUNT] *= 0.7
     times = columns["t"][:3000]
-    wrong = default_vehicle().replace(mass=1.3 * default_vehicle().mass)
+    wrong = default_vehicle()
     deaf = DEFAULT_TUNING.replace(measurement=(1e9, 1e9, 1e9, 1e9))
     initial = np.array([columns["vx"][0], columns["vy"][0], columns["yaw_rate"][0]])
     integral = open_loop_reference(wrong, times, rows, initial)

@@ -51,15 +51,21 @@ def consider_friction_change(P, rate_x, rate_y, rate_yaw, change, dt, memory, fa
     """``P`` widened in place for a change ``change`` of the friction scale over ``dt`` [s] (eq F8, docs/friction.md).
 
     The friction is a scalar filter beside the state's, without their cross-covariance, so
-    ``P`` would not know that the model just changed. The state derivatives move with the
-    friction as ``g = (F_x / m, F_y / m, M_z / I_z)`` at the told friction (the model is linear
-    in it); the friction error the state carries is what the friction moved over its memory
+    ``P`` would not know that the model just changed. The model moves with the friction as
+    ``g = (F_x / m, F_y / m, M_z / I_z)`` at the told friction (it is linear in it): ``M_z / I_z``
+    in the process, ``F_x / m, F_y / m`` in the measurements, which hold vx, vy where
+    ``h(x) = z``, so that a friction error ``d theta`` leaves them ``g d theta`` times the time
+    constant ``1 / (d(F_y / m)/d vy)`` (about 0.35 s at 20 m/s on the default vehicle, B C D g / vx),
+    of the order of the friction's memory ``lambda`` (0.3 s), which stands for it. The friction
+    error the state carries is what the friction moved over its memory
     ``lambda`` (``memory``, the forgetting time), ``lambda dtheta/dt``, correlated over
     ``lambda``: process noise of density ``g g^T (lambda dtheta/dt)^2 lambda``, so that over
     the step ``P += g g^T lambda^3 change^2 / dt``. Nothing where the friction does not move.
     The change counts at most ``fastest``, the law's own fastest move over ``dt`` (its rate
     limit): a jump of the grip floor in one sample (a log's told friction dropping) is not a
     rate, and would widen ``P`` as ``1/dt``.
+    Without the vx, vy part (``g = (0, 0, M_z / I_z)``, the process's own sensitivity alone)
+    `mu-step` vy was 0.0854 m/s against 0.0775, back after 0.83 s against 0.78.
     """
     if change == 0.0 or dt <= 0.0:
         return
