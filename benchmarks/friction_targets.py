@@ -34,6 +34,7 @@ from pathlib import Path
 import numpy as np
 
 from vestim.estimators import estimators
+from vestim.metrics import rmse
 from vestim.physics.adaptation import DEFAULT_FRICTION
 from vestim.physics.params import default_vehicle, load_vehicle_file
 from vestim.pipeline.steps import scenario_rows, simulate
@@ -43,10 +44,6 @@ from vestim.simulation.sensors import esp
 ROOT = Path(__file__).resolve().parents[1]
 T_FROM = 2.0
 WHEELS = ("fl", "fr", "rl", "rr")
-
-
-def rmse(values) -> float:
-    return float(np.sqrt(np.mean(np.square(values))))
 
 
 def scenario_case(name: str, sensors=None):

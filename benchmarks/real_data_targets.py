@@ -25,6 +25,7 @@ from vestim.analysis.validation import validate
 from vestim.estimators import estimators
 from vestim.estimators.base import default_initial
 from vestim.io.columns import load_column_map
+from vestim.metrics import rmse
 from vestim.physics.offsets import DEFAULT_OFFSETS, OFFSET_CHANNELS
 from vestim.physics.params import default_vehicle, load_vehicle_file
 from vestim.pipeline.sources import load_log
@@ -65,7 +66,7 @@ def offsets() -> None:
     columns = simulate(scenario, vehicle, dt=1e-4)
     sensors = SensorModel(bias=BIAS)
     first = default_initial(scenario_rows(sense(columns, sensors), 1.0)[:1], vehicle.wheel_radius)
-    late = columns["t"] >= 2.0
+    late, ten = columns["t"] >= 2.0, np.searchsorted(columns["t"], 10.0)
     print(f"\npaper, sensor bias {BIAS}: vy RMSE [m/s] over t >= 2 s; offsets at t = 10 s ({', '.join(OFFSET_CHANNELS)})")
     print("| estimator | offsets off | --offsets estimate | offsets at 10 s |")
     print("|---|---|---|---|")
@@ -73,9 +74,9 @@ def offsets() -> None:
         vy = {}
         for label, tracking in (("off", None), ("estimate", DEFAULT_OFFSETS)):
             result, _ = estimate_scenario(estimator, scenario, vehicle, columns, sensors, initial=first, offsets=tracking)
-            vy[label] = float(np.sqrt(np.mean((result.vy - columns["vy"])[late] ** 2)))
+            vy[label] = rmse((result.vy - columns["vy"])[late])
             learnt = result.offsets
-        at_ten = learnt[np.searchsorted(columns["t"], 10.0)]
+        at_ten = learnt[ten]
         print(f"| {estimator.name} | {vy['off']:.4f} | {vy['estimate']:.4f} | {', '.join(f'{value:.4g}' for value in at_ten)} |")
     print(f"\nthe same with ESP noise on top, seeds {NOISE_SEEDS.start}-{NOISE_SEEDS.stop - 1}: vy RMSE with --offsets estimate; ay bias and steering offset at t = 10 s")
     print("| seed | smo | ekf | ukf | ay, steer at 10 s |")
@@ -86,8 +87,8 @@ def offsets() -> None:
         cells = []
         for estimator in estimators("estimator"):
             result, _ = estimate_scenario(estimator, scenario, vehicle, columns, noisy, initial=start, offsets=DEFAULT_OFFSETS)
-            cells.append(f"{float(np.sqrt(np.mean((result.vy - columns['vy'])[late] ** 2))):.4f}")
-        at_ten = result.offsets[np.searchsorted(columns["t"], 10.0)]
+            cells.append(f"{rmse((result.vy - columns['vy'])[late]):.4f}")
+        at_ten = result.offsets[ten]
         print(f"| {seed} | {' | '.join(cells)} | {at_ten[OFFSET_CHANNELS.index('ay')]:.3f}, {at_ten[OFFSET_CHANNELS.index('steer')]:.4f} |")
 
 

@@ -3,8 +3,11 @@
 from __future__ import annotations
 
 import numpy as np
+import pytest
 
+from vestim.estimators import run_ekf, run_ukf
 from vestim.estimators.process import measure, measured
+from vestim.estimators.references import open_loop_reference
 from vestim.layout import M_MU, WHEEL_COUNT, Z_WHEEL_SPEED
 from vestim.physics.kalman_tuning import DEFAULT_TUNING, FILTER_KEYS
 from vestim.physics.model import kernel_parameters, unit_scratch
@@ -13,18 +16,23 @@ from vestim.pipeline.steps import scenario_rows, simulate
 from vestim.simulation.scenarios import SCENARIOS
 
 
-def test_the_wheel_speed_noise_covers_the_slip_bias_of_the_pseudo_measurement():
+@pytest.fixture(scope="module")
+def paper_truth():
+    """`paper` simulated at 1 kHz without its observer, and its measurement rows (the friction told right)."""
+    scenario = SCENARIOS["paper"]
+    columns = simulate(scenario, dt=1e-3, observer=False)
+    return columns, scenario_rows(columns, scenario.observer_friction, scenario.observer_told_friction)
+
+
+def test_the_wheel_speed_noise_covers_the_slip_bias_of_the_pseudo_measurement(paper_truth):
     """On `paper` with the model right, the pseudo-measurement's error at the true state is the slip velocity alone.
 
     It lasts for seconds at a time (braking, accelerating: above 0.5 m/s for 6.6 s at a stretch),
     so no white noise below it describes it: the default must be above its largest value, and is
     not so loose that it says nothing.
     """
-    scenario = SCENARIOS["paper"]
-    columns = simulate(scenario, dt=1e-3, observer=False)
-    rows = scenario_rows(columns, scenario.observer_friction, scenario.observer_told_friction)
-    vehicle = default_vehicle()
-    parameters, unit = kernel_parameters(vehicle), unit_scratch()
+    columns, rows = paper_truth
+    parameters, unit = kernel_parameters(default_vehicle()), unit_scratch()
     error = np.array([
         measured(parameters.vehicle, row)[Z_WHEEL_SPEED]
         - measure(parameters.vehicle, parameters.tyre, np.array([vx, vy, yaw_rate]), row, unit)[Z_WHEEL_SPEED]
@@ -39,7 +47,7 @@ def test_the_wheel_speed_noise_covers_the_slip_bias_of_the_pseudo_measurement():
     assert largest < wheel_speed_noise < 3 * largest
 
 
-def test_without_measurements_the_kalman_velocities_are_the_accelerations_integrated():
+def test_without_measurements_the_kalman_velocities_are_the_accelerations_integrated(paper_truth):
     """The filters' process takes vx, vy from the measured ax, ay and yaw rate, not from the model's forces.
 
     With the measurements given next to no weight, the EKF's and the UKF's vx, vy are the
@@ -47,20 +55,16 @@ def test_without_measurements_the_kalman_velocities_are_the_accelerations_integr
     written apart from the filters), whatever the model: here the friction is told 30% low,
     which would move a prediction from the model's forces (linear in the friction) by 30% of F / m.
     """
-    from vestim.estimators import run_ekf, run_ukf
-    from vestim.estimators.references import open_loop_reference
-
-    scenario = SCENARIOS["paper"]
-    columns = simulate(scenario, dt=1e-3, observer=False)
-    rows = scenario_rows(columns, scenario.observer_friction, scenario.observer_told_friction)[:3000].copy()
-    rows[:, M_MU : M_MU + WHEEL_COUNT] *= 0.7
+    columns, all_rows = paper_truth
+    rows = all_rows[:3000].copy()
+    rows[:, M_MU : M_MU + WHEEL_COUNT] *= 0.7  # the friction told 30% low
     times = columns["t"][:3000]
-    wrong = default_vehicle()
+    vehicle = default_vehicle()
     deaf = DEFAULT_TUNING.replace(measurement=(1e9, 1e9, 1e9, 1e9))
     initial = np.array([columns["vx"][0], columns["vy"][0], columns["yaw_rate"][0]])
-    integral = open_loop_reference(wrong, times, rows, initial)
+    integral = open_loop_reference(vehicle, times, rows, initial)
     assert np.ptp(integral.vy) > 0.3  # the lane change moves vy: the comparison says something
     for run in (run_ekf, run_ukf):
-        result = run(wrong, times, rows, deaf, initial)
+        result = run(vehicle, times, rows, deaf, initial)
         assert np.max(np.abs(result.vx - integral.vx)) < 1e-6
         assert np.max(np.abs(result.vy - integral.vy)) < 1e-6
