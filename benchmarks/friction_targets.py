@@ -15,7 +15,8 @@ drives at best: each estimator told the vehicle's friction scaled by a constant 
 axle and another on the rear (a grid), the best single scale and the best pair by the worst of
 the three drives, beside the scale the online estimate settles at (its mean over t >= 2 s); and
 the scale each balance gives at the true state (least squares over t >= 2 s of the model's
-forces at the CommonRoad truth against ``m a_y`` and against ``I_z dr/dt``).
+forces at the CommonRoad truth against ``m a_y``, against ``I_z dr/dt`` (whole, and its
+spread over 1 s windows) and against ``m a_x`` where the car drives or brakes).
 
 ``--weave-settings`` asks what the friction law's settings trade on the CommonRoad weave
 (accelerating at 1.3-1.5 m/s^2 throughout, above the default braking gate): the SMO's vy with
@@ -134,25 +135,56 @@ def commonroad_scales() -> None:
             print(f"| {estimator.name} | {label} | " + " | ".join(f"{value:.4f}" for value in table[key]) + " |")
         print(f"| {estimator.name} | the online estimate's mean scale | " + " | ".join(f"{value:.3f}" for value in online) + " |", flush=True)
     balances = [balance_scales(vehicle, columns) for vehicle, columns, _ in cases.values()]
-    print("| (the truth) | the scale from m a_y = theta F_y, at the true state | " + " | ".join(f"{force:.3f}" for force, _ in balances) + " |")
-    print("| (the truth) | the scale from I_z dr/dt = theta M_z, at the true state | " + " | ".join(f"{moment:.3f}" for _, moment in balances) + " |")
+    print("| (the truth) | the scale from m a_y = theta F_y, at the true state | " + " | ".join(f"{balance['lateral']:.3f}" for balance in balances) + " |")
+    print("| (the truth) | the scale from I_z dr/dt = theta M_z, at the true state | " + " | ".join(f"{balance['yaw']:.3f}" for balance in balances) + " |")
+    print("| (the truth) | the same over 1 s windows, lowest-highest | " + " | ".join("{:.3f}-{:.3f}".format(*balance["yaw_windows"]) for balance in balances) + " |")
+    print(
+        "| (the truth) | the scale from m a_x = theta F_x, at the true state, where a_x is 0.5 m/s^2 or more either way | "
+        + " | ".join("-" if np.isnan(balance["longitudinal"]) else f"{balance['longitudinal']:.3f}" for balance in balances)
+        + " |"
+    )
 
 
-def balance_scales(vehicle, columns) -> tuple[float, float]:
-    """The friction scale that fits the lateral-force balance, and the one that fits the yaw-moment balance, with the model at the true state."""
+#: Shortest run of samples [s] a balance is fitted over (a window, or the samples where the car drives or brakes).
+BALANCE_WINDOW = 1.0
+#: |a_x| [m/s^2] from which the longitudinal-force balance is fitted (below it the forces are the rolling car's, near zero).
+LONGITUDINAL_BALANCE_FROM = 0.5
+
+
+def balance_scales(vehicle, columns) -> dict:
+    """The friction scales that fit each balance with the model at the true state (least squares over t >= 2 s).
+
+    ``lateral``: ``m a_y = theta F_y``; ``yaw``: ``I_z dr/dt = theta M_z``, and ``yaw_windows`` its
+    lowest and highest over windows of :data:`BALANCE_WINDOW` (half overlapping); ``longitudinal``:
+    ``m a_x = theta F_x`` where ``|a_x| >=`` :data:`LONGITUDINAL_BALANCE_FROM` (NaN if that is shorter
+    than a window).
+    """
     from vestim.physics import model
 
     parameters, unit = model.kernel_parameters(vehicle), model.unit_scratch()
     mu = np.full(len(WHEELS), vehicle.nominal_mu)
     late = np.flatnonzero(columns["t"] >= T_FROM)
-    force_y, moment_z = np.empty(late.size), np.empty(late.size)
+    forces = np.empty((late.size, 3))
     for index, k in enumerate(late):
         omega = np.array([columns[f"omega_{wheel}"][k] for wheel in WHEELS])
         model.unit_forces(parameters.vehicle, parameters.tyre, columns["vx"][k], columns["vy"][k], columns["yaw_rate"][k], omega, columns["steer"][k], mu, unit)
-        _, force_y[index], moment_z[index] = model.resultant_forces(parameters.vehicle, unit, columns["ax"][k], columns["ay"][k])
-    lateral = vehicle.mass * columns["ay"][late]
-    yaw = vehicle.yaw_inertia * np.gradient(columns["yaw_rate"], columns["t"])[late]
-    return float(lateral @ force_y / (force_y @ force_y)), float(yaw @ moment_z / (moment_z @ moment_z))
+        forces[index] = model.resultant_forces(parameters.vehicle, unit, columns["ax"][k], columns["ay"][k])
+    measured = np.column_stack([
+        vehicle.mass * columns["ax"][late], vehicle.mass * columns["ay"][late], vehicle.yaw_inertia * np.gradient(columns["yaw_rate"], columns["t"])[late],
+    ])  # fmt: skip
+
+    def fit(rows, column):
+        return float(measured[rows, column] @ forces[rows, column] / (forces[rows, column] @ forces[rows, column]))
+
+    window = int(round(BALANCE_WINDOW / np.median(np.diff(columns["t"]))))
+    windows = [fit(slice(start, start + window), 2) for start in range(0, late.size - window + 1, window // 2)]
+    driving = np.flatnonzero(np.abs(columns["ax"][late]) >= LONGITUDINAL_BALANCE_FROM)
+    return {
+        "lateral": fit(slice(None), 1),
+        "yaw": fit(slice(None), 2),
+        "yaw_windows": (min(windows), max(windows)),
+        "longitudinal": fit(driving, 0) if driving.size >= window else float("nan"),
+    }
 
 
 #: The friction law's settings ``--weave-settings`` tries, each beside the defaults.
