@@ -295,3 +295,4 @@ def test_the_wheel_loop_vectorizes_where_the_plant_model_is_inlined():
     torque, brake, mu = (inputs[first : first + 4] for first in (IN_TORQUE, IN_BRAKE, IN_MU))
     plant_derivative(p.vehicle, p.tyre, state, inputs[IN_STEER], torque, brake, mu, unit, expected)
     assert np.array_equal(rates, expected)
+

@@ -31,6 +31,8 @@ wheel_inertia = 1.2
 """
 
 
+COMBINED = "[tyre.combined]\nr_bx1 = 13.276\nr_bx2 = -13.778\nr_cx1 = 1.2568\nr_ex1 = 0.65225\nr_by1 = 7.1433\nr_by2 = 9.1916\nr_cy1 = 1.0719\nr_ey1 = -0.27572\n"
+
 OBSERVER = "[observer]\nk_vx = 3.0\nk_vy = 2.0\nk_r = 1.0\neta_force = 500.0\neta_yaw = 0.02\n"
 
 
@@ -107,6 +109,11 @@ TYRE = "[tyre]\nmu = 1.0\nmu_slide = 0.8\nslip_peak = 0.17\n"
         (BASE + TYRE + "[imu]\ny = 12.0\n", "imu.y must be a number of metres within +-5"),
         (BASE + TYRE + "[imu]\nx = nan\n", "imu.x must be a number of metres"),
         ("imu = 3\n" + BASE + TYRE, "'imu' must be a table"),
+        (BASE + TYRE + "[tyre.combined]\nr_bx1 = 13.0\n", "missing key 'tyre.combined.r_bx2'"),
+        (BASE + TYRE + "[tyre.combined]\nr_hx1 = 0.005\n", "unknown key 'tyre.combined.r_hx1'"),
+        (BASE + TYRE + COMBINED.replace("r_cx1 = 1.2568", "r_cx1 = 3.0"), "r_cx1 must be in (0, 2.5]"),
+        (BASE + TYRE + COMBINED.replace("r_by1 = 7.1433", "r_by1 = 'stiff'"), "'tyre.combined.r_by1' must be a number"),
+        (BASE + TYRE + COMBINED.replace("r_ey1 = -0.27572", "r_ey1 = 1.5"), "r_ey1 must be <= 1"),
     ],
 )
 def test_bad_vehicle_files_name_the_key(text, message):
@@ -205,3 +212,14 @@ def test_the_filter_table_sets_the_kalman_filters_noise_by_name():
                        ("[filter]\nprocess_vx = 'a'\n", "filter.process_vx")):
         with pytest.raises(ParameterError, match=key):
             parse(BASE + TYRE + table)
+
+
+def test_the_combined_table_gives_the_tyres_combined_slip_and_is_written_back():
+    from vestim.physics.combined_slip import CombinedSlip
+
+    assert parse(BASE + TYRE).vehicle.combined_slip is None  # pure slip: the paper's tyres
+    parsed = parse(BASE + TYRE + COMBINED + "r_vy1 = -0.03\n")
+    assert parsed.vehicle.combined_slip == CombinedSlip(13.276, -13.778, 1.2568, 0.65225, 7.1433, 9.1916, 1.0719, -0.27572, r_vy1=-0.03)
+    assert parsed.vehicle.combined_slip.r_vy5 == 0.0  # the induced force's other coefficients default to none
+    again = parse(vehicle_file_to_toml(parsed))  # written back, read back
+    assert again.vehicle == parsed.vehicle

@@ -119,4 +119,4 @@ def test_rk4_plant_converges_at_fourth_order():
 def test_state_size_matches_kernel_layout(vehicle):
     assert STATE_SIZE == 7
     params = kernel_parameters(vehicle)
-    assert params.tyre.shape == (TYRE_SIZE,) == (4 * 2 * WHEEL_COUNT,)  # B, C, D, E of two curves per wheel
+    assert params.tyre.shape == (TYRE_SIZE,) == (4 * 2 * WHEEL_COUNT + 13,)  # B, C, D, E of two curves per wheel; combined slip: a flag, 12 coefficients

@@ -20,9 +20,16 @@ VEHICLE_BLOCKS = (
     ("load_per_ax", model.LOAD_PER_AX, 4, "N per m/s^2"), ("load_per_ay", model.LOAD_PER_AY, 4, "N per m/s^2"),
     ("wheel_steer", model.WHEEL_STEER, 4, "-"),
 )  # fmt: skip
-#: (name, first entry, entries, unit) of the tyre array: Pacejka's B, C, D (per unit nominal mu), E.
+#: (name, first entry, entries, unit) of the tyre array: Pacejka's B, C, D (per unit nominal mu), E, then
+#: the combined-slip flag and its PAC2002 coefficients (vestim.physics.combined_slip.CombinedSlip).
 TYRE_BLOCKS = tuple(
     (f"{direction}_{letter}", getattr(model, f"{direction.upper()}_{letter}"), 4, "-") for letter in "BCDE" for direction in ("long", "lat")
+) + (("combined_slip", model.COMBINED_SLIP, 1, "-"),) + tuple(
+    (name, first, 1, "-")
+    for name, first in zip(
+        ("r_bx1", "r_bx2", "r_cx1", "r_ex1", "r_by1", "r_by2", "r_cy1", "r_ey1", "r_vy1", "r_vy4", "r_vy5", "r_vy6"),
+        range(model.COMBINED_SLIP + 1, model.COMBINED_END),
+    )
 )
 #: (name, first entry, entries, unit) of the SMO's gains.
 GAIN_BLOCKS = (

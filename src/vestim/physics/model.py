@@ -40,6 +40,7 @@ from numba import njit
 from vestim.constants import GRAVITY
 from vestim.layout import S_OMEGA, S_VX, S_VY, S_YAW_RATE, WHEEL_COUNT
 from vestim.physics import fastmath
+from vestim.physics.combined_slip import COMBINED_END, COMBINED_SLIP, combined_slip_entries, combined_slip_forces
 from vestim.physics.params import Vehicle
 
 #: Wheels ``0 .. STEERED_WHEELS - 1`` (fl, fr) steer; the rear wheels do not.
@@ -74,7 +75,8 @@ LONG_B, LAT_B = 0, 4  # stiffness factor B of the longitudinal and lateral curve
 LONG_C, LAT_C = 8, 12  # shape factor C
 LONG_D, LAT_D = 16, 20  # peak D divided by the nominal mu
 LONG_E, LAT_E = 24, 28  # curvature factor E
-TYRE_SIZE = 32
+# --- then the combined-slip block (vestim.physics.combined_slip: COMBINED_SLIP .. COMBINED_END - 1) ---
+TYRE_SIZE = COMBINED_END
 
 # --- layout of the flat scratch filled by unit_forces (allocate with unit_scratch) ---
 UNIT_TYRE_LONG = 0  # 4 entries: tyre-frame longitudinal force per unit load [-]
@@ -123,6 +125,7 @@ def kernel_parameters(vehicle: Vehicle) -> KernelParameters:
         for offsets, curve in zip(blocks, (axle.longitudinal, axle.lateral)):
             for offset, value in zip(offsets, (curve.B, curve.C, curve.D / vehicle.nominal_mu, curve.E)):
                 tyre[offset + wheel] = value
+    tyre[COMBINED_SLIP:COMBINED_END] = combined_slip_entries(vehicle.combined_slip)
     return KernelParameters(vehicle=flat, tyre=tyre)
 
 
@@ -257,8 +260,19 @@ def unit_forces(vehicle, tyre, vx, vy, yaw_rate, omega, steer, mu, unit):
     -----
     One loop over the wheels, run in SIMD registers: every function it calls is inlined, the
     steer of each wheel comes from ``WHEEL_STEER`` (no test on the wheel index), and the trip
-    count is the length of a slice of the vehicle array (see ``docs/performance.md``).
+    count is the length of a slice of the vehicle array (see ``docs/performance.md``).  Two
+    copies of it, with combined slip and without (:class:`vestim.physics.combined_slip.CombinedSlip`),
+    chosen once per call, so that neither has a branch inside.
     """
+    if tyre[COMBINED_SLIP] != 0.0:  # decided once, outside the wheel loop: each loop has no branch
+        _wheel_unit_forces(vehicle, tyre, vx, vy, yaw_rate, omega, steer, mu, unit, True)
+    else:
+        _wheel_unit_forces(vehicle, tyre, vx, vy, yaw_rate, omega, steer, mu, unit, False)
+
+
+@njit(cache=True, error_model="numpy", inline="always")
+def _wheel_unit_forces(vehicle, tyre, vx, vy, yaw_rate, omega, steer, mu, unit, combined):
+    """The wheel loop of :func:`unit_forces`, with combined slip or without (``combined``, a constant where inlined)."""
     wheel_radius = vehicle[WHEEL_RADIUS]
     speed_floor = vehicle[LOW_SPEED_FLOOR]
     for wheel in range(vehicle[WHEEL_X : WHEEL_X + WHEEL_COUNT].shape[0]):
@@ -268,6 +282,8 @@ def unit_forces(vehicle, tyre, vx, vy, yaw_rate, omega, steer, mu, unit):
         v_wheel_x, v_wheel_y = wheel_frame_velocity(vehicle, wheel, vx, vy, yaw_rate, cos_steer, sin_steer)
         slip_ratio, lateral_slip = slips_of_wheel_velocity(v_wheel_x, v_wheel_y, omega[wheel], wheel_radius, speed_floor)
         traction, side = tyre_forces_per_load(tyre, wheel, slip_ratio, lateral_slip, mu[wheel])
+        if combined:
+            traction, side = combined_slip_forces(tyre, slip_ratio, lateral_slip, mu[wheel] * tyre[LAT_D + wheel], traction, side)
         force_x, force_y = body_forces(traction, side, cos_steer, sin_steer)
         unit[UNIT_TYRE_LONG + wheel] = traction
         unit[UNIT_BODY_X + wheel] = force_x

@@ -23,6 +23,8 @@ The vehicle file (TOML, SI units)::
     # ... or B, C, D, E
     [tyre.lateral]         # optional, same two forms
     # optional per-axle overrides: [tyre.front], [tyre.front.lateral], [tyre.rear], [tyre.rear.lateral]
+    [tyre.combined]        # optional: combined slip, PAC2002 r_bx1, r_bx2, r_cx1, r_ex1, r_by1, r_by2, r_cy1, r_ey1
+                           # (and optionally r_vy1, r_vy4, r_vy5, r_vy6); without it pure slip (vestim.physics.combined_slip)
     [observer]             # optional: k_vx, k_vy, k_r, eta_force, eta_yaw
     [friction]             # optional: the online friction estimate (vestim.physics.adaptation), e.g. lower, upper
     [sensors]              # optional: noise standard deviations ax, ay, yaw_rate, wheel_speed, steer (vestim.physics.sensor_noise)
@@ -51,7 +53,8 @@ from vestim.physics.offsets import OffsetTracking
 from vestim.physics.kalman_tuning import DEFAULT_TUNING, FILTER_KEYS, SIGMA_POINT_KEYS, KalmanTuning
 from vestim.physics.prefilter import Prefilter
 from vestim.physics.sensor_noise import SensorNoise
-from vestim.physics.tyre import TyreCurve
+from vestim.physics.combined_slip import COMBINED_INDUCED_KEYS, COMBINED_WEIGHTING_KEYS, CombinedSlip, combined_slip_from_table
+from vestim.physics.tyre import TyreCurve, curve_from_table
 
 _VEHICLE_KEYS = (
     "mass",
@@ -64,8 +67,6 @@ _VEHICLE_KEYS = (
     "wheel_radius",
     "wheel_inertia",
 )
-_PEAK_KEYS = ("mu", "mu_slide", "slip_peak")
-_PACEJKA_KEYS = ("B", "C", "D", "E")
 _AXLES = ("front", "rear")
 _DEFAULT_VEHICLE_RESOURCE = "default_vehicle.toml"
 
@@ -98,6 +99,7 @@ class Vehicle:
     tyre_front: AxleTyres  # curves of the front tyres
     tyre_rear: AxleTyres  # curves of the rear tyres
     nominal_mu: float = 1.0  # -, road friction the curves describe; wheel i uses curves * mu_i / nominal_mu
+    combined_slip: CombinedSlip | None = None  # combined-slip weighting of all four tyres; None: pure slip (the paper's)
 
     def __post_init__(self):
         for name in _VEHICLE_KEYS + ("nominal_mu",):
@@ -110,6 +112,8 @@ class Vehicle:
         for name in ("tyre_front", "tyre_rear"):
             if not isinstance(getattr(self, name), AxleTyres):
                 raise ParameterError(f"vehicle.{name} must be an AxleTyres")
+        if self.combined_slip is not None and not isinstance(self.combined_slip, CombinedSlip):
+            raise ParameterError("vehicle.combined_slip must be a CombinedSlip or None")
         static_front = self.mass * GRAVITY * self.lr / self.wheelbase
         if self.cg_height >= self.wheelbase or self.cg_height >= min(self.track_front, self.track_rear):
             raise ParameterError(
@@ -237,39 +241,6 @@ def noise_aware_gains(vehicle: Vehicle, noise: SensorNoise, base: ObserverGains 
     )
 
 
-def _curve_from_table(table: dict, source: str, name: str) -> TyreCurve | None:
-    """The curve a tyre table gives, or None if it gives none (only subtables)."""
-    curve_keys = {k for k in table if not isinstance(table[k], dict)}
-    if not curve_keys:
-        return None
-    unknown = sorted(curve_keys - set(_PEAK_KEYS) - set(_PACEJKA_KEYS))
-    if unknown:
-        raise ParameterError(f"{source}: unknown key '{name}.{unknown[0]}'")
-    has_peak = curve_keys & set(_PEAK_KEYS)
-    has_pacejka = curve_keys & set(_PACEJKA_KEYS)
-    if has_peak and has_pacejka:
-        raise ParameterError(
-            f"{source}: [{name}] gives either mu, mu_slide, slip_peak or B, C, D, E, not both "
-            f"(found {', '.join(sorted(curve_keys))})"
-        )
-    keys = _PEAK_KEYS if has_peak else _PACEJKA_KEYS
-    missing = [k for k in keys if k not in table]
-    if missing:
-        raise ParameterError(f"{source}: missing key '{name}.{missing[0]}'")
-    values = {}
-    for key in keys:
-        value = table[key]
-        if isinstance(value, bool) or not isinstance(value, (int, float)):
-            raise ParameterError(f"{source}: key '{name}.{key}' must be a number, got {value!r}")
-        values[key] = float(value)
-    try:
-        if has_peak:
-            return TyreCurve.from_peak(values["mu"], values["mu_slide"], values["slip_peak"])
-        return TyreCurve(**values)
-    except ParameterError as error:
-        raise ParameterError(f"{source}: [{name}] {error}") from None
-
-
 def _check_subtables(table: dict, allowed: tuple[str, ...], where: str, name: str):
     for key, value in table.items():
         if isinstance(value, dict) and key not in allowed:
@@ -304,33 +275,35 @@ def vehicle_from_dict(data: dict, source: str = "<dict>") -> VehicleFile:
             raise ParameterError(f"{source}: key 'vehicle.{key}' must be a number, got {value!r}")
 
     tyre = data["tyre"]
-    _check_subtables(tyre, ("lateral",) + _AXLES, source, "tyre")
-    base = _curve_from_table(tyre, source, "tyre")
+    _check_subtables(tyre, ("lateral", "combined") + _AXLES, source, "tyre")
+    base = curve_from_table(tyre, source, "tyre")
     if base is None:
         raise ParameterError(f"{source}: [tyre] must give a curve (mu, mu_slide, slip_peak or B, C, D, E)")
     base_lateral = None
     if "lateral" in tyre:
         _check_subtables(tyre["lateral"], (), source, "tyre.lateral")
-        base_lateral = _curve_from_table(tyre["lateral"], source, "tyre.lateral")
+        base_lateral = curve_from_table(tyre["lateral"], source, "tyre.lateral")
     axles = {}
     for axle in _AXLES:
         table = tyre.get(axle, {})
         _check_subtables(table, ("lateral",), source, f"tyre.{axle}")
-        axle_curve = _curve_from_table(table, source, f"tyre.{axle}") if table else None
+        axle_curve = curve_from_table(table, source, f"tyre.{axle}") if table else None
         axle_lateral = None
         if "lateral" in table:
             _check_subtables(table["lateral"], (), source, f"tyre.{axle}.lateral")
-            axle_lateral = _curve_from_table(table["lateral"], source, f"tyre.{axle}.lateral")
+            axle_lateral = curve_from_table(table["lateral"], source, f"tyre.{axle}.lateral")
         longitudinal = axle_curve or base
         lateral = axle_lateral or base_lateral or axle_curve or base
         axles[axle] = AxleTyres(longitudinal=longitudinal, lateral=lateral)
 
+    combined = _number_table(tyre, "combined", COMBINED_WEIGHTING_KEYS + COMBINED_INDUCED_KEYS, source, combined_slip_from_table, "", "tyre.")
     try:
         vehicle = Vehicle(
             **{k: float(body[k]) for k in _VEHICLE_KEYS},
             tyre_front=axles["front"],
             tyre_rear=axles["rear"],
             nominal_mu=base.D,
+            combined_slip=combined,
         )
     except ParameterError as error:
         raise ParameterError(f"{source}: {error}") from None
@@ -346,15 +319,17 @@ def vehicle_from_dict(data: dict, source: str = "<dict>") -> VehicleFile:
     return VehicleFile(vehicle=vehicle, gains=gains, source=source, imu=imu, friction=friction, sensors=sensors, filter=tuning, offsets=offsets, prefilter=prefilter)
 
 
-def _number_table(data: dict, name: str, keys, source: str, build, hint: str = ""):
+def _number_table(data: dict, name: str, keys, source: str, build, hint: str = "", prefix: str = ""):
     """``build(values)`` of the optional table ``[name]`` of numbers with keys among ``keys``; None without one.
 
     A table that is not one, an unknown key, a value that is not a number, or what ``build``
-    refuses is a one-line :class:`ParameterError` naming ``source`` and the key.
+    refuses is a one-line :class:`ParameterError` naming ``source`` and the key (``prefix`` +
+    ``name`` for a subtable: ``tyre.`` for ``[tyre.combined]``).
     """
     if name not in data:
         return None
     table = data[name]
+    name = prefix + name
     if not isinstance(table, dict):
         raise ParameterError(f"{source}: '{name}' must be a table")
     unknown = first_unknown(table, keys)

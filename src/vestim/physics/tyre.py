@@ -29,6 +29,9 @@ from vestim.physics import fastmath
 CURVATURE_E_MAX = 1.0
 #: Shape factor bounds: C >= 2 turns the asymptote negative.
 SHAPE_C_MAX = 2.0
+#: A curve's keys in a vehicle file: the paper's three numbers, or Pacejka's coefficients.
+PEAK_KEYS = ("mu", "mu_slide", "slip_peak")
+PACEJKA_KEYS = ("B", "C", "D", "E")
 
 
 @njit(cache=True)
@@ -161,3 +164,40 @@ class TyreCurve:
     def scaled(self, factor: float) -> "TyreCurve":
         """The same curve with its peak ``D`` multiplied by ``factor`` (a friction change)."""
         return TyreCurve(B=self.B, C=self.C, D=self.D * factor, E=self.E)
+
+
+def curve_from_table(table: dict, source: str, name: str) -> TyreCurve | None:
+    """The curve a vehicle file's tyre table ``[name]`` of ``source`` gives, or None if it gives none (only subtables).
+
+    Either the paper's ``mu, mu_slide, slip_peak`` or Pacejka's ``B, C, D, E``; anything else is a
+    one-line :class:`~vestim.errors.ParameterError` naming ``source`` and the key.
+    """
+    curve_keys = {k for k in table if not isinstance(table[k], dict)}
+    if not curve_keys:
+        return None
+    unknown = sorted(curve_keys - set(PEAK_KEYS) - set(PACEJKA_KEYS))
+    if unknown:
+        raise ParameterError(f"{source}: unknown key '{name}.{unknown[0]}'")
+    has_peak = curve_keys & set(PEAK_KEYS)
+    has_pacejka = curve_keys & set(PACEJKA_KEYS)
+    if has_peak and has_pacejka:
+        raise ParameterError(
+            f"{source}: [{name}] gives either mu, mu_slide, slip_peak or B, C, D, E, not both "
+            f"(found {', '.join(sorted(curve_keys))})"
+        )
+    keys = PEAK_KEYS if has_peak else PACEJKA_KEYS
+    missing = [k for k in keys if k not in table]
+    if missing:
+        raise ParameterError(f"{source}: missing key '{name}.{missing[0]}'")
+    values = {}
+    for key in keys:
+        value = table[key]
+        if isinstance(value, bool) or not isinstance(value, (int, float)):
+            raise ParameterError(f"{source}: key '{name}.{key}' must be a number, got {value!r}")
+        values[key] = float(value)
+    try:
+        if has_peak:
+            return TyreCurve.from_peak(values["mu"], values["mu_slide"], values["slip_peak"])
+        return TyreCurve(**values)
+    except ParameterError as error:
+        raise ParameterError(f"{source}: [{name}] {error}") from None

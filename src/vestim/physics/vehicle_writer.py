@@ -25,7 +25,8 @@ def _curve(name: str, curve) -> str:
 def vehicle_file_to_toml(vehicle_file: VehicleFile, header: str = "") -> str:
     """The vehicle file's text: ``header`` (comment lines), the vehicle, the tyres, and every optional table it has.
 
-    The tyres are written as B, C, D, E per axle (exactly, with ``repr``); the optional tables
+    The tyres are written as B, C, D, E per axle (exactly, with ``repr``), and ``[tyre.combined]`` where the
+    vehicle has combined slip; the optional tables
     (``[observer]``, ``[sensors]``, ``[filter]``, ``[imu]``, ``[friction]``, ``[offsets]``) only where the file has them.
     """
     vehicle = vehicle_file.vehicle
@@ -40,6 +41,8 @@ def vehicle_file_to_toml(vehicle_file: VehicleFile, header: str = "") -> str:
     if rear.longitudinal != base:
         parts.append(_curve("tyre.rear", rear.longitudinal))
     parts.append(_curve("tyre.rear.lateral", rear.lateral))
+    if vehicle.combined_slip is not None:
+        parts.append(_table("tyre.combined", _fields(vehicle.combined_slip)))
     optional = {
         "observer": None if vehicle_file.gains is None else _fields(vehicle_file.gains),
         "sensors": None if vehicle_file.sensors is None else _fields(vehicle_file.sensors),
