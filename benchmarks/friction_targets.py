@@ -19,8 +19,9 @@ forces at the CommonRoad truth against ``m a_y``, against ``I_z dr/dt`` (whole, 
 spread over 1 s windows) and against ``m a_x`` where the car drives or brakes).
 
 ``--weave-settings`` asks what the friction law's settings trade on the CommonRoad weave
-(accelerating at 1.3-1.5 m/s^2 throughout, above the default braking gate): the SMO's vy with
-the gate opened and the law's memory, filter and excitation changed one at a time, with the
+(accelerating at 1.2-1.5 m/s^2 throughout): the SMO's vy with the driving gate moved, the
+law's memory, filter and excitation changed one at a time, and the vehicle file's tyres
+without their combined slip, with the
 share of the weave it adapts and the scale it uses there (mean, 5th-95th percentile, over t >= 2
 s), beside `mu-step` (vy and the time back within 0.05 m/s after the step) and braking in a turn.
 """
@@ -187,15 +188,20 @@ def balance_scales(vehicle, columns) -> dict:
     }
 
 
-#: The friction law's settings ``--weave-settings`` tries, each beside the defaults.
+#: The friction law's settings ``--weave-settings`` tries, each beside the defaults; ``PURE_SLIP``
+#: runs the CommonRoad drives with the vehicle file's tyres without their combined slip.
+PURE_SLIP = "pure_slip"
 WEAVE_SETTINGS = (
     {},
-    {"braking_gate": 1.5},
-    {"braking_gate": 2.0},
-    {"braking_gate": 1.5, "forgetting_time": 0.5},
-    {"braking_gate": 1.5, "filter_time": 0.2},
-    {"braking_gate": 1.5, "excitation": 600.0},
-    {"braking_gate": 1.5, "excitation": 150.0},
+    {"combined_driving_gate": 1.0},
+    {"combined_driving_gate": 1.5},
+    {"combined_driving_gate": 3.0},
+    {"forgetting_time": 0.5},
+    {"filter_time": 0.2},
+    {"excitation": 600.0},
+    {"excitation": 150.0},
+    {PURE_SLIP: True},
+    {PURE_SLIP: True, "driving_gate": 2.0},
 )
 
 
@@ -210,16 +216,19 @@ def weave_settings() -> None:
     print("| settings changed | weave vy [m/s] | weave: adapting, scale mean (5-95%) | braking in a turn vy [m/s] | mu-step vy [m/s], back after [s] |")
     print("|---|---|---|---|---|")
     for changes in WEAVE_SETTINGS:
+        settings = {key: value for key, value in changes.items() if key != PURE_SLIP}
         found, results = {}, {}
         for name, (vehicle, columns, rows) in chosen.items():
-            results[name] = smo.run(vehicle, columns["t"], rows, None, None, DEFAULT_FRICTION.replace(**changes))
+            if changes.get(PURE_SLIP) and name != "mu-step":
+                vehicle = vehicle.replace(combined_slip=None)
+            results[name] = smo.run(vehicle, columns["t"], rows, None, None, DEFAULT_FRICTION.replace(**settings))
             found[name] = errors(results[name], columns)
         vehicle, columns, _ = chosen["weave-accelerating"]
         late = columns["t"] >= T_FROM
         scale = results["weave-accelerating"].mu.max(axis=1)[late] / vehicle.nominal_mu
         adapting = np.mean(np.asarray(results["weave-accelerating"].friction)[late] == "adapting")
         low, high = np.quantile(scale, [0.05, 0.95])
-        label = ", ".join(f"{key} {value:g}" for key, value in changes.items()) or "none (the defaults)"
+        label = ", ".join("pure-slip tyres" if key == PURE_SLIP else f"{key} {value:g}" for key, value in changes.items()) or "none (the defaults)"
         weave, step = found["weave-accelerating"], found["mu-step"]
         print(
             f"| {label} | {weave['vy']:.4f} | {adapting:.0%}, {scale.mean():.3f} ({low:.3f}-{high:.3f}) | "

@@ -1,7 +1,8 @@
 """Cross-validation on a model nobody here wrote: CommonRoad's multi-body vehicle model.
 
 29 states, suspension and roll, PAC2002 combined-slip tyres; vestim's observer knows only its
-mass, geometry and pure-slip tyre coefficients (examples/vehicles/commonroad_vehicle2.toml).
+mass, geometry and tyre coefficients, pure and combined slip without camber or shifts
+(examples/vehicles/commonroad_vehicle2.toml).
 The logs (ideal sensors, 1 kHz) go through `vestim estimate` as a user's logs would.
 """
 
@@ -68,8 +69,9 @@ def test_the_friction_estimate_finds_the_grip_of_tyres_that_are_not_vestims(driv
 
     Told 1.1 times the file's friction, every estimator meets vy <= 0.04 on these drives
     (docs/friction.md); the estimate finds about that where the yaw moment excites it and the
-    car neither brakes nor drives hard, and meets the target.  The weave accelerates at 1.5
-    m/s^2 throughout, above the braking gate: the friction stays frozen at the file's.
+    car neither brakes nor drives hard, and meets the target.  The weave's (driving at 1.2-1.5
+    m/s^2 throughout, below the driving gate) needs the file's combined slip: with pure-slip
+    tyres its yaw moment swings with each turn and the estimate with it (0.042 m/s).
     """
     from vestim.io.logs import Log
     from vestim.physics.params import load_vehicle_file
@@ -83,9 +85,5 @@ def test_the_friction_estimate_finds_the_grip_of_tyres_that_are_not_vestims(driv
     rmse_known = float(np.sqrt(np.mean((known["vy_hat"] - frame["vy"])[late] ** 2)))
     rmse = float(np.sqrt(np.mean((estimated.result.vy - frame["vy"].to_numpy())[late] ** 2)))
     scale = estimated.result.mu.max(axis=1)[late] / vehicle_file.vehicle.nominal_mu
-    if name == "weave-accelerating":
-        assert set(np.asarray(estimated.result.friction)) == {"frozen"}
-        assert np.all(scale == 1.0) and rmse == pytest.approx(rmse_known, rel=1e-9)
-    else:
-        assert 1.03 < np.mean(scale) < 1.15, (name, np.mean(scale))
-        assert rmse <= 0.04 and rmse < 0.7 * rmse_known, (name, rmse, rmse_known)
+    assert 1.03 < np.mean(scale) < 1.15, (name, np.mean(scale))
+    assert rmse <= 0.04 and rmse < 0.7 * rmse_known, (name, rmse, rmse_known)

@@ -131,7 +131,7 @@ def _random_step_inputs(rng):
 def test_the_compiled_kernel_equals_its_python(vehicle):
     rng = np.random.default_rng(7)
     params = kernel_parameters(vehicle)
-    adaptation = settings_array(DEFAULT_FRICTION.replace(force_gate=1e5, yaw_gate=10.0, settle_time=1e-3, excitation=1.0, braking_gate=10.0))
+    adaptation = settings_array(DEFAULT_FRICTION.replace(force_gate=1e5, yaw_gate=10.0, settle_time=1e-3, excitation=1.0, braking_gate=10.0, driving_gate=10.0))
     adapted = 0
     for _ in range(300):
         state, row, yaw_rate_hat, forces, moment = _random_step_inputs(rng)
@@ -142,6 +142,26 @@ def test_the_compiled_kernel_equals_its_python(vehicle):
         np.testing.assert_array_equal(compiled, python)
         adapted += compiled[F_STATUS] == FRICTION_ADAPTING
     assert adapted > 50  # the comparison covered the adapting branch
+
+
+def test_it_is_frozen_while_braking_or_driving_hard_and_adapts_between(vehicle):
+    """Braking: frozen beyond 1 m/s^2 of deceleration.  Driving: beyond 1 m/s^2 with pure-slip tyres, 2 m/s^2 with combined slip."""
+    params = kernel_parameters(vehicle)
+    frozen, adapting = FRICTION_FROZEN, FRICTION_ADAPTING
+    expected = {
+        False: {-1.2: frozen, -0.9: adapting, 0.0: adapting, 0.9: adapting, 1.1: frozen, 1.9: frozen, 2.1: frozen},
+        True: {-1.2: frozen, -0.9: adapting, 0.0: adapting, 0.9: adapting, 1.1: adapting, 1.9: adapting, 2.1: frozen},
+    }
+    for combined_slip, statuses in expected.items():
+        adaptation = settings_array(DEFAULT_FRICTION.replace(force_gate=1e5, yaw_gate=10.0, settle_time=1e-3, excitation=1.0), combined_slip)
+        found = {}
+        for ax in statuses:
+            state, row, _, _, _ = _random_step_inputs(np.random.default_rng(3))
+            row[M_AX], row[M_AY] = ax, 0.0
+            for _ in range(5):
+                adapt_friction(adaptation, state, params.vehicle, row, row[M_YAW_RATE], 0.0, 0.0, 1500.0, 1e-3)
+            found[ax] = int(state[F_STATUS])
+        assert found == statuses, combined_slip
 
 
 @settings(max_examples=60, deadline=None)

@@ -21,9 +21,10 @@ filtered as ``r_f``) at every sample: no road holds a car at more acceleration t
 It adapts only when both gates hold (else ``frozen``): the estimator has converged
 (``|m a_x - F_x_hat|``, ``|m a_y - F_y_hat|`` below ``force_gate`` and ``|r - r_hat|`` below
 ``yaw_gate``, for ``settle_time``), and the yaw moment excites the friction
-(``|phi_f| > excitation``) while the car neither brakes nor drives hard (``|a_x| <
-braking_gate``: there the yaw moment hangs on combined slip, brake balance and load
-transfer, which a real car's model gets least right).  The settings: :class:`~vestim.physics.adaptation.FrictionAdaptation`.
+(``|phi_f| > excitation``) while the car neither brakes nor drives hard (``-braking_gate <
+a_x < driving_gate``: there the yaw moment hangs on the brake balance, combined slip and load
+transfer, which a real car's model gets least right; the driving gate is
+``combined_driving_gate`` for a vehicle whose tyres model combined slip).  The settings: :class:`~vestim.physics.adaptation.FrictionAdaptation`.
 """
 
 from __future__ import annotations
@@ -38,6 +39,7 @@ from vestim.errors import InputError
 from vestim.layout import M_AX, M_AY, M_MU, M_YAW_RATE, MEASUREMENT_SIZE, WHEEL_COUNT
 from vestim.physics.adaptation import DEFAULT_FRICTION, FrictionAdaptation
 from vestim.physics.model import MASS, YAW_INERTIA
+from vestim.physics.params import Vehicle
 
 #: What ``--friction`` takes: the friction the estimator is told (``known``), or adapted online (``estimate``).
 FRICTION_KNOWN_MODE = "known"
@@ -66,7 +68,8 @@ A_SETTLE_TIME = 9  # s
 A_BRAKING_GATE = 10  # m/s^2
 A_RATE_LIMIT = 11  # 1/s
 A_INVERSE_MOMENT_SCALE = 12  # 1/(N m), 1 / sigma (derived)
-SETTINGS_SIZE = 13
+A_DRIVING_GATE = 13  # m/s^2
+SETTINGS_SIZE = 14
 
 # --- layout of the friction state ---
 F_SCALE = 0  # -, theta
@@ -86,12 +89,12 @@ INVERSE_GRAVITY = 1.0 / GRAVITY
 INFORMATION_CEILING = 1e9
 
 
-def settings_array(settings: FrictionAdaptation) -> np.ndarray:
-    """The settings in the kernels' layout."""
+def settings_array(settings: FrictionAdaptation, combined_slip: bool = False) -> np.ndarray:
+    """The settings in the kernels' layout, for a vehicle whose tyres model combined slip or not (the driving gate)."""
     return np.array([
         settings.lower, settings.upper, settings.filter_time, settings.moment_scale, settings.forgetting_time,
         settings.gain_limit, settings.excitation, settings.force_gate, settings.yaw_gate, settings.settle_time, settings.braking_gate,
-        settings.rate_limit, 1.0 / settings.moment_scale,
+        settings.rate_limit, 1.0 / settings.moment_scale, settings.driving_gate_for(combined_slip),
     ])  # fmt: skip
 
 
@@ -165,7 +168,7 @@ def adapt_friction(settings, state, vehicle, measurement, yaw_rate_hat, force_x_
     settled = state[F_SETTLED] + dt if converged else 0.0
     status = FRICTION_FROZEN
     highest = highest_told_friction(measurement)
-    excited = abs(moment_filtered) > settings[A_EXCITATION] and abs(measurement[M_AX]) < settings[A_BRAKING_GATE]
+    excited = abs(moment_filtered) > settings[A_EXCITATION] and -settings[A_BRAKING_GATE] < measurement[M_AX] < settings[A_DRIVING_GATE]
     if settled >= settings[A_SETTLE_TIME] and excited and highest > 0.0:
         status = FRICTION_ADAPTING
         measured = vehicle[YAW_INERTIA] * rate * (yaw_rate - yaw_rate_filtered)  # F1: I_z (r_f,k+1 - r_f,k) / dt
@@ -194,17 +197,18 @@ def adapt_friction(settings, state, vehicle, measurement, yaw_rate_hat, force_x_
 class FrictionTracker:
     """An estimator's friction: the settings and state its kernels take, or none (``known``).
 
-    ``FrictionTracker(None)`` is the told friction (``adapts`` false; the arrays are still
-    there, so that one compiled loop serves both); ``FrictionTracker(settings)`` adapts.
+    ``FrictionTracker(None, vehicle)`` is the told friction (``adapts`` false; the arrays are still
+    there, so that one compiled loop serves both); ``FrictionTracker(settings, vehicle)`` adapts,
+    with the driving gate for the vehicle's tyres (combined slip or not).
     """
 
-    def __init__(self, settings: FrictionAdaptation | None):
+    def __init__(self, settings: FrictionAdaptation | None, vehicle: Vehicle):
         if settings is not None and not isinstance(settings, FrictionAdaptation):
             raise TypeError(f"friction must be a vestim FrictionAdaptation or None, got {type(settings).__name__}")
         self.adapts = settings is not None
         self.options = settings
         chosen = DEFAULT_FRICTION if settings is None else settings
-        self.settings = settings_array(chosen)
+        self.settings = settings_array(chosen, vehicle.combined_slip is not None)
         self.state = initial_friction_state(chosen)
 
     def freeze(self) -> None:

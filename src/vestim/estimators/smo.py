@@ -144,7 +144,7 @@ class SmoRunner:
         self._gains = gains_array(gains)
         self._wheel_radius = vehicle.wheel_radius
         self._estimate = None if initial is None else check_initial(initial)
-        self._friction = FrictionTracker(friction)
+        self._friction = FrictionTracker(friction, vehicle)
 
     def run(self, times, rows, arrays: EstimateArrays, next_time=math.nan):
         if self._estimate is None:
@@ -187,7 +187,7 @@ class SlidingModeObserver:
         self._params = kernel_parameters(vehicle)
         self._gains = gains_array(gains)
         self._unit = unit_scratch()
-        self._friction = FrictionTracker(friction)
+        self._friction = FrictionTracker(friction, vehicle)
         self._initial = None if initial is None else check_initial(initial)
         self._estimate = None  # set by the first sample
         self._held = np.empty(MEASUREMENT_SIZE)

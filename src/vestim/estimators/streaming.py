@@ -165,7 +165,7 @@ class KalmanRunner:
 
     def __init__(self, batch, arguments, vehicle: Vehicle, tuning: KalmanTuning, initial=None, friction: FrictionAdaptation | None = None):
         self._batch = batch
-        self._friction = FrictionTracker(friction)
+        self._friction = FrictionTracker(friction, vehicle)
         self._arguments = arguments
         self._wheel_radius = vehicle.wheel_radius
         self._P0 = tuning.initial_covariance()
@@ -211,7 +211,7 @@ class KalmanStreaming:
         if not isinstance(vehicle, Vehicle):
             raise TypeError("vehicle must be a vestim.Vehicle")
         self.vehicle = vehicle
-        self._friction = FrictionTracker(friction)
+        self._friction = FrictionTracker(friction, vehicle)
         self._told_previous = np.empty(MEASUREMENT_SIZE)
         self._told_current = np.empty(MEASUREMENT_SIZE)
         self.tuning = tuning

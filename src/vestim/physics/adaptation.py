@@ -37,7 +37,9 @@ class FrictionAdaptation:
     yaw_gate: float = 0.02  # rad/s, |r - r_hat| above which the estimate has not converged: frozen
     settle_time: float = 0.05  # s, how long both gates must hold before adapting
     rate_limit: float = 2.0  # 1/s, fastest change of the road friction estimate (F6)
-    braking_gate: float = 1.0  # m/s^2, |a_x| above which (braking, driving) the friction is frozen: combined slip and load transfer
+    braking_gate: float = 1.0  # m/s^2, deceleration -a_x above which the friction is frozen: brake balance, combined slip, load transfer
+    driving_gate: float = 1.0  # m/s^2, acceleration a_x above which the friction is frozen, tyres without combined slip
+    combined_driving_gate: float = 2.0  # m/s^2, the same for tyres with combined slip (Vehicle.combined_slip)
 
     def __post_init__(self):
         positive_fields(self, "friction")
@@ -46,6 +48,10 @@ class FrictionAdaptation:
             raise ParameterError(
                 f"friction bounds must satisfy {low:g} <= friction.lower < friction.upper <= {high:g}, got [{self.lower:g}, {self.upper:g}]"
             )
+
+    def driving_gate_for(self, combined_slip: bool) -> float:
+        """The acceleration [m/s^2] above which the friction is frozen, for tyres with combined slip or without."""
+        return self.combined_driving_gate if combined_slip else self.driving_gate
 
     def replace(self, **changes) -> "FrictionAdaptation":
         """A copy with some settings changed (validated again)."""
