@@ -80,6 +80,16 @@ def test_needs_a_reference(vehicle, known):
         fit_tyres(without, vehicle)
 
 
+def test_a_base_vehicle_with_combined_slip_is_refused(vehicle, known):
+    # the fit's axle forces are pure slip: the weighting would be applied twice
+    from vestim.physics.combined_slip import CombinedSlip
+
+    _, log = known
+    combined = vehicle.replace(combined_slip=CombinedSlip(13.3, -13.8, 1.26, 0.65, 7.14, 9.19, 1.07, -0.28))
+    with pytest.raises(Exception, match=r"fits pure-slip lateral curves, and the base vehicle has \[tyre.combined\]"):
+        fit_tyres(log, combined)
+
+
 def test_the_rolling_radius_comes_from_the_wheel_speeds():
     """The paper drive with tyres rolling on 0.30 m (not the file's 0.31 m): the fit finds it; on 0.31 m it keeps the file's value."""
     from vestim.analysis.identify import fit_rolling_radius, fit_tyres

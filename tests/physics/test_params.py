@@ -111,6 +111,7 @@ TYRE = "[tyre]\nmu = 1.0\nmu_slide = 0.8\nslip_peak = 0.17\n"
         ("imu = 3\n" + BASE + TYRE, "'imu' must be a table"),
         (BASE + TYRE + "[tyre.combined]\nr_bx1 = 13.0\n", "missing key 'tyre.combined.r_bx2'"),
         (BASE + TYRE + "[tyre.combined]\nr_hx1 = 0.005\n", "unknown key 'tyre.combined.r_hx1'"),
+        (BASE + TYRE.replace("[tyre]\n", "[tyre]\ncombined = 3\n"), "'tyre.combined' must be a table"),
         (BASE + TYRE + COMBINED.replace("r_cx1 = 1.2568", "r_cx1 = 3.0"), "r_cx1 must be in (0, 2.5]"),
         (BASE + TYRE + COMBINED.replace("r_by1 = 7.1433", "r_by1 = 'stiff'"), "'tyre.combined.r_by1' must be a number"),
         (BASE + TYRE + COMBINED.replace("r_ey1 = -0.27572", "r_ey1 = 1.5"), "r_ey1 must be <= 1"),

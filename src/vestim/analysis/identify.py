@@ -241,6 +241,11 @@ def fit_tyres(log, vehicle: Vehicle, until: float | None = None, prefilter: Pref
     c = log.columns
     if "vx" not in c or "vy" not in c:
         raise InputError(f"{log.source}: fitting tyres needs a reference 'vx' and 'vy' in the log")
+    if vehicle.combined_slip is not None:
+        raise InputError(
+            f"{log.source}: fit-tyre fits pure-slip lateral curves, and the base vehicle has [tyre.combined]: "
+            "fit with a base vehicle without it, then add the table back"
+        )
     until = float(c["t"][-1]) + 1.0 if until is None else float(until)
     measured = measure_sensor_noise({name: values[c["t"] < until] for name, values in c.items()})
     rate = sample_rate(c["t"])

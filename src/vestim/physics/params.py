@@ -275,6 +275,8 @@ def vehicle_from_dict(data: dict, source: str = "<dict>") -> VehicleFile:
             raise ParameterError(f"{source}: key 'vehicle.{key}' must be a number, got {value!r}")
 
     tyre = data["tyre"]
+    if "combined" in tyre and not isinstance(tyre["combined"], dict):
+        raise ParameterError(f"{source}: 'tyre.combined' must be a table")
     _check_subtables(tyre, ("lateral", "combined") + _AXLES, source, "tyre")
     base = curve_from_table(tyre, source, "tyre")
     if base is None:
