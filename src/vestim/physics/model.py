@@ -75,8 +75,7 @@ LONG_B, LAT_B = 0, 4  # stiffness factor B of the longitudinal and lateral curve
 LONG_C, LAT_C = 8, 12  # shape factor C
 LONG_D, LAT_D = 16, 20  # peak D divided by the nominal mu
 LONG_E, LAT_E = 24, 28  # curvature factor E
-# --- then the combined-slip block (vestim.physics.combined_slip: COMBINED_SLIP .. COMBINED_END - 1) ---
-TYRE_SIZE = COMBINED_END
+TYRE_SIZE = COMBINED_END  # then the combined-slip block, COMBINED_SLIP .. COMBINED_END - 1 (vestim.physics.combined_slip)
 
 # --- layout of the flat scratch filled by unit_forces (allocate with unit_scratch) ---
 UNIT_TYRE_LONG = 0  # 4 entries: tyre-frame longitudinal force per unit load [-]
@@ -260,14 +259,17 @@ def unit_forces(vehicle, tyre, vx, vy, yaw_rate, omega, steer, mu, unit):
     -----
     One loop over the wheels, run in SIMD registers: every function it calls is inlined, the
     steer of each wheel comes from ``WHEEL_STEER`` (no test on the wheel index), and the trip
-    count is the length of a slice of the vehicle array (see ``docs/performance.md``).  Two
-    copies of it, with combined slip and without (:class:`vestim.physics.combined_slip.CombinedSlip`),
-    chosen once per call, so that neither has a branch inside.
+    count is the length of a slice of the vehicle array (see ``docs/performance.md``); with combined slip, its own copy.
     """
-    if tyre[COMBINED_SLIP] != 0.0:  # decided once, outside the wheel loop: each loop has no branch
-        _wheel_unit_forces(vehicle, tyre, vx, vy, yaw_rate, omega, steer, mu, unit, True)
-    else:
+    if tyre[COMBINED_SLIP] == 0.0:  # decided once, outside the wheel loop: each loop has no branch
         _wheel_unit_forces(vehicle, tyre, vx, vy, yaw_rate, omega, steer, mu, unit, False)
+    else:  # combined slip (vestim.physics.combined_slip)
+        combined_unit_forces(vehicle, tyre, vx, vy, yaw_rate, omega, steer, mu, unit)
+
+
+@njit(cache=True, error_model="numpy")
+def combined_unit_forces(vehicle, tyre, vx, vy, yaw_rate, omega, steer, mu, unit):  # called, not inlined: inlined, it doubled every caller's compile time
+    _wheel_unit_forces(vehicle, tyre, vx, vy, yaw_rate, omega, steer, mu, unit, True)
 
 
 @njit(cache=True, error_model="numpy", inline="always")
