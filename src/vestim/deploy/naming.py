@@ -11,6 +11,7 @@ from __future__ import annotations
 from vestim.estimators import smo_equations as smo
 from vestim.layout import WHEELS
 from vestim.physics import model
+from vestim.physics.combined_slip import COMBINED_INDUCED_KEYS, COMBINED_WEIGHTING_KEYS
 
 #: (name, first entry, entries, unit) of the vehicle array.
 VEHICLE_BLOCKS = (
@@ -25,11 +26,7 @@ VEHICLE_BLOCKS = (
 TYRE_BLOCKS = tuple(
     (f"{direction}_{letter}", getattr(model, f"{direction.upper()}_{letter}"), 4, "-") for letter in "BCDE" for direction in ("long", "lat")
 ) + (("combined_slip", model.COMBINED_SLIP, 1, "-"),) + tuple(
-    (name, first, 1, "-")
-    for name, first in zip(
-        ("r_bx1", "r_bx2", "r_cx1", "r_ex1", "r_by1", "r_by2", "r_cy1", "r_ey1", "r_vy1", "r_vy4", "r_vy5", "r_vy6"),
-        range(model.COMBINED_SLIP + 1, model.COMBINED_END),
-    )
+    (name, first, 1, "-") for name, first in zip(COMBINED_WEIGHTING_KEYS + COMBINED_INDUCED_KEYS, range(model.COMBINED_SLIP + 1, model.COMBINED_END))
 )
 #: (name, first entry, entries, unit) of the SMO's gains.
 GAIN_BLOCKS = (

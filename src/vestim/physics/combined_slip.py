@@ -107,8 +107,7 @@ def combined_slip_entries(combined: CombinedSlip | None) -> tuple[float, ...]:
 @njit(cache=True, error_model="numpy", forceinline=True)
 def combined_slip_weight(slip, stiffness_b, shape_c, curvature_e):
     """``cos(C atan(B s - E (B s - atan(B s))))``: the weighting of one force by the other slip ``s``."""
-    bs = stiffness_b * slip
-    return fastmath.cos(shape_c * fastmath.atan(fastmath.fused_multiply_add(curvature_e, fastmath.atan(bs) - bs, bs)))
+    return fastmath.cos(fastmath.magic_formula_angle(slip, stiffness_b, shape_c, curvature_e))
 
 
 @njit(cache=True, error_model="numpy", forceinline=True)

@@ -332,6 +332,16 @@ def cos(x):
 
 
 @njit(cache=True, error_model="numpy", forceinline=True)
+def magic_formula_angle(slip, stiffness_b, shape_c, curvature_e):
+    """``C atan(B s - E (B s - atan(B s)))``, the angle whose sine is the Magic Formula's curve (and whose cosine its combined-slip weighting).
+
+    The inner argument is formed as ``B s + E (atan(B s) - B s)`` in one fused multiply-add.
+    """
+    bs = stiffness_b * slip
+    return shape_c * atan(fused_multiply_add(curvature_e, atan(bs) - bs, bs))
+
+
+@njit(cache=True, error_model="numpy", forceinline=True)
 def magic_formula(slip, stiffness_b, shape_c, peak_d, curvature_e):
     """:func:`vestim.physics.tyre.magic_formula` (eq 15) with :func:`atan` and :func:`sin` of this module.
 
@@ -339,8 +349,7 @@ def magic_formula(slip, stiffness_b, shape_c, peak_d, curvature_e):
     in one fused multiply-add, and ``D sin(u)`` as ``sin(|u|) (D sign(u))`` (the same bits as
     ``D * sin(u)``): a shorter chain of dependent operations.
     """
-    bs = stiffness_b * slip
-    argument = shape_c * atan(fused_multiply_add(curvature_e, atan(bs) - bs, bs))
+    argument = magic_formula_angle(slip, stiffness_b, shape_c, curvature_e)
     return _sine_of_magnitude(abs(argument)) * (peak_d * math.copysign(1.0, argument))
 
 

@@ -275,8 +275,7 @@ def vehicle_from_dict(data: dict, source: str = "<dict>") -> VehicleFile:
             raise ParameterError(f"{source}: key 'vehicle.{key}' must be a number, got {value!r}")
 
     tyre = data["tyre"]
-    if "combined" in tyre and not isinstance(tyre["combined"], dict):
-        raise ParameterError(f"{source}: 'tyre.combined' must be a table")
+    combined = _number_table(tyre, "combined", COMBINED_WEIGHTING_KEYS + COMBINED_INDUCED_KEYS, source, combined_slip_from_table, "", "tyre.")
     _check_subtables(tyre, ("lateral", "combined") + _AXLES, source, "tyre")
     base = curve_from_table(tyre, source, "tyre")
     if base is None:
@@ -298,7 +297,6 @@ def vehicle_from_dict(data: dict, source: str = "<dict>") -> VehicleFile:
         lateral = axle_lateral or base_lateral or axle_curve or base
         axles[axle] = AxleTyres(longitudinal=longitudinal, lateral=lateral)
 
-    combined = _number_table(tyre, "combined", COMBINED_WEIGHTING_KEYS + COMBINED_INDUCED_KEYS, source, combined_slip_from_table, "", "tyre.")
     try:
         vehicle = Vehicle(
             **{k: float(body[k]) for k in _VEHICLE_KEYS},
