@@ -19,3 +19,13 @@ class InputError(VestimError, ValueError):
 
 class VestimWarning(UserWarning):
     """Something in the input that vestim goes on with but the user should know (one line; the CLI prints it as ``vestim: warning: ...``)."""
+
+
+def shown(text) -> str:
+    """``text`` (a path or any user text) as it may stand in a one-line message: control characters escaped.
+
+    A newline, tab or other control character in a file name would otherwise break the
+    one-line rule of every error and warning; printable text (non-ASCII letters included)
+    is kept as it is.
+    """
+    return "".join(character if character.isprintable() else repr(character)[1:-1] for character in str(text))

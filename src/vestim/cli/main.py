@@ -10,7 +10,7 @@ import warnings
 import click
 
 from vestim.cli.commands import cli
-from vestim.errors import VestimError, VestimWarning
+from vestim.errors import VestimError, VestimWarning, shown
 
 
 #: What click raises for a command given without the arguments it needs to do anything (click >= 8.2).
@@ -18,15 +18,15 @@ NO_ARGUMENTS = getattr(click.exceptions, "NoArgsIsHelpError", ())
 
 
 def fail(message: str) -> None:
-    """Print ``vestim: error: message`` and exit with code 2."""
-    click.echo(f"vestim: error: {message}", err=True)
+    """Print ``vestim: error: message`` on one line (control characters escaped: :func:`vestim.errors.shown`) and exit with code 2."""
+    click.echo(f"vestim: error: {shown(str(message).strip())}", err=True)
     sys.exit(2)
 
 
 def _show(message, category, filename, lineno, file=None, line=None, _default=warnings.showwarning):
-    """A :class:`VestimWarning` as one line ``vestim: warning: ...`` on stderr; any other warning as Python shows it."""
+    """A :class:`VestimWarning` as one line ``vestim: warning: ...`` on stderr (control characters escaped); any other warning as Python shows it."""
     if issubclass(category, VestimWarning):
-        click.echo(f"vestim: warning: {message}", err=True)
+        click.echo(f"vestim: warning: {shown(str(message).strip())}", err=True)
     else:
         _default(message, category, filename, lineno, file, line)
 
