@@ -38,3 +38,30 @@ def custom_scenario(name, duration, steer=None, torque=None, mu=None, truth_init
         truth_initial=truth_initial,
         observer_initial=truth_initial if observer_initial is None else observer_initial,
     )
+
+
+@pytest.fixture(scope="session")
+def paper_log():
+    """The paper scenario's drive at 1 kHz as a log in vestim's schema, with the road's friction and the reference vx, vy (a DataFrame: copy it to change it)."""
+    import pandas as pd
+
+    from vestim.layout import LOG_REQUIRED
+    from vestim.simulation.loop import run_scenario
+    from vestim.simulation.scenarios import SCENARIOS
+
+    columns = run_scenario(SCENARIOS["paper"], dt=1e-4).columns
+    keep = [*LOG_REQUIRED, "mu_fl", "mu_fr", "mu_rl", "mu_rr", "vx", "vy"]
+    return pd.DataFrame({name: columns[name] for name in keep})
+
+
+def run_cli(capsys, *args):
+    """``vestim ARGS`` in-process (each argument as text): (exit code, stdout, stderr)."""
+    from vestim.cli.main import main
+
+    try:
+        main([str(arg) for arg in args])
+        code = 0
+    except SystemExit as exiting:
+        code = exiting.code
+    captured = capsys.readouterr()
+    return code, captured.out, captured.err

@@ -11,30 +11,44 @@ import tomllib
 from dataclasses import fields
 from pathlib import Path
 
-from vestim.errors import InputError, ParameterError, VestimError
+from vestim.errors import InputError, ParameterError, VestimError, shown
+
+
+def parse_toml(text: str, where: str, error: type[VestimError] = InputError) -> dict:
+    """Parse the TOML ``text``; ``where`` (already :func:`~vestim.errors.shown`) names it in the messages.
+
+    Every TOML text vestim reads goes through here.  Raises ``error`` (a
+    :class:`~vestim.errors.VestimError`) with a one-line message for invalid TOML, and for
+    arrays or inline tables nested too deeply for the parser (which would otherwise end in
+    a RecursionError).
+    """
+    try:
+        return tomllib.loads(text)
+    except tomllib.TOMLDecodeError as failure:
+        raise error(f"{where}: not valid TOML ({failure})") from None
+    except RecursionError:
+        raise error(f"{where}: nested too deeply (arrays or inline tables within each other beyond what the TOML reader follows)") from None
 
 
 def read_toml(path: str | Path, what: str, error: type[VestimError] = InputError) -> dict:
     """Parse the TOML file ``path``; ``what`` names it in the messages (e.g. "vehicle file").
 
     Raises ``error`` (a :class:`~vestim.errors.VestimError`) with a one-line message for a
-    missing, unreadable, non-UTF-8 or invalid file.
+    missing, unreadable, non-UTF-8, invalid or too deeply nested file (:func:`parse_toml`).
     """
     path = Path(path)
+    where = shown(path)
     try:
         text = path.read_bytes().decode("utf-8")
     except FileNotFoundError:
-        raise error(f"{path}: {what} not found") from None
+        raise error(f"{where}: {what} not found") from None
     except IsADirectoryError:
-        raise error(f"{path}: is a directory, not a {what}") from None
+        raise error(f"{where}: is a directory, not a {what}") from None
     except UnicodeDecodeError:
-        raise error(f"{path}: not a UTF-8 text file") from None
+        raise error(f"{where}: not a UTF-8 text file") from None
     except OSError as failure:
-        raise error(f"{path}: cannot read ({failure.strerror})") from None
-    try:
-        return tomllib.loads(text)
-    except tomllib.TOMLDecodeError as failure:
-        raise error(f"{path}: not valid TOML ({failure})") from None
+        raise error(f"{where}: cannot read ({failure.strerror})") from None
+    return parse_toml(text, where, error)
 
 
 def is_number(value) -> bool:

@@ -267,3 +267,87 @@ def test_the_example_main_of_docs_deploy_compiles_and_equals_vestim_estimate(pap
     for name in ("vx_hat", "vy_hat", "yaw_rate_hat"):
         np.testing.assert_array_equal(printed[name].to_numpy(), expected[name].to_numpy())
     assert (printed["status"] == 0).all()
+
+
+#: The log rates the C and the FMU are held to `vestim estimate` at [Hz].
+LOG_RATES = (50.0, 100.0, 200.0, 1000.0)
+#: The first seconds of the CommonRoad drive those logs hold (the lane change starts at 1 s).
+RATE_LOG_SECONDS = 3.0
+
+
+@pytest.fixture(scope="module")
+def commonroad_sensors():
+    """The CommonRoad double lane change at 1 kHz, sensors only (no mu_* columns: the friction is not measured)."""
+    pytest.importorskip("vehiclemodels", reason="commonroad-vehicle-models is a test dependency")
+    sys.path.insert(0, str(ROOT / "tests"))
+    import commonroad_drives
+    import warnings
+
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", RuntimeWarning)
+        frame = commonroad_drives.DRIVES["double-lane-change"]()
+    return frame[frame["t"] <= RATE_LOG_SECONDS].drop(columns=["vx", "vy"])
+
+
+def log_at_rate(frame: pd.DataFrame, rate: float, folder: Path):
+    """Every (1 kHz / rate)-th sample of ``frame``, and the Parquet log of them in ``folder``."""
+    import commonroad_drives
+
+    log = frame.iloc[:: int(round(commonroad_drives.LOG_RATE / rate))].reset_index(drop=True)
+    log.to_parquet(folder / "drive.parquet")
+    return log, folder / "drive.parquet"
+
+
+def estimate_in_process(log_path: Path, observer: str) -> pd.DataFrame:
+    """`vestim estimate LOG --vehicle <CommonRoad vehicle> --observer OBSERVER --friction known --offsets off`, run in this process."""
+    from vestim.cli.main import main
+
+    out = log_path.with_name(f"{log_path.stem}_{observer}.parquet")
+    main(["estimate", str(log_path), "--vehicle", str(COMMONROAD_VEHICLE), "--observer", observer, "--out", str(out),
+          "--friction", "known", "--offsets", "off"])
+    return pd.read_parquet(out)
+
+
+def header_nominal_mu(source) -> float:
+    """The ``VESTIM_<NAME>_NOMINAL_MU`` of the generated header: what the C's caller passes as the friction it does not measure."""
+    prefix = f"#define VESTIM_{source.name.upper()}_NOMINAL_MU "
+    line = next(line for line in source.files[f"vestim_{source.name}.h"].splitlines() if line.startswith(prefix))
+    return float(line.removeprefix(prefix))
+
+
+@pytest.mark.parametrize("rate", LOG_RATES)
+@pytest.mark.parametrize("observer", OBSERVERS)
+def test_a_log_without_friction_at_each_rate_through_the_c_equals_vestim_estimate(commonroad_sensors, observer, rate, tmp_path):
+    log, log_path = log_at_rate(commonroad_sensors, rate, tmp_path)
+    source = generate_c(load_vehicle_file(COMMONROAD_VEHICLE), observer)
+    assert header_nominal_mu(source) == load_vehicle_file(COMMONROAD_VEHICLE).vehicle.nominal_mu != 1.0
+    estimator = NativeEstimator(source)
+    try:
+        estimates, status = run_c(estimator, log, header_nominal_mu(source))
+    finally:
+        estimator.close()
+    assert_equal_to_estimate(estimates, status, estimate_in_process(log_path, observer))
+
+
+@pytest.mark.parametrize("rate", LOG_RATES)
+@pytest.mark.parametrize("observer", OBSERVERS)
+def test_a_log_without_friction_at_each_rate_through_the_fmu_equals_vestim_estimate(commonroad_sensors, observer, rate, tmp_path):
+    """The FMU's friction inputs left at their start values, as a tool chain without friction signals leaves them."""
+    pytest.importorskip("fmpy", reason="the FMU export needs FMPy (pip install 'vestim[fmu]')")
+    from fmu_instances import instantiated
+
+    from vestim.jobs.export import export_fmu
+
+    log, log_path = log_at_rate(commonroad_sensors, rate, tmp_path)
+    export_fmu(COMMONROAD_VEHICLE, observer, tmp_path / "observer.fmu", 1.0 / rate)
+    sensors = [field for field in MEASUREMENT_FIELDS if field in log]
+    times, rows = log["t"].to_numpy(), log[sensors].to_numpy()
+    estimates, status = [], []
+    with instantiated(tmp_path / "observer.fmu", tmp_path / "unzipped") as (instance, references):
+        outputs = [references[name] for name in ("vx_hat", "vy_hat", "yaw_rate_hat", "beta_hat")]
+        for k, t in enumerate(times):
+            instance.setReal([references[field] for field in sensors], list(rows[k]))
+            instance.doStep(t, (times[k + 1] if k + 1 < len(times) else t + 1.0 / rate) - t)
+            estimates.append(instance.getReal(outputs))
+            status.append(instance.getInteger([references["status"]])[0])
+    assert_equal_to_estimate(np.array(estimates), np.array(status), estimate_in_process(log_path, observer))

@@ -97,6 +97,8 @@ class ToySource:
     files: dict
     parameters: tuple
     inputs: tuple
+    nominal_mu: float = 1.0
+    behaviour: str = "toy behaviour"
 
 
 def toy_source(code=TOY_CODE, parameters=None):

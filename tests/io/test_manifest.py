@@ -73,3 +73,50 @@ def test_damaged_manifests_are_refused_in_one_line(tmp_path, damage, message):
 def test_a_path_that_does_not_exist_is_named(tmp_path):
     with pytest.raises(InputError, match="no such file or folder"):
         read_manifest(tmp_path / "nowhere")
+
+
+@pytest.mark.parametrize(
+    "changes, message",
+    [
+        ({"settings": {"log": 5}}, "settings.log must be text, got 5"),
+        ({"settings": {"t_from": "soon"}}, "settings.t_from must be a finite number"),
+        ({"settings": {"split": True}}, "settings.split must be a finite number"),
+        ({"metrics": {"rmse": 5}}, "metrics.rmse must be a table"),
+        ({"metrics": {"max_abs_error": {"vy": [1]}}}, "metrics.max_abs_error.vy must be a finite number"),
+        ({"metrics": {"t_from": "x"}}, "metrics.t_from must be a finite number"),
+        ({"files": {"bad\nrole": "/etc/passwd"}}, "files.bad\\nrole must be a file name inside the output"),
+        ({"job": "paint\nx"}, "unknown job 'paint\\nx'"),
+    ],
+)
+def test_the_values_a_reader_uses_have_their_types_checked_in_one_line(tmp_path, changes, message):
+    data = {"format": "vestim-output", "version": 1, **_manifest().__dict__, **changes}
+    (tmp_path / MANIFEST_NAME).write_text(json.dumps(data))
+    with pytest.raises(InputError) as raised:
+        read_manifest(tmp_path)
+    assert message in str(raised.value) and "\n" not in str(raised.value) and str(tmp_path / MANIFEST_NAME) in str(raised.value)
+
+
+@pytest.mark.parametrize("text, message", [("[" * 100_000, "nested too deeply"), ('{"a": ' + "1" * 5000 + "}", "not JSON vestim reads"), (b"\xff\xfe", "not UTF-8")])
+def test_json_the_reader_chokes_on_is_one_line(tmp_path, text, message):
+    path = tmp_path / MANIFEST_NAME
+    path.write_bytes(text if isinstance(text, bytes) else text.encode())
+    with pytest.raises(InputError, match=message):
+        read_manifest(tmp_path)
+
+
+def test_a_folder_with_a_newline_in_its_name_is_shown_escaped(tmp_path):
+    folder = tmp_path / "out\nput"
+    folder.mkdir()
+    with pytest.raises(InputError) as raised:
+        read_manifest(folder)
+    assert "out\\nput" in str(raised.value) and "\n" not in str(raised.value)
+
+
+def test_a_manifest_that_links_out_of_its_folder_is_refused(tmp_path):
+    elsewhere = tmp_path / "elsewhere"
+    write_manifest(elsewhere, _manifest())
+    out = tmp_path / "out"
+    out.mkdir()
+    (out / MANIFEST_NAME).symlink_to(elsewhere / MANIFEST_NAME)
+    with pytest.raises(InputError, match="a link to a file outside its folder"):
+        read_manifest(out)

@@ -19,3 +19,27 @@ def test_a_scenario_says_it_does_not_prefilter(tmp_path):
     with warnings.catch_warnings():
         warnings.simplefilter("error")
         vehicle_and_gains(SCENARIOS["paper"], None)  # the default vehicle: nothing to say
+
+
+def test_an_output_set_is_written_whole_or_not_at_all(tmp_path):
+    from vestim.jobs.common import output_set
+
+    (tmp_path / "manifest.json").write_text("{}")
+    (tmp_path / "notes.txt").write_text("kept")  # not written by the job: left as it is
+    (tmp_path / "timeseries.csv").write_text("old")
+    with pytest.raises(RuntimeError, match="figure"):
+        with output_set(tmp_path):
+            (tmp_path / "timeseries.csv").write_text("new")
+            (tmp_path / "metrics.json").write_text("{}")
+            raise RuntimeError("the figure could not be drawn")
+    assert sorted(path.name for path in tmp_path.iterdir()) == ["notes.txt"]  # the old manifest would have labelled the new files
+
+
+def test_non_finite_metrics_are_json_nulls():
+    import json
+
+    from vestim.jobs.common import json_safe
+
+    metrics = json_safe({"rmse": {"vx": float("nan"), "vy": 0.5}, "end": [float("inf"), 1.0], "mode": "known"})
+    assert metrics == {"rmse": {"vx": None, "vy": 0.5}, "end": [None, 1.0], "mode": "known"}
+    json.dumps(metrics, allow_nan=False)

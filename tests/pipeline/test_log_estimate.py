@@ -15,15 +15,12 @@ from vestim.layout import FRICTION_COLUMNS, LOG_REQUIRED
 from vestim.physics.params import default_vehicle_text
 from vestim.pipeline.log_estimate import estimate
 from vestim.pipeline.steps import scenario_rows as measurements_from
-from vestim.simulation.loop import run_scenario
-from vestim.simulation.scenarios import SCENARIOS
 
 
-@pytest.fixture(scope="module")
-def drive():
-    columns = run_scenario(SCENARIOS["paper"], dt=1e-4).columns
-    keep = list(LOG_REQUIRED) + ["mu_fl", "mu_fr", "mu_rl", "mu_rr", "vx", "vy"]
-    return pd.DataFrame({name: columns[name] for name in keep})
+@pytest.fixture()
+def drive(paper_log):
+    """The paper scenario's drive at 1 kHz: our schema, the road's friction and a reference."""
+    return paper_log.copy()
 
 
 @pytest.fixture()

@@ -59,8 +59,12 @@ def test_run_report_from_the_job_and_from_the_folder_are_the_same_page(tmp_path)
 
 
 def test_estimate_report_sits_beside_the_estimate(paper_log, tmp_path):
+    import shutil
+
+    log = tmp_path / paper_log.name  # the report reads the log only inside the estimate's folder
+    shutil.copy(paper_log, log)
     out = tmp_path / "est.parquet"
-    result = vestim("estimate", str(paper_log), "--vehicle", str(VEHICLE), "--out", str(out), "--report")
+    result = vestim("estimate", str(log), "--vehicle", str(VEHICLE), "--out", str(out), "--report")
     assert result.returncode == 0, result.stderr
     report = tmp_path / "est.report.html"
     assert report.is_file() and f"report in {report}" in result.stdout

@@ -16,7 +16,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from vestim.constants import COARSE_STEP, SCORE_FROM
-from vestim.errors import InputError
+from vestim.errors import InputError, shown
 from vestim.estimators import estimators, get
 from vestim.estimators.base import check_initial
 from vestim.estimators.friction import ESTIMATED_SUFFIX, FRICTION_ESTIMATE_MODE, FRICTION_KNOWN_MODE
@@ -106,11 +106,12 @@ def _timed(function, *args, **kwargs):
 def _row(estimator, label: str, mode: str | None, estimate, data: ComparisonData, window: np.ndarray, seconds: float) -> dict:
     """One table row: errors of the states ``estimator`` estimates (NaN for the others; the yaw rate always)."""
     errors = {state: getattr(estimate, state) - data.truth[state] for state in ESTIMATE_FIELDS}
+    scored = {state: window & np.isfinite(data.truth[state]) for state in ESTIMATE_FIELDS}  # a log's reference may miss samples
     row = {"estimator": label, "friction": mode}
     for state in ESTIMATE_FIELDS:
-        row[f"rmse_{state}"] = rmse(errors[state][window])
-    row["max_abs_vx"] = max_abs(errors["vx"][window])
-    row["max_abs_vy"] = max_abs(errors["vy"][window])
+        row[f"rmse_{state}"] = rmse(errors[state][scored[state]]) if np.any(scored[state]) else np.nan
+    row["max_abs_vx"] = max_abs(errors["vx"][scored["vx"]]) if np.any(scored["vx"]) else np.nan
+    row["max_abs_vy"] = max_abs(errors["vy"][scored["vy"]]) if np.any(scored["vy"]) else np.nan
     settled = convergence_time(data.times, errors["vx"], CONVERGENCE_BAND["vx"])
     row["convergence_time_vx"] = np.nan if settled is None else settled
     row["ns_per_sample"] = 1e9 * seconds / data.times.size
@@ -125,7 +126,7 @@ def run_comparison(data: ComparisonData) -> Comparison:
     """Run every registered estimator and reference on ``data`` and score it."""
     window = data.times >= data.t_from
     if not np.any(window):
-        raise InputError(f"{data.label}: no samples at t >= {data.t_from:g} s to score")
+        raise InputError(f"{shown(data.label)}: no samples at t >= {data.t_from:g} s to score")
     estimates, rows = {}, []
     for estimator in estimators(*COMPARED_ROLES):
         options = estimator.pick_options(*data.options)
@@ -170,7 +171,10 @@ def log_data(log, vehicle: Vehicle, options: tuple = (), sensors=None, initial="
     ``log`` as read: the estimators get its signals with the ``sensors``' noise, then through ``prefilter``.
     """
     if "vx" not in log.columns or "vy" not in log.columns:
-        raise InputError(f"{log.source}: comparing estimators needs a reference 'vx' and 'vy' in the log")
+        raise InputError(f"{shown(log.source)}: comparing estimators needs a reference 'vx' and 'vy' in the log")
+    empty = next((name for name in ("vx", "vy") if not np.any(np.isfinite(log.columns[name]))), None)
+    if empty is not None:
+        raise InputError(f"{shown(log.source)}: comparing estimators needs a reference, and column '{empty}' has no finite value")
     if initial == "scenario":
         raise InputError("a log has no scenario initial state: start from the log or from a given state")
     noisy = prefiltered_log(Log(columns=sense(log.columns, sensors), source=log.source), prefilter)
@@ -221,8 +225,8 @@ def plot_comparison(comparison: Comparison, directory) -> list:
             truth = data.truth[state][::stride]
             if kind == "estimates":
                 axis.plot(t, truth, color="k", lw=1.8, label="truth")
-            shown = [label for label, estimator in compared if state in estimator.estimates and (state != "yaw_rate" or estimator.role == "estimator")]
-            for label in shown:
+            drawn = [label for label, estimator in compared if state in estimator.estimates and (state != "yaw_rate" or estimator.role == "estimator")]
+            for label in drawn:
                 values = getattr(comparison.estimates[label], state)[::stride]
                 axis.plot(t, values if kind == "estimates" else values - truth, ls=styles.get(label, ":"), lw=1.1, label=label)
             axis.set_ylabel(STATE_LABELS[state] if kind == "estimates" else f"error {STATE_LABELS[state]}")

@@ -31,7 +31,7 @@ from dataclasses import dataclass, replace
 import numpy as np
 
 from vestim.constants import GRAVITY
-from vestim.errors import InputError
+from vestim.errors import InputError, shown
 from vestim.layout import WHEELS
 from vestim.physics.free_rolling import free_rolling_wheel_speed
 from vestim.physics.mounting import yaw_acceleration as yaw_rate_derivative
@@ -135,7 +135,7 @@ def _fit_samples(log, vehicle: Vehicle, until: float) -> dict:
     usable &= np.isfinite(yaw_acceleration)
     index = np.flatnonzero(usable)[::FIT_STRIDE]
     if index.size < 200:
-        raise InputError(f"{log.source}: only {index.size} usable samples with t < {until:g} s and vx > {FIT_MIN_SPEED:g} m/s (need 200)")
+        raise InputError(f"{shown(log.source)}: only {index.size} usable samples with t < {until:g} s and vx > {FIT_MIN_SPEED:g} m/s (need 200)")
     samples = {name: c[name][index] for name in ("ax", "ay", "yaw_rate", "steer", "vx", "vy")}
     # road friction, if the log has it: each axle's curve scaled by its mean mu / nominal mu
     for axle, wheels in (("front", ("fl", "fr")), ("rear", ("rl", "rr"))):
@@ -240,10 +240,10 @@ def fit_tyres(log, vehicle: Vehicle, until: float | None = None, prefilter: Pref
     """
     c = log.columns
     if "vx" not in c or "vy" not in c:
-        raise InputError(f"{log.source}: fitting tyres needs a reference 'vx' and 'vy' in the log")
+        raise InputError(f"{shown(log.source)}: fitting tyres needs a reference 'vx' and 'vy' in the log")
     if vehicle.combined_slip is not None:
         raise InputError(
-            f"{log.source}: fit-tyre fits pure-slip lateral curves, and the base vehicle has [tyre.combined]: "
+            f"{shown(log.source)}: fit-tyre fits pure-slip lateral curves, and the base vehicle has [tyre.combined]: "
             "fit with a base vehicle without it, then add the table back"
         )
     until = float(c["t"][-1]) + 1.0 if until is None else float(until)

@@ -110,10 +110,19 @@ def load_spread(path: str | Path) -> Spread:
     return Spread(quantities=quantities, source=str(path))
 
 
+def run_seed(seed: int, run_index: int) -> int:
+    """The seed of run ``run_index`` of a sweep: the ``run_index``-th independent stream of the root ``seed``.
+
+    The child ``SeedSequence(seed).spawn(n)[run_index]`` is, made alone (without the ``n`` - 1
+    others): a run's seed costs the same whatever the number of runs.
+    """
+    child = np.random.SeedSequence(seed, spawn_key=(run_index,))
+    return int(child.generate_state(1, dtype=np.uint32)[0])
+
+
 def run_seeds(seed: int, runs: int) -> list[int]:
-    """The seed of each run of a sweep: independent streams of one root seed (numpy SeedSequence)."""
-    children = np.random.SeedSequence(seed).spawn(runs)
-    return [int(child.generate_state(1, dtype=np.uint32)[0]) for child in children]
+    """The seed of each run of a sweep (:func:`run_seed`): independent streams of one root seed (numpy SeedSequence)."""
+    return [run_seed(seed, index) for index in range(runs)]
 
 
 @dataclass(frozen=True)

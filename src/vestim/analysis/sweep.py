@@ -10,9 +10,12 @@ depend on how runs are scheduled: 1 worker, 2 workers or a cluster.
 
 Runs are computed by a ``dask.distributed`` client: a ``LocalCluster`` with ``workers``
 processes by default, or an existing scheduler (``tcp://host:8786``).  Finished runs are
-written as they come, in small Parquet part files (each written atomically) under
-``OUT/parts/``; ``resume`` skips the runs found there.  A run that raises is recorded with its
-error (``status``), never dropped; a worker that dies has its runs retried elsewhere.
+written as they come, in small Parquet part files (each written atomically, named by the
+smallest run index it holds) under ``OUT/parts/``; ``resume`` skips the runs found there
+(a damaged part is removed and its runs computed again) and refuses other settings than
+the recorded ones (``OUT/resume.json``).  A run that raises is recorded with its error
+(``status``), never dropped; a worker that dies has its runs retried elsewhere.  The number
+of runs, the plant step and the workers are bounded up front.
 """
 
 from __future__ import annotations
@@ -24,10 +27,11 @@ from pathlib import Path
 
 import numpy as np
 
-from vestim.analysis.cluster import dask_client
-from vestim.analysis.spread import RunSetup, Spread, default_spread, run_seeds, setup_run
+from vestim.analysis.cluster import check_resume_settings, check_workers, dask_client, record_resume_settings
+from vestim.analysis.spread import RunSetup, Spread, default_spread, run_seed, setup_run
+from vestim.analysis.sweep_folder import read_parts, resume_settings, write_part
 from vestim.constants import COARSE_STEP
-from vestim.errors import InputError
+from vestim.errors import InputError, shown
 from vestim.estimators import get
 from vestim.estimators.smo import NAME as SMO_NAME
 from vestim.io.files import write_json, write_table
@@ -40,6 +44,19 @@ from vestim.simulation.scenario_files import get_scenario
 
 #: Default plant step of a sweep run [s] (RK4; the observer runs on the 1 kHz sensor rows).
 SWEEP_STEP = COARSE_STEP
+#: Where a sweep's replay command takes the seed of the run it replays (its last word).
+REPLAY_SEED = "{seed}"
+
+
+def replay_with_seed(replay: str, seed) -> str:
+    """A sweep's replay command for the run of ``seed``: its final :data:`REPLAY_SEED` replaced by ``seed`` as text.
+
+    Nothing else in the command is a template (it is never a format string: a path or a
+    damaged manifest may hold braces); a command without the placeholder is returned as it is.
+    """
+    return replay.removesuffix(REPLAY_SEED) + str(seed) if replay.endswith(REPLAY_SEED) else replay
+
+
 #: Finished runs are written in part files of at most this many rows, at least this often [s].
 PART_ROWS = 25
 PART_SECONDS = 5.0
@@ -121,20 +138,14 @@ RUNS_PER_TASK = 10
 TASKS_PER_WORKER = 8
 
 
-def _read_parts(parts: Path):
-    import pandas as pd
+#: Most runs of one sweep: a bound known up front (each run is a task's share, a row, a seed), not a memory error later.
+MAX_RUNS = 10**6
 
-    files = sorted(parts.glob("part-*.parquet"))
-    if not files:
-        return pd.DataFrame()
-    return pd.concat([pd.read_parquet(path) for path in files], ignore_index=True)
-
-
-def _write_part(parts: Path, rows: list) -> None:
-    import pandas as pd
-
-    existing = len(list(parts.glob("part-*.parquet")))
-    write_table(parts / f"part-{existing:06d}.parquet", pd.DataFrame(rows))
+def check_runs(runs) -> int:
+    """``runs`` if it is a whole number from 1 to :data:`MAX_RUNS`; an :class:`~vestim.errors.InputError` (one line) otherwise."""
+    if isinstance(runs, bool) or not isinstance(runs, int) or not 1 <= runs <= MAX_RUNS:
+        raise InputError(f"the number of runs must be a whole number from 1 to {MAX_RUNS:.0e}, got {runs!r}")
+    return runs
 
 
 @dataclass(frozen=True)
@@ -178,23 +189,26 @@ def run_sweep(
     vehicle = default_vehicle() if vehicle is None else vehicle
     gains = scenario.gains if gains is None else gains
     spread = default_spread() if spread is None else spread
-    if isinstance(runs, bool) or not isinstance(runs, int) or runs < 1:
-        raise InputError(f"the number of runs must be a positive integer, got {runs!r}")
+    check_runs(runs)
+    scenario.check_plant_step(dt)  # each run's: before any run fails with it
+    check_workers(workers, scheduler)
     out_dir = Path(out_dir)
     parts = out_dir / "parts"
     if parts.exists() and any(parts.iterdir()) and not resume:
-        raise InputError(f"{out_dir}: holds runs of an earlier sweep; resume it or choose another output folder")
+        raise InputError(f"{shown(out_dir)}: holds runs of an earlier sweep; resume it or choose another output folder")
     parts.mkdir(parents=True, exist_ok=True)
-    seeds = run_seeds(seed, runs)
-    done = _read_parts(parts)
+    done = read_parts(parts)
     done_runs = set() if done.empty else set(int(r) for r in done["run"])
     if not done.empty:
-        mismatched = [int(r) for r, s in zip(done["run"], done["seed"]) if r < runs and seeds[int(r)] != int(s)]
+        mismatched = [int(r) for r, s in zip(done["run"], done["seed"]) if r < runs and run_seed(seed, int(r)) != int(s)]
         if mismatched:
-            raise InputError(f"{out_dir}: run {mismatched[0]} was made with another root seed; resume with the same seed")
+            raise InputError(f"{shown(out_dir)}: run {mismatched[0]} was made with another root seed; resume with the same seed")
         mode = "known" if friction is None else "estimate"
         if "friction" in done and (done["friction"] != mode).any():
-            raise InputError(f"{out_dir}: its runs were made with another --friction than '{mode}'; resume with the same")
+            raise InputError(f"{shown(out_dir)}: its runs were made with another --friction than '{mode}'; resume with the same")
+    recorded = resume_settings(scenario, seed, dt, observer, dict(vehicle=vehicle, gains=gains, spread=spread.quantities, friction=friction, tuning=tuning))
+    check_resume_settings(out_dir, recorded, resume)
+    record_resume_settings(out_dir, recorded)
     todo = [index for index in range(runs) if index not in done_runs]
     started = time.perf_counter()
     if todo:
@@ -202,7 +216,7 @@ def run_sweep(
 
         def submit(client, batch, shared):
             return client.submit(
-                sweep_runs, scenario.name, vehicle, gains, spread, batch, [seeds[index] for index in batch], dt, observer, friction, tuning, shared,
+                sweep_runs, scenario.name, vehicle, gains, spread, batch, [run_seed(seed, index) for index in batch], dt, observer, friction, tuning, shared,
                 key=f"vestim-runs-{seed}-{batch[0]}-{batch[-1]}", retries=RETRIES, pure=False,
             )  # fmt: skip
 
@@ -211,7 +225,7 @@ def run_sweep(
                 progress(len(done_runs) + finished, runs)
 
         _compute(todo, submit, parts, workers, scheduler, report, truth)
-    table = _read_parts(parts)
+    table = read_parts(parts)
     table = table[table["run"] < runs].sort_values("run").drop_duplicates("run").reset_index(drop=True)
     summary = summarize(table, scenario_name, spread, seed, dt, observer)
     summary["friction"] = "known" if friction is None else "estimate"
@@ -236,8 +250,8 @@ def sweep_runs(scenario_name: str, vehicle, gains, spread: Spread, run_indices: 
     ``truth``: the sweep's :func:`sweep_truth`; without it, the task simulates it once for its runs.
     """
     truth = _shared_truth(get_scenario(scenario_name), vehicle, gains, dt) if truth is None else _read_only(truth)
-    return [sweep_run(scenario_name, vehicle, gains, spread, index, run_seed, dt, observer, friction, tuning, truth)
-            for index, run_seed in zip(run_indices, run_seeds_)]  # fmt: skip
+    return [sweep_run(scenario_name, vehicle, gains, spread, index, seed_of_run, dt, observer, friction, tuning, truth)
+            for index, seed_of_run in zip(run_indices, run_seeds_)]  # fmt: skip
 
 
 def _shared_truth(scenario, vehicle, gains, dt: float) -> dict | None:
@@ -266,10 +280,10 @@ def _compute(todo: list, submit, parts: Path, workers: int, scheduler: str | Non
             finished += len(rows)
             progress(finished)
             if len(pending) >= PART_ROWS or time.perf_counter() - last_write > PART_SECONDS:
-                _write_part(parts, pending)
+                write_part(parts, pending)
                 pending, last_write = [], time.perf_counter()
         if pending:
-            _write_part(parts, pending)
+            write_part(parts, pending)
     finally:
         client.close()
         if cluster is not None:

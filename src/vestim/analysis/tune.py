@@ -28,7 +28,7 @@ from dataclasses import dataclass, replace
 
 import numpy as np
 
-from vestim.errors import InputError
+from vestim.errors import InputError, shown
 from vestim.estimators import estimators
 from vestim.estimators.base import EstimateArrays, default_initial
 from vestim.estimators.friction import adaptation_for
@@ -139,10 +139,10 @@ def tune(log, vehicle_file: VehicleFile, until: float | None = None, trials: int
     started = time.perf_counter()
     columns = log.columns
     if "vx" not in columns or "vy" not in columns:
-        raise InputError(f"{log.source}: tuning needs a reference 'vx' and 'vy' in the log (map them in a column map)")
+        raise InputError(f"{shown(log.source)}: tuning needs a reference 'vx' and 'vy' in the log (map them in a column map)")
     t = columns["t"]
     if until is not None and not (t[0] < until <= t[-1]):
-        raise InputError(f"{log.source}: --until {until:g} s must lie inside the log ({t[0]:g} .. {t[-1]:g} s)")
+        raise InputError(f"{shown(log.source)}: --until {until:g} s must lie inside the log ({t[0]:g} .. {t[-1]:g} s)")
     if isinstance(trials, bool) or not isinstance(trials, int) or trials < 1:
         raise InputError(f"the number of trials must be an integer >= 1, got {trials!r}")
     part = np.ones(t.size, dtype=bool) if until is None else t < until
@@ -152,7 +152,7 @@ def tune(log, vehicle_file: VehicleFile, until: float | None = None, trials: int
     usable = np.isfinite(reference[0]) & np.isfinite(reference[1])
     if np.count_nonzero(usable) < MIN_TUNE_SAMPLES or not usable.all():
         raise InputError(
-            f"{log.source}: the tuning part needs at least {MIN_TUNE_SAMPLES} samples, every one with a finite reference vx and vy "
+            f"{shown(log.source)}: the tuning part needs at least {MIN_TUNE_SAMPLES} samples, every one with a finite reference vx and vy "
             f"(it has {t.size}, {np.count_nonzero(~usable)} without)"
         )  # fmt: skip
     vehicle = vehicle_file.vehicle

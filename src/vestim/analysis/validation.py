@@ -22,7 +22,7 @@ import numpy as np
 from vestim.analysis.identify import fit_tyres
 from vestim.analysis.tune import DEFAULT_TRIALS, tune
 from vestim.estimators.offsets import remove_offsets
-from vestim.errors import InputError
+from vestim.errors import InputError, shown
 from vestim.estimators import estimators
 from vestim.estimators.friction import FRICTION_KNOWN_MODE, adaptation_for
 from vestim.io.log_checks import DEFAULT_CHECKS
@@ -118,7 +118,7 @@ def validate(
     """
     t = log.columns["t"]
     if not (t[0] < split < t[-1]):
-        raise InputError(f"{log.source}: the split time {split:g} s must lie inside the log ({t[0]:g} .. {t[-1]:g} s)")
+        raise InputError(f"{shown(log.source)}: the split time {split:g} s must lie inside the log ({t[0]:g} .. {t[-1]:g} s)")
     fit = fit_tyres(log, base.vehicle, until=split, prefilter=base.prefilter)
     fitted = fit.vehicle_file(base)
     log = prefiltered_log(log, fitted.prefilter)  # what the estimators see, tuned and scored
@@ -128,7 +128,10 @@ def validate(
     removed = remove_offsets(fitted.vehicle, offsets, t, rows_measured)
     reference = {"t": t, "vx": log.columns["vx"], "vy": log.columns["vy"]}
     reference["beta"] = np.arctan2(reference["vy"], reference["vx"])
-    fit_part, evaluation = t < split, t >= split
+    finite = np.isfinite(reference["vx"]) & np.isfinite(reference["vy"])  # scored only where the reference is
+    fit_part, evaluation = (t < split) & finite, (t >= split) & finite
+    if not np.any(evaluation):
+        raise InputError(f"{shown(log.source)}: no sample at t >= {split:g} s has a finite reference 'vx' and 'vy' to score the estimators on")
     mode = default_friction_mode(log) if friction is None else friction
     settings = adaptation_for(mode, base.friction)
     runs = _scored(fitted, fit, t, rows_measured, reference, fit_part, settings)
@@ -160,8 +163,8 @@ def plot_validation(validation: Validation, path) -> None:
     figure, axes = plt.subplots(2, 1, figsize=(11.0, 6.5), sharex=True)
     axes[0].plot(t[window], np.degrees(validation.reference["beta"][window]), color="k", lw=1.6, label="reference (INS)")
     names = [estimator.name for estimator in estimators("estimator", "baseline")]
-    shown = [label for name in names for label in (name, name + TUNED_SUFFIX) if label in validation.estimates]
-    for index, name in enumerate(shown):
+    drawn = [label for name in names for label in (name, name + TUNED_SUFFIX) if label in validation.estimates]
+    for index, name in enumerate(drawn):
         beta = np.degrees(np.arctan2(validation.estimates[name].vy, validation.estimates[name].vx))
         style = STYLES[index % len(STYLES)]
         axes[0].plot(t[window], beta[window], ls=style, lw=1.0, label=name)

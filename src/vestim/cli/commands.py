@@ -8,8 +8,8 @@ from pathlib import Path
 import click
 
 from vestim.cli.options import (
-    checks_option, columns_option, command_line, friction_option, initial_state, initial_state_or_source, observer_option, offsets_option, report_option, sensors_option, spread_file, progress_bar,
-    three_gains,
+    checks_option, columns_option, command_line, friction_option, initial_state, initial_state_or_source, observer_option, offsets_option, plant_step_option, report_option,
+    sensors_option, spread_file, progress_bar, three_gains, workers_option,
 )  # fmt: skip
 from vestim.constants import COARSE_STEP
 
@@ -65,7 +65,7 @@ def vehicle_command():
               help="Output folder [default: runs/SCENARIO].")
 @click.option("--vehicle", "vehicle_path", type=click.Path(path_type=Path), default=None,
               help="Vehicle file (TOML) of the truth; its [observer] gains, if any, replace the scenario's.")
-@click.option("--dt", type=float, default=None, help="Plant step [s], RK4 [default: 5e-6, the paper's].")
+@plant_step_option("Plant step [s], RK4 [default: 5e-6, the paper's].")
 @click.option("--observer-rate", type=float, default=None,
               help="Run the observer at this sensor rate [Hz], samples held in between [default: every plant step].")
 @click.option("--no-plots", is_flag=True, help="Do not write the figures.")
@@ -141,7 +141,7 @@ def run_command(scenario, out_dir, vehicle_path, dt, observer_rate, no_plots, ob
 @observer_option()
 @sensors_option("Pass the log's signals through a sensor model first ('esp' or a sensor file).")
 @report_option()
-@click.option("--workers", type=click.IntRange(1), default=2, show_default=True, help="Several logs: local worker processes.")
+@workers_option("Several logs: local worker processes.")
 @click.option("--scheduler", default=None, metavar="ADDRESS", help="Several logs: an existing dask scheduler, e.g. tcp://host:8786, instead of local workers.")
 @click.option("--resume", is_flag=True, help="Several logs: skip the logs whose estimate is already in --out.")
 @checks_option()
@@ -198,7 +198,7 @@ def estimate_command(logs, vehicle_path, out_path, columns_path, initial, metric
 @click.option("--out", "out_dir", type=click.Path(file_okay=False, path_type=Path), default=None,
               help="Output folder [default: runs/compare-NAME].")
 @columns_option()
-@click.option("--dt", type=float, default=COARSE_STEP, show_default=True, help="Plant step of a scenario [s]; sensors are sampled at 1 kHz.")
+@plant_step_option("Plant step of a scenario [s]; sensors are sampled at 1 kHz.", default=COARSE_STEP)
 @click.option("--init", "initial", default="log", metavar="log|scenario|VX,VY,R", callback=initial_state_or_source,
               help="Common initial state: from the first sample (default), the scenario's observer state, or given.")
 @report_option()
@@ -231,12 +231,12 @@ def compare_command(source, vehicle_path, sensors, out_dir, columns_path, dt, in
 @click.option("--spread", "spread_path", type=click.Path(path_type=Path), default=None,
               help="Spread file (TOML) [default: +-15% vehicle parameters, -20..+10% friction, ESP noise].")
 @click.option("--seed", type=click.IntRange(0), default=0, show_default=True, help="Root seed; each run's seed derives from it.")
-@click.option("--workers", type=click.IntRange(1), default=2, show_default=True, help="Local worker processes.")
+@workers_option()
 @click.option("--scheduler", default=None, metavar="ADDRESS", help="An existing dask scheduler, e.g. tcp://host:8786, instead of local workers.")
 @click.option("--out", "out_dir", type=click.Path(file_okay=False, path_type=Path), default=None, help="Output folder [default: runs/sweep-SCENARIO].")
 @click.option("--resume", is_flag=True, help="Finish an interrupted sweep in --out without recomputing its runs.")
 @click.option("--vehicle", "vehicle_path", type=click.Path(path_type=Path), default=None, help="Vehicle file (TOML) of the truth.")
-@click.option("--dt", type=float, default=None, help="Plant step of each run [s] [default: 1e-4].")
+@plant_step_option("Plant step of each run [s] [default: 1e-4].")
 @observer_option()
 @report_option()
 @friction_option("the scenario's: known for the paper's, estimate for mu-step and wet")
@@ -314,7 +314,7 @@ def stability_command(vehicle_path, gains, envelope_path, json_path, plot_path, 
 @click.option("--out", "out_dir", type=click.Path(file_okay=False, path_type=Path), default=None, help="Output folder [default: runs/reliability].")
 @click.option("--case", "names", multiple=True, metavar="NAME", help="Run only this case (repeatable) [default: all].")
 @click.option("--vehicle", "vehicle_path", type=click.Path(path_type=Path), default=None, help="Vehicle file (TOML) [default: the default vehicle].")
-@click.option("--dt", type=float, default=None, help="Plant step [s] [default: 1e-4]; sensors are sampled at 1 kHz.")
+@plant_step_option("Plant step [s] [default: 1e-4]; sensors are sampled at 1 kHz.")
 @report_option()
 @friction_option("known: the cases' scenarios tell the estimators the friction")
 def reliability_command(out_dir, names, vehicle_path, dt, report, friction):

@@ -6,11 +6,14 @@ from pathlib import Path
 
 import click
 
+from vestim.cli.options import friction_option, offsets_option
 from vestim.deploy import exportable
 from vestim.estimators.smo import NAME as SMO_NAME
 
 _vehicle = click.option("--vehicle", "vehicle_path", type=click.Path(path_type=Path), default=None,
                         help="Vehicle file (TOML): its values and [observer] gains go into the code [default: the default vehicle].")  # fmt: skip
+#: The --friction default of the export: the one mode the C implements (estimate is refused).
+_friction = friction_option("known, the only mode the C implements: compare with vestim estimate --friction known")
 _observer = click.option("--observer", type=click.Choice(exportable()), default=SMO_NAME, show_default=True, help="The estimator to export.")
 
 
@@ -28,12 +31,16 @@ def export_group():
 @export_group.command("c")
 @_vehicle
 @_observer
+@_friction
+@offsets_option()
 @click.option("--out", "out_dir", type=click.Path(file_okay=False, path_type=Path), required=True, help="Folder for the header, the source and a README.")
-def export_c_command(vehicle_path, observer, out_dir):
+def export_c_command(vehicle_path, observer, friction, offsets, out_dir):
     """Plain C99 of the estimator: one header, one source, a README.
 
     No dynamic memory, no globals, no I/O; the state in a struct you own; the vehicle's values
-    in a const struct.  Generated from the same kernels vestim runs (docs/deploy.md).
+    in a const struct.  Generated from the same kernels vestim runs (docs/deploy.md).  It equals
+    vestim estimate --friction known --offsets off: it neither estimates the friction nor the
+    sensor offsets, and refuses --friction estimate and --offsets estimate.
 
     \b
     Examples:
@@ -43,21 +50,24 @@ def export_c_command(vehicle_path, observer, out_dir):
     """
     from vestim.jobs.export import export_c
 
-    click.echo(export_c(vehicle_path, observer, out_dir))
+    click.echo(export_c(vehicle_path, observer, out_dir, friction, offsets))
 
 
 @export_group.command("fmu")
 @_vehicle
 @_observer
+@_friction
+@offsets_option()
 @click.option("--out", "out_path", type=click.Path(dir_okay=False, path_type=Path), required=True, help="The FMU file to write (.fmu).")
 @click.option("--step", "sample_period", type=float, default=1e-3, show_default=True, help="The default experiment step [s] (the sample period).")
 @click.option("--fmi", type=click.Choice(("2", "3")), default="2", show_default=True, help="FMI version: 2.0 (linux64) or 3.0 (x86_64-linux).")
-def export_fmu_command(vehicle_path, observer, out_path, sample_period, fmi):
+def export_fmu_command(vehicle_path, observer, friction, offsets, out_path, sample_period, fmi):
     """An FMI 2.0 or 3.0 co-simulation FMU (Linux, x86-64) of the estimator, built with the system C compiler.
 
     Inputs ax, ay, yaw_rate, omega_fl..omega_rr, steer, mu_fl..mu_rr; outputs vx_hat, vy_hat,
-    yaw_rate_hat, beta_hat and status; the vehicle's values as tunable parameters.  Needs FMPy
-    for the FMI headers (pip install 'vestim[fmu]').
+    yaw_rate_hat, beta_hat and status; the vehicle's values as tunable parameters; mu_* start at
+    the vehicle's nominal friction.  Equals vestim estimate --friction known --offsets off (the
+    one-step output delay aside).  Needs FMPy for the FMI headers (pip install 'vestim[fmu]').
 
     \b
     Examples:
@@ -67,4 +77,4 @@ def export_fmu_command(vehicle_path, observer, out_path, sample_period, fmi):
     """
     from vestim.jobs.export import export_fmu
 
-    click.echo(export_fmu(vehicle_path, observer, out_path, sample_period, fmi))
+    click.echo(export_fmu(vehicle_path, observer, out_path, sample_period, fmi, friction, offsets))

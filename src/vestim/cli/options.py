@@ -7,7 +7,8 @@ from pathlib import Path
 
 import click
 
-from vestim.errors import InputError
+from vestim.analysis.cluster import MAX_WORKERS_PER_CORE
+from vestim.errors import InputError, shown
 from vestim.estimators import estimators, names
 from vestim.estimators.smo import NAME as SMO_NAME
 
@@ -54,13 +55,54 @@ def three_numbers(text: str, option: str, meaning: str) -> tuple[float, float, f
     except ValueError:
         values = ()
     if len(values) != 3 or not all(map(math.isfinite, values)):
-        raise InputError(f"{option} must be three numbers {meaning}, got {text!r}")
+        raise InputError(f"{option} must be three numbers {meaning}, got {shown(repr(text))}")
     return values
 
 
+#: Largest |vx|, |vy| [m/s] and |yaw rate| [rad/s] of an initial state ``--init`` takes: beyond any road vehicle's.
+MAX_INITIAL_STATE = (150.0, 150.0, 10.0)
+#: The initial state's components, as a message names them.
+INITIAL_STATE_NAMES = (("vx", "m/s"), ("vy", "m/s"), ("yaw rate", "rad/s"))
+
+
 def initial_state(context, parameter, text):
-    """``--init VX,VY,R``: the initial estimate, or None."""
-    return None if text is None else three_numbers(text, "--init", "vx,vy,r (m/s, m/s, rad/s)")
+    """``--init VX,VY,R``: the initial estimate, or None; each within :data:`MAX_INITIAL_STATE`."""
+    if text is None:
+        return None
+    values = three_numbers(text, "--init", "vx,vy,r (m/s, m/s, rad/s)")
+    for value, limit, (name, unit) in zip(values, MAX_INITIAL_STATE, INITIAL_STATE_NAMES):
+        if abs(value) > limit:
+            raise InputError(f"--init: {name} = {value:g} {unit} is not a vehicle's (|{name}| <= {limit:g} {unit})")
+    return values
+
+
+class PlantStep(click.ParamType):
+    """``--dt``: a plant step [s], a finite number > 0 (the scenario's length bounds it further: :func:`vestim.simulation.scenarios.check_plant_step`)."""
+
+    name = "SECONDS"
+
+    def convert(self, value, parameter, context):
+        try:
+            step = float(value)
+        except (TypeError, ValueError):
+            self.fail(f"{shown(repr(value))} is not a number of seconds", parameter, context)
+        if not (math.isfinite(step) and step > 0.0):
+            self.fail(f"the plant step must be a finite number of seconds > 0, got {shown(repr(value))}", parameter, context)
+        return step
+
+
+#: The ``--dt`` type of every command that simulates.
+PLANT_STEP = PlantStep()
+
+
+def plant_step_option(help_text: str, default: float | None = None):
+    """``--dt SECONDS``: the plant step (:data:`PLANT_STEP`), ``default`` shown when given."""
+    return click.option("--dt", type=PLANT_STEP, default=default, show_default=default is not None, help=help_text)
+
+
+def workers_option(help_text: str = "Local worker processes."):
+    """``--workers N``: 1 .. :func:`vestim.analysis.cluster.max_workers` (checked where the scheduler is known: with one, the bound is another)."""
+    return click.option("--workers", type=click.IntRange(1), default=2, show_default=True, help=f"{help_text} At most {MAX_WORKERS_PER_CORE} per core.")
 
 
 def initial_state_or_source(context, parameter, text):

@@ -13,21 +13,41 @@ the caller owns.  See ``docs/deploy.md``.
 
 from __future__ import annotations
 
+import hashlib
+import math
+import re
 from dataclasses import dataclass
+from pathlib import Path
+
 from vestim.constants import VERSION
 from vestim.deploy import exportable, templates
 from vestim.deploy.naming import entry_names
 from vestim.deploy.storage import Storage
 from vestim.deploy.translate import Emitter, Translator
 from vestim.deploy.values import Array, Pack, Scalar, literal
-from vestim.errors import InputError
+from vestim.errors import InputError, shown
 from vestim.estimators import registry
 from vestim.estimators import export_plan
 from vestim.estimators.export_plan import CURRENT, STEP, ExportPlan, Group, Input
+from vestim.estimators.friction import FRICTION_KNOWN_MODE, FRICTION_MODES
 from vestim.estimators.guard import FLAG_LABELS, guard_estimate, plausible
+from vestim.estimators.offsets import OFFSET_MODES, OFFSETS_OFF
 from vestim.layout import M_OMEGA, M_YAW_RATE, MEASUREMENT_FIELDS, MEASUREMENT_SIZE
 from vestim.physics.model import WHEEL_RADIUS
-from vestim.physics.params import VehicleFile
+from vestim.physics.params import VehicleFile, default_vehicle_file, default_vehicle_text
+
+#: What a user's text (a file name) is cut to in the generated files: every character outside this set becomes ``_``.
+#: None of ``/*``, ``*/``, ``??`` (a trigraph), a backslash, a backtick, a quote, a control or non-ASCII character survives.
+UNSAFE_CHARACTER = re.compile(r"[^A-Za-z0-9._+ -]")
+#: The longest a user's text stands in the generated files (characters).
+SAFE_TEXT_LENGTH = 80
+#: The hex digits of the vehicle file's SHA-256 that name it in the generated files.
+DIGEST_DIGITS = 16
+#: How the generated files name the default vehicle (no file of the user's).
+DEFAULT_VEHICLE_NAME = "the default vehicle"
+#: The ``--friction`` and ``--offsets`` modes of ``vestim estimate`` the C implements: the friction it is told, no offsets.
+EXPORTED_FRICTION = FRICTION_KNOWN_MODE
+EXPORTED_OFFSETS = OFFSETS_OFF
 
 #: The status code of a sample the C step refuses (dt not > 0 or not finite); the state is unchanged.
 STATUS_REJECTED = -1
@@ -58,6 +78,81 @@ class CSource:
     files: dict  # file name -> text
     parameters: tuple  # of Parameter
     inputs: tuple = MEASUREMENT_FIELDS
+    nominal_mu: float = 1.0  # the friction the curves describe: what the mu_* inputs take where the friction is not measured
+
+    @property
+    def behaviour(self) -> str:
+        """One line: which ``vestim estimate`` the C equals (its friction and offsets modes)."""
+        return exported_behaviour(self.nominal_mu)
+
+
+def exported_behaviour(nominal_mu: float) -> str:
+    """What the exported C does with the friction and the sensor offsets, and the ``vestim estimate`` flags it equals."""
+    return (f"friction {EXPORTED_FRICTION}: the mu_* inputs as told (the vehicle's nominal {nominal_mu!r} where not measured),"
+            f" sensor offsets {EXPORTED_OFFSETS}: equal to vestim estimate --friction {EXPORTED_FRICTION} --offsets {EXPORTED_OFFSETS}")  # fmt: skip
+
+
+def safe_text(text) -> str:
+    """``text`` (a file name or any user text) as it may stand in generated C, a README or an FMU's XML.
+
+    The one escaping of user text into generated files: every character but ASCII letters,
+    digits, ``.``, ``_``, ``+``, ``-`` and the space becomes ``_``, so no comment delimiter,
+    trigraph, line break or quote can reach the code, and the text is cut to
+    :data:`SAFE_TEXT_LENGTH` characters.
+
+    Parameters
+    ----------
+    text : object
+        The user's text (``str`` of it).
+
+    Returns
+    -------
+    str
+        The text, safe inside a C comment, a Markdown code span and an XML attribute.
+    """
+    return UNSAFE_CHARACTER.sub("_", str(text))[:SAFE_TEXT_LENGTH]
+
+
+def vehicle_identity(vehicle_file: VehicleFile) -> str:
+    """How the generated files name a vehicle file: its base name (:func:`safe_text`) and the SHA-256 of its bytes.
+
+    No folder of the user's machine goes into the files, and no character of the name can end
+    a comment; the digest tells which file the code was made from.
+
+    Parameters
+    ----------
+    vehicle_file : VehicleFile
+        The parsed vehicle file; its ``source`` the path it was read from.
+
+    Returns
+    -------
+    str
+        E.g. ``the vehicle file car.toml (SHA-256 0123456789abcdef)``; without the digest if the file can no longer be read.
+    """
+    if vehicle_file.source == default_vehicle_file().source:
+        name, data = DEFAULT_VEHICLE_NAME, default_vehicle_text().encode("utf-8")
+    else:
+        path = Path(vehicle_file.source)
+        name = path.name
+        try:
+            data = path.read_bytes()
+        except OSError:
+            return f"the vehicle file {safe_text(name)}"
+        name = f"the vehicle file {safe_text(name)}"
+    return f"{name} (SHA-256 {hashlib.sha256(data).hexdigest()[:DIGEST_DIGITS]})"
+
+
+def check_modes(friction: str | None, offsets: str | None) -> None:
+    """Refuse, in one line, a ``--friction`` or ``--offsets`` mode of ``vestim estimate`` the C does not implement (None: the exported one)."""
+    for option, mode, modes, exported in (("--friction", friction, FRICTION_MODES, EXPORTED_FRICTION), ("--offsets", offsets, OFFSET_MODES, EXPORTED_OFFSETS)):
+        if mode is None or mode == exported:
+            continue
+        if mode not in modes:
+            raise InputError(f"{option} must be one of {', '.join(modes)}, got {shown(mode)!r}")
+        raise InputError(
+            f"{option} {mode} is not exported: the C implements {option} {exported} only"
+            f" (compare it with vestim estimate --friction {EXPORTED_FRICTION} --offsets {EXPORTED_OFFSETS})"
+        )
 
 
 @dataclass
@@ -112,27 +207,42 @@ def _spec(plan: ExportPlan) -> Spec:
     return Spec(parameters, state, kernels, extra, init, step)
 
 
-def generate_c(vehicle_file: VehicleFile, observer: str, options=None) -> CSource:
+def generate_c(vehicle_file: VehicleFile, observer: str, options=None, friction: str | None = None, offsets: str | None = None) -> CSource:
     """The C of ``observer`` on the vehicle of ``vehicle_file`` (its gains or the filter's default tuning).
 
-    Raises :class:`~vestim.errors.InputError` for an estimator that does not export or a vehicle
-    file the C cannot take (an ``[imu]`` table: the C takes accelerations at the CG; a ``[prefilter]``: its inputs as they come).
+    ``friction`` and ``offsets`` are the ``vestim estimate`` modes the C is to equal: only the
+    ones it implements (:data:`EXPORTED_FRICTION`, :data:`EXPORTED_OFFSETS`; None means those).
+
+    Raises :class:`~vestim.errors.InputError` for an estimator that does not export, a mode the C
+    does not implement, a vehicle file the C cannot take (an ``[imu]`` table: the C takes
+    accelerations at the CG; a ``[prefilter]``: its inputs as they come) or one whose values
+    make a parameter that is not a finite number.
     """
     estimator = registry.get(observer)
     if estimator.export is None:
-        raise InputError(f"cannot export estimator '{observer}' as C (exportable: {', '.join(exportable())})")
+        raise InputError(f"cannot export estimator '{shown(observer)}' as C (exportable: {', '.join(exportable())})")
+    check_modes(friction, offsets)
     if vehicle_file.imu is not None:
-        raise InputError(f"{vehicle_file.source}: the [imu] table (accelerometer mounting) is not exported: the C takes accelerations at the CG")
+        raise InputError(f"{shown(vehicle_file.source)}: the [imu] table (accelerometer mounting) is not exported: the C takes accelerations at the CG")
     if vehicle_file.prefilter is not None:
-        raise InputError(f"{vehicle_file.source}: the [prefilter] table (a low-pass on ax, ay, yaw rate) is not exported: filter the C's inputs, and export without the table")
+        raise InputError(f"{shown(vehicle_file.source)}: the [prefilter] table (a low-pass on ax, ay, yaw rate) is not exported:"
+                         " filter the C's inputs, and export without the table")
     if options is None:
         options = estimator.pick_options(*vehicle_file.options()) or estimator.defaults
     spec = _spec(estimator.export(vehicle_file.vehicle, options))
+    parameters = _parameters(spec)
+    for parameter in parameters:
+        if not math.isfinite(parameter.value):
+            raise InputError(f"{shown(vehicle_file.source)}: the exported parameter {parameter.name} [{parameter.description}] is {parameter.value},"
+                             " not a finite number: a value of the vehicle file is out of range")  # fmt: skip
+    nominal_mu = float(vehicle_file.vehicle.nominal_mu)
+    identity = vehicle_identity(vehicle_file)
     body, tables = _kernel_functions(observer, spec)
-    header = _header(observer, spec, vehicle_file.source)
+    header = _header(observer, spec, identity, nominal_mu)
     source = _source(observer, spec, body, tables)
-    readme = _readme(observer, vehicle_file.source)
-    return CSource(observer, {f"vestim_{observer}.h": header, f"vestim_{observer}.c": source, "README.md": readme}, _parameters(spec))
+    readme = _readme(observer, identity, nominal_mu)
+    files = {f"vestim_{observer}.h": header, f"vestim_{observer}.c": source, "README.md": readme}
+    return CSource(observer, files, parameters, nominal_mu=nominal_mu)
 
 
 def _kernel_functions(name: str, spec: Spec):
@@ -162,15 +272,19 @@ def _returned_code(result) -> str:
     return numbers[0].code
 
 
-def _header(name: str, spec: Spec, source: str) -> str:
+def _header(name: str, spec: Spec, identity: str, nominal_mu: float) -> str:
     guard = f"VESTIM_{name.upper()}_H"
     fields = ", ".join(MEASUREMENT_FIELDS)
     statuses = "\n".join(f"#define VESTIM_STATUS_{label.upper().replace('-', '_')} {flag}" for flag, label in FLAG_LABELS)
     return f"""\
-/* vestim {VERSION}: the {name.upper()} as C99, generated from vestim's kernels for the vehicle file {source}.
- * Do not edit: run `vestim export c` again.  See README.md beside this file. */
+/* vestim {VERSION}: the {name.upper()} as C99, generated from vestim's kernels for {identity}.
+ * Do not edit: run `vestim export c` again.  See README.md beside this file.
+ * {exported_behaviour(nominal_mu)}. */
 #ifndef {guard}
 #define {guard}
+
+/* The friction the vehicle's tyre curves describe: the mu_* inputs where the road friction is not measured. */
+#define VESTIM_{name.upper()}_NOMINAL_MU {nominal_mu!r}
 
 #ifndef VESTIM_COMMON_TYPES
 #define VESTIM_COMMON_TYPES
@@ -242,11 +356,18 @@ def _parameters(spec: Spec) -> tuple:
     return tuple(entries)
 
 
-def _readme(name: str, source: str) -> str:
+def _readme(name: str, identity: str, nominal_mu: float) -> str:
     return f"""\
 # vestim {name.upper()} in C99
 
-Generated by vestim {VERSION} (`vestim export c`) from the vehicle file `{source}`.
+Generated by vestim {VERSION} (`vestim export c`) for {identity}.
+
+**What it equals:** {exported_behaviour(nominal_mu)}. The C does not estimate the road friction
+or the sensor offsets (`vestim estimate`'s default for a log without `mu_*` columns is
+`--friction estimate`: run it with `--friction known` to compare). Where the friction is not
+measured, pass `VESTIM_{name.upper()}_NOMINAL_MU` ({nominal_mu!r}) in `mu_fl` .. `mu_rr`, as
+`vestim estimate` does.
+
 `vestim_{name}.h` and `vestim_{name}.c` are plain C99: no dynamic memory, no globals but the
 `const` default parameters, no I/O. Compile with the caller's code, e.g.
 

@@ -90,7 +90,8 @@ def model_description3(source: CSource, variables: tuple[Variable, ...], token: 
     naming = "structured" if all(STRUCTURED_NAME.fullmatch(v.name) for v in variables) else "flat"
     root = ET.Element("fmiModelDescription", fmiVersion="3.0", modelName=identifier, instantiationToken=token,
                       generationTool=f"vestim {VERSION}", variableNamingConvention=naming)  # fmt: skip
-    root.set("description", f"vestim {source.name.upper()} vehicle state estimator (vx, vy, yaw rate, sideslip) from ESP sensors. {TIMING}")
+    summary = f"vestim {source.name.upper()} vehicle state estimator (vx, vy, yaw rate, sideslip) from ESP sensors."
+    root.set("description", f"{summary} {TIMING} Its {source.behaviour}.")
     ET.SubElement(root, "CoSimulation", modelIdentifier=identifier, canHandleVariableCommunicationStepSize="true",
                   canGetAndSetFMUState="false", canSerializeFMUState="false", providesDirectionalDerivatives="false",
                   providesAdjointDerivatives="false", hasEventMode="false", canReturnEarlyAfterIntermediateUpdate="false")  # fmt: skip

@@ -80,7 +80,8 @@ def model_description(source: CSource, variables: tuple[Variable, ...], guid: st
     naming = "structured" if all(STRUCTURED_NAME.fullmatch(v.name) for v in variables) else "flat"
     root = ET.Element("fmiModelDescription", fmiVersion="2.0", modelName=identifier, guid=guid, generationTool=f"vestim {VERSION}",
                       variableNamingConvention=naming, numberOfEventIndicators="0")  # fmt: skip
-    root.set("description", f"vestim {source.name.upper()} vehicle state estimator (vx, vy, yaw rate, sideslip) from ESP sensors. {TIMING}")
+    summary = f"vestim {source.name.upper()} vehicle state estimator (vx, vy, yaw rate, sideslip) from ESP sensors."
+    root.set("description", f"{summary} {TIMING} Its {source.behaviour}.")
     cosimulation = ET.SubElement(root, "CoSimulation", modelIdentifier=identifier, canHandleVariableCommunicationStepSize="true",
                                  canGetAndSetFMUstate="false", canSerializeFMUstate="false", providesDirectionalDerivative="false")  # fmt: skip
     files = ET.SubElement(cosimulation, "SourceFiles")

@@ -35,7 +35,8 @@ UNITS = {"m/s": {"m": 1, "s": -1}, "m/s2": {"m": 1, "s": -2}, "rad": {"rad": 1},
 #: Unit and description of the measurement fields and the estimates, by name or the start of it.
 SIGNALS = {"ax": ("m/s2", "longitudinal acceleration of the CG"), "ay": ("m/s2", "lateral acceleration of the CG"),
            "yaw_rate": ("rad/s", "yaw rate, > 0 turning left"), "omega": ("rad/s", "wheel spin rate"),
-           "steer": ("rad", "front road-wheel steering angle, > 0 left"), "mu": (None, "road friction coefficient under the tyre")}  # fmt: skip
+           "steer": ("rad", "front road-wheel steering angle, > 0 left"),
+           "mu": (None, "road friction coefficient under the tyre (start: the vehicle's nominal)")}  # fmt: skip
 WHEELS = {"fl": ", front left", "fr": ", front right", "rl": ", rear left", "rr": ", rear right"}
 ESTIMATES = {"vx": ("m/s", "estimated longitudinal velocity"), "vy": ("m/s", "estimated lateral velocity"),
              "yaw_rate": ("rad/s", "estimated yaw rate"), "beta": ("rad", "estimated sideslip angle")}  # fmt: skip
@@ -118,7 +119,7 @@ def value_references(source: CSource) -> tuple[Variable, ...]:
     for field in source.inputs:
         unit, text = SIGNALS.get(field, SIGNALS.get(field.split("_")[0], (None, "")))
         wheel = WHEELS.get(field.rsplit("_", 1)[-1], "") if field.startswith(("omega_", "mu_")) else ""
-        start = 1.0 if field.startswith("mu") else 0.0
+        start = float(source.nominal_mu) if field.startswith("mu") else 0.0  # what vestim estimate takes for a log without mu_* columns
         variables.append(Variable(field, len(variables), "input", start, field, unit, text + wheel))
     for name, field in OUTPUTS:
         unit, text = ESTIMATES[field]
@@ -140,6 +141,8 @@ def check_source(source: CSource, sample_period: float, reserved: tuple = ()) ->
         raise InputError(f"the FMU's sample period must be a positive number of seconds, got {sample_period!r}")
     if not _C_NAME.fullmatch(source.name):
         raise InputError(f"estimator name {source.name!r} is not a lower-case C name")
+    if not math.isfinite(source.nominal_mu) or source.nominal_mu <= 0:
+        raise InputError(f"the nominal friction of {source.name} is {source.nominal_mu}, not a positive number")
     for needed in (f"vestim_{source.name}.h", f"vestim_{source.name}.c", "README.md"):
         if needed not in source.files:
             raise InputError(f"the generated C of {source.name} has no {needed}")

@@ -29,12 +29,12 @@ from pathlib import Path
 
 from vestim.checks import first_unknown, is_number, read_toml, single_table
 from vestim.constants import GRAVITY
-from vestim.errors import InputError
+from vestim.errors import InputError, shown
 from vestim.layout import LOG_OPTIONAL, LOG_REQUIRED, WHEELS
 
 #: Units: name -> (kind, factor to SI).  "speed" on a wheel means its circumferential speed.
 UNITS = {
-    "s": ("time", 1.0), "ms": ("time", 1e-3), "us": ("time", 1e-6),
+    "s": ("time", 1.0), "ms": ("time", 1e-3), "us": ("time", 1e-6), "ns": ("time", 1e-9),
     "m/s^2": ("acceleration", 1.0), "m/s2": ("acceleration", 1.0), "g": ("acceleration", GRAVITY),
     "rad/s": ("rate", 1.0), "deg/s": ("rate", math.pi / 180.0), "rpm": ("rate", 2.0 * math.pi / 60.0),
     "rad": ("angle", 1.0), "deg": ("angle", math.pi / 180.0),
@@ -48,6 +48,8 @@ _KINDS = {
     **{f"omega_{w}": ("rate", "speed") for w in WHEELS}, **{f"mu_{w}": ("ratio",) for w in WHEELS},
 }  # fmt: skip
 _SPEC_KEYS = {"name", "unit", "sign", "scale", "steering_ratio", "synthesize"}
+#: A column map's ``scale`` must lie within these magnitudes: a factor beyond them is a typo, and would overflow the values.
+SCALE_LIMITS = (1e-9, 1e9)
 #: The one way of synthesizing a wheel speed: a free-rolling wheel at the reference vx.
 SYNTHESIZE_FREE_ROLLING = "free-rolling"
 
@@ -79,19 +81,19 @@ def load_column_map(path: str | Path) -> ColumnMap:
     """Read and validate a column map (TOML)."""
     path = Path(path)
     columns = single_table(read_toml(path, "column map"), path, "columns", "[columns.<signal>] tables")
-    specs = {signal: _column_spec(f"{path}: columns.{signal}", signal, table) for signal, table in columns.items()}
+    specs = {signal: _column_spec(f"{shown(path)}: columns.{shown(signal)}", signal, table) for signal, table in columns.items()}
     return ColumnMap(specs=specs, source=str(path))
 
 
 def _column_spec(where: str, signal: str, table) -> ColumnSpec:
     """One ``[columns.<signal>]`` table, validated; ``where`` starts every error message."""
     if signal not in _KINDS:
-        raise InputError(f"{where}: unknown signal '{signal}' (known: {', '.join(LOG_REQUIRED + LOG_OPTIONAL)})")
+        raise InputError(f"{where}: unknown signal '{shown(signal)}' (known: {', '.join(LOG_REQUIRED + LOG_OPTIONAL)})")
     if not isinstance(table, dict):
         raise InputError(f"{where} must be a table with at least 'name'")
     unknown = first_unknown(table, _SPEC_KEYS)
     if unknown is not None:
-        raise InputError(f"{where}: unknown key '{unknown}'")
+        raise InputError(f"{where}: unknown key '{shown(unknown)}'")
     synthesize = table.get("synthesize")
     if synthesize is not None:
         if not signal.startswith("omega_") or synthesize != SYNTHESIZE_FREE_ROLLING:
@@ -105,15 +107,15 @@ def _column_spec(where: str, signal: str, table) -> ColumnSpec:
     unit = table.get("unit")
     if unit is not None:
         if unit not in UNITS:
-            raise InputError(f"{where}: unknown unit '{unit}' (known: {', '.join(UNITS)})")
+            raise InputError(f"{where}: unknown unit '{shown(unit)}' (known: {', '.join(UNITS)})")
         if UNITS[unit][0] not in _KINDS[signal]:
             raise InputError(f"{where}: unit '{unit}' is a {UNITS[unit][0]}, not a {' or '.join(_KINDS[signal])}")
     sign = table.get("sign", 1)
     if sign not in (1, -1) or isinstance(sign, bool):
-        raise InputError(f"{where}: sign must be 1 or -1, got {sign!r}")
+        raise InputError(f"{where}: sign must be 1 or -1, got {shown(repr(sign))}")
     scale = table.get("scale", 1.0)
-    if not is_number(scale) or scale == 0:
-        raise InputError(f"{where}: scale must be a non-zero number, got {scale!r}")
+    if not is_number(scale) or not SCALE_LIMITS[0] <= abs(scale) <= SCALE_LIMITS[1]:
+        raise InputError(f"{where}: scale must be a number of magnitude {SCALE_LIMITS[0]:g} to {SCALE_LIMITS[1]:g}, got {scale!r}")
     ratio = table.get("steering_ratio")
     if ratio is not None:
         if signal != "steer":

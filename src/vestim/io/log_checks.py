@@ -15,7 +15,7 @@ import warnings
 
 import numpy as np
 
-from vestim.errors import InputError, VestimWarning
+from vestim.errors import InputError, VestimWarning, shown
 from vestim.layout import WHEELS
 
 #: Wheel speeds whose scale differs from the vehicle speed by more than this are questioned:
@@ -112,6 +112,53 @@ def _mean_wheel_speed(sample: CheckSample) -> np.ndarray:
         return np.nanmean(np.column_stack(wheels), axis=1)
 
 
+def _wheel_scale(sample: CheckSample, omega: np.ndarray, wheel_radius: float) -> tuple[float | None, str]:
+    """The scale of the wheel speeds ``omega`` against the vehicle speed (:func:`check_wheel_speed_units`) and its evidence.
+
+    None (and "") with too few usable samples.
+    """
+    t = sample.columns["t"]
+    if "vx" in sample.columns:
+        speed = sample.columns["vx"]
+        usable = np.isfinite(speed) & np.isfinite(omega) & (speed > 3.0)
+        if np.count_nonzero(usable) < CONSISTENCY_MIN_SAMPLES:
+            return None, ""
+        return float(np.median(omega[usable] * wheel_radius / speed[usable])), "the reference vx"
+    integral = sample.columns["ax_integral"]
+    ends = np.searchsorted(t, t + WHEEL_CHECK_WINDOW)
+    inside = ends < t.size
+    starts, ends = np.flatnonzero(inside), ends[inside]
+    speed_change = integral[ends] - integral[starts]
+    with np.errstate(invalid="ignore", over="ignore"):
+        wheel_change = (omega[ends] - omega[starts]) * wheel_radius
+        usable = np.isfinite(speed_change) & np.isfinite(wheel_change) & (np.abs(speed_change) > 0.5)
+        if np.count_nonzero(usable) < CONSISTENCY_MIN_SAMPLES:
+            return None, ""
+        scale = float(np.sum(wheel_change[usable] * speed_change[usable]) / np.sum(speed_change[usable] ** 2))
+    return scale, "the integral of ax"
+
+
+def _refuse_signless_wheels(sample: CheckSample, wheel_radius: float) -> None:
+    """A one-line error for a wheel whose speed has the opposite sign of the vehicle speed (a sign-flipped column).
+
+    Or for wheel speeds about zero while the car moves (no signal, or wheels of opposite signs).
+    """
+    for wheel in WHEELS:
+        column = sample.columns[f"omega_{wheel}"]
+        scale, evidence = _wheel_scale(sample, column, wheel_radius)
+        if scale is not None and scale < -WHEEL_SCALE_TOLERANCE:
+            raise InputError(
+                f"{shown(sample.source)}: column 'omega_{wheel}' has the opposite sign of the vehicle speed (factor {scale:.3f} from {evidence}): "
+                "a sign-flipped wheel speed (sign = -1 in a column map)"
+            )
+    scale, evidence = _wheel_scale(sample, _mean_wheel_speed(sample), wheel_radius)
+    if scale is not None and abs(scale) <= WHEEL_SCALE_TOLERANCE:
+        raise InputError(
+            f"{shown(sample.source)}: columns 'omega_*' are about zero while the vehicle moves (factor {scale:.3f} from {evidence}): "
+            "the wheel speeds carry no signal (a wrong column, or wheels of opposite signs)"
+        )
+
+
 def check_wheel_speed_units(log, wheel_radius: float, mode: str = DEFAULT_CHECKS) -> None:
     """Refuse wheel speeds whose scale says m/s, km/h, mph, rpm or deg/s rather than rad/s (``log``: a Log or its :class:`CheckSample`).
 
@@ -122,49 +169,37 @@ def check_wheel_speed_units(log, wheel_radius: float, mode: str = DEFAULT_CHECKS
     percent); a unit mistake gives ``R`` (m/s), ``3.6 R`` (km/h) and so on.  A scale that is
     neither (a wheel radius a few percent off, an ax bias over a long drive) is refused in
     ``strict`` mode and warned about (:class:`~vestim.errors.VestimWarning`) in ``warn`` mode.
+    A wheel whose scale is negative (a sign-flipped column), and wheel speeds about zero while
+    the vehicle moves, are refused in both; a scale that is not finite (the check cannot
+    conclude) is warned about.
     """
     if check_mode(mode) == "off":
         return
     sample = log if isinstance(log, CheckSample) else CheckSample.of(log)
-    omega = _mean_wheel_speed(sample)
-    t = sample.columns["t"]
-    if "vx" in sample.columns:
-        speed = sample.columns["vx"]
-        usable = np.isfinite(speed) & np.isfinite(omega) & (speed > 3.0)
-        if np.count_nonzero(usable) < CONSISTENCY_MIN_SAMPLES:
-            return
-        scale = float(np.median(omega[usable] * wheel_radius / speed[usable]))
-        evidence = "the reference vx"
-    else:
-        integral = sample.columns["ax_integral"]
-        ends = np.searchsorted(t, t + WHEEL_CHECK_WINDOW)
-        inside = ends < t.size
-        starts, ends = np.flatnonzero(inside), ends[inside]
-        speed_change = integral[ends] - integral[starts]
-        wheel_change = (omega[ends] - omega[starts]) * wheel_radius
-        usable = np.isfinite(speed_change) & np.isfinite(wheel_change) & (np.abs(speed_change) > 0.5)
-        if np.count_nonzero(usable) < CONSISTENCY_MIN_SAMPLES:
-            return
-        scale = float(np.sum(wheel_change[usable] * speed_change[usable]) / np.sum(speed_change[usable] ** 2))
-        evidence = "the integral of ax"
-    if abs(scale - 1.0) <= WHEEL_SCALE_TOLERANCE:
+    _refuse_signless_wheels(sample, wheel_radius)
+    scale, evidence = _wheel_scale(sample, _mean_wheel_speed(sample), wheel_radius)
+    if scale is None or abs(scale - 1.0) <= WHEEL_SCALE_TOLERANCE:
+        return
+    if not math.isfinite(scale):
+        message = f"{shown(sample.source)}: the wheel-speed unit check cannot conclude (the scale from {evidence} is not finite); going on"
+        warnings.warn(message, VestimWarning, stacklevel=2)
         return
     candidates = {"m/s": wheel_radius, "km/h": 3.6 * wheel_radius, "mph": 2.23694 * wheel_radius, "rpm": 60 / (2 * math.pi), "deg/s": 180 / math.pi}
     unit, expected = min(candidates.items(), key=lambda item: abs(math.log(scale / item[1])))
     if abs(scale / expected - 1.0) <= WHEEL_SCALE_TOLERANCE:
         raise InputError(
-            f"{sample.source}: columns 'omega_*' look like {unit}, not rad/s (wheel speed x radius / speed = {scale:.3f} from {evidence}); "
+            f"{shown(sample.source)}: columns 'omega_*' look like {unit}, not rad/s (wheel speed x radius / speed = {scale:.3f} from {evidence}); "
             f"map them in a column map: unit = \"{unit}\""
         )
     if mode == "strict":
         raise InputError(
-            f"{sample.source}: columns 'omega_*' disagree with the vehicle speed by a factor {scale:.3f} (from {evidence}): "
+            f"{shown(sample.source)}: columns 'omega_*' disagree with the vehicle speed by a factor {scale:.3f} (from {evidence}): "
             "check their unit and the vehicle's wheel_radius"
         )
     direction, radius = ("below", "too small") if scale < 1.0 else ("above", "too large")
     cause = "or an ax bias" if evidence == "the integral of ax" else "or the tyres' rolling radius differs from it"
     warnings.warn(
-        f"{sample.source}: wheel speeds x wheel_radius are {abs(scale - 1.0):.1%} {direction} {evidence} (factor {scale:.3f}): "
+        f"{shown(sample.source)}: wheel speeds x wheel_radius are {abs(scale - 1.0):.1%} {direction} {evidence} (factor {scale:.3f}): "
         f"wheel_radius {radius}, {cause}; going on (--checks strict refuses this)",
         VestimWarning, stacklevel=2,
     )  # fmt: skip
@@ -193,16 +228,16 @@ def check_consistency(log, vehicle, mode: str = DEFAULT_CHECKS) -> None:
     if np.count_nonzero(turning) >= CONSISTENCY_MIN_SAMPLES:
         ratio = np.median(yaw_rate[turning] * speed[turning] / ay[turning])
         if ratio < 0:
-            raise InputError(f"{sample.source}: columns 'yaw_rate' and 'ay' have opposite signs in turns: one uses another axis convention (sign = -1 in a column map)")
+            raise InputError(f"{shown(sample.source)}: columns 'yaw_rate' and 'ay' have opposite signs in turns: one uses another axis convention (sign = -1 in a column map)")
         if ratio > YAW_RATIO_HIGH:
-            raise InputError(f"{sample.source}: column 'yaw_rate' is {ratio:.1f} times ay / speed in turns: it looks like deg/s (map it in a column map: unit = \"deg/s\")")
+            raise InputError(f"{shown(sample.source)}: column 'yaw_rate' is {ratio:.1f} times ay / speed in turns: it looks like deg/s (map it in a column map: unit = \"deg/s\")")
     steering = np.isfinite(speed) & np.isfinite(yaw_rate) & np.isfinite(steer) & (speed > 5.0) & (np.abs(steer) > 0.005) & (np.abs(yaw_rate) > 0.02)
     if np.count_nonzero(steering) >= CONSISTENCY_MIN_SAMPLES:
         gain = np.median(yaw_rate[steering] * vehicle.wheelbase / (speed[steering] * steer[steering]))
         if gain < 0:
-            raise InputError(f"{sample.source}: columns 'steer' and 'yaw_rate' have opposite signs: one uses another axis convention (sign = -1 in a column map)")
+            raise InputError(f"{shown(sample.source)}: columns 'steer' and 'yaw_rate' have opposite signs: one uses another axis convention (sign = -1 in a column map)")
         if gain < STEER_GAIN_LOW:
             raise InputError(
-                f"{sample.source}: column 'steer' is {1 / gain:.0f} times the road-wheel angle the yaw rate implies: it looks like degrees or a "
+                f"{shown(sample.source)}: column 'steer' is {1 / gain:.0f} times the road-wheel angle the yaw rate implies: it looks like degrees or a "
                 "steering-wheel angle (map it in a column map: unit = \"deg\", steering_ratio)"
             )

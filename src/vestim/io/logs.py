@@ -20,17 +20,18 @@ names the file, the column and the row.
 from __future__ import annotations
 
 import math
+import warnings
 from collections.abc import Iterator
 from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
 
-from vestim.errors import InputError
+from vestim.errors import InputError, VestimWarning, shown
 from vestim.io.columns import UNITS, ColumnMap, ColumnSpec, load_column_map
 from vestim.io.log_checks import check_consistency, check_wheel_speed_units
 from vestim.io.readers import RawTable, iter_table, numeric, read_table, release_arrow_memory
-from vestim.layout import LOG_OPTIONAL, LOG_REQUIRED
+from vestim.layout import LOG_OPTIONAL, LOG_REQUIRED, WHEELS
 
 __all__ = [
     "MAX_MISSING",
@@ -54,6 +55,22 @@ MAX_MISSING = 0.2
 STEER_LIMIT = math.pi / 2
 #: A yaw rate beyond this [rad/s] is taken for deg/s.
 YAW_RATE_LIMIT = 5.0
+#: The largest magnitude (SI) a value of each kind of signal can have: beyond it a value is a broken
+#: sample or a unit mistake, refused before it overflows a sum (m/s^2: 100 g; m/s; rad/s; friction).
+SIGNAL_LIMITS = {
+    "ax": 1e3, "ay": 1e3, "vx": 1e3, "vy": 1e3,
+    **{f"omega_{wheel}": 1e4 for wheel in WHEELS}, **{f"mu_{wheel}": 1e2 for wheel in WHEELS},
+}  # fmt: skip
+#: A time [s] beyond this (3,000 years after 1970) is not in seconds: epoch seconds (about 1.7e9) are well below.
+TIME_LIMIT = 1e11
+#: A median time step [s] above this (a log slower than 1 Hz) is not in seconds.
+MAX_TIME_STEP = 1.0
+#: A median time step [s] from this to :data:`MAX_TIME_STEP` is warned about: 1 Hz in seconds is 1 kHz in ms.
+SLOW_TIME_STEP = 0.5
+#: The time units a time not in seconds is offered as, with their factor to seconds (the first that gives a plausible time is named).
+TIME_UNITS = (("ms", 1e-3), ("us", 1e-6), ("ns", 1e-9))
+#: A median time step [s] a log is expected to have at most, for naming its unit (10 Hz).
+PLAUSIBLE_TIME_STEP = 0.1
 
 
 @dataclass(frozen=True)
@@ -85,7 +102,7 @@ class Log:
         """A log from a DataFrame in vestim's schema (checked like a file)."""
         missing = [name for name in LOG_REQUIRED if name not in frame.columns]
         if missing:
-            raise InputError(f"{source}: missing column '{missing[0]}'")
+            raise InputError(f"{shown(source)}: missing column '{missing[0]}'")
         columns = {}
         for name in LOG_REQUIRED + LOG_OPTIONAL:
             if name in frame.columns:
@@ -94,7 +111,7 @@ class Log:
                     columns[name] = values.to_numpy(dtype=float)
                 except (TypeError, ValueError):
                     row = int(np.flatnonzero(pd_to_numeric_failures(values))[0])
-                    raise InputError(f"{source}: column '{name}', row {row + 1}: {values.iloc[row]!r} is not a number") from None
+                    raise InputError(f"{shown(source)}: column '{shown(name)}', row {row + 1}: {shown(repr(values.iloc[row]))} is not a number") from None
         log = cls(columns=columns, source=source)
         check_log(log)
         return log
@@ -130,7 +147,7 @@ def read_log(path: str | Path, columns: ColumnMap | None = None, wheel_radius: f
     path, column_map, specs = _prepare(path, columns)
     log = _converted(path, read_table(path, _wanted(specs)), column_map, specs, wheel_radius)
     if log.columns["t"].size == 0:
-        raise InputError(f"{path}: no data rows")
+        raise InputError(f"{shown(path)}: no data rows")
     if not log.synthesize:
         check_log(log)
     release_arrow_memory()
@@ -154,7 +171,7 @@ def _prepare(path, columns: ColumnMap | None):
     path = Path(path)
     column_map = ColumnMap() if columns is None else columns
     if not path.exists():
-        raise InputError(f"{path}: log file not found")
+        raise InputError(f"{shown(path)}: log file not found")
     return path, column_map, {signal: column_map.spec(signal) for signal in LOG_REQUIRED + LOG_OPTIONAL}
 
 
@@ -172,9 +189,9 @@ def _converted(path: Path, raw: RawTable, column_map: ColumnMap, specs: dict, wh
         if source_values is not None:
             result[signal] = _to_si(path, signal, spec, numeric(path, spec.name, signal, source_values, raw.first_row), wheel_radius)
     if raw.deferred_error is not None:  # the fast reader failed but every column parsed as numbers
-        raise InputError(f"{path}: not a readable CSV table ({raw.deferred_error})")
+        raise InputError(f"{shown(path)}: not a readable CSV table ({shown(raw.deferred_error)})")
     if not result:
-        raise InputError(f"{path}: no data rows")
+        raise InputError(f"{shown(path)}: no data rows")
     synthesize = tuple(signal for signal, spec in specs.items() if spec.synthesize is not None)
     return Log(columns=result, source=str(path), synthesize=synthesize, first_row=raw.first_row)
 
@@ -186,8 +203,8 @@ def _source_column(path: Path, raw: RawTable, column_map: ColumnMap, signal: str
     if spec.name in raw.columns:
         return raw.columns[spec.name]
     if signal in LOG_REQUIRED:
-        hint = " (map your names with a column map)" if column_map.source == "<identity>" else f" (mapped to '{spec.name}' in {column_map.source})"
-        raise InputError(f"{path}: missing column '{spec.name}'{hint}")
+        hint = " (map your names with a column map)" if column_map.source == "<identity>" else f" (mapped to '{shown(spec.name)}' in {shown(column_map.source)})"
+        raise InputError(f"{shown(path)}: missing column '{shown(spec.name)}'{hint}")
     return None
 
 
@@ -199,18 +216,21 @@ def _to_si(path: Path, signal: str, spec: ColumnSpec, values: np.ndarray, wheel_
         factor *= unit_factor
         if signal.startswith("omega_") and kind == "speed":
             if wheel_radius is None:
-                raise InputError(f"{path}: column '{spec.name}' is a speed in {spec.unit}; converting it to rad/s needs the vehicle's wheel radius")
+                raise InputError(f"{shown(path)}: column '{shown(spec.name)}' is a speed in {spec.unit}; converting it to rad/s needs the vehicle's wheel radius")
             factor /= wheel_radius
     if spec.steering_ratio is not None:
         factor /= spec.steering_ratio
-    return values * factor if factor != 1.0 else values
+    if factor == 1.0:
+        return values
+    with np.errstate(over="ignore"):  # a value that overflows is infinite: check_log_part refuses it, naming its row
+        return values * factor
 
 
 def check_log(log: Log) -> None:
     """Refuse logs whose time, units or signs look wrong (one-line :class:`InputError`)."""
     check_log_part(log)
     if log.columns["t"].size < 2:
-        raise InputError(f"{log.source}: a log needs at least two samples, got {log.columns['t'].size}")
+        raise InputError(f"{shown(log.source)}: a log needs at least two samples, got {log.columns['t'].size}")
 
 
 def check_log_part(log: Log, previous_time: float | None = None) -> None:
@@ -218,7 +238,7 @@ def check_log_part(log: Log, previous_time: float | None = None) -> None:
 
     Rows are named as the file numbers them (from :attr:`Log.first_row`).
     """
-    path, first = log.source, log.first_row
+    path, first = shown(log.source), log.first_row
     t = log.columns["t"]
     bad = np.flatnonzero(~np.isfinite(t))
     if bad.size:
@@ -240,7 +260,38 @@ def check_log_part(log: Log, previous_time: float | None = None) -> None:
     if np.nanmax(np.abs(yaw_rate), initial=0.0) > YAW_RATE_LIMIT:
         row = int(np.nanargmax(np.abs(yaw_rate)))
         raise InputError(f"{path}: column 'yaw_rate', row {first + row + 1}: {yaw_rate[row]:.4g} rad/s looks like deg/s (map it in a column map: unit = \"deg/s\")")
+    if previous_time is None:
+        _check_time_unit(path, t, steps)
     for name, values in log.columns.items():
         if name != "t" and np.any(np.isinf(values)):
             row = int(np.flatnonzero(np.isinf(values))[0])
             raise InputError(f"{path}: column '{name}', row {first + row + 1}: value is infinite")
+        limit = SIGNAL_LIMITS.get(name)
+        if limit is not None and np.nanmax(np.abs(values), initial=0.0) > limit:
+            row = int(np.nanargmax(np.abs(values)))
+            raise InputError(
+                f"{path}: column '{name}', row {first + row + 1}: {values[row]:.4g} is beyond any physical value (|{name}| <= {limit:g} in SI units): "
+                "a broken sample or a unit mistake"
+            )
+
+
+def _check_time_unit(path: str, t: np.ndarray, steps: np.ndarray) -> None:
+    """Refuse a time column that is not in seconds, naming the likely unit; warn about a slow one (:data:`SLOW_TIME_STEP`).
+
+    Not in seconds: a first time beyond :data:`TIME_LIMIT`, or a median step above :data:`MAX_TIME_STEP`.
+    """
+    if abs(t[0]) > TIME_LIMIT:
+        unit = next((name for name, factor in TIME_UNITS if abs(t[0]) * factor <= TIME_LIMIT), TIME_UNITS[-1][0])
+        raise InputError(f"{path}: column 't', row 1: time {t[0]:.6g} s is not in seconds ({unit} since 1970?): map it in a column map: unit = \"{unit}\"")
+    if steps.size == 0:
+        return
+    step = float(np.median(steps))
+    if step > MAX_TIME_STEP:
+        unit = next((name for name, factor in TIME_UNITS if step * factor <= PLAUSIBLE_TIME_STEP), TIME_UNITS[-1][0])
+        raise InputError(f"{path}: column 't' has a median step of {step:.6g} s: it looks like {unit}, not seconds (map it in a column map: unit = \"{unit}\")")
+    if step >= SLOW_TIME_STEP:
+        warnings.warn(
+            f"{path}: column 't' has a median step of {step:.6g} s ({1 / step:.3g} Hz), slow for the estimators; if it is in ms "
+            "(1 kHz), map it in a column map: unit = \"ms\"",
+            VestimWarning, stacklevel=3,
+        )  # fmt: skip

@@ -13,8 +13,9 @@ import json
 from dataclasses import asdict, dataclass, field
 from pathlib import Path
 
+from vestim.checks import is_number
 from vestim.constants import VERSION
-from vestim.errors import InputError
+from vestim.errors import InputError, shown
 from vestim.io.files import write_json
 
 #: File name of a folder job's manifest.
@@ -75,39 +76,120 @@ _KEY_TYPES = {
     "vehicle_toml": (str, type(None)), "settings": (dict,), "metrics": (dict, type(None)),
     "vestim_version": (str,), "created": (str,),
 }  # fmt: skip
+#: What a number in a manifest is (a finite int or float, not a bool).
+NUMBER = "number"
+#: The settings a reader of a manifest uses, and what each must be when present and not null
+#: (any other setting is only shown as text).
+SETTING_TYPES = {
+    "log": str, "columns": str, "observer": str, "sensors": str, "scenario": str, "source": str,
+    "truth_label": str, "replay": str, "fit_summary": str, "t_from": NUMBER, "split": NUMBER,
+}  # fmt: skip
+#: The tables of headline errors in a job's metrics: quantity -> a number (or null).
+METRIC_TABLES = ("rmse", "max_abs_error")
+#: The metrics' own numbers a reader uses.
+METRIC_NUMBERS = ("t_from",)
+
+
+def _fits(value, kind) -> bool:
+    return is_number(value) if kind == NUMBER else isinstance(value, kind)
+
+
+def _kind_name(kind) -> str:
+    return "a finite number" if kind == NUMBER else {str: "text", dict: "a table", list: "a list"}.get(kind, kind.__name__)
+
+
+def check_settings(settings: dict, where: str) -> None:
+    """Refuse (one line naming ``where`` and the key) a setting of :data:`SETTING_TYPES` that is neither null nor what it must be."""
+    for key, kind in SETTING_TYPES.items():
+        value = settings.get(key)
+        if value is not None and not _fits(value, kind):
+            raise InputError(f"{where}: damaged manifest (settings.{key} must be {_kind_name(kind)}, got {shown(repr(value)[:60])})")
+
+
+def check_metrics(metrics: dict, where: str, what: str = "manifest", prefix: str = "metrics.") -> None:
+    """Refuse (one line naming ``where`` and the key) metrics whose error tables are not tables of numbers, or whose ``t_from`` is no number.
+
+    The shape every job writes: ``rmse`` and ``max_abs_error`` map each quantity to a number
+    (null where it has none).  The message says "damaged ``what``" and names the key after
+    ``prefix`` (``metrics.rmse`` in a manifest, ``rmse`` in a metrics file).
+    """
+    for table in METRIC_TABLES:
+        values = metrics.get(table)
+        if values is None:
+            continue
+        if not isinstance(values, dict):
+            raise InputError(f"{where}: damaged {what} ({prefix}{table} must be a table of quantity = number)")
+        for quantity, value in values.items():
+            if value is not None and not is_number(value):
+                raise InputError(f"{where}: damaged {what} ({prefix}{table}.{shown(quantity)} must be a finite number, got {shown(repr(value)[:60])})")
+    for key in METRIC_NUMBERS:
+        if metrics.get(key) is not None and not is_number(metrics[key]):
+            raise InputError(f"{where}: damaged {what} ({prefix}{key} must be a finite number)")
+
+
+def load_json(path: Path, what: str):
+    """The JSON value in the file ``path``; any failure to read or parse it is one line naming the file and ``what`` it is ("manifest" ...).
+
+    Covers what the JSON reader can raise besides a syntax error: text that is not UTF-8, an
+    integer too long to convert, arrays or objects nested too deeply.
+    """
+    where = shown(path)
+    try:
+        text = path.read_text(encoding="utf-8")
+    except UnicodeDecodeError:
+        raise InputError(f"{where}: damaged {what} (not UTF-8 text)") from None
+    except OSError as failure:
+        raise InputError(f"{where}: cannot read the {what} ({failure.strerror or type(failure).__name__})") from None
+    try:
+        return json.loads(text)
+    except json.JSONDecodeError as error:
+        raise InputError(f"{where}: damaged {what} (not JSON: {error.msg} at line {error.lineno}, column {error.colno})") from None
+    except ValueError as error:  # an integer beyond Python's conversion limit
+        raise InputError(f"{where}: damaged {what} (not JSON vestim reads: {str(error).split(':')[0]})") from None
+    except RecursionError:
+        raise InputError(f"{where}: damaged {what} (nested too deeply)") from None
 
 
 def read_manifest(output: str | Path) -> tuple[Manifest, Path]:
     """The manifest of ``output`` and the folder its file names are relative to.
 
-    Raises :class:`~vestim.errors.InputError` (one line) when there is none, or it is damaged.
+    Raises :class:`~vestim.errors.InputError` (one line naming the manifest file and the key)
+    when there is none, or it is damaged: not JSON, a key missing or of the wrong type, a
+    setting or metric the report uses of the wrong type (:func:`check_settings`,
+    :func:`check_metrics`), a listed file outside the folder, or a manifest that is a link
+    to a file outside its folder.
     """
     path = manifest_path(output)
+    where = shown(path)
     if not Path(output).exists():
-        raise InputError(f"{output}: no such file or folder")
+        raise InputError(f"{shown(output)}: no such file or folder")
     if not path.is_file():
-        raise InputError(f"{output}: not a vestim output (no {path.name}; every vestim job writes one beside its files)")
-    try:
-        data = json.loads(path.read_text(encoding="utf-8"))
-    except UnicodeDecodeError:
-        raise InputError(f"{path}: damaged manifest (not UTF-8 text)") from None
-    except json.JSONDecodeError as error:
-        raise InputError(f"{path}: damaged manifest (not JSON: {error.msg} at line {error.lineno}, column {error.colno})") from None
+        raise InputError(f"{shown(output)}: not a vestim output (no {shown(path.name)}; every vestim job writes one beside its files)")
+    if not path.resolve().is_relative_to(path.parent.resolve()):
+        raise InputError(f"{where}: the manifest is a link to a file outside its folder; vestim reads a manifest only inside the output it describes")
+    data = load_json(path, "manifest")
     if not isinstance(data, dict) or data.get("format") != MANIFEST_FORMAT:
-        raise InputError(f"{path}: not a vestim manifest (no \"format\": \"{MANIFEST_FORMAT}\")")
-    if not isinstance(data.get("version"), int) or data["version"] > MANIFEST_VERSION:
-        raise InputError(f"{path}: manifest version {data.get('version')!r} is not one this vestim reads (<= {MANIFEST_VERSION}); update vestim")
+        raise InputError(f"{where}: not a vestim manifest (no \"format\": \"{MANIFEST_FORMAT}\")")
+    version = data.get("version")
+    if not isinstance(version, int) or isinstance(version, bool) or version > MANIFEST_VERSION:
+        raise InputError(f"{where}: manifest version {shown(repr(version)[:40])} is not one this vestim reads (<= {MANIFEST_VERSION}); update vestim")
     for key, types in _KEY_TYPES.items():
         if key not in data:
-            raise InputError(f"{path}: damaged manifest (missing key '{key}')")
+            raise InputError(f"{where}: damaged manifest (missing key '{key}')")
         if not isinstance(data[key], types):
-            raise InputError(f"{path}: damaged manifest (key '{key}' has the wrong type)")
+            raise InputError(f"{where}: damaged manifest (key '{key}' has the wrong type)")
     if data["job"] not in JOBS:
-        raise InputError(f"{path}: unknown job '{data['job']}' (one of {', '.join(JOBS)})")
+        raise InputError(f"{where}: unknown job '{shown(data['job'][:40])}' (one of {', '.join(JOBS)})")
     for role, name in data["files"].items():
-        if not isinstance(name, str) or Path(name).is_absolute() or ".." in Path(name).parts:
-            raise InputError(f"{path}: damaged manifest (files.{role} must be a file name inside the output)")
+        if not isinstance(name, str) or not name or "\x00" in name or Path(name).is_absolute() or ".." in Path(name).parts:
+            raise InputError(f"{where}: damaged manifest (files.{shown(role)} must be a file name inside the output)")
+    check_settings(data["settings"], where)
+    if data["metrics"] is not None:
+        check_metrics(data["metrics"], where)
     return Manifest(**{key: data[key] for key in _KEY_TYPES}), path.parent
 
 
-__all__ = ["JOBS", "MANIFEST_NAME", "MANIFEST_SUFFIX", "Manifest", "manifest_path", "read_manifest", "write_manifest"]
+__all__ = [
+    "JOBS", "MANIFEST_NAME", "MANIFEST_SUFFIX", "METRIC_TABLES", "SETTING_TYPES", "Manifest",
+    "check_metrics", "check_settings", "load_json", "manifest_path", "read_manifest", "write_manifest",
+]  # fmt: skip

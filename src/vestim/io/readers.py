@@ -14,11 +14,11 @@ from pathlib import Path
 
 import numpy as np
 
-from vestim.errors import InputError
+from vestim.errors import InputError, shown
 
 #: Bytes per block when streaming a CSV file: small blocks keep the reader's buffers (parsed ahead on
 #: several threads) small beside the columns; on the 1 h log 2 MB blocks peak at 700 MiB, 16 MB at 1,050
-#: MiB, and read as fast (benchmarks/large_log.py).  A CSV row must fit in a block.
+#: MiB, and read as fast (benchmarks/large_log.py).  The header must fit in a block (a longer one is refused).
 CSV_BLOCK_BYTES = 2 << 20
 #: Bytes a Parquet file is read in, a part at a time (:func:`iter_table`).
 PARQUET_BUFFER_BYTES = 1 << 20
@@ -57,7 +57,7 @@ def read_table(path: Path, wanted: set[str]) -> RawTable:
         return _read_mdf(path, wanted)
     if suffix in CSV_SUFFIXES or suffix == "":
         return _read_csv(path, wanted)
-    raise InputError(f"{path}: unknown log format '{suffix}' (CSV, Parquet, MF4/MDF or a folder of .txt signals)")
+    raise InputError(f"{shown(path)}: unknown log format '{shown(suffix)}' (CSV, Parquet, MF4/MDF or a folder of .txt signals)")
 
 
 def iter_table(path: Path, wanted: set[str], rows: int) -> Iterator[RawTable]:
@@ -158,11 +158,11 @@ def _csv_text(path: Path, present: list[str], names: list[str], first_error: str
 
     try:
         table = pyarrow.csv.read_csv(
-            path,
+            path, read_options=pyarrow.csv.ReadOptions(block_size=CSV_BLOCK_BYTES),
             convert_options=pyarrow.csv.ConvertOptions(include_columns=present, column_types={name: pa.string() for name in present}),
         )
     except pa.ArrowException as error:
-        raise InputError(f"{path}: not a readable CSV table ({_first_line(error)})") from None
+        raise InputError(f"{shown(path)}: not a readable CSV table ({_first_line(error)})") from None
     return RawTable(columns={name: table.column(name) for name in table.column_names}, names=names, deferred_error=first_error)
 
 
@@ -211,7 +211,7 @@ def _iter_parquet(path: Path, wanted: set[str], rows: int) -> Iterator[RawTable]
         if first == 0:
             yield RawTable(columns={name: np.empty(0) for name in present}, names=names)
     except (pa.ArrowException, OSError) as error:
-        raise InputError(f"{path}: not a readable Parquet file ({_first_line(error)})") from None
+        raise InputError(f"{shown(path)}: not a readable Parquet file ({_first_line(error)})") from None
 
 
 def _parquet_values(column):
@@ -227,7 +227,7 @@ def _refuse_duplicates(path: Path, names: list, where: str = "") -> None:
     """A one-line error naming the first column (in sorted order) that ``names`` holds more than once."""
     duplicated = sorted({name for name in names if names.count(name) > 1})
     if duplicated:
-        raise InputError(f"{path}: column '{duplicated[0]}' appears more than once{where}")
+        raise InputError(f"{shown(path)}: column '{shown(duplicated[0])}' appears more than once{where}")
 
 
 def _first_line(error: BaseException) -> str:
@@ -239,16 +239,19 @@ def _csv_header(path: Path) -> list[str]:
     import csv
 
     try:
-        with open(path, "rb") as handle:
-            head = handle.read(4096)
+        with open(path, "rb") as handle:  # the whole first line, however long (up to the block a row must fit in)
+            head = handle.readline(CSV_BLOCK_BYTES + 1)
+            empty = not head.strip() and not handle.read(1 << 12).strip()
     except OSError as error:
-        raise InputError(f"{path}: cannot read ({error.strerror})") from None
-    if not head.strip():
-        raise InputError(f"{path}: empty file")
+        raise InputError(f"{shown(path)}: cannot read ({error.strerror})") from None
+    if empty:
+        raise InputError(f"{shown(path)}: empty file")
+    if len(head) > CSV_BLOCK_BYTES:
+        raise InputError(f"{shown(path)}: the header (line 1) is longer than {CSV_BLOCK_BYTES >> 20} MiB, the most a CSV row may be")
     try:
         header = head.splitlines()[0].decode("utf-8")
     except UnicodeDecodeError:
-        raise InputError(f"{path}: not a UTF-8 text file") from None
+        raise InputError(f"{shown(path)}: not a UTF-8 text file") from None
     try:
         names = next(csv.reader([header]))
     except (csv.Error, StopIteration):
@@ -312,7 +315,7 @@ def _read_parquet(path: Path, wanted: set[str]) -> RawTable:
             if name in wanted:  # one column at a time keeps the peak memory near the arrays themselves
                 columns[name] = _parquet_values(parquet.read(columns=[name]).column(0))
     except (pa.ArrowException, OSError) as error:
-        raise InputError(f"{path}: not a readable Parquet file ({_first_line(error)})") from None
+        raise InputError(f"{shown(path)}: not a readable Parquet file ({_first_line(error)})") from None
     return RawTable(columns=columns, names=names)
 
 
@@ -320,11 +323,11 @@ def _read_mdf(path: Path, wanted: set[str]) -> RawTable:
     try:
         from asammdf import MDF
     except ImportError:
-        raise InputError(f'{path}: reading MF4/MDF needs the optional extra: pip install "vestim[mdf]"') from None
+        raise InputError(f'{shown(path)}: reading MF4/MDF needs the optional extra: pip install "vestim[mdf]"') from None
     try:
         mdf = MDF(path)
     except Exception as error:  # asammdf raises many kinds on a bad file
-        raise InputError(f"{path}: not a readable MDF file ({str(error).splitlines()[0] if str(error) else type(error).__name__})") from None
+        raise InputError(f"{shown(path)}: not a readable MDF file ({str(error).splitlines()[0] if str(error) else type(error).__name__})") from None
     names = sorted(mdf.channels_db)
     present = [name for name in names if name in wanted]
     if not present:
@@ -345,10 +348,10 @@ def _read_folder(path: Path, wanted: set[str]) -> RawTable:
         try:
             columns[name] = np.loadtxt(files[name], dtype=float, ndmin=1)
         except (ValueError, OSError) as error:
-            raise InputError(f"{files[name]}: not a column of numbers ({str(error).splitlines()[0]})") from None
+            raise InputError(f"{shown(files[name])}: not a column of numbers ({str(error).splitlines()[0]})") from None
     lengths = {len(values) for values in columns.values()}
     if len(lengths) > 1:
-        raise InputError(f"{path}: the signal files have different lengths ({sorted(lengths)})")
+        raise InputError(f"{shown(path)}: the signal files have different lengths ({sorted(lengths)})")
     return RawTable(columns=columns, names=list(files))
 
 
@@ -362,7 +365,11 @@ def numeric(path: Path, source_name: str, signal: str, values, first_row: int = 
         return values.to_numpy(zero_copy_only=False).astype(float, copy=False)
     import pandas as pd
 
-    text = pd.Series(values.cast(pa.string()).to_numpy(zero_copy_only=False), dtype=object)
+    label = f"'{shown(source_name)}'" if source_name == signal else f"'{shown(source_name)}' ({signal})"
+    try:
+        text = pd.Series(values.cast(pa.string()).to_numpy(zero_copy_only=False), dtype=object)
+    except pa.ArrowException:  # a list, struct or other nested column: no value of it is a number
+        raise InputError(f"{shown(path)}: column {label} holds values of type {shown(values.type)}, not numbers") from None
     numbers = pd.to_numeric(text, errors="coerce").to_numpy(dtype=float)
     stripped = text.str.strip()
     blank = text.isna() | stripped.isin(["", "nan", "NaN", "NA"])
@@ -371,9 +378,8 @@ def numeric(path: Path, source_name: str, signal: str, values, first_row: int = 
         row = int(bad[0])
         item = str(text.iloc[row])
         row += first_row
-        shown = item if len(item) <= 30 else item[:27] + "..."
-        label = f"'{source_name}'" if source_name == signal else f"'{source_name}' ({signal})"
-        raise InputError(f"{path}: column {label}, row {row + 1}: {shown!r} is not a number")
+        excerpt = item if len(item) <= 30 else item[:27] + "..."
+        raise InputError(f"{shown(path)}: column {label}, row {row + 1}: {shown(repr(excerpt))} is not a number")
     return numbers
 
 

@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import contextlib
+import math
 import warnings
 from pathlib import Path
 
@@ -33,6 +35,46 @@ def vehicle_and_gains(scenario, vehicle_path: Path | None):
     vehicle_file = scenario_vehicle_file(vehicle_path)
     gains = vehicle_file.gains if vehicle_path is not None and vehicle_file.gains is not None else scenario.gains
     return vehicle_file, gains
+
+
+def json_safe(value):
+    """``value`` (metrics: nested dicts, lists, numbers) with every non-finite number as None (JSON's null): a diverged estimate's errors, said honestly."""
+    if isinstance(value, dict):
+        return {key: json_safe(item) for key, item in value.items()}
+    if isinstance(value, (list, tuple)):
+        return [json_safe(item) for item in value]
+    if isinstance(value, float) and not math.isfinite(value):
+        return None
+    return value
+
+
+def _file_states(folder: Path) -> dict:
+    """Each file directly in ``folder``: what tells a rewritten file (inode, size, modification time)."""
+    if not folder.is_dir():
+        return {}
+    return {entry.name: (entry.stat().st_ino, entry.stat().st_size, entry.stat().st_mtime_ns) for entry in folder.iterdir() if entry.is_file()}
+
+
+@contextlib.contextmanager
+def output_set(folder: Path):
+    """Write a job's output set (its files, then its manifest by :func:`record_output`) inside this context: all of it, or none of it.
+
+    On entering, the folder's manifest goes: it would label files about to be replaced.  An
+    exception inside removes every file of the folder written since (each file is written
+    atomically, so the folder holds no partial file either) and is raised again.
+    """
+    from vestim.io.manifest import MANIFEST_NAME
+
+    folder = Path(folder)
+    (folder / MANIFEST_NAME).unlink(missing_ok=True)
+    before = _file_states(folder)
+    try:
+        yield folder
+    except BaseException:
+        for name, state in _file_states(folder).items():
+            if before.get(name) != state:
+                (folder / name).unlink(missing_ok=True)
+        raise
 
 
 def record_output(output: Path, job: str, files: dict, vehicle_file: VehicleFile | None, gains=None, settings: dict | None = None,

@@ -7,9 +7,10 @@ import shutil
 import tempfile
 from pathlib import Path
 
-from vestim.errors import InputError
+from vestim.errors import InputError, shown
 from vestim.io.files import current_umask
 from vestim.jobs.common import vehicle_file_or_default
+from vestim.pipeline.outputs import refuse_overwriting_inputs
 
 #: The FMU's default communication step [s]: the 1 kHz of the ESP sensors' logs.
 DEFAULT_SAMPLE_PERIOD = 1e-3
@@ -19,7 +20,7 @@ def write_directory(out_dir: Path, files: dict) -> Path:
     """Write ``files`` (name -> text) into ``out_dir``: all in a temporary folder first, then moved in (never a partial set)."""
     out_dir = Path(out_dir)
     if out_dir.exists() and not out_dir.is_dir():
-        raise InputError(f"{out_dir}: exists and is not a folder")
+        raise InputError(f"{shown(out_dir)}: exists and is not a folder")
     parent = out_dir.parent
     parent.mkdir(parents=True, exist_ok=True)
     staging = Path(tempfile.mkdtemp(prefix=f".{out_dir.name}-", dir=parent))
@@ -37,22 +38,31 @@ def write_directory(out_dir: Path, files: dict) -> Path:
     return out_dir
 
 
-def export_c(vehicle_path: Path | None, observer: str, out_dir: Path) -> str:
-    """Generate the C of ``observer`` for the vehicle file into ``out_dir``; returns the summary line."""
+def export_c(vehicle_path: Path | None, observer: str, out_dir: Path, friction: str | None = None, offsets: str | None = None) -> str:
+    """Generate the C of ``observer`` for the vehicle file into ``out_dir``; returns the summary line.
+
+    ``friction`` and ``offsets``: the ``vestim estimate`` modes the C is to equal; a mode the C
+    does not implement is refused (:func:`vestim.deploy.c_export.generate_c`).
+    """
     from vestim.deploy.c_export import generate_c
 
-    source = generate_c(vehicle_file_or_default(vehicle_path), observer)
+    source = generate_c(vehicle_file_or_default(vehicle_path), observer, friction=friction, offsets=offsets)
+    refuse_overwriting_inputs([Path(out_dir) / name for name in source.files], [vehicle_path])
     write_directory(out_dir, source.files)
     names = ", ".join(source.files)
-    return f"{observer.upper()} as C99 in {out_dir}: {names} ({len(source.parameters)} parameters)"
+    return f"{observer.upper()} as C99 in {shown(out_dir)}: {names} ({len(source.parameters)} parameters; {source.behaviour})"
 
 
 #: The FMI versions `vestim export fmu` builds.
 FMI_VERSIONS = ("2", "3")
 
 
-def export_fmu(vehicle_path: Path | None, observer: str, out_path: Path, sample_period: float = DEFAULT_SAMPLE_PERIOD, fmi: str = "2") -> str:
-    """Build the FMI ``fmi`` (2 or 3) co-simulation FMU of ``observer`` at ``out_path``; returns the summary line."""
+def export_fmu(vehicle_path: Path | None, observer: str, out_path: Path, sample_period: float = DEFAULT_SAMPLE_PERIOD, fmi: str = "2",
+               friction: str | None = None, offsets: str | None = None) -> str:  # fmt: skip
+    """Build the FMI ``fmi`` (2 or 3) co-simulation FMU of ``observer`` at ``out_path``; returns the summary line.
+
+    ``friction`` and ``offsets`` as for :func:`export_c`.
+    """
     from vestim.deploy.c_export import generate_c
     from vestim.deploy.fmi3 import build_fmu3
     from vestim.deploy.fmu import build_fmu
@@ -62,9 +72,11 @@ def export_fmu(vehicle_path: Path | None, observer: str, out_path: Path, sample_
 
     out_path = Path(out_path)
     if out_path.suffix != ".fmu":
-        raise InputError(f"{out_path}: an FMU file name must end in .fmu")
+        raise InputError(f"{shown(out_path)}: an FMU file name must end in .fmu")
     if not sample_period > 0.0 or sample_period != sample_period or sample_period == float("inf"):
         raise InputError(f"--step must be a positive number of seconds, got {sample_period}")
-    source = generate_c(vehicle_file_or_default(vehicle_path), observer)
+    refuse_overwriting_inputs([out_path], [vehicle_path])
+    source = generate_c(vehicle_file_or_default(vehicle_path), observer, friction=friction, offsets=offsets)
     (build_fmu if fmi == "2" else build_fmu3)(source, out_path, sample_period)
-    return f"{observer.upper()} as an FMI {fmi}.0 co-simulation FMU: {out_path} ({out_path.stat().st_size / 1e3:.0f} kB, step {sample_period:g} s)"
+    size = out_path.stat().st_size / 1e3
+    return f"{observer.upper()} as an FMI {fmi}.0 co-simulation FMU: {shown(out_path)} ({size:.0f} kB, step {sample_period:g} s; {source.behaviour})"

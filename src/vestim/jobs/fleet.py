@@ -13,6 +13,7 @@ from __future__ import annotations
 
 import glob
 import json
+import re
 import time
 import warnings
 from dataclasses import dataclass
@@ -20,11 +21,12 @@ from pathlib import Path
 
 import numpy as np
 
-from vestim.errors import InputError, VestimError, VestimWarning
+from vestim.errors import InputError, VestimError, VestimWarning, shown
 from vestim.estimators.offsets import OFFSETS_OFF
 from vestim.estimators.smo import NAME as SMO_NAME
 from vestim.io.files import write_table, write_text
 from vestim.io.log_checks import DEFAULT_CHECKS
+from vestim.pipeline.outputs import place_inside
 
 #: File suffixes of the logs a fleet folder is searched for (a folder of .txt signals is one log).
 LOG_SUFFIXES = (".csv", ".parquet", ".mf4", ".mdf")
@@ -111,7 +113,7 @@ def find_logs(arguments, exclude: Path | None = None) -> tuple[list[FleetLog], b
             matches = [m for m in matches if _is_log_file(m) or (m.is_dir() and is_signal_folder(m))]
             if not matches:
                 raise InputError(f"no log matches '{argument}'")
-            logs += [FleetLog(match, match.relative_to(base)) for match in matches]
+            logs += [FleetLog(match, place_inside(match.relative_to(base))) for match in matches]  # a '..' of the pattern never leads out of --out
         elif path.is_dir() and not is_signal_folder(path):
             fleet = True
             logs += _in_folder(path, exclude)
@@ -177,6 +179,19 @@ def _estimate_one(log: FleetLog, out_dir: Path, vehicle_path: Path, settings: di
         return _row(log, out_dir, error=f"{type(error).__name__}: {text}")
 
 
+def _finished_row(future, log: FleetLog, out_dir: Path) -> dict:
+    """The fleet row a finished dask ``future`` of ``log`` gives: its result, or a failed row when its worker died.
+
+    :func:`_estimate_one` never raises, so an exception here is the worker's: killed (out
+    of memory, a signal) as often as dask retries a task, or lost with its scheduler.
+    """
+    try:
+        return future.result()
+    except Exception as error:  # noqa: BLE001 - one log's lost worker must not stop the fleet
+        text = str(error).splitlines()[0] if str(error) else ""
+        return _row(log, out_dir, error=f"its worker died while estimating it ({type(error).__name__}: {shown(text)})")
+
+
 def _existing(log: FleetLog, out_dir: Path) -> dict | None:
     """The row of a log already estimated (its estimate and manifest there), for ``resume``; None if it is not."""
     import pyarrow.parquet as pq
@@ -192,6 +207,20 @@ def _existing(log: FleetLog, out_dir: Path) -> dict | None:
         return None
     t = table["t"].to_numpy()
     return _row(log, out_dir, {"samples": int(t.size), "duration": float(t[-1] - t[0]), "status_counts": status_counts(table["status"]), "metrics": manifest.metrics})
+
+
+#: The settings of :func:`~vestim.jobs.logs.estimate_log_file` that make a log's estimate what it is (``report`` only adds a file).
+ESTIMATE_SETTINGS = ("initial", "max_missing", "observer", "checks", "friction", "offsets")
+
+
+def resume_settings(vehicle_path: Path, settings: dict) -> dict:
+    """What a fleet's estimates are made with, as ``--resume`` compares them: the vehicle and column map by content, the sensor model by value, the rest as given."""
+    from vestim.analysis.cluster import digest, file_digest
+
+    sensors = settings.get("sensors")
+    recorded = {"vehicle": file_digest(vehicle_path), "columns": file_digest(settings.get("columns_path")), "sensors": None if sensors is None else digest(sensors)}
+    recorded.update({key: settings.get(key) for key in ESTIMATE_SETTINGS})
+    return recorded
 
 
 @dataclass(frozen=True)
@@ -211,12 +240,15 @@ def estimate_fleet(logs: list[FleetLog], vehicle_path: Path, out_dir: Path, sett
     import pandas as pd
     from dask.distributed import as_completed
 
-    from vestim.analysis.cluster import dask_client
+    from vestim.analysis.cluster import check_resume_settings, check_workers, dask_client, record_resume_settings
     from vestim.physics.params import load_vehicle_file
 
     load_vehicle_file(vehicle_path)  # a bad vehicle file is one error, not one per log
+    check_workers(workers, scheduler)
     started = time.perf_counter()
     out_dir = Path(out_dir)
+    recorded = resume_settings(vehicle_path, settings)
+    check_resume_settings(out_dir, recorded, resume)
     rows = {index: _existing(log, out_dir) for index, log in enumerate(logs)} if resume else {}
     todo = [index for index, log in enumerate(logs) if rows.get(index) is None]
     if progress is not None:
@@ -224,9 +256,10 @@ def estimate_fleet(logs: list[FleetLog], vehicle_path: Path, out_dir: Path, sett
     if todo:
         client, cluster = dask_client(workers, scheduler)
         try:
+            record_resume_settings(out_dir, recorded)  # once the workers are there: an unreachable scheduler leaves nothing
             futures = {client.submit(_estimate_one, logs[index], out_dir, Path(vehicle_path), settings, pure=False): index for index in todo}
             for done, future in enumerate(as_completed(futures), start=len(logs) - len(todo) + 1):
-                rows[futures[future]] = future.result()
+                rows[futures[future]] = _finished_row(future, logs[futures[future]], out_dir)
                 if progress is not None:
                     progress(done, len(logs))
         finally:
@@ -234,9 +267,32 @@ def estimate_fleet(logs: list[FleetLog], vehicle_path: Path, out_dir: Path, sett
             if cluster is not None:
                 cluster.close()
     table = pd.DataFrame([rows[index] for index in range(len(logs))], columns=list(FLEET_COLUMNS))
+    if not todo:
+        record_resume_settings(out_dir, recorded)
     write_table(out_dir / FLEET_TABLE, table)
     write_text(out_dir / FLEET_MARKDOWN, fleet_markdown(table))
     return FleetResult(table=table, computed=len(todo), wall_time=time.perf_counter() - started)
+
+
+#: The cell separator, escaped as GitHub's tables read it (inside a code span too).
+MARKDOWN_PIPE_ESCAPE = "\\|"
+#: A backtick in a cell of plain text, escaped (it would open a code span).
+MARKDOWN_BACKTICK_ESCAPE = "\\`"
+
+
+def markdown_cell(text, code: bool = False) -> str:
+    """``text`` (a log's name, an error: any user text) as one cell of a Markdown table row.
+
+    Control characters are escaped (:func:`vestim.errors.shown`: a newline becomes ``\\n``,
+    so the row stays one line) and ``|`` is escaped.  ``code``: the text as a code span, its
+    fence one backtick longer than the longest run of backticks in it; else backticks are escaped.
+    """
+    cell = shown(text).replace("|", MARKDOWN_PIPE_ESCAPE)
+    if not code:
+        return cell.replace("`", MARKDOWN_BACKTICK_ESCAPE)
+    fence = "`" * (max((len(run) for run in re.findall("`+", cell)), default=0) + 1)
+    padding = " " if cell.startswith("`") or cell.endswith("`") else ""
+    return f"{fence}{padding}{cell}{padding}{fence}"
 
 
 def fleet_markdown(table) -> str:
@@ -250,9 +306,9 @@ def fleet_markdown(table) -> str:
         "|---|---|---|---|---|---|---|---|---|",
     ]
     for row in table.itertuples(index=False):
-        cells = [f"`{row.log}`", row.status, str(row.samples), "" if not np.isfinite(row.duration_s) else f"{row.duration_s:.1f}", str(row.flagged_samples)]
+        cells = [markdown_cell(row.log, code=True), row.status, str(row.samples), "" if not np.isfinite(row.duration_s) else f"{row.duration_s:.1f}", str(row.flagged_samples)]
         cells += ["" if not np.isfinite(value) else f"{value:.4g}" for value in (row.rmse_vx, row.rmse_vy, row.rmse_beta)]
-        cells.append((row.error or (f"warning: {row.warnings}" if row.warnings else "")).replace("|", "\\|"))
+        cells.append(markdown_cell(row.error or (f"warning: {row.warnings}" if row.warnings else "")))
         lines.append("| " + " | ".join(cells) + " |")
     return "\n".join(lines) + "\n"
 

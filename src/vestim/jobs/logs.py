@@ -14,29 +14,33 @@ import pandas as pd
 from vestim.analysis.identify import fit_tyres, plot_fit
 from vestim.analysis.tune import DEFAULT_TRIALS, tune
 from vestim.analysis.validation import TUNED_SUFFIX, plot_validation, validate
-from vestim.errors import InputError, VestimWarning
+from vestim.errors import InputError, VestimWarning, shown
 from vestim.estimators import get
 from vestim.estimators.friction import FRICTION_ESTIMATE_MODE
 from vestim.estimators.smo import NAME as SMO_NAME
 from vestim.io.columns import load_column_map
 from vestim.io.files import table_writer, write_json, write_table, write_text
 from vestim.io.log_checks import DEFAULT_CHECKS
+from vestim.io.manifest import MANIFEST_NAME, manifest_path
 from vestim.io.logs import MAX_MISSING, Log
 from vestim.io.readers import release_arrow_memory
 from vestim.layout import ESTIMATE_FIELDS, per_wheel
 from vestim.estimators.offsets import OFFSETS_OFF
-from vestim.jobs.common import RUNS_DIR, offset_tracking, offsets_summary, record_output
+from vestim.jobs.common import RUNS_DIR, offset_tracking, offsets_summary, output_set, record_output
 from vestim.physics.params import load_vehicle_file
 from vestim.physics.sensor_noise import ESP_SENSOR_NOISE, noisier_than_assumed
 from vestim.physics.vehicle_writer import vehicle_file_to_toml
 from vestim.physics.prefilter import sample_rate
 from vestim.pipeline.log_stream import estimate_parts, noise_head
+from vestim.pipeline.outputs import refuse_overwriting_inputs
 from vestim.pipeline.sources import cut_log, load_log, log_parts, prefiltered_log
 from vestim.pipeline.tables import side_by_side
 
 
 #: The files of a validation's output folder the manifest lists: role -> name.
 VALIDATE_FILES = {"validation": "validation.csv", "estimates": "estimates.parquet", "fitted_vehicle": "fitted_vehicle.toml"}
+#: The other files a validation writes in its output folder.
+VALIDATE_OTHER_FILES = ("validation.md", "tyre_fit.png", "sideslip.png")
 
 
 def validation_estimates(result, log):
@@ -54,6 +58,20 @@ def default_estimate_path(log_path: Path) -> Path:
     log_path = Path(log_path)
     name = log_path.name if log_path.is_dir() else log_path.stem
     return log_path.parent / f"{name}_estimate.csv"
+
+
+def _vehicle_input(vehicle_file) -> Path | None:
+    """The vehicle file's path as an input the outputs may not replace (None for the default vehicle)."""
+    return None if vehicle_file.source.startswith("<") else Path(vehicle_file.source)
+
+
+def _retire_manifest(output: Path) -> None:
+    """Remove ``output``'s manifest before its files are replaced.
+
+    Killed half-way, the output then has no manifest (`vestim report` refuses it) rather than
+    one that labels the new files with the old settings.
+    """
+    manifest_path(output).unlink(missing_ok=True)
 
 
 def _read(log_path: Path, columns_path: Path | None, vehicle_file, prefiltered: bool = True):
@@ -99,7 +117,8 @@ def estimate_log_file(
     """
     out_path = Path(out_path)
     if out_path.suffix.lower() not in (".csv", ".parquet"):
-        raise InputError(f"{out_path}: the estimate is written as .csv or .parquet")
+        raise InputError(f"{shown(out_path)}: the estimate is written as .csv or .parquet")
+    refuse_overwriting_inputs([out_path, manifest_path(out_path)], [log_path, _vehicle_input(vehicle_file), columns_path])
     max_missing = MAX_MISSING if max_missing is None else max_missing
     estimator = get(observer, "estimator")
     column_map = None if columns_path is None else load_column_map(columns_path)
@@ -131,6 +150,7 @@ def estimate_log_file(
             initial, max_missing, checks, friction, vehicle_file.friction, offset_tracking(offsets, vehicle_file),
             write=lambda part: writer.write(part.to_arrow()), scanned=scanned,
         )  # fmt: skip
+        _retire_manifest(out_path)  # the new estimate replaces the old one as this block ends; its manifest follows
     release_arrow_memory()
     settings = dict(
         log=Path(log_path).resolve(), columns=None if columns_path is None else Path(columns_path).resolve(), observer=observer,
@@ -171,6 +191,7 @@ def estimate_and_write(
     """
     vehicle_file = load_vehicle_file(vehicle_path)
     out_path = default_estimate_path(log_path) if out_path is None else Path(out_path)
+    refuse_overwriting_inputs([out_path, manifest_path(out_path), metrics_path], [log_path, vehicle_path, columns_path])
     record = estimate_log_file(log_path, vehicle_file, out_path, columns_path, initial, max_missing, observer, sensors, report, command, checks, friction, offsets)
     held = record.samples - record.status_counts.get("ok", 0)
     lines = [
@@ -180,7 +201,7 @@ def estimate_and_write(
     if record.metrics is not None:
         rmse, worst = record.metrics["rmse"], record.metrics["max_abs_error"]
         units = {"vx": "m/s", "vy": "m/s", "beta": "rad"}
-        lines.append("against the reference: " + "; ".join(f"{k} RMSE {rmse[k]:.4g} {units[k]}, max {worst[k]:.4g} {units[k]}" for k in rmse))
+        lines.append("against the reference: " + "; ".join(_scored(k, rmse[k], worst[k], units[k]) for k in rmse))
         if metrics_path is not None:
             write_json(metrics_path, record.metrics)
             lines.append(f"metrics in {metrics_path}")
@@ -189,14 +210,20 @@ def estimate_and_write(
     return "\n".join(lines) + record.report_line
 
 
+def _scored(state: str, rmse: float | None, worst: float | None, unit: str) -> str:
+    """One state's errors for the summary (None: not scored, ErrorSums.metrics)."""
+    return f"{state} not scored" if rmse is None or worst is None else f"{state} RMSE {rmse:.4g} {unit}, max {worst:.4g} {unit}"
+
+
 def fit_tyre_and_write(log_path: Path, vehicle_path: Path, out_path: Path | None = None, plot_path: Path | None = None,
                        columns_path: Path | None = None, until: float | None = None) -> str:  # fmt: skip
     """Fit the lateral tyre curves of a drive; write the fitted vehicle file and the figure."""
+    out_path = Path(log_path).parent / f"{Path(log_path).stem}_fitted.toml" if out_path is None else Path(out_path)
+    refuse_overwriting_inputs([out_path, plot_path], [log_path, vehicle_path, columns_path])
     vehicle_file = load_vehicle_file(vehicle_path)
     log = _read(log_path, columns_path, vehicle_file, prefiltered=False)
     fit = fit_tyres(log, vehicle_file.vehicle, until, vehicle_file.prefilter)
-    out_path = Path(log_path).parent / f"{Path(log_path).stem}_fitted.toml" if out_path is None else Path(out_path)
-    header = f"# vestim fit-tyre {log_path} (t < {fit.until:g} s), from {vehicle_path}\n" + "".join(f"# {line}\n" for line in fit.summary().splitlines())
+    header = f"# vestim fit-tyre {shown(log_path)} (t < {fit.until:g} s), from {shown(vehicle_path)}\n" + "".join(f"# {line}\n" for line in fit.summary().splitlines())
     write_text(out_path, vehicle_file_to_toml(fit.vehicle_file(vehicle_file), header))
     if plot_path is not None:
         plot_fit(fit, plot_path)
@@ -208,24 +235,27 @@ def validate_and_write(log_path: Path, vehicle_path: Path, split: float, out_dir
                        trials: int = DEFAULT_TRIALS, seed: int = 0, make_progress=None, offsets: str = OFFSETS_OFF) -> str:  # fmt: skip
     """The fit-tune-evaluate protocol on a drive; writes the table, the estimates, the fitted (and tuned) vehicle, figures, the manifest (and the report)."""
     started = time.perf_counter()
+    out_dir = RUNS_DIR / f"validate-{Path(log_path).stem}" if out_dir is None else Path(out_dir)
+    written = [*VALIDATE_FILES.values(), *VALIDATE_OTHER_FILES, MANIFEST_NAME]
+    refuse_overwriting_inputs([out_dir / name for name in written], [log_path, vehicle_path, columns_path])
     vehicle_file = load_vehicle_file(vehicle_path)
     log = _read(log_path, columns_path, vehicle_file, prefiltered=False)  # validate prefilters it after the fit
     bar, progress = (contextlib.nullcontext(), None) if make_progress is None or trials == 0 else make_progress()
     with bar:
         result = validate(log, vehicle_file, split, checks, friction, trials, seed, progress, offset_tracking(offsets, vehicle_file))
-    out_dir = RUNS_DIR / f"validate-{Path(log_path).stem}" if out_dir is None else Path(out_dir)
-    write_table(out_dir / "validation.csv", pd.DataFrame(result.rows))
-    write_text(out_dir / "validation.md", result.to_markdown())
-    summary = result.fit.summary() + ("" if result.tuning is None else "\n" + result.tuning.summary())
-    write_text(out_dir / "fitted_vehicle.toml", vehicle_file_to_toml(result.vehicle_file, "".join(f"# {line}\n" for line in summary.splitlines())))
-    plot_fit(result.fit, out_dir / "tyre_fit.png")
-    plot_validation(result, out_dir / "sideslip.png")
-    write_table(out_dir / "estimates.parquet", validation_estimates(result, log))
-    settings = dict(
-        log=Path(log_path).resolve(), columns=None if columns_path is None else Path(columns_path).resolve(), split=split, fit_summary=summary,
-        friction=friction, trials=trials, seed=seed, offsets=offsets,
-    )  # fmt: skip
-    reported = record_output(out_dir, "validate", VALIDATE_FILES, result.vehicle_file, result.vehicle_file.gains, settings, command=command, report=report)
+    with output_set(out_dir):  # its old manifest goes first; the set is whole, or none of it is new
+        write_table(out_dir / VALIDATE_FILES["validation"], pd.DataFrame(result.rows))
+        write_text(out_dir / VALIDATE_OTHER_FILES[0], result.to_markdown())
+        summary = result.fit.summary() + ("" if result.tuning is None else "\n" + result.tuning.summary())
+        write_text(out_dir / VALIDATE_FILES["fitted_vehicle"], vehicle_file_to_toml(result.vehicle_file, "".join(f"# {line}\n" for line in summary.splitlines())))
+        plot_fit(result.fit, out_dir / VALIDATE_OTHER_FILES[1])
+        plot_validation(result, out_dir / VALIDATE_OTHER_FILES[2])
+        write_table(out_dir / VALIDATE_FILES["estimates"], validation_estimates(result, log))
+        settings = dict(
+            log=Path(log_path).resolve(), columns=None if columns_path is None else Path(columns_path).resolve(), split=split, fit_summary=summary,
+            friction=friction, trials=trials, seed=seed, offsets=offsets,
+        )  # fmt: skip
+        reported = record_output(out_dir, "validate", VALIDATE_FILES, result.vehicle_file, result.vehicle_file.gains, settings, command=command, report=report)
     tuned = "".join(f"{name} settings chosen on the fit part: {options}\n" for name, options in result.tuned.items())
     removed = offsets_summary(result.offsets, "sensor offsets learnt online and removed before every estimator; at the end: ") + ("" if result.offsets is None else "\n")
     return (
@@ -240,12 +270,13 @@ def tune_and_write(log_path: Path, vehicle_path: Path, out_path: Path, columns_p
     """`vestim tune`: choose the estimators' settings on ``t < until`` and write the vehicle file with its ``[observer]`` and ``[filter]`` tables."""
     out_path = Path(out_path)
     if out_path.suffix.lower() != ".toml":
-        raise InputError(f"{out_path}: the tuned vehicle file is written as .toml")
+        raise InputError(f"{shown(out_path)}: the tuned vehicle file is written as .toml")
+    refuse_overwriting_inputs([out_path], [log_path, vehicle_path, columns_path])
     vehicle_file = load_vehicle_file(vehicle_path)
     log = _read(log_path, columns_path, vehicle_file)
     bar, progress = (contextlib.nullcontext(), None) if make_progress is None else make_progress()
     with bar:
         result = tune(log, vehicle_file, until, trials, seed, friction, progress, checks, offset_tracking(offsets, vehicle_file))
-    header = f"# vestim tune {log_path} (t < {result.until:g} s), from {vehicle_path}\n" + "".join(f"# {line}\n" for line in result.summary().splitlines())
+    header = f"# vestim tune {shown(log_path)} (t < {result.until:g} s), from {shown(vehicle_path)}\n" + "".join(f"# {line}\n" for line in result.summary().splitlines())
     write_text(out_path, vehicle_file_to_toml(result.vehicle_file, header))
     return result.summary() + f"\ntuned vehicle file in {out_path}"

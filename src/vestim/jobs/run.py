@@ -15,7 +15,7 @@ from vestim.estimators import get
 from vestim.estimators.smo import NAME as SMO_NAME
 from vestim.io.files import write_json, write_table
 from vestim.estimators.offsets import OFFSETS_OFF
-from vestim.jobs.common import RUNS_DIR, friction_choice, offset_tracking, record_output, vehicle_and_gains
+from vestim.jobs.common import RUNS_DIR, friction_choice, json_safe, offset_tracking, output_set, record_output, vehicle_and_gains
 from vestim.layout import OFFSET_COLUMNS
 from vestim.physics.offsets import OFFSET_CHANNELS
 from vestim.jobs.warm_start import WriterHeadStart
@@ -75,7 +75,7 @@ def run_and_write(
     tracking = offset_tracking(offsets, vehicle_file)
     if (adaptation is not None or tracking is not None) and observer_rate is not None:
         raise InputError("--observer-rate sets the in-loop observer's rate; with the friction or the offsets estimated the estimator runs on the 1 kHz sensors")
-    dt = PAPER_STEP if dt is None else dt
+    dt = scenario.check_plant_step(PAPER_STEP if dt is None else dt)
     out_dir = RUNS_DIR / scenario.name if out_dir is None else Path(out_dir)
 
     bar, progress = (None, None) if make_progress is None else make_progress(int(round(scenario.duration / dt)))
@@ -89,6 +89,7 @@ def run_and_write(
     with contextlib.nullcontext() if bar is None else bar:
         result = run_scenario(scenario, vehicle_file.vehicle, gains, dt=dt, observer_rate=observer_rate, progress=progress_and_head_start)
     wheel_pixels = head_start.wheel_pixels(result)  # joins the thread: matplotlib is then used by this one only
+    result.check_finite_truth()  # a diverged plant: one line, nothing written
 
     if estimator.name != LOOP_ESTIMATOR or sensors is not None or adaptation is not None or tracking is not None:
         result = replace_estimates(result, scenario, vehicle_file.vehicle, estimator, gains, sensors, adaptation, tracking, vehicle_file.filter_tuning)
@@ -99,20 +100,27 @@ def run_and_write(
     metrics["friction"] = dict(mode=mode, **metrics.get("friction", {}))
     metrics["offsets"] = offset_metrics(offsets, result.columns, sensors)
     metrics["simulation_wall_time"] = result.wall_time
-    write_table(out_dir / "timeseries.csv", result.to_pandas())
-    write_json(out_dir / "metrics.json", metrics)
-    if plots:
-        plot_simulation(result, out_dir, wheel_pixels)
+    metrics = json_safe(metrics)
     settings = dict(scenario=scenario.name, observer=estimator.name, sensors=None if sensors is None else sensors.name, dt=dt, observer_rate=observer_rate,
                     friction=mode, offsets=offsets)  # fmt: skip
-    reported = record_output(out_dir, "run", RUN_FILES, vehicle_file, gains, settings, command=command, report=report)
+    with output_set(out_dir):
+        write_table(out_dir / "timeseries.csv", result.to_pandas())
+        write_json(out_dir / "metrics.json", metrics)
+        if plots:
+            plot_simulation(result, out_dir, wheel_pixels)
+        reported = record_output(out_dir, "run", RUN_FILES, vehicle_file, gains, settings, command=command, report=report)
     elapsed = time.perf_counter() - started
     rmse, worst = metrics["rmse"], metrics["max_abs_error"]
     return (
-        f"{scenario.name}: RMSE (t >= {metrics['t_from']:g} s) vx {rmse['vx']:.3g} m/s, vy {rmse['vy']:.3g} m/s, "
-        f"yaw rate {rmse['yaw_rate']:.3g} rad/s; max |error| vx {worst['vx']:.3g} m/s, vy {worst['vy']:.3g} m/s, "
-        f"yaw rate {worst['yaw_rate']:.3g} rad/s; {friction_phrase(metrics['friction'])}{offsets_phrase(metrics['offsets'])}; {elapsed:.1f} s; files in {out_dir}{reported}"
+        f"{scenario.name}: RMSE (t >= {metrics['t_from']:g} s) vx {_number(rmse['vx'])} m/s, vy {_number(rmse['vy'])} m/s, "
+        f"yaw rate {_number(rmse['yaw_rate'])} rad/s; max |error| vx {_number(worst['vx'])} m/s, vy {_number(worst['vy'])} m/s, "
+        f"yaw rate {_number(worst['yaw_rate'])} rad/s; {friction_phrase(metrics['friction'])}{offsets_phrase(metrics['offsets'])}; {elapsed:.1f} s; files in {out_dir}{reported}"
     )
+
+
+def _number(value, digits: int = 3) -> str:
+    """``value`` to ``digits`` significant digits, or ``not finite`` for the None of a non-finite error (:func:`~vestim.jobs.common.json_safe`)."""
+    return "not finite" if value is None else f"{value:.{digits}g}"
 
 
 def offset_metrics(mode: str, columns: dict, sensors=None) -> dict:
@@ -154,17 +162,24 @@ def replay_and_write(
     mode, adaptation = friction_choice(friction, scenario, vehicle_file, estimator)
     dt = SWEEP_STEP if dt is None else dt
     setup = setup_run(scenario, vehicle_file.vehicle, spread, seed)
+    dt = scenario.check_plant_step(dt)
     columns = simulate_run(scenario, vehicle_file.vehicle, gains, setup, dt, estimator.name, adaptation, vehicle_file.filter_tuning)
     result = SimulationResult(scenario=scenario.name, columns=columns, dt=dt, observer_rate=1000.0, wall_time=0.0, estimator=estimator.name)
+    result.check_finite_truth()
     metrics = result.metrics()
     metrics.update(scenario=scenario.name, seed=seed, spread=spread.source, draws=setup.draws, observer=estimator.name, dt=dt)
     metrics["friction"] = dict(mode=mode, **metrics.get("friction", {}))
+    metrics = json_safe(metrics)
     out_dir = RUNS_DIR / f"{scenario.name}-seed{seed}" if out_dir is None else Path(out_dir)
-    write_table(out_dir / "timeseries.csv", result.to_pandas())
-    write_json(out_dir / "metrics.json", metrics)
-    if plots:
-        result.plot(out_dir)
     settings = dict(scenario=scenario.name, observer=estimator.name, seed=seed, spread=spread.source, dt=dt, friction=mode)
-    reported = record_output(out_dir, "run", RUN_FILES, vehicle_file, gains, settings, command=command, report=report)
+    with output_set(out_dir):
+        write_table(out_dir / "timeseries.csv", result.to_pandas())
+        write_json(out_dir / "metrics.json", metrics)
+        if plots:
+            result.plot(out_dir)
+        reported = record_output(out_dir, "run", RUN_FILES, vehicle_file, gains, settings, command=command, report=report)
     rmse = metrics["rmse"]
-    return f"{scenario.name} seed {seed}: RMSE vx {rmse['vx']:.4g} m/s, vy {rmse['vy']:.4g} m/s, yaw rate {rmse['yaw_rate']:.4g} rad/s; files in {out_dir}{reported}"
+    return (
+        f"{scenario.name} seed {seed}: RMSE vx {_number(rmse['vx'], 4)} m/s, vy {_number(rmse['vy'], 4)} m/s, yaw rate {_number(rmse['yaw_rate'], 4)} rad/s; "
+        f"files in {out_dir}{reported}"
+    )

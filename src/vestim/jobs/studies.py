@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import dataclasses
+import shlex
 from pathlib import Path
 
 import pandas as pd
@@ -10,7 +11,7 @@ import pandas as pd
 from vestim.analysis.compare import log_data, plot_comparison, run_comparison, scenario_data
 from vestim.analysis.reliability import STUDY_STEP, TABLE_COLUMNS, run_study, to_markdown
 from vestim.analysis.stability import Envelope, analyse_stability, load_envelope, report_text
-from vestim.analysis.sweep import SWEEP_STEP, run_sweep
+from vestim.analysis.sweep import REPLAY_SEED, SWEEP_STEP, replay_with_seed, run_sweep
 from vestim.constants import COARSE_STEP
 from vestim.errors import InputError
 from vestim.estimators import get
@@ -20,14 +21,17 @@ from vestim.io.columns import load_column_map
 from vestim.io.files import write_json, write_table, write_text
 from vestim.io.log_checks import DEFAULT_CHECKS
 from vestim.estimators.offsets import OFFSETS_OFF, remove_offsets
-from vestim.jobs.common import RUNS_DIR, friction_choice, offset_tracking, offsets_summary, record_output, scenario_vehicle_file, vehicle_and_gains, vehicle_file_or_default
+from vestim.jobs.common import RUNS_DIR, friction_choice, offset_tracking, offsets_summary, output_set, record_output, scenario_vehicle_file, vehicle_and_gains, vehicle_file_or_default
 from vestim.physics.params import load_vehicle_file
+from vestim.io.manifest import MANIFEST_NAME
+from vestim.pipeline.outputs import refuse_overwriting_inputs
 from vestim.pipeline.sources import load_log
 from vestim.plots import plot_stability_region
 from vestim.simulation.scenario_files import get_scenario
 from vestim.simulation.scenarios import SCENARIOS
 
 
+#: What stands for the seed at the end of a sweep's replay command (:func:`replay_command`).
 #: The files of the study jobs' output folders the manifests list: role -> name.
 COMPARE_FILES = {"comparison": "comparison.csv", "estimates": "estimates.parquet"}
 SWEEP_FILES = {"runs": "runs.parquet", "summary": "summary.json"}
@@ -37,14 +41,17 @@ RELIABILITY_FILES = {"reliability": "reliability.csv"}
 def replay_command(
     scenario: str, spread_path: Path | None = None, observer: str = SMO_NAME, vehicle_path: Path | None = None, dt: float | None = None, friction: str | None = None
 ) -> str:  # fmt: skip
-    """The command that replays one run of a sweep alone, with ``{seed}`` to fill in."""
-    parts = ["vestim run", scenario]
+    """The command that replays one run of a sweep alone, ending in :data:`REPLAY_SEED` to fill in (:func:`replay_with_seed`).
+
+    Each path is quoted for a POSIX shell, so a path with spaces, braces or quotes replays as it is.
+    """
+    parts = ["vestim run", shlex.quote(str(scenario))]
     for option, value in (("--spread", spread_path), ("--vehicle", vehicle_path), ("--dt", dt), ("--friction", friction)):
         if value is not None:
-            parts.append(f"{option} {value}")
+            parts.append(f"{option} {shlex.quote(str(value))}")
     if observer != SMO_NAME:
         parts.append(f"--observer {observer}")
-    return " ".join(parts) + " --seed {seed}"
+    return " ".join(parts) + f" --seed {REPLAY_SEED}"
 
 
 def compare_and_write(
@@ -91,15 +98,18 @@ def compare_and_write(
     data = dataclasses.replace(data, friction=modes, adaptation=adaptation_for(FRICTION_ESTIMATE_MODE, vehicle_file.friction))
     comparison = run_comparison(data)
     out_dir = RUNS_DIR / f"compare-{name}" if out_dir is None else Path(out_dir)
-    write_table(out_dir / "comparison.csv", comparison.to_pandas())
-    write_text(out_dir / "comparison.md", comparison.to_markdown())
-    write_table(out_dir / "estimates.parquet", comparison.side_by_side())
-    plot_comparison(comparison, out_dir)
+    source_file = None if source in SCENARIOS else Path(source)
+    refuse_overwriting_inputs([out_dir / name for name in (*COMPARE_FILES.values(), MANIFEST_NAME)], [source_file, vehicle_path, columns_path])
     settings = dict(
         source=source, sensors=None if sensors is None else sensors.name, columns=columns_path, dt=dt,
         initial=initial if isinstance(initial, str) else list(initial), t_from=data.t_from, truth_label=truth_label, friction=list(modes), offsets=offsets,
     )  # fmt: skip
-    reported = record_output(out_dir, "compare", COMPARE_FILES, vehicle_file, gains, settings, command=command, report=report)
+    with output_set(out_dir):
+        write_table(out_dir / "comparison.csv", comparison.to_pandas())
+        write_text(out_dir / "comparison.md", comparison.to_markdown())
+        write_table(out_dir / "estimates.parquet", comparison.side_by_side())
+        plot_comparison(comparison, out_dir)
+        reported = record_output(out_dir, "compare", COMPARE_FILES, vehicle_file, gains, settings, command=command, report=report)
     removed_line = offsets_summary(removed, "sensor offsets learnt online and removed before every estimator; at the end: ") + ("" if removed is None else "\n")
     return f"{data.label}: errors over t >= {data.t_from:g} s\n{removed_line}{comparison.to_markdown()}files in {out_dir}{reported}"
 
@@ -150,7 +160,7 @@ def sweep_and_write(
     ]
     replay = replay_command(scenario.name, spread_path, observer, vehicle_path, dt, None if mode == scenario.friction else mode)
     for worst in summary["worst_runs"]:
-        lines.append(f"  run {worst['run']}: vy RMSE {worst['rmse_vy']:.4g} m/s  ->  {replay.format(seed=worst['seed'])}")
+        lines.append(f"  run {worst['run']}: vy RMSE {worst['rmse_vy']:.4g} m/s  ->  {replay_with_seed(replay, int(worst['seed']))}")
     settings = dict(scenario=scenario.name, runs=runs, seed=seed, observer=observer, dt=summary["dt"], spread=summary["spread"], replay=replay, friction=mode)
     reported = record_output(out_dir, "sweep", SWEEP_FILES, vehicle_file, gains, settings, command=command, report=report)
     lines.append(f"files in {out_dir}{reported}")

@@ -40,12 +40,11 @@ Which curve an axle uses, most specific first:
 
 from __future__ import annotations
 
-import tomllib
 from dataclasses import dataclass, fields, replace
 from importlib import resources
 from pathlib import Path
 
-from vestim.checks import first_unknown, is_number, read_toml
+from vestim.checks import first_unknown, is_number, parse_toml, read_toml
 from vestim.constants import GRAVITY
 from vestim.errors import ParameterError
 from vestim.physics.adaptation import FrictionAdaptation
@@ -365,7 +364,7 @@ def default_vehicle_text() -> str:
 
 def default_vehicle_file() -> VehicleFile:
     """The default vehicle file, parsed."""
-    return vehicle_from_dict(tomllib.loads(default_vehicle_text()), source="<default vehicle>")
+    return vehicle_from_dict(parse_toml(default_vehicle_text(), "<default vehicle>", ParameterError), source="<default vehicle>")
 
 
 def default_vehicle() -> Vehicle:

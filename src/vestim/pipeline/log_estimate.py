@@ -26,7 +26,7 @@ from vestim.layout import per_wheel
 from vestim.physics.adaptation import FrictionAdaptation
 from vestim.physics.offsets import OffsetTracking
 from vestim.physics.params import ObserverGains, Vehicle
-from vestim.pipeline.log_stream import ErrorSums, PartEstimator
+from vestim.pipeline.log_stream import ErrorSums, PartEstimator, finite_counts
 from vestim.pipeline.rows import HeldSignals, check_max_missing, combined_status, held_signals, measurement_rows
 
 #: Samples per chunk of a log through an estimator (6 MB of measurement rows).
@@ -78,8 +78,13 @@ def default_friction_mode(log: Log) -> str:
 
 
 def reference_metrics(log: Log, result: EstimateResult) -> dict | None:
-    """RMSE and max abs error of the estimate against the log's reference vx, vy (and sideslip): :class:`~vestim.pipeline.log_stream.ErrorSums` of the whole log."""
-    errors = ErrorSums.for_columns(log.columns)
+    """RMSE and max abs error of the estimate against the log's reference vx, vy (and sideslip) where it is finite.
+
+    :class:`~vestim.pipeline.log_stream.ErrorSums` of the whole log.
+
+    None without a reference, or with reference columns that have no finite value (one warning).
+    """
+    errors = ErrorSums.for_reference(log.source, finite_counts(log.columns))
     if errors is None:
         return None
     errors.add(log.columns, result)

@@ -22,11 +22,12 @@ from __future__ import annotations
 import dataclasses
 import math
 import time
+import warnings
 from dataclasses import dataclass, field
 
 import numpy as np
 
-from vestim.errors import InputError
+from vestim.errors import InputError, VestimWarning, shown
 from vestim.estimators.base import EstimateArrays, default_initial
 from vestim.estimators.friction import FRICTION_ADAPTING, FRICTION_ESTIMATE_MODE, FRICTION_KNOWN_MODE, FRICTION_LABELS, adaptation_for
 from vestim.estimators.offsets import OFFSET_COUNT, OffsetCompensator
@@ -55,6 +56,7 @@ class LogScan:
     any_missing: int = 0  # samples that miss one signal or more
     sample: CheckSample | None = None  # the consistency checks' samples
     noise_head: dict = field(default_factory=dict)  # channel -> its first NOISE_HEAD_SAMPLES samples
+    finite_reference: dict = field(default_factory=dict)  # reference column (vx, vy) -> its finite samples
 
     @property
     def has_reference(self) -> bool:
@@ -109,29 +111,49 @@ def scan_log(parts, source: str) -> LogScan:
         for signal, value in first_valid_values(part.columns).items():  # NaN until a part has a valid sample
             if not np.isfinite(scan.first_valid.get(signal, math.nan)):
                 scan.first_valid[signal] = value
+        for name, count in finite_counts(part.columns).items():
+            scan.finite_reference[name] = scan.finite_reference.get(name, 0) + count
         scan.sample.add(part.columns)
         _keep_head(head, part.columns)
         scan.first_time = float(t[0]) if scan.count == 0 else scan.first_time
         scan.last_time, scan.count = float(t[-1]), scan.count + int(t.size)
     if scan.count == 0:
-        raise InputError(f"{source}: no data rows")
+        raise InputError(f"{shown(source)}: no data rows")
     if scan.count < 2:
-        raise InputError(f"{source}: a log needs at least two samples, got {scan.count}")
+        raise InputError(f"{shown(source)}: a log needs at least two samples, got {scan.count}")
     scan.sample.finish()
     scan.noise_head = {channel: np.concatenate(kept) for channel, kept in head.items() if kept}
     return scan
 
 
+#: The reference columns a log's estimate is scored against.
+REFERENCE_COLUMNS = ("vx", "vy")
+
+
+def finite_counts(columns: dict) -> dict:
+    """The finite samples of each reference column (:data:`REFERENCE_COLUMNS`) that ``columns`` has."""
+    return {name: int(np.count_nonzero(np.isfinite(columns[name]))) for name in REFERENCE_COLUMNS if name in columns}
+
+
 class ErrorSums:
-    """RMSE and largest error of the estimate against a log's reference, summed a part at a time."""
+    """RMSE and largest error of the estimate against a log's reference, summed a part at a time (where the reference is finite)."""
 
     def __init__(self, names: list[str]):
         self._sums = {name: [0.0, 0, 0.0] for name in names}  # sum of squares, samples, max |error|
 
     @classmethod
-    def for_columns(cls, columns) -> "ErrorSums | None":
-        """For a log with these columns (vx, vy, and the sideslip where it has both); None without a reference."""
-        names = [name for name in ("vx", "vy") if name in columns]
+    def for_reference(cls, source: str, finite: dict) -> "ErrorSums | None":
+        """For a log whose reference columns have ``finite`` samples (:func:`finite_counts` of the whole log); None without a reference.
+
+        A reference column without a finite sample is no reference: one warning says so, and
+        the estimate is not scored against it (nor the sideslip).
+        """
+        names = [name for name in REFERENCE_COLUMNS if finite.get(name, 0) > 0]
+        empty = [name for name in REFERENCE_COLUMNS if finite.get(name) == 0]
+        if empty:
+            which = f"column '{empty[0]}' has no finite value: the estimate is not scored against it" if len(empty) == 1 else (
+                "columns " + " and ".join(f"'{name}'" for name in empty) + " have no finite value: the estimate is not scored against them")
+            warnings.warn(f"{shown(source)}: reference {which}", VestimWarning, stacklevel=3)
         return None if not names else cls(names + (["beta"] if len(names) == 2 else []))
 
     def add(self, reference: dict, result) -> None:
@@ -143,15 +165,24 @@ class ErrorSums:
                 error = getattr(result, name) - reference[name]
             error = error[np.isfinite(error)]
             if error.size:
-                sums[0] += float(np.sum(error**2))
+                with np.errstate(over="ignore"):  # a sum beyond float range is inf: metrics() gives None for it
+                    sums[0] += float(np.sum(error**2))
                 sums[1] += int(error.size)
                 sums[2] = max(sums[2], float(np.max(np.abs(error))))
 
     def metrics(self, samples: int) -> dict:
-        """As :func:`vestim.pipeline.log_estimate.reference_metrics`: ``samples``, ``rmse`` and ``max_abs_error`` per state (None without a valid sample)."""
-        rmse = {name: (math.sqrt(total / count) if count else None) for name, (total, count, _) in self._sums.items()}
-        worst = {name: (largest if count else None) for name, (_, count, largest) in self._sums.items()}
+        """As :func:`vestim.pipeline.log_estimate.reference_metrics`: ``samples``, ``rmse`` and ``max_abs_error`` per state.
+
+        None for a state without a scored sample, or whose error does not fit a float (an
+        estimate that diverged): every number is finite, as JSON needs.
+        """
+        rmse = {name: _finite_or_none(math.sqrt(total / count) if count else None) for name, (total, count, _) in self._sums.items()}
+        worst = {name: _finite_or_none(largest if count else None) for name, (_, count, largest) in self._sums.items()}
         return {"samples": samples, "rmse": rmse, "max_abs_error": worst}
+
+
+def _finite_or_none(value: float | None) -> float | None:
+    return value if value is not None and math.isfinite(value) else None
 
 
 class PartEstimator:
@@ -258,7 +289,7 @@ def estimate_parts(open_parts, source: str, estimator, vehicle, options=None, in
     if scanned is not None:
         scanned(scan)
     stepper = PartEstimator(estimator, vehicle, options, initial, settings, offsets)
-    errors = ErrorSums.for_columns(scan.columns)
+    errors = ErrorSums.for_reference(source, scan.finite_reference)
     counts, adapting, last, seconds = {}, 0, None, 0.0
     for part, following in _with_following(replay.parts if replay.parts is not None else open_parts()):
         signals = holder.part(part.columns)
@@ -290,4 +321,4 @@ def status_counts(status) -> dict:
     return {str(label): int(count) for label, count in counts.items() if count}
 
 
-__all__ = ["ErrorSums", "LogScan", "PartEstimator", "StreamedEstimate", "estimate_parts", "scan_log", "status_counts"]
+__all__ = ["REFERENCE_COLUMNS", "ErrorSums", "finite_counts", "LogScan", "PartEstimator", "StreamedEstimate", "estimate_parts", "scan_log", "status_counts"]

@@ -11,7 +11,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from vestim.errors import InputError
+from vestim.errors import InputError, shown
 from vestim.layout import M_AX, M_AY, M_MU, M_OMEGA, M_STEER, M_YAW_RATE, MEASUREMENT_SIZE, per_wheel
 
 #: Measurement-row column of each signal, in the order signals are checked.
@@ -50,7 +50,7 @@ def check_missing(missing_counts: dict, any_missing: int, count: int, source: st
     fraction = any_missing / count if count else 0.0
     if fraction > max_missing:
         worst = max(missing_counts, key=missing_counts.get)
-        raise InputError(f"{source}: {100 * fraction:.1f}% of the samples miss a measurement (limit {100 * max_missing:g}%; most in '{worst}')")
+        raise InputError(f"{shown(source)}: {100 * fraction:.1f}% of the samples miss a measurement (limit {100 * max_missing:g}%; most in '{worst}')")
 
 
 def _held_status(missing: dict, count: int):
@@ -103,7 +103,7 @@ class SignalHolder:
     def __init__(self, first_valid: dict, source: str = "measurements", friction_scale: float = 1.0, nominal_mu: float = 1.0):
         for signal in SIGNAL_COLUMNS:
             if signal in first_valid and not np.isfinite(first_valid[signal]):
-                raise InputError(f"{source}: column '{signal}' has no valid sample")
+                raise InputError(f"{shown(source)}: column '{signal}' has no valid sample")
         self._last = dict(first_valid)
         self._source, self._friction_scale, self._nominal_mu = source, friction_scale, nominal_mu
 
@@ -116,7 +116,7 @@ class SignalHolder:
                 if signal.startswith("mu_"):
                     columns[column] = (float(self._nominal_mu), False)  # unscaled
                     continue
-                raise InputError(f"{self._source}: missing column '{signal}'")
+                raise InputError(f"{shown(self._source)}: missing column '{signal}'")
             values = signals[signal]
             absent = ~np.isfinite(values)
             if absent.any():

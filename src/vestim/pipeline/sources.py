@@ -14,7 +14,7 @@ from pathlib import Path
 
 import numpy as np
 
-from vestim.errors import InputError
+from vestim.errors import InputError, shown
 from vestim.io.columns import ColumnMap
 from vestim.io.logs import Log, check_log, iter_log, read_log
 from vestim.layout import WHEELS
@@ -150,9 +150,9 @@ def _part_at_cg(previous: Log | None, current: Log, following: Log | None, imu) 
 def _synthesize(log: Log, columns: ColumnMap, vehicle) -> Log:
     """The log with its free-rolling wheel speeds (from the reference vx and the measured yaw rate)."""
     if vehicle is None:
-        raise InputError(f"{columns.source}: synthesized wheel speeds need the vehicle")
+        raise InputError(f"{shown(columns.source)}: synthesized wheel speeds need the vehicle")
     if "vx" not in log.columns:
-        raise InputError(f"{log.source}: synthesized wheel speeds need a reference 'vx' column")
+        raise InputError(f"{shown(log.source)}: synthesized wheel speeds need a reference 'vx' column")
     vx, yaw_rate, steer = (log.columns[name] for name in ("vx", "yaw_rate", "steer"))
     synthesized = {signal: free_rolling_wheel_speed(vehicle, WHEELS.index(signal.removeprefix("omega_")), vx, yaw_rate, steer) for signal in log.synthesize}
     return replace(log, columns={**log.columns, **synthesized}, synthesize=())

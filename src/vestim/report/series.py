@@ -14,7 +14,9 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
+from vestim.errors import InputError, shown
 from vestim.layout import ESTIMATE_FIELDS, ESTIMATOR_SEPARATOR, FRICTION_COLUMNS, WHEELS, estimate_column
+
 #: The input groups a report draws, in order: title -> column-name prefixes.
 INPUT_GROUPS = {
     "steering angle [rad]": ("steer",),
@@ -70,16 +72,42 @@ class Series:
 FRICTION_STATUS = FRICTION_COLUMNS[-1]
 
 
-def _numeric(frame, column: str) -> np.ndarray:
-    return np.asarray(frame[column], dtype=float)
+def _numeric(frame, column: str, source: str) -> np.ndarray:
+    """The column as floats; text, lists or tables in it are a damaged output (one line naming ``source`` and the column)."""
+    try:
+        values = np.asarray(frame[column], dtype=float)
+    except (TypeError, ValueError):
+        values = None
+    if values is None or values.ndim != 1:
+        raise InputError(f"{source}: damaged output (column '{shown(column)}' must hold numbers)")
+    return values
 
 
-def series_from_wide(frame, truth_label: str = "truth", markers: tuple = ()) -> Series:
-    """Read a wide table (module docstring: a DataFrame, or a dict of equal-length arrays) into a :class:`Series`."""
+def _labels(frame, column: str, source: str) -> np.ndarray:
+    """A status column's labels; values that cannot be labels (lists, tables) are a damaged output."""
+    import pandas as pd
+
+    labels = np.asarray(frame[column], dtype=object)
+    try:
+        pd.unique(labels)
+    except TypeError:  # unhashable values
+        labels = None
+    if labels is None or labels.ndim != 1:
+        raise InputError(f"{source}: damaged output (column '{shown(column)}' must hold status labels)")
+    return labels
+
+
+def series_from_wide(frame, truth_label: str = "truth", markers: tuple = (), source: str = "the table") -> Series:
+    """Read a wide table (module docstring: a DataFrame, or a dict of equal-length arrays) into a :class:`Series`.
+
+    ``source`` (already :func:`~vestim.errors.shown`) names the table in the one-line
+    :class:`~vestim.errors.InputError` for a table without ``t`` or with a column that does
+    not hold what its name says (text in an estimate, a list in a status).
+    """
     columns = list(frame)
     if "t" not in columns:
-        raise ValueError("a wide table needs a 't' column")
-    truth = {state: _numeric(frame, state) for state in ESTIMATE_FIELDS if state in columns}
+        raise InputError(f"{source}: damaged output (no column 't')")
+    truth = {state: _numeric(frame, state, source) for state in ESTIMATE_FIELDS if state in columns}
     estimators: dict = {}
     for column in columns:
         if ESTIMATOR_SEPARATOR not in column:
@@ -87,22 +115,22 @@ def series_from_wide(frame, truth_label: str = "truth", markers: tuple = ()) -> 
         name, part = column.split(ESTIMATOR_SEPARATOR, 1)
         entry = estimators.setdefault(name, {"states": {}, "status": None, "extras": {}})
         if part == "status":
-            entry["status"] = np.asarray(frame[column], dtype=object)
+            entry["status"] = _labels(frame, column, source)
         elif part.endswith("_hat") and part[: -len("_hat")] in ESTIMATE_FIELDS:
-            entry["states"][part[: -len("_hat")]] = _numeric(frame, column)
+            entry["states"][part[: -len("_hat")]] = _numeric(frame, column, source)
         elif part not in ("beta_hat", FRICTION_STATUS):  # the sideslip is derived from vx, vy; the friction status is a label
-            entry["extras"][part] = _numeric(frame, column)
+            entry["extras"][part] = _numeric(frame, column, source)
     inputs = {}
     for title, prefixes in INPUT_GROUPS.items():
         group = {
-            column: _numeric(frame, column)
+            column: _numeric(frame, column, source)
             for column in columns
             if ESTIMATOR_SEPARATOR not in column and not column.startswith("mu_hat") and any(column == p or column == f"{p}_measured" or (p.endswith("_") and column.startswith(p)) for p in prefixes)
         }
         if group:
             inputs[title] = group
     return Series(
-        t=_numeric(frame, "t"),
+        t=_numeric(frame, "t", source),
         truth=truth,
         estimators={name: EstimatorSeries(**entry) for name, entry in estimators.items()},
         inputs=inputs,

@@ -70,7 +70,7 @@ from vestim.physics.model import kernel_parameters, unit_scratch
 from vestim.physics.params import ObserverGains, Vehicle, default_vehicle
 from vestim.physics.plant import WORK_ROWS, input_derivative, interpolate_inputs, rk4_step
 from vestim.plots import plot_simulation
-from vestim.simulation.scenarios import INPUT_TABLE_STEP, Scenario
+from vestim.simulation.scenarios import INPUT_TABLE_STEP, MAX_PLANT_STEP, Scenario, check_finite_truth
 
 #: The estimator the time loop runs beside the plant (the paper's observer, at every plant step).
 LOOP_ESTIMATOR = SMO_NAME
@@ -249,6 +249,10 @@ class SimulationResult:
 
         return pd.DataFrame(self.columns)
 
+    def check_finite_truth(self) -> None:
+        """:func:`~vestim.simulation.scenarios.check_finite_truth` of the run's columns."""
+        check_finite_truth(self.columns, self.scenario)
+
     def metrics(self, t_from: float = SCORE_FROM) -> dict:
         """RMSE, max abs error and convergence time of the estimates (see :mod:`vestim.metrics`)."""
         from vestim.metrics import estimation_metrics
@@ -280,8 +284,8 @@ def _steps_per(interval: float, dt: float, what: str) -> int:
 
 def _step_counts(dt: float, observer_rate: float | None, record_interval: float) -> tuple[int, int]:
     """Plant steps per recorded row and per observer sample; an :class:`InputError` for a step that does not fit."""
-    if not (is_number(dt) and 0.0 < dt <= 0.01):
-        raise InputError(f"plant step dt must be in (0, 0.01] s, got {dt!r}")
+    if not (is_number(dt) and 0.0 < dt <= MAX_PLANT_STEP):
+        raise InputError(f"plant step dt must be a number in (0, {MAX_PLANT_STEP:g}] s, got {dt!r}")
     if dt > INPUT_TABLE_STEP:
         raise InputError(f"plant step dt = {dt:g} s must not exceed the input table step {INPUT_TABLE_STEP:g} s")
     record_every = _steps_per(record_interval, dt, "record interval")
@@ -346,7 +350,7 @@ def run_scenario(
         False: the plant alone, its ``*_hat`` columns left NaN (for callers that estimate
         afterwards, on the recorded sensors: it saves the observer's thread a core).
     """
-    record_every, observer_every = _step_counts(dt, observer_rate, record_interval)
+    record_every, observer_every = _step_counts(scenario.check_plant_step(dt), observer_rate, record_interval)
     vehicle = default_vehicle() if vehicle is None else vehicle
     truth = kernel_parameters(vehicle)
     table = scenario.input_table()

@@ -37,6 +37,8 @@ from typing import Callable
 
 import numpy as np
 
+from vestim.checks import is_number
+from vestim.errors import InputError, shown
 from vestim.layout import IN_BRAKE, IN_MU, IN_STEER, IN_TORQUE, INPUT_SIZE
 from vestim.physics.params import DEFAULT_GAINS, ObserverGains, Vehicle
 
@@ -95,6 +97,50 @@ def paper_parameter_error(vehicle: Vehicle) -> Vehicle:
     )
 
 
+#: The recorded columns of the truth plant (sensors and states): not finite, the run is refused (:meth:`SimulationResult.check_finite_truth`).
+TRUTH_COLUMNS = ("ax", "ay", "yaw_rate", "omega_fl", "omega_fr", "omega_rl", "omega_rr", "vx", "vy")
+#: Most plant steps one simulation may take (about a minute per 10^7 steps of the paper's plant and observer): a smaller step is refused up front.
+MAX_PLANT_STEPS = 10**8
+#: Largest plant step [s].
+MAX_PLANT_STEP = 0.01
+
+
+def check_plant_step(dt, duration: float, what: str = "the scenario") -> float:
+    """``dt`` if it is a plant step a run of ``duration`` [s] can take: a finite number in (0, :data:`MAX_PLANT_STEP`] s and at most :data:`MAX_PLANT_STEPS` steps.
+
+    Anything else is an :class:`~vestim.errors.InputError` (one line), before anything is
+    simulated or written; ``what`` names the run in it.
+    """
+    if not (is_number(dt) and 0.0 < dt <= MAX_PLANT_STEP):
+        raise InputError(f"plant step dt must be a number in (0, {MAX_PLANT_STEP:g}] s, got {dt!r}")
+    steps = duration / dt
+    if not steps <= MAX_PLANT_STEPS:
+        raise InputError(
+            f"plant step dt = {dt:g} s is too small for {what} ({duration:g} s): {steps:.3g} steps, at most {MAX_PLANT_STEPS:.0e} "
+            f"(dt >= {duration / MAX_PLANT_STEPS:.3g} s)"
+        )  # fmt: skip
+    return float(dt)
+
+
+def check_finite_truth(columns: dict, scenario_name: str) -> None:
+    """An :class:`~vestim.errors.InputError` (one line) when a run's simulated truth (``columns``) is not finite: the plant diverged, and no error against it means anything.
+
+    Raised before anything is written, naming the first time a truth column
+    (:data:`TRUTH_COLUMNS`) is not finite; implausible vehicle parameters (a mass of 1e30 kg)
+    are the usual cause.
+    """
+    t = np.asarray(columns["t"])
+    broken = np.zeros(t.shape, dtype=bool)
+    for name in TRUTH_COLUMNS:
+        broken |= ~np.isfinite(np.asarray(columns[name], dtype=float))
+    if broken.any():
+        first = int(np.argmax(broken))
+        raise InputError(
+            f"the simulated truth of scenario '{shown(scenario_name)}' is not finite from t = {t[first]:.4g} s (the plant diverged): "
+            "check the vehicle's parameters (mass, inertia, tyres) and the plant step"
+        )  # fmt: skip
+
+
 @dataclass(frozen=True)
 class Scenario:
     """A named simulation: inputs, initial states, and what the observer knows."""
@@ -111,6 +157,10 @@ class Scenario:
     friction: str = "known"  # the default of --friction: "known" (the friction told) or "estimate" (adapted online)
     gains: ObserverGains = DEFAULT_GAINS  # tuned for the default vehicle
     condition: tuple[float, float] | None = None  # (start, end) [s] of an edge scenario's hard part
+
+    def check_plant_step(self, dt) -> float:
+        """:func:`check_plant_step` for a run of this scenario: ``dt`` as a float, or an :class:`~vestim.errors.InputError` naming the scenario."""
+        return check_plant_step(dt, self.duration, f"scenario '{shown(self.name)}'")
 
     def input_table(self) -> np.ndarray:
         """The inputs on the uniform grid of :data:`INPUT_TABLE_STEP`, covering the duration."""

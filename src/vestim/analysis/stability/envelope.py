@@ -11,6 +11,10 @@ from vestim.errors import InputError
 from vestim.physics.model import LOW_SPEED
 
 
+#: Fewest and most operating points of an envelope's sampling (the most: about 15 s and 300 MB of `vestim stability`; memory grows with them).
+MIN_POINTS, MAX_POINTS = 10, 10**5
+
+
 @dataclass(frozen=True)
 class Envelope:
     """Operating envelope and largest estimation error of a stability analysis (SI units)."""
@@ -51,10 +55,11 @@ class Envelope:
             object.__setattr__(self, name, float(value))
         if self.error_vx >= self.speed[0] - LOW_SPEED:
             raise InputError(f"error.vx = {self.error_vx} m/s must be below the lowest speed {self.speed[0]} m/s")
-        for name in ("points", "seed"):
+        for name, (low, high) in (("points", (MIN_POINTS, MAX_POINTS)), ("seed", (0, None))):
             value = getattr(self, name)
-            if isinstance(value, bool) or not isinstance(value, int) or value < (10 if name == "points" else 0):
-                raise InputError(f"sampling.{name} must be an integer >= {10 if name == 'points' else 0}, got {value!r}")
+            if isinstance(value, bool) or not isinstance(value, int) or value < low or (high is not None and value > high):
+                bounds = f">= {low}" if high is None else f"from {low} to {high:.0e}"
+                raise InputError(f"sampling.{name} must be an integer {bounds}, got {value!r}")
 
 
 #: The keys each table of an envelope file may hold (all optional).
