@@ -315,18 +315,21 @@ def header_nominal_mu(source) -> float:
     return float(line.removeprefix(prefix))
 
 
-@pytest.mark.parametrize("rate", LOG_RATES)
 @pytest.mark.parametrize("observer", OBSERVERS)
-def test_a_log_without_friction_at_each_rate_through_the_c_equals_vestim_estimate(commonroad_sensors, observer, rate, tmp_path):
-    log, log_path = log_at_rate(commonroad_sensors, rate, tmp_path)
+def test_a_log_without_friction_at_each_rate_through_the_c_equals_vestim_estimate(commonroad_sensors, observer, tmp_path):
+    """One compiled C (it takes each sample's dt) against `vestim estimate` on the log at every rate of LOG_RATES."""
     source = generate_c(load_vehicle_file(COMMONROAD_VEHICLE), observer)
     assert header_nominal_mu(source) == load_vehicle_file(COMMONROAD_VEHICLE).vehicle.nominal_mu != 1.0
     estimator = NativeEstimator(source)
     try:
-        estimates, status = run_c(estimator, log, header_nominal_mu(source))
+        for rate in LOG_RATES:
+            folder = tmp_path / f"{rate:g}-hz"
+            folder.mkdir()
+            log, log_path = log_at_rate(commonroad_sensors, rate, folder)
+            estimates, status = run_c(estimator, log, header_nominal_mu(source))
+            assert_equal_to_estimate(estimates, status, estimate_in_process(log_path, observer))
     finally:
         estimator.close()
-    assert_equal_to_estimate(estimates, status, estimate_in_process(log_path, observer))
 
 
 @pytest.mark.parametrize("rate", LOG_RATES)
