@@ -1,0 +1,284 @@
+"""The generalization benchmark (docs/generalization.md): every default on cars, roads and drives it was not chosen on.
+
+Run:
+
+    python benchmarks/generalization.py [--set tune|report|all] [--csv rows.csv] [--cache DIR]
+
+The family: CommonRoad's three cars (its multi-body model is the truth: suspension, roll,
+PAC2002 combined-slip tyres; ``tests/commonroad_drives.py``), each on a dry road and on a wet
+one (the tyres' peak scaled by 0.5-0.7, the cornering stiffness kept; the observer is told
+1.0), through seven drives from a town lane change to near the limit (on the wet road the same
+steering slower, at sqrt(peak) of the speed, and the braking and driving scaled by the peak: the
+same share of the road's grip).  Each drive's sensors are
+ESP-grade (seeded noise) with the offsets a real car has: an ay bias of 0.1-0.2 m/s^2 (a
+degree of bank or mounting roll), an ax bias of 0.05-0.2 m/s^2 (grade) and a yaw-rate bias of
+2-5 mrad/s, signs drawn.  The observer reads the car through a vehicle file converted from
+CommonRoad's parameters (``commonroad_drives.vehicle_table``), as it is and perturbed (mass and
+yaw inertia +-20%, CG +-10% of the wheelbase, tyre stiffness and peak +-20%, drawn).
+
+Every estimator runs as ``vestim estimate`` runs it on such a log: its defaults (``default``),
+and with the friction told (``known``); beside it the trivial answers, vy = 0 and the mean wheel
+speed times the file's radius for vx.  Errors are RMSE over t >= 2 s.  ``ratio`` is the
+estimate's vy RMSE over vy = 0's: above 1 the estimate is worse than saying nothing.
+
+``--stanford`` adds the real drive of ../shared (skipped, saying so, where it is absent):
+sideslip RMSE [deg] of each estimator at its defaults with ``stanford_base.toml`` over the
+whole drive, and with the file ``vestim fit-tyre`` fits on t < 300 s scored on t >= 300 s
+(``vestim validate --trials 0``), beside beta = 0.
+
+The cases are split in two halves that share no (car, drive) pair: ``tune`` (to choose defaults
+on) and ``report`` (to report); ``--set`` picks one (default ``report``).  The truth drives take
+about 7 s each to simulate and are kept in ``--cache`` (default ``.cache/generalization``).
+Needs the test dependency commonroad-vehicle-models (``pip install '.[test]'``).
+"""
+
+from __future__ import annotations
+
+import argparse
+import dataclasses
+import hashlib
+import sys
+import warnings
+from concurrent.futures import ProcessPoolExecutor
+from pathlib import Path
+
+import numpy as np
+import pandas as pd
+
+from vestim.estimators import estimators
+from vestim.metrics import rmse
+from vestim.physics.params import vehicle_from_dict
+from vestim.pipeline.log_estimate import estimate
+from vestim.simulation.sensors import ESP_NOISE, SensorModel
+
+ROOT = Path(__file__).resolve().parents[1]
+sys.path.insert(0, str(ROOT / "tests"))
+import commonroad_drives  # noqa: E402
+
+#: Errors are measured from this time on [s] (the start-up of every estimator left out).
+T_FROM = 2.0
+#: The cars (CommonRoad's vehicle numbers).
+CARS = (1, 2, 3)
+#: The wet roads' peak friction, one per car (the observer is told 1.0).
+WET_PEAK = {1: 0.6, 2: 0.5, 3: 0.7}
+#: Sensor offsets drawn per drive: magnitude range [SI], sign drawn.
+BIAS_RANGES = {"ay": (0.1, 0.2), "ax": (0.05, 0.2), "yaw_rate": (0.002, 0.005)}
+#: Perturbations of the observer's vehicle file: relative ranges (CG: of the wheelbase).
+PERTURBATION = {"mass": 0.2, "yaw_inertia": 0.2, "cg": 0.1, "stiffness": 0.2, "peak": 0.2}
+#: The vehicle files each drive is estimated with: the conversion as it is, and perturbed ones.
+FILES = ("nominal", "perturbed-a", "perturbed-b")
+#: Friction modes: the estimator's default for a log without mu_* columns, and the friction told.
+MODES = {"default": None, "known": "known"}
+
+
+def split_of(car: int, drive: str) -> str:
+    """``tune`` or ``report``: the (car, drive) pairs alternate, so each car and each drive is in both halves."""
+    index = list(commonroad_drives.ALL_DRIVES).index(drive)
+    return "tune" if (car + index) % 2 == 0 else "report"
+
+
+def cases(which: str):
+    for car in CARS:
+        for drive in commonroad_drives.ALL_DRIVES:
+            if which in ("all", split_of(car, drive)):
+                for road, peak in (("dry", 1.0), ("wet", WET_PEAK[car])):
+                    yield car, road, peak, drive
+
+
+def _source_digest() -> str:
+    return hashlib.sha256(Path(commonroad_drives.__file__).read_bytes()).hexdigest()[:12]
+
+
+def _simulate(case) -> pd.DataFrame:
+    car, _, peak, drive = case
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", RuntimeWarning)  # the model divides by zero in its own clamps
+        frame = commonroad_drives.ALL_DRIVES[drive](commonroad_drives.car_parameters(car, peak), grip=peak)
+    if not np.all(np.isfinite(frame.to_numpy())):
+        raise RuntimeError(f"CommonRoad vehicle {car}, {drive} at peak friction {peak}: the multi-body model diverged")
+    return frame
+
+
+def truth_drives(selected, cache: Path) -> dict:
+    """Each case's truth (a DataFrame in vestim's schema with vx, vy), simulated once and cached."""
+    cache.mkdir(parents=True, exist_ok=True)
+    digest = _source_digest()
+    path = {case: cache / f"car{case[0]}-{case[1]}-{case[3]}-{digest}.parquet" for case in selected}
+    missing = [case for case in selected if not path[case].exists()]
+    if missing:
+        print(f"simulating {len(missing)} drives (about 7 s each) into {cache}", file=sys.stderr, flush=True)
+        with ProcessPoolExecutor(max_workers=2) as pool:
+            for case, frame in zip(missing, pool.map(_simulate, missing)):
+                temporary = path[case].with_suffix(".tmp")
+                frame.to_parquet(temporary)
+                temporary.replace(path[case])
+    return {case: pd.read_parquet(path[case]) for case in selected}
+
+
+def _seed(*parts) -> int:
+    return int.from_bytes(hashlib.sha256("/".join(map(str, parts)).encode()).digest()[:4], "little")
+
+
+def sensors_for(case) -> SensorModel:
+    """ESP noise and drawn offsets, seeded by the case."""
+    rng = np.random.default_rng(_seed("sensors", *case))
+    bias = {channel: float(rng.choice((-1.0, 1.0)) * rng.uniform(*span)) for channel, span in BIAS_RANGES.items()}
+    return SensorModel(noise=dict(ESP_NOISE), seed=_seed("noise", *case), name="esp+offsets", bias=bias)
+
+
+def vehicle_file(car: int, which: str):
+    """The observer's vehicle file of ``car``: the conversion (``nominal``) or a seeded perturbation of it."""
+    table = commonroad_drives.vehicle_table(commonroad_drives.car_parameters(car))
+    if which != "nominal":
+        rng = np.random.default_rng(_seed("file", car, which))
+
+        def factor(key):
+            return 1.0 + rng.uniform(-PERTURBATION[key], PERTURBATION[key])
+
+        body, tyre = table["vehicle"], table["tyre"]
+        body["mass"] *= factor("mass")
+        body["yaw_inertia"] *= factor("yaw_inertia")
+        shift = rng.uniform(-PERTURBATION["cg"], PERTURBATION["cg"]) * (body["lf"] + body["lr"])
+        body["lf"], body["lr"] = body["lf"] + shift, body["lr"] - shift
+        for curve in (tyre, tyre["lateral"]):  # stiffness B C D and peak D scaled independently
+            stiffness, peak = factor("stiffness"), factor("peak")
+            curve["D"] *= peak
+            curve["B"] *= stiffness / peak
+    return vehicle_from_dict(table, f"CommonRoad vehicle {car} ({which})")
+
+
+@dataclasses.dataclass(frozen=True)
+class Row:
+    car: int
+    road: str
+    drive: str
+    file: str
+    estimator: str
+    mode: str
+    vy: float  # RMSE [m/s], t >= T_FROM
+    vx: float
+    vy_zero: float  # vy = 0's RMSE
+    vx_wheels: float  # the mean wheel speed times the file's radius
+    mu_end: float  # the friction used at the end (max over wheels)
+
+    @property
+    def ratio(self) -> float:
+        return self.vy / self.vy_zero
+
+
+def run(selected, truth: dict, names=None) -> list[Row]:
+    rows = []
+    chosen = [estimator for estimator in estimators("estimator") if names is None or estimator.name in names]
+    for case in selected:
+        car, road, _, drive = case
+        frame = truth[case]
+        sensed = pd.DataFrame(sensors_for(case).apply({name: frame[name].to_numpy() for name in frame.columns}))
+        late = frame["t"].to_numpy() >= T_FROM
+        vy_true, vx_true = frame["vy"].to_numpy()[late], frame["vx"].to_numpy()[late]
+        for which in FILES:
+            loaded = vehicle_file(car, which)
+            wheels = sensed[[f"omega_{w}" for w in ("fl", "fr", "rl", "rr")]].to_numpy().mean(axis=1) * loaded.vehicle.wheel_radius
+            for estimator in chosen:
+                for mode, friction in MODES.items():
+                    with warnings.catch_warnings():
+                        warnings.simplefilter("ignore")
+                        result = estimate(sensed, loaded.vehicle, loaded.gains, observer=estimator.name, friction=friction, checks="off").result
+                    rows.append(Row(
+                        car, road, drive, which, estimator.name, mode,
+                        vy=rmse(result.vy[late] - vy_true), vx=rmse(result.vx[late] - vx_true),
+                        vy_zero=rmse(vy_true), vx_wheels=rmse(wheels[late] - vx_true),
+                        mu_end=float(np.max(result.mu[-1])) if result.mu is not None else float("nan"),
+                    ))  # fmt: skip
+        print(f"  {car} {road} {drive}", file=sys.stderr, flush=True)
+    return rows
+
+
+def summary(rows: list[Row]) -> str:
+    """Per estimator and mode, the worst and median vy ratio to vy = 0 on dry and wet roads, and how often it loses."""
+    frame = pd.DataFrame([{**dataclasses.asdict(row), "ratio": row.ratio, "vx_ratio": row.vx / row.vx_wheels} for row in rows])
+    lines = [
+        "| estimator | friction | road | vy / (vy = 0): median | worst | worse than vy = 0 | vx / wheels: median | worst | default / known: worst |",
+        "|---|---|---|---|---|---|---|---|---|",
+    ]
+    known = frame[frame["mode"] == "known"].set_index(["car", "road", "drive", "file", "estimator"])["vy"]
+    for (estimator, mode, road), group in frame.groupby(["estimator", "mode", "road"], sort=False):
+        losses = int((group["ratio"] > 1.0).sum())
+        against_known = (group.set_index(["car", "road", "drive", "file", "estimator"])["vy"] / known.reindex(group.set_index(["car", "road", "drive", "file", "estimator"]).index)).max()
+        lines.append(
+            f"| {estimator} | {mode} | {road} | {group['ratio'].median():.2f} | {group['ratio'].max():.2f} | {losses}/{len(group)} | "
+            f"{group['vx_ratio'].median():.2f} | {group['vx_ratio'].max():.2f} | {against_known:.2f} |"
+        )
+    return "\n".join(lines)
+
+
+def per_drive(rows: list[Row], mode: str) -> str:
+    """vy RMSE per drive (the nominal file), each estimator in ``mode``, beside vy = 0."""
+    frame = pd.DataFrame([dataclasses.asdict(row) for row in rows if row.file == "nominal" and row.mode == mode])
+    names = list(dict.fromkeys(frame["estimator"]))
+    lines = ["| car | road | drive | " + " | ".join(names) + " | vy = 0 |", "|---|---|---|" + "---|" * (len(names) + 1)]
+    for (car, road, drive), group in frame.groupby(["car", "road", "drive"], sort=False):
+        by_name = group.set_index("estimator")["vy"]
+        lines.append(f"| {car} | {road} | {drive} | " + " | ".join(f"{by_name[name]:.3f}" for name in names) + f" | {group['vy_zero'].iloc[0]:.3f} |")
+    return "\n".join(lines)
+
+
+DATASET = ROOT.parent / "shared" / "datasets" / "stanford-20140222"
+#: The Stanford protocol's split [s]: fit on t < SPLIT, score on t >= SPLIT.
+SPLIT = 300.0
+
+
+def stanford(dataset: Path) -> str:
+    """The Stanford rows (module docstring): a Markdown table."""
+    if not dataset.is_dir():
+        return f"Stanford: {dataset} not present, skipped"
+    from vestim.analysis.validation import validate
+    from vestim.io.columns import load_column_map
+    from vestim.physics.params import load_vehicle_file
+    from vestim.pipeline.sources import load_log
+
+    base = load_vehicle_file(ROOT / "examples" / "vehicles" / "stanford_base.toml")
+    log = load_log(dataset, load_column_map(ROOT / "examples" / "columns" / "stanford.toml"), base.vehicle, base.imu)
+    reference = np.degrees(np.arctan2(log.columns["vy"], log.columns["vx"]))
+    finite = np.isfinite(reference)
+    held_out = finite & (log.columns["t"] >= SPLIT)
+    whole = {}
+    for estimator in estimators("estimator"):
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore")
+            result = estimate(log, base.vehicle, base.gains, observer=estimator.name).result
+        whole[estimator.name] = rmse((np.degrees(np.arctan2(result.vy, result.vx)) - reference)[finite])
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        fitted = {row["estimator"]: row["rmse_beta_deg"] for row in validate(log, base, SPLIT, trials=0).rows if row["settings"] == "fitted file"}
+    names = list(whole)
+    lines = ["| Stanford drive, defaults | " + " | ".join(names) + " | beta = 0 |", "|---|" + "---|" * (len(names) + 1)]
+    lines.append("| `stanford_base.toml`, whole drive [deg] | " + " | ".join(f"{whole[name]:.2f}" for name in names) + f" | {rmse(reference[finite]):.2f} |")
+    lines.append(f"| fitted on t < {SPLIT:g} s, scored on t >= {SPLIT:g} s [deg] | " + " | ".join(f"{fitted[name]:.2f}" for name in names)
+                 + f" | {rmse(reference[held_out]):.2f} |")  # fmt: skip
+    return "\n".join(lines)
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--set", choices=("tune", "report", "all"), default="report")
+    parser.add_argument("--csv", type=Path, help="write every row to this CSV")
+    parser.add_argument("--cache", type=Path, default=ROOT / ".cache" / "generalization")
+    parser.add_argument("--estimators", help="comma-separated names (default: every estimator)")
+    parser.add_argument("--stanford", action="store_true", help="add the Stanford drive of ../shared (base and fitted file)")
+    args = parser.parse_args()
+    if args.stanford:
+        print(stanford(DATASET) + "\n")
+    selected = list(cases(args.set))
+    truth = truth_drives(selected, args.cache)
+    rows = run(selected, truth, None if args.estimators is None else args.estimators.split(","))
+    if args.csv is not None:
+        pd.DataFrame([{**dataclasses.asdict(row), "ratio": row.ratio} for row in rows]).to_csv(args.csv, index=False)
+    print(f"## {args.set}: {len(selected)} drives x {len(FILES)} vehicle files\n")
+    print(summary(rows))
+    for mode in MODES:
+        print(f"\n### vy RMSE [m/s], nominal file, friction {mode}\n")
+        print(per_drive(rows, mode))
+
+
+if __name__ == "__main__":
+    main()
