@@ -65,13 +65,14 @@ def test_longitudinal_velocity_within_bounds(drive):
 
 
 def test_the_friction_estimate_finds_the_grip_of_tyres_that_are_not_vestims(drive):
-    """The friction estimated (the default for a log without mu_* columns) on a car whose tyres are not vestim's.
+    """The friction estimated (``--friction estimate``) on vehicle 2, whose tyres are not vestim's.
 
     Told 1.1 times the file's friction, every estimator meets vy <= 0.04 on these drives
     (docs/friction.md); the estimate finds about that where the yaw moment excites it and the
     car neither brakes nor drives hard, and meets the target.  The weave's (driving at 1.2-1.5
     m/s^2 throughout, below the driving gate) needs the file's combined slip: with pure-slip
-    tyres its yaw moment swings with each turn and the estimate with it (0.042 m/s).
+    tyres its yaw moment swings with each turn and the estimate with it (0.042 m/s).  On the
+    other CommonRoad cars it does harm (benchmarks/generalization.py): it is not the default.
     """
     from vestim.io.logs import Log
     from vestim.physics.params import load_vehicle_file
@@ -79,7 +80,7 @@ def test_the_friction_estimate_finds_the_grip_of_tyres_that_are_not_vestims(driv
 
     name, frame, known, _ = drive
     vehicle_file = load_vehicle_file(VEHICLE)
-    estimated = estimate(Log.from_pandas(frame.drop(columns=[c for c in frame.columns if c.startswith("mu_")])), vehicle_file.vehicle, vehicle_file.gains)
+    estimated = estimate(Log.from_pandas(frame.drop(columns=[c for c in frame.columns if c.startswith("mu_")])), vehicle_file.vehicle, vehicle_file.gains, friction="estimate")
     assert estimated.friction == "estimate"
     late = frame["t"].to_numpy() >= 2.0
     rmse_known = float(np.sqrt(np.mean((known["vy_hat"] - frame["vy"])[late] ** 2)))
@@ -87,3 +88,25 @@ def test_the_friction_estimate_finds_the_grip_of_tyres_that_are_not_vestims(driv
     scale = estimated.result.mu.max(axis=1)[late] / vehicle_file.vehicle.nominal_mu
     assert 1.03 < np.mean(scale) < 1.15, (name, np.mean(scale))
     assert rmse <= 0.04 and rmse < 0.7 * rmse_known, (name, rmse, rmse_known)
+
+
+def test_the_shipped_vehicle_2_file_is_the_conversion_of_commonroads_parameters():
+    """examples/vehicles/commonroad_vehicle2.toml is commonroad_drives.vehicle_table of vehicle 2, so the other cars convert alike."""
+    import dataclasses
+
+    from vestim.physics.params import load_vehicle_file, vehicle_from_dict
+
+    shipped = dataclasses.asdict(load_vehicle_file(VEHICLE).vehicle)
+    converted = dataclasses.asdict(vehicle_from_dict(commonroad_drives.vehicle_table(commonroad_drives.car_parameters(2)), "vehicle 2").vehicle)
+
+    def leaves(tree, prefix=""):
+        for key, value in tree.items():
+            if isinstance(value, dict):
+                yield from leaves(value, f"{prefix}{key}.")
+            else:
+                yield f"{prefix}{key}", value
+
+    shipped, converted = dict(leaves(shipped)), dict(leaves(converted))
+    assert shipped.keys() == converted.keys()
+    for key, value in shipped.items():
+        assert converted[key] == pytest.approx(value, rel=1e-7, abs=1e-12), key  # the file rounds B to 8 digits

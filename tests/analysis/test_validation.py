@@ -17,7 +17,7 @@ def test_stanford_protocol(tmp_path):
     out = tmp_path / "stanford"
     result = subprocess.run(
         [sys.executable, "-m", "vestim", "validate", str(DATASET), "--vehicle", str(ROOT / "examples/vehicles/stanford_base.toml"),
-         "--columns", str(ROOT / "examples/columns/stanford_filtered.toml"), "--split", "300", "--out", str(out), "--report", "--friction", "known"],
+         "--columns", str(ROOT / "examples/columns/stanford_filtered.toml"), "--split", "300", "--out", str(out), "--report"],  # the defaults: the friction known
         capture_output=True, text=True,
     )  # fmt: skip
     assert result.returncode == 0, result.stderr
@@ -45,11 +45,11 @@ def test_stanford_protocol(tmp_path):
 
 @pytest.mark.skipif(not DATASET.is_dir(), reason="../shared/datasets/stanford-20140222 not present (a user's clone has no shared/)")
 def test_stanford_with_the_friction_estimated(tmp_path):
-    """The default for this log (no mu_* columns): the friction estimated.  Worse than known on this dry drive (docs/friction.md), but bounded."""
+    """``--friction estimate`` (the default until the generalization benchmark): worse than known on this dry drive (docs/friction.md), but bounded."""
     out = tmp_path / "stanford"
     result = subprocess.run(
         [sys.executable, "-m", "vestim", "validate", str(DATASET), "--vehicle", str(ROOT / "examples/vehicles/stanford_base.toml"),
-         "--columns", str(ROOT / "examples/columns/stanford_filtered.toml"), "--split", "300", "--out", str(out)],
+         "--columns", str(ROOT / "examples/columns/stanford_filtered.toml"), "--split", "300", "--out", str(out), "--friction", "estimate"],
         capture_output=True, text=True,
     )  # fmt: skip
     assert result.returncode == 0, result.stderr

@@ -225,19 +225,21 @@ def test_a_log_in_chunks_gives_what_it_gives_whole(observer, drive, vehicle):
     assert "skipped" in set(whole.status)
 
 
-def test_a_log_without_friction_columns_has_its_friction_estimated(drive, files):
+def test_a_log_without_friction_columns_is_told_the_nominal_friction_unless_asked(drive, files):
+    """The default is ``known`` (docs/generalization.md); ``--friction estimate`` adapts it."""
     folder, vehicle = files
     log = folder / "no_mu.csv"
     drive.drop(columns=["mu_fl", "mu_fr", "mu_rl", "mu_rr"]).to_csv(log, index=False)
     result = vestim("estimate", str(log), "--vehicle", str(vehicle), "--out", str(folder / "est.csv"))
     assert result.returncode == 0, result.stderr
-    assert "friction estimated (mu_hat" in result.stdout
-    out = pd.read_csv(folder / "est.csv")
-    assert set(out["friction_status"]) == {"adapting", "frozen"}
-    manifest = json.loads((folder / "est.manifest.json").read_text())
-    assert manifest["settings"]["friction"] == "estimate"
-    known = vestim("estimate", str(log), "--vehicle", str(vehicle), "--out", str(folder / "known.csv"), "--friction", "known")
-    assert known.returncode == 0 and set(pd.read_csv(folder / "known.csv")["friction_status"]) == {"known"}
+    assert "friction known" in result.stdout
+    assert set(pd.read_csv(folder / "est.csv")["friction_status"]) == {"known"}
+    assert json.loads((folder / "est.manifest.json").read_text())["settings"]["friction"] == "known"
+    estimated = vestim("estimate", str(log), "--vehicle", str(vehicle), "--out", str(folder / "mu.csv"), "--friction", "estimate")
+    assert estimated.returncode == 0, estimated.stderr
+    assert "friction estimated (mu_hat" in estimated.stdout
+    assert set(pd.read_csv(folder / "mu.csv")["friction_status"]) == {"adapting", "frozen"}
+    assert json.loads((folder / "mu.manifest.json").read_text())["settings"]["friction"] == "estimate"
 
 
 def test_bad_friction_settings_are_one_line_errors_and_write_nothing(drive, files):

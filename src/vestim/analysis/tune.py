@@ -31,13 +31,13 @@ import numpy as np
 from vestim.errors import InputError, shown
 from vestim.estimators import estimators
 from vestim.estimators.base import EstimateArrays, default_initial
-from vestim.estimators.friction import adaptation_for
+from vestim.estimators.friction import LOG_FRICTION_DEFAULT, adaptation_for
 from vestim.estimators.offsets import remove_offsets
 from vestim.io.log_checks import DEFAULT_CHECKS
 from vestim.io.logs import check_consistency
 from vestim.physics.kalman_tuning import KalmanTuning
 from vestim.physics.params import ObserverGains, VehicleFile
-from vestim.pipeline.log_estimate import default_friction_mode, measurements_from_log
+from vestim.pipeline.log_estimate import measurements_from_log
 
 #: Trials per options type by default.
 DEFAULT_TRIALS = 150
@@ -126,8 +126,8 @@ def tune(log, vehicle_file: VehicleFile, until: float | None = None, trials: int
          friction: str | None = None, progress=None, checks: str = DEFAULT_CHECKS, offsets=None) -> TuneResult:  # fmt: skip
     """Choose every tunable estimator's settings on ``t < until`` of ``log`` (default: the whole log); see the module docstring.
 
-    ``friction``: ``known`` or ``estimate`` (default: as `vestim estimate` would, from the
-    log's columns); the estimators are tuned as they will run, with ``offsets`` (an
+    ``friction``: ``known`` or ``estimate`` (default: as `vestim estimate` would,
+    :data:`~vestim.estimators.friction.LOG_FRICTION_DEFAULT`); the estimators are tuned as they will run, with ``offsets`` (an
     OffsetTracking) on the signals less the sensor offsets learnt online.  ``progress(done, total)`` is
     called after each trial.  The log is cut at ``until`` before anything else reads it (the
     consistency checks of ``checks``, the held samples' limits and first values), so nothing
@@ -160,7 +160,7 @@ def tune(log, vehicle_file: VehicleFile, until: float | None = None, trials: int
     rows, _ = measurements_from_log(log, vehicle)
     times, rows = np.ascontiguousarray(t), np.ascontiguousarray(rows)
     remove_offsets(vehicle, offsets, times, rows)
-    settings = adaptation_for(default_friction_mode(log) if friction is None else friction, vehicle_file.friction)
+    settings = adaptation_for(LOG_FRICTION_DEFAULT if friction is None else friction, vehicle_file.friction)
     optuna.logging.set_verbosity(optuna.logging.WARNING)
     chosen, results = {}, []
     candidates = [estimator for estimator in estimators("estimator") if estimator.tunable]

@@ -24,12 +24,12 @@ from vestim.analysis.tune import DEFAULT_TRIALS, tune
 from vestim.estimators.offsets import remove_offsets
 from vestim.errors import InputError, shown
 from vestim.estimators import estimators
-from vestim.estimators.friction import FRICTION_KNOWN_MODE, adaptation_for
+from vestim.estimators.friction import FRICTION_KNOWN_MODE, LOG_FRICTION_DEFAULT, adaptation_for
 from vestim.io.log_checks import DEFAULT_CHECKS
 from vestim.io.logs import check_consistency
 from vestim.metrics import max_abs, rmse
 from vestim.physics.params import VehicleFile
-from vestim.pipeline.log_estimate import default_friction_mode, measurements_from_log
+from vestim.pipeline.log_estimate import measurements_from_log
 from vestim.pipeline.sources import prefiltered_log
 from vestim.plots import pyplot, save_figure
 
@@ -111,8 +111,8 @@ def validate(
     ``log`` as read, not prefiltered: the estimators are tuned and scored behind the fitted file's prefilter.  ``trials`` per options type for
     :func:`vestim.analysis.tune.tune` (0: no tuning; the estimators are then scored with the
     fitted file's settings only).  ``checks``: :func:`vestim.io.log_checks.check_consistency`'s
-    mode; ``friction``: ``known`` or ``estimate`` (default: ``known`` for a log with friction
-    columns, else ``estimate``), with the file's ``[friction]`` settings; ``offsets`` (an
+    mode; ``friction``: ``known`` or ``estimate`` (default
+    :data:`~vestim.estimators.friction.LOG_FRICTION_DEFAULT`, ``known``), with the file's ``[friction]`` settings; ``offsets`` (an
     OffsetTracking): every estimator, tuned and scored, on the signals less the sensor offsets
     learnt online (:mod:`vestim.estimators.offsets`).
     """
@@ -132,7 +132,7 @@ def validate(
     fit_part, evaluation = (t < split) & finite, (t >= split) & finite
     if not np.any(evaluation):
         raise InputError(f"{shown(log.source)}: no sample at t >= {split:g} s has a finite reference 'vx' and 'vy' to score the estimators on")
-    mode = default_friction_mode(log) if friction is None else friction
+    mode = LOG_FRICTION_DEFAULT if friction is None else friction
     settings = adaptation_for(mode, base.friction)
     runs = _scored(fitted, fit, t, rows_measured, reference, fit_part, settings)
     rows = _rows(runs, "fitted file", mode, reference, evaluation)

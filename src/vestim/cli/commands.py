@@ -145,7 +145,7 @@ def run_command(scenario, out_dir, vehicle_path, dt, observer_rate, no_plots, ob
 @click.option("--scheduler", default=None, metavar="ADDRESS", help="Several logs: an existing dask scheduler, e.g. tcp://host:8786, instead of local workers.")
 @click.option("--resume", is_flag=True, help="Several logs: skip the logs whose estimate is already in --out.")
 @checks_option()
-@friction_option("known for a log with mu_* columns, else estimate")
+@friction_option("known (docs/generalization.md: estimated, it made vy worse on cars it was not chosen on)")
 @offsets_option()
 def estimate_command(logs, vehicle_path, out_path, columns_path, initial, metrics_path, max_missing, observer, sensors, report, workers, scheduler, resume, checks, friction,
                      offsets):  # fmt: skip

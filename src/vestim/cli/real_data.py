@@ -40,7 +40,7 @@ def fit_tyre_command(log, vehicle_path, out_path, plot_path, columns_path, until
 @click.option("--out", "out_dir", type=click.Path(file_okay=False, path_type=Path), default=None, help="Output folder [default: runs/validate-LOG].")
 @report_option()
 @checks_option()
-@friction_option("known for a log with mu_* columns, else estimate")
+@friction_option("known (docs/generalization.md: estimated, it made vy worse on cars it was not chosen on)")
 @trials_option("0: no tuning, the fitted file's settings only", minimum=0)
 @click.option("--seed", type=click.IntRange(min=0), default=0, show_default=True, help="Seed of the tuning's sampler.")
 @offsets_option()
@@ -75,7 +75,7 @@ def _trial_progress():
 @click.option("--until", type=float, default=None, help="Tune only on samples with t < UNTIL [s] [default: all].")
 @trials_option("per estimator settings: the SMO's, the Kalman filters'")
 @click.option("--seed", type=click.IntRange(min=0), default=0, show_default=True, help="Seed of the sampler: the same log and seed give the same settings.")
-@friction_option("known for a log with mu_* columns, else estimate")
+@friction_option("known (docs/generalization.md: estimated, it made vy worse on cars it was not chosen on)")
 @checks_option()
 @offsets_option()
 def tune_command(log, vehicle_path, out_path, columns_path, until, trials, seed, friction, checks, offsets):

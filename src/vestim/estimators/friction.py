@@ -45,6 +45,11 @@ from vestim.physics.params import Vehicle
 FRICTION_KNOWN_MODE = "known"
 FRICTION_ESTIMATE_MODE = "estimate"
 FRICTION_MODES = (FRICTION_KNOWN_MODE, FRICTION_ESTIMATE_MODE)
+#: What the estimators do with a recorded drive's friction when nobody says (no ``--friction``):
+#: use the friction they are told (the log's ``mu_*`` columns, else the vehicle's nominal).
+#: Estimated online it made vy worse than vy = 0 on other cars than the one it was chosen on,
+#: up to 40 times (docs/generalization.md); ``--friction estimate`` stays the opt-in.
+LOG_FRICTION_DEFAULT = FRICTION_KNOWN_MODE
 #: What tables and figures append to an estimator's name when it estimated the friction: ``smo+mu``.
 ESTIMATED_SUFFIX = "+mu"
 

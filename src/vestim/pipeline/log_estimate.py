@@ -17,12 +17,11 @@ import numpy as np
 
 from vestim.estimators import get
 from vestim.estimators.base import EstimateArrays, EstimateResult, check_times
-from vestim.estimators.friction import FRICTION_ESTIMATE_MODE, FRICTION_KNOWN_MODE, adaptation_for
+from vestim.estimators.friction import FRICTION_KNOWN_MODE, LOG_FRICTION_DEFAULT, adaptation_for
 from vestim.estimators.offsets import OFFSET_COUNT, remove_offsets
 from vestim.estimators.smo import NAME as SMO_NAME
 from vestim.io.log_checks import DEFAULT_CHECKS
 from vestim.io.logs import MAX_MISSING, Log, check_consistency
-from vestim.layout import per_wheel
 from vestim.physics.adaptation import FrictionAdaptation
 from vestim.physics.offsets import OffsetTracking
 from vestim.physics.params import ObserverGains, Vehicle
@@ -70,11 +69,6 @@ def estimate_in_chunks(
         stepper.estimate_into(times[start:stop], signals.rows(start, stop), arrays.part(start, stop), None if removed is None else removed[start:stop], next_time)
     result = arrays.result(estimator.name, times)
     return result if removed is None else dataclasses.replace(result, offsets=removed)
-
-
-def default_friction_mode(log: Log) -> str:
-    """``known`` if the log has a friction column (``mu_*``), else ``estimate`` (no production car measures it)."""
-    return FRICTION_KNOWN_MODE if any(name in log.columns for name in per_wheel("mu")) else FRICTION_ESTIMATE_MODE
 
 
 def reference_metrics(log: Log, result: EstimateResult) -> dict | None:
@@ -126,8 +120,8 @@ def estimate(
         (:func:`vestim.io.log_checks.check_consistency`).
     friction : {"known", "estimate"}, optional
         ``known``: the log's ``mu_*`` columns (or the vehicle's nominal friction);
-        ``estimate``: adapted online from there (:mod:`vestim.estimators.friction`).  By
-        default ``known`` if the log has friction columns, else ``estimate``.
+        ``estimate``: adapted online from there (:mod:`vestim.estimators.friction`).  Default
+        :data:`~vestim.estimators.friction.LOG_FRICTION_DEFAULT` (``known``).
     adaptation : FrictionAdaptation, optional
         The settings of ``estimate`` (a vehicle file's ``[friction]`` table), default their defaults.
     offsets : OffsetTracking, optional
@@ -144,7 +138,7 @@ def estimate(
         log = Log.from_pandas(log)
     check_max_missing(max_missing)
     estimator = get(observer, "estimator")
-    mode = default_friction_mode(log) if friction is None else friction
+    mode = LOG_FRICTION_DEFAULT if friction is None else friction
     settings = adaptation_for(mode, adaptation)
     if settings is not None:
         estimator.check_adapts()

@@ -29,11 +29,10 @@ import numpy as np
 
 from vestim.errors import InputError, VestimWarning, shown
 from vestim.estimators.base import EstimateArrays, default_initial
-from vestim.estimators.friction import FRICTION_ADAPTING, FRICTION_ESTIMATE_MODE, FRICTION_KNOWN_MODE, FRICTION_LABELS, adaptation_for
+from vestim.estimators.friction import FRICTION_ADAPTING, FRICTION_ESTIMATE_MODE, FRICTION_LABELS, LOG_FRICTION_DEFAULT, adaptation_for
 from vestim.estimators.offsets import OFFSET_COUNT, OffsetCompensator
 from vestim.io.log_checks import CheckSample, check_consistency
 from vestim.io.logs import check_log_part
-from vestim.layout import per_wheel
 from vestim.pipeline.rows import SIGNAL_COLUMNS, SignalHolder, check_max_missing, check_missing, combined_status, first_valid_values
 
 #: The noise check (:func:`vestim.physics.sensor_noise.noisier_than_assumed`) reads a log's first this many samples.
@@ -63,10 +62,6 @@ class LogScan:
         return "vx" in self.columns or "vy" in self.columns
 
     @property
-    def has_friction(self) -> bool:
-        return any(name in self.columns for name in per_wheel("mu"))
-
-    @property
     def duration(self) -> float:
         return self.last_time - self.first_time
 
@@ -84,7 +79,7 @@ def _keep_head(head: dict, columns: dict) -> bool:
 
 def noise_head(parts) -> dict:
     """The first :data:`NOISE_HEAD_SAMPLES` samples of each noise channel and of ``t`` in a log's parts (reads no further than that)."""
-    head = {channel: [] for channel in ("t", *NOISE_CHANNELS)}
+    head = {channel: [] for channel in NOISE_CHANNELS}
     for part in parts:
         if _keep_head(head, part.columns):
             break
@@ -270,7 +265,7 @@ def estimate_parts(open_parts, source: str, estimator, vehicle, options=None, in
     """Estimate a log given by ``open_parts()`` (called twice: it gives the parts again) a part at a time.
 
     ``estimator``: a registry record with a runner; ``options``: its options (picked); ``friction``:
-    ``known``, ``estimate`` or None (``known`` if the log has friction columns); ``adaptation``: the
+    ``known``, ``estimate`` or None (:data:`~vestim.estimators.friction.LOG_FRICTION_DEFAULT`); ``adaptation``: the
     FrictionAdaptation settings of ``estimate`` (None: their defaults); ``offsets``: an
     OffsetTracking or None; ``write(result)``: takes each part's EstimateResult (its ``status``
     joined with the held signals'); ``scanned(scan)``: called after the scan, before any estimate
@@ -281,7 +276,7 @@ def estimate_parts(open_parts, source: str, estimator, vehicle, options=None, in
         estimator.check_adapts()
     replay = _Replay()
     scan = scan_log(replay.keeping(open_parts()), source)
-    mode = friction if friction is not None else (FRICTION_KNOWN_MODE if scan.has_friction else FRICTION_ESTIMATE_MODE)
+    mode = LOG_FRICTION_DEFAULT if friction is None else friction
     settings = adaptation_for(mode, adaptation)
     check_consistency(scan.sample, vehicle, checks)
     holder = SignalHolder(scan.first_valid, source, nominal_mu=vehicle.nominal_mu)  # a signal without a valid sample, before the fraction
