@@ -97,14 +97,14 @@ def test_corrections_push_towards_the_truth(vehicle):
     row = np.zeros(MEASUREMENT_SIZE)
     row[M_OMEGA : M_OMEGA + 4] = speed / vehicle.wheel_radius
     row[M_MU : M_MU + 4] = 1.0
-    exact = smo_rates(p.vehicle, p.tyre, gains, speed, 0.0, 0.0, row, unit)
+    exact = smo_rates(p.vehicle, p.tyre, gains, speed, 0.0, 0.0, row, 1e-3, unit)
     assert exact == pytest.approx((0.0, 0.0, 0.0), abs=1e-9)
-    high_vx = smo_rates(p.vehicle, p.tyre, gains, speed + 1, 0.0, 0.0, row, unit)
-    high_vy = smo_rates(p.vehicle, p.tyre, gains, speed, 0.5, 0.0, row, unit)
-    high_r = smo_rates(p.vehicle, p.tyre, gains, speed, 0.0, 0.2, row, unit)
+    high_vx = smo_rates(p.vehicle, p.tyre, gains, speed + 1, 0.0, 0.0, row, 1e-3, unit)
+    high_vy = smo_rates(p.vehicle, p.tyre, gains, speed, 0.5, 0.0, row, 1e-3, unit)
+    high_r = smo_rates(p.vehicle, p.tyre, gains, speed, 0.0, 0.2, row, 1e-3, unit)
     assert high_vx[0] < 0 and high_vy[1] < 0 and high_r[2] < 0
-    compiled = smo_rates(p.vehicle, p.tyre, gains, speed + 1, 0.3, 0.1, row, unit)
-    python = smo_rates.py_func(p.vehicle, p.tyre, gains, speed + 1, 0.3, 0.1, row, unit)
+    compiled = smo_rates(p.vehicle, p.tyre, gains, speed + 1, 0.3, 0.1, row, 1e-3, unit)
+    python = smo_rates.py_func(p.vehicle, p.tyre, gains, speed + 1, 0.3, 0.1, row, 1e-3, unit)
     assert np.allclose(compiled, python, rtol=1e-12, atol=1e-12)
 
 
@@ -112,3 +112,74 @@ def test_approximate_sign_is_eq_50():
     assert approximate_sign(3.0, 1.0) == 0.75
     assert approximate_sign(-3.0, 1.0) == -0.75
     assert approximate_sign.py_func(2.0, 2.0) == approximate_sign(2.0, 2.0) == 0.5
+
+
+def _chatter(values, rate):
+    """RMS of a signal less its 0.1 s moving mean (what a limit cycle at the sample rate adds)."""
+    window = max(3, int(round(0.1 * rate)))
+    mean = np.convolve(values, np.ones(window) / window, mode="same")
+    inner = slice(window, values.size - window)
+    return float(np.sqrt(np.mean((values - mean)[inner] ** 2)))
+
+
+@pytest.mark.parametrize("rate", (50.0, 100.0, 200.0, 1000.0))
+def test_no_limit_cycle_at_any_log_rate(paper_log, vehicle, rate):
+    """The paper's gains on a log at 50-1000 Hz with ESP noise: the yaw-rate estimate chatters no more than the gyro.
+
+    Before the boundary layers followed the sample period the SMO's yaw rate chattered at
+    2.6-3.5 times the gyro's own at 100 Hz and 8 times at 50 Hz (a limit cycle of about
+    k_r dt / 2 - eta_yaw); its vx was 4-8 times the 1 kHz error at 50 Hz.
+    """
+    from vestim.estimators import get
+    from vestim.io.logs import Log
+    from vestim.pipeline.rows import measurement_rows
+    from vestim.simulation.sensors import esp
+
+    every = int(round(1000.0 / rate))
+    frame = paper_log.iloc[::every]
+    columns = esp(seed=4).apply({name: frame[name].to_numpy() for name in frame.columns})
+    log = Log.from_pandas(frame.assign(**{name: columns[name] for name in columns}))
+    rows, _ = measurement_rows(log.columns, "paper", nominal_mu=vehicle.nominal_mu)
+    result = get("smo").run(vehicle, log.columns["t"], rows)
+    late = log.columns["t"] >= 2.0
+    assert _chatter(result.yaw_rate[late], rate) <= 1.5 * _chatter(log.columns["yaw_rate"][late], rate)
+    vx_error = float(np.sqrt(np.mean((result.vx - log.columns["vx"])[late] ** 2)))
+    assert vx_error <= 0.05, vx_error
+
+
+def test_boundary_layers_follow_the_step_and_stand_at_1khz(vehicle):
+    """At 1 kHz and road speeds the paper's layers stand; at 100 Hz they widen to k dt J / STEP_SHARE; compiled equals py_func."""
+    from vestim.estimators.smo_equations import STEP_SHARE, rate_boundary_layers
+
+    p = kernel_parameters(vehicle)
+    gains = gains_array(DEFAULT_GAINS)
+    row = np.zeros(MEASUREMENT_SIZE)
+    row[M_MU : M_MU + 4] = 1.0
+    assert rate_boundary_layers(p.vehicle, p.tyre, gains, 20.0, row, 1e-3) == (DEFAULT_GAINS.eta_force, DEFAULT_GAINS.eta_force, DEFAULT_GAINS.eta_yaw)
+    eta_x, eta_y, eta_yaw = rate_boundary_layers(p.vehicle, p.tyre, gains, 20.0, row, 1e-2)
+    assert eta_yaw == pytest.approx(DEFAULT_GAINS.k_r * 1e-2 / STEP_SHARE)
+    assert eta_x > DEFAULT_GAINS.eta_force and eta_y > DEFAULT_GAINS.eta_force
+    # the layer halves when the speed doubles (the force's sensitivity to the velocity is stiffness / speed)
+    slower = rate_boundary_layers(p.vehicle, p.tyre, gains, 10.0, row, 1e-2)
+    assert slower[1] == pytest.approx(2 * eta_y, rel=1e-12)
+    for speed, dt in ((20.0, 1e-2), (0.1, 1e-3), (-15.0, 0.02)):
+        assert rate_boundary_layers(p.vehicle, p.tyre, gains, speed, row, dt) == pytest.approx(
+            rate_boundary_layers.py_func(p.vehicle, p.tyre, gains, speed, row, dt), rel=1e-15
+        )
+
+
+def test_a_file_whose_gains_would_limit_cycle_gets_one_warning_line(capsys, tmp_path, paper_log):
+    """`vestim estimate` on a 100 Hz log with the shipped [observer] (eta_yaw 0.01 rad/s, k_r 5): one line naming the gain and the rate."""
+    from conftest import run_cli
+
+    from vestim.physics.params import default_vehicle_text
+
+    (tmp_path / "car.toml").write_text(default_vehicle_text())
+    paper_log.iloc[::10].to_csv(tmp_path / "drive.csv", index=False)
+    code, out, err = run_cli(capsys, "estimate", tmp_path / "drive.csv", "--vehicle", tmp_path / "car.toml", "--out", tmp_path / "e.csv")
+    assert code == 0, err
+    lines = [line for line in err.splitlines() if "limit-cycle" in line]
+    assert len(lines) == 1 and "eta_yaw = 0.01 rad/s" in lines[0] and "k_r = 5" in lines[0] and "100 Hz" in lines[0], err
+    paper_log.to_csv(tmp_path / "fast.csv", index=False)  # at 1 kHz the same gains are fine
+    code, out, err = run_cli(capsys, "estimate", tmp_path / "fast.csv", "--vehicle", tmp_path / "car.toml", "--out", tmp_path / "f.csv")
+    assert code == 0 and "limit-cycle" not in err, err

@@ -15,6 +15,16 @@ measured accelerations.  The observer's vehicle parameters are its own (they may
 differ from the truth's).  Integration is explicit Euler with each sample's own step,
 the measurements held between samples (zero-order hold).
 
+**The sample period.**  Inside its boundary layer a correction is linear, ``k e / eta``, and one
+explicit step of ``dt`` removes ``dt k J / eta`` of the channel's error (``J``: how much the
+compared quantity moves with the state, 1 for the yaw rate, the axles' slip or cornering
+stiffness over the speed for the forces).  Above 1 a step overshoots; above 2 the discrete
+observer limit-cycles at the sample rate, whatever the continuous analysis says (eqs 45-49 are
+in continuous time).  So each layer is at least ``dt k J / STEP_SHARE`` for the step it is
+used in (:func:`rate_boundary_layers`): at the paper's 1 kHz the given layers stand; at 100 Hz
+they widen, and the observer corrects ``STEP_SHARE`` of an error per sample instead of
+chattering (docs/generalization.md).
+
 With ``--friction estimate`` the friction the observer uses is ``theta mu_i``, ``theta``
 adapted at every step from the same model evaluation (:func:`guarded_adaptive_smo_step`,
 :mod:`vestim.estimators.friction`).  The batch loop, the runner over a log in chunks, the
@@ -29,7 +39,11 @@ from numba import njit
 from vestim.estimators.friction import F_SCALE, F_STATUS, FRICTION_FROZEN, adapt_friction, restart_friction
 from vestim.estimators.guard import FLAG_RESET, FLAG_SKIPPED, guard_state, plausible
 from vestim.layout import E_VX, E_VY, E_YAW_RATE, M_AX, M_AY, M_MU, M_OMEGA, M_STEER, M_YAW_RATE
-from vestim.physics.model import MASS, WHEEL_RADIUS, YAW_INERTIA, resultant_forces, unit_forces
+from vestim.physics.model import (
+    LAT_B, LAT_C, LAT_D, LOAD_STATIC, LONG_B, LONG_C, LONG_D, LOW_SPEED_FLOOR, MASS, WHEEL_RADIUS, YAW_INERTIA, kernel_parameters, resultant_forces,
+    unit_forces,
+)  # fmt: skip
+from vestim.layout import WHEEL_COUNT
 from vestim.physics.params import ObserverGains
 
 # --- layout of the gains array ---
@@ -39,6 +53,46 @@ G_K_R = 2  # rad/s^2
 G_ETA_FORCE = 3  # N
 G_ETA_YAW = 4  # rad/s
 GAINS_SIZE = 5
+#: The largest share of a channel's error one sample's correction may remove (see the module's
+#: docstring): below 1 a step cannot overshoot.  At 0.5 the paper's layers (400 N, 0.01 rad/s
+#: with k_r = 5) are exactly wide enough at 1 kHz.
+STEP_SHARE = 0.5
+
+
+#: The share of an error above which a step's correction limit-cycles (module docstring), and the
+#: speed [m/s] :func:`limit_cycle_warning` judges the force channels at.
+LIMIT_CYCLE_SHARE = 2.0
+LIMIT_CYCLE_SPEED = 10.0
+
+
+def limit_cycle_warning(vehicle, gains: ObserverGains, rate: float, where: str) -> str | None:
+    """One line if ``gains`` (a vehicle file's ``[observer]``) would limit-cycle at ``rate`` [Hz], else None.
+
+    A channel limit-cycles where one step removes more than :data:`LIMIT_CYCLE_SHARE` of its
+    error (``dt k J / eta > 2``); the yaw channel's ``J`` is 1, the force channels' the axles'
+    stiffness over :data:`LIMIT_CYCLE_SPEED`.  The observer does not: it widens the layer per
+    step (:func:`rate_boundary_layers`), and the line says so.
+    """
+    if not rate > 0:
+        return None
+    parameters = kernel_parameters(vehicle)
+    dt, tyre = 1.0 / rate, parameters.tyre
+    loads = vehicle.nominal_mu * parameters.vehicle[LOAD_STATIC : LOAD_STATIC + WHEEL_COUNT]
+    stiffness_x = float(np.sum(tyre[LONG_B : LONG_B + 4] * tyre[LONG_C : LONG_C + 4] * tyre[LONG_D : LONG_D + 4] * loads))
+    stiffness_y = float(np.sum(tyre[LAT_B : LAT_B + 4] * tyre[LAT_C : LAT_C + 4] * tyre[LAT_D : LAT_D + 4] * loads))
+    channels = (
+        ("eta_yaw", gains.eta_yaw, "k_r", gains.k_r, 1.0, "rad/s", ""),
+        ("eta_force", gains.eta_force, "k_vx", gains.k_vx, stiffness_x / LIMIT_CYCLE_SPEED, "N", f" at {LIMIT_CYCLE_SPEED:g} m/s"),
+        ("eta_force", gains.eta_force, "k_vy", gains.k_vy, stiffness_y / LIMIT_CYCLE_SPEED, "N", f" at {LIMIT_CYCLE_SPEED:g} m/s"),
+    )
+    for name, layer, gain_name, gain, sensitivity, unit, speed in channels:
+        if dt * gain * sensitivity / layer > LIMIT_CYCLE_SHARE:
+            return (
+                f"{where}: [observer] {name} = {layer:g} {unit} with {gain_name} = {gain:g} would limit-cycle at the log's {rate:.4g} Hz{speed} "
+                f"(it needs {name} >= {dt * gain * sensitivity / LIMIT_CYCLE_SHARE:.3g}); the observer widens it to "
+                f"{dt * gain * sensitivity / STEP_SHARE:.3g} per step (docs/generalization.md)"
+            )
+    return None
 
 
 def gains_array(gains: ObserverGains) -> np.ndarray:
@@ -50,6 +104,28 @@ def gains_array(gains: ObserverGains) -> np.ndarray:
 def approximate_sign(value, boundary_layer):
     """``x / (|x| + eta)`` (eq 50)."""
     return value / (abs(value) + boundary_layer)
+
+
+@njit(cache=True, error_model="numpy", inline="always")
+def rate_boundary_layers(vehicle, tyre, gains, vx_hat, measurement, dt):
+    """The boundary layers ``(eta_x, eta_y, eta_yaw)`` [N, N, rad/s] of a step of ``dt`` [s] (module docstring).
+
+    Each is the gains' own or ``dt k J / STEP_SHARE``, the larger: ``J`` is the sum of the
+    wheels' longitudinal (``eta_x``) or cornering (``eta_y``) stiffness ``B C D mu_i F_z,i`` at
+    the static loads and the told friction, over the speed ``|vx_hat|`` (not below the
+    model's low-speed floor), and 1 for the yaw rate.
+    """
+    stiffness_x = 0.0
+    stiffness_y = 0.0
+    for wheel in range(WHEEL_COUNT):
+        load = vehicle[LOAD_STATIC + wheel] * measurement[M_MU + wheel]
+        stiffness_x += tyre[LONG_B + wheel] * tyre[LONG_C + wheel] * tyre[LONG_D + wheel] * load
+        stiffness_y += tyre[LAT_B + wheel] * tyre[LAT_C + wheel] * tyre[LAT_D + wheel] * load
+    per_speed = dt / (STEP_SHARE * max(abs(vx_hat), vehicle[LOW_SPEED_FLOOR]))
+    eta_x = max(gains[G_ETA_FORCE], gains[G_K_VX] * stiffness_x * per_speed)
+    eta_y = max(gains[G_ETA_FORCE], gains[G_K_VY] * stiffness_y * per_speed)
+    eta_yaw = max(gains[G_ETA_YAW], gains[G_K_R] * dt / STEP_SHARE)
+    return eta_x, eta_y, eta_yaw
 
 
 @njit(cache=True, error_model="numpy", inline="always")
@@ -77,8 +153,8 @@ def estimated_forces(vehicle, tyre, estimate, measurement, unit):
 
 
 @njit(cache=True, error_model="numpy", inline="always")
-def smo_rates(vehicle, tyre, gains, vx_hat, vy_hat, yaw_rate_hat, measurement, unit):
-    """Right-hand side of eqs 42-44: ``(d vx_hat/dt, d vy_hat/dt, d r_hat/dt)``.
+def smo_rates(vehicle, tyre, gains, vx_hat, vy_hat, yaw_rate_hat, measurement, dt, unit):
+    """Right-hand side of eqs 42-44 for a step of ``dt``: ``(d vx_hat/dt, d vy_hat/dt, d r_hat/dt)``.
 
     Parameters
     ----------
@@ -87,24 +163,28 @@ def smo_rates(vehicle, tyre, gains, vx_hat, vy_hat, yaw_rate_hat, measurement, u
     vx_hat, vy_hat, yaw_rate_hat : float
         The estimate [m/s, m/s, rad/s].
     measurement : float64[MEASUREMENT_SIZE]
+    dt : float
+        The step the rates are taken over [s] (it sets the boundary layers: :func:`rate_boundary_layers`).
     unit : float64[UNIT_SIZE]
         Scratch space (:func:`vestim.physics.model.unit_scratch`).
     """
     force_x_hat, force_y_hat, moment_z_hat = estimated_forces_at(vehicle, tyre, vx_hat, vy_hat, yaw_rate_hat, measurement, unit)
-    return rates_of_forces(vehicle, gains, vx_hat, vy_hat, yaw_rate_hat, measurement, force_x_hat, force_y_hat, moment_z_hat)
+    layers = rate_boundary_layers(vehicle, tyre, gains, vx_hat, measurement, dt)
+    return rates_of_forces(vehicle, gains, layers, vx_hat, vy_hat, yaw_rate_hat, measurement, force_x_hat, force_y_hat, moment_z_hat)
 
 
 @njit(cache=True, error_model="numpy", inline="always")
-def rates_of_forces(vehicle, gains, vx_hat, vy_hat, yaw_rate_hat, measurement, force_x_hat, force_y_hat, moment_z_hat):
-    """Eqs 42-44 given the model's ``(F_x_hat, F_y_hat, M_z_hat)`` [N, N, N m] at the estimate."""
+def rates_of_forces(vehicle, gains, layers, vx_hat, vy_hat, yaw_rate_hat, measurement, force_x_hat, force_y_hat, moment_z_hat):
+    """Eqs 42-44 given the model's ``(F_x_hat, F_y_hat, M_z_hat)`` [N, N, N m] at the estimate and the boundary layers ``layers`` (:func:`rate_boundary_layers`)."""
     ax = measurement[M_AX]
     ay = measurement[M_AY]
     yaw_rate = measurement[M_YAW_RATE]
     force_x = vehicle[MASS] * ax  # eq 36
     force_y = vehicle[MASS] * ay  # eq 37
-    rate_vx = vy_hat * yaw_rate + ax - gains[G_K_VX] * approximate_sign(force_x - force_x_hat, gains[G_ETA_FORCE])  # 42
-    rate_vy = -vx_hat * yaw_rate + ay - gains[G_K_VY] * approximate_sign(force_y - force_y_hat, gains[G_ETA_FORCE])  # 43
-    rate_r = moment_z_hat / vehicle[YAW_INERTIA] + gains[G_K_R] * approximate_sign(yaw_rate - yaw_rate_hat, gains[G_ETA_YAW])  # 44
+    eta_x, eta_y, eta_yaw = layers
+    rate_vx = vy_hat * yaw_rate + ax - gains[G_K_VX] * approximate_sign(force_x - force_x_hat, eta_x)  # 42
+    rate_vy = -vx_hat * yaw_rate + ay - gains[G_K_VY] * approximate_sign(force_y - force_y_hat, eta_y)  # 43
+    rate_r = moment_z_hat / vehicle[YAW_INERTIA] + gains[G_K_R] * approximate_sign(yaw_rate - yaw_rate_hat, eta_yaw)  # 44
     return rate_vx, rate_vy, rate_r
 
 
@@ -115,7 +195,7 @@ def smo_step(vehicle, tyre, gains, vx_hat, vy_hat, yaw_rate_hat, measurement, dt
     State in, state out (three numbers, not an array): a compiled loop over samples keeps
     the estimate in registers instead of storing and loading it at every sample.
     """
-    rate_vx, rate_vy, rate_r = smo_rates(vehicle, tyre, gains, vx_hat, vy_hat, yaw_rate_hat, measurement, unit)
+    rate_vx, rate_vy, rate_r = smo_rates(vehicle, tyre, gains, vx_hat, vy_hat, yaw_rate_hat, measurement, dt, unit)
     return vx_hat + dt * rate_vx, vy_hat + dt * rate_vy, yaw_rate_hat + dt * rate_r
 
 
@@ -163,7 +243,8 @@ def guarded_adaptive_smo_step(vehicle, tyre, gains, settings, friction, vx_hat, 
     told_x, told_y, told_moment = estimated_forces_at(vehicle, tyre, vx_hat, vy_hat, yaw_rate_hat, measurement, unit)
     scale = friction[F_SCALE]
     force_x_hat, force_y_hat, moment_z_hat = scale * told_x, scale * told_y, scale * told_moment
-    rate_vx, rate_vy, rate_r = rates_of_forces(vehicle, gains, vx_hat, vy_hat, yaw_rate_hat, measurement, force_x_hat, force_y_hat, moment_z_hat)
+    layers = rate_boundary_layers(vehicle, tyre, gains, vx_hat, measurement, dt)
+    rate_vx, rate_vy, rate_r = rates_of_forces(vehicle, gains, layers, vx_hat, vy_hat, yaw_rate_hat, measurement, force_x_hat, force_y_hat, moment_z_hat)
     if not plausible(measurement):
         friction[F_STATUS] = FRICTION_FROZEN
         return vx_hat, vy_hat, yaw_rate_hat, FLAG_SKIPPED

@@ -18,6 +18,7 @@ from vestim.errors import InputError, VestimWarning, shown
 from vestim.estimators import get
 from vestim.estimators.friction import FRICTION_ESTIMATE_MODE
 from vestim.estimators.smo import NAME as SMO_NAME
+from vestim.estimators.smo_equations import limit_cycle_warning
 from vestim.io.columns import load_column_map
 from vestim.io.files import table_writer, write_json, write_table, write_text
 from vestim.io.log_checks import DEFAULT_CHECKS
@@ -141,6 +142,10 @@ def estimate_log_file(
             noisier = noisier_than_assumed(head, vehicle_file.sensors or ESP_SENSOR_NOISE, scan.source, gain)
             if noisier is not None:
                 warnings.warn(noisier, VestimWarning, stacklevel=4)
+        if estimator.name == SMO_NAME and vehicle_file.gains is not None:
+            cycling = limit_cycle_warning(vehicle_file.vehicle, vehicle_file.gains, sample_rate(scan.noise_head["t"]), shown(vehicle_file.source))
+            if cycling is not None:
+                warnings.warn(cycling, VestimWarning, stacklevel=4)
 
     # the output appears with the first estimated part (a log the scan refuses leaves no file, nor folder);
     # the labels as text: a dictionary column's memory grows with the rows

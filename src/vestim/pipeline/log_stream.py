@@ -54,7 +54,7 @@ class LogScan:
     missing: dict = field(default_factory=dict)  # signal -> samples it misses
     any_missing: int = 0  # samples that miss one signal or more
     sample: CheckSample | None = None  # the consistency checks' samples
-    noise_head: dict = field(default_factory=dict)  # channel -> its first NOISE_HEAD_SAMPLES samples
+    noise_head: dict = field(default_factory=dict)  # channel (and "t") -> its first NOISE_HEAD_SAMPLES samples
     finite_reference: dict = field(default_factory=dict)  # reference column (vx, vy) -> its finite samples
 
     @property
@@ -79,7 +79,7 @@ def _keep_head(head: dict, columns: dict) -> bool:
 
 def noise_head(parts) -> dict:
     """The first :data:`NOISE_HEAD_SAMPLES` samples of each noise channel and of ``t`` in a log's parts (reads no further than that)."""
-    head = {channel: [] for channel in NOISE_CHANNELS}
+    head = {channel: [] for channel in ("t", *NOISE_CHANNELS)}
     for part in parts:
         if _keep_head(head, part.columns):
             break
@@ -89,7 +89,7 @@ def noise_head(parts) -> dict:
 def scan_log(parts, source: str) -> LogScan:
     """The first pass: check every part of a log (an iterable of :class:`~vestim.io.logs.Log` parts) and gather what the second needs."""
     scan = LogScan(source=source, sample=CheckSample(source))
-    head = {channel: [] for channel in NOISE_CHANNELS}
+    head = {channel: [] for channel in ("t", *NOISE_CHANNELS)}
     for part in parts:
         t = part.columns["t"]
         if t.size == 0:
