@@ -35,6 +35,10 @@ def test_recovers_a_known_lateral_curve(vehicle, known):
         assert worst < 0.005, (axle, worst)  # over the range driven
     assert fit.rms_lateral < 0.01  # the model explains the simulated data
     assert fit.determined == {"yaw_inertia": True, "lf": True}
+    for axle in ("front", "rear"):  # the paper's drive excites both axles: every value fitted, tightly
+        identified = fit.identified[axle]
+        assert identified.fitted == ("B", "C", "D", "E") and identified.slip_range > 0.02
+        assert identified.standard_error["B C D"] < 0.05, identified  # the slope is well determined, B, C, D, E alone are not (a peak beyond the slips driven)
     assert fit.vehicle.yaw_inertia == pytest.approx(vehicle.yaw_inertia, rel=0.03)
     assert fit.vehicle.lf == pytest.approx(vehicle.lf, rel=0.01)
 
@@ -110,3 +114,22 @@ def test_the_rolling_radius_comes_from_the_wheel_speeds():
     assert fitted.vehicle.wheel_radius == pytest.approx(0.30, rel=2e-3) and "replaces the file's 0.31 m" in fitted.summary()
     kept = fit_tyres(log, vehicle)
     assert kept.vehicle.wheel_radius == vehicle.wheel_radius and "kept" in kept.summary()
+
+
+def test_a_drive_that_does_not_excite_the_tyres_keeps_the_files_curves(vehicle):
+    """Straight on at 100 km/h with a slow 0.05 deg steering wobble (|ay| below 0.3 m/s^2) and ESP noise: nothing to fit; the file's curves stay, and the report says why."""
+    from vestim.simulation.scenarios import Scenario, _table
+    from vestim.simulation.sensors import esp
+
+    wobble = Scenario(
+        name="wobble", summary="straight on", duration=12.0, truth_initial=(27.78, 0.0, 0.0),
+        inputs=lambda t: _table(t, steer=np.radians(0.05) * np.sin(0.5 * t)),
+    )  # fmt: skip
+    columns = run_scenario(wobble, vehicle, dt=1e-3).columns
+    kept = ("t", "ax", "ay", "yaw_rate", "steer", "vx", "vy", "omega_fl", "omega_fr", "omega_rl", "omega_rr")
+    log = Log(columns=esp(seed=2).apply({name: columns[name] for name in kept}), source="wobble")
+    fit = fit_tyres(log, vehicle)
+    for axle in ("front", "rear"):
+        assert fit.identified[axle].fitted == () and fit.identified[axle].slip_range < 0.01, fit.summary()
+        assert getattr(fit.vehicle, f"tyre_{axle}").lateral == getattr(vehicle, f"tyre_{axle}").lateral
+    assert "the vehicle file's curve kept (the drive does not excite it" in fit.summary()

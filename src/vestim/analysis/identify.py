@@ -13,6 +13,17 @@ the front and rear lateral Magic Formula curves ``(B, C, D, E)`` are fitted by r
 squares (scipy ``least_squares``, soft-L1 loss) on both equations at once.  The yaw inertia
 and the CG position (lf, with lf + lr fixed) are fitted too; a value the data do not
 determine (it ends at its bound) keeps the vehicle file's value, and the report says so.
+
+A drive identifies only what it excites.  Per axle: where its slip angles stay within
+:data:`EXCITATION_MIN_SLIP` (a straight drive, a motorway) the curve is the file's, and the
+report says so.  Elsewhere the curve is fitted, and the report gives each axle's slip range,
+the standard errors of the fitted values (from the fit's Jacobian; the slope ``B C D`` apart,
+which a drive in the linear range determines where ``B, C, D, E`` alone are not), the values
+that ran to a bound, and whether the fitted peak lies beyond the slip driven (below
+:data:`PEAK_REACH` of it): the curve then holds over the range driven, its peak is an
+extrapolation.  (Keeping the file's shape where a value ran to its bound was tried: on the
+Stanford drive the front's C runs to its lower bound, a curve without a peak over the slips
+driven, and the file's shape with a peak inside them made the SMO diverge, 6.0 deg.)
 Only samples with ``t < until`` are used, and only the reference vx and vy, never an
 estimate.
 
@@ -56,12 +67,36 @@ CURVE_LOWER = (1.0, 0.5, 0.3, -10.0)
 CURVE_UPPER = (60.0, 1.99, 2.5, 1.0)
 #: Robust loss scale [m/s^2] of the residuals.
 LOSS_SCALE = 0.5
+#: An axle's slip range (the 95th percentile of |sin(alpha)|) below which the drive does not excite its tyres: the file's curve is kept.
+EXCITATION_MIN_SLIP = 0.01
+#: The share of the fitted curve's peak slip below which the report calls the peak an extrapolation.
+PEAK_REACH = 0.6
+#: The percentile of |sin(alpha)| taken as an axle's slip range.
+SLIP_RANGE_PERCENTILE = 95.0
+#: The curve parameters in the fit's vector: the front curve's B C D E from FRONT_CURVE, the rear's from REAR_CURVE.
+FRONT_CURVE, REAR_CURVE = 2, 6
+CURVE_NAMES = ("B", "C", "D", "E")
 #: Samples where the wheels are taken to roll freely for the rolling radius: |ax| below [m/s^2], vx above [m/s].
 FREE_ROLLING_AX, FREE_ROLLING_MIN_SPEED = 0.5, 5.0
 #: The fitted rolling radius replaces the file's wheel_radius only when they differ by more than this fraction.
 ROLLING_RADIUS_MIN_CHANGE = 0.005
 #: Fewest free-rolling samples for a rolling radius.
 ROLLING_RADIUS_MIN_SAMPLES = 200
+
+
+@dataclass(frozen=True)
+class AxleIdentification:
+    """What a drive identified of one axle's lateral curve."""
+
+    slip_range: float  # the 95th percentile of |sin(alpha)| on the fit samples [-]
+    fitted: tuple  # the curve's values fitted: ("B", "C", "D", "E"), or () where the drive does not excite the axle (the file's curve)
+    reason: str  # why the curve is the file's, or what to mind in the fit (values at bounds, a peak beyond the slips driven)
+    standard_error: dict  # fitted value (and "B C D", the slope) -> its standard error relative to the value [-]
+
+    def summary(self) -> str:
+        errors = ", ".join(f"{name} +-{100 * error:.2g}%" for name, error in self.standard_error.items())
+        what = "B, C, D, E fitted" if self.fitted else "the vehicle file's curve kept"
+        return f"slip |sin(alpha)| up to {self.slip_range:.3g}: {what}" + (f" ({self.reason})" if self.reason else "") + (f"; standard errors {errors}" if errors else "")
 
 
 @dataclass(frozen=True)
@@ -78,6 +113,7 @@ class TyreFit:
     points: dict  # for the figure: slip angles and axle forces per unit load
     rolling_radius: float | None = None  # m, from the wheel speeds (None: too few free-rolling samples)
     rolling_samples: int = 0  # free-rolling samples it came from
+    identified: dict | None = None  # "front", "rear" -> AxleIdentification: what the drive identified of that axle's curve
     base_wheel_radius: float | None = None  # m, the vehicle file's (the fitted vehicle's differs if the rolling radius replaced it)
     sensors: SensorNoise | None = None  # the sensors' noise levels measured on the fit part (behind the prefilter)
     prefilter: Prefilter | None = None  # the prefilter the noise called for (None: none, or the vehicle file's own)
@@ -100,6 +136,8 @@ class TyreFit:
         for axle, tyres in (("front", v.tyre_front), ("rear", v.tyre_rear)):
             c = tyres.lateral
             lines.append(f"  {axle} lateral: B = {c.B:.4g}, C = {c.C:.4g}, D = {c.D:.4g}, E = {c.E:.4g} (slope {c.slope_at_zero:.3g} per unit load, peak at sin(alpha) = {c.slip_at_peak:.3g})")
+            if self.identified is not None:
+                lines.append(f"    {self.identified[axle].summary()}")
         lines.append(f"  linear cornering stiffness (for a linear single-track model): front {self.cornering_stiffness[0]:.4g} N/rad, rear {self.cornering_stiffness[1]:.4g} N/rad")
         for name, unit in (("yaw_inertia", "kg m^2"), ("lf", "m")):
             state = "fitted" if self.determined[name] else "not determined by the data (it ran to its bound): kept from the vehicle file"
@@ -173,7 +211,91 @@ def _residuals(parameters, s: dict, vehicle: Vehicle) -> np.ndarray:
 
 
 def _solve(s: dict, vehicle: Vehicle):
-    """Robust least squares from the vehicle's curves: the parameters and whether Iz and lf were determined."""
+    """Robust least squares from the vehicle's curves: the parameters, whether Iz and lf were determined, and each axle's identification.
+
+    The fit of :func:`_fit`; an axle the drive does not excite gets the file's curve back and
+    the other is fitted again without it (the module docstring).
+    """
+    files = [vehicle.yaw_inertia, vehicle.lf, *_curve_values(vehicle.tyre_front.lateral), *_curve_values(vehicle.tyre_rear.lateral)]  # as the fit's vector
+    free = [True] * (REAR_CURVE + 4)
+    values, determined, fitted_free = _fit(s, vehicle, free, None)
+    free[:FRONT_CURVE] = fitted_free[:FRONT_CURVE]  # Iz and lf: fixed if they ran to a bound
+    reasons = {}
+    for axle, first in (("front", FRONT_CURVE), ("rear", REAR_CURVE)):
+        if _slip_range(values, s, vehicle, axle) < EXCITATION_MIN_SLIP:  # not excited: the file's curve
+            free[first : first + 4] = [False] * 4
+            values[first : first + 4] = files[first : first + 4]
+            reasons[axle] = f"the drive does not excite it: below {EXCITATION_MIN_SLIP:g}"
+    if not all(free[FRONT_CURVE:]):
+        values, refit_determined, _ = _fit(s, vehicle, free, values)
+        determined = {name: determined[name] and refit_determined[name] for name in determined}
+    errors = _standard_errors(values, free, s, vehicle)
+    identified = {}
+    for axle, first in (("front", FRONT_CURVE), ("rear", REAR_CURVE)):
+        fitted = tuple(name for offset, name in enumerate(CURVE_NAMES) if free[first + offset])
+        slip_range = _slip_range(values, s, vehicle, axle)
+        if fitted:
+            curve = TyreCurve(*values[first : first + 4])
+            at_bound = [name for offset, name in enumerate(CURVE_NAMES) if _at_bound(values[first + offset], CURVE_LOWER[offset], CURVE_UPPER[offset])]
+            notes = [f"{', '.join(at_bound)} at {'its bound' if len(at_bound) == 1 else 'their bounds'}"] if at_bound else []
+            if math.isinf(curve.slip_at_peak):
+                notes.append("no peak (C <= 1): the force rises to its asymptote")
+            elif slip_range < PEAK_REACH * curve.slip_at_peak:
+                notes.append(f"its peak, at {curve.slip_at_peak:.3g}, lies beyond the slip driven: an extrapolation")
+            reasons[axle] = "; ".join(notes)
+        identified[axle] = AxleIdentification(
+            slip_range=slip_range, fitted=fitted, reason=reasons[axle],
+            standard_error={**({"B C D": errors[("slope", first)]} if fitted else {}), **{name: errors[first + CURVE_NAMES.index(name)] for name in fitted}},
+        )  # fmt: skip
+    return values, determined, identified
+
+
+def _curve_values(curve) -> list:
+    return [curve.B, curve.C, curve.D, curve.E]
+
+
+def _at_bound(value, lower, upper) -> bool:
+    return math.isclose(value, lower, rel_tol=1e-3, abs_tol=1e-6) or math.isclose(value, upper, rel_tol=1e-3, abs_tol=1e-6)
+
+
+def _slip_range(values, s: dict, vehicle: Vehicle, axle: str) -> float:
+    """The :data:`SLIP_RANGE_PERCENTILE` percentile of an axle's |sin(alpha)| at the parameters ``values``."""
+    *_, alpha_front, alpha_rear, _, _ = _axle_forces(values, s, vehicle)
+    return float(np.percentile(np.abs(np.sin(alpha_front if axle == "front" else alpha_rear)), SLIP_RANGE_PERCENTILE))
+
+
+def _standard_errors(values, free, s: dict, vehicle: Vehicle) -> dict:
+    """Standard errors relative to the value from the residuals' Jacobian at ``values``: position -> error of each fitted value, and
+    ``("slope", first)`` -> the error of the slope ``B C D`` of the curve from ``first`` where its B is fitted (the delta method)."""
+    if not any(free):
+        return {}
+    base = _residuals(np.array(values, dtype=float), s, vehicle)
+    columns = []
+    for position in np.flatnonzero(free):
+        step = 1e-6 * max(abs(values[position]), 1e-3)
+        moved = np.array(values, dtype=float)
+        moved[position] += step
+        columns.append((_residuals(moved, s, vehicle) - base) / step)
+    jacobian = np.column_stack(columns)
+    variance = float(base @ base) / max(base.size - jacobian.shape[1], 1)
+    covariance = np.linalg.pinv(jacobian.T @ jacobian) * variance
+    fitted = list(np.flatnonzero(free))
+    errors = {}
+    for index, position in enumerate(fitted):
+        errors[position] = float(math.sqrt(max(covariance[index, index], 0.0)) / max(abs(values[position]), 1e-12))
+    for first in (FRONT_CURVE, REAR_CURVE):
+        if first in fitted:
+            b, c, d = values[first : first + 3]
+            gradient = np.zeros(len(fitted))  # of log(B C D): 1/B, 1/C, 1/D for the fitted ones
+            for offset, value in enumerate((b, c, d)):
+                if first + offset in fitted:
+                    gradient[fitted.index(first + offset)] = 1.0 / value
+            errors[("slope", first)] = float(math.sqrt(max(gradient @ covariance @ gradient, 0.0)))
+    return errors
+
+
+def _fit(s: dict, vehicle: Vehicle, free: list, fixed):
+    """The fit with the values ``free`` marks fitted and the others at ``fixed`` (None: the start); Iz and lf fixed at the file's where they run to a bound."""
     from scipy.optimize import least_squares
 
     length = vehicle.wheelbase
@@ -183,8 +305,8 @@ def _solve(s: dict, vehicle: Vehicle):
         start += [min(max(curve.B, CURVE_LOWER[0]), CURVE_UPPER[0]), min(max(curve.C, 0.9), 1.9), min(max(curve.D, 0.5), 2.0), min(max(curve.E, -5.0), 0.9)]
     lower = [vehicle.yaw_inertia * INERTIA_BOUNDS[0], length * LF_FRACTION_BOUNDS[0], *CURVE_LOWER, *CURVE_LOWER]
     upper = [vehicle.yaw_inertia * INERTIA_BOUNDS[1], length * LF_FRACTION_BOUNDS[1], *CURVE_UPPER, *CURVE_UPPER]
-    free = [True, True] + [True] * 8
-    fixed_values = list(start)
+    free = list(free)
+    fixed_values = list(start) if fixed is None else list(fixed)
     determined = {"yaw_inertia": True, "lf": True}
     for _ in range(3):  # fit; a geometric value at its bound is not determined: fix it and fit again
         mask = np.array(free)
@@ -208,7 +330,7 @@ def _solve(s: dict, vehicle: Vehicle):
         fixed_values = list(full)
         if not at_bound:
             break
-    return fixed_values, determined
+    return fixed_values, determined, free
 
 
 def fit_rolling_radius(log, vehicle: Vehicle, until: float) -> tuple[float | None, int]:
@@ -255,7 +377,7 @@ def fit_tyres(log, vehicle: Vehicle, until: float | None = None, prefilter: Pref
     log = prefiltered_log(log, used)
     c = log.columns
     s = _fit_samples(log, vehicle, until)
-    fixed_values, determined = _solve(s, vehicle)
+    fixed_values, determined, identified = _solve(s, vehicle)
     mass, length = vehicle.mass, vehicle.wheelbase
     ay, rdot = s["ay"], s["yaw_acceleration"]
     inertia, lf, lr, force_front, force_rear, alpha_front, alpha_rear, load_front, load_rear = _axle_forces(fixed_values, s, vehicle)
@@ -297,6 +419,7 @@ def fit_tyres(log, vehicle: Vehicle, until: float | None = None, prefilter: Pref
         rolling_radius=rolling_radius,
         rolling_samples=rolling_samples,
         base_wheel_radius=vehicle.wheel_radius,
+        identified=identified,
     )
 
 
