@@ -33,15 +33,24 @@ def tuned(noisy_log):
     return tune(noisy_log, default_vehicle_file(), until=UNTIL, trials=12, seed=1)
 
 
-def _score(name, vehicle_file, log):
-    """The score tune reports, recomputed from a plain batch run over the tuning part."""
+def _scores(name, vehicle_file, log):
+    """The scores tune reports, recomputed from a plain batch run over the tuning part: (worst search block, held-out block)."""
+    from vestim.analysis.tune import HELD_OUT_SHARE, SEARCH_BLOCKS
+
     part = log.columns["t"] < UNTIL
     rows, _ = measurements_from_log(log, vehicle_file.vehicle)
     estimator = get(name)
     result = estimator.run(vehicle_file.vehicle, log.columns["t"][part], rows[part], estimator.pick_options(*vehicle_file.options()))
     vx, vy = log.columns["vx"][part], log.columns["vy"][part]
-    beta_error = np.degrees(np.arctan2(result.vy, result.vx) - np.arctan2(vy, vx))
-    return np.sqrt(np.mean(beta_error**2)) + 0.1 * np.sqrt(np.mean((result.vx - vx) ** 2))
+    held_out = int(round(vx.size * (1 - HELD_OUT_SHARE)))
+    bounds = [*np.linspace(0, held_out, SEARCH_BLOCKS + 1).astype(int), vx.size]
+
+    def score(block):
+        beta_error = np.degrees(np.arctan2(result.vy[block], result.vx[block]) - np.arctan2(vy[block], vx[block]))
+        return np.sqrt(np.mean(beta_error**2)) + 0.1 * np.sqrt(np.mean((result.vx[block] - vx[block]) ** 2))
+
+    blocks = [score(slice(start, stop)) for start, stop in zip(bounds[:-1], bounds[1:])]
+    return max(blocks[:-1]), blocks[-1]
 
 
 def test_tunes_the_smo_and_the_kalman_filters_into_their_tables(tuned, noisy_log):
@@ -55,9 +64,45 @@ def test_tunes_the_smo_and_the_kalman_filters_into_their_tables(tuned, noisy_log
 
 def test_the_reported_scores_are_what_the_estimators_give(tuned, noisy_log):
     by_table = {item.table: item for item in tuned.tuned}
-    assert _score("smo", tuned.vehicle_file, noisy_log) == pytest.approx(by_table["observer"].after, rel=1e-9)
-    assert _score("ekf", tuned.vehicle_file, noisy_log) == pytest.approx(by_table["filter"].after, rel=1e-9)
-    assert _score("smo", default_vehicle_file(), noisy_log) == pytest.approx(by_table["observer"].before, rel=1e-9)
+    for name, table in (("smo", "observer"), ("ekf", "filter")):
+        item = by_table[table]
+        assert _scores(name, tuned.vehicle_file, noisy_log)[0] == pytest.approx(item.after, rel=1e-9)
+        assert _scores(name, default_vehicle_file(), noisy_log) == pytest.approx((item.before, item.held_out_before), rel=1e-9)
+        if not item.kept:
+            assert _scores(name, tuned.vehicle_file, noisy_log)[1] == pytest.approx(item.held_out_after, rel=1e-9)
+
+
+def test_what_it_writes_never_scores_worse_on_the_held_out_block(tuned):
+    for item in tuned.tuned:
+        if item.kept:
+            assert item.after == item.before and item.held_out_after >= item.held_out_before
+        else:
+            assert item.held_out_after < item.held_out_before
+    assert "held out" in tuned.summary()
+
+
+def test_settings_the_held_out_block_refutes_are_not_written(noisy_log):
+    """Clean accelerometers where it searches, 1 m/s^2 of noise where it is held out: narrow layers win the search and lose there."""
+    from vestim.analysis.tune import HELD_OUT_SHARE
+
+    columns = dict(noisy_log.columns)
+    t = columns["t"]
+    clean = SensorModel(noise={"ax": 0.02, "ay": 0.02}, seed=4).apply(_clean(noisy_log))
+    noisy = SensorModel(noise={"ax": 1.5, "ay": 1.5, "yaw_rate": 0.02}, seed=5).apply(_clean(noisy_log))
+    held_out_from = t[t < UNTIL][int(round(np.count_nonzero(t < UNTIL) * (1 - HELD_OUT_SHARE)))]
+    for name in ("ax", "ay", "yaw_rate"):
+        columns[name] = np.where(t < held_out_from, clean[name], noisy[name])
+    result = tune(Log(columns=columns, source="changing"), default_vehicle_file(), until=UNTIL, trials=12, seed=1)
+    kept = [item for item in result.tuned if item.kept]
+    assert kept, result.summary()
+    for item in kept:
+        assert item.options == (default_vehicle_file().observer_gains if item.table == "observer" else default_vehicle_file().filter_tuning)
+        assert "the file's settings kept" in result.summary()
+
+
+def _clean(log):
+    columns = run_scenario(SCENARIOS["paper"], default_vehicle_file().vehicle, dt=1e-4).columns
+    return {name: np.ascontiguousarray(columns[name][::10]) for name in KEPT}
 
 
 def test_the_same_seed_gives_the_same_settings_and_nothing_after_until_enters(tuned, noisy_log):

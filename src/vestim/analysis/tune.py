@@ -5,12 +5,23 @@ is tuned once per options type: the SMO's :class:`~vestim.physics.params.Observe
 vehicle file's ``[observer]``), the Kalman filters' :class:`~vestim.physics.kalman_tuning.KalmanTuning`
 (``[filter]``, one for the EKF and the UKF: tuned by the first registered, the EKF).
 
-The search is optuna's TPE sampler (seeded: the same log and seed give the same settings)
-over log-uniform ranges.  Its first trial is the file's own settings, so that tuning never
-returns a worse score on the tuning part than it started from.  Each trial runs the estimator
-over the tuning part from its first sample, in :data:`PRUNE_SEGMENTS` pieces through the
-estimator's runner, and reports the score so far after each: a trial whose score is worse
-than the median of the earlier trials at the same point is pruned (optuna's median pruner).
+The tuning part (``t < until``) is cut in time into :data:`SEARCH_BLOCKS` blocks to search on
+and a later one, the last :data:`HELD_OUT_SHARE` of it, held out.  The search is optuna's TPE
+sampler (seeded: the same log and seed give the same settings) over log-uniform ranges; its
+first trial is the file's own settings.  A trial's score is the **worst** of its blocks' scores:
+settings must hold on every stretch of the drive, not on its average (a setting that fits one
+manoeuvre and loses on the next is what over-fitting looks like on a drive).  Each trial runs
+the estimator over the search blocks from their first sample through the estimator's runner,
+and reports the worst score so far after each block: a trial worse than the median of the
+earlier trials at the same point is pruned (optuna's median pruner).
+
+Then the :data:`FINALISTS` best settings found and the file's own run over the whole tuning
+part and are scored on the held-out block, which the search never saw.  The finalist whose
+worst block, the held-out one included, is best is written, and only if it scores better on
+the held-out block than the file's settings; otherwise the file's are kept, and the summary
+says so.
+On the Stanford drive, tuned without this gate, the settings scored worse than the untuned file
+on held-out driving (docs/generalization.md).
 Why optuna and not scipy's optimisers: the score of an observer over a drive is noisy in its
 settings and costly per run, and TPE with pruning spends fewer full runs than a population
 search; it also gives seeding and a trial history for free.
@@ -41,8 +52,12 @@ from vestim.pipeline.log_estimate import measurements_from_log
 
 #: Trials per options type by default.
 DEFAULT_TRIALS = 150
-#: Pieces of the tuning part after which a trial reports its score so far (and may be pruned).
-PRUNE_SEGMENTS = 4
+#: Blocks in time of the search part: a trial scores its worst block, reported after each (and may be pruned).
+SEARCH_BLOCKS = 3
+#: The share of the tuning part, at its end, held out of the search to accept or refuse what it found.
+HELD_OUT_SHARE = 0.25
+#: The search's best trials the held-out block chooses among.
+FINALISTS = 5
 #: Trials before the pruner prunes any (the median needs a few to mean something).
 PRUNE_STARTUP_TRIALS = 10
 #: Weight of vx in the score: degrees of sideslip RMSE per m/s of vx RMSE.
@@ -61,11 +76,14 @@ class Tuned:
 
     estimator: str  # the estimator it was tuned with
     table: str  # the vehicle file's table it goes to
-    before: float  # the score of the file's settings on the tuning part
-    after: float  # the best score found
-    options: object  # the settings chosen
+    before: float  # the file's settings' score on the search part (the worst of its blocks)
+    after: float  # the chosen settings' score there
+    options: object  # the settings chosen (the file's if ``kept``)
     trials: int
     pruned: int
+    held_out_before: float = math.nan  # the file's settings' score on the held-out block
+    held_out_after: float = math.nan  # the best of the finalists on the held-out block
+    kept: bool = False  # the file's settings kept: the search found nothing better, or nothing that scored better on the held-out block
 
 
 @dataclass(frozen=True)
@@ -79,12 +97,18 @@ class TuneResult:
     seconds: float
 
     def summary(self) -> str:
-        lines = [f"tuned on {self.samples} samples with t < {self.until:g} s in {self.seconds:.1f} s (score: sideslip RMSE [deg] + {VX_WEIGHT:g} x vx RMSE [m/s])"]
+        lines = [
+            f"tuned on {self.samples} samples with t < {self.until:g} s in {self.seconds:.1f} s (score: sideslip RMSE [deg] + {VX_WEIGHT:g} x vx RMSE [m/s]; "
+            f"searched on the first {100 * (1 - HELD_OUT_SHARE):.0f}% as its worst of {SEARCH_BLOCKS} blocks, the last {100 * HELD_OUT_SHARE:.0f}% held out)"
+        ]  # fmt: skip
         for item in self.tuned:
-            lines.append(
-                f"  [{item.table}] with {item.estimator}: score {item.before:.4g} -> {item.after:.4g} "
-                f"({item.trials} trials, {item.pruned} pruned)"
-            )  # fmt: skip
+            if not item.kept:
+                verdict = f"held out {item.held_out_before:.4g} -> {item.held_out_after:.4g}"
+            elif item.held_out_after == item.held_out_before:
+                verdict = f"the file's settings kept (the search found nothing better; held out {item.held_out_before:.4g})"
+            else:
+                verdict = f"the file's settings kept (the search's best scored {item.held_out_after:.4g} on the held-out block against their {item.held_out_before:.4g})"
+            lines.append(f"  [{item.table}] with {item.estimator}: score {item.before:.4g} -> {item.after:.4g}, {verdict} ({item.trials} trials, {item.pruned} pruned)")
         return "\n".join(lines)
 
 
@@ -102,24 +126,28 @@ class _Objective:
         self.estimator, self.vehicle, self.times, self.rows, self.friction = estimator, vehicle, times, rows, friction
         self.vx, self.beta = reference
         self.initial = default_initial(rows[:1], vehicle.wheel_radius)
-        self.bounds = np.linspace(0, times.size, PRUNE_SEGMENTS + 1).astype(int)
+        held_out = int(round(times.size * (1.0 - HELD_OUT_SHARE)))
+        self.bounds = [*np.linspace(0, held_out, SEARCH_BLOCKS + 1).astype(int), times.size]  # the search blocks, then the held-out one
         self.pruned_error = pruned_error
 
-    def run(self, options, trial=None) -> float:
+    def run(self, options, trial=None, held_out: bool = False) -> float:
+        """The worst block score over the search blocks (``trial``: reported after each, pruned); ``held_out``: the held-out block's score."""
         arguments = (self.vehicle, options, self.initial) if self.friction is None else (self.vehicle, options, self.initial, self.friction)
         runner = self.estimator.runner(*arguments)
         arrays = EstimateArrays.empty(self.times.size)
-        score = DIVERGED_SCORE
-        for step, (start, stop) in enumerate(zip(self.bounds[:-1], self.bounds[1:])):
+        worst = -math.inf
+        blocks = list(zip(self.bounds[:-1], self.bounds[1:]))
+        for step, (start, stop) in enumerate(blocks if held_out else blocks[:-1]):
             next_time = self.times[stop] if stop < self.times.size else math.nan
             runner.run(self.times[start:stop], self.rows[start:stop], arrays.part(start, stop), next_time)
-            estimate = arrays.estimate[:stop]
-            score = _score(estimate[:, 0], estimate[:, 1], self.vx[:stop], self.beta[:stop])
+            estimate = arrays.estimate[start:stop]
+            score = _score(estimate[:, 0], estimate[:, 1], self.vx[start:stop], self.beta[start:stop])
+            worst = max(worst, score)
             if trial is not None:
-                trial.report(score, step)
-                if score >= DIVERGED_SCORE or trial.should_prune():
+                trial.report(worst, step)
+                if worst >= DIVERGED_SCORE or trial.should_prune():
                     raise self.pruned_error()
-        return score
+        return score if held_out else worst
 
 
 def tune(log, vehicle_file: VehicleFile, until: float | None = None, trials: int = DEFAULT_TRIALS, seed: int = 0,
@@ -181,11 +209,19 @@ def tune(log, vehicle_file: VehicleFile, until: float | None = None, trials: int
         done = index * trials
         study.optimize(trial_score, n_trials=trials, callbacks=[(lambda _study, _trial, base=done: progress(base + len(_study.trials), total))] if progress else [])
         complete = [trial for trial in study.trials if trial.state == optuna.trial.TrialState.COMPLETE]
-        best = min(complete, key=lambda trial: trial.value) if complete else None
-        options = start if best is None or best.value >= before else estimator.search.options(vehicle, lambda name, *_, **__: best.params[name], start)
-        after = before if best is None else min(before, best.value)
+        finalists = sorted((trial for trial in complete if trial.value < before), key=lambda trial: trial.value)[:FINALISTS]
+        held_out_before = objective.run(start, held_out=True)
+        options, after, held_out_after = start, before, held_out_before
+        best_worst = math.inf
+        for trial in finalists:  # the worst of all blocks, the held-out one too, picks among the search's best
+            candidate = estimator.search.options(vehicle, lambda name, *_, trial=trial, **__: trial.params[name], start)
+            score = objective.run(candidate, held_out=True)
+            if max(score, trial.value) < best_worst:
+                best_worst, held_out_after = max(score, trial.value), score
+                options, after = (candidate, trial.value) if score < held_out_before else (start, before)
+        kept = options is start
         pruned = sum(trial.state == optuna.trial.TrialState.PRUNED for trial in study.trials)
         chosen[TABLES[kind]] = options
-        results.append(Tuned(estimator.name, TABLES[kind], before, after, options, len(study.trials), pruned))
+        results.append(Tuned(estimator.name, TABLES[kind], before, after, options, len(study.trials), pruned, held_out_before, held_out_after, kept))
     tuned_file = replace(vehicle_file, gains=chosen.get("observer", vehicle_file.gains), filter=chosen.get("filter", vehicle_file.filter))
     return TuneResult(tuned_file, tuple(results), float(t[-1]) if until is None else float(until), int(times.size), time.perf_counter() - started)
