@@ -41,6 +41,7 @@ from dataclasses import dataclass, replace
 
 import numpy as np
 
+from vestim.analysis.fit_quality import AxleIdentification, standard_errors
 from vestim.constants import GRAVITY
 from vestim.errors import InputError, shown
 from vestim.layout import WHEELS
@@ -82,21 +83,6 @@ FREE_ROLLING_AX, FREE_ROLLING_MIN_SPEED = 0.5, 5.0
 ROLLING_RADIUS_MIN_CHANGE = 0.005
 #: Fewest free-rolling samples for a rolling radius.
 ROLLING_RADIUS_MIN_SAMPLES = 200
-
-
-@dataclass(frozen=True)
-class AxleIdentification:
-    """What a drive identified of one axle's lateral curve."""
-
-    slip_range: float  # the 95th percentile of |sin(alpha)| on the fit samples [-]
-    fitted: tuple  # the curve's values fitted: ("B", "C", "D", "E"), or () where the drive does not excite the axle (the file's curve)
-    reason: str  # why the curve is the file's, or what to mind in the fit (values at bounds, a peak beyond the slips driven)
-    standard_error: dict  # fitted value (and "B C D", the slope) -> its standard error relative to the value [-]
-
-    def summary(self) -> str:
-        errors = ", ".join(f"{name} +-{100 * error:.2g}%" for name, error in self.standard_error.items())
-        what = "B, C, D, E fitted" if self.fitted else "the vehicle file's curve kept"
-        return f"slip |sin(alpha)| up to {self.slip_range:.3g}: {what}" + (f" ({self.reason})" if self.reason else "") + (f"; standard errors {errors}" if errors else "")
 
 
 @dataclass(frozen=True)
@@ -229,7 +215,7 @@ def _solve(s: dict, vehicle: Vehicle):
     if not all(free[FRONT_CURVE:]):
         values, refit_determined, _ = _fit(s, vehicle, free, values)
         determined = {name: determined[name] and refit_determined[name] for name in determined}
-    errors = _standard_errors(values, free, s, vehicle)
+    errors = standard_errors(lambda vector: _residuals(vector, s, vehicle), values, free, (FRONT_CURVE, REAR_CURVE))
     identified = {}
     for axle, first in (("front", FRONT_CURVE), ("rear", REAR_CURVE)):
         fitted = tuple(name for offset, name in enumerate(CURVE_NAMES) if free[first + offset])
@@ -262,36 +248,6 @@ def _slip_range(values, s: dict, vehicle: Vehicle, axle: str) -> float:
     """The :data:`SLIP_RANGE_PERCENTILE` percentile of an axle's |sin(alpha)| at the parameters ``values``."""
     *_, alpha_front, alpha_rear, _, _ = _axle_forces(values, s, vehicle)
     return float(np.percentile(np.abs(np.sin(alpha_front if axle == "front" else alpha_rear)), SLIP_RANGE_PERCENTILE))
-
-
-def _standard_errors(values, free, s: dict, vehicle: Vehicle) -> dict:
-    """Standard errors relative to the value from the residuals' Jacobian at ``values``: position -> error of each fitted value, and
-    ``("slope", first)`` -> the error of the slope ``B C D`` of the curve from ``first`` where its B is fitted (the delta method)."""
-    if not any(free):
-        return {}
-    base = _residuals(np.array(values, dtype=float), s, vehicle)
-    columns = []
-    for position in np.flatnonzero(free):
-        step = 1e-6 * max(abs(values[position]), 1e-3)
-        moved = np.array(values, dtype=float)
-        moved[position] += step
-        columns.append((_residuals(moved, s, vehicle) - base) / step)
-    jacobian = np.column_stack(columns)
-    variance = float(base @ base) / max(base.size - jacobian.shape[1], 1)
-    covariance = np.linalg.pinv(jacobian.T @ jacobian) * variance
-    fitted = list(np.flatnonzero(free))
-    errors = {}
-    for index, position in enumerate(fitted):
-        errors[position] = float(math.sqrt(max(covariance[index, index], 0.0)) / max(abs(values[position]), 1e-12))
-    for first in (FRONT_CURVE, REAR_CURVE):
-        if first in fitted:
-            b, c, d = values[first : first + 3]
-            gradient = np.zeros(len(fitted))  # of log(B C D): 1/B, 1/C, 1/D for the fitted ones
-            for offset, value in enumerate((b, c, d)):
-                if first + offset in fitted:
-                    gradient[fitted.index(first + offset)] = 1.0 / value
-            errors[("slope", first)] = float(math.sqrt(max(gradient @ covariance @ gradient, 0.0)))
-    return errors
 
 
 def _fit(s: dict, vehicle: Vehicle, free: list, fixed):
