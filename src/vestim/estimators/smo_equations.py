@@ -38,12 +38,11 @@ from numba import njit
 
 from vestim.estimators.friction import F_SCALE, F_STATUS, FRICTION_FROZEN, adapt_friction, restart_friction
 from vestim.estimators.guard import FLAG_RESET, FLAG_SKIPPED, guard_state, plausible
-from vestim.layout import E_VX, E_VY, E_YAW_RATE, M_AX, M_AY, M_MU, M_OMEGA, M_STEER, M_YAW_RATE
+from vestim.layout import E_VX, E_VY, E_YAW_RATE, M_AX, M_AY, M_MU, M_OMEGA, M_STEER, M_YAW_RATE, MEASUREMENT_SIZE, WHEEL_COUNT
 from vestim.physics.model import (
     LAT_B, LAT_C, LAT_D, LOAD_STATIC, LONG_B, LONG_C, LONG_D, LOW_SPEED_FLOOR, MASS, WHEEL_RADIUS, YAW_INERTIA, kernel_parameters, resultant_forces,
     unit_forces,
 )  # fmt: skip
-from vestim.layout import WHEEL_COUNT
 from vestim.physics.params import ObserverGains
 
 # --- layout of the gains array ---
@@ -57,8 +56,6 @@ GAINS_SIZE = 5
 #: docstring): below 1 a step cannot overshoot.  At 0.5 the paper's layers (400 N, 0.01 rad/s
 #: with k_r = 5) are exactly wide enough at 1 kHz.
 STEP_SHARE = 0.5
-
-
 #: The share of an error above which a step's correction limit-cycles (module docstring), and the
 #: speed [m/s] :func:`limit_cycle_warning` judges the force channels at.
 LIMIT_CYCLE_SHARE = 2.0
@@ -76,21 +73,23 @@ def limit_cycle_warning(vehicle, gains: ObserverGains, rate: float, where: str) 
     if not rate > 0:
         return None
     parameters = kernel_parameters(vehicle)
-    dt, tyre = 1.0 / rate, parameters.tyre
-    loads = vehicle.nominal_mu * parameters.vehicle[LOAD_STATIC : LOAD_STATIC + WHEEL_COUNT]
-    stiffness_x = float(np.sum(tyre[LONG_B : LONG_B + 4] * tyre[LONG_C : LONG_C + 4] * tyre[LONG_D : LONG_D + 4] * loads))
-    stiffness_y = float(np.sum(tyre[LAT_B : LAT_B + 4] * tyre[LAT_C : LAT_C + 4] * tyre[LAT_D : LAT_D + 4] * loads))
+    row = np.zeros(MEASUREMENT_SIZE)
+    row[M_MU : M_MU + WHEEL_COUNT] = vehicle.nominal_mu
+    bare = gains_array(gains)
+    bare[G_ETA_FORCE] = bare[G_ETA_YAW] = 0.0  # the layers' own terms alone: dt k J / STEP_SHARE
+    widened = rate_boundary_layers(parameters.vehicle, parameters.tyre, bare, LIMIT_CYCLE_SPEED, row, 1.0 / rate)
+    speed = f" at {LIMIT_CYCLE_SPEED:g} m/s"
     channels = (
-        ("eta_yaw", gains.eta_yaw, "k_r", gains.k_r, 1.0, "rad/s", ""),
-        ("eta_force", gains.eta_force, "k_vx", gains.k_vx, stiffness_x / LIMIT_CYCLE_SPEED, "N", f" at {LIMIT_CYCLE_SPEED:g} m/s"),
-        ("eta_force", gains.eta_force, "k_vy", gains.k_vy, stiffness_y / LIMIT_CYCLE_SPEED, "N", f" at {LIMIT_CYCLE_SPEED:g} m/s"),
+        ("eta_yaw", gains.eta_yaw, "k_r", gains.k_r, widened[2], "rad/s", ""),
+        ("eta_force", gains.eta_force, "k_vx", gains.k_vx, widened[0], "N", speed),
+        ("eta_force", gains.eta_force, "k_vy", gains.k_vy, widened[1], "N", speed),
     )
-    for name, layer, gain_name, gain, sensitivity, unit, speed in channels:
-        if dt * gain * sensitivity / layer > LIMIT_CYCLE_SHARE:
+    for name, layer, gain_name, gain, wide, unit, at in channels:
+        needed = wide * STEP_SHARE / LIMIT_CYCLE_SHARE
+        if layer < needed:
             return (
-                f"{where}: [observer] {name} = {layer:g} {unit} with {gain_name} = {gain:g} would limit-cycle at the log's {rate:.4g} Hz{speed} "
-                f"(it needs {name} >= {dt * gain * sensitivity / LIMIT_CYCLE_SHARE:.3g}); the observer widens it to "
-                f"{dt * gain * sensitivity / STEP_SHARE:.3g} per step (docs/generalization.md)"
+                f"{where}: [observer] {name} = {layer:g} {unit} with {gain_name} = {gain:g} would limit-cycle at the log's {rate:.4g} Hz{at} "
+                f"(it needs {name} >= {needed:.3g}); the observer widens it to {wide:.3g} per step (docs/generalization.md)"
             )
     return None
 
