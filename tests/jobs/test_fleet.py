@@ -107,7 +107,8 @@ def test_one_and_two_workers_and_resume_give_the_same_table(campaign, tmp_path):
         assert pd.read_parquet(estimate_path(tmp_path / "one", log)).equals(pd.read_parquet(estimate_path(tmp_path / "two", log)))
     estimate_path(tmp_path / "two", logs[2]).unlink()
     resumed = estimate_fleet(logs, campaign / "car.toml", tmp_path / "two", settings, workers=1, resume=True)
-    assert resumed.computed == 1 and resumed.table.equals(two.table)
+    assert resumed.computed == 1 and resumed.table.equals(two.table)  # the resumed logs' warnings too (from the earlier fleet table)
+    assert (two.table["warnings"] != "").all()
 
 
 def _free_port():
@@ -146,7 +147,8 @@ def test_a_logs_warnings_are_in_the_fleet_table(campaign, tmp_path):
     source.assign(**{f"omega_{w}": source[f"omega_{w}"] * 0.92 for w in ("fl", "fr", "rl", "rr")}).to_csv(folder / "radius.csv", index=False)
     logs, _ = find_logs([folder])
     table = estimate_fleet(logs, campaign / "car.toml", tmp_path / "out", {}, workers=1).table.set_index("log")
-    assert table.loc["fine.csv", "warnings"] == ""
+    # the campaign's car.toml has the paper's [observer], which would limit-cycle at these logs' 100 Hz: said for both logs
+    assert "would limit-cycle at the log's 100 Hz" in table.loc["fine.csv", "warnings"] and "reference vx" not in table.loc["fine.csv", "warnings"]
     assert "below the reference vx" in table.loc["radius.csv", "warnings"] and table.loc["radius.csv", "status"] == "ok"
 
 

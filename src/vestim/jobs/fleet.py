@@ -192,8 +192,19 @@ def _finished_row(future, log: FleetLog, out_dir: Path) -> dict:
         return _row(log, out_dir, error=f"its worker died while estimating it ({type(error).__name__}: {shown(text)})")
 
 
-def _existing(log: FleetLog, out_dir: Path) -> dict | None:
-    """The row of a log already estimated (its estimate and manifest there), for ``resume``; None if it is not."""
+def _earlier_warnings(out_dir: Path) -> dict:
+    """Log -> the warnings the fleet table in ``out_dir`` holds for it ({} without a readable table): what a resumed log warned when it was estimated."""
+    import pyarrow.parquet as pq
+
+    try:
+        table = pq.read_table(Path(out_dir) / FLEET_TABLE, columns=["log", "warnings"]).to_pydict()
+    except (OSError, ValueError, KeyError, TypeError):  # absent, damaged or not a fleet table: nothing known
+        return {}
+    return {log: text for log, text in zip(table["log"], table["warnings"]) if isinstance(log, str) and isinstance(text, str)}
+
+
+def _existing(log: FleetLog, out_dir: Path, warned: str = "") -> dict | None:
+    """The row of a log already estimated (its estimate and manifest there), for ``resume``, with the warnings it gave (``warned``); None if it is not."""
     import pyarrow.parquet as pq
 
     from vestim.io.manifest import read_manifest
@@ -206,7 +217,9 @@ def _existing(log: FleetLog, out_dir: Path) -> dict | None:
     except (VestimError, OSError, ValueError):
         return None
     t = table["t"].to_numpy()
-    return _row(log, out_dir, {"samples": int(t.size), "duration": float(t[-1] - t[0]), "status_counts": status_counts(table["status"]), "metrics": manifest.metrics})
+    row = _row(log, out_dir, {"samples": int(t.size), "duration": float(t[-1] - t[0]), "status_counts": status_counts(table["status"]), "metrics": manifest.metrics})
+    row["warnings"] = warned
+    return row
 
 
 #: The settings of :func:`~vestim.jobs.logs.estimate_log_file` that make a log's estimate what it is (``report`` only adds a file).
@@ -249,7 +262,8 @@ def estimate_fleet(logs: list[FleetLog], vehicle_path: Path, out_dir: Path, sett
     out_dir = Path(out_dir)
     recorded = resume_settings(vehicle_path, settings)
     check_resume_settings(out_dir, recorded, resume)
-    rows = {index: _existing(log, out_dir) for index, log in enumerate(logs)} if resume else {}
+    earlier = _earlier_warnings(out_dir) if resume else {}
+    rows = {index: _existing(log, out_dir, earlier.get(log.relative.as_posix(), "")) for index, log in enumerate(logs)} if resume else {}
     todo = [index for index, log in enumerate(logs) if rows.get(index) is None]
     if progress is not None:
         progress(len(logs) - len(todo), len(logs))

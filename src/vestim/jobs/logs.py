@@ -142,7 +142,7 @@ def estimate_log_file(
             noisier = noisier_than_assumed(head, vehicle_file.sensors or ESP_SENSOR_NOISE, scan.source, gain)
             if noisier is not None:
                 warnings.warn(noisier, VestimWarning, stacklevel=4)
-        if estimator.name == SMO_NAME and vehicle_file.gains is not None:
+        if checks != "off" and estimator.name == SMO_NAME and vehicle_file.gains is not None:  # a check of the file against the log's rate
             cycling = limit_cycle_warning(vehicle_file.vehicle, vehicle_file.gains, sample_rate(scan.noise_head["t"]), shown(vehicle_file.source))
             if cycling is not None:
                 warnings.warn(cycling, VestimWarning, stacklevel=4)
