@@ -212,13 +212,15 @@ def tune(log, vehicle_file: VehicleFile, until: float | None = None, trials: int
         finalists = sorted((trial for trial in complete if trial.value < before), key=lambda trial: trial.value)[:FINALISTS]
         held_out_before = objective.run(start, held_out=True)
         options, after, held_out_after = start, before, held_out_before
-        best_worst = math.inf
-        for trial in finalists:  # the worst of all blocks, the held-out one too, picks among the search's best
+        scored = []  # (worst of all blocks, held-out score, search score, settings) of each finalist
+        for trial in finalists:
             candidate = estimator.search.options(vehicle, lambda name, *_, trial=trial, **__: trial.params[name], start)
-            score = objective.run(candidate, held_out=True)
-            if max(score, trial.value) < best_worst:
-                best_worst, held_out_after = max(score, trial.value), score
-                options, after = (candidate, trial.value) if score < held_out_before else (start, before)
+            held_out = objective.run(candidate, held_out=True)
+            scored.append((max(held_out, trial.value), held_out, trial.value, candidate))
+        if scored:  # the worst of all blocks, the held-out one too, picks among the search's best; the held-out block gates it
+            _, held_out_after, searched, candidate = min(scored, key=lambda entry: entry[0])
+            if held_out_after < held_out_before:
+                options, after = candidate, searched
         kept = options is start
         pruned = sum(trial.state == optuna.trial.TrialState.PRUNED for trial in study.trials)
         chosen[TABLES[kind]] = options
