@@ -46,6 +46,7 @@ import numpy as np
 import pandas as pd
 
 from vestim.estimators import estimators
+from vestim.layout import per_wheel
 from vestim.metrics import rmse
 from vestim.physics.params import vehicle_from_dict
 from vestim.pipeline.log_estimate import estimate
@@ -177,7 +178,7 @@ def run(selected, truth: dict, names=None) -> list[Row]:
         vy_true, vx_true = frame["vy"].to_numpy()[late], frame["vx"].to_numpy()[late]
         for which in FILES:
             loaded = vehicle_file(car, which)
-            wheels = sensed[[f"omega_{w}" for w in ("fl", "fr", "rl", "rr")]].to_numpy().mean(axis=1) * loaded.vehicle.wheel_radius
+            wheels = sensed[list(per_wheel("omega"))].to_numpy().mean(axis=1) * loaded.vehicle.wheel_radius
             for estimator in chosen:
                 for mode, friction in MODES.items():
                     with warnings.catch_warnings():
