@@ -17,7 +17,7 @@ CommonRoad's parameters (``commonroad_drives.vehicle_table``), as it is and pert
 yaw inertia +-20%, CG +-10% of the wheelbase, tyre stiffness and peak +-20%, drawn).
 
 Every estimator runs as ``vestim estimate`` runs it on such a log: its defaults (``default``),
-and with the friction told (``known``); beside it the trivial answers, vy = 0 and the mean wheel
+with the friction told (``known``) and without the safety net (``no-net``, ``--safety-net off``); beside it the trivial answers, vy = 0 and the mean wheel
 speed times the file's radius for vx.  Errors are RMSE over t >= 2 s.  ``ratio`` is the
 estimate's vy RMSE over vy = 0's: above 1 the estimate is worse than saying nothing.
 
@@ -68,8 +68,8 @@ BIAS_RANGES = {"ay": (0.1, 0.2), "ax": (0.05, 0.2), "yaw_rate": (0.002, 0.005)}
 PERTURBATION = {"mass": 0.2, "yaw_inertia": 0.2, "cg": 0.1, "stiffness": 0.2, "peak": 0.2}
 #: The vehicle files each drive is estimated with: the conversion as it is, and perturbed ones.
 FILES = ("nominal", "perturbed-a", "perturbed-b")
-#: Friction modes: the estimator's default for a log without mu_* columns, and the friction told.
-MODES = {"default": None, "known": "known"}
+#: What each estimator runs with: its defaults for a log without mu_* columns, the friction told, and the defaults without the safety net.
+MODES = {"default": {}, "known": {"friction": "known"}, "no-net": {"safety_net": "off"}}
 
 
 def split_of(car: int, drive: str) -> str:
@@ -180,10 +180,10 @@ def run(selected, truth: dict, names=None) -> list[Row]:
             loaded = vehicle_file(car, which)
             wheels = sensed[list(per_wheel("omega"))].to_numpy().mean(axis=1) * loaded.vehicle.wheel_radius
             for estimator in chosen:
-                for mode, friction in MODES.items():
+                for mode, settings in MODES.items():
                     with warnings.catch_warnings():
                         warnings.simplefilter("ignore")
-                        result = estimate(sensed, loaded.vehicle, loaded.gains, observer=estimator.name, friction=friction, checks="off").result
+                        result = estimate(sensed, loaded.vehicle, loaded.gains, observer=estimator.name, checks="off", **settings).result
                     rows.append(Row(
                         car, road, drive, which, estimator.name, mode,
                         vy=rmse(result.vy[late] - vy_true), vx=rmse(result.vx[late] - vx_true),

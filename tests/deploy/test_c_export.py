@@ -59,9 +59,10 @@ def paper_log(tmp_path_factory):
 
 
 def vestim_estimate(log: Path, vehicle: Path, observer: str) -> pd.DataFrame:
-    """`vestim estimate` with the friction known: the exported C is the observer told the friction."""
+    """`vestim estimate` with the friction known and the estimator's vx throughout: the exported C is the observer told the friction."""
     out = log.with_name(f"{log.stem}_{observer}.parquet")
-    command = [sys.executable, "-m", "vestim", "estimate", str(log), "--vehicle", str(vehicle), "--observer", observer, "--out", str(out), "--friction", "known"]
+    command = [sys.executable, "-m", "vestim", "estimate", str(log), "--vehicle", str(vehicle), "--observer", observer, "--out", str(out), "--friction", "known",
+               "--safety-net", "off"]  # fmt: skip
     result = subprocess.run(command, capture_output=True, text=True)
     assert result.returncode == 0, result.stderr
     return pd.read_parquet(out)
@@ -299,12 +300,12 @@ def log_at_rate(frame: pd.DataFrame, rate: float, folder: Path):
 
 
 def estimate_in_process(log_path: Path, observer: str) -> pd.DataFrame:
-    """`vestim estimate LOG --vehicle <CommonRoad vehicle> --observer OBSERVER --friction known --offsets off`, run in this process."""
+    """`vestim estimate LOG --vehicle <CommonRoad vehicle> --observer OBSERVER --friction known --offsets off --safety-net off`, run in this process."""
     from vestim.cli.main import main
 
     out = log_path.with_name(f"{log_path.stem}_{observer}.parquet")
     main(["estimate", str(log_path), "--vehicle", str(COMMONROAD_VEHICLE), "--observer", observer, "--out", str(out),
-          "--friction", "known", "--offsets", "off"])
+          "--friction", "known", "--offsets", "off", "--safety-net", "off"])
     return pd.read_parquet(out)
 
 

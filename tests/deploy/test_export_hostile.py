@@ -141,8 +141,8 @@ def test_a_mode_the_c_does_not_implement_is_refused_in_one_line(tmp_path, comman
 def test_the_exported_modes_are_accepted_and_said_in_the_summary_and_readme(tmp_path):
     result = cli("export", "c", "--friction", "known", "--offsets", "off", "--out", "out", cwd=tmp_path)
     assert result.returncode == 0, result.stderr
-    assert "equal to vestim estimate --friction known --offsets off" in result.stdout
-    assert "equal to vestim estimate --friction known --offsets off" in (tmp_path / "out" / "README.md").read_text()
+    assert "equal to vestim estimate --friction known --offsets off --safety-net off" in result.stdout
+    assert "equal to vestim estimate --friction known --offsets off --safety-net off" in (tmp_path / "out" / "README.md").read_text()
     assert os.listdir(tmp_path / "out") and "VESTIM_SMO_NOMINAL_MU" in (tmp_path / "out" / "vestim_smo.h").read_text()
 
 

@@ -402,7 +402,7 @@ def test_real_fmu_on_the_paper_log_equals_vestim_estimate(real_fmus, paper_log, 
     log.to_parquet(tmp_path / "paper.parquet")
     (tmp_path / "vehicle.toml").write_text(default_vehicle_text())
     command = [sys.executable, "-m", "vestim", "estimate", str(tmp_path / "paper.parquet"), "--vehicle", str(tmp_path / "vehicle.toml"),
-               "--observer", name, "--out", str(tmp_path / "estimate.parquet")]  # fmt: skip
+               "--observer", name, "--out", str(tmp_path / "estimate.parquet"), "--safety-net", "off"]  # fmt: skip
     done = subprocess.run(command, capture_output=True, text=True)
     assert done.returncode == 0, done.stderr
     expected = pd.read_parquet(tmp_path / "estimate.parquet")

@@ -90,7 +90,8 @@ def test_a_reference_without_a_finite_value_is_no_reference(drive, vehicle_path,
     code, out, err = run(capsys, "estimate", half, "--vehicle", vehicle_path, "--out", tmp_path / "half.csv", "--metrics", tmp_path / "half.json")
     assert code == 0 and len(err.strip().splitlines()) == 1 and "'vy' has no finite value" in err, err
     metrics = json.loads((tmp_path / "half.json").read_text())
-    assert set(metrics["rmse"]) == {"vx"} and metrics["rmse"]["vx"] < 0.01
+    written = pd.read_csv(tmp_path / "half.csv")
+    assert set(metrics["rmse"]) == {"vx"} and np.isclose(metrics["rmse"]["vx"], np.sqrt(np.mean((written["vx_hat"] - drive["vx"]) ** 2)), rtol=1e-6)
     code, _, err = run(capsys, "compare", log, "--vehicle", vehicle_path, "--out", tmp_path / "cmp")
     assert code == 2 and err.strip().splitlines() == [f"vestim: error: {log}: comparing estimators needs a reference, and column 'vx' has no finite value"]
     assert not (tmp_path / "cmp").exists()

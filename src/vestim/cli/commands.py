@@ -9,7 +9,7 @@ import click
 
 from vestim.cli.options import (
     checks_option, columns_option, command_line, friction_option, initial_state, initial_state_or_source, observer_option, offsets_option, plant_step_option, report_option,
-    sensors_option, spread_file, progress_bar, three_gains, workers_option,
+    sensors_option, spread_file, progress_bar, three_gains, safety_net_option, workers_option,
 )  # fmt: skip
 from vestim.constants import COARSE_STEP
 
@@ -147,13 +147,16 @@ def run_command(scenario, out_dir, vehicle_path, dt, observer_rate, no_plots, ob
 @checks_option()
 @friction_option("known (docs/generalization.md: estimated, it made vy worse on cars it was not chosen on)")
 @offsets_option()
+@safety_net_option()
 def estimate_command(logs, vehicle_path, out_path, columns_path, initial, metrics_path, max_missing, observer, sensors, report, workers, scheduler, resume, checks, friction,
-                     offsets):  # fmt: skip
+                     offsets, safety_net):  # fmt: skip
     """Estimate vx, vy, yaw rate and sideslip of recorded drives (CSV, Parquet, MF4).
 
     LOG has vestim's columns (t, ax, ay, yaw_rate, omega_fl..rr, steer; optional
     mu_fl..rr and a reference vx, vy; SI, ISO 8855), or any layout with --columns.
-    Writes t, vx_hat, vy_hat, yaw_rate_hat, beta_hat, status, the friction used
+    Writes t, vx_hat, vy_hat, yaw_rate_hat, beta_hat, status, the safety net's vx_source
+    (estimator, or wheels where the car rolls freely and the wheel speeds lead vx; absent with
+    --safety-net off), the friction used
     mu_hat_fl..rr and friction_status (known, adapting, frozen), with --offsets estimate the
     sensor offsets removed (ax_bias_hat, ay_bias_hat, yaw_rate_bias_hat, steer_offset_hat); beside it, its manifest
     (<stem>.manifest.json) and with --report an HTML report (<stem>.report.html).
@@ -171,6 +174,7 @@ def estimate_command(logs, vehicle_path, out_path, columns_path, initial, metric
       vestim estimate drive.csv --vehicle car.toml --observer ukf --report
       vestim estimate drive.csv --vehicle car.toml --friction estimate  # mu_* columns as a start only
       vestim estimate drive.csv --vehicle car.toml --offsets estimate  # sensor offsets learnt and removed
+      vestim estimate drive.csv --vehicle car.toml --safety-net off  # the estimator's estimate as it is (as the exported C)
       vestim estimate campaign/ --vehicle car.toml --out runs/campaign --workers 2
       vestim estimate 'campaign/**/*.parquet' --vehicle car.toml --out runs/campaign --resume
     """
@@ -184,7 +188,7 @@ def estimate_command(logs, vehicle_path, out_path, columns_path, initial, metric
         return bar, lambda done, count: bar.update(task, completed=done, total=count)
 
     summary, failed = estimate_logs(logs, vehicle_path, out_path, columns_path, initial, metrics_path, max_missing, observer, sensors,
-                                    workers, scheduler, resume, report, command_line(), make_progress, checks, friction, offsets)  # fmt: skip
+                                    workers, scheduler, resume, report, command_line(), make_progress, checks, friction, offsets, safety_net)  # fmt: skip
     click.echo(summary)
     if failed:
         sys.exit(1)

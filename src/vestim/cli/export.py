@@ -39,7 +39,7 @@ def export_c_command(vehicle_path, observer, friction, offsets, out_dir):
 
     No dynamic memory, no globals, no I/O; the state in a struct you own; the vehicle's values
     in a const struct.  Generated from the same kernels vestim runs (docs/deploy.md).  It equals
-    vestim estimate --friction known --offsets off: it neither estimates the friction nor the
+    vestim estimate --friction known --offsets off --safety-net off: it neither estimates the friction nor the
     sensor offsets, and refuses --friction estimate and --offsets estimate.
 
     \b
@@ -66,7 +66,7 @@ def export_fmu_command(vehicle_path, observer, friction, offsets, out_path, samp
 
     Inputs ax, ay, yaw_rate, omega_fl..omega_rr, steer, mu_fl..mu_rr; outputs vx_hat, vy_hat,
     yaw_rate_hat, beta_hat and status; the vehicle's values as tunable parameters; mu_* start at
-    the vehicle's nominal friction.  Equals vestim estimate --friction known --offsets off (the
+    the vehicle's nominal friction.  Equals vestim estimate --friction known --offsets off --safety-net off (the
     one-step output delay aside).  Needs FMPy for the FMI headers (pip install 'vestim[fmu]').
 
     \b

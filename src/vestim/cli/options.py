@@ -142,14 +142,19 @@ def progress_bar(*columns):
     return Progress(*columns, transient=True, console=console, disable=not console.is_terminal)
 
 
+def mode_option(flag: str, modes, default: str, text: str):
+    """``flag`` taking one of ``modes`` (default ``default``, shown), with the help ``text``."""
+    return click.option(flag, type=click.Choice(modes), default=default, show_default=True, help=text)
+
+
 def checks_option():
     """``--checks strict|warn|off``: what the log's consistency checks do."""
     from vestim.io.log_checks import CHECK_MODES, DEFAULT_CHECKS
 
-    return click.option(
-        "--checks", type=click.Choice(CHECK_MODES), default=DEFAULT_CHECKS, show_default=True,
-        help="Consistency checks of the log against the vehicle: strict refuses every disagreement; warn refuses unit and sign "
-             "mistakes and warns (one line) about the rest (a wheel radius a few percent off, an ax bias); off checks nothing.",
+    return mode_option(
+        "--checks", CHECK_MODES, DEFAULT_CHECKS,
+        "Consistency checks of the log against the vehicle: strict refuses every disagreement; warn refuses unit and sign "
+        "mistakes and warns (one line) about the rest (a wheel radius a few percent off, an ax bias); off checks nothing.",
     )  # fmt: skip
 
 
@@ -179,8 +184,19 @@ def offsets_option():
     """``--offsets off|estimate``: the sensor offsets (ax, ay, yaw rate, steer) not estimated, or estimated online and removed."""
     from vestim.estimators.offsets import OFFSET_MODES, OFFSETS_OFF
 
-    return click.option(
-        "--offsets", type=click.Choice(OFFSET_MODES), default=OFFSETS_OFF, show_default=True,
-        help="estimate: learn the ax, ay, yaw-rate biases and the steering offset online where the drive makes them observable, and "
-             "remove them before the estimator (docs/real-data.md; the vehicle file's [offsets] table).",
+    return mode_option(
+        "--offsets", OFFSET_MODES, OFFSETS_OFF,
+        "estimate: learn the ax, ay, yaw-rate biases and the steering offset online where the drive makes them observable, and "
+        "remove them before the estimator (docs/real-data.md; the vehicle file's [offsets] table).",
+    )  # fmt: skip
+
+
+def safety_net_option():
+    """``--safety-net on|off``: the safety net after the estimator (vestim.estimators.safety_net), or the estimator's estimate as it is."""
+    from vestim.estimators.safety_net import SAFETY_NET_DEFAULT, SAFETY_NET_MODES
+
+    return mode_option(
+        "--safety-net", SAFETY_NET_MODES, SAFETY_NET_DEFAULT,
+        "on: after the estimator, vx follows the wheel speeds where the car rolls freely (the vx_source column; "
+        "docs/generalization.md); off: the estimator's estimate as it is.",
     )  # fmt: skip

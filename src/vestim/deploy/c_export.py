@@ -32,6 +32,7 @@ from vestim.estimators.export_plan import CURRENT, STEP, ExportPlan, Group, Inpu
 from vestim.estimators.friction import FRICTION_KNOWN_MODE, FRICTION_MODES
 from vestim.estimators.guard import FLAG_LABELS, guard_estimate, plausible
 from vestim.estimators.offsets import OFFSET_MODES, OFFSETS_OFF
+from vestim.estimators.safety_net import SAFETY_NET_OFF
 from vestim.layout import M_OMEGA, M_YAW_RATE, MEASUREMENT_FIELDS, MEASUREMENT_SIZE
 from vestim.physics.model import WHEEL_RADIUS
 from vestim.physics.params import VehicleFile, default_vehicle_file, default_vehicle_text
@@ -89,7 +90,8 @@ class CSource:
 def exported_behaviour(nominal_mu: float) -> str:
     """What the exported C does with the friction and the sensor offsets, and the ``vestim estimate`` flags it equals."""
     return (f"friction {EXPORTED_FRICTION}: the mu_* inputs as told (the vehicle's nominal {nominal_mu!r} where not measured),"
-            f" sensor offsets {EXPORTED_OFFSETS}: equal to vestim estimate --friction {EXPORTED_FRICTION} --offsets {EXPORTED_OFFSETS}")  # fmt: skip
+            f" sensor offsets {EXPORTED_OFFSETS}, no safety net: equal to vestim estimate --friction {EXPORTED_FRICTION}"
+            f" --offsets {EXPORTED_OFFSETS} --safety-net {SAFETY_NET_OFF}")  # fmt: skip
 
 
 def safe_text(text) -> str:
@@ -151,7 +153,7 @@ def check_modes(friction: str | None, offsets: str | None) -> None:
             raise InputError(f"{option} must be one of {', '.join(modes)}, got {shown(mode)!r}")
         raise InputError(
             f"{option} {mode} is not exported: the C implements {option} {exported} only"
-            f" (compare it with vestim estimate --friction {EXPORTED_FRICTION} --offsets {EXPORTED_OFFSETS})"
+            f" (compare it with vestim estimate --friction {EXPORTED_FRICTION} --offsets {EXPORTED_OFFSETS} --safety-net {SAFETY_NET_OFF})"
         )
 
 

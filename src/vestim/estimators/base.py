@@ -19,7 +19,9 @@ import numpy as np
 from vestim.errors import InputError
 from vestim.estimators.friction import FRICTION_KNOWN, friction_labels
 from vestim.estimators.guard import status_labels
-from vestim.layout import E_VX, E_VY, E_YAW_RATE, ESTIMATE_SIZE, FRICTION_COLUMNS, M_MU, M_OMEGA, M_YAW_RATE, MEASUREMENT_SIZE, OFFSET_COLUMNS, WHEEL_COUNT
+from vestim.layout import (
+    E_VX, E_VY, E_YAW_RATE, ESTIMATE_SIZE, FRICTION_COLUMNS, M_MU, M_OMEGA, M_YAW_RATE, MEASUREMENT_SIZE, OFFSET_COLUMNS, VX_SOURCE_COLUMN, WHEEL_COUNT,
+)  # fmt: skip
 from vestim.plots import plot_estimates
 
 
@@ -131,6 +133,7 @@ class EstimateResult:
     mu: np.ndarray | None = None  # (n, 4) -, the friction used per wheel fl, fr, rl, rr
     friction: object = None  # per sample: "known", "adapting" or "frozen" (pandas.Categorical)
     offsets: np.ndarray | None = None  # (n, 4): the sensor offsets removed, ax, ay [m/s^2], yaw rate [rad/s], steer [rad] (vestim.estimators.offsets)
+    vx_source: object = None  # per sample: "estimator" or "wheels", which leads vx (pandas.Categorical; vestim.estimators.safety_net; None: no safety net)
 
     @property
     def sideslip(self) -> np.ndarray:
@@ -138,7 +141,7 @@ class EstimateResult:
         return np.arctan2(self.vy, self.vx)
 
     def to_pandas(self):
-        """A DataFrame with columns ``t, vx_hat, vy_hat, yaw_rate_hat, beta_hat`` (and ``status``)."""
+        """A DataFrame with columns ``t, vx_hat, vy_hat, yaw_rate_hat, beta_hat`` (and ``status``, ``vx_source``, the friction and offsets where there are)."""
         import pandas as pd
 
         frame = pd.DataFrame(
@@ -152,6 +155,8 @@ class EstimateResult:
         )
         if self.status is not None:
             frame["status"] = self.status
+        if self.vx_source is not None:
+            frame[VX_SOURCE_COLUMN] = self.vx_source
         if self.mu is not None:
             for wheel, column in enumerate(FRICTION_COLUMNS[:WHEEL_COUNT]):
                 frame[column] = self.mu[:, wheel]
@@ -176,7 +181,7 @@ class EstimateResult:
                 "beta_hat": self.sideslip,
             }
         )
-        for name, labels in (("status", self.status), (None, self.mu), (FRICTION_COLUMNS[-1], self.friction)):
+        for name, labels in (("status", self.status), (VX_SOURCE_COLUMN, self.vx_source), (None, self.mu), (FRICTION_COLUMNS[-1], self.friction)):
             if labels is None:
                 continue
             if name is None:  # the friction per wheel

@@ -27,6 +27,7 @@ from vestim.io.logs import MAX_MISSING, Log
 from vestim.io.readers import release_arrow_memory
 from vestim.layout import ESTIMATE_FIELDS, per_wheel
 from vestim.estimators.offsets import OFFSETS_OFF
+from vestim.estimators.safety_net import SAFETY_NET_DEFAULT
 from vestim.jobs.common import RUNS_DIR, offset_tracking, offsets_summary, output_set, record_output
 from vestim.physics.params import load_vehicle_file
 from vestim.physics.sensor_noise import ESP_SENSOR_NOISE, noisier_than_assumed
@@ -106,7 +107,7 @@ def friction_summary(mode: str, last_mu, adapting: float) -> str:
 def estimate_log_file(
     log_path: Path, vehicle_file, out_path: Path, columns_path: Path | None = None, initial=None, max_missing: float | None = None,
     observer: str = SMO_NAME, sensors=None, report: bool = False, command: str | None = None, checks: str = DEFAULT_CHECKS,
-    friction: str | None = None, offsets: str = OFFSETS_OFF,
+    friction: str | None = None, offsets: str = OFFSETS_OFF, safety_net: str = SAFETY_NET_DEFAULT,
 ) -> EstimateRecord:  # fmt: skip
     """Read one log, estimate its state, write the estimate, its manifest (and report): the record.
 
@@ -114,7 +115,8 @@ def estimate_log_file(
     and its estimate written as it is made, so the memory does not grow with the log's length;
     with ``sensors`` (a "what if": the sensor model's draws span the whole log) it is read whole.
     ``friction``: ``known``, ``estimate`` or None (``known`` if the log has friction columns, else ``estimate``);
-    ``offsets``: ``off`` or ``estimate`` (the sensor offsets estimated and removed, with the file's ``[offsets]`` settings).
+    ``offsets``: ``off`` or ``estimate`` (the sensor offsets estimated and removed, with the file's ``[offsets]`` settings);
+    ``safety_net``: ``on`` or ``off``, the safety net after the estimator (:mod:`vestim.estimators.safety_net`).
     """
     out_path = Path(out_path)
     if out_path.suffix.lower() not in (".csv", ".parquet"):
@@ -153,14 +155,14 @@ def estimate_log_file(
         outcome = estimate_parts(
             open_parts, str(log_path), estimator, vehicle_file.vehicle, estimator.pick_options(vehicle_file.filter_tuning, vehicle_file.observer_gains),
             initial, max_missing, checks, friction, vehicle_file.friction, offset_tracking(offsets, vehicle_file),
-            write=lambda part: writer.write(part.to_arrow()), scanned=scanned,
+            write=lambda part: writer.write(part.to_arrow()), scanned=scanned, safety_net=safety_net,
         )  # fmt: skip
         _retire_manifest(out_path)  # the new estimate replaces the old one as this block ends; its manifest follows
     release_arrow_memory()
     settings = dict(
         log=Path(log_path).resolve(), columns=None if columns_path is None else Path(columns_path).resolve(), observer=observer,
         sensors=None if sensors is None else sensors.name, initial=None if initial is None else list(initial), max_missing=max_missing, checks=checks,
-        friction=outcome.friction, offsets=offsets,
+        friction=outcome.friction, offsets=offsets, safety_net=safety_net,
     )  # fmt: skip
     reported = record_output(out_path, "estimate", {"estimate": out_path.name}, vehicle_file, vehicle_file.gains, settings, outcome.metrics, command, report)
     return EstimateRecord(
@@ -185,6 +187,7 @@ def estimate_and_write(
     checks: str = DEFAULT_CHECKS,
     friction: str | None = None,
     offsets: str = OFFSETS_OFF,
+    safety_net: str = SAFETY_NET_DEFAULT,
 ) -> str:
     """Read a log, estimate its state, write the estimate (and metrics); return a summary.
 
@@ -197,7 +200,8 @@ def estimate_and_write(
     vehicle_file = load_vehicle_file(vehicle_path)
     out_path = default_estimate_path(log_path) if out_path is None else Path(out_path)
     refuse_overwriting_inputs([out_path, manifest_path(out_path), metrics_path], [log_path, vehicle_path, columns_path])
-    record = estimate_log_file(log_path, vehicle_file, out_path, columns_path, initial, max_missing, observer, sensors, report, command, checks, friction, offsets)
+    record = estimate_log_file(log_path, vehicle_file, out_path, columns_path, initial, max_missing, observer, sensors, report, command, checks, friction, offsets,
+                               safety_net)  # fmt: skip
     held = record.samples - record.status_counts.get("ok", 0)
     lines = [
         f"{log_path}: {record.samples} samples estimated in {record.seconds:.2f} s ({1e9 * record.seconds / record.samples:.0f} ns/sample); "

@@ -20,6 +20,8 @@ from vestim.estimators.base import EstimateArrays, EstimateResult, check_times
 from vestim.estimators.friction import FRICTION_KNOWN_MODE, LOG_FRICTION_DEFAULT, adaptation_for
 from vestim.estimators.offsets import OFFSET_COUNT, remove_offsets
 from vestim.estimators.smo import NAME as SMO_NAME
+from vestim.estimators.safety_net import SAFETY_NET_DEFAULT, SAFETY_NET_OFF, NetOutputs, SafetyNet, check_safety_net_mode
+from vestim.layout import E_VX
 from vestim.io.log_checks import DEFAULT_CHECKS
 from vestim.io.logs import MAX_MISSING, Log, check_consistency
 from vestim.physics.adaptation import FrictionAdaptation
@@ -50,25 +52,36 @@ class LogEstimate:
 
 
 def estimate_in_chunks(
-    estimator, vehicle: Vehicle, times, signals: HeldSignals, options=None, initial=None, chunk: int = CHUNK_SAMPLES, friction=None, offsets=None
+    estimator, vehicle: Vehicle, times, signals: HeldSignals, options=None, initial=None, chunk: int = CHUNK_SAMPLES, friction=None, offsets=None,
+    safety_net: str = SAFETY_NET_OFF,
 ) -> EstimateResult:
     """``estimator`` over a log a chunk of ``chunk`` samples at a time (:attr:`~vestim.estimators.registry.Estimator.runner`).
 
     The same estimate as the whole log at once, without its whole measurement matrix: the
     memory is the log's columns and the estimate.  ``friction`` (a FrictionAdaptation) adapts the friction;
-    ``offsets`` (an OffsetTracking) estimates the sensor offsets and removes them from each chunk first.
+    ``offsets`` (an OffsetTracking) estimates the sensor offsets and removes them from each chunk first;
+    ``safety_net`` ``on`` applies the safety net after the estimator (:mod:`vestim.estimators.safety_net`).
     """
     times = np.ascontiguousarray(times, dtype=float)
     check_times(times)
-    stepper = PartEstimator(estimator, vehicle, estimator.defaults if options is None else options, initial, friction, offsets)
+    stepper = PartEstimator(estimator, vehicle, estimator.defaults if options is None else options, initial, friction, offsets, safety_net)
     arrays = EstimateArrays.empty(times.size)
     removed = np.empty((times.size, OFFSET_COUNT)) if stepper.removes_offsets else None
+    net = NetOutputs.empty(times.size) if stepper.has_safety_net else None
     for start in range(0, times.size, chunk):
         stop = min(times.size, start + chunk)
         next_time = times[stop] if stop < times.size else math.nan
-        stepper.estimate_into(times[start:stop], signals.rows(start, stop), arrays.part(start, stop), None if removed is None else removed[start:stop], next_time)
-    result = arrays.result(estimator.name, times)
-    return result if removed is None else dataclasses.replace(result, offsets=removed)
+        stepper.estimate_into(times[start:stop], signals.rows(start, stop), arrays.part(start, stop), None if removed is None else removed[start:stop], next_time,
+                              None if net is None else net.part(start, stop))  # fmt: skip
+    return stepper.result_of(arrays, times, removed, net)
+
+
+def with_safety_net(vehicle: Vehicle, result: EstimateResult, rows: np.ndarray) -> EstimateResult:
+    """``result`` (of a whole log, ``rows`` its measurement rows) through the safety net (:mod:`vestim.estimators.safety_net`)."""
+    estimates = np.column_stack([result.vx, result.vy, result.yaw_rate])
+    net = NetOutputs.empty(result.t.size)
+    SafetyNet(vehicle).apply(result.t, rows, estimates, net)
+    return dataclasses.replace(result, vx=estimates[:, E_VX].copy(), **net.fields())
 
 
 def reference_metrics(log: Log, result: EstimateResult) -> dict | None:
@@ -97,6 +110,7 @@ def estimate(
     friction: str | None = None,
     adaptation: FrictionAdaptation | None = None,
     offsets: OffsetTracking | None = None,
+    safety_net: str = SAFETY_NET_DEFAULT,
 ) -> LogEstimate:
     """Run an estimator over a whole recorded drive.
 
@@ -127,6 +141,10 @@ def estimate(
     offsets : OffsetTracking, optional
         Estimate the sensor offsets online and remove them before the estimator
         (:mod:`vestim.estimators.offsets`; ``result.offsets``); default: not estimated.
+    safety_net : {"on", "off"}
+        ``on`` (default): after the estimator, the wheel speeds lead vx where the car rolls
+        freely (:mod:`vestim.estimators.safety_net`; ``result.vx_source``); ``off``: the
+        estimator's estimate as it is.
 
     Returns
     -------
@@ -137,6 +155,7 @@ def estimate(
     if not isinstance(log, Log):
         log = Log.from_pandas(log)
     check_max_missing(max_missing)
+    check_safety_net_mode(safety_net)
     estimator = get(observer, "estimator")
     mode = LOG_FRICTION_DEFAULT if friction is None else friction
     settings = adaptation_for(mode, adaptation)
@@ -151,7 +170,9 @@ def estimate(
         removed = remove_offsets(vehicle, offsets, log.columns["t"], rows)
         estimated = estimator.run(vehicle, log.columns["t"], rows, chosen, initial, settings)
         estimated = estimated if removed is None else dataclasses.replace(estimated, offsets=removed)
+        if safety_net != SAFETY_NET_OFF:
+            estimated = with_safety_net(vehicle, estimated, rows)
     else:
-        estimated = estimate_in_chunks(estimator, vehicle, log.columns["t"], signals, chosen, initial, friction=settings, offsets=offsets)
+        estimated = estimate_in_chunks(estimator, vehicle, log.columns["t"], signals, chosen, initial, friction=settings, offsets=offsets, safety_net=safety_net)
     result = dataclasses.replace(estimated, status=combined_status(held_status, estimated.status))
     return LogEstimate(result=result, metrics=reference_metrics(log, result), friction=mode)

@@ -31,6 +31,7 @@ from vestim.errors import InputError, VestimWarning, shown
 from vestim.estimators.base import EstimateArrays, default_initial
 from vestim.estimators.friction import FRICTION_ADAPTING, FRICTION_ESTIMATE_MODE, FRICTION_LABELS, LOG_FRICTION_DEFAULT, adaptation_for
 from vestim.estimators.offsets import OFFSET_COUNT, OffsetCompensator
+from vestim.estimators.safety_net import SAFETY_NET_DEFAULT, SAFETY_NET_OFF, SAFETY_NET_ON, NetOutputs, SafetyNet, check_safety_net_mode
 from vestim.io.log_checks import CheckSample, check_consistency
 from vestim.io.logs import check_log_part
 from vestim.pipeline.rows import SIGNAL_COLUMNS, SignalHolder, check_max_missing, check_missing, combined_status, first_valid_values
@@ -181,10 +182,16 @@ def _finite_or_none(value: float | None) -> float | None:
 
 
 class PartEstimator:
-    """An estimator advanced over consecutive parts of a log (:meth:`estimate`), its state and the offsets' carried over."""
+    """An estimator advanced over consecutive parts of a log (:meth:`estimate`), its state and the offsets' carried over.
 
-    def __init__(self, estimator, vehicle, options, initial, friction=None, offsets=None):
+    ``safety_net``: ``on`` applies the safety net after the estimator (the wheel speeds lead vx
+    at free rolling: :mod:`vestim.estimators.safety_net`); ``off``
+    (the default here) leaves the estimator's estimate.
+    """
+
+    def __init__(self, estimator, vehicle, options, initial, friction=None, offsets=None, safety_net: str = SAFETY_NET_OFF):
         self.name = estimator.name
+        self._net = SafetyNet(vehicle) if check_safety_net_mode(safety_net) == SAFETY_NET_ON else None
         self._make = lambda start: estimator.runner(vehicle, options, start) if friction is None else estimator.runner(vehicle, options, start, friction)
         if friction is not None:
             estimator.check_adapts()
@@ -195,21 +202,33 @@ class PartEstimator:
     def removes_offsets(self) -> bool:
         return self._compensator is not None
 
+    @property
+    def has_safety_net(self) -> bool:
+        """The safety net follows the estimator (``safety_net="on"``)."""
+        return self._net is not None
+
     def estimate(self, times: np.ndarray, rows: np.ndarray, next_time: float = math.nan):
         """The EstimateResult of the next part (``rows`` its measurement rows, changed in place by the offsets; ``next_time`` the time after it)."""
         arrays = EstimateArrays.empty(times.size)
         removed = np.empty((times.size, OFFSET_COUNT)) if self.removes_offsets else None
-        self.estimate_into(times, rows, arrays, removed, next_time)
-        result = arrays.result(self.name, times)
-        return result if removed is None else dataclasses.replace(result, offsets=removed)
+        net = NetOutputs.empty(times.size) if self.has_safety_net else None
+        self.estimate_into(times, rows, arrays, removed, next_time, net)
+        return self.result_of(arrays, times, removed, net)
 
-    def estimate_into(self, times: np.ndarray, rows: np.ndarray, arrays: EstimateArrays, removed: np.ndarray | None, next_time: float = math.nan) -> None:
-        """:meth:`estimate` into ``arrays`` (and the offsets removed into ``removed``, (n, 4), where they are estimated)."""
+    def result_of(self, arrays: EstimateArrays, times: np.ndarray, removed: np.ndarray | None, net: NetOutputs | None):
+        """The EstimateResult of what :meth:`estimate_into` wrote."""
+        return dataclasses.replace(arrays.result(self.name, times), offsets=removed, **({} if net is None else net.fields()))
+
+    def estimate_into(self, times: np.ndarray, rows: np.ndarray, arrays: EstimateArrays, removed: np.ndarray | None, next_time: float = math.nan,
+                      net: NetOutputs | None = None) -> None:  # fmt: skip
+        """:meth:`estimate` into ``arrays`` (the offsets removed into ``removed``, (n, 4), where they are estimated; the safety net's per-sample outputs into ``net``, where it is on)."""
         if self._runner is None:  # as the batch API: from the log's first complete sample (held signals: its first)
             self._runner = self._make(default_initial(rows[:1], self._wheel_radius) if self._initial is None else self._initial)
         if self._compensator is not None:
             self._compensator.compensate(times, rows, removed)
         self._runner.run(times, rows, arrays, next_time)
+        if self._net is not None:
+            self._net.apply(times, rows, arrays.estimate, net)
 
 
 @dataclass(frozen=True)
@@ -261,17 +280,19 @@ def _with_following(parts):
 
 
 def estimate_parts(open_parts, source: str, estimator, vehicle, options=None, initial=None, max_missing: float = 1.0, checks: str = "warn",
-                   friction: str | None = None, adaptation=None, offsets=None, write=None, scanned=None) -> StreamedEstimate:  # fmt: skip
+                   friction: str | None = None, adaptation=None, offsets=None, write=None, scanned=None, safety_net: str = SAFETY_NET_DEFAULT) -> StreamedEstimate:  # fmt: skip
     """Estimate a log given by ``open_parts()`` (called twice: it gives the parts again) a part at a time.
 
     ``estimator``: a registry record with a runner; ``options``: its options (picked); ``friction``:
     ``known``, ``estimate`` or None (:data:`~vestim.estimators.friction.LOG_FRICTION_DEFAULT`); ``adaptation``: the
     FrictionAdaptation settings of ``estimate`` (None: their defaults); ``offsets``: an
-    OffsetTracking or None; ``write(result)``: takes each part's EstimateResult (its ``status``
+    OffsetTracking or None; ``safety_net``: ``on`` (default) or ``off``
+    (:mod:`vestim.estimators.safety_net`); ``write(result)``: takes each part's EstimateResult (its ``status``
     joined with the held signals'); ``scanned(scan)``: called after the scan, before any estimate
     (the caller's own checks on the :class:`LogScan`).
     """
     check_max_missing(max_missing)
+    check_safety_net_mode(safety_net)
     if friction == FRICTION_ESTIMATE_MODE:  # before a long log is read
         estimator.check_adapts()
     replay = _Replay()
@@ -283,7 +304,7 @@ def estimate_parts(open_parts, source: str, estimator, vehicle, options=None, in
     check_missing(scan.missing, scan.any_missing, scan.count, source, max_missing)
     if scanned is not None:
         scanned(scan)
-    stepper = PartEstimator(estimator, vehicle, options, initial, settings, offsets)
+    stepper = PartEstimator(estimator, vehicle, options, initial, settings, offsets, safety_net)
     errors = ErrorSums.for_reference(source, scan.finite_reference)
     counts, adapting, last, seconds = {}, 0, None, 0.0
     for part, following in _with_following(replay.parts if replay.parts is not None else open_parts()):

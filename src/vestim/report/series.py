@@ -15,7 +15,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from vestim.errors import InputError, shown
-from vestim.layout import ESTIMATE_FIELDS, ESTIMATOR_SEPARATOR, FRICTION_COLUMNS, WHEELS, estimate_column
+from vestim.layout import ESTIMATE_FIELDS, ESTIMATOR_SEPARATOR, FRICTION_COLUMNS, VX_SOURCE_COLUMN, WHEELS, estimate_column
 
 #: The input groups a report draws, in order: title -> column-name prefixes.
 INPUT_GROUPS = {
@@ -70,6 +70,8 @@ class Series:
 
 #: The friction status column of an estimator (a label per sample, not a series to draw).
 FRICTION_STATUS = FRICTION_COLUMNS[-1]
+#: An estimator's columns of labels per sample (not series to draw): the friction status and the safety net's vx source.
+LABEL_COLUMNS = (FRICTION_STATUS, VX_SOURCE_COLUMN)
 
 
 def _numeric(frame, column: str, source: str) -> np.ndarray:
@@ -118,7 +120,7 @@ def series_from_wide(frame, truth_label: str = "truth", markers: tuple = (), sou
             entry["status"] = _labels(frame, column, source)
         elif part.endswith("_hat") and part[: -len("_hat")] in ESTIMATE_FIELDS:
             entry["states"][part[: -len("_hat")]] = _numeric(frame, column, source)
-        elif part not in ("beta_hat", FRICTION_STATUS):  # the sideslip is derived from vx, vy; the friction status is a label
+        elif part not in ("beta_hat", *LABEL_COLUMNS):  # the sideslip is derived from vx, vy; the label columns are not series
             entry["extras"][part] = _numeric(frame, column, source)
     inputs = {}
     for title, prefixes in INPUT_GROUPS.items():

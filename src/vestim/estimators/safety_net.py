@@ -1,0 +1,193 @@
+"""The safety net after every estimator of a log: the trivial answer leads where it is the better one.
+
+A rule applied to the estimate of any estimator (its state is not changed: this is what the
+log's estimate reports, not what the observer integrates; an exported C or FMU is the estimator
+alone, ``vestim estimate --safety-net off``).  docs/generalization.md shows what it does on cars,
+roads and drives it was not chosen on.
+
+**vx: the wheel speeds at free rolling.**  A wheel that neither drives nor brakes rolls at the
+speed of its centre, ``omega_i R = V_x,i``, the wheel-frame velocity of the model's own
+kinematics (:func:`vestim.physics.model.wheel_frame_velocity`, eq 25).  Each wheel then says
+what vx is, given the estimate's vy and yaw rate::
+
+    vx_i = vx_hat + (omega_i R - V_x,i(vx_hat, vy_hat, r_hat)) / cos(delta_i)
+
+(``V_x,i`` is affine in vx with slope ``cos(delta_i)``).  The car rolls freely where the measured
+``|a_x|``, the sample's and low-passed, is below :data:`FREE_ROLLING_ACCELERATION` (the accelerometer measures the
+tyres' force per mass, grade included: their longitudinal slip is small), the axles agree within
+:data:`AXLE_AGREEMENT` (no axle drives or brakes) and the four wheels within :data:`WHEEL_AGREEMENT`
+(none spins or locks).  There vx follows the mean of the ``vx_i``: the estimator's vx (smoothed,
+:data:`SMOOTH_TIME`) plus a correction ``c`` low-passed towards the wheels (:data:`FOLLOW_TIME`),
+which removes an estimator's slow vx error (an ax bias integrated, a radius read as slip) and
+keeps the wheel-speed noise low.  Elsewhere the estimator leads and ``c`` fades
+(:data:`RELEASE_TIME`): no step in vx at the change.  ``vx_source`` says which leads:
+``wheels`` or ``estimator``.
+
+vy and the yaw rate are the estimator's.  A sample whose measurement row or estimate is not
+finite changes nothing: vx keeps the last correction (``estimator`` leads).
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+from numba import njit
+
+from vestim.errors import InputError
+from vestim.layout import E_VX, E_VY, E_YAW_RATE, M_AX, M_OMEGA, M_STEER, WHEEL_COUNT
+from vestim.physics.model import WHEEL_RADIUS, WHEEL_STEER, kernel_parameters, wheel_frame_velocity
+from vestim.physics.params import Vehicle
+
+#: What ``--safety-net`` takes: the rules of the module docstring after the estimator, or the estimator's estimate as it is.
+SAFETY_NET_MODES = (SAFETY_NET_ON := "on", SAFETY_NET_OFF := "off")
+#: The default of a log's estimate.
+SAFETY_NET_DEFAULT = SAFETY_NET_ON
+
+# --- vx: the wheel speeds at free rolling ---
+#: |a_x| [m/s^2], low-passed, below which the tyres' longitudinal slip is negligible: the car rolls freely.
+FREE_ROLLING_ACCELERATION = 0.5
+#: Largest spread [m/s] (max - min) of the four wheels' vx_i at free rolling, beyond which a wheel spins or locks.
+WHEEL_AGREEMENT = 0.3
+#: Largest |front axle's mean vx_i - rear axle's| [m/s], low-passed, at free rolling: beyond it an axle drives or brakes.
+AXLE_AGREEMENT = 0.05
+#: Time constant [s] with which vx follows the wheels at free rolling.
+FOLLOW_TIME = 0.2
+#: Time constant [s] of the filters on ax, the axles' difference and the free-rolling flag.
+GATE_TIME = 0.2
+#: Time constant [s] with which the wheels' correction fades once the car no longer rolls freely.
+RELEASE_TIME = 1.0
+#: Time constant [s] of the smoothing of the estimator's own vx where the wheels lead (a switching observer's jitter at a low rate).
+SMOOTH_TIME = 0.05
+#: ``vx_source`` codes and labels.
+SOURCE_ESTIMATOR, SOURCE_WHEELS = 0, 1
+SOURCE_LABELS = ("estimator", "wheels")
+#: The wheels fl, fr come first: the front axle; rl, rr the rear.
+FRONT_WHEELS = 2
+
+# the state, carried between chunks (one flat array)
+(S_CORRECTION,  # m/s, the wheels' correction of vx
+ S_PREVIOUS_TIME,  # s, the last usable sample (NaN before one)
+ S_AX,  # m/s^2, measured ax low-passed (GATE_TIME)
+ S_AXLES,  # m/s, front minus rear axle's mean vx_i, low-passed (GATE_TIME)
+ S_SMOOTHED,  # m/s, the estimator's vx low-passed (SMOOTH_TIME)
+ S_SHARE,  # -, the share of the smoothed vx in the output: the free-rolling flag low-passed (GATE_TIME)
+ STATE_SIZE) = range(7)  # fmt: skip
+
+
+def initial_state() -> np.ndarray:
+    """The state before a log's first sample."""
+    state = np.zeros(STATE_SIZE)
+    state[S_PREVIOUS_TIME] = math.nan
+    return state
+
+
+@njit(cache=True, error_model="numpy", inline="always")
+def _low_pass(value, target, dt, time_constant):
+    """One step [dt s] of a first-order low-pass of time constant ``time_constant`` [s] from ``value`` towards ``target``."""
+    return value + dt / (time_constant + dt) * (target - value)
+
+
+@njit(cache=True, error_model="numpy", inline="always")
+def _wheels(vehicle, row, vx, vy, yaw_rate):
+    """``(lowest, highest, mean, front - rear mean)`` of the wheels' ``vx_i`` [m/s] (module docstring)."""
+    lowest, highest, total, axles = math.inf, -math.inf, 0.0, 0.0
+    for wheel in range(WHEEL_COUNT):
+        angle = vehicle[WHEEL_STEER + wheel] * row[M_STEER]
+        cos_steer = math.cos(angle)
+        v_wheel_x = wheel_frame_velocity(vehicle, wheel, vx, vy, yaw_rate, cos_steer, math.sin(angle))[0]
+        implied = vx + (row[M_OMEGA + wheel] * vehicle[WHEEL_RADIUS] - v_wheel_x) / cos_steer
+        lowest, highest, total = min(lowest, implied), max(highest, implied), total + implied
+        axles += implied if wheel < FRONT_WHEELS else -implied
+    return lowest, highest, total / WHEEL_COUNT, axles / FRONT_WHEELS
+
+
+@njit(cache=True, error_model="numpy")
+def apply_safety_net(vehicle, times, rows, estimates, state, sources):
+    """The safety net (module docstring) over samples of a log, ``estimates`` (n, 3) changed in place.
+
+    ``vehicle``: the model's kernel array; ``times`` (n,) [s]; ``rows`` (n, MEASUREMENT_SIZE) the
+    measurement rows; ``state`` (:data:`STATE_SIZE`,: :func:`initial_state`) carried over;
+    ``sources`` (n,) uint8, the ``vx_source`` code of each sample, written.  The vx output is
+    ``vx_hat + s (vx_smoothed - vx_hat) + c`` (``s`` the free-rolling flag low-passed).
+    """
+    for k in range(times.shape[0]):
+        sources[k] = SOURCE_ESTIMATOR
+        row = rows[k]
+        vx, vy, yaw_rate = estimates[k, E_VX], estimates[k, E_VY], estimates[k, E_YAW_RATE]
+        lowest, highest, wheels, axles = _wheels(vehicle, row, vx, vy, yaw_rate)
+        if not (math.isfinite(row[M_AX]) and math.isfinite(wheels) and math.isfinite(axles) and math.isfinite(vy) and math.isfinite(yaw_rate)):
+            estimates[k, E_VX] = vx + state[S_CORRECTION]
+            continue
+        if math.isfinite(state[S_PREVIOUS_TIME]):
+            dt = times[k] - state[S_PREVIOUS_TIME]
+        else:  # the first usable sample: the filters start on it
+            dt = 0.0
+            state[S_AX], state[S_AXLES], state[S_SMOOTHED] = row[M_AX], axles, vx
+        state[S_PREVIOUS_TIME] = times[k]
+        state[S_AX] = _low_pass(state[S_AX], row[M_AX], dt, GATE_TIME)
+        state[S_AXLES] = _low_pass(state[S_AXLES], axles, dt, GATE_TIME)
+        state[S_SMOOTHED] = _low_pass(state[S_SMOOTHED], vx, dt, SMOOTH_TIME)
+        rolling = (
+            max(abs(state[S_AX]), abs(row[M_AX])) < FREE_ROLLING_ACCELERATION  # the sample's own ax too: a brake applied ends it at once
+            and abs(state[S_AXLES]) < AXLE_AGREEMENT
+            and highest - lowest < WHEEL_AGREEMENT
+        )
+        state[S_SHARE] = _low_pass(state[S_SHARE], 1.0 if rolling else 0.0, dt, GATE_TIME)
+        base = vx + state[S_SHARE] * (state[S_SMOOTHED] - vx)
+        if rolling:
+            state[S_CORRECTION] = _low_pass(state[S_CORRECTION], wheels - base, dt, FOLLOW_TIME)
+            sources[k] = SOURCE_WHEELS
+        else:
+            state[S_CORRECTION] = _low_pass(state[S_CORRECTION], 0.0, dt, RELEASE_TIME)
+        estimates[k, E_VX] = base + state[S_CORRECTION]
+
+
+class SafetyNet:
+    """The safety net over consecutive parts of one log (:meth:`apply`), its state carried over."""
+
+    def __init__(self, vehicle: Vehicle):
+        self._vehicle = kernel_parameters(vehicle).vehicle
+        self._state = initial_state()
+
+    def apply(self, times: np.ndarray, rows: np.ndarray, estimates: np.ndarray, outputs: "NetOutputs") -> None:
+        """:func:`apply_safety_net` on the next part: ``estimates`` (n, 3) changed in place, ``outputs`` written."""
+        times, rows = np.ascontiguousarray(times, dtype=float), np.ascontiguousarray(rows, dtype=float)
+        apply_safety_net(self._vehicle, times, rows, estimates, self._state, outputs.sources)
+
+
+@dataclass(frozen=True)
+class NetOutputs:
+    """What the safety net writes per sample of a log (or of a part of one: :meth:`part`)."""
+
+    sources: np.ndarray  # uint8 (n,): the vx_source code
+
+    @classmethod
+    def empty(cls, count: int) -> "NetOutputs":
+        return cls(np.empty(count, dtype=np.uint8))
+
+    def part(self, start: int, stop: int) -> "NetOutputs":
+        """Views of samples ``start .. stop - 1``."""
+        return NetOutputs(self.sources[start:stop])
+
+    def fields(self) -> dict:
+        """The :class:`~vestim.estimators.base.EstimateResult` fields it gives: ``vx_source`` (labels)."""
+        return {"vx_source": source_labels(self.sources)}
+
+
+def source_labels(codes: np.ndarray):
+    """Per-sample ``vx_source`` (``estimator`` or ``wheels``) as a pandas.Categorical."""
+    import pandas as pd
+
+    return pd.Categorical.from_codes(np.asarray(codes, dtype=np.int8).reshape(-1), categories=list(SOURCE_LABELS), validate=False)
+
+
+def check_safety_net_mode(mode: str) -> str:
+    """``mode`` if it is one of :data:`SAFETY_NET_MODES`, else an :class:`~vestim.errors.InputError` naming them."""
+    if mode not in SAFETY_NET_MODES:
+        raise InputError(f"safety_net must be one of {', '.join(SAFETY_NET_MODES)}, got {mode!r}")
+    return mode
+
+
+__all__ = ["SAFETY_NET_DEFAULT", "SAFETY_NET_MODES", "NetOutputs", "SafetyNet", "apply_safety_net", "check_safety_net_mode", "initial_state", "source_labels"]
