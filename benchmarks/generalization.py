@@ -24,7 +24,8 @@ estimate's vy RMSE over vy = 0's: above 1 the estimate is worse than saying noth
 ``--stanford`` adds the real drive of ../shared (skipped, saying so, where it is absent):
 sideslip RMSE [deg] of each estimator at its defaults with ``stanford_base.toml`` over the
 whole drive, and with the file ``vestim fit-tyre`` fits on t < 300 s scored on t >= 300 s
-(``vestim validate --trials 0``), beside beta = 0.
+(``vestim validate --trials 0``, the estimators alone, and the same file through ``vestim
+estimate``, the safety net after each), beside beta = 0.
 
 The cases are split in two halves that share no (car, drive) pair: ``tune`` (to choose defaults
 on) and ``report`` (to report); ``--set`` picks one (default ``report``).  The truth drives take
@@ -205,9 +206,10 @@ def summary(rows: list[Row]) -> str:
     for (estimator, mode, road), group in frame.groupby(["estimator", "mode", "road"], sort=False):
         losses = int((group["ratio"] > 1.0).sum())
         against_known = (group.set_index(["car", "road", "drive", "file", "estimator"])["vy"] / known.reindex(group.set_index(["car", "road", "drive", "file", "estimator"]).index)).max()
+        against_known = f"{against_known:.2f}" if mode == "default" else "-"  # the default against the friction told, both with the safety net
         lines.append(
             f"| {estimator} | {mode} | {road} | {group['ratio'].median():.2f} | {group['ratio'].max():.2f} | {losses}/{len(group)} | "
-            f"{group['vx_ratio'].median():.2f} | {group['vx_ratio'].max():.2f} | {against_known:.2f} |"
+            f"{group['vx_ratio'].median():.2f} | {group['vx_ratio'].max():.2f} | {against_known} |"
         )
     return "\n".join(lines)
 
@@ -235,7 +237,7 @@ def stanford(dataset: Path) -> str:
     from vestim.analysis.validation import validate
     from vestim.io.columns import load_column_map
     from vestim.physics.params import load_vehicle_file
-    from vestim.pipeline.sources import load_log
+    from vestim.pipeline.sources import load_log, prefiltered_log
 
     base = load_vehicle_file(ROOT / "examples" / "vehicles" / "stanford_base.toml")
     log = load_log(dataset, load_column_map(ROOT / "examples" / "columns" / "stanford.toml"), base.vehicle, base.imu)
@@ -250,11 +252,22 @@ def stanford(dataset: Path) -> str:
         whole[estimator.name] = rmse((np.degrees(np.arctan2(result.vy, result.vx)) - reference)[finite])
     with warnings.catch_warnings():
         warnings.simplefilter("ignore")
-        fitted = {row["estimator"]: row["rmse_beta_deg"] for row in validate(log, base, SPLIT, trials=0).rows if row["settings"] == "fitted file"}
+        validation = validate(log, base, SPLIT, trials=0)
+    fitted = {row["estimator"]: row["rmse_beta_deg"] for row in validation.rows if row["settings"] == "fitted file"}
+    netted = {}  # the fitted file through `vestim estimate` (its prefilter, then the estimator and the safety net), scored on the same part
+    fitted_file = validation.vehicle_file
+    filtered = prefiltered_log(log, fitted_file.prefilter)
+    for estimator in estimators("estimator"):
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore")
+            result = estimate(filtered, fitted_file.vehicle, fitted_file.gains, observer=estimator.name).result
+        netted[estimator.name] = rmse((np.degrees(np.arctan2(result.vy, result.vx)) - reference)[held_out])
     names = list(whole)
     lines = ["| Stanford drive, defaults | " + " | ".join(names) + " | beta = 0 |", "|---|" + "---|" * (len(names) + 1)]
     lines.append("| `stanford_base.toml`, whole drive [deg] | " + " | ".join(f"{whole[name]:.2f}" for name in names) + f" | {rmse(reference[finite]):.2f} |")
-    lines.append(f"| fitted on t < {SPLIT:g} s, scored on t >= {SPLIT:g} s [deg] | " + " | ".join(f"{fitted[name]:.2f}" for name in names)
+    lines.append(f"| fitted on t < {SPLIT:g} s, scored on t >= {SPLIT:g} s (`vestim validate`: the estimators alone) [deg] | "
+                 + " | ".join(f"{fitted[name]:.4f}" for name in names) + f" | {rmse(reference[held_out]):.2f} |")  # fmt: skip
+    lines.append("| the same file through `vestim estimate` (the safety net after each) [deg] | " + " | ".join(f"{netted[name]:.4f}" for name in names)
                  + f" | {rmse(reference[held_out]):.2f} |")  # fmt: skip
     return "\n".join(lines)
 

@@ -82,6 +82,8 @@ ESTIMATE_COLUMNS = ("t", *(f"{name}_hat" for name in ESTIMATE_FIELDS), "beta_hat
 FRICTION_COLUMNS = (*per_wheel("mu_hat"), "friction_status")
 #: Column of an estimate table (`vestim estimate`) that says which leads vx at each sample: ``estimator`` or ``wheels`` (vestim.estimators.safety_net).
 VX_SOURCE_COLUMN = "vx_source"
+#: Column of an estimate table: the share [-] of the estimator's vy the safety net keeps (vestim.estimators.safety_net).
+VY_WEIGHT_COLUMN = "vy_weight"
 #: Columns of an estimate table on the sensor offsets removed (``--offsets estimate``): ax, ay [m/s^2], yaw rate [rad/s], steer [rad].
 OFFSET_COLUMNS = ("ax_bias_hat", "ay_bias_hat", "yaw_rate_bias_hat", "steer_offset_hat")
 

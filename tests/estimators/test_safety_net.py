@@ -1,4 +1,4 @@
-"""The safety net: vx from the wheels where the car rolls freely (better than the estimator and than the wheels' mean there), out of the way elsewhere."""
+"""The safety net: vx from the wheels where the car rolls freely (better than the estimator and than the wheels' mean there, out of the way elsewhere); vy towards 0 where the kinematics contradict the model, untouched where it is right."""
 
 import dataclasses
 
@@ -71,7 +71,7 @@ def test_at_free_rolling_vx_is_closer_than_the_estimators_and_than_the_wheels_me
     error = {name: _rmse((values - truth["vx"])[late]) for name, values in (("alone", alone.vx), ("led", led.vx), ("wheels", wheels))}
     assert error["led"] < error["wheels"] and error["led"] < 0.5 * error["alone"], error
     assert np.mean(np.asarray(led.vx_source)[late] == "wheels") > 0.95
-    assert alone.vx_source is None and np.array_equal(led.vy, alone.vy) and np.array_equal(led.yaw_rate, alone.yaw_rate)
+    assert alone.vx_source is None and np.array_equal(led.yaw_rate, alone.yaw_rate)
 
 
 def test_braking_hands_vx_to_the_estimator_and_the_correction_fades(vehicle, braking):
@@ -96,13 +96,14 @@ def test_the_compiled_stage_equals_its_python_function(vehicle, braking):
     outputs = []
     for kernel in (apply_safety_net, apply_safety_net.py_func):
         estimates = np.column_stack([alone.vx, alone.vy, alone.yaw_rate])
-        sources, state = np.empty(len(log), dtype=np.uint8), initial_state()
+        sources, weights, state = np.empty(len(log), dtype=np.uint8), np.empty(len(log)), initial_state()
         assert state.size == STATE_SIZE
-        kernel(kernel_parameters(vehicle).vehicle, log["t"].to_numpy(), rows, estimates, state, sources)
-        outputs.append((estimates, sources, state))
+        kernel(kernel_parameters(vehicle).vehicle, log["t"].to_numpy(), rows, estimates, state, sources, weights)
+        outputs.append((estimates, sources, state, weights))
     np.testing.assert_allclose(outputs[0][0], outputs[1][0], rtol=1e-13, atol=1e-12)
     assert np.array_equal(outputs[0][1], outputs[1][1]) and set(np.unique(outputs[0][1])) == {0, 1}
     assert np.isclose(outputs[0][2][S_CORRECTION], outputs[1][2][S_CORRECTION], rtol=1e-12)
+    np.testing.assert_allclose(outputs[0][3], outputs[1][3], rtol=1e-12, atol=1e-12)
 
 
 def _mirrored(log):
@@ -130,7 +131,7 @@ def test_a_log_in_chunks_equals_the_whole_log(vehicle, braking):
     columns = {name: log[name].to_numpy() for name in log.columns}
     whole = estimate_in_chunks(get("ukf"), vehicle, columns["t"], held_signals(columns, "log", nominal_mu=1.0), safety_net="on")
     parts = estimate_in_chunks(get("ukf"), vehicle, columns["t"], held_signals(columns, "log", nominal_mu=1.0), chunk=337, safety_net="on")
-    assert np.array_equal(whole.vx, parts.vx) and np.array_equal(np.asarray(whole.vx_source), np.asarray(parts.vx_source))
+    assert np.array_equal(whole.vx, parts.vx) and np.array_equal(whole.vy, parts.vy) and np.array_equal(np.asarray(whole.vx_source), np.asarray(parts.vx_source))
     assert list(whole.vx_source.categories) == list(SOURCE_LABELS)
 
 
@@ -140,9 +141,9 @@ def test_a_sample_without_wheel_speeds_keeps_the_correction_and_leaves_vx_to_the
     alone = estimate(log, vehicle, observer="ekf", safety_net=SAFETY_NET_OFF, checks="off").result
     estimates = np.column_stack([alone.vx, alone.vy, alone.yaw_rate])
     rows[500:520, M_OMEGA + 2] = np.nan
-    sources, state = np.empty(len(log), dtype=np.uint8), initial_state()
-    apply_safety_net(kernel_parameters(vehicle).vehicle, log["t"].to_numpy(), rows, estimates, state, sources)
-    assert np.all(sources[500:520] == 0) and np.all(np.isfinite(estimates[:, E_VX]))
+    sources, weights, state = np.empty(len(log), dtype=np.uint8), np.empty(len(log)), initial_state()
+    apply_safety_net(kernel_parameters(vehicle).vehicle, log["t"].to_numpy(), rows, estimates, state, sources, weights)
+    assert np.all(sources[500:520] == 0) and np.all(np.isfinite(estimates[:, E_VX])) and np.all(weights[500:520] == weights[499])
     held = estimates[500:520, E_VX] - alone.vx[500:520]
     assert np.allclose(held, held[0])  # the correction held, not reset
 
@@ -157,5 +158,73 @@ def test_the_estimate_table_has_the_vx_source_column(vehicle, coasting):
     log, _ = coasting
     frame = estimate(log, vehicle, checks="off").to_pandas()
     assert "vx_source" in frame and set(frame["vx_source"].astype(str)) <= set(SOURCE_LABELS)
+    assert "vy_weight" in frame and frame["vy_weight"].between(0.0, 1.0).all()
     frame_off = dataclasses.replace(estimate(log, vehicle, checks="off", safety_net=SAFETY_NET_OFF).result).to_pandas()
-    assert "vx_source" not in frame_off
+    assert "vx_source" not in frame_off and "vy_weight" not in frame_off
+
+
+# --- vy: towards 0 where the kinematics contradict the model ---
+
+
+def _synthetic(vy_hat, ay, yaw_rate=0.0, vx=20.0, rate=100.0):
+    """Rows of a car rolling straight at ``vx`` with the given ay and yaw rate, and an estimate with ``vy_hat`` (arrays of one length)."""
+    count = vy_hat.size
+    rows = np.zeros((count, len(MEASUREMENT_FIELDS)))
+    rows[:, MEASUREMENT_FIELDS.index("ay")] = ay
+    rows[:, MEASUREMENT_FIELDS.index("yaw_rate")] = yaw_rate
+    rows[:, M_OMEGA : M_OMEGA + 4] = vx / 0.3
+    rows[:, MEASUREMENT_FIELDS.index("mu_fl") :] = 1.0
+    estimates = np.column_stack([np.full(count, vx), vy_hat, np.full(count, yaw_rate)])
+    return np.arange(count) / rate, rows, estimates
+
+
+def _net(vehicle, times, rows, estimates):
+    sources, weights = np.empty(times.size, dtype=np.uint8), np.empty(times.size)
+    out = estimates.copy()
+    apply_safety_net(kernel_parameters(vehicle).vehicle, times, rows, out, initial_state(), sources, weights)
+    return out, weights
+
+
+def test_a_drift_the_kinematics_share_with_the_estimate_is_no_doubt(vehicle):
+    """vy_hat steady at 0.5 m/s while ay - vx r is a constant 0.2 m/s^2 (an ay bias, a bank): the band sees a ramp, which it removes: w -> 1."""
+    times, rows, estimates = _synthetic(np.full(2000, 0.5), ay=0.2)
+    out, weights = _net(vehicle, times, rows, estimates)
+    assert weights[-1] > 0.99 and np.all((weights >= 0.0) & (weights <= 1.0))
+    np.testing.assert_array_equal(out[:, 1], weights * estimates[:, 1])
+
+
+def test_a_vy_the_kinematics_do_not_show_is_shrunk(vehicle):
+    """vy_hat swings by 0.3 m/s at 0.5 Hz while ay = vx r (no lateral acceleration beyond the turn's): the model's vy is contradicted: w falls."""
+    times = np.arange(2000) / 100.0
+    _, rows, estimates = _synthetic(0.3 * np.sin(2 * np.pi * 0.5 * times), ay=0.0)
+    _, weights = _net(vehicle, times, rows, estimates)
+    assert np.mean(weights[times > 5.0]) < 0.3
+
+
+def test_where_the_model_is_right_vy_keeps_the_estimators(vehicle):
+    """The paper's car through its own file, a steer ramp to 8 m/s^2 at 20 m/s, ESP noise and an ay bias: the net's vy within 5% of the estimator's error."""
+    log, truth = _log(vehicle, custom_scenario("ramp", 10.0, steer=lambda t: np.minimum(t / 2, 1.0) * 0.06))
+    late = truth["t"] >= T_FROM
+    for observer in ("smo", "ekf"):
+        alone = estimate(log, vehicle, observer=observer, safety_net=SAFETY_NET_OFF, checks="off").result
+        netted = estimate(log, vehicle, observer=observer, checks="off").result
+        assert _rmse((netted.vy - truth["vy"])[late]) <= 1.05 * _rmse((alone.vy - truth["vy"])[late]), observer
+        assert np.mean(netted.vy_weight[late]) > 0.9
+        np.testing.assert_array_equal(netted.vy, netted.vy_weight * alone.vy)
+
+
+def test_a_file_with_the_cg_off_gets_more_doubt_than_the_right_one(vehicle):
+    """A gentle weave at 10 m/s (vy = 0 is 0.03 m/s off): with the CG 0.3 m off in the file the kinematics contradict more and the weight is lower.
+
+    The shrinkage is chosen on a family (docs/generalization.md): on this one drive it costs 6%
+    (the CG's error follows the yaw rate, and so vy itself); it stays within 10% of the
+    estimator and far from the trivial answer's error.
+    """
+    log, truth = _log(vehicle, custom_scenario("slow weave", 12.0, steer=lambda t: 0.02 * np.sin(2 * np.pi * 0.4 * t), truth_initial=(10.0, 0.0, 0.0)))
+    late = truth["t"] >= T_FROM
+    rough = dataclasses.replace(vehicle, lf=vehicle.lf + 0.3, lr=vehicle.lr - 0.3)
+    right, wrong = (estimate(log, file, observer="ekf", checks="off").result for file in (vehicle, rough))
+    alone = estimate(log, rough, observer="ekf", safety_net=SAFETY_NET_OFF, checks="off").result
+    assert np.mean(wrong.vy_weight[late]) < np.mean(right.vy_weight[late]) - 0.1
+    error = _rmse((wrong.vy - truth["vy"])[late])
+    assert error < 1.1 * _rmse((alone.vy - truth["vy"])[late]) and error < 0.6 * _rmse(truth["vy"][late])

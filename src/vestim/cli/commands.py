@@ -155,8 +155,8 @@ def estimate_command(logs, vehicle_path, out_path, columns_path, initial, metric
     LOG has vestim's columns (t, ax, ay, yaw_rate, omega_fl..rr, steer; optional
     mu_fl..rr and a reference vx, vy; SI, ISO 8855), or any layout with --columns.
     Writes t, vx_hat, vy_hat, yaw_rate_hat, beta_hat, status, the safety net's vx_source
-    (estimator, or wheels where the car rolls freely and the wheel speeds lead vx; absent with
-    --safety-net off), the friction used
+    (estimator, or wheels where the car rolls freely and the wheel speeds lead vx) and vy_weight
+    (the share of the estimator's vy kept; both absent with --safety-net off), the friction used
     mu_hat_fl..rr and friction_status (known, adapting, frozen), with --offsets estimate the
     sensor offsets removed (ax_bias_hat, ay_bias_hat, yaw_rate_bias_hat, steer_offset_hat); beside it, its manifest
     (<stem>.manifest.json) and with --report an HTML report (<stem>.report.html).

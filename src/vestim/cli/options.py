@@ -197,6 +197,6 @@ def safety_net_option():
 
     return mode_option(
         "--safety-net", SAFETY_NET_MODES, SAFETY_NET_DEFAULT,
-        "on: after the estimator, vx follows the wheel speeds where the car rolls freely (the vx_source column; "
-        "docs/generalization.md); off: the estimator's estimate as it is.",
+        "on: after the estimator, vx follows the wheel speeds where the car rolls freely (the vx_source column) and vy goes "
+        "towards 0 where the kinematics contradict the model (vy_weight; docs/generalization.md); off: the estimator's estimate as it is.",
     )  # fmt: skip

@@ -20,7 +20,7 @@ from vestim.errors import InputError
 from vestim.estimators.friction import FRICTION_KNOWN, friction_labels
 from vestim.estimators.guard import status_labels
 from vestim.layout import (
-    E_VX, E_VY, E_YAW_RATE, ESTIMATE_SIZE, FRICTION_COLUMNS, M_MU, M_OMEGA, M_YAW_RATE, MEASUREMENT_SIZE, OFFSET_COLUMNS, VX_SOURCE_COLUMN, WHEEL_COUNT,
+    E_VX, E_VY, E_YAW_RATE, ESTIMATE_SIZE, FRICTION_COLUMNS, M_MU, M_OMEGA, M_YAW_RATE, MEASUREMENT_SIZE, OFFSET_COLUMNS, VX_SOURCE_COLUMN, VY_WEIGHT_COLUMN, WHEEL_COUNT,
 )  # fmt: skip
 from vestim.plots import plot_estimates
 
@@ -134,6 +134,7 @@ class EstimateResult:
     friction: object = None  # per sample: "known", "adapting" or "frozen" (pandas.Categorical)
     offsets: np.ndarray | None = None  # (n, 4): the sensor offsets removed, ax, ay [m/s^2], yaw rate [rad/s], steer [rad] (vestim.estimators.offsets)
     vx_source: object = None  # per sample: "estimator" or "wheels", which leads vx (pandas.Categorical; vestim.estimators.safety_net; None: no safety net)
+    vy_weight: np.ndarray | None = None  # (n,) -: the share of the estimator's vy the safety net keeps (None: no safety net)
 
     @property
     def sideslip(self) -> np.ndarray:
@@ -157,6 +158,8 @@ class EstimateResult:
             frame["status"] = self.status
         if self.vx_source is not None:
             frame[VX_SOURCE_COLUMN] = self.vx_source
+        if self.vy_weight is not None:
+            frame[VY_WEIGHT_COLUMN] = self.vy_weight
         if self.mu is not None:
             for wheel, column in enumerate(FRICTION_COLUMNS[:WHEEL_COUNT]):
                 frame[column] = self.mu[:, wheel]
@@ -181,18 +184,19 @@ class EstimateResult:
                 "beta_hat": self.sideslip,
             }
         )
-        for name, labels in (("status", self.status), (VX_SOURCE_COLUMN, self.vx_source), (None, self.mu), (FRICTION_COLUMNS[-1], self.friction)):
-            if labels is None:
+        columns = (("status", self.status), (VX_SOURCE_COLUMN, self.vx_source), (VY_WEIGHT_COLUMN, self.vy_weight), (FRICTION_COLUMNS[:WHEEL_COUNT], self.mu),
+                   (FRICTION_COLUMNS[-1], self.friction), (OFFSET_COLUMNS, self.offsets))  # fmt: skip
+        for name, values in columns:  # in the order of to_pandas
+            if values is None:
                 continue
-            if name is None:  # the friction per wheel
-                for wheel, column in enumerate(FRICTION_COLUMNS[:WHEEL_COUNT]):
-                    table = table.append_column(column, pa.array(np.ascontiguousarray(labels[:, wheel])))
-                continue
-            categories = labels if isinstance(labels, pd.Categorical) else pd.Categorical(labels)
-            table = table.append_column(name, pa.DictionaryArray.from_arrays(categories.codes, pa.array(list(categories.categories), pa.string())))
-        if self.offsets is not None:
-            for index, column in enumerate(OFFSET_COLUMNS):
-                table = table.append_column(column, pa.array(np.ascontiguousarray(self.offsets[:, index])))
+            if isinstance(name, tuple):  # a float column per entry: the friction per wheel, the offsets
+                for index, column in enumerate(name):
+                    table = table.append_column(column, pa.array(np.ascontiguousarray(values[:, index])))
+            elif isinstance(values, np.ndarray) and values.dtype.kind == "f":
+                table = table.append_column(name, pa.array(np.ascontiguousarray(values)))
+            else:  # labels
+                categories = values if isinstance(values, pd.Categorical) else pd.Categorical(values)
+                table = table.append_column(name, pa.DictionaryArray.from_arrays(categories.codes, pa.array(list(categories.categories), pa.string())))
         return table
 
     def plot(self, reference=None, path=None):

@@ -1,9 +1,11 @@
-"""The safety net after every estimator of a log: the trivial answer leads where it is the better one.
+"""The safety net after every estimator of a log: the trivial answers lead where they are the better ones.
 
-A rule applied to the estimate of any estimator (its state is not changed: this is what the
+Two rules applied to the estimate of any estimator (its state is not changed: this is what the
 log's estimate reports, not what the observer integrates; an exported C or FMU is the estimator
-alone, ``vestim estimate --safety-net off``).  docs/generalization.md shows what it does on cars,
-roads and drives it was not chosen on.
+alone, ``vestim estimate --safety-net off``; so are an estimator's streaming ``step()`` and the
+studies, ``run``, ``compare``, ``validate`` and ``tune``, which score the estimators
+themselves).  docs/generalization.md shows what they do on cars, roads and drives they were
+not chosen on.
 
 **vx: the wheel speeds at free rolling.**  A wheel that neither drives nor brakes rolls at the
 speed of its centre, ``omega_i R = V_x,i``, the wheel-frame velocity of the model's own
@@ -23,8 +25,24 @@ keeps the wheel-speed noise low.  Elsewhere the estimator leads and ``c`` fades
 (:data:`RELEASE_TIME`): no step in vx at the change.  ``vx_source`` says which leads:
 ``wheels`` or ``estimator``.
 
-vy and the yaw rate are the estimator's.  A sample whose measurement row or estimate is not
-finite changes nothing: vx keeps the last correction (``estimator`` leads).
+**vy: towards 0 where the kinematics contradict the model.**  Whatever the model, the lateral
+velocity obeys ``dvy/dt = a_y - vx r``: integrated, that is exact but for a drift (an ay bias,
+a bank), so over a short band of time it tells how the true vy moved.  The estimator's vy less
+that integral, high-passed twice (:data:`KINEMATIC_TIME`: the drift, a ramp, and a constant
+offset removed), is the part of the estimator's error the kinematics can see: nothing where the
+model is right, the error of a wrong cornering stiffness or CG wherever vy changes.  Its power,
+times :data:`DOUBT_SCALE` (the error the band does not see), is the doubt ``E``; against the
+estimate's own power ``V = vy_hat^2`` (both low-passed, :data:`DOUBT_TIME`) the weight::
+
+    w = max(0, 1 - E / V),   vy = w vy_hat
+
+is the positive-part James-Stein shrinkage towards the trivial vy = 0: 1 where the estimate
+stands out of its doubt, less where it does not.  ``vy_weight`` gives ``w`` per sample.  The
+band, the scale and the time constant were chosen on the ``tune`` half of the generalization
+table (benchmarks/generalization.py).
+
+The yaw rate is the estimator's.  A sample whose measurement row or estimate is not finite
+changes nothing: vx keeps the last correction (``estimator`` leads), vy the last weight.
 """
 
 from __future__ import annotations
@@ -36,7 +54,7 @@ import numpy as np
 from numba import njit
 
 from vestim.errors import InputError
-from vestim.layout import E_VX, E_VY, E_YAW_RATE, M_AX, M_OMEGA, M_STEER, WHEEL_COUNT
+from vestim.layout import E_VX, E_VY, E_YAW_RATE, M_AX, M_AY, M_OMEGA, M_STEER, M_YAW_RATE, WHEEL_COUNT
 from vestim.physics.model import WHEEL_RADIUS, WHEEL_STEER, kernel_parameters, wheel_frame_velocity
 from vestim.physics.params import Vehicle
 
@@ -60,6 +78,12 @@ GATE_TIME = 0.2
 RELEASE_TIME = 1.0
 #: Time constant [s] of the smoothing of the estimator's own vx where the wheels lead (a switching observer's jitter at a low rate).
 SMOOTH_TIME = 0.05
+#: Time constant [s] of each of the two high-passes that leave the band of the estimator's vy error the kinematics see.
+KINEMATIC_TIME = 0.5
+#: The doubt of vy over the power of its error in that band [-]: the error beneath the band counted too.
+DOUBT_SCALE = 2.0
+#: Time constant [s] of the low-passed doubt and power of vy in the weight.
+DOUBT_TIME = 1.2
 #: ``vx_source`` codes and labels.
 SOURCE_ESTIMATOR, SOURCE_WHEELS = 0, 1
 SOURCE_LABELS = ("estimator", "wheels")
@@ -73,7 +97,13 @@ FRONT_WHEELS = 2
  S_AXLES,  # m/s, front minus rear axle's mean vx_i, low-passed (GATE_TIME)
  S_SMOOTHED,  # m/s, the estimator's vx low-passed (SMOOTH_TIME)
  S_SHARE,  # -, the share of the smoothed vx in the output: the free-rolling flag low-passed (GATE_TIME)
- STATE_SIZE) = range(7)  # fmt: skip
+ S_PREVIOUS_VY,  # m/s, the estimator's vy at the last usable sample
+ S_BAND_ONCE,  # m/s, the estimator's vy less the kinematic integral, high-passed once (KINEMATIC_TIME)
+ S_BAND,  # m/s, the same high-passed twice: the error the kinematics see
+ S_DOUBT,  # m^2/s^2, DOUBT_SCALE times its square, low-passed (DOUBT_TIME)
+ S_POWER,  # m^2/s^2, vy_hat^2 low-passed (DOUBT_TIME)
+ S_WEIGHT,  # -, the last weight of vy
+ STATE_SIZE) = range(13)  # fmt: skip
 
 
 def initial_state() -> np.ndarray:
@@ -104,13 +134,14 @@ def _wheels(vehicle, row, vx, vy, yaw_rate):
 
 
 @njit(cache=True, error_model="numpy")
-def apply_safety_net(vehicle, times, rows, estimates, state, sources):
+def apply_safety_net(vehicle, times, rows, estimates, state, sources, weights):
     """The safety net (module docstring) over samples of a log, ``estimates`` (n, 3) changed in place.
 
     ``vehicle``: the model's kernel array; ``times`` (n,) [s]; ``rows`` (n, MEASUREMENT_SIZE) the
     measurement rows; ``state`` (:data:`STATE_SIZE`,: :func:`initial_state`) carried over;
-    ``sources`` (n,) uint8, the ``vx_source`` code of each sample, written.  The vx output is
-    ``vx_hat + s (vx_smoothed - vx_hat) + c`` (``s`` the free-rolling flag low-passed).
+    ``sources`` (n,) uint8, the ``vx_source`` code of each sample, and ``weights`` (n,), the
+    weight of vy, written.  The vx output is ``vx_hat + s (vx_smoothed - vx_hat) + c`` (``s`` the
+    free-rolling flag low-passed), the vy output ``w vy_hat``.
     """
     for k in range(times.shape[0]):
         sources[k] = SOURCE_ESTIMATOR
@@ -118,13 +149,13 @@ def apply_safety_net(vehicle, times, rows, estimates, state, sources):
         vx, vy, yaw_rate = estimates[k, E_VX], estimates[k, E_VY], estimates[k, E_YAW_RATE]
         lowest, highest, wheels, axles = _wheels(vehicle, row, vx, vy, yaw_rate)
         if not (math.isfinite(row[M_AX]) and math.isfinite(wheels) and math.isfinite(axles) and math.isfinite(vy) and math.isfinite(yaw_rate)):
-            estimates[k, E_VX] = vx + state[S_CORRECTION]
+            estimates[k, E_VX], estimates[k, E_VY], weights[k] = vx + state[S_CORRECTION], state[S_WEIGHT] * vy, state[S_WEIGHT]
             continue
         if math.isfinite(state[S_PREVIOUS_TIME]):
             dt = times[k] - state[S_PREVIOUS_TIME]
         else:  # the first usable sample: the filters start on it
             dt = 0.0
-            state[S_AX], state[S_AXLES], state[S_SMOOTHED] = row[M_AX], axles, vx
+            state[S_AX], state[S_AXLES], state[S_SMOOTHED], state[S_PREVIOUS_VY], state[S_POWER] = row[M_AX], axles, vx, vy, vy * vy
         state[S_PREVIOUS_TIME] = times[k]
         state[S_AX] = _low_pass(state[S_AX], row[M_AX], dt, GATE_TIME)
         state[S_AXLES] = _low_pass(state[S_AXLES], axles, dt, GATE_TIME)
@@ -142,6 +173,17 @@ def apply_safety_net(vehicle, times, rows, estimates, state, sources):
         else:
             state[S_CORRECTION] = _low_pass(state[S_CORRECTION], 0.0, dt, RELEASE_TIME)
         estimates[k, E_VX] = base + state[S_CORRECTION]
+        # vy: the estimator's error the kinematics see (two first-order high-passes of vy_hat - integral of (a_y - vx r))
+        keep = KINEMATIC_TIME / (KINEMATIC_TIME + dt)
+        step = vy - state[S_PREVIOUS_VY] - dt * (row[M_AY] - vx * row[M_YAW_RATE])
+        once = keep * (state[S_BAND_ONCE] + step)
+        state[S_BAND] = keep * (state[S_BAND] + once - state[S_BAND_ONCE])
+        state[S_BAND_ONCE], state[S_PREVIOUS_VY] = once, vy
+        state[S_DOUBT] = _low_pass(state[S_DOUBT], DOUBT_SCALE * state[S_BAND] * state[S_BAND], dt, DOUBT_TIME)
+        state[S_POWER] = _low_pass(state[S_POWER], vy * vy, dt, DOUBT_TIME)
+        state[S_WEIGHT] = max(0.0, 1.0 - state[S_DOUBT] / state[S_POWER]) if state[S_POWER] > 0.0 else 0.0
+        weights[k] = state[S_WEIGHT]
+        estimates[k, E_VY] = state[S_WEIGHT] * vy
 
 
 class SafetyNet:
@@ -154,7 +196,7 @@ class SafetyNet:
     def apply(self, times: np.ndarray, rows: np.ndarray, estimates: np.ndarray, outputs: "NetOutputs") -> None:
         """:func:`apply_safety_net` on the next part: ``estimates`` (n, 3) changed in place, ``outputs`` written."""
         times, rows = np.ascontiguousarray(times, dtype=float), np.ascontiguousarray(rows, dtype=float)
-        apply_safety_net(self._vehicle, times, rows, estimates, self._state, outputs.sources)
+        apply_safety_net(self._vehicle, times, rows, estimates, self._state, outputs.sources, outputs.weights)
 
 
 @dataclass(frozen=True)
@@ -162,18 +204,19 @@ class NetOutputs:
     """What the safety net writes per sample of a log (or of a part of one: :meth:`part`)."""
 
     sources: np.ndarray  # uint8 (n,): the vx_source code
+    weights: np.ndarray  # (n,): the weight of vy [-]
 
     @classmethod
     def empty(cls, count: int) -> "NetOutputs":
-        return cls(np.empty(count, dtype=np.uint8))
+        return cls(np.empty(count, dtype=np.uint8), np.empty(count))
 
     def part(self, start: int, stop: int) -> "NetOutputs":
         """Views of samples ``start .. stop - 1``."""
-        return NetOutputs(self.sources[start:stop])
+        return NetOutputs(self.sources[start:stop], self.weights[start:stop])
 
     def fields(self) -> dict:
-        """The :class:`~vestim.estimators.base.EstimateResult` fields it gives: ``vx_source`` (labels)."""
-        return {"vx_source": source_labels(self.sources)}
+        """The :class:`~vestim.estimators.base.EstimateResult` fields it gives: ``vx_source`` (labels) and ``vy_weight``."""
+        return {"vx_source": source_labels(self.sources), "vy_weight": self.weights}
 
 
 def source_labels(codes: np.ndarray):

@@ -21,7 +21,7 @@ from vestim.estimators.friction import FRICTION_KNOWN_MODE, LOG_FRICTION_DEFAULT
 from vestim.estimators.offsets import OFFSET_COUNT, remove_offsets
 from vestim.estimators.smo import NAME as SMO_NAME
 from vestim.estimators.safety_net import SAFETY_NET_DEFAULT, SAFETY_NET_OFF, NetOutputs, SafetyNet, check_safety_net_mode
-from vestim.layout import E_VX
+from vestim.layout import E_VX, E_VY
 from vestim.io.log_checks import DEFAULT_CHECKS
 from vestim.io.logs import MAX_MISSING, Log, check_consistency
 from vestim.physics.adaptation import FrictionAdaptation
@@ -81,7 +81,7 @@ def with_safety_net(vehicle: Vehicle, result: EstimateResult, rows: np.ndarray) 
     estimates = np.column_stack([result.vx, result.vy, result.yaw_rate])
     net = NetOutputs.empty(result.t.size)
     SafetyNet(vehicle).apply(result.t, rows, estimates, net)
-    return dataclasses.replace(result, vx=estimates[:, E_VX].copy(), **net.fields())
+    return dataclasses.replace(result, vx=estimates[:, E_VX].copy(), vy=estimates[:, E_VY].copy(), **net.fields())
 
 
 def reference_metrics(log: Log, result: EstimateResult) -> dict | None:
@@ -143,8 +143,9 @@ def estimate(
         (:mod:`vestim.estimators.offsets`; ``result.offsets``); default: not estimated.
     safety_net : {"on", "off"}
         ``on`` (default): after the estimator, the wheel speeds lead vx where the car rolls
-        freely (:mod:`vestim.estimators.safety_net`; ``result.vx_source``); ``off``: the
-        estimator's estimate as it is.
+        freely and vy goes towards 0 where the kinematics contradict the model
+        (:mod:`vestim.estimators.safety_net`; ``result.vx_source``, ``result.vy_weight``);
+        ``off``: the estimator's estimate as it is.
 
     Returns
     -------

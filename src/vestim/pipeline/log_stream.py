@@ -185,7 +185,8 @@ class PartEstimator:
     """An estimator advanced over consecutive parts of a log (:meth:`estimate`), its state and the offsets' carried over.
 
     ``safety_net``: ``on`` applies the safety net after the estimator (the wheel speeds lead vx
-    at free rolling: :mod:`vestim.estimators.safety_net`); ``off``
+    at free rolling, vy towards 0 where the kinematics contradict the model:
+    :mod:`vestim.estimators.safety_net`); ``off``
     (the default here) leaves the estimator's estimate.
     """
 
