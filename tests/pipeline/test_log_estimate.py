@@ -46,6 +46,20 @@ def test_estimate_equals_the_observer_on_the_same_samples(drive, tmp_path, vehic
     assert set(outcome.metrics["rmse"]) == {"vx", "vy", "beta"}
 
 
+def test_the_summary_says_how_the_safety_net_led(drive, files):
+    folder, vehicle = files
+    log = folder / "drive.parquet"
+    drive.to_parquet(log)
+    netted = vestim("estimate", str(log), "--vehicle", str(vehicle), "--out", str(folder / "net.parquet"))
+    alone = vestim("estimate", str(log), "--vehicle", str(vehicle), "--out", str(folder / "alone.parquet"), "--safety-net", "off")
+    assert netted.returncode == 0 and alone.returncode == 0, netted.stderr + alone.stderr
+    out = pd.read_parquet(folder / "net.parquet")
+    share, kept = np.mean(out["vx_source"] == "wheels"), out["vy_weight"].mean()
+    assert f"safety net: wheels lead vx on {100 * share:.0f}% of the samples, vy kept {kept:.2f} on average;" in netted.stdout
+    assert 0.0 < share < 1.0  # the paper's drive rolls freely, then brakes and drives
+    assert "safety net: off;" in alone.stdout and "vx_source" not in pd.read_parquet(folder / "alone.parquet")
+
+
 def test_cli_writes_the_estimate_and_metrics(drive, files):
     folder, vehicle = files
     log = folder / "drive.csv"

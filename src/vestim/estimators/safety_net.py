@@ -219,6 +219,29 @@ class NetOutputs:
         return {"vx_source": source_labels(self.sources), "vy_weight": self.weights}
 
 
+@dataclass
+class NetTally:
+    """How the safety net led over a log, a part at a time (:meth:`add`): the samples where the wheels led vx, the vy weights' sum."""
+
+    samples: int = 0
+    wheels: int = 0
+    weights: float = 0.0
+
+    def add(self, result) -> None:
+        """Count an :class:`~vestim.estimators.base.EstimateResult` (one without the net's fields adds nothing)."""
+        if result.vx_source is None or result.vy_weight is None:
+            return
+        self.samples += result.vy_weight.size
+        self.wheels += int(np.count_nonzero(np.asarray(result.vx_source.codes) == SOURCE_WHEELS))
+        self.weights += float(np.sum(result.vy_weight))
+
+    def summary(self) -> str:
+        """One phrase for a log's summary line: ``off``, or how often the wheels led vx and how much of the estimator's vy was kept."""
+        if not self.samples:
+            return SAFETY_NET_OFF
+        return f"wheels lead vx on {100.0 * self.wheels / self.samples:.0f}% of the samples, vy kept {self.weights / self.samples:.2f} on average"
+
+
 def source_labels(codes: np.ndarray):
     """Per-sample ``vx_source`` (``estimator`` or ``wheels``) as a pandas.Categorical."""
     import pandas as pd
@@ -233,4 +256,4 @@ def check_safety_net_mode(mode: str) -> str:
     return mode
 
 
-__all__ = ["SAFETY_NET_DEFAULT", "SAFETY_NET_MODES", "NetOutputs", "SafetyNet", "apply_safety_net", "check_safety_net_mode", "initial_state", "source_labels"]
+__all__ = ["SAFETY_NET_DEFAULT", "SAFETY_NET_MODES", "NetOutputs", "NetTally", "SafetyNet", "apply_safety_net", "check_safety_net_mode", "initial_state", "source_labels"]

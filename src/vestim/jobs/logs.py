@@ -95,6 +95,7 @@ class EstimateRecord:
     report_line: str = ""  # "\nreport in ..." with a report
     friction: str = ""  # "known", or what was estimated ("estimate: mu_hat 0.62 at the end, adapting 31% of the samples")
     offsets: str = ""  # "", or the sensor offsets removed at the end ("; offsets at the end: ax ... ")
+    safety_net: str = ""  # "off", or how the safety net led ("wheels lead vx on 62% of the samples, vy kept 0.93 on average")
 
 
 def friction_summary(mode: str, last_mu, adapting: float) -> str:
@@ -168,7 +169,7 @@ def estimate_log_file(
     return EstimateRecord(
         estimate=out_path, samples=outcome.samples, duration=outcome.duration, status_counts=outcome.status_counts, metrics=outcome.metrics,
         seconds=outcome.seconds, report_line=reported, friction=friction_summary(outcome.friction, outcome.last_mu, outcome.adapting),
-        offsets=offsets_summary(None if outcome.last_offsets is None else outcome.last_offsets[None, :]),
+        offsets=offsets_summary(None if outcome.last_offsets is None else outcome.last_offsets[None, :]), safety_net=outcome.net.summary(),
     )  # fmt: skip
 
 
@@ -205,7 +206,7 @@ def estimate_and_write(
     held = record.samples - record.status_counts.get("ok", 0)
     lines = [
         f"{log_path}: {record.samples} samples estimated in {record.seconds:.2f} s ({1e9 * record.seconds / record.samples:.0f} ns/sample); "
-        f"{held} samples held or flagged (status column); friction {record.friction}{record.offsets}; estimate in {out_path}"
+        f"{held} samples held or flagged (status column); friction {record.friction}{record.offsets}; safety net: {record.safety_net}; estimate in {out_path}"
     ]
     if record.metrics is not None:
         rmse, worst = record.metrics["rmse"], record.metrics["max_abs_error"]

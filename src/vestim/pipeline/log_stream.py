@@ -31,7 +31,7 @@ from vestim.errors import InputError, VestimWarning, shown
 from vestim.estimators.base import EstimateArrays, default_initial
 from vestim.estimators.friction import FRICTION_ADAPTING, FRICTION_ESTIMATE_MODE, FRICTION_LABELS, LOG_FRICTION_DEFAULT, adaptation_for
 from vestim.estimators.offsets import OFFSET_COUNT, OffsetCompensator
-from vestim.estimators.safety_net import SAFETY_NET_DEFAULT, SAFETY_NET_OFF, SAFETY_NET_ON, NetOutputs, SafetyNet, check_safety_net_mode
+from vestim.estimators.safety_net import SAFETY_NET_DEFAULT, SAFETY_NET_OFF, SAFETY_NET_ON, NetOutputs, NetTally, SafetyNet, check_safety_net_mode
 from vestim.io.log_checks import CheckSample, check_consistency
 from vestim.io.logs import check_log_part
 from vestim.pipeline.rows import SIGNAL_COLUMNS, SignalHolder, check_max_missing, check_missing, combined_status, first_valid_values
@@ -246,6 +246,7 @@ class StreamedEstimate:
     last_offsets: np.ndarray | None  # the sensor offsets removed at the last sample (4,)
     seconds: float  # in the estimator and the offsets (not the reading, the holding or the writing)
     scan: LogScan
+    net: NetTally  # how the safety net led (nothing counted without it)
 
 
 #: A log of at most this many samples is read once: the scan's parts are kept for the estimate (a part's memory).
@@ -307,7 +308,7 @@ def estimate_parts(open_parts, source: str, estimator, vehicle, options=None, in
         scanned(scan)
     stepper = PartEstimator(estimator, vehicle, options, initial, settings, offsets, safety_net)
     errors = ErrorSums.for_reference(source, scan.finite_reference)
-    counts, adapting, last, seconds = {}, 0, None, 0.0
+    counts, adapting, last, seconds, tally = {}, 0, None, 0.0, NetTally()
     for part, following in _with_following(replay.parts if replay.parts is not None else open_parts()):
         signals = holder.part(part.columns)
         times, rows = np.ascontiguousarray(part.columns["t"], dtype=float), signals.rows()
@@ -318,6 +319,7 @@ def estimate_parts(open_parts, source: str, estimator, vehicle, options=None, in
         for label, count in status_counts(result.status).items():
             counts[label] = counts.get(label, 0) + count
         adapting += int(np.count_nonzero(np.asarray(result.friction) == FRICTION_LABELS[FRICTION_ADAPTING]))
+        tally.add(result)
         if errors is not None:
             errors.add(part.columns, result)
         if write is not None:
@@ -326,7 +328,7 @@ def estimate_parts(open_parts, source: str, estimator, vehicle, options=None, in
     return StreamedEstimate(
         samples=scan.count, duration=scan.duration, status_counts=counts, metrics=None if errors is None else errors.metrics(scan.count),
         friction=mode, last_mu=None if last.mu is None else last.mu[-1].copy(), adapting=adapting / scan.count,
-        last_offsets=None if last.offsets is None else last.offsets[-1].copy(), seconds=seconds, scan=scan,
+        last_offsets=None if last.offsets is None else last.offsets[-1].copy(), seconds=seconds, scan=scan, net=tally,
     )  # fmt: skip
 
 
