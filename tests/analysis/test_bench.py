@@ -86,7 +86,8 @@ def test_quick_bench_through_the_command_line(tmp_path):
     assert set(results) == {
         "machine", "repetitions", "quick", "plant_smo_ns_per_step", "plant_smo_uncompiled_ns_per_step",
         "plant_smo_uncompiled_exact_fma_ns_per_step", "compiled_speedup", "compiled_speedup_exact_fma",
-        "estimator_ns_per_sample", "offsets_ns_per_sample", "c_step_ns_per_sample", "profile", "run_paper_warm_s", "run_paper_cold_s", "ranges",
+        "estimator_ns_per_sample", "offsets_ns_per_sample", "safety_net_ns_per_sample", "c_step_ns_per_sample", "profile", "run_paper_warm_s",
+        "run_paper_cold_s", "ranges",
     }  # fmt: skip
     assert results["quick"] is True
     assert tuple(results["estimator_ns_per_sample"]) == estimator_names
@@ -98,10 +99,12 @@ def test_quick_bench_through_the_command_line(tmp_path):
     assert set(results["c_step_ns_per_sample"]) == set(exported)
     c_ranges = {f"{name}_c_{label}" for name in exported for label in results["c_step_ns_per_sample"][name]}
     assert set(results["ranges"]) == {
-        "plant_smo_ns_per_step", "run_paper_warm_s", "run_paper_cold_s", "offsets_ns_per_sample", *(f"{name}_ns_per_sample" for name in estimator_names), *c_ranges,
+        "plant_smo_ns_per_step", "run_paper_warm_s", "run_paper_cold_s", "offsets_ns_per_sample", "safety_net_ns_per_sample",
+        *(f"{name}_ns_per_sample" for name in estimator_names), *c_ranges,
     }  # fmt: skip
     assert results["offsets_ns_per_sample"] > 0.0 and "sensor-offset compensator" in result.stdout
+    assert results["safety_net_ns_per_sample"] > 0.0 and "the safety net" in result.stdout
     table = [line for line in result.stdout.splitlines() if line.startswith("| ")]
-    # header, plant + SMO (3), estimators, the offset compensator, the generated C at two sets of flags, run walls (2), profile (8)
-    assert len(table) == 1 + 3 + len(estimator_names) + 1 + 2 * len(exported) + 2 + 8
+    # header, plant + SMO (3), estimators, the offset compensator, the safety net, the generated C at two sets of flags, run walls (2), profile (8)
+    assert len(table) == 1 + 3 + len(estimator_names) + 1 + 1 + 2 * len(exported) + 2 + 8
     assert result.stdout.strip().endswith(f"results in {path}")

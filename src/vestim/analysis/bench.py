@@ -29,10 +29,12 @@ import numpy as np
 
 from vestim.analysis.bench_profile import PROFILE_EVALUATIONS, profile, profile_rows
 from vestim.constants import COARSE_STEP, PAPER_STEP
-from vestim.estimators import estimators
+from vestim.estimators import estimators, get
 from vestim.io.files import write_json
 from vestim.estimators.friction import ESTIMATED_SUFFIX
 from vestim.estimators.offsets import OffsetCompensator
+from vestim.estimators.safety_net import NetOutputs, SafetyNet
+from vestim.estimators.smo import NAME as SMO_NAME
 from vestim.physics.adaptation import DEFAULT_FRICTION
 from vestim.physics.params import default_vehicle
 from vestim.pipeline.steps import scenario_rows, simulate
@@ -199,6 +201,24 @@ def run_paper_wall(cold: bool, repetitions: int) -> list[float]:
         return _repeat(once, repetitions)
 
 
+def safety_net_ns_per_sample(repetitions: int) -> list[float]:
+    """The safety net (on by default in ``vestim estimate``) after the SMO over the paper's 1 kHz log: ns per sample, one value per repetition."""
+    columns = simulate(SCENARIOS["paper"], dt=COARSE_STEP)
+    times, rows = columns["t"], scenario_rows(columns)
+    vehicle = default_vehicle()
+    estimated = get(SMO_NAME).run(vehicle, times, rows)
+    estimates = np.column_stack([estimated.vx, estimated.vy, estimated.yaw_rate])
+    SafetyNet(vehicle).apply(times[:WARM_UP_SAMPLES], rows[:WARM_UP_SAMPLES], estimates[:WARM_UP_SAMPLES].copy(), NetOutputs.empty(WARM_UP_SAMPLES))
+
+    def once():
+        work, outputs = estimates.copy(), NetOutputs.empty(times.size)
+        started = time.perf_counter()
+        SafetyNet(vehicle).apply(times, rows, work, outputs)
+        return 1e9 * (time.perf_counter() - started) / times.size
+
+    return _repeat(once, repetitions)
+
+
 def run_bench(quick: bool = False, progress=print) -> dict:
     """All measurements; ``quick`` uses shorter runs and 1 repetition of the wall times."""
     index = 1 if quick else 0
@@ -220,6 +240,7 @@ def run_bench(quick: bool = False, progress=print) -> dict:
     per_sample = estimator_ns_per_sample(REPETITIONS)
     results["estimator_ns_per_sample"] = {name: median(f"{name}_ns_per_sample", values) for name, values in per_sample.items()}
     results["offsets_ns_per_sample"] = median("offsets_ns_per_sample", offsets_ns_per_sample(REPETITIONS))
+    results["safety_net_ns_per_sample"] = median("safety_net_ns_per_sample", safety_net_ns_per_sample(REPETITIONS))
     progress("generated C steps ...")
     results["c_step_ns_per_sample"] = {
         name: {label: median(f"{name}_c_{label}", values) for label, values in by_flags.items()} for name, by_flags in c_step_ns_per_sample(REPETITIONS).items()
@@ -266,6 +287,8 @@ def report(results: dict) -> str:
               f"{spread(f'{name}_ns_per_sample')}{ratio(name)} |" for name, value in e.items()],
             *([f"| the sensor-offset compensator (`--offsets estimate`), before any of them | {results['offsets_ns_per_sample']:.0f} ns/sample"
                f"{spread('offsets_ns_per_sample')} |"] if "offsets_ns_per_sample" in results else []),
+            *([f"| the safety net (`vestim estimate`'s default), after any of them | {results['safety_net_ns_per_sample']:.0f} ns/sample"
+               f"{spread('safety_net_ns_per_sample')} |"] if "safety_net_ns_per_sample" in results else []),
             *[f"| {name}, generated C step (`vestim export c`), cc {label} | {value:.0f} ns/sample{spread(f'{name}_c_{label}')} |"
               for name, by_flags in results.get("c_step_ns_per_sample", {}).items() for label, value in by_flags.items()],
             f"| `vestim run paper`, warm (cache filled) | {results['run_paper_warm_s']:.1f} s{spread('run_paper_warm_s', 1)} |",
