@@ -18,6 +18,7 @@ Measured:
 from __future__ import annotations
 
 import dataclasses
+import functools
 import os
 import platform
 import subprocess
@@ -116,13 +117,19 @@ def uncompiled_ns_per_step(steps: int, repetitions: int, fma: str = "exact") -> 
     return 1e9 * _median(once, repetitions)
 
 
+@functools.lru_cache(maxsize=1)
+def paper_log() -> tuple[np.ndarray, np.ndarray]:
+    """The paper's drive at the coarse step as a 1 kHz log, simulated once for every measurement: ``(times, measurement rows)`` (read them, do not write)."""
+    columns = simulate(SCENARIOS["paper"], dt=COARSE_STEP)
+    return columns["t"], scenario_rows(columns)
+
+
 def estimator_ns_per_sample(repetitions: int) -> dict:
     """Each model-based estimator's ns per sample through its batch API: name -> one value per repetition.
 
     An estimator that can estimate the friction is timed again doing so, as ``<name>+mu``.
     """
-    columns = simulate(SCENARIOS["paper"], dt=COARSE_STEP)
-    times, rows = columns["t"], scenario_rows(columns)
+    times, rows = paper_log()
     vehicle = default_vehicle()
     result = {}
     for estimator in estimators("estimator"):
@@ -140,8 +147,7 @@ def estimator_ns_per_sample(repetitions: int) -> dict:
 
 def offsets_ns_per_sample(repetitions: int) -> list[float]:
     """The sensor-offset compensator (``--offsets estimate``) over the paper's 1 kHz log: ns per sample, one value per repetition."""
-    columns = simulate(SCENARIOS["paper"], dt=COARSE_STEP)
-    times, rows = columns["t"], scenario_rows(columns)
+    times, rows = paper_log()
     vehicle = default_vehicle()
     OffsetCompensator(vehicle).compensate(times[:WARM_UP_SAMPLES], rows[:WARM_UP_SAMPLES].copy())
 
@@ -166,8 +172,8 @@ def c_step_ns_per_sample(repetitions: int) -> dict:
         compiler()
     except InputError:
         return {}
-    columns = simulate(SCENARIOS["paper"], dt=COARSE_STEP)
-    rows, dts = scenario_rows(columns), np.diff(columns["t"], prepend=columns["t"][0])
+    times, rows = paper_log()
+    dts = np.diff(times, prepend=times[0])
     result = {}
     for name in exportable():
         source = generate_c(default_vehicle_file(), name)
@@ -203,8 +209,7 @@ def run_paper_wall(cold: bool, repetitions: int) -> list[float]:
 
 def safety_net_ns_per_sample(repetitions: int) -> list[float]:
     """The safety net (on by default in ``vestim estimate``) after the SMO over the paper's 1 kHz log: ns per sample, one value per repetition."""
-    columns = simulate(SCENARIOS["paper"], dt=COARSE_STEP)
-    times, rows = columns["t"], scenario_rows(columns)
+    times, rows = paper_log()
     vehicle = default_vehicle()
     estimated = get(SMO_NAME).run(vehicle, times, rows)
     estimates = np.column_stack([estimated.vx, estimated.vy, estimated.yaw_rate])
