@@ -184,19 +184,21 @@ class EstimateResult:
                 "beta_hat": self.sideslip,
             }
         )
-        columns = (("status", self.status), (VX_SOURCE_COLUMN, self.vx_source), (VY_WEIGHT_COLUMN, self.vy_weight), (FRICTION_COLUMNS[:WHEEL_COUNT], self.mu),
-                   (FRICTION_COLUMNS[-1], self.friction), (OFFSET_COLUMNS, self.offsets))  # fmt: skip
-        for name, values in columns:  # in the order of to_pandas
+        labels, floats = "labels", "floats"  # a column of labels per sample; float columns, one per name (a name's entry of a 2-D array)
+        columns = (
+            ("status", labels, self.status), (VX_SOURCE_COLUMN, labels, self.vx_source), ((VY_WEIGHT_COLUMN,), floats, self.vy_weight),
+            (FRICTION_COLUMNS[:WHEEL_COUNT], floats, self.mu), (FRICTION_COLUMNS[-1], labels, self.friction), (OFFSET_COLUMNS, floats, self.offsets),
+        )  # fmt: skip
+        for names, kind, values in columns:  # in the order of to_pandas
             if values is None:
                 continue
-            if isinstance(name, tuple):  # a float column per entry: the friction per wheel, the offsets
-                for index, column in enumerate(name):
+            if kind == floats:
+                values = values.reshape(values.shape[0], -1)
+                for index, column in enumerate(names):
                     table = table.append_column(column, pa.array(np.ascontiguousarray(values[:, index])))
-            elif isinstance(values, np.ndarray) and values.dtype.kind == "f":
-                table = table.append_column(name, pa.array(np.ascontiguousarray(values)))
-            else:  # labels
+            else:
                 categories = values if isinstance(values, pd.Categorical) else pd.Categorical(values)
-                table = table.append_column(name, pa.DictionaryArray.from_arrays(categories.codes, pa.array(list(categories.categories), pa.string())))
+                table = table.append_column(names, pa.DictionaryArray.from_arrays(categories.codes, pa.array(list(categories.categories), pa.string())))
         return table
 
     def plot(self, reference=None, path=None):
