@@ -78,6 +78,15 @@ E_YAW_RATE = ESTIMATE_FIELDS.index("yaw_rate")
 ESTIMATE_SIZE = len(ESTIMATE_FIELDS)
 #: Columns of an estimate table (`vestim estimate`): time, the estimate, sideslip [rad], status.
 ESTIMATE_COLUMNS = ("t", *(f"{name}_hat" for name in ESTIMATE_FIELDS), "beta_hat", "status")
+#: The quantities an estimate's standard deviation is given for: its state and the sideslip (vestim.estimators.uncertainty).
+STD_FIELDS = (*ESTIMATE_FIELDS, "beta")
+STD_VX = STD_FIELDS.index("vx")
+STD_VY = STD_FIELDS.index("vy")
+STD_YAW_RATE = STD_FIELDS.index("yaw_rate")
+STD_BETA = STD_FIELDS.index("beta")
+STD_SIZE = len(STD_FIELDS)
+#: Columns of an estimate table: one standard deviation of vx, vy [m/s], the yaw rate [rad/s] and the sideslip [rad].
+STD_COLUMNS = tuple(f"{name}_std" for name in STD_FIELDS)
 #: Columns of an estimate table on the friction: what the estimator used per wheel [-], known or estimated.
 FRICTION_COLUMNS = (*per_wheel("mu_hat"), "friction_status")
 #: Column of an estimate table (`vestim estimate`) that says which leads vx at each sample: ``estimator`` or ``wheels`` (vestim.estimators.safety_net).

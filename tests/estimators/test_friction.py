@@ -350,4 +350,4 @@ def test_results_carry_the_friction_in_their_table(drives):
     assert list(frame.columns[-5:]) == ["mu_hat_fl", "mu_hat_fr", "mu_hat_rl", "mu_hat_rr", "friction_status"]
     table = result.to_arrow()
     assert table.column_names == list(frame.columns)
-    assert dataclasses.replace(result, mu=None, friction=None).to_pandas().shape[1] == 6
+    assert dataclasses.replace(result, mu=None, friction=None, std=None).to_pandas().shape[1] == 6

@@ -6,7 +6,7 @@ import pytest
 from vestim.errors import InputError
 from vestim.estimators import Sample, SlidingModeObserver, run_smo
 from vestim.estimators.smo_equations import approximate_sign, gains_array, smo_rates
-from vestim.layout import FRICTION_COLUMNS, M_AX, M_AY, M_MU, M_OMEGA, M_STEER, M_YAW_RATE, MEASUREMENT_SIZE
+from vestim.layout import STD_COLUMNS, FRICTION_COLUMNS, M_AX, M_AY, M_MU, M_OMEGA, M_STEER, M_YAW_RATE, MEASUREMENT_SIZE
 from vestim.physics.model import kernel_parameters, unit_scratch
 from vestim.physics.params import DEFAULT_GAINS
 from vestim.pipeline.steps import scenario_rows
@@ -48,7 +48,7 @@ def test_streaming_equals_batch(paper_at_1khz, vehicle):
         assert estimate.t == times[k]
         assert (estimate.vx, estimate.vy, estimate.yaw_rate) == (batch.vx[k], batch.vy[k], batch.yaw_rate[k])
     frame = batch.to_pandas()
-    assert list(frame.columns) == ["t", "vx_hat", "vy_hat", "yaw_rate_hat", "beta_hat", "status", *FRICTION_COLUMNS]
+    assert list(frame.columns) == ["t", "vx_hat", "vy_hat", "yaw_rate_hat", "beta_hat", *STD_COLUMNS, "status", *FRICTION_COLUMNS]
     assert np.allclose(frame["beta_hat"], np.arctan2(batch.vy, batch.vx))
 
 

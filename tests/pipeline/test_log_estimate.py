@@ -11,7 +11,7 @@ import pytest
 from vestim.errors import InputError
 from vestim.estimators import run_smo
 from vestim.io.logs import read_log
-from vestim.layout import FRICTION_COLUMNS, LOG_REQUIRED, VX_SOURCE_COLUMN, VY_WEIGHT_COLUMN
+from vestim.layout import STD_COLUMNS, FRICTION_COLUMNS, LOG_REQUIRED, VX_SOURCE_COLUMN, VY_WEIGHT_COLUMN
 from vestim.physics.params import default_vehicle_text
 from vestim.pipeline.log_estimate import estimate
 from vestim.pipeline.steps import scenario_rows as measurements_from
@@ -67,7 +67,8 @@ def test_cli_writes_the_estimate_and_metrics(drive, files):
     result = vestim("estimate", str(log), "--vehicle", str(vehicle), "--metrics", str(folder / "m.json"))
     assert result.returncode == 0, result.stderr
     out = pd.read_csv(folder / "drive_estimate.csv")
-    assert list(out.columns) == ["t", "vx_hat", "vy_hat", "yaw_rate_hat", "beta_hat", "status", VX_SOURCE_COLUMN, VY_WEIGHT_COLUMN, *FRICTION_COLUMNS]
+    assert list(out.columns) == ["t", "vx_hat", "vy_hat", "yaw_rate_hat", "beta_hat", *STD_COLUMNS, "status", VX_SOURCE_COLUMN, VY_WEIGHT_COLUMN, *FRICTION_COLUMNS]
+    assert (out[list(STD_COLUMNS)] > 0).all().all()  # an interval at every sample
     assert set(out["friction_status"]) == {"known"}  # the log has mu_* columns: the friction is known
     assert np.allclose(out["beta_hat"], np.arctan2(out["vy_hat"], out["vx_hat"]))
     metrics = json.loads((folder / "m.json").read_text())

@@ -148,13 +148,16 @@ def run_command(scenario, out_dir, vehicle_path, dt, observer_rate, no_plots, ob
 @friction_option("known (docs/generalization.md: estimated, it made vy worse on cars it was not chosen on)")
 @offsets_option()
 @safety_net_option()
+@click.option("--max-beta-std", "max_beta_std", type=float, default=None, metavar="RAD",
+              help="Status low-confidence where beta_std (one sigma of the sideslip) exceeds this [rad], e.g. 0.01 [default: none].")
 def estimate_command(logs, vehicle_path, out_path, columns_path, initial, metrics_path, max_missing, observer, sensors, report, workers, scheduler, resume, checks, friction,
-                     offsets, safety_net):  # fmt: skip
+                     offsets, safety_net, max_beta_std):  # fmt: skip
     """Estimate vx, vy, yaw rate and sideslip of recorded drives (CSV, Parquet, MF4).
 
     LOG has vestim's columns (t, ax, ay, yaw_rate, omega_fl..rr, steer; optional
     mu_fl..rr and a reference vx, vy; SI, ISO 8855), or any layout with --columns.
-    Writes t, vx_hat, vy_hat, yaw_rate_hat, beta_hat, status, the safety net's vx_source
+    Writes t, vx_hat, vy_hat, yaw_rate_hat, beta_hat, their one-sigma uncertainty vx_std, vy_std,
+    yaw_rate_std, beta_std (docs/uncertainty.md; the vehicle file's [uncertainty]), status, the safety net's vx_source
     (estimator, or wheels where the car rolls freely and the wheel speeds lead vx) and vy_weight
     (the share of the estimator's vy kept; both absent with --safety-net off), the friction used
     mu_hat_fl..rr and friction_status (known, adapting, frozen), with --offsets estimate the
@@ -175,6 +178,7 @@ def estimate_command(logs, vehicle_path, out_path, columns_path, initial, metric
       vestim estimate drive.csv --vehicle car.toml --friction estimate  # mu_* columns as a start only
       vestim estimate drive.csv --vehicle car.toml --offsets estimate  # sensor offsets learnt and removed
       vestim estimate drive.csv --vehicle car.toml --safety-net off  # the estimator's estimate as it is (as the exported C)
+      vestim estimate drive.csv --vehicle car.toml --max-beta-std 0.01  # status low-confidence where beta_std > 0.01 rad
       vestim estimate campaign/ --vehicle car.toml --out runs/campaign --workers 2
       vestim estimate 'campaign/**/*.parquet' --vehicle car.toml --out runs/campaign --resume
     """
@@ -188,7 +192,7 @@ def estimate_command(logs, vehicle_path, out_path, columns_path, initial, metric
         return bar, lambda done, count: bar.update(task, completed=done, total=count)
 
     summary, failed = estimate_logs(logs, vehicle_path, out_path, columns_path, initial, metrics_path, max_missing, observer, sensors,
-                                    workers, scheduler, resume, report, command_line(), make_progress, checks, friction, offsets, safety_net)  # fmt: skip
+                                    workers, scheduler, resume, report, command_line(), make_progress, checks, friction, offsets, safety_net, max_beta_std)  # fmt: skip
     click.echo(summary)
     if failed:
         sys.exit(1)
@@ -370,9 +374,10 @@ def report_command(output, out_path):
 
 
 from vestim.cli.export import export_group  # noqa: E402  (its own module: this one is full)
-from vestim.cli.real_data import fit_tyre_command, tune_command, validate_command  # noqa: E402
+from vestim.cli.real_data import calibrate_uncertainty_command, fit_tyre_command, tune_command, validate_command  # noqa: E402
 
 cli.add_command(export_group)
 cli.add_command(fit_tyre_command)
+cli.add_command(calibrate_uncertainty_command)
 cli.add_command(validate_command)
 cli.add_command(tune_command)

@@ -6,7 +6,7 @@ from pathlib import Path
 
 import click
 
-from vestim.cli.options import checks_option, columns_option, command_line, friction_option, offsets_option, progress_bar, report_option, trials_option
+from vestim.cli.options import checks_option, columns_option, command_line, friction_option, observer_option, offsets_option, progress_bar, report_option, trials_option
 
 
 @click.command("fit-tyre")
@@ -30,6 +30,30 @@ def fit_tyre_command(log, vehicle_path, out_path, plot_path, columns_path, until
     from vestim.jobs.logs import fit_tyre_and_write
 
     click.echo(fit_tyre_and_write(log, vehicle_path, out_path, plot_path, columns_path, until))
+
+
+@click.command("calibrate-uncertainty")
+@click.argument("log", type=click.Path(path_type=Path))
+@click.option("--vehicle", "vehicle_path", type=click.Path(path_type=Path), required=True, help="Vehicle file (TOML) whose [uncertainty] is calibrated.")
+@click.option("--out", "out_path", type=click.Path(dir_okay=False, path_type=Path), required=True, help="The vehicle file written with the calibrated scales.")
+@columns_option()
+@observer_option()
+@click.option("--until", type=float, default=None, help="Calibrate only on samples with t < UNTIL [s] [default: all].")
+def calibrate_uncertainty_command(log, vehicle_path, out_path, columns_path, observer, until):
+    """Scale the vx_std, vy_std intervals so that they cover what they say on a drive with a reference.
+
+    Split conformal prediction in blocks of 10 s: the estimator runs as vestim estimate runs it,
+    and the scales of the vehicle file's [uncertainty] table become those under which the 95%
+    interval (+-1.96 std) covers 95% of the errors on t < UNTIL (docs/uncertainty.md).
+
+    \b
+    Example:
+      vestim calibrate-uncertainty ../shared/datasets/stanford-20140222 --vehicle examples/vehicles/stanford_base.toml \\
+          --columns examples/columns/stanford.toml --until 300 --observer ekf --out calibrated.toml
+    """
+    from vestim.jobs.logs import calibrate_uncertainty_and_write
+
+    click.echo(calibrate_uncertainty_and_write(log, vehicle_path, out_path, columns_path, observer, until))
 
 
 @click.command("validate")

@@ -20,7 +20,7 @@ from vestim.errors import InputError
 from vestim.estimators.friction import FRICTION_KNOWN, friction_labels
 from vestim.estimators.guard import status_labels
 from vestim.layout import (
-    E_VX, E_VY, E_YAW_RATE, ESTIMATE_SIZE, FRICTION_COLUMNS, M_MU, M_OMEGA, M_YAW_RATE, MEASUREMENT_SIZE, OFFSET_COLUMNS, VX_SOURCE_COLUMN, VY_WEIGHT_COLUMN, WHEEL_COUNT,
+    E_VX, E_VY, E_YAW_RATE, ESTIMATE_SIZE, FRICTION_COLUMNS, M_MU, M_OMEGA, M_YAW_RATE, MEASUREMENT_SIZE, OFFSET_COLUMNS, STD_COLUMNS, STD_SIZE, VX_SOURCE_COLUMN, VY_WEIGHT_COLUMN, WHEEL_COUNT,
 )  # fmt: skip
 from vestim.plots import plot_estimates
 
@@ -135,6 +135,7 @@ class EstimateResult:
     offsets: np.ndarray | None = None  # (n, 4): the sensor offsets removed, ax, ay [m/s^2], yaw rate [rad/s], steer [rad] (vestim.estimators.offsets)
     vx_source: object = None  # per sample: "estimator" or "wheels", which leads vx (pandas.Categorical; vestim.estimators.safety_net; None: no safety net)
     vy_weight: np.ndarray | None = None  # (n,) -: the share of the estimator's vy the safety net keeps (None: no safety net)
+    std: np.ndarray | None = None  # (n, 4): one standard deviation of vx, vy [m/s], yaw rate [rad/s], sideslip [rad] (vestim.estimators.uncertainty; None: none)
 
     @property
     def sideslip(self) -> np.ndarray:
@@ -142,7 +143,7 @@ class EstimateResult:
         return np.arctan2(self.vy, self.vx)
 
     def to_pandas(self):
-        """A DataFrame with columns ``t, vx_hat, vy_hat, yaw_rate_hat, beta_hat`` (and ``status``, ``vx_source``, the friction and offsets where there are)."""
+        """A DataFrame with columns ``t, vx_hat, vy_hat, yaw_rate_hat, beta_hat`` (and ``vx_std ... beta_std``, ``status``, ``vx_source``, the friction and offsets where there are)."""
         import pandas as pd
 
         frame = pd.DataFrame(
@@ -154,6 +155,9 @@ class EstimateResult:
                 "beta_hat": self.sideslip,
             }
         )
+        if self.std is not None:
+            for index, column in enumerate(STD_COLUMNS):
+                frame[column] = self.std[:, index]
         if self.status is not None:
             frame["status"] = self.status
         if self.vx_source is not None:
@@ -186,7 +190,7 @@ class EstimateResult:
         )
         labels, floats = "labels", "floats"  # a column of labels per sample; float columns, one per name (a name's entry of a 2-D array)
         columns = (
-            ("status", labels, self.status), (VX_SOURCE_COLUMN, labels, self.vx_source), ((VY_WEIGHT_COLUMN,), floats, self.vy_weight),
+            (STD_COLUMNS, floats, self.std), ("status", labels, self.status), (VX_SOURCE_COLUMN, labels, self.vx_source), ((VY_WEIGHT_COLUMN,), floats, self.vy_weight),
             (FRICTION_COLUMNS[:WHEEL_COUNT], floats, self.mu), (FRICTION_COLUMNS[-1], labels, self.friction), (OFFSET_COLUMNS, floats, self.offsets),
         )  # fmt: skip
         for names, kind, values in columns:  # in the order of to_pandas
@@ -211,17 +215,20 @@ class EstimateArrays:
     """Where an estimator writes its estimates of a log (or of a chunk of one: :meth:`part`)."""
 
     estimate: np.ndarray  # (n, ESTIMATE_SIZE): vx, vy [m/s], yaw rate [rad/s]
+    own_std: np.ndarray  # (n, ESTIMATE_SIZE): the estimator's own standard deviations of them (a Kalman filter's sqrt(diag P); NaN: none)
+    std: np.ndarray  # (n, STD_SIZE): the estimate's standard deviations, vx, vy [m/s], yaw rate, sideslip [rad] (vestim.estimators.uncertainty)
     flags: np.ndarray  # uint8 (n,): what the guard did (vestim.estimators.guard)
     mu: np.ndarray  # (n, 4): the friction used per wheel [-]
     friction: np.ndarray  # uint8 (n,): the friction status code (vestim.estimators.friction)
 
     @classmethod
     def empty(cls, count: int) -> "EstimateArrays":
-        return cls(np.empty((count, ESTIMATE_SIZE)), np.zeros(count, dtype=np.uint8), np.empty((count, WHEEL_COUNT)), np.zeros(count, dtype=np.uint8))
+        return cls(np.empty((count, ESTIMATE_SIZE)), np.full((count, ESTIMATE_SIZE), np.nan), np.full((count, STD_SIZE), np.nan), np.zeros(count, dtype=np.uint8),
+                   np.empty((count, WHEEL_COUNT)), np.zeros(count, dtype=np.uint8))  # fmt: skip
 
     def part(self, start: int, stop: int) -> "EstimateArrays":
         """Views of samples ``start .. stop - 1``."""
-        return EstimateArrays(self.estimate[start:stop], self.flags[start:stop], self.mu[start:stop], self.friction[start:stop])
+        return EstimateArrays(self.estimate[start:stop], self.own_std[start:stop], self.std[start:stop], self.flags[start:stop], self.mu[start:stop], self.friction[start:stop])
 
     def told(self, rows: np.ndarray) -> None:
         """The friction was told: the rows' friction entries, status ``known``."""
@@ -233,7 +240,7 @@ class EstimateArrays:
         estimate = self.estimate
         return EstimateResult(
             estimator=name, t=times, vx=estimate[:, E_VX], vy=estimate[:, E_VY], yaw_rate=estimate[:, E_YAW_RATE], status=status_labels(self.flags),
-            mu=self.mu, friction=friction_labels(self.friction),
+            mu=self.mu, friction=friction_labels(self.friction), std=self.std,
         )  # fmt: skip
 
 

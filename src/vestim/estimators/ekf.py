@@ -115,8 +115,8 @@ def adaptive_ekf_cycle(arguments, settings, friction, x, P, P0, previous, curren
 
 
 @njit(cache=True)
-def _ekf_batch(arguments, settings, friction, adapt, times, measurements, x, P, P0, carry, carry_time, out, flags, mu_out, friction_out):
-    kalman_batch(ekf_cycle, arguments, settings, friction, adapt, times, measurements, x, P, P0, carry, carry_time, out, flags, mu_out, friction_out)
+def _ekf_batch(arguments, settings, friction, adapt, times, measurements, x, P, P0, carry, carry_time, out, own_std, flags, mu_out, friction_out):
+    kalman_batch(ekf_cycle, arguments, settings, friction, adapt, times, measurements, x, P, P0, carry, carry_time, out, own_std, flags, mu_out, friction_out)
 
 
 def ekf_runner(vehicle: Vehicle, tuning: KalmanTuning, initial=None, friction: FrictionAdaptation | None = None) -> KalmanRunner:

@@ -28,11 +28,11 @@ keeps the wheel-speed noise low.  Elsewhere the estimator leads and ``c`` fades
 **vy: towards 0 where the kinematics contradict the model.**  Whatever the model, the lateral
 velocity obeys ``dvy/dt = a_y - vx r``: integrated, that is exact but for a drift (an ay bias,
 a bank), so over a short band of time it tells how the true vy moved.  The estimator's vy less
-that integral, high-passed twice (:data:`KINEMATIC_TIME`: the drift, a ramp, and a constant
+that integral, high-passed twice (:data:`~vestim.estimators.uncertainty.KINEMATIC_TIME`: the drift, a ramp, and a constant
 offset removed), is the part of the estimator's error the kinematics can see: nothing where the
 model is right, the error of a wrong cornering stiffness or CG wherever vy changes.  Its power,
-times :data:`DOUBT_SCALE` (the error the band does not see), is the doubt ``E``; against the
-estimate's own power ``V = vy_hat^2`` (both low-passed, :data:`DOUBT_TIME`) the weight::
+times :data:`~vestim.estimators.uncertainty.DOUBT_SCALE` (the error the band does not see), is the doubt ``E``; against the
+estimate's own power ``V = vy_hat^2`` (both low-passed, :data:`~vestim.estimators.uncertainty.DOUBT_TIME`) the weight::
 
     w = max(0, 1 - E / V),   vy = w vy_hat
 
@@ -54,6 +54,7 @@ import numpy as np
 from numba import njit
 
 from vestim.errors import InputError
+from vestim.estimators.uncertainty import B_DOUBT, BAND_STATE_SIZE, DOUBT_TIME, band_state, kinematic_band
 from vestim.layout import E_VX, E_VY, E_YAW_RATE, M_AX, M_AY, M_OMEGA, M_STEER, M_YAW_RATE, WHEEL_COUNT
 from vestim.physics.model import WHEEL_RADIUS, WHEEL_STEER, kernel_parameters, wheel_frame_velocity
 from vestim.physics.params import Vehicle
@@ -78,12 +79,8 @@ GATE_TIME = 0.2
 RELEASE_TIME = 1.0
 #: Time constant [s] of the smoothing of the estimator's own vx where the wheels lead (a switching observer's jitter at a low rate).
 SMOOTH_TIME = 0.05
-#: Time constant [s] of each of the two high-passes that leave the band of the estimator's vy error the kinematics see.
-KINEMATIC_TIME = 0.5
-#: The doubt of vy over the power of its error in that band [-]: the error beneath the band counted too.
-DOUBT_SCALE = 2.0
-#: Time constant [s] of the low-passed doubt and power of vy in the weight.
-DOUBT_TIME = 1.2
+#: Time constant [s] of the low-passed power of vy in the weight (that of the doubt too: vestim.estimators.uncertainty).
+POWER_TIME = DOUBT_TIME
 #: ``vx_source`` codes and labels.
 SOURCE_ESTIMATOR, SOURCE_WHEELS = 0, 1
 SOURCE_LABELS = ("estimator", "wheels")
@@ -97,19 +94,17 @@ FRONT_WHEELS = 2
  S_AXLES,  # m/s, front minus rear axle's mean vx_i, low-passed (GATE_TIME)
  S_SMOOTHED,  # m/s, the estimator's vx low-passed (SMOOTH_TIME)
  S_SHARE,  # -, the share of the smoothed vx in the output: the free-rolling flag low-passed (GATE_TIME)
- S_PREVIOUS_VY,  # m/s, the estimator's vy at the last usable sample
- S_BAND_ONCE,  # m/s, the estimator's vy less the kinematic integral, high-passed once (KINEMATIC_TIME)
- S_BAND,  # m/s, the same high-passed twice: the error the kinematics see
- S_DOUBT,  # m^2/s^2, DOUBT_SCALE times its square, low-passed (DOUBT_TIME)
- S_POWER,  # m^2/s^2, vy_hat^2 low-passed (DOUBT_TIME)
+ S_POWER,  # m^2/s^2, vy_hat^2 low-passed (POWER_TIME)
  S_WEIGHT,  # -, the last weight of vy
- STATE_SIZE) = range(13)  # fmt: skip
+ S_BAND) = range(9)  # fmt: skip  # from S_BAND: the state of the kinematic band (vestim.estimators.uncertainty.kinematic_band)
+STATE_SIZE = S_BAND + BAND_STATE_SIZE
 
 
 def initial_state() -> np.ndarray:
     """The state before a log's first sample."""
     state = np.zeros(STATE_SIZE)
     state[S_PREVIOUS_TIME] = math.nan
+    state[S_BAND:] = band_state()
     return state
 
 
@@ -155,7 +150,7 @@ def apply_safety_net(vehicle, times, rows, estimates, state, sources, weights):
             dt = times[k] - state[S_PREVIOUS_TIME]
         else:  # the first usable sample: the filters start on it
             dt = 0.0
-            state[S_AX], state[S_AXLES], state[S_SMOOTHED], state[S_PREVIOUS_VY], state[S_POWER] = row[M_AX], axles, vx, vy, vy * vy
+            state[S_AX], state[S_AXLES], state[S_SMOOTHED], state[S_POWER] = row[M_AX], axles, vx, vy * vy
         state[S_PREVIOUS_TIME] = times[k]
         state[S_AX] = _low_pass(state[S_AX], row[M_AX], dt, GATE_TIME)
         state[S_AXLES] = _low_pass(state[S_AXLES], axles, dt, GATE_TIME)
@@ -173,15 +168,12 @@ def apply_safety_net(vehicle, times, rows, estimates, state, sources, weights):
         else:
             state[S_CORRECTION] = _low_pass(state[S_CORRECTION], 0.0, dt, RELEASE_TIME)
         estimates[k, E_VX] = base + state[S_CORRECTION]
-        # vy: the estimator's error the kinematics see (two first-order high-passes of vy_hat - integral of (a_y - vx r))
-        keep = KINEMATIC_TIME / (KINEMATIC_TIME + dt)
-        step = vy - state[S_PREVIOUS_VY] - dt * (row[M_AY] - vx * row[M_YAW_RATE])
-        once = keep * (state[S_BAND_ONCE] + step)
-        state[S_BAND] = keep * (state[S_BAND] + once - state[S_BAND_ONCE])
-        state[S_BAND_ONCE], state[S_PREVIOUS_VY] = once, vy
-        state[S_DOUBT] = _low_pass(state[S_DOUBT], DOUBT_SCALE * state[S_BAND] * state[S_BAND], dt, DOUBT_TIME)
-        state[S_POWER] = _low_pass(state[S_POWER], vy * vy, dt, DOUBT_TIME)
-        state[S_WEIGHT] = max(0.0, 1.0 - state[S_DOUBT] / state[S_POWER]) if state[S_POWER] > 0.0 else 0.0
+        # vy: the estimator's error the kinematics see (two first-order high-passes of vy_hat - integral of (a_y - vx r)), its doubt
+        band = state[S_BAND:]
+        kinematic_band(band, times[k], vy, row[M_AY], vx, row[M_YAW_RATE])
+        doubt = band[B_DOUBT]
+        state[S_POWER] = _low_pass(state[S_POWER], vy * vy, dt, POWER_TIME)
+        state[S_WEIGHT] = max(0.0, 1.0 - doubt / state[S_POWER]) if state[S_POWER] > 0.0 else 0.0
         weights[k] = state[S_WEIGHT]
         estimates[k, E_VY] = state[S_WEIGHT] * vy
 

@@ -23,6 +23,7 @@ from vestim.estimators.friction import (
 from vestim.estimators.guard import FLAG_SKIPPED, all_finite, flag_label, guard_estimate, guard_state, plausible
 from vestim.estimators.search import SMO_SEARCH
 from vestim.estimators.registry import Estimator, register
+from vestim.estimators.uncertainty import UncertaintyTracker
 from vestim.estimators.smo_equations import adaptive_smo_update, gains_array, guarded_adaptive_smo_step, guarded_smo_step, smo_update
 from vestim.layout import E_VX, E_VY, E_YAW_RATE, ESTIMATE_SIZE, M_MU, MEASUREMENT_SIZE, WHEEL_COUNT
 from vestim.physics.adaptation import FrictionAdaptation
@@ -125,6 +126,7 @@ def run_smo(
     times, measurements, start, _ = batch_inputs(vehicle, times, measurements, initial)
     arrays = EstimateArrays.empty(times.shape[0])
     SmoRunner(vehicle, gains, start, friction).run(times, measurements, arrays)
+    UncertaintyTracker(vehicle).apply(times, measurements, arrays)
     return arrays.result(NAME, times)
 
 
@@ -158,6 +160,7 @@ class SmoRunner:
         else:
             _smo_batch(self._params.vehicle, self._params.tyre, self._gains, times, rows, self._estimate, arrays.estimate, arrays.flags, next_time)
             arrays.told(rows)
+        arrays.own_std[:] = np.nan  # no covariance: the error model alone (vestim.estimators.uncertainty)
 
 
 class SlidingModeObserver:

@@ -30,6 +30,7 @@ from vestim.estimators.friction import (
 )
 from vestim.estimators.guard import FLAG_RESET, FLAG_SKIPPED, flag_label, guard_estimate, plausible
 from vestim.estimators.smo_equations import estimated_forces_at
+from vestim.estimators.uncertainty import UncertaintyTracker
 from vestim.physics.kalman_tuning import DEFAULT_TUNING, KalmanTuning
 from vestim.layout import E_VX, E_VY, E_YAW_RATE, ESTIMATE_SIZE, M_MU, MEASUREMENT_SIZE, WHEEL_COUNT
 from vestim.physics.model import MASS, UNIT_SIZE, WHEEL_RADIUS, YAW_INERTIA, kernel_parameters, unit_scratch
@@ -110,8 +111,8 @@ def adaptive_cycle(cycle, arguments, settings, friction, x, P, P0, previous, cur
 
 
 @njit(inline="always")
-def kalman_batch(cycle, arguments, settings, friction, adapt, times, measurements, x, P, P0, carry, carry_time, out, flags, mu_out, friction_out):
-    """Estimates at every sample into ``out`` (n, 3) and the guard's flags, ``cycle`` once per usable sample.
+def kalman_batch(cycle, arguments, settings, friction, adapt, times, measurements, x, P, P0, carry, carry_time, out, own_std, flags, mu_out, friction_out):
+    """Estimates at every sample into ``out`` (n, 3), their standard deviations ``sqrt(diag P)`` into ``own_std`` (n, 3) and the guard's flags, ``cycle`` once per usable sample.
 
     A log may come in chunks: ``carry`` (MEASUREMENT_SIZE,) and ``carry_time`` (1,) hold the
     last sample used before this chunk and its time (NaN: none yet), and are updated at the end,
@@ -148,6 +149,8 @@ def kalman_batch(cycle, arguments, settings, friction, adapt, times, measurement
         if adapt:
             friction_out[k] = int(friction[F_STATUS])
         out[k] = x
+        for state in range(ESTIMATE_SIZE):
+            own_std[k, state] = math.sqrt(P[state, state])
     if last >= 0:
         carry[:] = measurements[last]
         carry_time[0] = times[last]
@@ -181,7 +184,7 @@ class KalmanRunner:
         tracker = self._friction
         self._batch(
             self._arguments, tracker.settings, tracker.state, tracker.adapts, times, rows, self._x, self._P, self._P0, self._carry, self._carry_time,
-            arrays.estimate, arrays.flags, arrays.mu, arrays.friction,
+            arrays.estimate, arrays.own_std, arrays.flags, arrays.mu, arrays.friction,
         )  # fmt: skip
         if not tracker.adapts:
             arrays.told(rows)
@@ -192,6 +195,7 @@ def run_kalman(name: str, batch, arguments, vehicle: Vehicle, times, measurement
     times, measurements, x, _ = batch_inputs(vehicle, times, measurements, initial)
     arrays = EstimateArrays.empty(times.shape[0])
     KalmanRunner(batch, arguments, vehicle, tuning, x, friction).run(times, measurements, arrays)
+    UncertaintyTracker(vehicle).apply(times, measurements, arrays)
     return arrays.result(name, times)
 
 

@@ -224,7 +224,7 @@ def _existing(log: FleetLog, out_dir: Path, warned: str = "") -> dict | None:
 
 
 #: The settings of :func:`~vestim.jobs.logs.estimate_log_file` that make a log's estimate what it is (``report`` only adds a file).
-ESTIMATE_SETTINGS = ("initial", "max_missing", "observer", "checks", "friction", "offsets", "safety_net")
+ESTIMATE_SETTINGS = ("initial", "max_missing", "observer", "checks", "friction", "offsets", "safety_net", "max_beta_std")
 
 
 def resume_settings(vehicle_path: Path, settings: dict) -> dict:
@@ -331,7 +331,8 @@ def fleet_markdown(table) -> str:
 def fleet_and_write(logs: list[FleetLog], vehicle_path: Path, out_dir: Path = FLEET_DIR, columns_path: Path | None = None, initial=None,
                     max_missing: float | None = None, observer: str = SMO_NAME, sensors=None, workers: int = 2,
                     scheduler: str | None = None, resume: bool = False, report: bool = False, progress=None, command: str | None = None,
-                    checks: str = DEFAULT_CHECKS, arguments=(), friction: str | None = None, offsets: str = OFFSETS_OFF, safety_net: str = SAFETY_NET_DEFAULT) -> tuple[str, int]:  # fmt: skip
+                    checks: str = DEFAULT_CHECKS, arguments=(), friction: str | None = None, offsets: str = OFFSETS_OFF, safety_net: str = SAFETY_NET_DEFAULT,
+                    max_beta_std: float | None = None) -> tuple[str, int]:  # fmt: skip
     """`vestim estimate` on the ``logs`` of :func:`find_logs` (asked for as ``arguments``): the summary and the number that failed.
 
     ``report``: each log's report and the fleet's.
@@ -343,7 +344,7 @@ def fleet_and_write(logs: list[FleetLog], vehicle_path: Path, out_dir: Path = FL
     if out_dir.exists() and not out_dir.is_dir():
         raise InputError(f"{out_dir}: the output of several logs is a folder")
     settings = dict(columns_path=columns_path, initial=initial, max_missing=max_missing, observer=observer, sensors=sensors, report=report, checks=checks, friction=friction,
-                    offsets=offsets, safety_net=safety_net)  # fmt: skip
+                    offsets=offsets, safety_net=safety_net, max_beta_std=max_beta_std)  # fmt: skip
     result = estimate_fleet(logs, vehicle_path, out_dir, settings, workers, scheduler, resume, progress)
     vehicle_file = load_vehicle_file(vehicle_path)
     fleet_settings = dict(logs=[str(argument) for argument in arguments], columns=columns_path, observer=observer, sensors=None if sensors is None else sensors.name,
@@ -367,7 +368,7 @@ def estimate_logs(arguments, vehicle_path: Path, out_path: Path | None = None, c
                   metrics_path: Path | None = None, max_missing: float | None = None, observer: str = SMO_NAME, sensors=None,
                   workers: int = 2, scheduler: str | None = None, resume: bool = False, report: bool = False,
                   command: str | None = None, make_progress=None, checks: str = DEFAULT_CHECKS, friction: str | None = None,
-                  offsets: str = OFFSETS_OFF, safety_net: str = SAFETY_NET_DEFAULT) -> tuple[str, int]:  # fmt: skip
+                  offsets: str = OFFSETS_OFF, safety_net: str = SAFETY_NET_DEFAULT, max_beta_std: float | None = None) -> tuple[str, int]:  # fmt: skip
     """`vestim estimate LOG [LOG ...]`: one log as always, several (or a folder of logs, a glob) as a fleet.
 
     Returns the summary and the number of logs that failed.  ``make_progress(total)`` gives a
@@ -382,7 +383,7 @@ def estimate_logs(arguments, vehicle_path: Path, out_path: Path | None = None, c
     if not fleet:
         summary = estimate_and_write(
             logs[0].path, vehicle_path, out_path, columns_path, initial, metrics_path, max_missing, observer, sensors, report, command, checks, friction,
-            offsets, safety_net,
+            offsets, safety_net, max_beta_std,
         )  # fmt: skip
         return summary, 0
     if metrics_path is not None:
@@ -394,7 +395,7 @@ def estimate_logs(arguments, vehicle_path: Path, out_path: Path | None = None, c
     bar, progress = (contextlib.nullcontext(), None) if make_progress is None else make_progress(len(logs))
     with bar:
         return fleet_and_write(logs, vehicle_path, fleet_dir, columns_path, initial, max_missing, observer, sensors, workers, scheduler, resume, report, progress,
-                               command, checks, arguments, friction, offsets, safety_net)  # fmt: skip
+                               command, checks, arguments, friction, offsets, safety_net, max_beta_std)  # fmt: skip
 
 
 __all__ = ["FLEET_COLUMNS", "FleetLog", "FleetResult", "estimate_fleet", "estimate_logs", "estimate_path", "find_logs", "fleet_and_write", "is_signal_folder"]

@@ -108,7 +108,7 @@ def friction_summary(mode: str, last_mu, adapting: float) -> str:
 def estimate_log_file(
     log_path: Path, vehicle_file, out_path: Path, columns_path: Path | None = None, initial=None, max_missing: float | None = None,
     observer: str = SMO_NAME, sensors=None, report: bool = False, command: str | None = None, checks: str = DEFAULT_CHECKS,
-    friction: str | None = None, offsets: str = OFFSETS_OFF, safety_net: str = SAFETY_NET_DEFAULT,
+    friction: str | None = None, offsets: str = OFFSETS_OFF, safety_net: str = SAFETY_NET_DEFAULT, max_beta_std: float | None = None,
 ) -> EstimateRecord:  # fmt: skip
     """Read one log, estimate its state, write the estimate, its manifest (and report): the record.
 
@@ -117,7 +117,8 @@ def estimate_log_file(
     with ``sensors`` (a "what if": the sensor model's draws span the whole log) it is read whole.
     ``friction``: ``known``, ``estimate`` or None (``known`` if the log has friction columns, else ``estimate``);
     ``offsets``: ``off`` or ``estimate`` (the sensor offsets estimated and removed, with the file's ``[offsets]`` settings);
-    ``safety_net``: ``on`` or ``off``, the safety net after the estimator (:mod:`vestim.estimators.safety_net`).
+    ``safety_net``: ``on`` or ``off``, the safety net after the estimator (:mod:`vestim.estimators.safety_net`);
+    ``max_beta_std`` [rad]: a sample whose ``beta_std`` exceeds it is ``low-confidence`` (None: none).
     """
     out_path = Path(out_path)
     if out_path.suffix.lower() not in (".csv", ".parquet"):
@@ -156,14 +157,14 @@ def estimate_log_file(
         outcome = estimate_parts(
             open_parts, str(log_path), estimator, vehicle_file.vehicle, estimator.pick_options(vehicle_file.filter_tuning, vehicle_file.observer_gains),
             initial, max_missing, checks, friction, vehicle_file.friction, offset_tracking(offsets, vehicle_file),
-            write=lambda part: writer.write(part.to_arrow()), scanned=scanned, safety_net=safety_net,
+            write=lambda part: writer.write(part.to_arrow()), scanned=scanned, safety_net=safety_net, uncertainty=vehicle_file.uncertainty, max_beta_std=max_beta_std,
         )  # fmt: skip
         _retire_manifest(out_path)  # the new estimate replaces the old one as this block ends; its manifest follows
     release_arrow_memory()
     settings = dict(
         log=Path(log_path).resolve(), columns=None if columns_path is None else Path(columns_path).resolve(), observer=observer,
         sensors=None if sensors is None else sensors.name, initial=None if initial is None else list(initial), max_missing=max_missing, checks=checks,
-        friction=outcome.friction, offsets=offsets, safety_net=safety_net,
+        friction=outcome.friction, offsets=offsets, safety_net=safety_net, max_beta_std=max_beta_std,
     )  # fmt: skip
     reported = record_output(out_path, "estimate", {"estimate": out_path.name}, vehicle_file, vehicle_file.gains, settings, outcome.metrics, command, report)
     return EstimateRecord(
@@ -189,6 +190,7 @@ def estimate_and_write(
     friction: str | None = None,
     offsets: str = OFFSETS_OFF,
     safety_net: str = SAFETY_NET_DEFAULT,
+    max_beta_std: float | None = None,
 ) -> str:
     """Read a log, estimate its state, write the estimate (and metrics); return a summary.
 
@@ -202,7 +204,7 @@ def estimate_and_write(
     out_path = default_estimate_path(log_path) if out_path is None else Path(out_path)
     refuse_overwriting_inputs([out_path, manifest_path(out_path), metrics_path], [log_path, vehicle_path, columns_path])
     record = estimate_log_file(log_path, vehicle_file, out_path, columns_path, initial, max_missing, observer, sensors, report, command, checks, friction, offsets,
-                               safety_net)  # fmt: skip
+                               safety_net, max_beta_std)  # fmt: skip
     held = record.samples - record.status_counts.get("ok", 0)
     lines = [
         f"{log_path}: {record.samples} samples estimated in {record.seconds:.2f} s ({1e9 * record.seconds / record.samples:.0f} ns/sample); "
@@ -238,6 +240,21 @@ def fit_tyre_and_write(log_path: Path, vehicle_path: Path, out_path: Path | None
     if plot_path is not None:
         plot_fit(fit, plot_path)
     return fit.summary() + f"\nfitted vehicle in {out_path}"
+
+
+def calibrate_uncertainty_and_write(log_path: Path, vehicle_path: Path, out_path: Path, columns_path: Path | None = None, observer: str = SMO_NAME,
+                                    until: float | None = None) -> str:  # fmt: skip
+    """Calibrate the intervals of ``observer`` on a drive with a reference; write the vehicle file with the calibrated ``[uncertainty]``."""
+    from vestim.analysis.calibration import calibrate_uncertainty
+
+    out_path = Path(out_path)
+    refuse_overwriting_inputs([out_path], [log_path, vehicle_path, columns_path])
+    vehicle_file = load_vehicle_file(vehicle_path)
+    get(observer, "estimator")
+    calibration = calibrate_uncertainty(_read(log_path, columns_path, vehicle_file), vehicle_file, observer, until)
+    header = f"# vestim calibrate-uncertainty {shown(log_path)} --observer {observer}, from {shown(vehicle_path)}\n# {calibration.summary()}\n"
+    write_text(out_path, vehicle_file_to_toml(calibration.vehicle_file(vehicle_file), header))
+    return calibration.summary() + f"\ncalibrated vehicle in {out_path}"
 
 
 def validate_and_write(log_path: Path, vehicle_path: Path, split: float, out_dir: Path | None = None, columns_path: Path | None = None,

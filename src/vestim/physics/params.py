@@ -31,6 +31,7 @@ The vehicle file (TOML, SI units)::
     [filter]               # optional: the EKF's and UKF's noise settings (vestim.physics.kalman_tuning), e.g. measurement_ay
     [offsets]              # optional: the online sensor-offset estimate (vestim.physics.offsets), e.g. ay_bound
     [prefilter]            # optional: cutoff [Hz] of a causal low-pass on ax, ay, yaw rate (vestim.physics.prefilter)
+    [uncertainty]          # optional: how well the file knows the car, and calibrated scales (vestim.physics.uncertainty)
 
 Which curve an axle uses, most specific first:
 
@@ -51,6 +52,7 @@ from vestim.physics.adaptation import FrictionAdaptation
 from vestim.physics.offsets import OffsetTracking
 from vestim.physics.kalman_tuning import DEFAULT_TUNING, FILTER_KEYS, SIGMA_POINT_KEYS, KalmanTuning
 from vestim.physics.prefilter import Prefilter
+from vestim.physics.uncertainty import UNCERTAINTY_KEYS, UncertaintyModel
 from vestim.physics.sensor_noise import SensorNoise
 from vestim.physics.combined_slip import COMBINED_INDUCED_KEYS, COMBINED_WEIGHTING_KEYS, CombinedSlip, combined_slip_from_table
 from vestim.physics.tyre import TyreCurve, curve_from_table
@@ -198,6 +200,7 @@ class VehicleFile:
     filter: KalmanTuning | None = None  # the [filter] table: the EKF's and UKF's noise settings (None: from the noise levels)
     offsets: OffsetTracking | None = None  # the [offsets] table: how the sensor offsets are estimated (None: the defaults)
     prefilter: Prefilter | None = None  # the [prefilter] table: the low-pass on ax, ay, yaw rate (None: none)
+    uncertainty: UncertaintyModel | None = None  # the [uncertainty] table: the error model of the *_std columns (None: its defaults)
 
     @property
     def observer_gains(self) -> ObserverGains:
@@ -252,7 +255,7 @@ def vehicle_from_dict(data: dict, source: str = "<dict>") -> VehicleFile:
     Raises :class:`~vestim.errors.ParameterError` with a one-line message naming
     ``source`` and the offending key.
     """
-    unknown = first_unknown(data, {"vehicle", "tyre", "observer", "imu", "friction", "sensors", "filter", "offsets", "prefilter"})
+    unknown = first_unknown(data, {"vehicle", "tyre", "observer", "imu", "friction", "sensors", "filter", "offsets", "prefilter", "uncertainty"})
     if unknown is not None:
         raise ParameterError(f"{source}: unknown table or key '{unknown}'")
     for table_name in ("vehicle", "tyre"):
@@ -315,7 +318,9 @@ def vehicle_from_dict(data: dict, source: str = "<dict>") -> VehicleFile:
     tuning = _number_table(data, "filter", (*FILTER_KEYS, *SIGMA_POINT_KEYS), source, KalmanTuning.from_table)
     offsets = _number_table(data, "offsets", [item.name for item in fields(OffsetTracking)], source, lambda values: OffsetTracking(**values))
     prefilter = _number_table(data, "prefilter", ("cutoff",), source, lambda values: Prefilter(**values), " (the low-pass cutoff [Hz])")
-    return VehicleFile(vehicle=vehicle, gains=gains, source=source, imu=imu, friction=friction, sensors=sensors, filter=tuning, offsets=offsets, prefilter=prefilter)
+    uncertainty = _number_table(data, "uncertainty", UNCERTAINTY_KEYS, source, lambda values: UncertaintyModel(**values), " (the file's one-sigma uncertainty and calibrated scales)")
+    return VehicleFile(vehicle=vehicle, gains=gains, source=source, imu=imu, friction=friction, sensors=sensors, filter=tuning, offsets=offsets, prefilter=prefilter,
+                       uncertainty=uncertainty)  # fmt: skip
 
 
 def _number_table(data: dict, name: str, keys, source: str, build, hint: str = "", prefix: str = ""):

@@ -21,6 +21,7 @@ from vestim.estimators.friction import FRICTION_KNOWN_MODE, LOG_FRICTION_DEFAULT
 from vestim.estimators.offsets import OFFSET_COUNT, remove_offsets
 from vestim.estimators.smo import NAME as SMO_NAME
 from vestim.estimators.safety_net import SAFETY_NET_DEFAULT, SAFETY_NET_OFF, NetOutputs, SafetyNet, check_safety_net_mode
+from vestim.estimators.uncertainty import check_max_beta_std, confidence_status
 from vestim.layout import E_VX, E_VY
 from vestim.io.log_checks import DEFAULT_CHECKS
 from vestim.io.logs import MAX_MISSING, Log, check_consistency
@@ -54,6 +55,7 @@ class LogEstimate:
 def estimate_in_chunks(
     estimator, vehicle: Vehicle, times, signals: HeldSignals, options=None, initial=None, chunk: int = CHUNK_SAMPLES, friction=None, offsets=None,
     safety_net: str = SAFETY_NET_OFF,
+    uncertainty=None,
 ) -> EstimateResult:
     """``estimator`` over a log a chunk of ``chunk`` samples at a time (:attr:`~vestim.estimators.registry.Estimator.runner`).
 
@@ -64,7 +66,7 @@ def estimate_in_chunks(
     """
     times = np.ascontiguousarray(times, dtype=float)
     check_times(times)
-    stepper = PartEstimator(estimator, vehicle, estimator.defaults if options is None else options, initial, friction, offsets, safety_net)
+    stepper = PartEstimator(estimator, vehicle, estimator.defaults if options is None else options, initial, friction, offsets, safety_net, uncertainty)
     arrays = EstimateArrays.empty(times.size)
     removed = np.empty((times.size, OFFSET_COUNT)) if stepper.removes_offsets else None
     net = NetOutputs.empty(times.size) if stepper.has_safety_net else None
@@ -111,6 +113,8 @@ def estimate(
     adaptation: FrictionAdaptation | None = None,
     offsets: OffsetTracking | None = None,
     safety_net: str = SAFETY_NET_DEFAULT,
+    uncertainty=None,
+    max_beta_std: float | None = None,
 ) -> LogEstimate:
     """Run an estimator over a whole recorded drive.
 
@@ -146,6 +150,11 @@ def estimate(
         freely and vy goes towards 0 where the kinematics contradict the model
         (:mod:`vestim.estimators.safety_net`; ``result.vx_source``, ``result.vy_weight``);
         ``off``: the estimator's estimate as it is.
+    uncertainty : UncertaintyModel, optional
+        The error model of the standard deviations (``result.std``: vx, vy, yaw rate, sideslip;
+        :mod:`vestim.estimators.uncertainty`); default: its defaults.
+    max_beta_std : float, optional
+        [rad] Samples whose ``beta_std`` exceeds it get the status ``low-confidence``.
 
     Returns
     -------
@@ -157,6 +166,7 @@ def estimate(
         log = Log.from_pandas(log)
     check_max_missing(max_missing)
     check_safety_net_mode(safety_net)
+    check_max_beta_std(max_beta_std)
     estimator = get(observer, "estimator")
     mode = LOG_FRICTION_DEFAULT if friction is None else friction
     settings = adaptation_for(mode, adaptation)
@@ -174,6 +184,7 @@ def estimate(
         if safety_net != SAFETY_NET_OFF:
             estimated = with_safety_net(vehicle, estimated, rows)
     else:
-        estimated = estimate_in_chunks(estimator, vehicle, log.columns["t"], signals, chosen, initial, friction=settings, offsets=offsets, safety_net=safety_net)
-    result = dataclasses.replace(estimated, status=combined_status(held_status, estimated.status))
+        estimated = estimate_in_chunks(estimator, vehicle, log.columns["t"], signals, chosen, initial, friction=settings, offsets=offsets, safety_net=safety_net,
+                                       uncertainty=uncertainty)  # fmt: skip
+    result = dataclasses.replace(estimated, status=confidence_status(combined_status(held_status, estimated.status), estimated.std, max_beta_std))
     return LogEstimate(result=result, metrics=reference_metrics(log, result), friction=mode)

@@ -31,6 +31,8 @@ from vestim.errors import InputError, VestimWarning, shown
 from vestim.estimators.base import EstimateArrays, default_initial
 from vestim.estimators.friction import FRICTION_ADAPTING, FRICTION_ESTIMATE_MODE, FRICTION_LABELS, LOG_FRICTION_DEFAULT, adaptation_for
 from vestim.estimators.offsets import OFFSET_COUNT, OffsetCompensator
+from vestim.estimators.uncertainty import UncertaintyTracker, after_safety_net, check_max_beta_std, confidence_status
+from vestim.layout import E_VY
 from vestim.estimators.safety_net import SAFETY_NET_DEFAULT, SAFETY_NET_OFF, SAFETY_NET_ON, NetOutputs, NetTally, SafetyNet, check_safety_net_mode
 from vestim.io.log_checks import CheckSample, check_consistency
 from vestim.io.logs import check_log_part
@@ -187,12 +189,15 @@ class PartEstimator:
     ``safety_net``: ``on`` applies the safety net after the estimator (the wheel speeds lead vx
     at free rolling, vy towards 0 where the kinematics contradict the model:
     :mod:`vestim.estimators.safety_net`); ``off``
-    (the default here) leaves the estimator's estimate.
+    (the default here) leaves the estimator's estimate.  ``uncertainty``: the vehicle file's
+    :class:`~vestim.physics.uncertainty.UncertaintyModel` (None: the defaults), the standard
+    deviations' error model (:mod:`vestim.estimators.uncertainty`).
     """
 
-    def __init__(self, estimator, vehicle, options, initial, friction=None, offsets=None, safety_net: str = SAFETY_NET_OFF):
+    def __init__(self, estimator, vehicle, options, initial, friction=None, offsets=None, safety_net: str = SAFETY_NET_OFF, uncertainty=None):
         self.name = estimator.name
         self._net = SafetyNet(vehicle) if check_safety_net_mode(safety_net) == SAFETY_NET_ON else None
+        self._uncertainty = UncertaintyTracker(vehicle, uncertainty)
         self._make = lambda start: estimator.runner(vehicle, options, start) if friction is None else estimator.runner(vehicle, options, start, friction)
         if friction is not None:
             estimator.check_adapts()
@@ -228,8 +233,11 @@ class PartEstimator:
         if self._compensator is not None:
             self._compensator.compensate(times, rows, removed)
         self._runner.run(times, rows, arrays, next_time)
+        self._uncertainty.apply(times, rows, arrays)
         if self._net is not None:
+            estimator_vy = arrays.estimate[:, E_VY].copy()
             self._net.apply(times, rows, arrays.estimate, net)
+            after_safety_net(estimator_vy, net.weights, arrays.estimate, arrays.std)
 
 
 @dataclass(frozen=True)
@@ -282,7 +290,8 @@ def _with_following(parts):
 
 
 def estimate_parts(open_parts, source: str, estimator, vehicle, options=None, initial=None, max_missing: float = 1.0, checks: str = "warn",
-                   friction: str | None = None, adaptation=None, offsets=None, write=None, scanned=None, safety_net: str = SAFETY_NET_DEFAULT) -> StreamedEstimate:  # fmt: skip
+                   friction: str | None = None, adaptation=None, offsets=None, write=None, scanned=None, safety_net: str = SAFETY_NET_DEFAULT,
+                   uncertainty=None, max_beta_std: float | None = None) -> StreamedEstimate:  # fmt: skip
     """Estimate a log given by ``open_parts()`` (called twice: it gives the parts again) a part at a time.
 
     ``estimator``: a registry record with a runner; ``options``: its options (picked); ``friction``:
@@ -291,10 +300,13 @@ def estimate_parts(open_parts, source: str, estimator, vehicle, options=None, in
     OffsetTracking or None; ``safety_net``: ``on`` (default) or ``off``
     (:mod:`vestim.estimators.safety_net`); ``write(result)``: takes each part's EstimateResult (its ``status``
     joined with the held signals'); ``scanned(scan)``: called after the scan, before any estimate
-    (the caller's own checks on the :class:`LogScan`).
+    (the caller's own checks on the :class:`LogScan`); ``uncertainty``: the UncertaintyModel of the
+    ``*_std`` columns (None: the defaults); ``max_beta_std`` [rad]: samples whose ``beta_std`` exceeds
+    it get the status ``low-confidence`` (None: none).
     """
     check_max_missing(max_missing)
     check_safety_net_mode(safety_net)
+    check_max_beta_std(max_beta_std)
     if friction == FRICTION_ESTIMATE_MODE:  # before a long log is read
         estimator.check_adapts()
     replay = _Replay()
@@ -306,7 +318,7 @@ def estimate_parts(open_parts, source: str, estimator, vehicle, options=None, in
     check_missing(scan.missing, scan.any_missing, scan.count, source, max_missing)
     if scanned is not None:
         scanned(scan)
-    stepper = PartEstimator(estimator, vehicle, options, initial, settings, offsets, safety_net)
+    stepper = PartEstimator(estimator, vehicle, options, initial, settings, offsets, safety_net, uncertainty)
     errors = ErrorSums.for_reference(source, scan.finite_reference)
     counts, adapting, last, seconds, tally = {}, 0, None, 0.0, NetTally()
     for part, following in _with_following(replay.parts if replay.parts is not None else open_parts()):
@@ -315,7 +327,7 @@ def estimate_parts(open_parts, source: str, estimator, vehicle, options=None, in
         started = time.perf_counter()
         result = stepper.estimate(times, rows, math.nan if following is None else float(following.columns["t"][0]))
         seconds += time.perf_counter() - started
-        result = dataclasses.replace(result, status=combined_status(signals.status, result.status))
+        result = dataclasses.replace(result, status=confidence_status(combined_status(signals.status, result.status), result.std, max_beta_std))
         for label, count in status_counts(result.status).items():
             counts[label] = counts.get(label, 0) + count
         adapting += int(np.count_nonzero(np.asarray(result.friction) == FRICTION_LABELS[FRICTION_ADAPTING]))
