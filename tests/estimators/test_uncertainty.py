@@ -48,6 +48,21 @@ def test_the_kalman_filters_own_part_is_their_covariance(paper_log, vehicle):
     assert batch.std[-1, STD_VX] >= own[0] and batch.std[-1, STD_VY] >= own[1]
 
 
+@pytest.mark.parametrize("name", ["smo", "ekf"])
+def test_streaming_gives_the_batch_intervals(paper_log, vehicle, name):
+    from vestim.estimators import get
+
+    rows = measurement_rows({column: paper_log[column].to_numpy() for column in paper_log.columns})[0][:1500]
+    times = paper_log["t"].to_numpy()[:1500]
+    estimator = get(name, "estimator")
+    batch = estimator.batch(vehicle, times, rows)
+    streaming = estimator.streaming(vehicle)
+    for k in range(times.size):
+        row = rows[k]
+        state = streaming.step(Sample(times[k], row[M_AX], row[M_AY], row[M_YAW_RATE], *row[M_OMEGA : M_OMEGA + 4], row[M_STEER], *row[M_MU : M_MU + 4]))
+        assert (state.vx_std, state.vy_std, state.yaw_rate_std, state.beta_std) == tuple(batch.std[k])
+
+
 def _drive(paper_log):
     return paper_log.drop(columns=["mu_fl", "mu_fr", "mu_rl", "mu_rr"])
 

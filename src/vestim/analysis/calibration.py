@@ -21,6 +21,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from vestim.errors import InputError
+from vestim.estimators.smo import NAME as SMO_NAME
 from vestim.io.logs import Log
 from vestim.layout import STD_VX, STD_VY
 from vestim.physics.params import VehicleFile
@@ -84,7 +85,7 @@ def _coverage(errors: np.ndarray, std: np.ndarray) -> float:
     return float(np.mean(np.abs(errors[usable]) <= Z_95 * std[usable])) if usable.any() else math.nan
 
 
-def calibrate_uncertainty(log: Log, vehicle_file: VehicleFile, observer: str = "smo", until: float | None = None) -> Calibration:
+def calibrate_uncertainty(log: Log, vehicle_file: VehicleFile, observer: str = SMO_NAME, until: float | None = None) -> Calibration:
     """Calibrate the scales of the file's ``[uncertainty]`` on ``log`` (its reference vx, vy, on ``t < until``; module docstring)."""
     from vestim.pipeline.log_estimate import estimate
 

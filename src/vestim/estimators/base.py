@@ -68,6 +68,10 @@ class StateEstimate:
     mu: tuple[float, float, float, float] | None = None  # -, the friction used per wheel fl, fr, rl, rr (NaN before a usable sample)
     friction_status: str = "known"  # "known" (told), or estimated: "adapting" or "frozen" (vestim.estimators.friction)
     offsets: tuple[float, float, float, float] | None = None  # the sensor offsets removed: ax, ay [m/s^2], yaw rate [rad/s], steer [rad] (None: not estimated)
+    vx_std: float = math.nan  # m/s, one standard deviation of vx (vestim.estimators.uncertainty)
+    vy_std: float = math.nan  # m/s
+    yaw_rate_std: float = math.nan  # rad/s
+    beta_std: float = math.nan  # rad, of the sideslip
 
     @property
     def sideslip(self) -> float:

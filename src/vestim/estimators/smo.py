@@ -29,6 +29,7 @@ from vestim.layout import E_VX, E_VY, E_YAW_RATE, ESTIMATE_SIZE, M_MU, MEASUREME
 from vestim.physics.adaptation import FrictionAdaptation
 from vestim.physics.model import UNIT_SIZE, WHEEL_RADIUS, kernel_parameters, unit_scratch
 from vestim.physics.params import DEFAULT_GAINS, ObserverGains, Vehicle
+from vestim.physics.uncertainty import UncertaintyModel
 
 #: The name the SMO is registered under.
 NAME = "smo"
@@ -168,6 +169,8 @@ class SlidingModeObserver:
 
     With ``friction`` (a :class:`~vestim.physics.adaptation.FrictionAdaptation`) it adapts the
     friction it uses (``StateEstimate.mu``, ``friction_status``), else it uses each sample's.
+    ``uncertainty`` (an :class:`~vestim.physics.uncertainty.UncertaintyModel`, default its
+    defaults) is the error model of the estimate's ``vx_std ... beta_std``.
 
     Examples
     --------
@@ -180,7 +183,8 @@ class SlidingModeObserver:
     24.8
     """
 
-    def __init__(self, vehicle: Vehicle, gains: ObserverGains = DEFAULT_GAINS, initial=None, friction: FrictionAdaptation | None = None):
+    def __init__(self, vehicle: Vehicle, gains: ObserverGains = DEFAULT_GAINS, initial=None, friction: FrictionAdaptation | None = None,
+                 uncertainty: UncertaintyModel | None = None):  # fmt: skip
         if not isinstance(vehicle, Vehicle):
             raise TypeError("vehicle must be a vestim.Vehicle")
         if not isinstance(gains, ObserverGains):
@@ -196,6 +200,7 @@ class SlidingModeObserver:
         self._held = np.empty(MEASUREMENT_SIZE)
         self._held_finite = True
         self._time = float("nan")
+        self._uncertainty = UncertaintyTracker(vehicle, uncertainty)
 
     def step(self, sample: Sample) -> StateEstimate:
         """Take one sample; return the estimate at ``sample.t``.
@@ -231,9 +236,10 @@ class SlidingModeObserver:
         if not self._held_finite:
             flags |= FLAG_SKIPPED
         self._time = sample.t
+        std = self._uncertainty.step(sample.t, row, self._estimate)
         return StateEstimate(
             t=sample.t, vx=float(self._estimate[E_VX]), vy=float(self._estimate[E_VY]), yaw_rate=float(self._estimate[E_YAW_RATE]),
-            status=flag_label(flags), mu=self._friction.used(row), friction_status=FRICTION_LABELS[self._friction.status()],
+            status=flag_label(flags), mu=self._friction.used(row), friction_status=FRICTION_LABELS[self._friction.status()], **std,
         )
 
 

@@ -36,6 +36,7 @@ from vestim.layout import E_VX, E_VY, E_YAW_RATE, ESTIMATE_SIZE, M_MU, MEASUREME
 from vestim.physics.model import MASS, UNIT_SIZE, WHEEL_RADIUS, YAW_INERTIA, kernel_parameters, unit_scratch
 from vestim.physics.adaptation import FrictionAdaptation
 from vestim.physics.params import Vehicle
+from vestim.physics.uncertainty import UncertaintyModel
 
 
 @njit(cache=True)
@@ -204,14 +205,16 @@ class KalmanStreaming:
 
     Subclasses give ``cycle`` (their compiled cycle, a staticmethod), ``adaptive_cycle``
     (:func:`adaptive_cycle` of it, compiled, a staticmethod) and ``arguments`` (a staticmethod
-    ``(params, tuning) -> the cycle's arguments``).  With ``friction`` the friction is adapted.
+    ``(params, tuning) -> the cycle's arguments``).  With ``friction`` the friction is adapted;
+    ``uncertainty`` (an UncertaintyModel, default its defaults) is the error model of ``vx_std ... beta_std``.
     """
 
     cycle = None
     adaptive_cycle = None
     arguments = None
 
-    def __init__(self, vehicle: Vehicle, tuning: KalmanTuning = DEFAULT_TUNING, initial=None, friction: FrictionAdaptation | None = None):
+    def __init__(self, vehicle: Vehicle, tuning: KalmanTuning = DEFAULT_TUNING, initial=None, friction: FrictionAdaptation | None = None,
+                 uncertainty: UncertaintyModel | None = None):  # fmt: skip
         if not isinstance(vehicle, Vehicle):
             raise TypeError("vehicle must be a vestim.Vehicle")
         self.vehicle = vehicle
@@ -229,6 +232,7 @@ class KalmanStreaming:
         self._previous = None  # the last sample used
         self._time = float("nan")  # its time
         self._last_time = float("nan")  # the last sample's time, used or not
+        self._uncertainty = UncertaintyTracker(vehicle, uncertainty)
 
     @property
     def covariance(self) -> np.ndarray:
@@ -265,9 +269,10 @@ class KalmanStreaming:
             self._x, flags = self._cycle(previous, row, dt)
             self._previous = row
             self._time = sample.t
+        std = self._uncertainty.step(sample.t, row, self._x, np.sqrt(np.diag(self._P)))
         return StateEstimate(
             t=sample.t, vx=float(self._x[E_VX]), vy=float(self._x[E_VY]), yaw_rate=float(self._x[E_YAW_RATE]), status=flag_label(flags),
-            mu=used, friction_status=FRICTION_LABELS[self._friction.status()],
+            mu=used, friction_status=FRICTION_LABELS[self._friction.status()], **std,
         )
 
     def _cycle(self, previous, current, dt):

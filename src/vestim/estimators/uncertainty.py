@@ -40,7 +40,7 @@ from numba import njit
 
 from vestim.checks import is_number
 from vestim.errors import InputError
-from vestim.layout import E_VX, E_VY, E_YAW_RATE, M_AX, M_AY, M_YAW_RATE, STD_SIZE, STD_VX, STD_VY, STD_YAW_RATE, STD_BETA, WHEEL_COUNT
+from vestim.layout import E_VX, E_VY, E_YAW_RATE, ESTIMATE_SIZE, M_AX, M_AY, M_YAW_RATE, MEASUREMENT_SIZE, STD_COLUMNS, STD_SIZE, STD_VX, STD_VY, STD_YAW_RATE, STD_BETA, WHEEL_COUNT
 from vestim.physics.model import LOAD_STATIC, LONG_B, LONG_C, LONG_D, MASS, WHEEL_X, kernel_parameters
 from vestim.physics.params import Vehicle
 from vestim.physics.uncertainty import DEFAULT_UNCERTAINTY, UncertaintyModel
@@ -194,7 +194,7 @@ def confidence_status(status, std, threshold):
 
 
 class UncertaintyTracker:
-    """The standard deviations over consecutive parts of one log (:meth:`apply`), the band's state carried over."""
+    """The standard deviations over consecutive parts of one log (:meth:`apply`) or one sample at a time (:meth:`step`), the band's state carried over."""
 
     def __init__(self, vehicle: Vehicle, model: UncertaintyModel | None = None):
         params = kernel_parameters(vehicle)
@@ -202,11 +202,24 @@ class UncertaintyTracker:
         self.model = DEFAULT_UNCERTAINTY if model is None else model
         self._model = self.model.kernel_array()
         self._state = band_state()
+        self._one = {"time": np.empty(1), "row": np.empty((1, MEASUREMENT_SIZE)), "estimate": np.empty((1, ESTIMATE_SIZE)), "own": np.empty((1, ESTIMATE_SIZE)),
+                     "std": np.empty((1, STD_SIZE))}  # fmt: skip
 
     def apply(self, times: np.ndarray, rows: np.ndarray, arrays) -> None:
         """:func:`uncertainty_into` on the next part: ``arrays.std`` of ``arrays.estimate`` and ``arrays.own_std`` (an :class:`~vestim.estimators.base.EstimateArrays`)."""
         uncertainty_into(self._vehicle, self._tyre, self._model, np.ascontiguousarray(times, dtype=float), np.ascontiguousarray(rows, dtype=float),
                          arrays.estimate, arrays.own_std, self._state, arrays.std)  # fmt: skip
+
+
+    def step(self, t: float, row: np.ndarray, estimate: np.ndarray, own=None) -> dict:
+        """The standard deviations of one sample's ``estimate`` (3,) with the estimator's ``own`` (3,; None: none): ``{"vx_std": ..., "beta_std": ...}``."""
+        one = self._one
+        one["time"][0] = t
+        one["row"][0] = row
+        one["estimate"][0] = estimate
+        one["own"][0] = np.nan if own is None else own
+        uncertainty_into(self._vehicle, self._tyre, self._model, one["time"], one["row"], one["estimate"], one["own"], self._state, one["std"])
+        return {column: float(value) for column, value in zip(STD_COLUMNS, one["std"][0])}
 
 
 __all__ = ["BETA_STD_LIMIT", "LOW_CONFIDENCE", "check_max_beta_std", "confidence_status", "UncertaintyTracker", "after_safety_net", "band_state", "kinematic_band", "sideslip_std", "uncertainty_into"]

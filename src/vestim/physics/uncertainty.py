@@ -25,7 +25,7 @@ UNCERTAINTY_STATES = ("vx", "vy", "yaw_rate")
 class UncertaintyModel:
     """One-sigma uncertainty of the vehicle file and the calibrated scales (SI units; the vehicle file's ``[uncertainty]``)."""
 
-    stiffness: float = 0.2  # -, relative uncertainty of the tyres' stiffness and of the mass, as they set the slip a force needs
+    stiffness: float = 0.15  # -, relative uncertainty of the tyres' stiffness and of the mass, as they set the slip a force needs
     cg: float = 0.05  # m, uncertainty of the CG's position along the wheelbase (l_f, l_r)
     wheel_radius: float = 0.01  # -, relative uncertainty of the rolling radius (R_w): tyre wear, pressure, load
     vx_floor: float = 0.02  # m/s, what remains of vx's error with every parameter right (noise, integration)

@@ -113,9 +113,8 @@ def estimate(
     adaptation: FrictionAdaptation | None = None,
     offsets: OffsetTracking | None = None,
     safety_net: str = SAFETY_NET_DEFAULT,
-    uncertainty=None,
-    max_beta_std: float | None = None,
-) -> LogEstimate:
+    uncertainty=None, max_beta_std: float | None = None,
+) -> LogEstimate:  # fmt: skip
     """Run an estimator over a whole recorded drive.
 
     Parameters
@@ -146,15 +145,11 @@ def estimate(
         Estimate the sensor offsets online and remove them before the estimator
         (:mod:`vestim.estimators.offsets`; ``result.offsets``); default: not estimated.
     safety_net : {"on", "off"}
-        ``on`` (default): after the estimator, the wheel speeds lead vx where the car rolls
-        freely and vy goes towards 0 where the kinematics contradict the model
-        (:mod:`vestim.estimators.safety_net`; ``result.vx_source``, ``result.vy_weight``);
-        ``off``: the estimator's estimate as it is.
-    uncertainty : UncertaintyModel, optional
-        The error model of the standard deviations (``result.std``: vx, vy, yaw rate, sideslip;
-        :mod:`vestim.estimators.uncertainty`); default: its defaults.
-    max_beta_std : float, optional
-        [rad] Samples whose ``beta_std`` exceeds it get the status ``low-confidence``.
+        ``on`` (default): after the estimator, the wheel speeds lead vx where the car rolls freely and vy goes towards 0
+        where the kinematics contradict the model (:mod:`vestim.estimators.safety_net`; ``result.vx_source``,
+        ``result.vy_weight``); ``off``: the estimator's estimate as it is.
+    uncertainty, max_beta_std : UncertaintyModel, float [rad], optional
+        The error model of ``result.std`` (default its defaults); the status is ``low-confidence`` where ``beta_std > max_beta_std``.
 
     Returns
     -------
@@ -164,9 +159,7 @@ def estimate(
     """
     if not isinstance(log, Log):
         log = Log.from_pandas(log)
-    check_max_missing(max_missing)
-    check_safety_net_mode(safety_net)
-    check_max_beta_std(max_beta_std)
+    check_max_missing(max_missing), check_safety_net_mode(safety_net), check_max_beta_std(max_beta_std)
     estimator = get(observer, "estimator")
     mode = LOG_FRICTION_DEFAULT if friction is None else friction
     settings = adaptation_for(mode, adaptation)
@@ -174,7 +167,6 @@ def estimate(
         estimator.check_adapts()
     check_consistency(log, vehicle, checks)
     signals = held_signals(log.columns, log.source, nominal_mu=vehicle.nominal_mu, max_missing=max_missing)
-    held_status = signals.status
     chosen = estimator.pick_options(options, gains)
     if estimator.runner is None:
         rows = signals.rows()
@@ -186,5 +178,5 @@ def estimate(
     else:
         estimated = estimate_in_chunks(estimator, vehicle, log.columns["t"], signals, chosen, initial, friction=settings, offsets=offsets, safety_net=safety_net,
                                        uncertainty=uncertainty)  # fmt: skip
-    result = dataclasses.replace(estimated, status=confidence_status(combined_status(held_status, estimated.status), estimated.std, max_beta_std))
+    result = dataclasses.replace(estimated, status=confidence_status(combined_status(signals.status, estimated.status), estimated.std, max_beta_std))
     return LogEstimate(result=result, metrics=reference_metrics(log, result), friction=mode)
