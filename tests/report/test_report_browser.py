@@ -133,7 +133,8 @@ def _expected_compare_traces() -> dict:
     # estimator that reads it used, per wheel; one band of every estimator's status
     drive = 8  # torque_* and brake_* of the simulated car
     friction = 4 * sum(e.uses_friction for e in compared)
-    return {"estimates": sum(has.values()) + 4, "errors": sum(has.values()), "inputs": len(MEASUREMENT_FIELDS) + drive, "further-estimates": friction, "status": 1}
+    bands = 2 * 4 * sum(e.has_uncertainty for e in compared)  # +-2 sigma of the four quantities of every estimator with an uncertainty
+    return {"estimates": sum(has.values()) + 4 + bands, "errors": sum(has.values()), "inputs": len(MEASUREMENT_FIELDS) + drive, "further-estimates": friction, "status": 1}
 
 
 def test_every_plot_has_its_traces(opened):
@@ -146,8 +147,8 @@ def test_every_plot_has_its_traces(opened):
 
         log = pd.read_csv(path.parent / "drive.csv")
         inputs = [c for c in log.columns if c not in ("t", "vx", "vy", "yaw_rate")]
-        # vx, vy, sideslip, yaw rate: the reference and the estimate; errors of each; the log's inputs; the friction used per wheel; the status band
-        assert traces == {"estimates": 8, "errors": 4, "inputs": len(inputs), "further-estimates": 4, "status": 1}
+        # vx, vy, sideslip, yaw rate: the reference, the estimate and its +-2 sigma band; errors of each; the log's inputs; the friction used per wheel; the status band
+        assert traces == {"estimates": 16, "errors": 4, "inputs": len(inputs), "further-estimates": 4, "status": 1}
 
 
 def test_a_screenshot_is_not_blank(opened):

@@ -22,7 +22,8 @@ from vestim.estimators.base import check_initial
 from vestim.estimators.friction import ESTIMATED_SUFFIX, FRICTION_ESTIMATE_MODE, FRICTION_KNOWN_MODE
 from vestim.io.log_checks import DEFAULT_CHECKS
 from vestim.io.logs import Log, check_consistency
-from vestim.layout import ESTIMATE_FIELDS, per_wheel
+from vestim.layout import ESTIMATE_FIELDS, STD_BETA, STD_VY, per_wheel
+from vestim.analysis.calibration import Z_95
 from vestim.metrics import CONVERGENCE_BAND, convergence_time, max_abs, rmse
 from vestim.physics.adaptation import DEFAULT_FRICTION, FrictionAdaptation
 from vestim.physics.params import ObserverGains, Vehicle
@@ -33,7 +34,8 @@ from vestim.pipeline.tables import measurement_inputs, side_by_side
 from vestim.plots import MAX_POINTS, pyplot, save_figure
 
 #: Columns of comparison.csv, in order.
-TABLE_COLUMNS = ("estimator", "friction", "rmse_vx", "rmse_vy", "rmse_yaw_rate", "max_abs_vx", "max_abs_vy", "convergence_time_vx", "ns_per_sample")
+TABLE_COLUMNS = ("estimator", "friction", "rmse_vx", "rmse_vy", "rmse_yaw_rate", "max_abs_vx", "max_abs_vy", "convergence_time_vx", "coverage_vy", "coverage_beta",
+                 "width_beta_deg", "ns_per_sample")  # fmt: skip
 #: The roles of the estimators a comparison runs (:mod:`vestim.estimators.registry`).
 COMPARED_ROLES = ("estimator", "reference")
 #: Samples of the warm-up call before timing an estimator (loads its compiled code).
@@ -103,6 +105,15 @@ def _timed(function, *args, **kwargs):
     return result, time.perf_counter() - started
 
 
+def _coverage(estimate, vy_error: np.ndarray, beta_error: np.ndarray, part: np.ndarray) -> dict:
+    """The share [-] of the vy and sideslip errors on ``part`` inside their 95% intervals, the interval's mean width [deg]; NaN without a ``std``."""
+    std = getattr(estimate, "std", None)
+    if std is None or not np.any(part) or not np.isfinite(std[part]).any():
+        return {"coverage_vy": np.nan, "coverage_beta": np.nan, "width_beta_deg": np.nan}
+    inside = {name: float(np.mean(np.abs(error[part]) <= Z_95 * std[part, column])) for name, error, column in (("vy", vy_error, STD_VY), ("beta", beta_error, STD_BETA))}
+    return {"coverage_vy": inside["vy"], "coverage_beta": inside["beta"], "width_beta_deg": float(np.degrees(2.0 * Z_95 * np.nanmean(std[part, STD_BETA])))}
+
+
 def _row(estimator, label: str, mode: str | None, estimate, data: ComparisonData, window: np.ndarray, seconds: float) -> dict:
     """One table row: errors of the states ``estimator`` estimates (NaN for the others; the yaw rate always)."""
     errors = {state: getattr(estimate, state) - data.truth[state] for state in ESTIMATE_FIELDS}
@@ -114,6 +125,7 @@ def _row(estimator, label: str, mode: str | None, estimate, data: ComparisonData
     row["max_abs_vy"] = max_abs(errors["vy"][scored["vy"]]) if np.any(scored["vy"]) else np.nan
     settled = convergence_time(data.times, errors["vx"], CONVERGENCE_BAND["vx"])
     row["convergence_time_vx"] = np.nan if settled is None else settled
+    row.update(_coverage(estimate, errors["vy"], np.arctan2(estimate.vy, estimate.vx) - np.arctan2(data.truth["vy"], data.truth["vx"]), scored["vy"] & scored["vx"]))
     row["ns_per_sample"] = 1e9 * seconds / data.times.size
     if "vy" not in estimator.estimates:
         row.update(rmse_vy=np.nan, max_abs_vy=np.nan)

@@ -15,6 +15,8 @@ that estimate vy (vy = 0, open-loop integration) for scale.
 
 from __future__ import annotations
 
+import math
+
 from dataclasses import dataclass
 
 import numpy as np
@@ -27,6 +29,8 @@ from vestim.estimators import estimators
 from vestim.estimators.friction import FRICTION_KNOWN_MODE, LOG_FRICTION_DEFAULT, adaptation_for
 from vestim.io.log_checks import DEFAULT_CHECKS
 from vestim.io.logs import check_consistency
+from vestim.analysis.calibration import Z_95
+from vestim.layout import STD_BETA
 from vestim.metrics import max_abs, rmse
 from vestim.physics.params import VehicleFile
 from vestim.pipeline.log_estimate import measurements_from_log
@@ -36,7 +40,7 @@ from vestim.plots import pyplot, save_figure
 #: Appended to an estimator's name for its estimate with the tuned settings (``smo+tuned``) in the estimates and figures.
 TUNED_SUFFIX = "+tuned"
 #: Columns of the validation table.
-TABLE = ("estimator", "settings", "friction", "rmse_beta_deg", "max_abs_beta_deg", "rmse_vy", "rmse_vx")
+TABLE = ("estimator", "settings", "friction", "rmse_beta_deg", "max_abs_beta_deg", "rmse_vy", "rmse_vx", "coverage_beta", "width_beta_deg")
 
 
 @dataclass(frozen=True)
@@ -80,8 +84,16 @@ def _scored(vehicle_file: VehicleFile, fit, t, rows, reference, fit_part, adapta
         if estimator.tune is not None:  # chosen on the fit part only
             options = estimator.tune(vehicle, t, rows, lambda result: rmse(_beta_error_deg(result, reference)[fit_part]), {"cornering_stiffness": fit.cornering_stiffness})
         settings = adaptation if estimator.adapts_friction else None
-        runs[estimator.name] = (estimator, estimator.run(vehicle, t, rows, options, None, settings), options)
+        runs[estimator.name] = (estimator, estimator.run(vehicle, t, rows, options, None, settings, vehicle_file.uncertainty), options)
     return runs
+
+
+def interval_scores(result, beta_error: np.ndarray, part) -> dict:
+    """``coverage_beta`` (the share [-] of ``beta_error`` [rad], on ``part``, inside the 95% interval ``+-Z_95 beta_std``) and ``width_beta_deg`` (its mean width); NaN without a ``std``."""
+    if result.std is None or not np.isfinite(result.std[part, STD_BETA]).any():
+        return {"coverage_beta": math.nan, "width_beta_deg": math.nan}
+    std = result.std[part, STD_BETA]
+    return {"coverage_beta": float(np.mean(np.abs(beta_error) <= Z_95 * std)), "width_beta_deg": float(np.degrees(2.0 * Z_95 * np.nanmean(std)))}
 
 
 def _rows(runs: dict, label: str, mode: str, reference, evaluation) -> list:
@@ -96,6 +108,7 @@ def _rows(runs: dict, label: str, mode: str, reference, evaluation) -> list:
             "max_abs_beta_deg": max_abs(beta_error),
             "rmse_vy": rmse((result.vy - reference["vy"])[evaluation]),
             "rmse_vx": rmse((result.vx - reference["vx"])[evaluation]),
+            **interval_scores(result, np.radians(beta_error), evaluation),
         })  # fmt: skip
     return rows
 

@@ -133,9 +133,10 @@ def export_plan(vehicle: Vehicle, tuning: KalmanTuning):
     return kalman_export_plan(ekf_cycle, ekf_arguments, EXPORT_NAMES, vehicle, tuning)
 
 
-def run_ekf(vehicle: Vehicle, times, measurements, tuning: KalmanTuning = DEFAULT_TUNING, initial=None, friction: FrictionAdaptation | None = None) -> EstimateResult:
+def run_ekf(vehicle: Vehicle, times, measurements, tuning: KalmanTuning = DEFAULT_TUNING, initial=None, friction: FrictionAdaptation | None = None,
+            uncertainty=None) -> EstimateResult:  # fmt: skip
     """The EKF over a whole log (arrays as for :func:`vestim.estimators.smo.run_smo`)."""
-    return run_kalman(NAME, _ekf_batch, ekf_arguments(kernel_parameters(vehicle), tuning), vehicle, times, measurements, tuning, initial, friction)
+    return run_kalman(NAME, _ekf_batch, ekf_arguments(kernel_parameters(vehicle), tuning), vehicle, times, measurements, tuning, initial, friction, uncertainty)
 
 
 class ExtendedKalmanFilter(KalmanStreaming):
@@ -155,6 +156,7 @@ register(Estimator(
     export=export_plan,
     runner=ekf_runner,
     adapts_friction=True,
+    has_uncertainty=True,
     streaming=ExtendedKalmanFilter,
     search=KALMAN_SEARCH,
 ))  # fmt: skip

@@ -63,6 +63,7 @@ class Estimator:
     runner: Callable | None = None  # (vehicle, options, initial[, friction]) -> .run(times, rows, arrays, next_time): a log in chunks
     export: Callable | None = None  # (vehicle, options) -> ExportPlan (vestim.estimators.export_plan): for `vestim export`
     search: object = None  # a SearchSpace (vestim.estimators.search): what `vestim tune` may choose of its options (None: not tuned)
+    has_uncertainty: bool = False  # its batch takes uncertainty= (an UncertaintyModel) and its result has std (vestim.estimators.uncertainty)
 
     def __post_init__(self):
         if self.role not in ROLES:
@@ -76,15 +77,19 @@ class Estimator:
         """The type of its options (that of :attr:`defaults`)."""
         return type(self.defaults)
 
-    def run(self, vehicle, times, measurements, options=None, initial=None, friction=None):
-        """:attr:`batch` with :attr:`defaults` where ``options`` is None; ``friction`` (a FrictionAdaptation) adapts the friction."""
+    def run(self, vehicle, times, measurements, options=None, initial=None, friction=None, uncertainty=None):
+        """:attr:`batch` with :attr:`defaults` where ``options`` is None; ``friction`` (a FrictionAdaptation) adapts the friction.
+
+        ``uncertainty`` (an UncertaintyModel) is the error model of the result's ``std``, for the estimators that give one (:attr:`has_uncertainty`).
+        """
         if options is not None and not isinstance(options, self.options_type):
             raise TypeError(f"{self.name} takes options of type {self.options_type.__name__}, got {type(options).__name__}")
         chosen = self.defaults if options is None else options
+        extra = {"uncertainty": uncertainty} if uncertainty is not None and self.has_uncertainty else {}
         if friction is None:
-            return self.batch(vehicle, times, measurements, chosen, initial)
+            return self.batch(vehicle, times, measurements, chosen, initial, **extra)
         self.check_adapts()
-        return self.batch(vehicle, times, measurements, chosen, initial, friction=friction)
+        return self.batch(vehicle, times, measurements, chosen, initial, friction=friction, **extra)
 
     @property
     def tunable(self) -> bool:

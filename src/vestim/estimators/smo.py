@@ -100,6 +100,7 @@ def run_smo(
     gains: ObserverGains = DEFAULT_GAINS,
     initial=None,
     friction: FrictionAdaptation | None = None,
+    uncertainty: UncertaintyModel | None = None,
 ) -> EstimateResult:
     """Run the observer over a whole log.
 
@@ -116,18 +117,20 @@ def run_smo(
         Initial estimate; by default from the first sample (mean wheel speed, 0, measured r).
     friction : FrictionAdaptation, optional
         Adapt the friction online with these settings; by default the rows' friction is used.
+    uncertainty : UncertaintyModel, optional
+        The error model of ``std`` (:mod:`vestim.estimators.uncertainty`); by default its defaults.
 
     Returns
     -------
     EstimateResult
         The estimate at each sample time, before that sample is used; ``status[k]`` says
         what the guard did with sample k (:mod:`vestim.estimators.guard`); ``mu`` and
-        ``friction`` the friction used and its status.
+        ``friction`` the friction used and its status; ``std`` the standard deviations of vx, vy, yaw rate, sideslip.
     """
     times, measurements, start, _ = batch_inputs(vehicle, times, measurements, initial)
     arrays = EstimateArrays.empty(times.shape[0])
     SmoRunner(vehicle, gains, start, friction).run(times, measurements, arrays)
-    UncertaintyTracker(vehicle).apply(times, measurements, arrays)
+    UncertaintyTracker(vehicle, uncertainty).apply(times, measurements, arrays)
     return arrays.result(NAME, times)
 
 
@@ -263,5 +266,6 @@ register(Estimator(
     runner=SmoRunner,
     export=export_plan,
     adapts_friction=True,
+    has_uncertainty=True,
     search=SMO_SEARCH,
 ))  # fmt: skip

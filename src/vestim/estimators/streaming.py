@@ -191,12 +191,12 @@ class KalmanRunner:
             arrays.told(rows)
 
 
-def run_kalman(name: str, batch, arguments, vehicle: Vehicle, times, measurements, tuning, initial=None, friction=None) -> EstimateResult:
-    """A Kalman filter's batch API: validated inputs, the log as one chunk of a :class:`KalmanRunner`, the result."""
+def run_kalman(name: str, batch, arguments, vehicle: Vehicle, times, measurements, tuning, initial=None, friction=None, uncertainty=None) -> EstimateResult:
+    """A Kalman filter's batch API: validated inputs, the log as one chunk of a :class:`KalmanRunner`, the result (``std`` from ``uncertainty``, an UncertaintyModel)."""
     times, measurements, x, _ = batch_inputs(vehicle, times, measurements, initial)
     arrays = EstimateArrays.empty(times.shape[0])
     KalmanRunner(batch, arguments, vehicle, tuning, x, friction).run(times, measurements, arrays)
-    UncertaintyTracker(vehicle).apply(times, measurements, arrays)
+    UncertaintyTracker(vehicle, uncertainty).apply(times, measurements, arrays)
     return arrays.result(name, times)
 
 

@@ -11,7 +11,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from vestim.layout import FRICTION_COLUMNS, MEASUREMENT_FIELDS, WHEEL_COUNT, estimate_column
+from vestim.layout import FRICTION_COLUMNS, MEASUREMENT_FIELDS, STD_COLUMNS, WHEEL_COUNT, estimate_column
 
 
 def side_by_side(t: np.ndarray, truth: dict, inputs: dict, results: dict):
@@ -35,6 +35,10 @@ def side_by_side(t: np.ndarray, truth: dict, inputs: dict, results: dict):
     for name, (result, states) in results.items():
         for state in states:
             columns[estimate_column(name, f"{state}_hat")] = np.asarray(getattr(result, state), dtype=float)
+        std = getattr(result, "std", None)
+        if std is not None and np.isfinite(std).any():  # its standard deviations (vestim.estimators.uncertainty)
+            for index, column in enumerate(STD_COLUMNS):
+                columns[estimate_column(name, column)] = np.asarray(std[:, index], dtype=float)
         if result.status is not None:
             columns[estimate_column(name, "status")] = pd.Categorical(np.asarray(result.status, dtype=object).astype(str))
         if result.mu is not None:  # the friction it used

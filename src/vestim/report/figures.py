@@ -66,6 +66,27 @@ def _line(buckets: Buckets, t, values, name: str, colour: str, legend: bool, das
     )  # fmt: skip
 
 
+#: The bands drawn around an estimate: +- this many of its standard deviations (the 95% interval, about).
+BAND_SIGMAS = 2.0
+#: Opacity of a band's fill.
+BAND_OPACITY = 0.15
+
+
+def _band(buckets: Buckets, t, values, std, name: str, colour: str):
+    """The two traces of ``values +- BAND_SIGMAS std``, filled between (each bucket's highest upper and lowest lower bound)."""
+    go = _go()
+    x_upper, upper = buckets.envelope(t, values + BAND_SIGMAS * std)
+    x_lower, lower = buckets.envelope(t, values - BAND_SIGMAS * std)
+    if buckets.decimated:  # one point per bucket: its widest bound
+        x_upper, upper = x_upper[1::2], np.fmax(upper[0::2], upper[1::2])
+        x_lower, lower = x_lower[0::2], np.fmin(lower[0::2], lower[1::2])
+    shared = dict(legendgroup=name, showlegend=False, mode="lines", line=dict(width=0, color=colour), hoverinfo="skip")
+    return (
+        go.Scatter(x=display_times(x_upper), y=upper.astype(np.float32), name=f"{name} +{BAND_SIGMAS:g} sigma", **shared),
+        go.Scatter(x=display_times(x_lower), y=lower.astype(np.float32), name=f"{name} -{BAND_SIGMAS:g} sigma", fill="tonexty", opacity=BAND_OPACITY, **shared),
+    )
+
+
 def _colours(series: Series) -> dict:
     return {name: PALETTE[index % len(PALETTE)] for index, name in enumerate(series.estimators)}
 
@@ -85,7 +106,7 @@ def _mark(figure, series: Series) -> None:
 
 
 def estimates_figure(series: Series, buckets: Buckets):
-    """vx, vy, sideslip and yaw rate: the truth (or reference) and every estimator that estimates each."""
+    """vx, vy, sideslip and yaw rate: the truth (or reference) and every estimator that estimates each, with its +-2 sigma band where it has one."""
     panels = [p for p in STATE_PANELS if _truth_of(series, p) is not None or any(_state_of(series, n, p) is not None for n in series.estimators)]
     if not panels:
         return None
@@ -99,6 +120,10 @@ def estimates_figure(series: Series, buckets: Buckets):
         for name in series.estimators:
             values = _state_of(series, name, panel)
             if values is not None:
+                std = series.estimators[name].std.get(panel)
+                if std is not None:
+                    for trace in _band(buckets, series.t, values, std, name, colours[name]):
+                        figure.add_trace(trace, row=row, col=1)
                 figure.add_trace(_line(buckets, series.t, values, name, colours[name], name not in shown), row=row, col=1)
                 shown.add(name)
     _mark(figure, series)

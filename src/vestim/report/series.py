@@ -15,7 +15,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from vestim.errors import InputError, shown
-from vestim.layout import ESTIMATE_FIELDS, ESTIMATOR_SEPARATOR, FRICTION_COLUMNS, VX_SOURCE_COLUMN, WHEELS, estimate_column
+from vestim.layout import ESTIMATE_FIELDS, ESTIMATOR_SEPARATOR, FRICTION_COLUMNS, STD_COLUMNS, VX_SOURCE_COLUMN, WHEELS, estimate_column
 
 #: The input groups a report draws, in order: title -> column-name prefixes.
 INPUT_GROUPS = {
@@ -41,6 +41,7 @@ class EstimatorSeries:
     states: dict  # "vx" | "vy" | "yaw_rate" -> array
     status: np.ndarray | None = None  # labels per sample
     extras: dict = field(default_factory=dict)  # column name -> array (mu_hat_fl, ay_bias_hat ...)
+    std: dict = field(default_factory=dict)  # "vx" | "vy" | "yaw_rate" | "sideslip" -> one standard deviation per sample (the *_std columns)
 
     @property
     def sideslip(self) -> np.ndarray | None:
@@ -115,11 +116,14 @@ def series_from_wide(frame, truth_label: str = "truth", markers: tuple = (), sou
         if ESTIMATOR_SEPARATOR not in column:
             continue
         name, part = column.split(ESTIMATOR_SEPARATOR, 1)
-        entry = estimators.setdefault(name, {"states": {}, "status": None, "extras": {}})
+        entry = estimators.setdefault(name, {"states": {}, "status": None, "extras": {}, "std": {}})
         if part == "status":
             entry["status"] = _labels(frame, column, source)
         elif part.endswith("_hat") and part[: -len("_hat")] in ESTIMATE_FIELDS:
             entry["states"][part[: -len("_hat")]] = _numeric(frame, column, source)
+        elif part in STD_COLUMNS:
+            state = part[: -len("_std")]
+            entry["std"]["sideslip" if state == "beta" else state] = _numeric(frame, column, source)
         elif part not in ("beta_hat", *LABEL_COLUMNS):  # the sideslip is derived from vx, vy; the label columns are not series
             entry["extras"][part] = _numeric(frame, column, source)
     inputs = {}
