@@ -23,9 +23,10 @@ from vestim.deploy.native import STRICT_FLAGS, NativeEstimator, compile_files
 from vestim.estimators import registry
 from vestim.estimators.base import Sample
 from vestim.estimators.guard import flag_label
-from vestim.layout import MEASUREMENT_FIELDS, MEASUREMENT_SIZE
+from vestim.layout import MEASUREMENT_FIELDS, MEASUREMENT_SIZE, STD_COLUMNS
 from vestim.physics import model
 from vestim.physics.params import default_vehicle_file, default_vehicle_text, load_vehicle_file
+from vestim.physics.uncertainty import UncertaintyModel
 from vestim.pipeline.steps import scenario_rows
 from vestim.simulation.loop import run_scenario
 from vestim.simulation.scenarios import SCENARIOS
@@ -81,6 +82,8 @@ def assert_equal_to_estimate(estimates, status, expected: pd.DataFrame):
         np.testing.assert_allclose(estimates[:, column], expected[name], rtol=1e-9, atol=1e-12)
         if name != "beta_hat":  # beta_hat: libm's atan2 in both, not a vestim kernel
             np.testing.assert_array_equal(estimates[:, column], expected[name].to_numpy())  # with -ffp-contract=off: bit for bit
+    for column, name in enumerate(STD_COLUMNS, start=4):  # the standard deviations (vestim.estimators.uncertainty)
+        np.testing.assert_allclose(estimates[:, column], expected[name], rtol=1e-12, atol=1e-15)
     assert [flag_label(int(code)) for code in status] == list(expected["status"].astype(str))
 
 
@@ -186,7 +189,7 @@ def test_hostile_input_gives_the_same_status_and_estimates_as_python(native, see
 
 
 def test_the_parameter_names_cover_every_entry_once():
-    sizes = {"vehicle": model.VEHICLE_SIZE, "tyre": model.TYRE_SIZE, "gains": 5}
+    sizes = {"vehicle": model.VEHICLE_SIZE, "tyre": model.TYRE_SIZE, "gains": 5, "uncertainty": len(UncertaintyModel().kernel_array())}
     for member, blocks in NAMED.items():
         covered = sorted(first + offset for _, first, count, _ in blocks for offset in range(count))
         assert covered == list(range(sizes[member])), member
@@ -202,6 +205,9 @@ def test_parameters_come_from_the_vehicle_file(tmp_path):
     source = generate_c(load_vehicle_file(tmp_path / "car.toml"), "smo")
     assert next(p.value for p in source.parameters if p.name == "vehicle.mass") == 1234.5
     assert ".vehicle = {1234.5," in source.files["vestim_smo.c"]
+    (tmp_path / "calibrated.toml").write_text(text + "\n[uncertainty]\nscale_vy = 1.75\n")
+    calibrated = generate_c(load_vehicle_file(tmp_path / "calibrated.toml"), "ekf")
+    assert next(p.value for p in calibrated.parameters if p.name == "uncertainty.scale_vy") == 1.75  # the calibrated scale, an FMU parameter
 
 
 def cli(*arguments, cwd=None):
@@ -348,7 +354,7 @@ def test_a_log_without_friction_at_each_rate_through_the_fmu_equals_vestim_estim
     times, rows = log["t"].to_numpy(), log[sensors].to_numpy()
     estimates, status = [], []
     with instantiated(tmp_path / "observer.fmu", tmp_path / "unzipped") as (instance, references):
-        outputs = [references[name] for name in ("vx_hat", "vy_hat", "yaw_rate_hat", "beta_hat")]
+        outputs = [references[name] for name in ("vx_hat", "vy_hat", "yaw_rate_hat", "beta_hat", *STD_COLUMNS)]
         for k, t in enumerate(times):
             instance.setReal([references[field] for field in sensors], list(rows[k]))
             instance.doStep(t, (times[k + 1] if k + 1 < len(times) else t + 1.0 / rate) - t)

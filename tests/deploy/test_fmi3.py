@@ -28,10 +28,11 @@ from vestim.deploy import fmu as fmu_module  # noqa: E402
 from vestim.deploy.fmi3 import build_fmu3  # noqa: E402
 from vestim.deploy.fmu import build_fmu  # noqa: E402
 from vestim.errors import InputError  # noqa: E402
+from vestim.layout import STD_COLUMNS  # noqa: E402
 
 pytestmark = pytest.mark.skipif(not sys.platform.startswith("linux"), reason="the FMU export builds x86_64-linux FMUs")
 
-OUTPUTS = ("vx_hat", "vy_hat", "yaw_rate_hat", "beta_hat", "status")
+OUTPUTS = ("vx_hat", "vy_hat", "yaw_rate_hat", "beta_hat", *STD_COLUMNS, "status")
 NAMES = exportable()
 
 
@@ -79,7 +80,7 @@ def test_fmi3_fmu_validates_and_describes_the_c(built, sources, name):
     assert description.fmiVersion == "3.0" and description.coSimulation.modelIdentifier == f"vestim_{name}"
     assert description.coSimulation.canHandleVariableCommunicationStepSize and description.defaultExperiment.stepSize == "0.001"
     variables = {v.name: v for v in description.modelVariables}
-    assert [variables[o].type for o in OUTPUTS] == ["Float64"] * 4 + ["Int32"]
+    assert [variables[o].type for o in OUTPUTS] == ["Float64"] * 8 + ["Int32"]
     assert [u.variable.name for u in description.outputs] == list(OUTPUTS)
     for parameter in sources[name].parameters:
         variable = variables[parameter.name]

@@ -17,6 +17,8 @@ from pathlib import Path
 import numpy as np
 import pytest
 
+from vestim.layout import STD_COLUMNS
+
 fmpy = pytest.importorskip("fmpy", reason="the FMU export needs FMPy (pip install 'vestim[fmu]')")
 
 from fmpy import read_model_description, simulate_fmu  # noqa: E402
@@ -35,7 +37,7 @@ TOY_HEADER = """\
 #ifndef VESTIM_TOY_H
 #define VESTIM_TOY_H
 typedef struct { double ax, ay, yaw_rate, omega_fl, omega_fr, omega_rl, omega_rr, steer, mu_fl, mu_fr, mu_rl, mu_rr; } vestim_measurement;
-typedef struct { double vx, vy, yaw_rate, beta; } vestim_estimate;
+typedef struct { double vx, vy, yaw_rate, beta, vx_std, vy_std, yaw_rate_std, beta_std; } vestim_estimate;
 #define VESTIM_STATUS_REJECTED (-1)
 typedef struct { double vehicle[2]; double gain[3]; } vestim_toy_parameters;
 extern const vestim_toy_parameters vestim_toy_default_parameters;
@@ -147,12 +149,12 @@ def test_toy_fmu_validates_and_has_the_fmi_layout(toy_fmu):
     assert description.defaultExperiment.stepSize == "0.001"
     variables = {v.name: v for v in description.modelVariables}
     assert [variables[name].valueReference for name in INPUTS] == list(range(12))
-    assert [variables[name].valueReference for name in ("vx_hat", "vy_hat", "yaw_rate_hat", "beta_hat")] == [12, 13, 14, 15]
-    assert [variables[name].valueReference for name in ("vehicle.wheel_radius", "vehicle.spare", "gain[2]", "status")] == [16, 17, 18, 19]
+    assert [variables[name].valueReference for name in ("vx_hat", "vy_hat", "yaw_rate_hat", "beta_hat", *STD_COLUMNS)] == list(range(12, 20))
+    assert [variables[name].valueReference for name in ("vehicle.wheel_radius", "vehicle.spare", "gain[2]", "status")] == [20, 21, 22, 23]
     assert variables["gain[2]"].causality == "parameter" and variables["gain[2]"].variability == "tunable"
     assert variables["status"].type == "Integer" and variables["status"].causality == "output"
     assert float(variables["mu_rr"].start) == 1.0 and float(variables["omega_fl"].start) == 0.0
-    assert sorted(o.variable.name for o in description.outputs) == ["beta_hat", "status", "vx_hat", "vy_hat", "yaw_rate_hat"]
+    assert sorted(o.variable.name for o in description.outputs) == sorted(["beta_hat", "status", "vx_hat", "vy_hat", "yaw_rate_hat", *STD_COLUMNS])
 
 
 def test_every_fmi2_function_is_exported(toy_fmu, tmp_path):

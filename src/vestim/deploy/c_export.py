@@ -16,6 +16,8 @@ from __future__ import annotations
 import hashlib
 import math
 import re
+
+import numpy as np
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -31,11 +33,13 @@ from vestim.estimators import export_plan
 from vestim.estimators.export_plan import CURRENT, STEP, ExportPlan, Group, Input
 from vestim.estimators.friction import FRICTION_KNOWN_MODE, FRICTION_MODES
 from vestim.estimators.guard import FLAG_LABELS, guard_estimate, plausible
+from vestim.estimators.uncertainty import band_state, filter_sample_std, observer_sample_std
 from vestim.estimators.offsets import OFFSET_MODES, OFFSETS_OFF
 from vestim.estimators.safety_net import SAFETY_NET_OFF
-from vestim.layout import M_OMEGA, M_YAW_RATE, MEASUREMENT_FIELDS, MEASUREMENT_SIZE
+from vestim.layout import M_OMEGA, M_YAW_RATE, MEASUREMENT_FIELDS, MEASUREMENT_SIZE, STD_SIZE
 from vestim.physics.model import WHEEL_RADIUS
 from vestim.physics.params import VehicleFile, default_vehicle_file, default_vehicle_text
+from vestim.physics.uncertainty import DEFAULT_UNCERTAINTY, UncertaintyModel
 
 #: What a user's text (a file name) is cut to in the generated files: every character outside this set becomes ``_``.
 #: None of ``/*``, ``*/``, ``??`` (a trigraph), a backslash, a backtick, a quote, a control or non-ASCII character survives.
@@ -191,22 +195,29 @@ def _bind(argument, parameters: Storage, state: Storage, bound: dict):
     return value
 
 
-def _spec(plan: ExportPlan) -> Spec:
+def _spec(plan: ExportPlan, uncertainty: UncertaintyModel) -> Spec:
     parameters, state, bound = Storage("parameters->", False), Storage("state->", True), {}
     arguments = [_bind(argument, parameters, state, bound) for argument in plan.arguments]
     x, vehicle = bound[plan.estimate], bound[plan.vehicle]
     current = Array(CURRENT.name, (MEASUREMENT_SIZE,), (1,), writable=False)
+    step = Scalar("dt", "double")
+    model, band, std = parameters.bind(uncertainty.kernel_array(), "uncertainty"), state.bind(band_state(), "band"), state.bind(np.zeros(STD_SIZE), "std")
+    if plan.covariance is None:
+        spread = (observer_sample_std, [vehicle, bound[plan.tyre], model, band, current, x, step, std])
+    else:
+        spread = (filter_sample_std, [vehicle, bound[plan.tyre], model, band, current, x, bound[plan.covariance], step, std])
     kernels = {
         "update": (plan.kernel, arguments),
         "plausible": (plausible, [current]),
         "guard": (guard_estimate, [x, current, Scalar(vehicle.element_code([literal(WHEEL_RADIUS)]), "double")]),
+        "uncertainty": spread,
     }
     init = "\n".join(
         f"    for (int i = 0; i < {state.member(target).size}; i += 1) {{\n        state->{target}[i] = parameters->{source}[i];\n    }}"
         for target, source in plan.starts_as
     )
-    step, extra = _PATTERNS[plan.pattern]
-    return Spec(parameters, state, kernels, extra, init, step)
+    template, extra = _PATTERNS[plan.pattern]
+    return Spec(parameters, state, kernels, extra, init, template)
 
 
 def generate_c(vehicle_file: VehicleFile, observer: str, options=None, friction: str | None = None, offsets: str | None = None) -> CSource:
@@ -231,7 +242,7 @@ def generate_c(vehicle_file: VehicleFile, observer: str, options=None, friction:
                          " filter the C's inputs, and export without the table")
     if options is None:
         options = estimator.pick_options(*vehicle_file.options()) or estimator.defaults
-    spec = _spec(estimator.export(vehicle_file.vehicle, options))
+    spec = _spec(estimator.export(vehicle_file.vehicle, options), vehicle_file.uncertainty or DEFAULT_UNCERTAINTY)
     parameters = _parameters(spec)
     for parameter in parameters:
         if not math.isfinite(parameter.value):
@@ -293,8 +304,8 @@ def _header(name: str, spec: Spec, identity: str, nominal_mu: float) -> str:
 #define VESTIM_MEASUREMENT_SIZE {MEASUREMENT_SIZE}
 /* One sample of the sensors (ISO 8855, SI: m/s^2, rad/s, rad) and the road friction per wheel. */
 typedef struct {{ double {fields}; }} vestim_measurement;
-/* An estimate: vx, vy [m/s], yaw rate [rad/s], sideslip beta = atan2(vy, vx) [rad]. */
-typedef struct {{ double vx, vy, yaw_rate, beta; }} vestim_estimate;
+/* An estimate: vx, vy [m/s], yaw rate [rad/s], sideslip beta = atan2(vy, vx) [rad], and one standard deviation of each. */
+typedef struct {{ double vx, vy, yaw_rate, beta, vx_std, vy_std, yaw_rate_std, beta_std; }} vestim_estimate;
 /* Status of a step: 0 ok, else a bit set of what the guard did; VESTIM_STATUS_REJECTED: dt not > 0 or not
  * finite, the sample refused and the state unchanged. */
 #define VESTIM_STATUS_OK 0

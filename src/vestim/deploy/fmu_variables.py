@@ -2,7 +2,7 @@
 
 Value references (:func:`value_references`): the Reals are numbered from 0 in the order
 inputs (``source.inputs``), outputs (``vx_hat``, ``vy_hat``, ``yaw_rate_hat``,
-``beta_hat``), parameters (``source.parameters``); the Integer output ``status`` comes
+``beta_hat``, ``vx_std`` .. ``beta_std``), parameters (``source.parameters``); the Integer output ``status`` comes
 after the last Real.  The generated ``vestim_fmu_table.h`` (:func:`fmu_table`) gives the
 wrappers, for each Real value reference, where it lives: a field of the inputs
 (``vestim_measurement``), of the outputs (``vestim_estimate``) or of the parameters struct (an
@@ -20,7 +20,7 @@ from typing import TYPE_CHECKING
 from vestim.constants import VERSION
 from vestim.errors import InputError
 from vestim.estimators.guard import FLAG_LABELS
-from vestim.layout import ESTIMATE_COLUMNS
+from vestim.layout import ESTIMATE_COLUMNS, STD_COLUMNS
 
 if TYPE_CHECKING:  # pragma: no cover
     from vestim.deploy.c_export import CSource
@@ -28,7 +28,7 @@ if TYPE_CHECKING:  # pragma: no cover
 #: The generated C header that tells the wrapper the estimator and the value references.
 TABLE = "vestim_fmu_table.h"
 #: The outputs: FMU variable name and the field of ``vestim_estimate``; then the Integer status.
-OUTPUTS = tuple((column, column.removesuffix("_hat")) for column in ESTIMATE_COLUMNS if column.endswith("_hat"))
+OUTPUTS = tuple((column, column.removesuffix("_hat")) for column in ESTIMATE_COLUMNS if column.endswith("_hat")) + tuple((column, column) for column in STD_COLUMNS)
 STATUS = ESTIMATE_COLUMNS[-1]
 #: The units of the FMU's variables (name -> SI base-unit exponents).
 UNITS = {"m/s": {"m": 1, "s": -1}, "m/s2": {"m": 1, "s": -2}, "rad": {"rad": 1}, "rad/s": {"rad": 1, "s": -1}}
@@ -39,7 +39,9 @@ SIGNALS = {"ax": ("m/s2", "longitudinal acceleration of the CG"), "ay": ("m/s2",
            "mu": (None, "road friction coefficient under the tyre (start: the vehicle's nominal)")}  # fmt: skip
 WHEELS = {"fl": ", front left", "fr": ", front right", "rl": ", rear left", "rr": ", rear right"}
 ESTIMATES = {"vx": ("m/s", "estimated longitudinal velocity"), "vy": ("m/s", "estimated lateral velocity"),
-             "yaw_rate": ("rad/s", "estimated yaw rate"), "beta": ("rad", "estimated sideslip angle")}  # fmt: skip
+             "yaw_rate": ("rad/s", "estimated yaw rate"), "beta": ("rad", "estimated sideslip angle"),
+             "vx_std": ("m/s", "one standard deviation of vx_hat"), "vy_std": ("m/s", "one standard deviation of vy_hat"),
+             "yaw_rate_std": ("rad/s", "one standard deviation of yaw_rate_hat"), "beta_std": ("rad", "one standard deviation of beta_hat")}  # fmt: skip
 STATUS_TEXT = "the step's status: -1 rejected (dt not > 0), else a bit set: " + ", ".join(f"{flag} {label}" for flag, label in FLAG_LABELS) + "; 0 ok"
 _C_NAME = re.compile(r"[a-z][a-z0-9_]*")
 _C_MEMBER = re.compile(r"[A-Za-z_][A-Za-z0-9_]*")

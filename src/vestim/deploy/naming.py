@@ -12,6 +12,7 @@ from vestim.estimators import smo_equations as smo
 from vestim.layout import WHEELS
 from vestim.physics import model
 from vestim.physics.combined_slip import COMBINED_INDUCED_KEYS, COMBINED_WEIGHTING_KEYS
+from vestim.physics.uncertainty import UNCERTAINTY_KEYS, UNCERTAINTY_UNITS
 
 #: (name, first entry, entries, unit) of the vehicle array.
 VEHICLE_BLOCKS = (
@@ -33,8 +34,10 @@ GAIN_BLOCKS = (
     ("k_vx", smo.G_K_VX, 1, "m/s^2"), ("k_vy", smo.G_K_VY, 1, "m/s^2"), ("k_r", smo.G_K_R, 1, "rad/s^2"),
     ("eta_force", smo.G_ETA_FORCE, 1, "N"), ("eta_yaw", smo.G_ETA_YAW, 1, "rad/s"),
 )  # fmt: skip
+#: (name, first entry, entries, unit) of the uncertainty model (vestim.physics.uncertainty.UncertaintyModel, its fields in order).
+UNCERTAINTY_BLOCKS = tuple((name, index, 1, UNCERTAINTY_UNITS[name]) for index, name in enumerate(UNCERTAINTY_KEYS))
 #: The named arrays and their blocks.
-NAMED = {"vehicle": VEHICLE_BLOCKS, "tyre": TYRE_BLOCKS, "gains": GAIN_BLOCKS}
+NAMED = {"vehicle": VEHICLE_BLOCKS, "tyre": TYRE_BLOCKS, "gains": GAIN_BLOCKS, "uncertainty": UNCERTAINTY_BLOCKS}
 
 
 def entry_names(member: str, shape: tuple) -> list[tuple[str, str]]:

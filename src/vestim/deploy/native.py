@@ -47,10 +47,14 @@ double harness_run(vestim_@NAME@_state *state, long count, const double *rows, c
         vestim_estimate estimate;
 @PACK@
         status[k] = vestim_@NAME@_step(state, &measurement, dts[k], &estimate);
-        out[4 * k] = estimate.vx;
-        out[4 * k + 1] = estimate.vy;
-        out[4 * k + 2] = estimate.yaw_rate;
-        out[4 * k + 3] = estimate.beta;
+        out[8 * k] = estimate.vx;
+        out[8 * k + 1] = estimate.vy;
+        out[8 * k + 2] = estimate.yaw_rate;
+        out[8 * k + 3] = estimate.beta;
+        out[8 * k + 4] = estimate.vx_std;
+        out[8 * k + 5] = estimate.vy_std;
+        out[8 * k + 6] = estimate.yaw_rate_std;
+        out[8 * k + 7] = estimate.beta_std;
     }
     clock_gettime(CLOCK_MONOTONIC, &stop);
     return (double)(stop.tv_sec - start.tv_sec) + 1e-9 * (double)(stop.tv_nsec - start.tv_nsec);
@@ -106,11 +110,11 @@ class NativeEstimator:
     def run(self, measurements, dts):
         """Step over every row of ``measurements`` (n, MEASUREMENT_SIZE) with the time steps ``dts`` (n,).
 
-        Returns ``(estimates (n, 4): vx, vy, yaw_rate, beta; status (n,) int; seconds in the loop)``.
+        Returns ``(estimates (n, 8): vx, vy, yaw_rate, beta, then their standard deviations; status (n,) int; seconds in the loop)``.
         """
         rows = np.ascontiguousarray(measurements, dtype=float).reshape(-1, MEASUREMENT_SIZE)
         dts = np.ascontiguousarray(dts, dtype=float)
-        out = np.empty((rows.shape[0], 4))
+        out = np.empty((rows.shape[0], 8))
         status = np.empty(rows.shape[0], dtype=np.intc)
         seconds = self._library.harness_run(self._state, rows.shape[0], rows.ctypes.data, dts.ctypes.data, out.ctypes.data, status.ctypes.data)
         return out, status, seconds

@@ -25,12 +25,16 @@ static void vestim_@NAME@_from_measurement(double *estimate, const double *row, 
     estimate[2] = row[@M_YAW_RATE@];
 }
 
-static void vestim_@NAME@_output(const double *x, vestim_estimate *estimate)
+static void vestim_@NAME@_output(const double *x, const double *std, vestim_estimate *estimate)
 {
     estimate->vx = x[0];
     estimate->vy = x[1];
     estimate->yaw_rate = x[2];
     estimate->beta = atan2(x[1], x[0]);
+    estimate->vx_std = std[0];
+    estimate->vy_std = std[1];
+    estimate->yaw_rate_std = std[2];
+    estimate->beta_std = std[3];
 }
 
 void vestim_@NAME@_init(vestim_@NAME@_state *state, const vestim_@NAME@_parameters *parameters, const double *initial)
@@ -72,7 +76,8 @@ int vestim_@NAME@_step(vestim_@NAME@_state *state, const vestim_measurement *mea
     if (!state->held_plausible) {
         flags |= VESTIM_STATUS_SKIPPED;
     }
-    vestim_@NAME@_output(state->@X@, estimate);
+    vestim_@NAME@_uncertainty(&state->parameters, state, row, row, dt);  /* the estimate's standard deviations (vestim.estimators.uncertainty) */
+    vestim_@NAME@_output(state->@X@, state->std, estimate);
     return flags;
 }
 """
@@ -124,7 +129,8 @@ int vestim_@NAME@_step(vestim_@NAME@_state *state, const vestim_measurement *mea
         state->has_previous = 1;
         state->since_previous = 0.0;
     }
-    vestim_@NAME@_output(state->@X@, estimate);
+    vestim_@NAME@_uncertainty(&state->parameters, state, row, row, dt);  /* the estimate's standard deviations (vestim.estimators.uncertainty) */
+    vestim_@NAME@_output(state->@X@, state->std, estimate);
     return flags;
 }
 """

@@ -58,6 +58,8 @@ class ExportPlan:
     arguments: tuple  # Parameter, State, Input or Group values, one per kernel argument
     estimate: str = "x"  # the State holding (vx, vy, yaw rate)
     vehicle: str = "vehicle"  # the Parameter holding the vehicle's kernel array
+    tyre: str = "tyre"  # the Parameter holding the tyre's kernel array
+    covariance: str | None = None  # the State holding the estimate's covariance (a Kalman filter's P; None: none), for its standard deviations
     starts_as: tuple = ()  # (State name, Parameter name) pairs: the state starts as a copy of the parameter
 
     def __post_init__(self):

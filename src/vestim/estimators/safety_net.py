@@ -170,7 +170,7 @@ def apply_safety_net(vehicle, times, rows, estimates, state, sources, weights):
         estimates[k, E_VX] = base + state[S_CORRECTION]
         # vy: the estimator's error the kinematics see (two first-order high-passes of vy_hat - integral of (a_y - vx r)), its doubt
         band = state[S_BAND:]
-        kinematic_band(band, times[k], vy, row[M_AY], vx, row[M_YAW_RATE])
+        kinematic_band(band, dt, vy, row[M_AY], vx, row[M_YAW_RATE])
         doubt = band[B_DOUBT]
         state[S_POWER] = _low_pass(state[S_POWER], vy * vy, dt, POWER_TIME)
         state[S_WEIGHT] = max(0.0, 1.0 - doubt / state[S_POWER]) if state[S_POWER] > 0.0 else 0.0

@@ -269,7 +269,7 @@ class KalmanStreaming:
             self._x, flags = self._cycle(previous, row, dt)
             self._previous = row
             self._time = sample.t
-        std = self._uncertainty.step(sample.t, row, self._x, np.sqrt(np.diag(self._P)))
+        std = self._uncertainty.step(sample.t, row, self._x, self._P)
         return StateEstimate(
             t=sample.t, vx=float(self._x[E_VX]), vy=float(self._x[E_VY]), yaw_rate=float(self._x[E_YAW_RATE]), status=flag_label(flags),
             mu=used, friction_status=FRICTION_LABELS[self._friction.status()], **std,
@@ -295,4 +295,4 @@ def kalman_export_plan(cycle, arguments_of, names, vehicle: Vehicle, tuning: Kal
     P0 = tuning.initial_covariance()
     cycle_arguments = (Group(group), State("x", np.zeros(ESTIMATE_SIZE)), State("P", P0), Parameter("P0", P0), PREVIOUS, CURRENT, STEP,
                        State("unit", np.zeros(UNIT_SIZE)))  # fmt: skip
-    return ExportPlan("predict-update", cycle, cycle_arguments, starts_as=(("P", "P0"),))
+    return ExportPlan("predict-update", cycle, cycle_arguments, starts_as=(("P", "P0"),), covariance="P")

@@ -40,7 +40,7 @@ from numba import njit
 
 from vestim.checks import is_number
 from vestim.errors import InputError
-from vestim.layout import E_VX, E_VY, E_YAW_RATE, ESTIMATE_SIZE, M_AX, M_AY, M_YAW_RATE, MEASUREMENT_SIZE, STD_COLUMNS, STD_SIZE, STD_VX, STD_VY, STD_YAW_RATE, STD_BETA, WHEEL_COUNT
+from vestim.layout import E_VX, E_VY, E_YAW_RATE, M_AX, M_AY, M_YAW_RATE, STD_COLUMNS, STD_SIZE, STD_VX, STD_VY, STD_YAW_RATE, STD_BETA, WHEEL_COUNT
 from vestim.physics.model import LOAD_STATIC, LONG_B, LONG_C, LONG_D, MASS, WHEEL_X, kernel_parameters
 from vestim.physics.params import Vehicle
 from vestim.physics.uncertainty import DEFAULT_UNCERTAINTY, UncertaintyModel
@@ -59,43 +59,51 @@ REAR_WHEEL = 2
 #: The largest sideslip standard deviation [rad]: where the car is about still the sideslip says nothing.
 BETA_STD_LIMIT = math.pi
 
-# the state carried between the parts of a log (one flat array)
-(B_PREVIOUS_TIME,  # s, the last usable sample (NaN before one)
+# the state of the kinematic band, carried between samples and the parts of a log (one flat array; zeros before the first sample)
+(B_STARTED,  # 1 once the band has had a sample, else 0
+ B_ELAPSED,  # s, the time since the band's last sample
  B_PREVIOUS_VY,  # m/s, vy_hat at that sample
  B_ONCE,  # m/s, vy_hat less the kinematic integral, high-passed once
  B_BAND,  # m/s, the same high-passed twice
  B_DOUBT,  # m^2/s^2, DOUBT_SCALE times the band's square, low-passed
- BAND_STATE_SIZE) = range(6)  # fmt: skip
+ BAND_STATE_SIZE) = range(7)  # fmt: skip
 
 
 def band_state() -> np.ndarray:
-    """The state of :func:`kinematic_band` before a log's first sample."""
-    state = np.zeros(BAND_STATE_SIZE)
-    state[B_PREVIOUS_TIME] = math.nan
-    return state
+    """The state of :func:`kinematic_band` before a log's first sample (zeros: what the exported C starts from too)."""
+    return np.zeros(BAND_STATE_SIZE)
 
 
 @njit(cache=True, error_model="numpy", inline="always")
-def kinematic_band(state, t, vy, ay, vx, yaw_rate):
-    """Advance the band of vy's error the kinematics see by one sample (module docstring); returns ``(band, dt)``.
+def kinematic_band(state, dt, vy, ay, vx, yaw_rate):
+    """Advance the band of vy's error the kinematics see by a sample ``dt`` [s] after the previous one (module docstring).
 
     ``state`` (:func:`band_state`) in place; ``vy`` is the estimator's, ``ay`` [m/s^2] and ``yaw_rate``
-    [rad/s] the measured ones, ``vx`` the estimate's.  The first sample starts the filters
-    (``dt`` = 0).  Also the safety net's (:mod:`vestim.estimators.safety_net`).
+    [rad/s] the measured ones, ``vx`` the estimate's.  The first sample starts the filters; the
+    step is the time since the band's last sample (:func:`band_idle` counts the samples it
+    skipped).  Also the safety net's (:mod:`vestim.estimators.safety_net`).
     """
-    if math.isfinite(state[B_PREVIOUS_TIME]):
-        dt = t - state[B_PREVIOUS_TIME]
+    if state[B_STARTED] > 0.0:
+        step = state[B_ELAPSED] + dt
     else:
-        dt = 0.0
+        step = 0.0
         state[B_PREVIOUS_VY] = vy
-    state[B_PREVIOUS_TIME] = t
-    keep = KINEMATIC_TIME / (KINEMATIC_TIME + dt)
-    step = vy - state[B_PREVIOUS_VY] - dt * (ay - vx * yaw_rate)
-    once = keep * (state[B_ONCE] + step)
+        state[B_STARTED] = 1.0
+    state[B_ELAPSED] = 0.0
+    keep = KINEMATIC_TIME / (KINEMATIC_TIME + step)
+    change = vy - state[B_PREVIOUS_VY] - step * (ay - vx * yaw_rate)
+    once = keep * (state[B_ONCE] + change)
     state[B_BAND] = keep * (state[B_BAND] + once - state[B_ONCE])
-    state[B_ONCE], state[B_PREVIOUS_VY] = once, vy
-    state[B_DOUBT] += dt / (DOUBT_TIME + dt) * (DOUBT_SCALE * state[B_BAND] * state[B_BAND] - state[B_DOUBT])
-    return state[B_BAND], dt
+    state[B_ONCE] = once
+    state[B_PREVIOUS_VY] = vy
+    state[B_DOUBT] += step / (DOUBT_TIME + step) * (DOUBT_SCALE * state[B_BAND] * state[B_BAND] - state[B_DOUBT])
+
+
+@njit(cache=True, error_model="numpy", inline="always")
+def band_idle(state, dt):
+    """A sample ``dt`` [s] after the previous one that the band does not take (its ay or yaw rate, or the estimate, not finite)."""
+    if state[B_STARTED] > 0.0:
+        state[B_ELAPSED] += dt
 
 
 @njit(cache=True, error_model="numpy", inline="always")
@@ -104,7 +112,8 @@ def sideslip_std(vx, vy, vx_std, vy_std):
     speed_squared = vx * vx + vy * vy
     if not speed_squared > 0.0:
         return BETA_STD_LIMIT
-    return min(math.sqrt((vx * vy_std) ** 2 + (vy * vx_std) ** 2) / speed_squared, BETA_STD_LIMIT)
+    along, across = vx * vy_std, vy * vx_std
+    return min(math.sqrt(along * along + across * across) / speed_squared, BETA_STD_LIMIT)
 
 
 @njit(cache=True, error_model="numpy", inline="always")
@@ -116,40 +125,65 @@ def _longitudinal_stiffness(vehicle, tyre):
     return total
 
 
+@njit(cache=True, error_model="numpy", inline="always")
+def sample_std(vehicle, tyre, model, band, row, vx, vy, yaw_rate, own_vx, own_vy, own_r, dt, std):
+    """The standard deviations (module docstring) of one sample's estimate ``(vx, vy, yaw_rate)`` into ``std`` (STD_SIZE,).
+
+    ``row``: the sample's measurement row, ``dt`` [s] its time after the previous sample;
+    ``own_*``: the estimator's own standard deviations (0: none); ``band``
+    (:func:`band_state`) advanced in place.  A non-finite estimate gives NaN (beta_std: its limit).
+    """
+    ay, measured_yaw_rate, ax = row[M_AY], row[M_YAW_RATE], row[M_AX]
+    if math.isfinite(vx) and math.isfinite(vy) and math.isfinite(yaw_rate) and math.isfinite(ay) and math.isfinite(measured_yaw_rate):
+        kinematic_band(band, dt, vy, ay, vx, measured_yaw_rate)
+    else:
+        band_idle(band, dt)
+    stiffness_x = _longitudinal_stiffness(vehicle, tyre)
+    slip_x = vehicle[MASS] * abs(ax) / stiffness_x if math.isfinite(ax) else 0.0
+    rear_lateral = vy + vehicle[WHEEL_X + REAR_WHEEL] * yaw_rate  # v_r = vy - l_r r
+    radius_part, slip_part = model[U_WHEEL_RADIUS] * vx, model[U_STIFFNESS] * slip_x * vx
+    stiffness_part, cg_part = model[U_STIFFNESS] * rear_lateral, model[U_CG] * yaw_rate
+    variance_vx = own_vx * own_vx + model[U_VX_FLOOR] * model[U_VX_FLOOR] + radius_part * radius_part + slip_part * slip_part
+    variance_vy = own_vy * own_vy + model[U_VY_FLOOR] * model[U_VY_FLOOR] + stiffness_part * stiffness_part + cg_part * cg_part + band[B_DOUBT]
+    variance_r = own_r * own_r + model[U_YAW_RATE_FLOOR] * model[U_YAW_RATE_FLOOR]
+    vx_std = model[U_SCALE_VX] * math.sqrt(variance_vx)
+    vy_std = model[U_SCALE_VY] * math.sqrt(variance_vy)
+    std[STD_VX] = vx_std
+    std[STD_VY] = vy_std
+    std[STD_YAW_RATE] = model[U_SCALE_YAW_RATE] * math.sqrt(variance_r)
+    std[STD_BETA] = sideslip_std(vx, vy, vx_std, vy_std)
+
+
 @njit(cache=True, error_model="numpy")
-def uncertainty_into(vehicle, tyre, model, times, rows, estimates, own, state, out):
-    """The standard deviations (module docstring) of each sample's estimate into ``out`` (n, STD_SIZE).
+def uncertainty_into(vehicle, tyre, model, times, previous_time, rows, estimates, own, band, out):
+    """:func:`sample_std` of each sample into ``out`` (n, STD_SIZE).
 
     ``estimates`` (n, 3) is the estimator's (before the safety net), ``own`` (n, 3) its own
-    standard deviations (NaN: none, counted as 0), ``state`` (:func:`band_state`) carried over.
-    A sample whose estimate is not finite gets NaN; one whose ay or yaw rate is not finite leaves
-    the band as it was.
+    standard deviations (NaN: none, counted as 0); ``previous_time`` (1,) the time of the sample
+    before these (NaN: none), updated; ``band`` (:func:`band_state`) carried over.
     """
-    stiffness_x = _longitudinal_stiffness(vehicle, tyre)
-    rear_x = vehicle[WHEEL_X + REAR_WHEEL]
     for k in range(times.shape[0]):
-        vx, vy, yaw_rate = estimates[k, E_VX], estimates[k, E_VY], estimates[k, E_YAW_RATE]
-        row = rows[k]
-        if not (math.isfinite(vx) and math.isfinite(vy) and math.isfinite(yaw_rate)):
-            for column in range(STD_SIZE):
-                out[k, column] = math.nan
-            continue
-        if math.isfinite(row[M_AY]) and math.isfinite(row[M_YAW_RATE]):
-            kinematic_band(state, times[k], vy, row[M_AY], vx, row[M_YAW_RATE])
+        dt = times[k] - previous_time[0] if math.isfinite(previous_time[0]) else 0.0
+        previous_time[0] = times[k]
         own_vx = own[k, E_VX] if math.isfinite(own[k, E_VX]) else 0.0
         own_vy = own[k, E_VY] if math.isfinite(own[k, E_VY]) else 0.0
         own_r = own[k, E_YAW_RATE] if math.isfinite(own[k, E_YAW_RATE]) else 0.0
-        slip_x = vehicle[MASS] * abs(row[M_AX]) / stiffness_x if math.isfinite(row[M_AX]) else 0.0
-        rear_lateral = vy + rear_x * yaw_rate  # v_r = vy - l_r r
-        variance_vx = own_vx**2 + model[U_VX_FLOOR] ** 2 + (model[U_WHEEL_RADIUS] * vx) ** 2 + (model[U_STIFFNESS] * slip_x * vx) ** 2
-        variance_vy = own_vy**2 + model[U_VY_FLOOR] ** 2 + (model[U_STIFFNESS] * rear_lateral) ** 2 + (model[U_CG] * yaw_rate) ** 2 + state[B_DOUBT]
-        variance_r = own_r**2 + model[U_YAW_RATE_FLOOR] ** 2
-        vx_std = model[U_SCALE_VX] * math.sqrt(variance_vx)
-        vy_std = model[U_SCALE_VY] * math.sqrt(variance_vy)
-        out[k, STD_VX] = vx_std
-        out[k, STD_VY] = vy_std
-        out[k, STD_YAW_RATE] = model[U_SCALE_YAW_RATE] * math.sqrt(variance_r)
-        out[k, STD_BETA] = sideslip_std(vx, vy, vx_std, vy_std)
+        sample_std(vehicle, tyre, model, band, rows[k], estimates[k, E_VX], estimates[k, E_VY], estimates[k, E_YAW_RATE], own_vx, own_vy, own_r, dt, out[k])
+
+
+@njit(cache=True, error_model="numpy")
+def observer_sample_std(vehicle, tyre, model, band, current, x, dt, std):
+    """:func:`sample_std` of an estimator without a covariance (the SMO) at its estimate ``x``: the exported C's step (returns 0)."""
+    sample_std(vehicle, tyre, model, band, current, x[E_VX], x[E_VY], x[E_YAW_RATE], 0.0, 0.0, 0.0, dt, std)
+    return 0
+
+
+@njit(cache=True, error_model="numpy")
+def filter_sample_std(vehicle, tyre, model, band, current, x, P, dt, std):
+    """:func:`sample_std` of a Kalman filter at its estimate ``x`` with covariance ``P``: the exported C's step (returns 0)."""
+    sample_std(vehicle, tyre, model, band, current, x[E_VX], x[E_VY], x[E_YAW_RATE], math.sqrt(P[E_VX, E_VX]), math.sqrt(P[E_VY, E_VY]),
+               math.sqrt(P[E_YAW_RATE, E_YAW_RATE]), dt, std)  # fmt: skip
+    return 0
 
 
 @njit(cache=True, error_model="numpy")
@@ -160,8 +194,8 @@ def after_safety_net(estimator_vy, weights, estimates, out):
     ``estimates`` (n, 3) the net's output.
     """
     for k in range(estimator_vy.shape[0]):
-        weight = weights[k]
-        vy_std = math.sqrt(out[k, STD_VY] ** 2 + ((1.0 - weight) * estimator_vy[k]) ** 2)
+        moved = (1.0 - weights[k]) * estimator_vy[k]
+        vy_std = math.sqrt(out[k, STD_VY] * out[k, STD_VY] + moved * moved)
         out[k, STD_VY] = vy_std
         out[k, STD_BETA] = sideslip_std(estimates[k, E_VX], estimates[k, E_VY], out[k, STD_VX], vy_std)
 
@@ -201,25 +235,28 @@ class UncertaintyTracker:
         self._vehicle, self._tyre = params.vehicle, params.tyre
         self.model = DEFAULT_UNCERTAINTY if model is None else model
         self._model = self.model.kernel_array()
-        self._state = band_state()
-        self._one = {"time": np.empty(1), "row": np.empty((1, MEASUREMENT_SIZE)), "estimate": np.empty((1, ESTIMATE_SIZE)), "own": np.empty((1, ESTIMATE_SIZE)),
-                     "std": np.empty((1, STD_SIZE))}  # fmt: skip
+        self._band = band_state()
+        self._previous_time = np.full(1, np.nan)
+        self._std = np.empty(STD_SIZE)
 
     def apply(self, times: np.ndarray, rows: np.ndarray, arrays) -> None:
         """:func:`uncertainty_into` on the next part: ``arrays.std`` of ``arrays.estimate`` and ``arrays.own_std`` (an :class:`~vestim.estimators.base.EstimateArrays`)."""
-        uncertainty_into(self._vehicle, self._tyre, self._model, np.ascontiguousarray(times, dtype=float), np.ascontiguousarray(rows, dtype=float),
-                         arrays.estimate, arrays.own_std, self._state, arrays.std)  # fmt: skip
+        uncertainty_into(self._vehicle, self._tyre, self._model, np.ascontiguousarray(times, dtype=float), self._previous_time,
+                         np.ascontiguousarray(rows, dtype=float), arrays.estimate, arrays.own_std, self._band, arrays.std)  # fmt: skip
+
+    def step(self, t: float, row: np.ndarray, estimate: np.ndarray, covariance=None) -> dict:
+        """The standard deviations of one sample's ``estimate`` (3,) with the estimator's ``covariance`` (3, 3; None: none): ``{"vx_std": ..., "beta_std": ...}``."""
+        dt = t - self._previous_time[0] if math.isfinite(self._previous_time[0]) else 0.0
+        self._previous_time[0] = t
+        row, estimate = np.ascontiguousarray(row, dtype=float), np.ascontiguousarray(estimate, dtype=float)
+        if covariance is None:
+            observer_sample_std(self._vehicle, self._tyre, self._model, self._band, row, estimate, dt, self._std)
+        else:
+            filter_sample_std(self._vehicle, self._tyre, self._model, self._band, row, estimate, np.ascontiguousarray(covariance, dtype=float), dt, self._std)
+        return {column: float(value) for column, value in zip(STD_COLUMNS, self._std)}
 
 
-    def step(self, t: float, row: np.ndarray, estimate: np.ndarray, own=None) -> dict:
-        """The standard deviations of one sample's ``estimate`` (3,) with the estimator's ``own`` (3,; None: none): ``{"vx_std": ..., "beta_std": ...}``."""
-        one = self._one
-        one["time"][0] = t
-        one["row"][0] = row
-        one["estimate"][0] = estimate
-        one["own"][0] = np.nan if own is None else own
-        uncertainty_into(self._vehicle, self._tyre, self._model, one["time"], one["row"], one["estimate"], one["own"], self._state, one["std"])
-        return {column: float(value) for column, value in zip(STD_COLUMNS, one["std"][0])}
-
-
-__all__ = ["BETA_STD_LIMIT", "LOW_CONFIDENCE", "check_max_beta_std", "confidence_status", "UncertaintyTracker", "after_safety_net", "band_state", "kinematic_band", "sideslip_std", "uncertainty_into"]
+__all__ = [
+    "BETA_STD_LIMIT", "LOW_CONFIDENCE", "UncertaintyTracker", "after_safety_net", "band_idle", "band_state", "check_max_beta_std", "confidence_status", "filter_sample_std",
+    "kinematic_band", "observer_sample_std", "sample_std", "sideslip_std", "uncertainty_into",
+]  # fmt: skip

@@ -57,5 +57,8 @@ class UncertaintyModel:
 
 #: The keys of the ``[uncertainty]`` table.
 UNCERTAINTY_KEYS = tuple(item.name for item in fields(UncertaintyModel))
+#: The unit of each key.
+UNCERTAINTY_UNITS = {"stiffness": "-", "cg": "m", "wheel_radius": "-", "vx_floor": "m/s", "vy_floor": "m/s", "yaw_rate_floor": "rad/s", "scale_vx": "-",
+                     "scale_vy": "-", "scale_yaw_rate": "-"}  # fmt: skip
 #: The defaults: chosen on the tune half of the generalization family (docs/uncertainty.md).
 DEFAULT_UNCERTAINTY = UncertaintyModel()
