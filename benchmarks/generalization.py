@@ -3,6 +3,7 @@
 Run:
 
     python benchmarks/generalization.py [--set tune|report|all] [--csv rows.csv] [--cache DIR]
+    python benchmarks/generalization.py --uncertainty [--stanford]   # the 95% intervals' coverage (docs/uncertainty.md)
 
 The family: CommonRoad's three cars (its multi-body model is the truth: suspension, roll,
 PAC2002 combined-slip tyres; ``tests/commonroad_drives.py``), each on a dry road and on a wet
@@ -46,8 +47,9 @@ from pathlib import Path
 import numpy as np
 import pandas as pd
 
+from vestim.analysis.calibration import Z_95, conformal_scale
 from vestim.estimators import estimators
-from vestim.layout import per_wheel
+from vestim.layout import STD_BETA, STD_VX, STD_VY, per_wheel
 from vestim.metrics import rmse
 from vestim.physics.params import vehicle_from_dict
 from vestim.pipeline.log_estimate import estimate
@@ -272,6 +274,102 @@ def stanford(dataset: Path) -> str:
     return "\n".join(lines)
 
 
+def _covered(errors: list, std: list) -> float:
+    errors, std = np.concatenate(errors), np.concatenate(std)
+    usable = np.isfinite(errors) & np.isfinite(std)
+    return float(np.mean(np.abs(errors[usable]) <= Z_95 * std[usable]))
+
+
+def _scored_drive(result, frame, late) -> dict:
+    """A drive's errors and standard deviations on ``late`` (vx, vy, beta)."""
+    beta = np.arctan2(result.vy, result.vx) - np.arctan2(frame["vy"].to_numpy(), frame["vx"].to_numpy())
+    return {"t": frame["t"].to_numpy()[late], "vx": (result.vx - frame["vx"].to_numpy())[late], "vy": (result.vy - frame["vy"].to_numpy())[late], "beta": beta[late],
+            "vx_std": result.std[late, STD_VX], "vy_std": result.std[late, STD_VY], "beta_std": result.std[late, STD_BETA]}  # fmt: skip
+
+
+def uncertainty_table(truth: dict) -> str:
+    """Coverage of the 95% intervals (docs/uncertainty.md): the defaults on the report half, and calibrated per car and file on its tune half.
+
+    Per car, road, vehicle file and estimator: the drives of the tune half, one after the other, calibrate the
+    scales (``vestim calibrate-uncertainty``'s conformal quantile); the report half's drives are scored with the
+    defaults and with the calibrated scales.  Every estimator at its defaults (the safety net after it).
+    """
+    from vestim.physics.uncertainty import DEFAULT_UNCERTAINTY
+
+    pooled: dict = {}
+    for car in CARS:
+        for road, _ in (("dry", 1.0), ("wet", WET_PEAK[car])):
+            for which in FILES:
+                loaded = vehicle_file(car, which)
+                for estimator in estimators("estimator"):
+                    def run(case, model):
+                        frame = truth[case]
+                        sensed = pd.DataFrame(sensors_for(case).apply({name: frame[name].to_numpy() for name in frame.columns}))
+                        with warnings.catch_warnings():
+                            warnings.simplefilter("ignore")
+                            result = estimate(sensed, loaded.vehicle, loaded.gains, observer=estimator.name, checks="off", uncertainty=model).result
+                        return _scored_drive(result, frame, frame["t"].to_numpy() >= T_FROM)
+
+                    mine = [case for case in truth if case[0] == car and case[1] == road]
+                    fit = [run(case, DEFAULT_UNCERTAINTY) for case in mine if split_of(car, case[3]) == "tune"]
+                    offset, times = 0.0, []
+                    for drive in fit:  # the tune half's drives one after the other
+                        times.append(drive["t"] - drive["t"][0] + offset)
+                        offset = times[-1][-1] + 1.0
+                    times = np.concatenate(times)
+                    scale_vx, _ = conformal_scale(times, np.concatenate([d["vx"] for d in fit]), np.concatenate([d["vx_std"] for d in fit]), block_time=1.0)
+                    scale_vy, _ = conformal_scale(times, np.concatenate([d["vy"] for d in fit]), np.concatenate([d["vy_std"] for d in fit]), block_time=1.0)
+                    calibrated = DEFAULT_UNCERTAINTY.replace(scale_vx=scale_vx, scale_vy=scale_vy)
+                    held = [case for case in mine if split_of(car, case[3]) == "report"]
+                    for label, model in (("defaults", DEFAULT_UNCERTAINTY), ("calibrated on the tune half", calibrated)):
+                        entry = pooled.setdefault((estimator.name, road, label), {key: [] for key in ("vx", "vy", "beta", "vx_std", "vy_std", "beta_std")})
+                        for case in held:
+                            for key, values in run(case, model).items():
+                                if key in entry:
+                                    entry[key].append(values)
+        print(f"  uncertainty: car {car}", file=sys.stderr, flush=True)
+    lines = ["| estimator | road | intervals | vx | vy | beta | mean beta width [deg] |", "|---|---|---|---|---|---|---|"]
+    for (name, road, label), entry in pooled.items():
+        cells = [f"{100 * _covered(entry[key], entry[key + '_std']):.1f}%" for key in ("vx", "vy", "beta")]
+        width = np.degrees(2 * Z_95 * np.nanmean(np.concatenate(entry["beta_std"])))
+        lines.append(f"| {name} | {road} | {label} | " + " | ".join(cells) + f" | {width:.2f} |")
+    return "\n".join(lines)
+
+
+def stanford_uncertainty(dataset: Path) -> str:
+    """The Stanford drive's intervals on t >= SPLIT: the base file's defaults, calibrated on t < SPLIT, and the fitted file calibrated the same way."""
+    if not dataset.is_dir():
+        return f"Stanford: {dataset} not present, skipped"
+    from vestim.analysis.calibration import calibrate_uncertainty
+    from vestim.analysis.identify import fit_tyres
+    from vestim.io.columns import load_column_map
+    from vestim.physics.params import load_vehicle_file
+    from vestim.pipeline.sources import load_log, prefiltered_log
+
+    base = load_vehicle_file(ROOT / "examples" / "vehicles" / "stanford_base.toml")
+    log = load_log(dataset, load_column_map(ROOT / "examples" / "columns" / "stanford.toml"), base.vehicle, base.imu)
+    fitted = fit_tyres(log, base.vehicle, until=SPLIT, prefilter=base.prefilter).vehicle_file(base)
+    filtered = prefiltered_log(log, fitted.prefilter)
+    columns = log.columns
+    held = (columns["t"] >= SPLIT) & np.isfinite(columns["vx"]) & np.isfinite(columns["vy"])
+    lines = ["| Stanford, t >= 300 s | estimator | vx | vy | beta | mean beta width [deg] | beta RMSE [deg] |", "|---|---|---|---|---|---|---|"]
+    for label, source, file in (("`stanford_base.toml`, defaults", log, base), ("the same, calibrated on t < 300 s", log, None),
+                                ("fitted on t < 300 s (fit-tyre), calibrated there", filtered, fitted)):  # fmt: skip
+        for estimator in estimators("estimator"):
+            with warnings.catch_warnings():
+                warnings.simplefilter("ignore")
+                chosen = file if file is not None else dataclasses.replace(base, uncertainty=calibrate_uncertainty(log, base, estimator.name, SPLIT).after)
+                if file is fitted:
+                    chosen = dataclasses.replace(fitted, uncertainty=calibrate_uncertainty(filtered, fitted, estimator.name, SPLIT).after)
+                result = estimate(source, chosen.vehicle, chosen.observer_gains, observer=estimator.name, options=chosen.filter_tuning, uncertainty=chosen.uncertainty).result
+            frame = pd.DataFrame({name: columns[name] for name in ("t", "vx", "vy")})
+            scored = _scored_drive(result, frame, held)
+            cells = [f"{100 * _covered([scored[key]], [scored[key + '_std']]):.1f}%" for key in ("vx", "vy", "beta")]
+            width = np.degrees(2 * Z_95 * np.nanmean(scored["beta_std"]))
+            lines.append(f"| {label} | {estimator.name} | " + " | ".join(cells) + f" | {width:.2f} | {np.degrees(np.sqrt(np.mean(scored['beta'] ** 2))):.2f} |")
+    return "\n".join(lines)
+
+
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--set", choices=("tune", "report", "all"), default="report")
@@ -279,7 +377,13 @@ def main() -> None:
     parser.add_argument("--cache", type=Path, default=ROOT / ".cache" / "generalization")
     parser.add_argument("--estimators", help="comma-separated names (default: every estimator)")
     parser.add_argument("--stanford", action="store_true", help="add the Stanford drive of ../shared (base and fitted file)")
+    parser.add_argument("--uncertainty", action="store_true", help="only the coverage of the 95%% intervals (docs/uncertainty.md): defaults and calibrated")
     args = parser.parse_args()
+    if args.uncertainty:
+        if args.stanford:
+            print(stanford_uncertainty(DATASET) + "\n")
+        print(uncertainty_table(truth_drives(list(cases("all")), args.cache)))
+        return
     if args.stanford:
         print(stanford(DATASET) + "\n")
     selected = list(cases(args.set))

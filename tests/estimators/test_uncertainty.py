@@ -145,6 +145,8 @@ def test_calibration_and_threshold_from_the_cli(capsys, tmp_path, paper_log):
     assert code == 0, err
     calibrated = load_vehicle_file(tmp_path / "calibrated.toml").uncertainty
     assert calibrated.scale_vy != 1.0 and "scale_vy 1 ->" in out
+    code, out, err = run_cli(capsys, "calibrate-uncertainty", log, "--vehicle", vehicle, "--out", tmp_path / "early.toml", "--until", "-1")
+    assert code == 2 and "no sample before --until" in err and not (tmp_path / "early.toml").exists()
     bare = tmp_path / "bare.csv"
     drive.drop(columns=["vx", "vy"]).to_csv(bare, index=False)
     code, out, err = run_cli(capsys, "calibrate-uncertainty", bare, "--vehicle", vehicle, "--out", tmp_path / "other.toml")

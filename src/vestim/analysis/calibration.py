@@ -2,13 +2,16 @@
 
 Split conformal prediction on a drive: the estimator runs as ``vestim estimate`` runs it (its
 defaults, the safety net after it) on the part with a reference (``t < until``); each sample's
-score is ``|error| / std``; the new scale of a state is its old scale times the
-:data:`COVERAGE` quantile of the scores over :data:`Z_95`, so that on that part the 95%
-interval ``+-1.96 std`` covers 95% of the errors.  The scores are taken in blocks of
-:data:`BLOCK_TIME` (a drive's errors are correlated over seconds): the quantile is the
-conformal one for the number of blocks, ``ceil((B + 1) 0.95) / B`` of the blocks' own
-quantiles, so that a short drive is not trusted as if each sample were a new one.  The yaw rate
-has no reference in a log: its scale is kept.  docs/uncertainty.md.
+score is ``|error| / std``; the new scale of a state is its old scale times the conformal
+quantile of the scores, ``ceil((n + 1) COVERAGE) / n`` of the ``n`` scores, over :data:`Z_95`,
+so that on that part the 95% interval ``+-1.96 std`` covers 95% of the errors.  A drive's
+errors are correlated over seconds, so the samples are not exchangeable and the finite-sample
+guarantee is nominal: what counts is the coverage on a part not calibrated on
+(docs/uncertainty.md measures it).  The calibration needs :data:`MIN_BLOCKS` blocks of
+:data:`BLOCK_TIME` with a reference, so that a few seconds of a drive are not trusted as a
+whole one.  (Taking each block's quantile and the conformal quantile over the blocks instead is
+the worst block's below 39 blocks: it covered 96.5-99.3% on the Stanford drive's held-out part
+against the 95% asked.)  The yaw rate has no reference in a log: its scale is kept.
 """
 
 from __future__ import annotations
@@ -38,7 +41,7 @@ MIN_BLOCKS = 5
 
 
 def conformal_scale(times: np.ndarray, errors: np.ndarray, std: np.ndarray, block_time: float = BLOCK_TIME) -> tuple[float, int]:
-    """The factor on ``std`` that makes ``+-Z_95 std`` cover :data:`COVERAGE` of ``errors`` by blocks (module docstring), and the number of blocks.
+    """The factor on ``std`` that makes ``+-Z_95 std`` cover :data:`COVERAGE` of ``errors`` (module docstring), and the number of blocks with a reference.
 
     Samples with a non-finite error or std are left out; an :class:`InputError` with fewer than :data:`MIN_BLOCKS` blocks.
     """
@@ -46,13 +49,11 @@ def conformal_scale(times: np.ndarray, errors: np.ndarray, std: np.ndarray, bloc
     scores, times = np.abs(errors[usable]) / std[usable], times[usable]
     if scores.size == 0:
         raise InputError("no sample with a reference and a finite interval to calibrate on")
-    block = np.floor((times - times[0]) / block_time).astype(np.int64)
-    per_block = np.array([np.quantile(scores[block == index], COVERAGE) for index in np.unique(block)])
-    count = per_block.size
-    if count < MIN_BLOCKS:
-        raise InputError(f"{count} block(s) of {block_time:g} s with a reference: a calibration needs at least {MIN_BLOCKS}")
-    level = min(1.0, math.ceil((count + 1) * COVERAGE) / count)
-    return float(np.quantile(per_block, level, method="higher")) / Z_95, count
+    blocks = np.unique(np.floor((times - times[0]) / block_time)).size
+    if blocks < MIN_BLOCKS:
+        raise InputError(f"{blocks} block(s) of {block_time:g} s with a reference: a calibration needs at least {MIN_BLOCKS}")
+    level = min(1.0, math.ceil((scores.size + 1) * COVERAGE) / scores.size)
+    return float(np.quantile(scores, level, method="higher")) / Z_95, blocks
 
 
 @dataclass(frozen=True)

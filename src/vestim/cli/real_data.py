@@ -42,9 +42,9 @@ def fit_tyre_command(log, vehicle_path, out_path, plot_path, columns_path, until
 def calibrate_uncertainty_command(log, vehicle_path, out_path, columns_path, observer, until):
     """Scale the vx_std, vy_std intervals so that they cover what they say on a drive with a reference.
 
-    Split conformal prediction in blocks of 10 s: the estimator runs as vestim estimate runs it,
-    and the scales of the vehicle file's [uncertainty] table become those under which the 95%
-    interval (+-1.96 std) covers 95% of the errors on t < UNTIL (docs/uncertainty.md).
+    Split conformal prediction: the estimator runs as vestim estimate runs it, and the scales of
+    the vehicle file's [uncertainty] table become those under which the 95% interval (+-1.96 std)
+    covers 95% of the errors on t < UNTIL, at least 50 s of it with a reference (docs/uncertainty.md).
 
     \b
     Example:
