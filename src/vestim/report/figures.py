@@ -69,7 +69,7 @@ def _line(buckets: Buckets, t, values, name: str, colour: str, legend: bool, das
 #: The bands drawn around an estimate: +- this many of its standard deviations (the 95% interval, about).
 BAND_SIGMAS = 2.0
 #: Opacity of a band's fill.
-BAND_OPACITY = 0.15
+BAND_OPACITY = 0.18
 
 
 def _band(buckets: Buckets, t, values, std, name: str, colour: str):
@@ -81,9 +81,11 @@ def _band(buckets: Buckets, t, values, std, name: str, colour: str):
         x_upper, upper = x_upper[1::2], np.fmax(upper[0::2], upper[1::2])
         x_lower, lower = x_lower[0::2], np.fmin(lower[0::2], lower[1::2])
     shared = dict(legendgroup=name, showlegend=False, mode="lines", line=dict(width=0, color=colour), hoverinfo="skip")
+    red, green, blue = (int(colour[index : index + 2], 16) for index in (1, 3, 5))
+    fill = f"rgba({red}, {green}, {blue}, {BAND_OPACITY})"
     return (
         go.Scatter(x=display_times(x_upper), y=upper.astype(np.float32), name=f"{name} +{BAND_SIGMAS:g} sigma", **shared),
-        go.Scatter(x=display_times(x_lower), y=lower.astype(np.float32), name=f"{name} -{BAND_SIGMAS:g} sigma", fill="tonexty", opacity=BAND_OPACITY, **shared),
+        go.Scatter(x=display_times(x_lower), y=lower.astype(np.float32), name=f"{name} -{BAND_SIGMAS:g} sigma", fill="tonexty", fillcolor=fill, **shared),
     )
 
 
