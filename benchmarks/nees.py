@@ -2,7 +2,7 @@
 
 Run:
 
-    python benchmarks/nees.py [--runs 200] [--every 10]
+    python benchmarks/nees.py [--runs 200] [--every 10] [--sensor-noise]
 
 The `paper` drive is simulated once (its truth: vx, vy, yaw rate); each run draws ESP-grade
 sensor noise with its own seed and runs the filter sample by sample (the streaming class, whose
@@ -24,7 +24,9 @@ from scipy.stats import chi2
 from vestim.estimators import get
 from vestim.estimators.base import Sample
 from vestim.layout import ESTIMATE_SIZE, MEASUREMENT_FIELDS
+from vestim.physics.kalman_tuning import DEFAULT_TUNING, KalmanTuning
 from vestim.physics.params import default_vehicle
+from vestim.physics.sensor_noise import ESP_SENSOR_NOISE
 from vestim.simulation.loop import run_scenario
 from vestim.simulation.scenarios import SCENARIOS
 from vestim.simulation.sensors import ESP_NOISE, SensorModel
@@ -33,41 +35,49 @@ from vestim.simulation.sensors import ESP_NOISE, SensorModel
 T_FROM = 2.0
 
 
-def anees(name: str, runs: int, every: int) -> tuple[np.ndarray, np.ndarray]:
-    """The ANEES of filter ``name`` at the scored samples, and their times."""
+def anees(name: str, runs: int, every: int, tuning: KalmanTuning = DEFAULT_TUNING) -> tuple[np.ndarray, np.ndarray, float]:
+    """The ANEES of filter ``name`` with ``tuning`` at the scored samples, their times, and the filter's vy RMSE [m/s] over the runs."""
     columns = run_scenario(SCENARIOS["paper"], dt=1e-4, observer=False).columns
     times = columns["t"]
     truth = np.column_stack([columns["vx"], columns["vy"], columns["yaw_rate"]])
     scored = np.flatnonzero(times >= T_FROM)[::every]
-    total = np.zeros(scored.size)
+    total, squared = np.zeros(scored.size), 0.0
     estimator, vehicle = get(name, "estimator"), default_vehicle()
     for seed in range(runs):
         sensed = SensorModel(noise=dict(ESP_NOISE), seed=seed).apply(columns)
         rows = np.column_stack([sensed[field] for field in MEASUREMENT_FIELDS])
-        streaming = estimator.streaming(vehicle)
+        streaming = estimator.streaming(vehicle, tuning)
         position = 0
         for k in range(times.size):
             state = streaming.step(Sample(times[k], *rows[k]))
             if position < scored.size and k == scored[position]:
                 error = np.array([state.vx, state.vy, state.yaw_rate]) - truth[k]
                 total[position] += float(error @ np.linalg.solve(streaming.covariance, error))
+                squared += error[1] ** 2
                 position += 1
-    return total / runs, times[scored]
+    return total / runs, times[scored], float(np.sqrt(squared / (runs * scored.size)))
 
 
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--runs", type=int, default=200)
     parser.add_argument("--every", type=int, default=10, help="score every EVERY-th sample (1 kHz)")
+    parser.add_argument("--sensor-noise", action="store_true",
+                        help="also with [filter]'s ax, ay and yaw-rate noise set to the sensors' own (ESP-grade); the wheel speed's allowance (slip) kept")
     args = parser.parse_args()
     low, high = chi2.ppf(0.025, ESTIMATE_SIZE * args.runs) / args.runs, chi2.ppf(0.975, ESTIMATE_SIZE * args.runs) / args.runs
     print(f"`paper`, ESP noise, {args.runs} seeded runs: the 95% band of the ANEES is [{low:.3f}, {high:.3f}] (3 states)\n")
-    print("| filter | ANEES, mean over time | median | inside the band |")
-    print("|---|---|---|---|")
-    for name in ("ekf", "ukf"):
-        values, _ = anees(name, args.runs, args.every)
-        inside = np.mean((values >= low) & (values <= high))
-        print(f"| {name} | {values.mean():.3f} | {np.median(values):.3f} | {100 * inside:.0f}% of the times |")
+    tunings = {"defaults": DEFAULT_TUNING}
+    if args.sensor_noise:
+        noise = ESP_SENSOR_NOISE
+        tunings["ax, ay, yaw rate: the sensors'"] = DEFAULT_TUNING.replace(measurement=(noise.ax, noise.ay, noise.yaw_rate, DEFAULT_TUNING.measurement[3]))
+    print("| filter | [filter] measurement noise | ANEES, mean over time | median | inside the band | vy RMSE [m/s] |")
+    print("|---|---|---|---|---|---|")
+    for label, tuning in tunings.items():
+        for name in ("ekf", "ukf"):
+            values, _, vy_rmse = anees(name, args.runs, args.every, tuning)
+            inside = np.mean((values >= low) & (values <= high))
+            print(f"| {name} | {label} | {values.mean():.3f} | {np.median(values):.3f} | {100 * inside:.0f}% of the times | {vy_rmse:.4f} |")
 
 
 if __name__ == "__main__":
