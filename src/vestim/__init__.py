@@ -9,6 +9,7 @@ from vestim.constants import VERSION
 from vestim.errors import InputError, ParameterError, VestimError
 from vestim.physics.params import AxleTyres, ObserverGains, Vehicle, default_vehicle, load_vehicle
 from vestim.physics.tyre import TyreCurve
+from vestim.physics.uncertainty import UncertaintyModel
 
 __version__ = VERSION
 
@@ -18,13 +19,14 @@ __all__ = [
     "ObserverGains",
     "ParameterError",
     "TyreCurve",
+    "UncertaintyModel",
     "Vehicle",
     "VestimError",
     "default_vehicle",
     "load_vehicle",
     "run_scenario",
     "SlidingModeObserver",
-    "SMOEstimate",
+    "StateEstimate",
 ]
 
 
@@ -34,8 +36,8 @@ def __getattr__(name):
         from vestim.simulation.loop import run_scenario
 
         return run_scenario
-    if name in ("SlidingModeObserver", "SMOEstimate"):
-        from vestim.estimators import smo
+    if name in ("SlidingModeObserver", "StateEstimate"):
+        from vestim import estimators
 
-        return getattr(smo, name)
+        return getattr(estimators, name)
     raise AttributeError(f"module 'vestim' has no attribute {name!r}")

@@ -2,6 +2,7 @@
 
 Each estimator module registers itself (:mod:`vestim.estimators.registry`) when it is
 imported; the imports below, in the order tables show the estimators, are the whole list.
+``registered`` and ``unregister`` (a test's own estimator) are importable here but not public.
 """
 
 from vestim.estimators import smo  # noqa: I001  (registration order: the paper's observer first)
@@ -21,18 +22,11 @@ __all__ = [
     "SlidingModeObserver",
     "StateEstimate",
     "UnscentedKalmanFilter",
-    "ekf",
     "estimators",
     "get",
-    "linear_kf",
     "names",
-    "references",
     "register",
-    "registered",
     "run_ekf",
     "run_smo",
     "run_ukf",
-    "smo",
-    "ukf",
-    "unregister",
 ]
