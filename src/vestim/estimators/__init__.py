@@ -5,12 +5,13 @@ imported; the imports below, in the order tables show the estimators, are the wh
 ``registered`` and ``unregister`` (a test's own estimator) are importable here but not public.
 """
 
-from vestim.estimators import smo  # noqa: I001  (registration order: the paper's observer first)
-from vestim.estimators import ekf, ukf
-from vestim.estimators import references, linear_kf
+# imported to register them, in registration order: the paper's observer first
+from vestim.estimators import smo  # noqa: F401, I001
+from vestim.estimators import ekf, ukf  # noqa: F401
+from vestim.estimators import references, linear_kf  # noqa: F401
 from vestim.estimators.base import EstimateResult, Sample, StateEstimate
 from vestim.estimators.ekf import ExtendedKalmanFilter, run_ekf
-from vestim.estimators.registry import Estimator, estimators, get, names, register, registered, unregister
+from vestim.estimators.registry import Estimator, estimators, get, names, register, registered, unregister  # noqa: F401  (registered, unregister: a test's own estimator)
 from vestim.estimators.smo import SlidingModeObserver, run_smo
 from vestim.estimators.ukf import UnscentedKalmanFilter, run_ukf
 
