@@ -74,7 +74,7 @@ def _figure(size=FIGURE_SIZE):
 def warm_up() -> None:
     """Import matplotlib's Agg figure and load the default font: the first figure's start-up cost.
 
-    :func:`vestim.jobs.workflows.run_and_write` calls it in a thread while the simulation runs
+    :func:`vestim.jobs.run.run_and_write` calls it in a thread while the simulation runs
     (compiled, without the GIL), so that the figures start at once when it ends.
     """
     figure = _figure(size=(1.0, 1.0))

@@ -77,7 +77,7 @@ LOOP_ESTIMATOR = SMO_NAME
 #: The time loop runs in about this many compiled chunks: the progress bar moves between them,
 #: and the observer runs one chunk behind the plant (so the last chunk's observer work is not
 #: overlapped).  Few chunks: each boundary needs the GIL, which a thread importing the writers
-#: (:func:`vestim.jobs.workflows.run_and_write`) may hold for up to the interpreter's switch interval.
+#: (:func:`vestim.jobs.run.run_and_write`) may hold for up to the interpreter's switch interval.
 CHUNK_COUNT = 64
 #: Bounds of a chunk [plant steps]: a chunk of at least ~2 ms of computation (the Python
 #: between chunks is ~50 us), and of at most ~0.1 s (the progress bar still moves).
