@@ -14,12 +14,8 @@ inputs, held over a step) and the measured ``a_x, a_y, r_m``::
 The velocities follow the measured accelerations (a kinematic process, as the SMO's), and
 the tyre model enters through ``h``, where its error is a measurement noise: on a real car
 the model's force error (road bank, roll, a fitted tyre) is large and changes with the
-manoeuvre, the accelerometers' is small. With the model's forces in the process instead
-(``d vy/dt = F_y(x) / m - vx r``, before this change) the Stanford drive's sideslip RMSE after
-`vestim tune` was 0.345 deg with the filtered signals and 0.342 with the raw ones; with this
-process 0.295 and 0.289 (``benchmarks/real_data_targets.py``); on `paper` with ideal sensors vx
-0.0009 -> 0.0011 m/s (about what the open-loop integral of the same sampled accelerations
-drifts, 0.0010, which the loose wheel-speed measurement corrects slowly). The process noise
+manoeuvre, the accelerometers' is small (docs/compare.md, "The Kalman filters' process", measures
+it against the model's forces in the process). The process noise
 stands for what the measured accelerations and yaw rate get wrong (noise, bias, the road's bank
 and grade); the one correlation this neglects (``a_y`` in the process and in ``z``) the SMO
 neglects too.

@@ -66,8 +66,7 @@ def consider_friction_change(P, rate_x, rate_y, rate_yaw, change, dt, memory, fa
     The change counts at most ``fastest``, the law's own fastest move over ``dt`` (its rate
     limit): a jump of the grip floor in one sample (a log's told friction dropping) is not a
     rate, and would widen ``P`` as ``1/dt``.
-    Without the vx, vy part (``g = (0, 0, M_z / I_z)``, the process's own sensitivity alone)
-    `mu-step` vy was 0.0854 m/s against 0.0775, back after 0.83 s against 0.78.
+    docs/friction.md measures what the vx, vy part adds (``g = (0, 0, M_z / I_z)`` alone is the process's own sensitivity).
     """
     if change == 0.0 or dt <= 0.0:
         return
