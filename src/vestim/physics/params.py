@@ -57,17 +57,8 @@ from vestim.physics.sensor_noise import SensorNoise
 from vestim.physics.combined_slip import COMBINED_INDUCED_KEYS, COMBINED_WEIGHTING_KEYS, CombinedSlip, combined_slip_from_table
 from vestim.physics.tyre import TyreCurve, curve_from_table
 
-_VEHICLE_KEYS = (
-    "mass",
-    "yaw_inertia",
-    "lf",
-    "lr",
-    "track_front",
-    "track_rear",
-    "cg_height",
-    "wheel_radius",
-    "wheel_inertia",
-)
+#: The ``[vehicle]`` table's keys, in the order a file lists them (the vehicle writer's order too).
+VEHICLE_KEYS = ("mass", "yaw_inertia", "lf", "lr", "track_front", "track_rear", "cg_height", "wheel_radius", "wheel_inertia")
 _AXLES = ("front", "rear")
 _DEFAULT_VEHICLE_RESOURCE = "default_vehicle.toml"
 
@@ -103,7 +94,7 @@ class Vehicle:
     combined_slip: CombinedSlip | None = None  # combined-slip weighting of all four tyres; None: pure slip (the paper's)
 
     def __post_init__(self):
-        for name in _VEHICLE_KEYS + ("nominal_mu",):
+        for name in VEHICLE_KEYS + ("nominal_mu",):
             value = getattr(self, name)
             if not is_number(value):
                 raise ParameterError(f"vehicle.{name} must be a finite number, got {value!r}")
@@ -265,13 +256,13 @@ def vehicle_from_dict(data: dict, source: str = "<dict>") -> VehicleFile:
             raise ParameterError(f"{source}: '{table_name}' must be a table")
 
     body = data["vehicle"]
-    unknown = first_unknown(body, _VEHICLE_KEYS)
+    unknown = first_unknown(body, VEHICLE_KEYS)
     if unknown is not None:
         raise ParameterError(f"{source}: unknown key 'vehicle.{unknown}'")
-    missing = [k for k in _VEHICLE_KEYS if k not in body]
+    missing = [k for k in VEHICLE_KEYS if k not in body]
     if missing:
         raise ParameterError(f"{source}: missing key 'vehicle.{missing[0]}'")
-    for key in _VEHICLE_KEYS:
+    for key in VEHICLE_KEYS:
         value = body[key]
         if isinstance(value, bool) or not isinstance(value, (int, float)):
             raise ParameterError(f"{source}: key 'vehicle.{key}' must be a number, got {value!r}")
@@ -301,7 +292,7 @@ def vehicle_from_dict(data: dict, source: str = "<dict>") -> VehicleFile:
 
     try:
         vehicle = Vehicle(
-            **{k: float(body[k]) for k in _VEHICLE_KEYS},
+            **{k: float(body[k]) for k in VEHICLE_KEYS},
             tyre_front=axles["front"],
             tyre_rear=axles["rear"],
             nominal_mu=base.D,

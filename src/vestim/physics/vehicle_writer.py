@@ -4,10 +4,7 @@ from __future__ import annotations
 
 from dataclasses import fields
 
-from vestim.physics.params import VehicleFile
-
-#: The [vehicle] table's keys, in the order a file lists them.
-VEHICLE_KEYS = ("mass", "yaw_inertia", "lf", "lr", "track_front", "track_rear", "cg_height", "wheel_radius", "wheel_inertia")
+from vestim.physics.params import VEHICLE_KEYS, VehicleFile
 
 
 def _table(name: str, values: dict) -> str:
