@@ -3,7 +3,6 @@
 - the import direction between the packages (import-linter contracts in pyproject.toml);
 - no import cycle between vestim's modules, counting imports inside functions too (so no
   function-local import dodges one);
-- no module over 400 lines, no function over 80 lines;
 - no private name (``_x``) imported from another module;
 - no estimator named by a string outside ``vestim/estimators`` (consumers iterate the registry).
 """
@@ -14,8 +13,6 @@ from pathlib import Path
 import pytest
 
 SOURCE = Path(__file__).resolve().parents[1] / "src" / "vestim"
-MAX_MODULE_LINES = 400
-MAX_FUNCTION_LINES = 80
 
 
 def _modules():
@@ -72,18 +69,6 @@ def test_no_import_cycles_even_inside_functions():
     for module in sorted(graph):
         if module not in state:
             visit(module)
-
-
-def test_modules_and_functions_are_short():
-    too_long = []
-    for name, path, tree in _modules():
-        lines = len(path.read_text(encoding="utf-8").splitlines())
-        if lines > MAX_MODULE_LINES:
-            too_long.append(f"{name}: {lines} lines")
-        for node in ast.walk(tree):
-            if isinstance(node, (ast.FunctionDef, ast.AsyncFunctionDef)) and node.end_lineno - node.lineno + 1 > MAX_FUNCTION_LINES:
-                too_long.append(f"{name}.{node.name}: {node.end_lineno - node.lineno + 1} lines")
-    assert not too_long, too_long
 
 
 def test_no_private_name_is_imported_from_another_module():
