@@ -8,7 +8,7 @@ A reader returns the source columns it was asked for, unconverted, as a :class:`
 
 from __future__ import annotations
 
-from collections.abc import Iterator
+from collections.abc import Callable, Iterator
 from dataclasses import dataclass, replace
 from pathlib import Path
 
@@ -22,10 +22,8 @@ from vestim.errors import InputError, shown
 CSV_BLOCK_BYTES = 2 << 20
 #: Bytes a Parquet file is read in, a part at a time (:func:`iter_table`).
 PARQUET_BUFFER_BYTES = 1 << 20
-#: Log file formats by suffix.
-CSV_SUFFIXES = (".csv", ".txt")
-PARQUET_SUFFIXES = (".parquet", ".pq")
-MDF_SUFFIXES = (".mf4", ".mdf", ".dat")
+#: The signal files that make a folder one log (the signal-folder format).
+SIGNAL_SUFFIX = ".txt"
 
 
 @dataclass(frozen=True)
@@ -47,17 +45,8 @@ class RawTable:
 
 
 def read_table(path: Path, wanted: set[str]) -> RawTable:
-    """The columns named in ``wanted`` of a log (by its suffix; a folder of ``.txt`` signals)."""
-    suffix = path.suffix.lower()
-    if path.is_dir():
-        return _read_folder(path, wanted)
-    if suffix in PARQUET_SUFFIXES:
-        return _read_parquet(path, wanted)
-    if suffix in MDF_SUFFIXES:
-        return _read_mdf(path, wanted)
-    if suffix in CSV_SUFFIXES or suffix == "":
-        return _read_csv(path, wanted)
-    raise InputError(f"{shown(path)}: unknown log format '{shown(suffix)}' (CSV, Parquet, MF4/MDF or a folder of .txt signals)")
+    """The columns named in ``wanted`` of a log (by its suffix, :data:`LOG_FORMATS`; a folder of ``.txt`` signals)."""
+    return _read_folder(path, wanted) if path.is_dir() else log_format(path).read(path, wanted)
 
 
 def iter_table(path: Path, wanted: set[str], rows: int) -> Iterator[RawTable]:
@@ -67,11 +56,9 @@ def iter_table(path: Path, wanted: set[str], rows: int) -> Iterator[RawTable]:
     file's length; MF4/MDF files and folders of signals are read whole, then cut.  A file
     without data rows gives one empty part.
     """
-    suffix = path.suffix.lower()
-    if not path.is_dir() and suffix in PARQUET_SUFFIXES:
-        yield from _exactly(_iter_parquet(path, wanted, rows), rows)
-    elif not path.is_dir() and (suffix in CSV_SUFFIXES or suffix == ""):
-        yield from _exactly(_iter_csv(path, wanted, rows), rows)
+    found = None if path.is_dir() else log_format(path)
+    if found is not None and found.parts is not None:
+        yield from _exactly(found.parts(path, wanted, rows), rows)
     else:
         yield from _cut(read_table(path, wanted), rows)
 
@@ -342,7 +329,7 @@ def _read_mdf(path: Path, wanted: set[str]) -> RawTable:
 
 def _read_folder(path: Path, wanted: set[str]) -> RawTable:
     """A folder of one-column text files, each a signal named by its file stem."""
-    files = {item.stem: item for item in sorted(path.iterdir()) if item.suffix == ".txt"}
+    files = {item.stem: item for item in sorted(path.iterdir()) if item.suffix == SIGNAL_SUFFIX}
     columns = {}
     for name in sorted(set(files) & wanted):
         try:
@@ -391,3 +378,33 @@ def release_arrow_memory() -> None:
         pa.default_memory_pool().release_unused()
     except (ImportError, AttributeError):
         pass
+
+
+@dataclass(frozen=True)
+class LogFormat:
+    """One log file format: its name, its suffixes, its reader and, where it reads a part at a time, its reader of parts."""
+
+    name: str
+    suffixes: tuple[str, ...]
+    read: Callable  # (path, wanted) -> RawTable
+    parts: Callable | None  # (path, wanted, rows) -> Iterator[RawTable]; None: read whole, then cut
+
+
+#: Every log format vestim reads (a file without a suffix is CSV; a folder of .txt signals is one log).
+LOG_FORMATS = (
+    LogFormat("CSV", (".csv", SIGNAL_SUFFIX), _read_csv, _iter_csv),
+    LogFormat("Parquet", (".parquet", ".pq"), _read_parquet, _iter_parquet),
+    LogFormat("MF4/MDF", (".mf4", ".mdf", ".dat"), _read_mdf, None),
+)
+#: The suffixes a folder of logs is searched for: all but the signal files' and ``.dat`` (an MDF's, and many tools' own data).
+LOG_SUFFIXES = tuple(suffix for entry in LOG_FORMATS for suffix in entry.suffixes if suffix not in (SIGNAL_SUFFIX, ".dat"))
+
+
+def log_format(path: Path) -> LogFormat:
+    """The :class:`LogFormat` of a log file by its suffix (none: CSV), or a one-line :class:`InputError`."""
+    suffix = path.suffix.lower()
+    for entry in LOG_FORMATS:
+        if suffix in entry.suffixes or (suffix == "" and entry is LOG_FORMATS[0]):
+            return entry
+    known = ", ".join(entry.name for entry in LOG_FORMATS)
+    raise InputError(f"{shown(path)}: unknown log format '{shown(suffix)}' ({known} or a folder of {SIGNAL_SUFFIX} signals)")

@@ -27,12 +27,9 @@ from vestim.estimators.safety_net import SAFETY_NET_DEFAULT
 from vestim.estimators.smo import NAME as SMO_NAME
 from vestim.io.files import write_table, write_text
 from vestim.io.log_checks import DEFAULT_CHECKS
+from vestim.io.readers import LOG_SUFFIXES, SIGNAL_SUFFIX
 from vestim.pipeline.outputs import place_inside
 
-#: File suffixes of the logs a fleet folder is searched for (a folder of .txt signals is one log).
-LOG_SUFFIXES = (".csv", ".parquet", ".mf4", ".mdf")
-#: The signal files that make a folder one log (the signal-folder format).
-SIGNAL_SUFFIX = ".txt"
 #: The fleet's summary files in the output folder.
 FLEET_TABLE, FLEET_MARKDOWN = "fleet.parquet", "fleet.md"
 #: Suffix of each log's estimate in the output folder.
