@@ -26,8 +26,8 @@ MANIFEST_SUFFIX = ".manifest.json"
 MANIFEST_FORMAT = "vestim-output"
 #: Version of the manifest layout; a reader refuses a newer one.
 MANIFEST_VERSION = 1
-#: The jobs that write a manifest.
-JOBS = ("run", "estimate", "compare", "validate", "sweep", "reliability", "fleet")
+#: The jobs that write a manifest (the name each records, and the report reads to choose its sections).
+JOBS = (JOB_RUN, JOB_ESTIMATE, JOB_COMPARE, JOB_VALIDATE, JOB_SWEEP, JOB_RELIABILITY, JOB_FLEET) = ("run", "estimate", "compare", "validate", "sweep", "reliability", "fleet")
 
 
 @dataclass(frozen=True)
@@ -66,7 +66,7 @@ def manifest_path(output: str | Path) -> Path:
 def write_manifest(output: str | Path, manifest: Manifest) -> Path:
     """Write ``manifest`` for ``output`` (a folder, or an estimate file), stamped with the version and the time."""
     stamped = Manifest(**{**asdict(manifest), "vestim_version": VERSION, "created": datetime.datetime.now(datetime.timezone.utc).isoformat(timespec="seconds")})
-    path = Path(output) / MANIFEST_NAME if manifest.job != "estimate" else manifest_path(output)
+    path = Path(output) / MANIFEST_NAME if manifest.job != JOB_ESTIMATE else manifest_path(output)
     return write_json(path, stamped.to_json())
 
 

@@ -21,6 +21,7 @@ from pathlib import Path
 
 import numpy as np
 
+from vestim.io.manifest import JOB_FLEET
 from vestim.errors import InputError, VestimError, VestimWarning, shown
 from vestim.estimators.offsets import OFFSETS_OFF
 from vestim.estimators.safety_net import SAFETY_NET_DEFAULT
@@ -345,7 +346,7 @@ def fleet_and_write(logs: list[FleetLog], vehicle_path: Path, out_dir: Path = FL
     vehicle_file = load_vehicle_file(vehicle_path)
     fleet_settings = dict(logs=[str(argument) for argument in arguments], columns=columns_path, observer=observer, sensors=None if sensors is None else sensors.name,
                           friction=friction, offsets=offsets, safety_net=safety_net)  # fmt: skip
-    reported = record_output(out_dir, "fleet", {"fleet": FLEET_TABLE}, vehicle_file, vehicle_file.gains, fleet_settings, command=command, report=report)
+    reported = record_output(out_dir, JOB_FLEET, {"fleet": FLEET_TABLE}, vehicle_file, vehicle_file.gains, fleet_settings, command=command, report=report)
     table = result.table
     ok = table[table["status"] == "ok"]
     lines = [

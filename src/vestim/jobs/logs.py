@@ -22,7 +22,7 @@ from vestim.estimators.smo_equations import limit_cycle_warning
 from vestim.io.columns import load_column_map
 from vestim.io.files import table_writer, write_json, write_table, write_text
 from vestim.io.log_checks import DEFAULT_CHECKS
-from vestim.io.manifest import MANIFEST_NAME, manifest_path
+from vestim.io.manifest import JOB_ESTIMATE, JOB_VALIDATE, MANIFEST_NAME, manifest_path
 from vestim.io.logs import MAX_MISSING, Log
 from vestim.io.readers import release_arrow_memory
 from vestim.layout import ESTIMATE_FIELDS, per_wheel
@@ -166,7 +166,7 @@ def estimate_log_file(
         sensors=None if sensors is None else sensors.name, initial=None if initial is None else list(initial), max_missing=max_missing, checks=checks,
         friction=outcome.friction, offsets=offsets, safety_net=safety_net, max_beta_std=max_beta_std,
     )  # fmt: skip
-    reported = record_output(out_path, "estimate", {"estimate": out_path.name}, vehicle_file, vehicle_file.gains, settings, outcome.metrics, command, report)
+    reported = record_output(out_path, JOB_ESTIMATE, {"estimate": out_path.name}, vehicle_file, vehicle_file.gains, settings, outcome.metrics, command, report)
     return EstimateRecord(
         estimate=out_path, samples=outcome.samples, duration=outcome.duration, status_counts=outcome.status_counts, metrics=outcome.metrics,
         seconds=outcome.seconds, report_line=reported, friction=friction_summary(outcome.friction, outcome.last_mu, outcome.adapting),
@@ -282,7 +282,7 @@ def validate_and_write(log_path: Path, vehicle_path: Path, split: float, out_dir
             log=Path(log_path).resolve(), columns=None if columns_path is None else Path(columns_path).resolve(), split=split, fit_summary=summary,
             friction=friction, trials=trials, seed=seed, offsets=offsets,
         )  # fmt: skip
-        reported = record_output(out_dir, "validate", VALIDATE_FILES, result.vehicle_file, result.vehicle_file.gains, settings, command=command, report=report)
+        reported = record_output(out_dir, JOB_VALIDATE, VALIDATE_FILES, result.vehicle_file, result.vehicle_file.gains, settings, command=command, report=report)
     tuned = "".join(f"{name} settings chosen on the fit part: {options}\n" for name, options in result.tuned.items())
     removed = offsets_summary(result.offsets, "sensor offsets learnt online and removed before every estimator; at the end: ") + ("" if result.offsets is None else "\n")
     return (

@@ -7,6 +7,7 @@ import dataclasses
 import time
 from pathlib import Path
 
+from vestim.io.manifest import JOB_RUN
 from vestim.analysis.spread import default_spread, setup_run
 from vestim.analysis.sweep import SWEEP_STEP, simulate_run
 from vestim.constants import PAPER_STEP
@@ -108,7 +109,7 @@ def run_and_write(
         write_json(out_dir / "metrics.json", metrics)
         if plots:
             plot_simulation(result, out_dir, wheel_pixels)
-        reported = record_output(out_dir, "run", RUN_FILES, vehicle_file, gains, settings, command=command, report=report)
+        reported = record_output(out_dir, JOB_RUN, RUN_FILES, vehicle_file, gains, settings, command=command, report=report)
     elapsed = time.perf_counter() - started
     rmse, worst = metrics["rmse"], metrics["max_abs_error"]
     return (
@@ -177,7 +178,7 @@ def replay_and_write(
         write_json(out_dir / "metrics.json", metrics)
         if plots:
             result.plot(out_dir)
-        reported = record_output(out_dir, "run", RUN_FILES, vehicle_file, gains, settings, command=command, report=report)
+        reported = record_output(out_dir, JOB_RUN, RUN_FILES, vehicle_file, gains, settings, command=command, report=report)
     rmse = metrics["rmse"]
     return (
         f"{scenario.name} seed {seed}: RMSE vx {_number(rmse['vx'], 4)} m/s, vy {_number(rmse['vy'], 4)} m/s, yaw rate {_number(rmse['yaw_rate'], 4)} rad/s; "

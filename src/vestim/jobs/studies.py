@@ -23,7 +23,7 @@ from vestim.io.log_checks import DEFAULT_CHECKS
 from vestim.estimators.offsets import OFFSETS_OFF, remove_offsets
 from vestim.jobs.common import RUNS_DIR, friction_choice, offset_tracking, offsets_summary, output_set, record_output, scenario_vehicle_file, vehicle_and_gains, vehicle_file_or_default
 from vestim.physics.params import load_vehicle_file
-from vestim.io.manifest import MANIFEST_NAME
+from vestim.io.manifest import JOB_COMPARE, JOB_RELIABILITY, JOB_SWEEP, MANIFEST_NAME
 from vestim.pipeline.outputs import refuse_overwriting_inputs
 from vestim.pipeline.sources import load_log
 from vestim.plots import plot_stability_region
@@ -109,7 +109,7 @@ def compare_and_write(
         write_text(out_dir / "comparison.md", comparison.to_markdown())
         write_table(out_dir / "estimates.parquet", comparison.side_by_side())
         plot_comparison(comparison, out_dir)
-        reported = record_output(out_dir, "compare", COMPARE_FILES, vehicle_file, gains, settings, command=command, report=report)
+        reported = record_output(out_dir, JOB_COMPARE, COMPARE_FILES, vehicle_file, gains, settings, command=command, report=report)
     removed_line = offsets_summary(removed, "sensor offsets learnt online and removed before every estimator; at the end: ") + ("" if removed is None else "\n")
     return f"{data.label}: errors over t >= {data.t_from:g} s\n{removed_line}{comparison.to_markdown()}files in {out_dir}{reported}"
 
@@ -162,7 +162,7 @@ def sweep_and_write(
     for worst in summary["worst_runs"]:
         lines.append(f"  run {worst['run']}: vy RMSE {worst['rmse_vy']:.4g} m/s  ->  {replay_with_seed(replay, int(worst['seed']))}")
     settings = dict(scenario=scenario.name, runs=runs, seed=seed, observer=observer, dt=summary["dt"], spread=summary["spread"], replay=replay, friction=mode)
-    reported = record_output(out_dir, "sweep", SWEEP_FILES, vehicle_file, gains, settings, command=command, report=report)
+    reported = record_output(out_dir, JOB_SWEEP, SWEEP_FILES, vehicle_file, gains, settings, command=command, report=report)
     lines.append(f"files in {out_dir}{reported}")
     return "\n".join(lines)
 
@@ -210,5 +210,5 @@ def reliability_and_write(out_dir: Path | None = None, names=None, vehicle_path:
     write_table(out_dir / "reliability.csv", pd.DataFrame(rows, columns=list(TABLE_COLUMNS)))
     write_text(out_dir / "reliability.md", table)
     settings = dict(cases=None if names is None else list(names), dt=STUDY_STEP if dt is None else dt, friction=friction)
-    reported = record_output(out_dir, "reliability", RELIABILITY_FILES, vehicle_file, vehicle_file.gains, settings, command=command, report=report)
+    reported = record_output(out_dir, JOB_RELIABILITY, RELIABILITY_FILES, vehicle_file, vehicle_file.gains, settings, command=command, report=report)
     return f"{table}files in {out_dir}{reported}"

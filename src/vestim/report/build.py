@@ -13,7 +13,7 @@ from pathlib import Path
 
 from vestim.errors import InputError, shown
 from vestim.io.files import write_text
-from vestim.io.manifest import Manifest, check_metrics, load_json, manifest_path, read_manifest
+from vestim.io.manifest import JOB_ESTIMATE, Manifest, check_metrics, load_json, manifest_path, read_manifest
 from vestim.report.decimate import MAX_DISPLAY_POINTS
 
 #: File name of a folder's report.
@@ -97,7 +97,7 @@ class Output:
 
 
 def _default_path(manifest: Manifest, folder: Path) -> Path:
-    if manifest.job == "estimate":
+    if manifest.job == JOB_ESTIMATE:
         return folder / (Path(manifest.files.get("estimate", "estimate")).stem + REPORT_SUFFIX)
     return folder / REPORT_NAME
 

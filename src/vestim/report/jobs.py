@@ -11,6 +11,7 @@ from pathlib import Path
 
 import numpy as np
 
+from vestim.io.manifest import JOB_COMPARE, JOB_ESTIMATE, JOB_FLEET, JOB_RELIABILITY, JOB_RUN, JOB_SWEEP, JOB_VALIDATE
 from vestim.analysis.sweep import REPLAY_SEED, replay_with_seed
 from vestim.checks import is_number, parse_toml
 from vestim.constants import VERSION
@@ -221,13 +222,13 @@ def _fleet(output, max_points: int) -> list:
 
 
 #: job -> the function that builds its sections.
-_SECTIONS = {"run": _run, "estimate": _estimate, "compare": _compare, "validate": _validate, "sweep": _sweep, "reliability": _reliability, "fleet": _fleet}
+_SECTIONS = {JOB_RUN: _run, JOB_ESTIMATE: _estimate, JOB_COMPARE: _compare, JOB_VALIDATE: _validate, JOB_SWEEP: _sweep, JOB_RELIABILITY: _reliability, JOB_FLEET: _fleet}
 
 
 def _title(manifest) -> str:
-    subject = {"run": "scenario", "compare": "source", "sweep": "scenario", "estimate": "log", "validate": "log"}.get(manifest.job)
+    subject = {JOB_RUN: "scenario", JOB_COMPARE: "source", JOB_SWEEP: "scenario", JOB_ESTIMATE: "log", JOB_VALIDATE: "log"}.get(manifest.job)
     value = manifest.settings.get(subject) if subject else None
-    return f"vestim {manifest.job}" + (f": {Path(value).name if manifest.job in ('estimate', 'validate') else value}" if value else "")
+    return f"vestim {manifest.job}" + (f": {Path(value).name if manifest.job in (JOB_ESTIMATE, JOB_VALIDATE) else value}" if value else "")
 
 
 def page_for(output, max_points: int) -> Page:
