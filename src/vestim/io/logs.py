@@ -154,7 +154,12 @@ def read_log(path: str | Path, columns: ColumnMap | None = None, wheel_radius: f
     return log
 
 
-def iter_log(path: str | Path, columns: ColumnMap | None = None, wheel_radius: float | None = None, rows: int = 65_536) -> Iterator[Log]:
+#: Samples per part of a log read, estimated and written a part at a time (the memory of a pass over a long log:
+#: 65,536 rows of 15 columns are 8 MB): the one size of a log's part, wherever a log goes in parts.
+PART_SAMPLES = 65_536
+
+
+def iter_log(path: str | Path, columns: ColumnMap | None = None, wheel_radius: float | None = None, rows: int = PART_SAMPLES) -> Iterator[Log]:
     """A log file in our schema a part of about ``rows`` samples at a time (:attr:`Log.first_row`), unchecked.
 
     The parts of :func:`read_log`'s log, read as they are needed (CSV and Parquet; MF4/MDF

@@ -24,15 +24,13 @@ from vestim.estimators.safety_net import SAFETY_NET_DEFAULT, SAFETY_NET_OFF, Net
 from vestim.estimators.uncertainty import check_max_beta_std, confidence_status
 from vestim.layout import E_VX, E_VY
 from vestim.io.log_checks import DEFAULT_CHECKS
-from vestim.io.logs import MAX_MISSING, Log, check_consistency
+from vestim.io.logs import MAX_MISSING, PART_SAMPLES, Log, check_consistency
 from vestim.physics.adaptation import FrictionAdaptation
 from vestim.physics.offsets import OffsetTracking
 from vestim.physics.params import ObserverGains, Vehicle
 from vestim.pipeline.log_stream import ErrorSums, PartEstimator, finite_counts
 from vestim.pipeline.rows import HeldSignals, check_max_missing, combined_status, held_signals, measurement_rows
 
-#: Samples per chunk of a log through an estimator (6 MB of measurement rows).
-CHUNK_SAMPLES = 65_536
 
 
 def measurements_from_log(log: Log, vehicle: Vehicle, max_missing: float = MAX_MISSING):
@@ -53,7 +51,7 @@ class LogEstimate:
 
 
 def estimate_in_chunks(
-    estimator, vehicle: Vehicle, times, signals: HeldSignals, options=None, initial=None, chunk: int = CHUNK_SAMPLES, friction=None, offsets=None,
+    estimator, vehicle: Vehicle, times, signals: HeldSignals, options=None, initial=None, chunk: int = PART_SAMPLES, friction=None, offsets=None,
     safety_net: str = SAFETY_NET_OFF,
     uncertainty=None,
 ) -> EstimateResult:

@@ -35,7 +35,7 @@ from vestim.estimators.uncertainty import UncertaintyTracker, after_safety_net, 
 from vestim.layout import E_VY
 from vestim.estimators.safety_net import SAFETY_NET_DEFAULT, SAFETY_NET_OFF, SAFETY_NET_ON, NetOutputs, NetTally, SafetyNet, check_safety_net_mode
 from vestim.io.log_checks import CheckSample, check_consistency
-from vestim.io.logs import check_log_part
+from vestim.io.logs import PART_SAMPLES, check_log_part
 from vestim.pipeline.rows import SIGNAL_COLUMNS, SignalHolder, check_max_missing, check_missing, combined_status, first_valid_values
 
 #: The noise check (:func:`vestim.physics.sensor_noise.noisier_than_assumed`) reads a log's first this many samples.
@@ -257,8 +257,8 @@ class StreamedEstimate:
     net: NetTally  # how the safety net led (nothing counted without it)
 
 
-#: A log of at most this many samples is read once: the scan's parts are kept for the estimate (a part's memory).
-REPLAY_SAMPLES = 65_536
+#: A log of at most this many samples (one part) is read once: the scan's parts are kept for the estimate.
+REPLAY_SAMPLES = PART_SAMPLES
 
 
 class _Replay:

@@ -16,14 +16,12 @@ import numpy as np
 
 from vestim.errors import InputError, shown
 from vestim.io.columns import ColumnMap
-from vestim.io.logs import Log, check_log, iter_log, read_log
+from vestim.io.logs import PART_SAMPLES, Log, check_log, iter_log, read_log
 from vestim.layout import WHEELS
 from vestim.physics.free_rolling import free_rolling_wheel_speed
 from vestim.physics.prefilter import PREFILTER_CHANNELS, PrefilterRun, sample_rate
 from vestim.physics.mounting import YAW_ACCELERATION_WINDOW, acceleration_at_cg, yaw_acceleration
 
-#: Samples per part of a log read a part at a time (:func:`log_parts`): 65,536 rows of 15 columns are 8 MB.
-PART_SAMPLES = 65_536
 #: Neighbouring samples the yaw-acceleration fit of a part reads on each side, in fit windows (it needs half of one).
 MOUNTING_MARGIN_WINDOWS = 2
 
