@@ -14,14 +14,8 @@ from vestim.physics import model
 from vestim.physics.combined_slip import COMBINED_INDUCED_KEYS, COMBINED_WEIGHTING_KEYS
 from vestim.physics.uncertainty import UNCERTAINTY_KEYS, UNCERTAINTY_UNITS
 
-#: (name, first entry, entries, unit) of the vehicle array.
-VEHICLE_BLOCKS = (
-    ("mass", model.MASS, 1, "kg"), ("yaw_inertia", model.YAW_INERTIA, 1, "kg m^2"), ("wheel_radius", model.WHEEL_RADIUS, 1, "m"),
-    ("wheel_inertia", model.WHEEL_INERTIA, 1, "kg m^2"), ("low_speed_floor", model.LOW_SPEED_FLOOR, 1, "m/s"),
-    ("wheel_x", model.WHEEL_X, 4, "m"), ("wheel_y", model.WHEEL_Y, 4, "m"), ("load_static", model.LOAD_STATIC, 4, "N"),
-    ("load_per_ax", model.LOAD_PER_AX, 4, "N per m/s^2"), ("load_per_ay", model.LOAD_PER_AY, 4, "N per m/s^2"),
-    ("wheel_steer", model.WHEEL_STEER, 4, "-"),
-)  # fmt: skip
+#: (name, first entry, entries, unit) of the vehicle array: its layout's (vestim.physics.model.VEHICLE_LAYOUT).
+VEHICLE_BLOCKS = model.layout_blocks(model.VEHICLE_LAYOUT)
 #: (name, first entry, entries, unit) of the tyre array: Pacejka's B, C, D (per unit nominal mu), E, then
 #: the combined-slip flag and its PAC2002 coefficients (vestim.physics.combined_slip.CombinedSlip).
 TYRE_BLOCKS = tuple(

@@ -55,18 +55,28 @@ BRAKE_HOLD_SPEED = 0.5
 STEER_DOMAIN = fastmath.SIN_DOMAIN
 
 # --- layout of the flat vehicle array (kernel form of vestim.physics.params.Vehicle) ---
-MASS = 0  # kg
-YAW_INERTIA = 1  # kg m^2
-WHEEL_RADIUS = 2  # m
-WHEEL_INERTIA = 3  # kg m^2
-LOW_SPEED_FLOOR = 4  # m/s
-WHEEL_X = 5  # 4 entries: x_i of fl, fr, rl, rr [m]
-WHEEL_Y = 9  # 4 entries: y_i [m]
-LOAD_STATIC = 13  # 4 entries: static normal load [N]
-LOAD_PER_AX = 17  # 4 entries: dFz_i/dax [N per m/s^2]
-LOAD_PER_AY = 21  # 4 entries: dFz_i/day [N per m/s^2]
-WHEEL_STEER = 25  # 4 entries: a wheel's steer angle per unit front road-wheel angle [-] (1, 1, 0, 0)
-VEHICLE_SIZE = 29
+#: Its blocks in order, ``(name, entries, unit)``: a block of 4 is per wheel, fl, fr, rl, rr.  The offsets below
+#: are derived from it, and so are the exported C's parameter names (vestim.deploy.naming).
+VEHICLE_LAYOUT = (
+    ("mass", 1, "kg"), ("yaw_inertia", 1, "kg m^2"), ("wheel_radius", 1, "m"), ("wheel_inertia", 1, "kg m^2"),
+    ("low_speed_floor", 1, "m/s"),  # the slip denominators' speed floor (LOW_SPEED)
+    ("wheel_x", 4, "m"), ("wheel_y", 4, "m"),  # the wheel centres' x_i, y_i
+    ("load_static", 4, "N"), ("load_per_ax", 4, "N per m/s^2"), ("load_per_ay", 4, "N per m/s^2"),  # F_z,i and dF_z,i/da_x, dF_z,i/da_y
+    ("wheel_steer", 4, "-"),  # a wheel's steer angle per unit front road-wheel angle (1, 1, 0, 0)
+)  # fmt: skip
+
+
+def layout_blocks(layout) -> tuple:
+    """``(name, first entry, entries, unit)`` of each block of a layout of ``(name, entries, unit)``, the blocks one after the other."""
+    firsts = np.cumsum([0] + [entries for _, entries, _ in layout])
+    return tuple((name, int(first), entries, unit) for (name, entries, unit), first in zip(layout, firsts))
+
+
+_VEHICLE_FIRST = {name: first for name, first, _, _ in layout_blocks(VEHICLE_LAYOUT)}
+MASS, YAW_INERTIA, WHEEL_RADIUS, WHEEL_INERTIA, LOW_SPEED_FLOOR = (_VEHICLE_FIRST[name] for name in ("mass", "yaw_inertia", "wheel_radius", "wheel_inertia", "low_speed_floor"))
+WHEEL_X, WHEEL_Y, WHEEL_STEER = _VEHICLE_FIRST["wheel_x"], _VEHICLE_FIRST["wheel_y"], _VEHICLE_FIRST["wheel_steer"]
+LOAD_STATIC, LOAD_PER_AX, LOAD_PER_AY = _VEHICLE_FIRST["load_static"], _VEHICLE_FIRST["load_per_ax"], _VEHICLE_FIRST["load_per_ay"]
+VEHICLE_SIZE = sum(entries for _, entries, _ in VEHICLE_LAYOUT)
 
 # --- layout of the flat tyre array: 4 entries (fl, fr, rl, rr) per coefficient, the
 # --- longitudinal and lateral blocks of a coefficient side by side, so that the 8 entries
