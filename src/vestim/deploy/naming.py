@@ -23,11 +23,8 @@ TYRE_BLOCKS = tuple(
 ) + (("combined_slip", model.COMBINED_SLIP, 1, "-"),) + tuple(
     (name, first, 1, "-") for name, first in zip(COMBINED_WEIGHTING_KEYS + COMBINED_INDUCED_KEYS, range(model.COMBINED_SLIP + 1, model.COMBINED_END))
 )
-#: (name, first entry, entries, unit) of the SMO's gains.
-GAIN_BLOCKS = (
-    ("k_vx", smo.G_K_VX, 1, "m/s^2"), ("k_vy", smo.G_K_VY, 1, "m/s^2"), ("k_r", smo.G_K_R, 1, "rad/s^2"),
-    ("eta_force", smo.G_ETA_FORCE, 1, "N"), ("eta_yaw", smo.G_ETA_YAW, 1, "rad/s"),
-)  # fmt: skip
+#: (name, first entry, entries, unit) of the SMO's gains: their layout's (vestim.estimators.smo_equations.GAIN_LAYOUT).
+GAIN_BLOCKS = model.layout_blocks(smo.GAIN_LAYOUT)
 #: (name, first entry, entries, unit) of the uncertainty model (vestim.physics.uncertainty.UncertaintyModel, its fields in order).
 UNCERTAINTY_BLOCKS = tuple((name, index, 1, UNCERTAINTY_UNITS[name]) for index, name in enumerate(UNCERTAINTY_KEYS))
 #: The named arrays and their blocks.

@@ -33,6 +33,8 @@ streaming class and the registration are in :mod:`vestim.estimators.smo`.
 
 from __future__ import annotations
 
+from dataclasses import fields
+
 import numpy as np
 from numba import njit
 
@@ -45,13 +47,10 @@ from vestim.physics.model import (
 )  # fmt: skip
 from vestim.physics.params import ObserverGains
 
-# --- layout of the gains array ---
-G_K_VX = 0  # m/s^2
-G_K_VY = 1  # m/s^2
-G_K_R = 2  # rad/s^2
-G_ETA_FORCE = 3  # N
-G_ETA_YAW = 4  # rad/s
-GAINS_SIZE = 5
+# --- layout of the gains array: the fields of ObserverGains in order (gains_array), with their units ---
+GAIN_LAYOUT = (("k_vx", 1, "m/s^2"), ("k_vy", 1, "m/s^2"), ("k_r", 1, "rad/s^2"), ("eta_force", 1, "N"), ("eta_yaw", 1, "rad/s"))
+G_K_VX, G_K_VY, G_K_R, G_ETA_FORCE, G_ETA_YAW = range(len(GAIN_LAYOUT))
+GAINS_SIZE = len(GAIN_LAYOUT)
 #: The largest share of a channel's error one sample's correction may remove (see the module's
 #: docstring): below 1 a step cannot overshoot.  At 0.5 the paper's layers (400 N, 0.01 rad/s
 #: with k_r = 5) are exactly wide enough at 1 kHz.
@@ -95,8 +94,16 @@ def limit_cycle_warning(vehicle, gains: ObserverGains, rate: float, where: str) 
 
 
 def gains_array(gains: ObserverGains) -> np.ndarray:
-    """Observer gains in the kernel's layout."""
-    return np.array([gains.k_vx, gains.k_vy, gains.k_r, gains.eta_force, gains.eta_yaw])
+    """Observer gains in the kernel's layout (:data:`GAIN_LAYOUT`)."""
+    return np.array([getattr(gains, name) for name, _, _ in GAIN_LAYOUT])
+
+
+def _check_gain_layout() -> None:
+    """The layout names the fields of ObserverGains, in their order."""
+    assert tuple(name for name, _, _ in GAIN_LAYOUT) == tuple(item.name for item in fields(ObserverGains))
+
+
+_check_gain_layout()
 
 
 @njit(cache=True, error_model="numpy", forceinline=True)
