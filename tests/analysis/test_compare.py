@@ -92,3 +92,4 @@ def test_a_log_gets_the_sensors_noise_then_the_prefilter():
     behind = np.std(data.measurements[1000:, M_AY] - clean[1000:])
     assert behind == pytest.approx(0.1 * prefilter.noise_gain(1000.0), rel=0.1)  # ESP-like ay noise, filtered after it is added, not before
     assert np.array_equal(data.truth["vy"], log.columns["vy"])  # the reference as read
+    assert not np.isfinite(data.truth["yaw_rate"]).any()  # a log's yaw rate is an input, never scored as a reference

@@ -177,7 +177,7 @@ def scenario_data(scenario, vehicle: Vehicle, gains: ObserverGains | None = None
 
 
 def log_data(log, vehicle: Vehicle, options: tuple = (), sensors=None, initial="log", checks: str = DEFAULT_CHECKS, prefilter=None) -> ComparisonData:
-    """A recorded log with a reference vx, vy (its measured yaw rate stands for the truth's).
+    """A recorded log with a reference vx, vy; the yaw rate is not scored (a log's yaw rate is the estimators' input, not a reference).
 
     ``options``: the estimator options the context gives (a vehicle file's :meth:`~vestim.physics.params.VehicleFile.options`).
     ``log`` as read: the estimators get its signals with the ``sensors``' noise, then through ``prefilter``.
@@ -196,7 +196,7 @@ def log_data(log, vehicle: Vehicle, options: tuple = (), sensors=None, initial="
         label=log.source,
         times=log.columns["t"],
         measurements=rows,
-        truth={"vx": log.columns["vx"], "vy": log.columns["vy"], "yaw_rate": log.columns["yaw_rate"]},
+        truth={"vx": log.columns["vx"], "vy": log.columns["vy"], "yaw_rate": np.full(len(log), np.nan)},  # no yaw-rate reference: not scored
         vehicle=vehicle,
         options=tuple(options),
         t_from=float(log.columns["t"][0]),
