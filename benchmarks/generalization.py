@@ -47,7 +47,7 @@ from pathlib import Path
 import numpy as np
 import pandas as pd
 
-from vestim.analysis.calibration import Z_95, conformal_scale
+from vestim.analysis.calibration import conformal_scale, interval_coverage, interval_width
 from vestim.estimators import estimators
 from vestim.layout import STD_BETA, STD_VX, STD_VY, per_wheel
 from vestim.metrics import rmse
@@ -274,12 +274,6 @@ def stanford(dataset: Path) -> str:
     return "\n".join(lines)
 
 
-def _covered(errors: list, std: list) -> float:
-    errors, std = np.concatenate(errors), np.concatenate(std)
-    usable = np.isfinite(errors) & np.isfinite(std)
-    return float(np.mean(np.abs(errors[usable]) <= Z_95 * std[usable]))
-
-
 def _scored_drive(result, frame, late) -> dict:
     """A drive's errors and standard deviations on ``late`` (vx, vy, beta)."""
     beta = np.arctan2(result.vy, result.vx) - np.arctan2(frame["vy"].to_numpy(), frame["vx"].to_numpy())
@@ -330,8 +324,8 @@ def uncertainty_table(truth: dict) -> str:
         print(f"  uncertainty: car {car}", file=sys.stderr, flush=True)
     lines = ["| estimator | road | intervals | vx | vy | beta | mean beta width [deg] |", "|---|---|---|---|---|---|---|"]
     for (name, road, label), entry in pooled.items():
-        cells = [f"{100 * _covered(entry[key], entry[key + '_std']):.1f}%" for key in ("vx", "vy", "beta")]
-        width = np.degrees(2 * Z_95 * np.nanmean(np.concatenate(entry["beta_std"])))
+        cells = [f"{100 * interval_coverage(np.concatenate(entry[key]), np.concatenate(entry[key + '_std'])):.1f}%" for key in ("vx", "vy", "beta")]
+        width = np.degrees(interval_width(np.concatenate(entry["beta_std"])))
         lines.append(f"| {name} | {road} | {label} | " + " | ".join(cells) + f" | {width:.2f} |")
     return "\n".join(lines)
 
@@ -364,8 +358,8 @@ def stanford_uncertainty(dataset: Path) -> str:
                 result = estimate(source, chosen.vehicle, chosen.observer_gains, observer=estimator.name, options=chosen.filter_tuning, uncertainty=chosen.uncertainty).result
             frame = pd.DataFrame({name: columns[name] for name in ("t", "vx", "vy")})
             scored = _scored_drive(result, frame, held)
-            cells = [f"{100 * _covered([scored[key]], [scored[key + '_std']]):.1f}%" for key in ("vx", "vy", "beta")]
-            width = np.degrees(2 * Z_95 * np.nanmean(scored["beta_std"]))
+            cells = [f"{100 * interval_coverage(scored[key], scored[key + '_std']):.1f}%" for key in ("vx", "vy", "beta")]
+            width = np.degrees(interval_width(scored["beta_std"]))
             lines.append(f"| {label} | {estimator.name} | " + " | ".join(cells) + f" | {width:.2f} | {np.degrees(np.sqrt(np.mean(scored['beta'] ** 2))):.2f} |")
     return "\n".join(lines)
 

@@ -81,9 +81,15 @@ class Calibration:
         )
 
 
-def _coverage(errors: np.ndarray, std: np.ndarray) -> float:
+def interval_coverage(errors: np.ndarray, std: np.ndarray) -> float:
+    """The share [-] of ``errors`` inside their 95% intervals ``+-Z_95 std``, over the samples where both are finite (NaN: none)."""
     usable = np.isfinite(errors) & np.isfinite(std)
     return float(np.mean(np.abs(errors[usable]) <= Z_95 * std[usable])) if usable.any() else math.nan
+
+
+def interval_width(std: np.ndarray) -> float:
+    """The mean width ``2 Z_95 std`` of the 95% intervals, in ``std``'s unit (NaN: no finite std)."""
+    return float(2.0 * Z_95 * np.nanmean(std)) if np.isfinite(std).any() else math.nan
 
 
 def calibrate_uncertainty(log: Log, vehicle_file: VehicleFile, observer: str = SMO_NAME, until: float | None = None) -> Calibration:
@@ -109,9 +115,9 @@ def calibrate_uncertainty(log: Log, vehicle_file: VehicleFile, observer: str = S
     after = before.replace(scale_vx=before.scale_vx * factor_vx, scale_vy=before.scale_vy * factor_vy)
     return Calibration(
         estimator=observer, until=min(until, float(times[-1])), blocks=blocks, before=before, after=after,
-        coverage_before=(_coverage(errors["vx"], std["vx"]), _coverage(errors["vy"], std["vy"])),
-        coverage_after=(_coverage(errors["vx"], factor_vx * std["vx"]), _coverage(errors["vy"], factor_vy * std["vy"])),
+        coverage_before=(interval_coverage(errors["vx"], std["vx"]), interval_coverage(errors["vy"], std["vy"])),
+        coverage_after=(interval_coverage(errors["vx"], factor_vx * std["vx"]), interval_coverage(errors["vy"], factor_vy * std["vy"])),
     )  # fmt: skip
 
 
-__all__ = ["BLOCK_TIME", "COVERAGE", "Calibration", "Z_95", "calibrate_uncertainty", "conformal_scale"]
+__all__ = ["BLOCK_TIME", "COVERAGE", "Calibration", "Z_95", "calibrate_uncertainty", "conformal_scale", "interval_coverage", "interval_width"]

@@ -10,6 +10,8 @@ scenario's observer state (for `paper`: the paper's -20% vx error).
 
 from __future__ import annotations
 
+import math
+
 import time
 from dataclasses import dataclass, field
 
@@ -23,7 +25,7 @@ from vestim.estimators.friction import ESTIMATED_SUFFIX, FRICTION_ESTIMATE_MODE,
 from vestim.io.log_checks import DEFAULT_CHECKS
 from vestim.io.logs import Log, check_consistency
 from vestim.layout import ESTIMATE_FIELDS, STD_BETA, STD_VY, per_wheel
-from vestim.analysis.calibration import Z_95
+from vestim.analysis.calibration import interval_coverage, interval_width
 from vestim.metrics import CONVERGENCE_BAND, convergence_time, max_abs, rmse
 from vestim.physics.adaptation import DEFAULT_FRICTION, FrictionAdaptation
 from vestim.physics.params import ObserverGains, Vehicle
@@ -108,10 +110,10 @@ def _timed(function, *args, **kwargs):
 def _coverage(estimate, vy_error: np.ndarray, beta_error: np.ndarray, part: np.ndarray) -> dict:
     """The share [-] of the vy and sideslip errors on ``part`` inside their 95% intervals, the interval's mean width [deg]; NaN without a ``std``."""
     std = getattr(estimate, "std", None)
-    if std is None or not np.any(part) or not np.isfinite(std[part]).any():
+    if std is None or not np.any(part):
         return {"coverage_vy": np.nan, "coverage_beta": np.nan, "width_beta_deg": np.nan}
-    inside = {name: float(np.mean(np.abs(error[part]) <= Z_95 * std[part, column])) for name, error, column in (("vy", vy_error, STD_VY), ("beta", beta_error, STD_BETA))}
-    return {"coverage_vy": inside["vy"], "coverage_beta": inside["beta"], "width_beta_deg": float(np.degrees(2.0 * Z_95 * np.nanmean(std[part, STD_BETA])))}
+    return {"coverage_vy": interval_coverage(vy_error[part], std[part, STD_VY]), "coverage_beta": interval_coverage(beta_error[part], std[part, STD_BETA]),
+            "width_beta_deg": math.degrees(interval_width(std[part, STD_BETA]))}  # fmt: skip
 
 
 def _row(estimator, label: str, mode: str | None, estimate, data: ComparisonData, window: np.ndarray, seconds: float) -> dict:

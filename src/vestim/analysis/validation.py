@@ -29,7 +29,7 @@ from vestim.estimators import estimators
 from vestim.estimators.friction import FRICTION_KNOWN_MODE, LOG_FRICTION_DEFAULT, adaptation_for
 from vestim.io.log_checks import DEFAULT_CHECKS
 from vestim.io.logs import check_consistency
-from vestim.analysis.calibration import Z_95
+from vestim.analysis.calibration import interval_coverage, interval_width
 from vestim.layout import STD_BETA
 from vestim.metrics import max_abs, rmse
 from vestim.physics.params import VehicleFile
@@ -90,10 +90,10 @@ def _scored(vehicle_file: VehicleFile, fit, t, rows, reference, fit_part, adapta
 
 def interval_scores(result, beta_error: np.ndarray, part) -> dict:
     """``coverage_beta`` (the share [-] of ``beta_error`` [rad], on ``part``, inside the 95% interval ``+-Z_95 beta_std``) and ``width_beta_deg`` (its mean width); NaN without a ``std``."""
-    if result.std is None or not np.isfinite(result.std[part, STD_BETA]).any():
+    if result.std is None:
         return {"coverage_beta": math.nan, "width_beta_deg": math.nan}
     std = result.std[part, STD_BETA]
-    return {"coverage_beta": float(np.mean(np.abs(beta_error) <= Z_95 * std)), "width_beta_deg": float(np.degrees(2.0 * Z_95 * np.nanmean(std)))}
+    return {"coverage_beta": interval_coverage(beta_error, std), "width_beta_deg": math.degrees(interval_width(std))}
 
 
 def _rows(runs: dict, label: str, mode: str, reference, evaluation) -> list:
