@@ -54,7 +54,7 @@ import numpy as np
 from numba import njit
 
 from vestim.errors import InputError
-from vestim.estimators.uncertainty import B_DOUBT, BAND_STATE_SIZE, DOUBT_TIME, band_state, kinematic_band
+from vestim.estimators.uncertainty import B_DOUBT, BAND_STATE_SIZE, DOUBT_TIME, band_state, kinematic_band, low_pass
 from vestim.layout import E_VX, E_VY, E_YAW_RATE, M_AX, M_AY, M_OMEGA, M_STEER, M_YAW_RATE, WHEEL_COUNT
 from vestim.physics.model import WHEEL_RADIUS, WHEEL_STEER, kernel_parameters, wheel_frame_velocity
 from vestim.physics.params import Vehicle
@@ -109,12 +109,6 @@ def initial_state() -> np.ndarray:
 
 
 @njit(cache=True, error_model="numpy", inline="always")
-def _low_pass(value, target, dt, time_constant):
-    """One step [dt s] of a first-order low-pass of time constant ``time_constant`` [s] from ``value`` towards ``target``."""
-    return value + dt / (time_constant + dt) * (target - value)
-
-
-@njit(cache=True, error_model="numpy", inline="always")
 def _wheels(vehicle, row, vx, vy, yaw_rate):
     """``(lowest, highest, mean, front - rear mean)`` of the wheels' ``vx_i`` [m/s] (module docstring)."""
     lowest, highest, total, axles = math.inf, -math.inf, 0.0, 0.0
@@ -152,27 +146,27 @@ def apply_safety_net(vehicle, times, rows, estimates, state, sources, weights):
             dt = 0.0
             state[S_AX], state[S_AXLES], state[S_SMOOTHED], state[S_POWER] = row[M_AX], axles, vx, vy * vy
         state[S_PREVIOUS_TIME] = times[k]
-        state[S_AX] = _low_pass(state[S_AX], row[M_AX], dt, GATE_TIME)
-        state[S_AXLES] = _low_pass(state[S_AXLES], axles, dt, GATE_TIME)
-        state[S_SMOOTHED] = _low_pass(state[S_SMOOTHED], vx, dt, SMOOTH_TIME)
+        state[S_AX] = low_pass(state[S_AX], row[M_AX], dt, GATE_TIME)
+        state[S_AXLES] = low_pass(state[S_AXLES], axles, dt, GATE_TIME)
+        state[S_SMOOTHED] = low_pass(state[S_SMOOTHED], vx, dt, SMOOTH_TIME)
         rolling = (
             max(abs(state[S_AX]), abs(row[M_AX])) < FREE_ROLLING_ACCELERATION  # the sample's own ax too: a brake applied ends it at once
             and abs(state[S_AXLES]) < AXLE_AGREEMENT
             and highest - lowest < WHEEL_AGREEMENT
         )
-        state[S_SHARE] = _low_pass(state[S_SHARE], 1.0 if rolling else 0.0, dt, GATE_TIME)
+        state[S_SHARE] = low_pass(state[S_SHARE], 1.0 if rolling else 0.0, dt, GATE_TIME)
         base = vx + state[S_SHARE] * (state[S_SMOOTHED] - vx)
         if rolling:
-            state[S_CORRECTION] = _low_pass(state[S_CORRECTION], wheels - base, dt, FOLLOW_TIME)
+            state[S_CORRECTION] = low_pass(state[S_CORRECTION], wheels - base, dt, FOLLOW_TIME)
             sources[k] = SOURCE_WHEELS
         else:
-            state[S_CORRECTION] = _low_pass(state[S_CORRECTION], 0.0, dt, RELEASE_TIME)
+            state[S_CORRECTION] = low_pass(state[S_CORRECTION], 0.0, dt, RELEASE_TIME)
         estimates[k, E_VX] = base + state[S_CORRECTION]
         # vy: the estimator's error the kinematics see (two first-order high-passes of vy_hat - integral of (a_y - vx r)), its doubt
         band = state[S_BAND:]
         kinematic_band(band, dt, vy, row[M_AY], vx, row[M_YAW_RATE])
         doubt = band[B_DOUBT]
-        state[S_POWER] = _low_pass(state[S_POWER], vy * vy, dt, POWER_TIME)
+        state[S_POWER] = low_pass(state[S_POWER], vy * vy, dt, POWER_TIME)
         state[S_WEIGHT] = max(0.0, 1.0 - doubt / state[S_POWER]) if state[S_POWER] > 0.0 else 0.0
         weights[k] = state[S_WEIGHT]
         estimates[k, E_VY] = state[S_WEIGHT] * vy

@@ -69,6 +69,12 @@ BETA_STD_LIMIT = math.pi
  BAND_STATE_SIZE) = range(7)  # fmt: skip
 
 
+@njit(cache=True, error_model="numpy", inline="always")
+def low_pass(value, target, dt, time_constant):
+    """One step [dt s] of a first-order low-pass of time constant ``time_constant`` [s] from ``value`` towards ``target`` (the band's and the safety net's)."""
+    return value + dt / (time_constant + dt) * (target - value)
+
+
 def band_state() -> np.ndarray:
     """The state of :func:`kinematic_band` before a log's first sample (zeros: what the exported C starts from too)."""
     return np.zeros(BAND_STATE_SIZE)
@@ -96,7 +102,7 @@ def kinematic_band(state, dt, vy, ay, vx, yaw_rate):
     state[B_BAND] = keep * (state[B_BAND] + once - state[B_ONCE])
     state[B_ONCE] = once
     state[B_PREVIOUS_VY] = vy
-    state[B_DOUBT] += step / (DOUBT_TIME + step) * (DOUBT_SCALE * state[B_BAND] * state[B_BAND] - state[B_DOUBT])
+    state[B_DOUBT] = low_pass(state[B_DOUBT], DOUBT_SCALE * state[B_BAND] * state[B_BAND], step, DOUBT_TIME)
 
 
 @njit(cache=True, error_model="numpy", inline="always")
@@ -258,5 +264,5 @@ class UncertaintyTracker:
 
 __all__ = [
     "BETA_STD_LIMIT", "LOW_CONFIDENCE", "UncertaintyTracker", "after_safety_net", "band_idle", "band_state", "check_max_beta_std", "confidence_status", "filter_sample_std",
-    "kinematic_band", "observer_sample_std", "sample_std", "sideslip_std", "uncertainty_into",
+    "kinematic_band", "low_pass", "observer_sample_std", "sample_std", "sideslip_std", "uncertainty_into",
 ]  # fmt: skip
