@@ -54,7 +54,7 @@ import numpy as np
 from numba import njit
 
 from vestim.errors import InputError
-from vestim.estimators.uncertainty import B_DOUBT, BAND_STATE_SIZE, DOUBT_TIME, band_state, kinematic_band, low_pass
+from vestim.estimators.uncertainty import B_DOUBT, BAND_STATE_SIZE, DOUBT_TIME, after_safety_net, band_state, kinematic_band, low_pass
 from vestim.layout import E_VX, E_VY, E_YAW_RATE, M_AX, M_AY, M_OMEGA, M_STEER, M_YAW_RATE, WHEEL_COUNT
 from vestim.physics.model import WHEEL_RADIUS, WHEEL_STEER, kernel_parameters, wheel_frame_velocity
 from vestim.physics.params import Vehicle
@@ -179,10 +179,17 @@ class SafetyNet:
         self._vehicle = kernel_parameters(vehicle).vehicle
         self._state = initial_state()
 
-    def apply(self, times: np.ndarray, rows: np.ndarray, estimates: np.ndarray, outputs: "NetOutputs") -> None:
-        """:func:`apply_safety_net` on the next part: ``estimates`` (n, 3) changed in place, ``outputs`` written."""
+    def apply(self, times: np.ndarray, rows: np.ndarray, estimates: np.ndarray, outputs: "NetOutputs", std: np.ndarray | None = None) -> None:
+        """:func:`apply_safety_net` on the next part: ``estimates`` (n, 3) changed in place, ``outputs`` written.
+
+        ``std`` (n, STD_SIZE), the estimator's standard deviations, become the net's output's
+        (:func:`~vestim.estimators.uncertainty.after_safety_net`), in place.
+        """
         times, rows = np.ascontiguousarray(times, dtype=float), np.ascontiguousarray(rows, dtype=float)
+        estimator_vy = None if std is None else estimates[:, E_VY].copy()
         apply_safety_net(self._vehicle, times, rows, estimates, self._state, outputs.sources, outputs.weights)
+        if std is not None:
+            after_safety_net(estimator_vy, outputs.weights, estimates, std)
 
 
 @dataclass(frozen=True)

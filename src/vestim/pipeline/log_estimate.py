@@ -79,9 +79,9 @@ def estimate_in_chunks(
 def with_safety_net(vehicle: Vehicle, result: EstimateResult, rows: np.ndarray) -> EstimateResult:
     """``result`` (of a whole log, ``rows`` its measurement rows) through the safety net (:mod:`vestim.estimators.safety_net`)."""
     estimates = np.column_stack([result.vx, result.vy, result.yaw_rate])
-    net = NetOutputs.empty(result.t.size)
-    SafetyNet(vehicle).apply(result.t, rows, estimates, net)
-    return dataclasses.replace(result, vx=estimates[:, E_VX].copy(), vy=estimates[:, E_VY].copy(), **net.fields())
+    net, std = NetOutputs.empty(result.t.size), None if result.std is None else result.std.copy()
+    SafetyNet(vehicle).apply(result.t, rows, estimates, net, std)
+    return dataclasses.replace(result, vx=estimates[:, E_VX].copy(), vy=estimates[:, E_VY].copy(), std=std, **net.fields())
 
 
 def reference_metrics(log: Log, result: EstimateResult) -> dict | None:

@@ -31,8 +31,7 @@ from vestim.errors import InputError, VestimWarning, shown
 from vestim.estimators.base import EstimateArrays, default_initial
 from vestim.estimators.friction import FRICTION_ADAPTING, FRICTION_ESTIMATE_MODE, FRICTION_LABELS, LOG_FRICTION_DEFAULT, adaptation_for
 from vestim.estimators.offsets import OFFSET_COUNT, OffsetCompensator
-from vestim.estimators.uncertainty import UncertaintyTracker, after_safety_net, check_max_beta_std, confidence_status
-from vestim.layout import E_VY
+from vestim.estimators.uncertainty import UncertaintyTracker, check_max_beta_std, confidence_status
 from vestim.estimators.safety_net import SAFETY_NET_DEFAULT, SAFETY_NET_OFF, SAFETY_NET_ON, NetOutputs, NetTally, SafetyNet, check_safety_net_mode
 from vestim.io.log_checks import CheckSample, check_consistency
 from vestim.io.logs import PART_SAMPLES, check_log_part
@@ -235,9 +234,7 @@ class PartEstimator:
         self._runner.run(times, rows, arrays, next_time)
         self._uncertainty.apply(times, rows, arrays)
         if self._net is not None:
-            estimator_vy = arrays.estimate[:, E_VY].copy()
-            self._net.apply(times, rows, arrays.estimate, net)
-            after_safety_net(estimator_vy, net.weights, arrays.estimate, arrays.std)
+            self._net.apply(times, rows, arrays.estimate, net, arrays.std)
 
 
 @dataclass(frozen=True)
