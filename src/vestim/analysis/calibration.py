@@ -23,7 +23,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from vestim.errors import InputError
+from vestim.errors import InputError, shown
 from vestim.estimators.smo import NAME as SMO_NAME
 from vestim.io.logs import Log
 from vestim.layout import STD_VX, STD_VY
@@ -98,12 +98,12 @@ def calibrate_uncertainty(log: Log, vehicle_file: VehicleFile, observer: str = S
 
     columns = log.columns
     if "vx" not in columns or "vy" not in columns or not (np.isfinite(columns["vx"]).any() and np.isfinite(columns["vy"]).any()):
-        raise InputError(f"{log.source}: no reference vx, vy to calibrate the intervals on (a log with columns vx, vy)")
+        raise InputError(f"{shown(log.source)}: no reference vx, vy to calibrate the intervals on (a log with columns vx, vy)")
     times = columns["t"]
     until = float(times[-1]) + 1.0 if until is None else float(until)
     part = times < until
     if not part.any():
-        raise InputError(f"{log.source}: no sample before --until {until:g} s")
+        raise InputError(f"{shown(log.source)}: no sample before --until {until:g} s")
     before = DEFAULT_UNCERTAINTY if vehicle_file.uncertainty is None else vehicle_file.uncertainty
     with warnings.catch_warnings():
         warnings.simplefilter("ignore")  # the checks warn through `vestim estimate`; here they would repeat

@@ -329,7 +329,8 @@ def fleet_markdown(table) -> str:
 def fleet_and_write(logs: list[FleetLog], vehicle_path: Path, out_dir: Path = FLEET_DIR, columns_path: Path | None = None, initial=None,
                     max_missing: float | None = None, observer: str = SMO_NAME, sensors=None, workers: int = 2,
                     scheduler: str | None = None, resume: bool = False, report: bool = False, progress=None, command: str | None = None,
-                    checks: str = DEFAULT_CHECKS, arguments=(), friction: str | None = None, offsets: str = OFFSETS_OFF, safety_net: str = SAFETY_NET_DEFAULT, max_beta_std=None) -> tuple[str, int]:  # fmt: skip
+                    checks: str = DEFAULT_CHECKS, arguments=(), friction: str | None = None, offsets: str = OFFSETS_OFF, safety_net: str = SAFETY_NET_DEFAULT,
+                    max_beta_std: float | None = None) -> tuple[str, int]:  # fmt: skip
     """`vestim estimate` on the ``logs`` of :func:`find_logs` (asked for as ``arguments``): the summary and the number that failed.
 
     ``report``: each log's report and the fleet's.

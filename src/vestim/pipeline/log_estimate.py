@@ -28,6 +28,7 @@ from vestim.io.logs import MAX_MISSING, PART_SAMPLES, Log, check_consistency
 from vestim.physics.adaptation import FrictionAdaptation
 from vestim.physics.offsets import OffsetTracking
 from vestim.physics.params import ObserverGains, Vehicle
+from vestim.physics.uncertainty import UncertaintyModel
 from vestim.pipeline.log_stream import ErrorSums, PartEstimator, finite_counts
 from vestim.pipeline.rows import HeldSignals, check_max_missing, combined_status, held_signals, measurement_rows
 
@@ -53,7 +54,7 @@ class LogEstimate:
 def estimate_in_chunks(
     estimator, vehicle: Vehicle, times, signals: HeldSignals, options=None, initial=None, chunk: int = PART_SAMPLES, friction=None, offsets=None,
     safety_net: str = SAFETY_NET_OFF,
-    uncertainty=None,
+    uncertainty: UncertaintyModel | None = None,
 ) -> EstimateResult:
     """``estimator`` over a log a chunk of ``chunk`` samples at a time (:attr:`~vestim.estimators.registry.Estimator.runner`).
 
@@ -111,8 +112,9 @@ def estimate(
     adaptation: FrictionAdaptation | None = None,
     offsets: OffsetTracking | None = None,
     safety_net: str = SAFETY_NET_DEFAULT,
-    uncertainty=None, max_beta_std: float | None = None,
-) -> LogEstimate:  # fmt: skip
+    uncertainty: UncertaintyModel | None = None,
+    max_beta_std: float | None = None,
+) -> LogEstimate:
     """Run an estimator over a whole recorded drive.
 
     Parameters
@@ -146,8 +148,11 @@ def estimate(
         ``on`` (default): after the estimator, the wheel speeds lead vx where the car rolls freely and vy goes towards 0
         where the kinematics contradict the model (:mod:`vestim.estimators.safety_net`; ``result.vx_source``,
         ``result.vy_weight``); ``off``: the estimator's estimate as it is.
-    uncertainty, max_beta_std : UncertaintyModel, float [rad], optional
-        The error model of ``result.std`` (default its defaults); the status is ``low-confidence`` where ``beta_std > max_beta_std``.
+    uncertainty : UncertaintyModel, optional
+        The error model of the standard deviations (``result.std``: vx, vy, yaw rate, sideslip;
+        :mod:`vestim.estimators.uncertainty`); default: its defaults.
+    max_beta_std : float, optional
+        [rad] Samples whose ``beta_std`` exceeds it get the status ``low-confidence``.
 
     Returns
     -------
@@ -157,7 +162,9 @@ def estimate(
     """
     if not isinstance(log, Log):
         log = Log.from_pandas(log)
-    check_max_missing(max_missing), check_safety_net_mode(safety_net), check_max_beta_std(max_beta_std)
+    check_max_missing(max_missing)
+    check_safety_net_mode(safety_net)
+    check_max_beta_std(max_beta_std)
     estimator = get(observer, "estimator")
     mode = LOG_FRICTION_DEFAULT if friction is None else friction
     settings = adaptation_for(mode, adaptation)
