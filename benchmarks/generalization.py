@@ -346,17 +346,17 @@ def stanford_uncertainty(dataset: Path) -> str:
     filtered = prefiltered_log(log, fitted.prefilter)
     columns = log.columns
     held = (columns["t"] >= SPLIT) & np.isfinite(columns["vx"]) & np.isfinite(columns["vy"])
+    frame = pd.DataFrame({name: columns[name] for name in ("t", "vx", "vy")})
     lines = ["| Stanford, t >= 300 s | estimator | vx | vy | beta | mean beta width [deg] | beta RMSE [deg] |", "|---|---|---|---|---|---|---|"]
-    for label, source, file in (("`stanford_base.toml`, defaults", log, base), ("the same, calibrated on t < 300 s", log, None),
-                                ("fitted on t < 300 s (fit-tyre), calibrated there", filtered, fitted)):  # fmt: skip
+    # (label, the log the estimator reads, its vehicle file, calibrated on t < SPLIT)
+    cases = (("`stanford_base.toml`, defaults", log, base, False), ("the same, calibrated on t < 300 s", log, base, True),
+             ("fitted on t < 300 s (fit-tyre), calibrated there", filtered, fitted, True))  # fmt: skip
+    for label, source, file, calibrated in cases:
         for estimator in estimators("estimator"):
             with warnings.catch_warnings():
                 warnings.simplefilter("ignore")
-                chosen = file if file is not None else dataclasses.replace(base, uncertainty=calibrate_uncertainty(log, base, estimator.name, SPLIT).after)
-                if file is fitted:
-                    chosen = dataclasses.replace(fitted, uncertainty=calibrate_uncertainty(filtered, fitted, estimator.name, SPLIT).after)
+                chosen = dataclasses.replace(file, uncertainty=calibrate_uncertainty(source, file, estimator.name, SPLIT).after) if calibrated else file
                 result = estimate(source, chosen.vehicle, chosen.observer_gains, observer=estimator.name, options=chosen.filter_tuning, uncertainty=chosen.uncertainty).result
-            frame = pd.DataFrame({name: columns[name] for name in ("t", "vx", "vy")})
             scored = _scored_drive(result, frame, held)
             cells = [f"{100 * interval_coverage(scored[key], scored[key + '_std']):.1f}%" for key in ("vx", "vy", "beta")]
             width = np.degrees(interval_width(scored["beta_std"]))
