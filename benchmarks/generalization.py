@@ -290,22 +290,23 @@ def uncertainty_table(truth: dict) -> str:
     """
     from vestim.physics.uncertainty import DEFAULT_UNCERTAINTY
 
+    sensed = {case: pd.DataFrame(sensors_for(case).apply({name: frame[name].to_numpy() for name in frame.columns})) for case, frame in truth.items()}
+
+    def scored(case, loaded, name, model) -> dict:
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore")
+            result = estimate(sensed[case], loaded.vehicle, loaded.gains, observer=name, checks="off", uncertainty=model).result
+        return _scored_drive(result, truth[case], truth[case]["t"].to_numpy() >= T_FROM)
+
     pooled: dict = {}
     for car in CARS:
         for road, _ in (("dry", 1.0), ("wet", WET_PEAK[car])):
+            mine = [case for case in truth if case[0] == car and case[1] == road]
+            tune_half, report_half = [case for case in mine if split_of(car, case[3]) == "tune"], [case for case in mine if split_of(car, case[3]) == "report"]
             for which in FILES:
                 loaded = vehicle_file(car, which)
                 for estimator in estimators("estimator"):
-                    def run(case, model):
-                        frame = truth[case]
-                        sensed = pd.DataFrame(sensors_for(case).apply({name: frame[name].to_numpy() for name in frame.columns}))
-                        with warnings.catch_warnings():
-                            warnings.simplefilter("ignore")
-                            result = estimate(sensed, loaded.vehicle, loaded.gains, observer=estimator.name, checks="off", uncertainty=model).result
-                        return _scored_drive(result, frame, frame["t"].to_numpy() >= T_FROM)
-
-                    mine = [case for case in truth if case[0] == car and case[1] == road]
-                    fit = [run(case, DEFAULT_UNCERTAINTY) for case in mine if split_of(car, case[3]) == "tune"]
+                    fit = [scored(case, loaded, estimator.name, DEFAULT_UNCERTAINTY) for case in tune_half]
                     offset, times = 0.0, []
                     for drive in fit:  # the tune half's drives one after the other
                         times.append(drive["t"] - drive["t"][0] + offset)
@@ -314,11 +315,10 @@ def uncertainty_table(truth: dict) -> str:
                     scale_vx, _ = conformal_scale(times, np.concatenate([d["vx"] for d in fit]), np.concatenate([d["vx_std"] for d in fit]), block_time=1.0)
                     scale_vy, _ = conformal_scale(times, np.concatenate([d["vy"] for d in fit]), np.concatenate([d["vy_std"] for d in fit]), block_time=1.0)
                     calibrated = DEFAULT_UNCERTAINTY.replace(scale_vx=scale_vx, scale_vy=scale_vy)
-                    held = [case for case in mine if split_of(car, case[3]) == "report"]
                     for label, model in (("defaults", DEFAULT_UNCERTAINTY), ("calibrated on the tune half", calibrated)):
                         entry = pooled.setdefault((estimator.name, road, label), {key: [] for key in ("vx", "vy", "beta", "vx_std", "vy_std", "beta_std")})
-                        for case in held:
-                            for key, values in run(case, model).items():
+                        for case in report_half:
+                            for key, values in scored(case, loaded, estimator.name, model).items():
                                 if key in entry:
                                     entry[key].append(values)
         print(f"  uncertainty: car {car}", file=sys.stderr, flush=True)
