@@ -61,7 +61,7 @@ class Calibration:
     """What calibrating the intervals on a drive gave."""
 
     estimator: str
-    until: float  # s: calibrated on t < until
+    until: float | None  # s: calibrated on t < until (None: on the whole drive)
     blocks: int
     before: UncertaintyModel
     after: UncertaintyModel
@@ -74,7 +74,7 @@ class Calibration:
 
     def summary(self) -> str:
         return (
-            f"{self.estimator}: calibrated on t < {self.until:g} s ({self.blocks} blocks of {BLOCK_TIME:g} s); "
+            f"{self.estimator}: calibrated on {'the whole drive' if self.until is None else f't < {self.until:g} s'} ({self.blocks} blocks of {BLOCK_TIME:g} s); "
             f"scale_vx {self.before.scale_vx:.3g} -> {self.after.scale_vx:.3g}, scale_vy {self.before.scale_vy:.3g} -> {self.after.scale_vy:.3g}; "
             f"95% interval covers vx {100 * self.coverage_before[0]:.1f}% -> {100 * self.coverage_after[0]:.1f}%, "
             f"vy {100 * self.coverage_before[1]:.1f}% -> {100 * self.coverage_after[1]:.1f}% of that part"
@@ -100,8 +100,7 @@ def calibrate_uncertainty(log: Log, vehicle_file: VehicleFile, observer: str = S
     if "vx" not in columns or "vy" not in columns or not (np.isfinite(columns["vx"]).any() and np.isfinite(columns["vy"]).any()):
         raise InputError(f"{shown(log.source)}: no reference vx, vy to calibrate the intervals on (a log with columns vx, vy)")
     times = columns["t"]
-    until = float(times[-1]) + 1.0 if until is None else float(until)
-    part = times < until
+    part = np.ones(times.size, dtype=bool) if until is None else times < float(until)
     if not part.any():
         raise InputError(f"{shown(log.source)}: no sample before --until {until:g} s")
     before = DEFAULT_UNCERTAINTY if vehicle_file.uncertainty is None else vehicle_file.uncertainty
@@ -110,11 +109,14 @@ def calibrate_uncertainty(log: Log, vehicle_file: VehicleFile, observer: str = S
         result = estimate(log, vehicle_file.vehicle, vehicle_file.observer_gains, observer=observer, options=vehicle_file.filter_tuning, uncertainty=before).result
     errors = {"vx": (result.vx - columns["vx"])[part], "vy": (result.vy - columns["vy"])[part]}
     std = {"vx": result.std[part, STD_VX], "vy": result.std[part, STD_VY]}
-    factor_vx, blocks = conformal_scale(times[part], errors["vx"], std["vx"])
-    factor_vy, _ = conformal_scale(times[part], errors["vy"], std["vy"])
+    try:
+        factor_vx, blocks = conformal_scale(times[part], errors["vx"], std["vx"])
+        factor_vy, _ = conformal_scale(times[part], errors["vy"], std["vy"])
+    except InputError as error:  # too little of the drive: say which
+        raise InputError(f"{shown(log.source)}: {error}") from None
     after = before.replace(scale_vx=before.scale_vx * factor_vx, scale_vy=before.scale_vy * factor_vy)
     return Calibration(
-        estimator=observer, until=min(until, float(times[-1])), blocks=blocks, before=before, after=after,
+        estimator=observer, until=None if until is None else float(until), blocks=blocks, before=before, after=after,
         coverage_before=(interval_coverage(errors["vx"], std["vx"]), interval_coverage(errors["vy"], std["vy"])),
         coverage_after=(interval_coverage(errors["vx"], factor_vx * std["vx"]), interval_coverage(errors["vy"], factor_vy * std["vy"])),
     )  # fmt: skip
