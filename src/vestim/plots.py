@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import sys
 from pathlib import Path
 
 import numpy as np
@@ -53,9 +54,15 @@ def _envelope(t: np.ndarray, values: np.ndarray) -> tuple[np.ndarray, np.ndarray
 
 
 def pyplot():
+    """matplotlib's pyplot; on its first import with the Agg backend (files only, no window).
+
+    Where pyplot is imported already (a notebook, a user's script), its backend stays: vestim's
+    figures are closed once written, so they are not shown twice, and the user's figures still are.
+    """
     import matplotlib
 
-    matplotlib.use("Agg")
+    if "matplotlib.pyplot" not in sys.modules:
+        matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
     return plt
