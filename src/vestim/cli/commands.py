@@ -59,6 +59,25 @@ def vehicle_command():
     click.echo(default_vehicle_text(), nl=False)
 
 
+@cli.command("examples")
+@click.argument("out_dir", type=click.Path(path_type=Path))
+def examples_command(out_dir):
+    """Copy the example vehicle files, column maps and scenario file the package ships into OUT_DIR.
+
+    OUT_DIR gets vehicles/, columns/ and scenarios/; a file that exists is never replaced (one
+    line, exit code 2, nothing written).
+
+    \b
+    Example:
+      vestim examples examples
+      vestim estimate drive.csv --vehicle examples/vehicles/stanford_base.toml --columns examples/columns/stanford.toml
+    """
+    from vestim.jobs.examples import copy_examples
+
+    written = copy_examples(out_dir)
+    click.echo(f"{len(written)} example files in {out_dir}")
+
+
 @cli.command("run")
 @click.argument("scenario")
 @click.option("--out", "out_dir", type=click.Path(file_okay=False, path_type=Path), default=None,
