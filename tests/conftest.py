@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import os
+import shutil
 from pathlib import Path
 
 import numpy as np
@@ -65,3 +67,31 @@ def run_cli(capsys, *args):
         code = exiting.code
     captured = capsys.readouterr()
     return code, captured.out, captured.err
+
+
+#: Chromium's flags for a machine with no network and no screen.
+BROWSER_ARGS = ["--no-sandbox", "--disable-gpu", "--disable-background-networking", "--disable-component-update", "--disable-sync",
+                "--no-first-run", "--disable-quic"]  # fmt: skip
+
+
+def browser_unavailable(reason):
+    """Skip a browser test, or fail it where ``VESTIM_REQUIRE_BROWSER=1`` (CI): there a missing browser is an error."""
+    if os.environ.get("VESTIM_REQUIRE_BROWSER") == "1":
+        pytest.fail(f"VESTIM_REQUIRE_BROWSER=1 but {reason}")
+    pytest.skip(reason)
+
+
+@pytest.fixture(scope="module")
+def browser():
+    """Headless Debian Chromium (``/usr/bin/chromium``, or ``VESTIM_CHROMIUM``) driven by playwright, which downloads no browser."""
+    executable = os.environ.get("VESTIM_CHROMIUM") or shutil.which("chromium") or shutil.which("chromium-browser")
+    if not executable:
+        browser_unavailable("no Chromium found (apt-get install chromium, or set VESTIM_CHROMIUM)")
+    try:
+        from playwright.sync_api import sync_playwright
+    except ImportError:
+        browser_unavailable("playwright is not installed (pip install '.[test]')")
+    with sync_playwright() as playwright:
+        launched = playwright.chromium.launch(executable_path=executable, args=BROWSER_ARGS)
+        yield launched
+        launched.close()

@@ -1,7 +1,7 @@
 """Physical constants and the defaults that several parts of vestim share, each named once."""
 
 #: vestim's version (the package's, read by pyproject.toml; recorded in every output's manifest).
-VERSION = "0.1.0"
+VERSION = "0.2.0"
 
 #: Standard gravity [m/s^2].
 GRAVITY = 9.80665

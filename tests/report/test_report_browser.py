@@ -9,7 +9,6 @@ compare report's screenshot there (the README's picture).
 
 import io
 import os
-import shutil
 import subprocess
 import sys
 from pathlib import Path
@@ -19,31 +18,7 @@ import pytest
 
 ROOT = Path(__file__).resolve().parents[2]
 COMMONROAD_VEHICLE = ROOT / "examples" / "vehicles" / "commonroad_vehicle2.toml"
-#: Chromium's flags for a machine with no network and no screen.
-BROWSER_ARGS = ["--no-sandbox", "--disable-gpu", "--disable-background-networking", "--disable-component-update", "--disable-sync",
-                "--no-first-run", "--disable-quic"]  # fmt: skip
 VIEWPORT = {"width": 1400, "height": 1000}
-
-
-def _unavailable(reason):
-    if os.environ.get("VESTIM_REQUIRE_BROWSER") == "1":
-        pytest.fail(f"VESTIM_REQUIRE_BROWSER=1 but {reason}")
-    pytest.skip(reason)
-
-
-@pytest.fixture(scope="module")
-def browser():
-    executable = os.environ.get("VESTIM_CHROMIUM") or shutil.which("chromium") or shutil.which("chromium-browser")
-    if not executable:
-        _unavailable("no Chromium found (apt-get install chromium, or set VESTIM_CHROMIUM)")
-    try:
-        from playwright.sync_api import sync_playwright
-    except ImportError:
-        _unavailable("playwright is not installed (pip install '.[test]')")
-    with sync_playwright() as playwright:
-        launched = playwright.chromium.launch(executable_path=executable, args=BROWSER_ARGS)
-        yield launched
-        launched.close()
 
 
 def vestim(*args, cwd=None):

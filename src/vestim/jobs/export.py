@@ -80,3 +80,6 @@ def export_fmu(vehicle_path: Path | None, observer: str, out_path: Path, sample_
     (build_fmu if fmi == "2" else build_fmu3)(source, out_path, sample_period)
     size = out_path.stat().st_size / 1e3
     return f"{observer.upper()} as an FMI {fmi}.0 co-simulation FMU: {shown(out_path)} ({size:.0f} kB, step {sample_period:g} s; {source.behaviour})"
+
+
+__all__ = ["export_c", "export_fmu"]

@@ -35,11 +35,11 @@ from vestim.pipeline.outputs import place_inside
 FLEET_TABLE, FLEET_MARKDOWN = "fleet.parquet", "fleet.md"
 #: Suffix of each log's estimate in the output folder.
 ESTIMATE_SUFFIX = "_estimate.parquet"
-#: The columns of fleet.parquet, in order.
 FLEET_COLUMNS = (
     "log", "status", "error", "estimate", "samples", "duration_s", "flagged_samples", "status_counts",
     "rmse_vx", "rmse_vy", "rmse_beta", "max_abs_vx", "max_abs_vy", "max_abs_beta", "warnings",
 )  # fmt: skip
+"""The columns of fleet.parquet, in order."""
 #: The error columns of fleet.parquet (NaN where a log has no reference, or failed).
 ERROR_COLUMNS = ("rmse_vx", "rmse_vy", "rmse_beta", "max_abs_vx", "max_abs_vy", "max_abs_beta")
 #: Default output folder of a fleet.
@@ -237,6 +237,8 @@ def resume_settings(vehicle_path: Path, settings: dict) -> dict:
 
 @dataclass(frozen=True)
 class FleetResult:
+    """A fleet's outcome: its summary table (one row per log), how many logs were estimated now, the wall time."""
+
     table: object  # pandas.DataFrame, FLEET_COLUMNS, one row per log in the order given
     computed: int  # logs estimated now (the others were already there)
     wall_time: float  # s

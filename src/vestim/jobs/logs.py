@@ -307,3 +307,6 @@ def tune_and_write(log_path: Path, vehicle_path: Path, out_path: Path, columns_p
     header = f"# vestim tune {shown(log_path)} (t < {result.until:g} s), from {shown(vehicle_path)}\n" + "".join(f"# {line}\n" for line in result.summary().splitlines())
     write_text(out_path, vehicle_file_to_toml(result.vehicle_file, header))
     return result.summary() + f"\ntuned vehicle file in {out_path}"
+
+
+__all__ = ["estimate_and_write", "estimate_log_file", "fit_tyre_and_write", "tune_and_write", "calibrate_uncertainty_and_write", "validate_and_write"]

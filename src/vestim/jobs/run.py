@@ -184,3 +184,6 @@ def replay_and_write(
         f"{scenario.name} seed {seed}: RMSE vx {_number(rmse['vx'], 4)} m/s, vy {_number(rmse['vy'], 4)} m/s, yaw rate {_number(rmse['yaw_rate'], 4)} rad/s; "
         f"files in {out_dir}{reported}"
     )
+
+
+__all__ = ["run_and_write", "replay_and_write"]

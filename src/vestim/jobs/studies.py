@@ -212,3 +212,6 @@ def reliability_and_write(out_dir: Path | None = None, names=None, vehicle_path:
     settings = dict(cases=None if names is None else list(names), dt=STUDY_STEP if dt is None else dt, friction=friction)
     reported = record_output(out_dir, JOB_RELIABILITY, RELIABILITY_FILES, vehicle_file, vehicle_file.gains, settings, command=command, report=report)
     return f"{table}files in {out_dir}{reported}"
+
+
+__all__ = ["compare_and_write", "sweep_and_write", "stability_and_write", "reliability_and_write"]
