@@ -94,7 +94,7 @@ def installed(dist, tmp_path_factory):
     folder = tmp_path_factory.mktemp("fresh")
     venv = folder / "venv"
     _run(sys.executable, "-m", "venv", venv)
-    _run(venv / "bin" / "pip", "install", "--quiet", wheel)
+    _run(venv / "bin" / "pip", "install", "--quiet", "--no-compile", wheel)  # no .pyc of the dependencies up front: Python writes them on import
     package = venv / "lib" / f"python{sys.version_info.major}.{sys.version_info.minor}" / "site-packages" / "vestim"
     home = folder / "home"
     home.mkdir()

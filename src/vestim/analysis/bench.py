@@ -50,10 +50,10 @@ COMPILED_SECONDS = (15.0, 1.0)
 UNCOMPILED_STEPS = (400, 100)
 #: Samples each estimator runs before it is timed (loads its compiled code).
 WARM_UP_SAMPLES = 50
-#: The uncompiled plant+SMO run in a subprocess (NUMBA_DISABLE_JIT=1); with argument ``plain``
-#: the exact fused multiply-add of vestim.physics.fastmath (integer arithmetic, there only so that the
-#: Python functions return the compiled bits) is replaced by ``a * b + c``, the cost plain
-#: Python arithmetic has.
+#: The uncompiled plant+SMO run in one subprocess (NUMBA_DISABLE_JIT=1), timed ``repetitions`` times
+#: after one untimed step (the imports inside the functions); with argument ``plain`` the exact fused
+#: multiply-add of vestim.physics.fastmath (integer arithmetic, there only so that the Python functions
+#: return the compiled bits) is replaced by ``a * b + c``, the cost plain Python arithmetic has.
 _UNCOMPILED = """
 import dataclasses, time, sys
 from vestim.constants import PAPER_STEP
@@ -62,11 +62,13 @@ from vestim.simulation.loop import run_scenario
 if sys.argv[2] == "plain":
     from vestim.physics import fastmath
     fastmath.fused_multiply_add = lambda a, b, c: a * b + c
-steps = int(sys.argv[1])
+steps, repetitions = int(sys.argv[1]), int(sys.argv[3])
+run_scenario(dataclasses.replace(SCENARIOS["paper"], duration=PAPER_STEP), dt=PAPER_STEP, record_interval=PAPER_STEP)
 scenario = dataclasses.replace(SCENARIOS["paper"], duration=steps * PAPER_STEP)
-started = time.perf_counter()
-run_scenario(scenario, dt=PAPER_STEP, record_interval=PAPER_STEP)
-print((time.perf_counter() - started) / (steps + 1))
+for _ in range(repetitions):
+    started = time.perf_counter()
+    run_scenario(scenario, dt=PAPER_STEP, record_interval=PAPER_STEP)
+    print((time.perf_counter() - started) / (steps + 1))
 """
 
 
@@ -88,10 +90,6 @@ def _repeat(function, repetitions: int) -> list[float]:
     return [float(function()) for _ in range(repetitions)]
 
 
-def _median(function, repetitions: int) -> float:
-    return float(np.median(_repeat(function, repetitions)))
-
-
 def plant_smo_ns_per_step(seconds: float, repetitions: int) -> list[float]:
     """ns per plant+SMO step of the paper scenario, one value per repetition."""
     scenario = dataclasses.replace(SCENARIOS["paper"], duration=seconds)
@@ -105,16 +103,11 @@ def plant_smo_ns_per_step(seconds: float, repetitions: int) -> list[float]:
 
 
 def uncompiled_ns_per_step(steps: int, repetitions: int, fma: str = "exact") -> float:
-    """ns per plant+SMO step with every kernel run as Python; ``fma="plain"``: see ``_UNCOMPILED``."""
+    """ns per plant+SMO step with every kernel run as Python (the median of ``repetitions``, one process); ``fma="plain"``: see ``_UNCOMPILED``."""
     environment = dict(os.environ, NUMBA_DISABLE_JIT="1")
-
-    def once():
-        output = subprocess.run(
-            [sys.executable, "-c", _UNCOMPILED, str(steps), fma], capture_output=True, text=True, env=environment, check=True
-        )
-        return float(output.stdout.strip().splitlines()[-1])
-
-    return 1e9 * _median(once, repetitions)
+    output = subprocess.run([sys.executable, "-c", _UNCOMPILED, str(steps), fma, str(repetitions)], capture_output=True, text=True, env=environment, check=True)
+    seconds_per_step = [float(line) for line in output.stdout.strip().splitlines()[-repetitions:]]
+    return 1e9 * float(np.median(seconds_per_step))
 
 
 @functools.lru_cache(maxsize=1)
