@@ -53,6 +53,8 @@ def test_the_build_is_strict_and_complete(site):
     assert (site / "figures" / "paper-mu-estimates.png").is_file()
     notebook = (site / "notebook.html").read_text()
     assert "run_scenario" in notebook and "compare_and_write" in notebook  # the notebook's cells, rendered
+    api = (site / "api.html").read_text()
+    assert "<code>FrictionAdaptation</code>" in api and not re.search(r":(class|func|meth|mod|attr|data|exc):<code>", api)  # roles shown as names
 
 
 def test_the_api_reference_holds_every_public_name_and_nothing_private(site):

@@ -9,6 +9,7 @@ searched and styled as every other page and loads nothing from elsewhere.
 
 from __future__ import annotations
 
+import re
 from pathlib import Path
 
 import nbconvert
@@ -20,6 +21,8 @@ CHANGELOG = ROOT / "CHANGELOG.md"
 NOTEBOOK = ROOT / "examples" / "getting-started.ipynb"
 NOTEBOOK_PAGE = "notebook.md"  # the notebook's page on the site
 NOTEBOOK_FIGURES = "notebook_files"  # its figures, beside it
+#: A Sphinx role in a docstring as the API page renders it, e.g. ``:class:<code>~vestim.errors.InputError</code>``.
+SPHINX_ROLE = re.compile(r":(?:class|func|meth|mod|attr|data|obj|exc):<code>(~?)([\w.]+)</code>")
 
 
 def notebook_markdown(path: Path) -> tuple[str, dict[str, bytes]]:
@@ -46,3 +49,13 @@ def on_page_markdown(markdown, page, config, files):
     if page.file.src_uri == "changelog.md":
         return markdown.replace("](docs/", "](")
     return markdown
+
+
+def _name_of_role(match: re.Match) -> str:
+    shortened, target = match.groups()
+    return f"<code>{target.rsplit('.', 1)[-1] if shortened else target}</code>"
+
+
+def on_page_content(html, page, config, files):
+    # the docstrings name objects in Sphinx's roles (:class:`~a.b.C`); show the name, as Sphinx would (C with ~, else a.b.C)
+    return SPHINX_ROLE.sub(_name_of_role, html)
