@@ -16,33 +16,6 @@ from vestim.simulation.scenarios import Scenario
 ROOT = Path(__file__).resolve().parents[1]
 SHARED = ROOT.parent / "shared"
 
-#: The test modules that take longest on a fresh checkout (seconds of a core, from ``--durations=0`` of a CI run),
-#: longest first: the workers start them first (collection order otherwise, with ``--no-loadscope-reorder``
-#: in pyproject.toml), so that the suite does not end on one worker running a long module while the other waits.
-#: The release test first: it mostly waits on pip, beside a worker that compiles.
-SLOWEST_MODULES = (
-    "tests/test_release.py",  # 81 s
-    "tests/deploy/test_c_export.py",  # 192 s
-    "tests/estimators/test_friction.py",  # 138 s
-    "tests/analysis/test_bench.py",  # 81 s
-    "tests/analysis/test_validation.py",  # 72 s
-    "tests/estimators/test_ekf.py",  # 48 s
-    "tests/pipeline/test_log_estimate.py",  # 46 s
-    "tests/analysis/test_sweep.py",  # 45 s
-    "tests/io/test_files.py",  # 44 s
-    "tests/cli/test_cli.py",  # 43 s
-    "tests/jobs/test_fleet.py",  # 37 s
-    "tests/analysis/test_identify.py",  # 28 s
-    "tests/report/test_report_browser.py",  # 23 s
-    "tests/estimators/test_guard.py",  # 22 s
-)
-
-
-def pytest_collection_modifyitems(session, config, items):
-    """The slowest modules first, in SLOWEST_MODULES's order; every other test keeps its place after them."""
-    rank = {module: index for index, module in enumerate(SLOWEST_MODULES)}
-    items.sort(key=lambda item: rank.get(item.nodeid.split("::", 1)[0], len(rank)))
-
 
 @pytest.fixture(scope="session")
 def vehicle():
