@@ -38,6 +38,7 @@ plugins:
             heading_level: 2
             show_signature_annotations: true
             separate_signature: true
+            show_bases: false  # the base classes are internal (KalmanStreaming)
 
 markdown_extensions:
   - admonition
