@@ -33,6 +33,21 @@ WHEELS = ("fl", "fr", "rl", "rr")
 WHEEL_COUNT = len(WHEELS)
 
 
+def layout_blocks(layout) -> tuple:
+    """``(name, first entry, entries, unit)`` of each block of a layout of ``(name, entries, unit)``, the blocks one after the other.
+
+    The kernels' flat parameter arrays are declared as such layouts (the vehicle's in
+    :mod:`vestim.physics.model`, the tyres' in :mod:`vestim.physics.tyre`, the SMO's gains in
+    :mod:`vestim.estimators.smo_equations`); their offsets, the C export's names and the vehicle
+    file's keys all come from them.
+    """
+    blocks, first = [], 0
+    for name, entries, unit in layout:
+        blocks.append((name, first, entries, unit))
+        first += entries
+    return tuple(blocks)
+
+
 def per_wheel(name: str) -> tuple[str, ...]:
     """``name_fl, name_fr, name_rl, name_rr``: the signal names of a per-wheel quantity."""
     return tuple(f"{name}_{wheel}" for wheel in WHEELS)

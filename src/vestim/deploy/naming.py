@@ -1,7 +1,7 @@
 """Names and units of every parameter the exported C holds, from the kernels' layout constants.
 
-The flat arrays of :mod:`vestim.physics.model` (vehicle, tyre) and the observer gains of
-:mod:`vestim.estimators.smo_equations` have their entries named here, by the constants that place them;
+The flat arrays (the vehicle's of :mod:`vestim.physics.model`, the tyres' of :mod:`vestim.physics.tyre`) and the
+observer gains of :mod:`vestim.estimators.smo_equations` have their entries named here, from the layouts that place them;
 a Kalman filter's matrices are named by their indices (``Q_density[0,0]``).
 ``tests/deploy/test_c_export.py`` checks that the blocks below cover every entry once.
 """
@@ -9,22 +9,18 @@ a Kalman filter's matrices are named by their indices (``Q_density[0,0]``).
 from __future__ import annotations
 
 from vestim.estimators import smo_equations as smo
-from vestim.layout import WHEELS
+from vestim.layout import WHEELS, layout_blocks
 from vestim.physics import model
-from vestim.physics.combined_slip import COMBINED_INDUCED_KEYS, COMBINED_WEIGHTING_KEYS
+from vestim.physics.tyre import TYRE_LAYOUT
 from vestim.physics.uncertainty import UNCERTAINTY_KEYS, UNCERTAINTY_UNITS
 
 #: (name, first entry, entries, unit) of the vehicle array: its layout's (vestim.physics.model.VEHICLE_LAYOUT).
-VEHICLE_BLOCKS = model.layout_blocks(model.VEHICLE_LAYOUT)
-#: (name, first entry, entries, unit) of the tyre array: Pacejka's B, C, D (per unit nominal mu), E, then
-#: the combined-slip flag and its PAC2002 coefficients (vestim.physics.combined_slip.CombinedSlip).
-TYRE_BLOCKS = tuple(
-    (f"{direction}_{letter}", getattr(model, f"{direction.upper()}_{letter}"), 4, "-") for letter in "BCDE" for direction in ("long", "lat")
-) + (("combined_slip", model.COMBINED_SLIP, 1, "-"),) + tuple(
-    (name, first, 1, "-") for name, first in zip(COMBINED_WEIGHTING_KEYS + COMBINED_INDUCED_KEYS, range(model.COMBINED_SLIP + 1, model.COMBINED_END))
-)
+VEHICLE_BLOCKS = layout_blocks(model.VEHICLE_LAYOUT)
+#: (name, first entry, entries, unit) of the tyre array: its layout's (vestim.physics.tyre.TYRE_LAYOUT): Pacejka's
+#: B, C, D (per unit nominal mu), E, then the combined-slip flag and its PAC2002 coefficients.
+TYRE_BLOCKS = layout_blocks(TYRE_LAYOUT)
 #: (name, first entry, entries, unit) of the SMO's gains: their layout's (vestim.estimators.smo_equations.GAIN_LAYOUT).
-GAIN_BLOCKS = model.layout_blocks(smo.GAIN_LAYOUT)
+GAIN_BLOCKS = layout_blocks(smo.GAIN_LAYOUT)
 #: (name, first entry, entries, unit) of the uncertainty model (vestim.physics.uncertainty.UncertaintyModel, its fields in order).
 UNCERTAINTY_BLOCKS = tuple((name, index, 1, UNCERTAINTY_UNITS[name]) for index, name in enumerate(UNCERTAINTY_KEYS))
 #: The named arrays and their blocks.

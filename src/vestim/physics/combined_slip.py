@@ -18,22 +18,19 @@ from numba import njit
 from vestim.checks import is_number
 from vestim.errors import ParameterError
 from vestim.physics import fastmath
-from vestim.physics.tyre import CURVATURE_E_MAX
+from vestim.physics.tyre import COMBINED_INDUCED_KEYS, COMBINED_WEIGHTING_KEYS, CURVATURE_E_MAX, TYRE_FIRST, TYRE_SIZE
 
-# --- layout of the combined-slip block of the tyre array: after the 32 entries of the eight pure-slip curves ---
-COMBINED_SLIP = 32  # 1.0: the forces are weighted for combined slip; 0.0: pure slip (the paper's tyres)
-COMBINED_LONG_B1, COMBINED_LONG_B2, COMBINED_LONG_C, COMBINED_LONG_E = 33, 34, 35, 36  # r_bx1, r_bx2, r_cx1, r_ex1
-COMBINED_LAT_B1, COMBINED_LAT_B2, COMBINED_LAT_C, COMBINED_LAT_E = 37, 38, 39, 40  # r_by1, r_by2, r_cy1, r_ey1
-INDUCED_PEAK, INDUCED_ANGLE, INDUCED_SHAPE, INDUCED_STIFFNESS = 41, 42, 43, 44  # r_vy1, r_vy4, r_vy5, r_vy6
-COMBINED_END = 45
+# --- the combined-slip block of the tyre array (vestim.physics.tyre.TYRE_LAYOUT), after the eight pure-slip curves ---
+COMBINED_SLIP = TYRE_FIRST["combined_slip"]  # 1.0: the forces are weighted for combined slip; 0.0: pure slip (the paper's tyres)
+COMBINED_LONG_B1, COMBINED_LONG_B2, COMBINED_LONG_C, COMBINED_LONG_E = (TYRE_FIRST[key] for key in ("r_bx1", "r_bx2", "r_cx1", "r_ex1"))
+COMBINED_LAT_B1, COMBINED_LAT_B2, COMBINED_LAT_C, COMBINED_LAT_E = (TYRE_FIRST[key] for key in ("r_by1", "r_by2", "r_cy1", "r_ey1"))
+INDUCED_PEAK, INDUCED_ANGLE, INDUCED_SHAPE, INDUCED_STIFFNESS = (TYRE_FIRST[key] for key in COMBINED_INDUCED_KEYS)
+COMBINED_END = TYRE_SIZE  # the block is the array's last
 
 
 #: Largest shape factor of a combined-slip weighting, and largest |r_vy5|: the domain of
 #: :func:`vestim.physics.fastmath.cos` and ``sin`` (5 pi / 4) over the range of atan (pi / 2).
 COMBINED_SHAPE_MAX = 2.5
-#: The weighting coefficients a ``[tyre.combined]`` table must give; the slip-induced lateral force's are optional (0: none).
-COMBINED_WEIGHTING_KEYS = ("r_bx1", "r_bx2", "r_cx1", "r_ex1", "r_by1", "r_by2", "r_cy1", "r_ey1")
-COMBINED_INDUCED_KEYS = ("r_vy1", "r_vy4", "r_vy5", "r_vy6")
 
 
 @dataclass(frozen=True)

@@ -38,10 +38,11 @@ import numpy as np
 from numba import njit
 
 from vestim.constants import GRAVITY
-from vestim.layout import S_OMEGA, S_VX, S_VY, S_YAW_RATE, WHEEL_COUNT
+from vestim.layout import S_OMEGA, S_VX, S_VY, S_YAW_RATE, WHEEL_COUNT, layout_blocks
 from vestim.physics import fastmath
 from vestim.physics.combined_slip import COMBINED_END, COMBINED_SLIP, combined_slip_entries, combined_slip_forces
 from vestim.physics.params import Vehicle
+from vestim.physics.tyre import TYRE_FIRST, TYRE_SIZE
 
 #: Wheels ``0 .. STEERED_WHEELS - 1`` (fl, fr) steer; the rear wheels do not.
 STEERED_WHEELS = 2
@@ -66,26 +67,17 @@ VEHICLE_LAYOUT = (
 )  # fmt: skip
 
 
-def layout_blocks(layout) -> tuple:
-    """``(name, first entry, entries, unit)`` of each block of a layout of ``(name, entries, unit)``, the blocks one after the other."""
-    firsts = np.cumsum([0] + [entries for _, entries, _ in layout])
-    return tuple((name, int(first), entries, unit) for (name, entries, unit), first in zip(layout, firsts))
-
-
 _VEHICLE_FIRST = {name: first for name, first, _, _ in layout_blocks(VEHICLE_LAYOUT)}
 MASS, YAW_INERTIA, WHEEL_RADIUS, WHEEL_INERTIA, LOW_SPEED_FLOOR = (_VEHICLE_FIRST[name] for name in ("mass", "yaw_inertia", "wheel_radius", "wheel_inertia", "low_speed_floor"))
 WHEEL_X, WHEEL_Y, WHEEL_STEER = _VEHICLE_FIRST["wheel_x"], _VEHICLE_FIRST["wheel_y"], _VEHICLE_FIRST["wheel_steer"]
 LOAD_STATIC, LOAD_PER_AX, LOAD_PER_AY = _VEHICLE_FIRST["load_static"], _VEHICLE_FIRST["load_per_ax"], _VEHICLE_FIRST["load_per_ay"]
 VEHICLE_SIZE = sum(entries for _, entries, _ in VEHICLE_LAYOUT)
 
-# --- layout of the flat tyre array: 4 entries (fl, fr, rl, rr) per coefficient, the
-# --- longitudinal and lateral blocks of a coefficient side by side, so that the 8 entries
-# --- from LONG_B are B of all eight curves (the lanes of fastmath.magic_formula_lanes) ---
-LONG_B, LAT_B = 0, 4  # stiffness factor B of the longitudinal and lateral curves
-LONG_C, LAT_C = 8, 12  # shape factor C
-LONG_D, LAT_D = 16, 20  # peak D divided by the nominal mu
-LONG_E, LAT_E = 24, 28  # curvature factor E
-TYRE_SIZE = COMBINED_END  # then the combined-slip block, COMBINED_SLIP .. COMBINED_END - 1 (vestim.physics.combined_slip)
+# --- the flat tyre array: its layout is vestim.physics.tyre.TYRE_LAYOUT (the pure-slip curves, then combined slip) ---
+LONG_B, LAT_B = TYRE_FIRST["long_B"], TYRE_FIRST["lat_B"]  # stiffness factor B of the longitudinal and lateral curves
+LONG_C, LAT_C = TYRE_FIRST["long_C"], TYRE_FIRST["lat_C"]  # shape factor C
+LONG_D, LAT_D = TYRE_FIRST["long_D"], TYRE_FIRST["lat_D"]  # peak D divided by the nominal mu
+LONG_E, LAT_E = TYRE_FIRST["long_E"], TYRE_FIRST["lat_E"]  # curvature factor E
 
 # --- layout of the flat scratch filled by unit_forces (allocate with unit_scratch) ---
 UNIT_TYRE_LONG = 0  # 4 entries: tyre-frame longitudinal force per unit load [-]

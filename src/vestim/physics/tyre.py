@@ -23,7 +23,28 @@ from numba import njit
 
 from vestim.checks import is_number
 from vestim.errors import ParameterError
+from vestim.layout import layout_blocks
 from vestim.physics import fastmath
+
+#: The PAC2002 combined-slip weighting coefficients a ``[tyre.combined]`` table must give (:class:`vestim.physics.combined_slip.CombinedSlip`).
+COMBINED_WEIGHTING_KEYS = ("r_bx1", "r_bx2", "r_cx1", "r_ex1", "r_by1", "r_by2", "r_cy1", "r_ey1")
+#: Its optional coefficients of the lateral force the slip ratio induces (0: none).
+COMBINED_INDUCED_KEYS = ("r_vy1", "r_vy4", "r_vy5", "r_vy6")
+
+#: The kernels' flat tyre array, block by block ``(name, entries, unit)``: 4 entries (fl, fr, rl, rr) per
+#: pure-slip coefficient, the longitudinal and lateral blocks of a coefficient side by side, so that the 8
+#: entries from ``long_B`` are B of all eight curves (the lanes of fastmath.magic_formula_lanes); D is the
+#: peak per unit nominal mu. Then the combined-slip flag (1.0: the forces are weighted for combined slip;
+#: 0.0: pure slip, the paper's tyres) and its coefficients (:mod:`vestim.physics.combined_slip`).
+TYRE_LAYOUT = (
+    *((f"{direction}_{letter}", 4, "-") for letter in "BCDE" for direction in ("long", "lat")),
+    ("combined_slip", 1, "-"),
+    *((key, 1, "-") for key in COMBINED_WEIGHTING_KEYS + COMBINED_INDUCED_KEYS),
+)
+#: The first entry of each block of :data:`TYRE_LAYOUT`, by name.
+TYRE_FIRST = {name: first for name, first, _, _ in layout_blocks(TYRE_LAYOUT)}
+#: Entries of the tyre array.
+TYRE_SIZE = sum(entries for _, entries, _ in TYRE_LAYOUT)
 
 #: Largest curvature factor of a physical curve: beyond it the force changes sign.
 CURVATURE_E_MAX = 1.0
