@@ -329,8 +329,8 @@ def test_a_gap_in_the_data_restarts_the_filters(drives, estimator):
 
 
 @pytest.mark.parametrize("estimator", ESTIMATORS)
-def test_a_log_in_chunks_equals_it_whole(drives, estimator):
-    from vestim.pipeline.log_estimate import estimate_in_chunks
+def test_a_log_in_parts_equals_it_whole(drives, estimator):
+    from vestim.pipeline.log_estimate import estimate_in_parts
     from vestim.pipeline.rows import held_signals
 
     columns = drives["paper-mu"]
@@ -338,10 +338,10 @@ def test_a_log_in_chunks_equals_it_whole(drives, estimator):
     signals = held_signals(sensed, "paper-mu")
     spec = get(estimator)
     whole = spec.run(get_vehicle(), columns["t"], signals.rows(), None, None, DEFAULT_FRICTION)
-    chunked = estimate_in_chunks(spec, get_vehicle(), columns["t"], signals, chunk=997, friction=DEFAULT_FRICTION)
+    in_parts = estimate_in_parts(spec, get_vehicle(), columns["t"], signals, part_samples=997, friction=DEFAULT_FRICTION)
     for field in ("vx", "vy", "yaw_rate", "mu"):
-        np.testing.assert_array_equal(getattr(chunked, field), getattr(whole, field))
-    assert list(np.asarray(chunked.friction)) == list(np.asarray(whole.friction))
+        np.testing.assert_array_equal(getattr(in_parts, field), getattr(whole, field))
+    assert list(np.asarray(in_parts.friction)) == list(np.asarray(whole.friction))
 
 
 def test_results_carry_the_friction_in_their_table(drives):

@@ -19,7 +19,7 @@ from vestim.estimators.safety_net import (
 )
 from vestim.layout import E_VX, M_OMEGA, MEASUREMENT_FIELDS, per_wheel
 from vestim.physics.model import kernel_parameters
-from vestim.pipeline.log_estimate import estimate, estimate_in_chunks
+from vestim.pipeline.log_estimate import estimate, estimate_in_parts
 from vestim.pipeline.rows import held_signals
 from vestim.simulation.loop import run_scenario
 from vestim.simulation.sensors import ESP_NOISE, SensorModel
@@ -124,13 +124,13 @@ def test_a_mirrored_drive_gives_the_same_vx_and_sources(vehicle, braking):
     assert np.array_equal(np.asarray(there.vx_source), np.asarray(here.vx_source))
 
 
-def test_a_log_in_chunks_equals_the_whole_log(vehicle, braking):
+def test_a_log_in_parts_equals_the_whole_log(vehicle, braking):
     from vestim.estimators import get
 
     log, _ = braking
     columns = {name: log[name].to_numpy() for name in log.columns}
-    whole = estimate_in_chunks(get("ukf"), vehicle, columns["t"], held_signals(columns, "log", nominal_mu=1.0), safety_net="on")
-    parts = estimate_in_chunks(get("ukf"), vehicle, columns["t"], held_signals(columns, "log", nominal_mu=1.0), chunk=337, safety_net="on")
+    whole = estimate_in_parts(get("ukf"), vehicle, columns["t"], held_signals(columns, "log", nominal_mu=1.0), safety_net="on")
+    parts = estimate_in_parts(get("ukf"), vehicle, columns["t"], held_signals(columns, "log", nominal_mu=1.0), part_samples=337, safety_net="on")
     assert np.array_equal(whole.vx, parts.vx) and np.array_equal(whole.vy, parts.vy) and np.array_equal(np.asarray(whole.vx_source), np.asarray(parts.vx_source))
     assert list(whole.vx_source.categories) == list(SOURCE_LABELS)
 

@@ -218,10 +218,10 @@ def test_estimate_takes_a_dataframe(drive, vehicle, tmp_path):
 
 
 @pytest.mark.parametrize("observer", ("smo", "ekf", "ukf"))
-def test_a_log_in_chunks_gives_what_it_gives_whole(observer, drive, vehicle):
-    """Chunks of every size, with held (NaN) and skipped (implausible) samples across their edges, and irregular steps."""
+def test_a_log_in_parts_gives_what_it_gives_whole(observer, drive, vehicle):
+    """Parts of every size, with held (NaN) and skipped (implausible) samples across their edges, and irregular steps."""
     from vestim.estimators import get
-    from vestim.pipeline.log_estimate import estimate_in_chunks
+    from vestim.pipeline.log_estimate import estimate_in_parts
     from vestim.pipeline.rows import held_signals
 
     frame = drive.iloc[:4000].copy()
@@ -232,11 +232,11 @@ def test_a_log_in_chunks_gives_what_it_gives_whole(observer, drive, vehicle):
     signals = held_signals(columns, nominal_mu=vehicle.nominal_mu)
     estimator = get(observer)
     whole = estimator.run(vehicle, columns["t"], signals.rows())
-    for chunk in (1, 7, 1000, 4096):
-        chunked = estimate_in_chunks(estimator, vehicle, columns["t"], signals, chunk=chunk)
+    for size in (1, 7, 1000, 4096):
+        in_parts = estimate_in_parts(estimator, vehicle, columns["t"], signals, part_samples=size)
         for state in ("vx", "vy", "yaw_rate"):
-            np.testing.assert_array_equal(getattr(chunked, state), getattr(whole, state))
-        assert list(chunked.status) == list(whole.status)
+            np.testing.assert_array_equal(getattr(in_parts, state), getattr(whole, state))
+        assert list(in_parts.status) == list(whole.status)
     assert "skipped" in set(whole.status)
 
 

@@ -216,7 +216,7 @@ class EstimateResult:
 
 @dataclass(frozen=True)
 class EstimateArrays:
-    """Where an estimator writes its estimates of a log (or of a chunk of one: :meth:`part`)."""
+    """Where an estimator writes its estimates of a log (or of a part of one: :meth:`part`)."""
 
     estimate: np.ndarray  # (n, ESTIMATE_SIZE): vx, vy [m/s], yaw rate [rad/s]
     own_std: np.ndarray  # (n, ESTIMATE_SIZE): the estimator's own standard deviations of them (a Kalman filter's sqrt(diag P); NaN: none)

@@ -120,7 +120,7 @@ def _ekf_batch(arguments, settings, friction, adapt, times, measurements, x, P, 
 
 
 def ekf_runner(vehicle: Vehicle, tuning: KalmanTuning, initial=None, friction: FrictionAdaptation | None = None) -> KalmanRunner:
-    """The EKF over a log in chunks (:class:`~vestim.estimators.streaming.KalmanRunner`)."""
+    """The EKF over a log in parts (:class:`~vestim.estimators.streaming.KalmanRunner`)."""
     return KalmanRunner(_ekf_batch, ekf_arguments(kernel_parameters(vehicle), tuning), vehicle, tuning, initial, friction)
 
 

@@ -55,7 +55,7 @@ SIGNAL_COUNT = 6
 # the offsets, in OFFSET_CHANNELS order
 OFFSET_AX, OFFSET_AY, OFFSET_YAW_RATE, OFFSET_STEER = range(4)
 OFFSET_COUNT = 4
-# the tracker's state (one flat array, carried between chunks)
+# the tracker's state (one flat array, carried between parts)
 O_FILTERED = 0  # SIGNAL_COUNT entries
 O_RATE = O_FILTERED + SIGNAL_COUNT  # SIGNAL_COUNT entries: d/dt of the filtered signals
 O_STEADY_TIME = O_RATE + SIGNAL_COUNT  # s the car has been steady
@@ -196,7 +196,7 @@ def correct_row(state, row):
 
 
 @njit(cache=True, error_model="numpy")
-def compensate_chunk(parameters, state, times, rows, offsets):
+def compensate_part(parameters, state, times, rows, offsets):
     """Learn from and correct ``rows`` (n, MEASUREMENT_SIZE) in place, one after the other; the offsets used per sample into ``offsets`` (n, 4)."""
     signals = np.empty(SIGNAL_COUNT)
     for sample in range(times.shape[0]):
@@ -211,7 +211,7 @@ def _writable_floats(array, shape) -> bool:
 
 
 class OffsetCompensator:
-    """The offsets of one drive, learnt and removed a chunk (or a sample) at a time; constructed valid.
+    """The offsets of one drive, learnt and removed a part (or a sample) at a time; constructed valid.
 
     Parameters
     ----------
@@ -244,7 +244,7 @@ class OffsetCompensator:
         out = np.empty((count, OFFSET_COUNT)) if offsets is None else offsets
         if not _writable_floats(out, (count, OFFSET_COUNT)):
             raise ValueError(f"offsets must be a C-contiguous, writable float64 array of shape ({count}, {OFFSET_COUNT})")
-        compensate_chunk(self._parameters, self._state, times, rows, out)
+        compensate_part(self._parameters, self._state, times, rows, out)
         return out
 
 

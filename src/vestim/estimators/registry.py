@@ -60,7 +60,7 @@ class Estimator:
     uses_friction: bool = True  # reads the friction entries of the measurement rows
     adapts_friction: bool = False  # takes friction= (a FrictionAdaptation): estimates the friction online (--friction estimate)
     tune: Callable | None = None  # baselines: (vehicle, times, measurements, score, hints) -> options chosen on a fit part
-    runner: Callable | None = None  # (vehicle, options, initial[, friction]) -> .run(times, rows, arrays, next_time): a log in chunks
+    runner: Callable | None = None  # (vehicle, options, initial[, friction]) -> .run(times, rows, arrays, next_time): a log in parts
     export: Callable | None = None  # (vehicle, options) -> ExportPlan (vestim.estimators.export_plan): for `vestim export`
     search: object = None  # a SearchSpace (vestim.estimators.search): what `vestim tune` may choose of its options (None: not tuned)
     has_uncertainty: bool = False  # its batch takes uncertainty= (an UncertaintyModel) and its result has std (vestim.estimators.uncertainty)

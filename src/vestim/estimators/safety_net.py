@@ -87,7 +87,7 @@ SOURCE_LABELS = ("estimator", "wheels")
 #: The wheels fl, fr come first: the front axle; rl, rr the rear.
 FRONT_WHEELS = 2
 
-# the state, carried between chunks (one flat array)
+# the state, carried between parts (one flat array)
 (S_CORRECTION,  # m/s, the wheels' correction of vx
  S_PREVIOUS_TIME,  # s, the last usable sample (NaN before one)
  S_AX,  # m/s^2, measured ax low-passed (GATE_TIME)

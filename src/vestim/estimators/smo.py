@@ -57,7 +57,7 @@ def _smo_loop(vehicle, tyre, gains, settings, friction, adapt, times, measuremen
     """Estimates at every sample time into ``out`` (n, 3), ``estimate`` (and ``friction``) advanced in place.
 
     Sample k's step is ``t[k+1] - t[k]``; the last sample's step goes to ``next_time``
-    (the first time of the next chunk of a long log), or is not taken if it is NaN.
+    (the first time of the next part of a long log), or is not taken if it is NaN.
     ``flags[k]`` receives what the guard did with sample k (:mod:`vestim.estimators.guard`),
     with ``adapt``, ``mu_out[k]`` the friction used with sample k (``theta mu_i``) and
     ``friction_out[k]`` the friction status of the step that led to the estimate at k.
@@ -135,13 +135,13 @@ def run_smo(
 
 
 class SmoRunner:
-    """The observer over a log in chunks, its estimate (and friction) carried from one to the next.
+    """The observer over a log in parts, its estimate (and friction) carried from one to the next.
 
-    ``run(times, rows, arrays, next_time)`` estimates one chunk into ``arrays`` (an
+    ``run(times, rows, arrays, next_time)`` estimates one part into ``arrays`` (an
     :class:`~vestim.estimators.base.EstimateArrays`); ``next_time`` is the first time of the
-    next chunk (NaN after the last), the step of the chunk's last sample.  Chunks in order
+    next part (NaN after the last), the step of the part's last sample.  Parts in order
     give what the whole log gives at once, given the same ``initial``: without one, the
-    estimate starts from the first sample of the first chunk that has no NaN or inf (from
+    estimate starts from the first sample of the first part that has no NaN or inf (from
     zeros if it has none), where the whole log's batch API looks at the whole log.
     """
 

@@ -27,7 +27,7 @@ chattering (docs/generalization.md).
 
 With ``--friction estimate`` the friction the observer uses is ``theta mu_i``, ``theta``
 adapted at every step from the same model evaluation (:func:`guarded_adaptive_smo_step`,
-:mod:`vestim.estimators.friction`).  The batch loop, the runner over a log in chunks, the
+:mod:`vestim.estimators.friction`).  The batch loop, the runner over a log in parts, the
 streaming class and the registration are in :mod:`vestim.estimators.smo`.
 """
 

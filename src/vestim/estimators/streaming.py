@@ -114,9 +114,9 @@ def adaptive_cycle(cycle, arguments, settings, friction, x, P, P0, previous, cur
 def kalman_batch(cycle, arguments, settings, friction, adapt, times, measurements, x, P, P0, carry, carry_time, out, own_std, flags, mu_out, friction_out):
     """Estimates at every sample into ``out`` (n, 3), their standard deviations ``sqrt(diag P)`` into ``own_std`` (n, 3) and the guard's flags, ``cycle`` once per usable sample.
 
-    A log may come in chunks: ``carry`` (MEASUREMENT_SIZE,) and ``carry_time`` (1,) hold the
-    last sample used before this chunk and its time (NaN: none yet), and are updated at the end,
-    so that a log in chunks gives what it gives whole.  Inlined into each filter's compiled batch
+    A log may come in parts: ``carry`` (MEASUREMENT_SIZE,) and ``carry_time`` (1,) hold the
+    last sample used before this part and its time (NaN: none yet), and are updated at the end,
+    so that a log in parts gives what it gives whole.  Inlined into each filter's compiled batch
     function, which names its ``cycle``: numba caches that function (a compiled function that
     takes another as an argument is compiled again in every process).  A sample that is not
     plausible is not used: the estimate and covariance are held and the next usable sample
@@ -126,7 +126,7 @@ def kalman_batch(cycle, arguments, settings, friction, adapt, times, measurement
     unit = unit_scratch()
     told_previous = np.empty(MEASUREMENT_SIZE)
     told_current = np.empty(MEASUREMENT_SIZE)
-    last = -1  # the last sample of this chunk used: its inputs drive the prediction to the next one
+    last = -1  # the last sample of this part used: its inputs drive the prediction to the next one
     for k in range(times.shape[0]):
         if adapt:  # else the runner copies the told friction (EstimateArrays.told)
             for wheel in range(WHEEL_COUNT):
@@ -157,11 +157,11 @@ def kalman_batch(cycle, arguments, settings, friction, adapt, times, measurement
 
 
 class KalmanRunner:
-    """A Kalman filter over a log in chunks, its state carried from one to the next.
+    """A Kalman filter over a log in parts, its state carried from one to the next.
 
-    ``run(times, rows, arrays, next_time)`` estimates one chunk into ``arrays`` (an
-    :class:`~vestim.estimators.base.EstimateArrays`); chunks in order give what the whole log gives at once, given the same
-    ``initial`` (without one, from the first complete sample of the first chunk, as
+    ``run(times, rows, arrays, next_time)`` estimates one part into ``arrays`` (an
+    :class:`~vestim.estimators.base.EstimateArrays`); parts in order give what the whole log gives at once, given the same
+    ``initial`` (without one, from the first complete sample of the first part, as
     :class:`~vestim.estimators.smo.SmoRunner`).  ``batch`` is the filter's compiled batch
     function, ``arguments`` its cycle's arguments.
     """
@@ -178,7 +178,7 @@ class KalmanRunner:
         self._carry_time = np.full(1, np.nan)
 
     def run(self, times, rows, arrays: EstimateArrays, next_time=math.nan):
-        """Estimate one chunk into ``arrays`` (``next_time``, the next chunk's first time, is not needed by a Kalman filter)."""
+        """Estimate one part into ``arrays`` (``next_time``, the next part's first time, is not needed by a Kalman filter)."""
         if self._x is None:
             self._x = default_initial(rows, self._wheel_radius)
         tracker = self._friction
@@ -191,7 +191,7 @@ class KalmanRunner:
 
 
 def run_kalman(name: str, batch, arguments, vehicle: Vehicle, times, measurements, tuning, initial=None, friction=None, uncertainty=None) -> EstimateResult:
-    """A Kalman filter's batch API: validated inputs, the log as one chunk of a :class:`KalmanRunner`, the result (``std`` from ``uncertainty``, an UncertaintyModel)."""
+    """A Kalman filter's batch API: validated inputs, the log as one part of a :class:`KalmanRunner`, the result (``std`` from ``uncertainty``, an UncertaintyModel)."""
     times, measurements, x, _ = batch_inputs(vehicle, times, measurements, initial)
     arrays = EstimateArrays.empty(times.shape[0])
     KalmanRunner(batch, arguments, vehicle, tuning, x, friction).run(times, measurements, arrays)

@@ -120,7 +120,7 @@ def _ukf_batch(arguments, settings, friction, adapt, times, measurements, x, P, 
 
 
 def ukf_runner(vehicle: Vehicle, tuning: KalmanTuning, initial=None, friction: FrictionAdaptation | None = None) -> KalmanRunner:
-    """The UKF over a log in chunks (:class:`~vestim.estimators.streaming.KalmanRunner`)."""
+    """The UKF over a log in parts (:class:`~vestim.estimators.streaming.KalmanRunner`)."""
     return KalmanRunner(_ukf_batch, ukf_arguments(kernel_parameters(vehicle), tuning), vehicle, tuning, initial, friction)
 
 

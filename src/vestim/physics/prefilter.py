@@ -119,12 +119,12 @@ def filter_signal(b, a, t, values, step, state, out):
 
 
 class PrefilterRun:
-    """A prefilter running over a log in order, chunk by chunk (a chunk of one sample streams it).
+    """A prefilter running over a log in order, part by part (a part of one sample streams it).
 
     ``PrefilterRun(Prefilter(10.0), rate=100.0)``, then ``run.apply(t, {"ax": ..., "ay": ...,
-    "yaw_rate": ...})`` for each chunk: the filtered arrays of the channels of
+    "yaw_rate": ...})`` for each part: the filtered arrays of the channels of
     :data:`PREFILTER_CHANNELS` given (others are not returned), each filter's state carried to
-    the next chunk, so that chunks give what the whole log gives.
+    the next part, so that parts give what the whole log gives.
     """
 
     def __init__(self, prefilter: Prefilter, rate: float, source: str = "the log"):
@@ -135,11 +135,11 @@ class PrefilterRun:
         self._states = {channel: np.array([0.0, 0.0, math.nan]) for channel in PREFILTER_CHANNELS}
 
     def apply(self, t, columns: dict, source: str = "the log", first_row: int = 0) -> dict:
-        """The chunk's filtered channels (float64 arrays): ``t`` [s] its times, ``columns`` channel -> values.
+        """The part's filtered channels (float64 arrays): ``t`` [s] its times, ``columns`` channel -> values.
 
-        A chunk of more than :data:`RATE_STEPS` steps whose median step is not the filter's
+        A part of more than :data:`RATE_STEPS` steps whose median step is not the filter's
         (within :data:`RATE_TOLERANCE`) is refused in one line naming ``source`` and the row
-        (``first_row`` is the chunk's, 0 = the first data row) where the step changes: the
+        (``first_row`` is the part's, 0 = the first data row) where the step changes: the
         filter was designed for another rate.
         """
         t = np.ascontiguousarray(t, dtype=float)

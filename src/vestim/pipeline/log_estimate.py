@@ -51,16 +51,16 @@ class LogEstimate:
         return self.result.to_pandas()
 
 
-def estimate_in_chunks(
-    estimator, vehicle: Vehicle, times, signals: HeldSignals, options=None, initial=None, chunk: int = PART_SAMPLES, friction=None, offsets=None,
+def estimate_in_parts(
+    estimator, vehicle: Vehicle, times, signals: HeldSignals, options=None, initial=None, part_samples: int = PART_SAMPLES, friction=None, offsets=None,
     safety_net: str = SAFETY_NET_OFF,
     uncertainty: UncertaintyModel | None = None,
 ) -> EstimateResult:
-    """``estimator`` over a log a chunk of ``chunk`` samples at a time (:attr:`~vestim.estimators.registry.Estimator.runner`).
+    """``estimator`` over a log a part of ``part_samples`` samples at a time (:attr:`~vestim.estimators.registry.Estimator.runner`).
 
     The same estimate as the whole log at once, without its whole measurement matrix: the
     memory is the log's columns and the estimate.  ``friction`` (a FrictionAdaptation) adapts the friction;
-    ``offsets`` (an OffsetTracking) estimates the sensor offsets and removes them from each chunk first;
+    ``offsets`` (an OffsetTracking) estimates the sensor offsets and removes them from each part first;
     ``safety_net`` ``on`` applies the safety net after the estimator (:mod:`vestim.estimators.safety_net`).
     """
     times = np.ascontiguousarray(times, dtype=float)
@@ -69,8 +69,8 @@ def estimate_in_chunks(
     arrays = EstimateArrays.empty(times.size)
     removed = np.empty((times.size, OFFSET_COUNT)) if stepper.removes_offsets else None
     net = NetOutputs.empty(times.size) if stepper.has_safety_net else None
-    for start in range(0, times.size, chunk):
-        stop = min(times.size, start + chunk)
+    for start in range(0, times.size, part_samples):
+        stop = min(times.size, start + part_samples)
         next_time = times[stop] if stop < times.size else math.nan
         stepper.estimate_into(times[start:stop], signals.rows(start, stop), arrays.part(start, stop), None if removed is None else removed[start:stop], next_time,
                               None if net is None else net.part(start, stop))  # fmt: skip
@@ -181,7 +181,7 @@ def estimate(
         if safety_net != SAFETY_NET_OFF:
             estimated = with_safety_net(vehicle, estimated, rows)
     else:
-        estimated = estimate_in_chunks(estimator, vehicle, log.columns["t"], signals, chosen, initial, friction=settings, offsets=offsets, safety_net=safety_net,
+        estimated = estimate_in_parts(estimator, vehicle, log.columns["t"], signals, chosen, initial, friction=settings, offsets=offsets, safety_net=safety_net,
                                        uncertainty=uncertainty)  # fmt: skip
     result = dataclasses.replace(estimated, status=confidence_status(combined_status(signals.status, estimated.status), estimated.std, max_beta_std))
     return LogEstimate(result=result, metrics=reference_metrics(log, result), friction=mode)

@@ -70,7 +70,7 @@ def _held_status(missing: dict, count: int):
 
 
 class HeldSignals:
-    """Signal columns ready for the estimators: missing samples held, friction scaled; rows made a chunk at a time.
+    """Signal columns ready for the estimators: missing samples held, friction scaled; rows made a part at a time.
 
     Built by :func:`held_signals`; ``rows(start, stop)`` gives the measurement rows of samples
     ``start .. stop - 1``, so a long log never needs its whole (n, MEASUREMENT_SIZE) matrix.
@@ -87,8 +87,8 @@ class HeldSignals:
         stop = self.count if stop is None else stop
         rows = np.empty((stop - start, MEASUREMENT_SIZE))
         for column, (values, friction) in self.columns.items():
-            chunk = values if np.isscalar(values) else values[start:stop]
-            rows[:, column] = self.friction_scale * chunk if friction else chunk
+            segment = values if np.isscalar(values) else values[start:stop]
+            rows[:, column] = self.friction_scale * segment if friction else segment
         return rows
 
 
