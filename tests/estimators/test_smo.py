@@ -183,3 +183,15 @@ def test_a_file_whose_gains_would_limit_cycle_gets_one_warning_line(capsys, tmp_
     paper_log.to_csv(tmp_path / "fast.csv", index=False)  # at 1 kHz the same gains are fine
     code, out, err = run_cli(capsys, "estimate", tmp_path / "fast.csv", "--vehicle", tmp_path / "car.toml", "--out", tmp_path / "f.csv")
     assert code == 0 and "limit-cycle" not in err, err
+
+
+def test_the_gain_layout_names_the_gains_fields_in_order():
+    """GAIN_LAYOUT (the kernel's gains array, the C names) is ObserverGains's fields in their order, so gains_array keeps each gain's place."""
+    from dataclasses import fields
+
+    from vestim.estimators.smo_equations import GAIN_LAYOUT, gains_array
+    from vestim.physics.params import ObserverGains
+
+    assert tuple(name for name, _, _ in GAIN_LAYOUT) == tuple(item.name for item in fields(ObserverGains))
+    gains = ObserverGains(k_vx=1.0, k_vy=2.0, k_r=3.0, eta_force=4.0, eta_yaw=5.0)
+    assert gains_array(gains).tolist() == [1.0, 2.0, 3.0, 4.0, 5.0]

@@ -11,7 +11,6 @@ scenario's observer state (for `paper`: the paper's -20% vx error).
 from __future__ import annotations
 
 import math
-
 import time
 from dataclasses import dataclass, field
 

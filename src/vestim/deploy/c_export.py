@@ -16,10 +16,10 @@ from __future__ import annotations
 import hashlib
 import math
 import re
-
-import numpy as np
 from dataclasses import dataclass
 from pathlib import Path
+
+import numpy as np
 
 from vestim.constants import VERSION
 from vestim.deploy import exportable, templates
@@ -33,9 +33,9 @@ from vestim.estimators import export_plan
 from vestim.estimators.export_plan import CURRENT, STEP, ExportPlan, Group, Input
 from vestim.estimators.friction import FRICTION_KNOWN_MODE, FRICTION_MODES
 from vestim.estimators.guard import FLAG_LABELS, guard_estimate, plausible
-from vestim.estimators.uncertainty import band_state, filter_sample_std, observer_sample_std
 from vestim.estimators.offsets import OFFSET_MODES, OFFSETS_OFF
 from vestim.estimators.safety_net import SAFETY_NET_OFF
+from vestim.estimators.uncertainty import band_state, filter_sample_std, observer_sample_std
 from vestim.layout import M_OMEGA, M_YAW_RATE, MEASUREMENT_FIELDS, MEASUREMENT_SIZE, STD_SIZE
 from vestim.physics.model import WHEEL_RADIUS
 from vestim.physics.params import VehicleFile, default_vehicle_file, default_vehicle_text

@@ -33,8 +33,6 @@ streaming class and the registration are in :mod:`vestim.estimators.smo`.
 
 from __future__ import annotations
 
-from dataclasses import fields
-
 import numpy as np
 from numba import njit
 
@@ -96,14 +94,6 @@ def limit_cycle_warning(vehicle, gains: ObserverGains, rate: float, where: str) 
 def gains_array(gains: ObserverGains) -> np.ndarray:
     """Observer gains in the kernel's layout (:data:`GAIN_LAYOUT`)."""
     return np.array([getattr(gains, name) for name, _, _ in GAIN_LAYOUT])
-
-
-def _check_gain_layout() -> None:
-    """The layout names the fields of ObserverGains, in their order."""
-    assert tuple(name for name, _, _ in GAIN_LAYOUT) == tuple(item.name for item in fields(ObserverGains))
-
-
-_check_gain_layout()
 
 
 @njit(cache=True, error_model="numpy", forceinline=True)

@@ -10,7 +10,7 @@ from __future__ import annotations
 from importlib import resources
 from pathlib import Path
 
-from vestim.errors import InputError
+from vestim.errors import InputError, shown
 from vestim.io.files import write_text
 
 #: The kinds of example file, each a folder of TOML files in ``vestim.examples``.
@@ -39,11 +39,11 @@ def copy_examples(out_dir: str | Path) -> list[Path]:
     """
     out_dir = Path(out_dir)
     if out_dir.exists() and not out_dir.is_dir():
-        raise InputError(f"{out_dir}: is a file, not a folder")
+        raise InputError(f"{shown(out_dir)}: is a file, not a folder")
     examples = shipped_examples()
     present = [relative for relative in examples if (out_dir / relative).exists()]
     if present:
-        raise InputError(f"{out_dir / present[0]}: exists already (and {len(present) - 1} more); nothing written")
+        raise InputError(f"{shown(out_dir / present[0])}: exists already (and {len(present) - 1} more); nothing written")
     return [write_text(out_dir / relative, text) for relative, text in examples.items()]
 
 

@@ -21,13 +21,13 @@ from pathlib import Path
 
 import numpy as np
 
-from vestim.io.manifest import JOB_FLEET
 from vestim.errors import InputError, VestimError, VestimWarning, shown
 from vestim.estimators.offsets import OFFSETS_OFF
 from vestim.estimators.safety_net import SAFETY_NET_DEFAULT
 from vestim.estimators.smo import NAME as SMO_NAME
 from vestim.io.files import write_table, write_text
 from vestim.io.log_checks import DEFAULT_CHECKS
+from vestim.io.manifest import JOB_FLEET
 from vestim.io.readers import LOG_SUFFIXES, SIGNAL_SUFFIX
 from vestim.pipeline.outputs import place_inside
 

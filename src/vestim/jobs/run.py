@@ -7,7 +7,6 @@ import dataclasses
 import time
 from pathlib import Path
 
-from vestim.io.manifest import JOB_RUN
 from vestim.analysis.spread import default_spread, setup_run
 from vestim.analysis.sweep import SWEEP_STEP, simulate_run
 from vestim.constants import PAPER_STEP
@@ -15,6 +14,7 @@ from vestim.errors import InputError
 from vestim.estimators import get
 from vestim.estimators.smo import NAME as SMO_NAME
 from vestim.io.files import write_json, write_table
+from vestim.io.manifest import JOB_RUN
 from vestim.estimators.offsets import OFFSETS_OFF
 from vestim.jobs.common import RUNS_DIR, friction_choice, json_safe, offset_tracking, output_set, record_output, vehicle_and_gains
 from vestim.layout import OFFSET_COLUMNS

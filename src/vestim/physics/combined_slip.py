@@ -22,8 +22,8 @@ from vestim.physics.tyre import COMBINED_INDUCED_KEYS, COMBINED_WEIGHTING_KEYS, 
 
 # --- the combined-slip block of the tyre array (vestim.physics.tyre.TYRE_LAYOUT), after the eight pure-slip curves ---
 COMBINED_SLIP = TYRE_FIRST["combined_slip"]  # 1.0: the forces are weighted for combined slip; 0.0: pure slip (the paper's tyres)
-COMBINED_LONG_B1, COMBINED_LONG_B2, COMBINED_LONG_C, COMBINED_LONG_E = (TYRE_FIRST[key] for key in ("r_bx1", "r_bx2", "r_cx1", "r_ex1"))
-COMBINED_LAT_B1, COMBINED_LAT_B2, COMBINED_LAT_C, COMBINED_LAT_E = (TYRE_FIRST[key] for key in ("r_by1", "r_by2", "r_cy1", "r_ey1"))
+COMBINED_LONG_B1, COMBINED_LONG_B2, COMBINED_LONG_C, COMBINED_LONG_E = (TYRE_FIRST[key] for key in COMBINED_WEIGHTING_KEYS[:4])  # r_bx1 .. r_ex1
+COMBINED_LAT_B1, COMBINED_LAT_B2, COMBINED_LAT_C, COMBINED_LAT_E = (TYRE_FIRST[key] for key in COMBINED_WEIGHTING_KEYS[4:])  # r_by1 .. r_ey1
 INDUCED_PEAK, INDUCED_ANGLE, INDUCED_SHAPE, INDUCED_STIFFNESS = (TYRE_FIRST[key] for key in COMBINED_INDUCED_KEYS)
 COMBINED_END = TYRE_SIZE  # the block is the array's last
 

@@ -33,7 +33,6 @@ from vestim.pipeline.log_stream import ErrorSums, PartEstimator, finite_counts
 from vestim.pipeline.rows import HeldSignals, check_max_missing, combined_status, held_signals, measurement_rows
 
 
-
 def measurements_from_log(log: Log, vehicle: Vehicle, max_missing: float = MAX_MISSING):
     """The measurement matrix (n, MEASUREMENT_SIZE) of a log and the status of each sample (held signals)."""
     return measurement_rows(log.columns, log.source, nominal_mu=vehicle.nominal_mu, max_missing=max_missing)

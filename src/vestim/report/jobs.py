@@ -11,11 +11,11 @@ from pathlib import Path
 
 import numpy as np
 
-from vestim.io.manifest import JOB_COMPARE, JOB_ESTIMATE, JOB_FLEET, JOB_RELIABILITY, JOB_RUN, JOB_SWEEP, JOB_VALIDATE
 from vestim.analysis.sweep import REPLAY_SEED, replay_with_seed
 from vestim.checks import is_number, parse_toml
 from vestim.constants import VERSION
 from vestim.errors import InputError, ParameterError, shown
+from vestim.io.manifest import JOB_COMPARE, JOB_ESTIMATE, JOB_FLEET, JOB_RELIABILITY, JOB_RUN, JOB_SWEEP, JOB_VALIDATE
 from vestim.layout import ESTIMATE_FIELDS, FRICTION_COLUMNS
 from vestim.report import figures
 from vestim.report.decimate import Buckets
