@@ -1,8 +1,11 @@
 """Accelerations measured away from the CG: the rigid-body transfer against a body moved and differentiated numerically."""
 
+import math
+
 import numpy as np
 import pytest
 
+from vestim.constants import GRAVITY
 from vestim.physics.mounting import acceleration_at_cg, yaw_acceleration
 
 
@@ -56,3 +59,39 @@ def test_yaw_acceleration_of_a_noisy_yaw_rate():
 def test_short_logs(samples):
     t = np.arange(samples) * 0.01
     assert yaw_acceleration(t, 0.1 * t).shape == (samples,)
+
+
+def test_a_turned_imu_is_turned_back_exactly():
+    from vestim.physics.mounting import body_to_imu, imu_to_body, mounting_rotation
+
+    rng = np.random.default_rng(5)
+    ax, ay, r = rng.normal(0, 4, 200), rng.normal(0, 4, 200), rng.normal(0, 0.5, 200)
+    for angles in ((0.0, 0.0, 0.0), (0.02, 0.05, 0.017), (-0.3, 0.4, 2.5), (0.0, 0.0, math.pi / 2)):
+        rotation = mounting_rotation(*angles)
+        assert np.allclose(rotation @ rotation.T, np.eye(3), atol=1e-14) and np.linalg.det(rotation) == pytest.approx(1.0)
+        fx, fy, fz, gyro = body_to_imu(ax, ay, r, *angles)
+        assert np.allclose(np.sqrt(fx**2 + fy**2 + fz**2), np.sqrt(ax**2 + ay**2 + GRAVITY**2))  # a rotation keeps the specific force's length
+        back = imu_to_body(fx, fy, gyro, *angles)
+        for ours, truth in zip(back, (ax, ay, r)):
+            assert np.allclose(ours, truth, rtol=0, atol=1e-12)
+
+
+def test_pitch_leaks_gravity_into_ax_with_the_stated_sign_and_yaw_turns_ax_into_ay():
+    from vestim.physics.mounting import body_to_imu
+
+    fx, fy, _, _ = body_to_imu(np.zeros(1), np.zeros(1), np.zeros(1), 0.0, math.radians(3.0), 0.0)
+    assert fx[0] == pytest.approx(-GRAVITY * math.sin(math.radians(3.0))) and fy[0] == pytest.approx(0.0, abs=1e-15)
+    fx, fy, _, _ = body_to_imu(np.ones(1), np.zeros(1), np.zeros(1), 0.0, 0.0, math.radians(90.0))  # x of the IMU to the car's left
+    assert fx[0] == pytest.approx(0.0, abs=1e-15) and fy[0] == pytest.approx(-1.0)  # forward acceleration is on the IMU's -y
+    fx, fy, _, _ = body_to_imu(np.zeros(1), np.zeros(1), np.zeros(1), math.radians(2.0), 0.0, 0.0)
+    assert fy[0] == pytest.approx(GRAVITY * math.sin(math.radians(2.0)))  # rolled right-side down: gravity on +y
+
+
+def test_the_imu_table_takes_angles_and_refuses_a_tilt_beyond_45_deg():
+    from vestim.errors import ParameterError
+    from vestim.physics.params import ImuMounting
+
+    assert ImuMounting(roll=0.01, pitch=0.05, yaw=-3.0).turned and not ImuMounting(x=1.0).turned
+    for angles in ({"roll": 0.8}, {"pitch": -0.8}, {"yaw": 3.2}, {"roll": float("nan")}):
+        with pytest.raises(ParameterError, match="angle in radians"):
+            ImuMounting(**angles)

@@ -22,15 +22,16 @@ from __future__ import annotations
 import math
 import warnings
 from collections.abc import Iterator
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 from pathlib import Path
 
 import numpy as np
 
 from vestim.errors import InputError, VestimWarning, shown
-from vestim.io.columns import UNITS, ColumnMap, ColumnSpec, load_column_map
+from vestim.io.columns import UNITS, ColumnMap, ColumnSpec, load_column_map, unit_fits
 from vestim.io.log_checks import check_consistency, check_wheel_speed_units
-from vestim.io.readers import RawTable, iter_table, numeric, read_table, release_arrow_memory
+from vestim.io.readers import RawTable, has_own_times, iter_table, numeric, read_table, release_arrow_memory
+from vestim.io.signals import align
 from vestim.layout import LOG_OPTIONAL, LOG_REQUIRED, WHEELS
 
 __all__ = [
@@ -145,7 +146,8 @@ def read_log(path: str | Path, columns: ColumnMap | None = None, wheel_radius: f
         is not checked yet (:func:`vestim.pipeline.sources.load_log` completes and checks it).
     """
     path, column_map, specs = _prepare(path, columns)
-    log = _converted(path, read_table(path, _wanted(specs)), column_map, specs, wheel_radius)
+    own_times = has_own_times(path)
+    log = _converted(path, read_table(path, _wanted(specs, own_times), column_map.log), column_map, specs, wheel_radius)
     if log.columns["t"].size == 0:
         raise InputError(f"{shown(path)}: no data rows")
     if not log.synthesize:
@@ -168,7 +170,12 @@ def iter_log(path: str | Path, columns: ColumnMap | None = None, wheel_radius: f
     :func:`check_log_part`) is the caller's.  A file without data rows gives one empty part.
     """
     path, column_map, specs = _prepare(path, columns)
-    for raw in iter_table(path, _wanted(specs), rows):
+    if _aligned(path, column_map, specs):  # signals at their own times: aligned whole, then cut
+        log = _converted(path, read_table(path, _wanted(specs, has_own_times(path)), column_map.log), column_map, specs, wheel_radius)
+        for start in range(0, max(len(log), 1), rows):
+            yield Log(columns={name: values[start : start + rows] for name, values in log.columns.items()}, source=log.source, synthesize=log.synthesize, first_row=start)
+        return
+    for raw in iter_table(path, _wanted(specs, False), rows):
         yield _converted(path, raw, column_map, specs, wheel_radius)
 
 
@@ -180,12 +187,23 @@ def _prepare(path, columns: ColumnMap | None):
     return path, column_map, {signal: column_map.spec(signal) for signal in LOG_REQUIRED + LOG_OPTIONAL}
 
 
-def _wanted(specs: dict) -> set:
+def _wanted(specs: dict, own_times: bool) -> set:
+    """The source names to read (a log whose signals have their own times: those the column map names; it has no time column)."""
+    if own_times:
+        return {spec.name for signal, spec in specs.items() if spec.name is not None and signal != "t" and spec.name != signal}
     return {spec.name for spec in specs.values() if spec.name is not None}
 
 
+def _aligned(path: Path, column_map: ColumnMap, specs: dict) -> bool:
+    """Whether a log's signals are put on one time base (:mod:`vestim.io.signals`): their own times, a union table, a rate or a delay."""
+    settings = column_map.log
+    return has_own_times(path) or settings.layout == "union" or settings.rate is not None or any(spec.delay != 0.0 for spec in specs.values())
+
+
 def _converted(path: Path, raw: RawTable, column_map: ColumnMap, specs: dict, wheel_radius: float | None) -> Log:
-    """The columns of ``raw`` (a file, or a part of one) in our schema and units."""
+    """The columns of ``raw`` (a file, or a part of one) in our schema and units (aligned on one time base where :func:`_aligned`)."""
+    if _aligned(path, column_map, specs):
+        return _aligned_log(path, raw, column_map, specs, wheel_radius)
     result = {}
     for signal, spec in specs.items():
         if spec.synthesize is not None:
@@ -199,6 +217,49 @@ def _converted(path: Path, raw: RawTable, column_map: ColumnMap, specs: dict, wh
         raise InputError(f"{shown(path)}: no data rows")
     synthesize = tuple(signal for signal, spec in specs.items() if spec.synthesize is not None)
     return Log(columns=result, source=str(path), synthesize=synthesize, first_row=raw.first_row)
+
+
+def _aligned_log(path: Path, raw: RawTable, column_map: ColumnMap, specs: dict, wheel_radius: float | None) -> Log:
+    """A log whose signals come at their own times (or are moved by a delay) as our schema on one time base (:func:`vestim.io.signals.align`)."""
+    if raw.deferred_error is not None:
+        raise InputError(f"{shown(path)}: not a readable CSV table ({shown(raw.deferred_error)})")
+    wanted = {signal: spec for signal, spec in specs.items() if spec.synthesize is None and signal != "t"}
+    if raw.series is not None:
+        if "t" in column_map.specs:
+            raise InputError(f"{shown(column_map.source)}: columns.t: a CAN log's, ROS 2 bag's or MCAP file's time is its messages'; remove the [columns.t] table")
+        series = {}
+        for signal, spec in wanted.items():
+            if spec.name not in raw.series:
+                if signal in LOG_REQUIRED:
+                    where = "" if column_map.source == "<identity>" else f", mapped in {shown(column_map.source)}"
+                    raise InputError(f"{shown(path)}: no samples of '{shown(spec.name)}' ({signal}{where}) in the log")
+                continue
+            times, values = raw.series[spec.name]
+            spec = _with_source_unit(path, signal, spec, (raw.units or {}).get(spec.name))
+            series[signal] = (times, _to_si(path, signal, spec, values, wheel_radius))
+    else:
+        time_values = _source_column(path, raw, column_map, "t", specs["t"])
+        times = _to_si(path, "t", specs["t"], numeric(path, specs["t"].name, "t", time_values, raw.first_row), None)
+        series = {}
+        for signal, spec in wanted.items():
+            values = _source_column(path, raw, column_map, signal, spec)
+            if values is not None:
+                series[signal] = (times, _to_si(path, signal, spec, numeric(path, spec.name, signal, values, raw.first_row), wheel_radius))
+    required = tuple(signal for signal in LOG_REQUIRED if signal in series)
+    base, columns = align(series, {s: specs[s].method for s in series}, {s: specs[s].delay for s in series}, required, column_map.log.rate, str(path))
+    synthesize = tuple(signal for signal, spec in specs.items() if spec.synthesize is not None)
+    return Log(columns={"t": base, **columns}, source=str(path), synthesize=synthesize)
+
+
+def _with_source_unit(path: Path, signal: str, spec: ColumnSpec, unit: str | None) -> ColumnSpec:
+    """``spec`` with the unit a CAN database gives its signal, where the column map gives none (an empty unit: SI)."""
+    if spec.unit is not None or not unit:
+        return spec
+    if unit not in UNITS:
+        raise InputError(f"{shown(path)}: '{shown(spec.name)}' ({signal}) is in '{shown(unit)}' in the database, a unit vestim does not know: give unit in the column map")
+    if not unit_fits(signal, unit):
+        raise InputError(f"{shown(path)}: '{shown(spec.name)}' ({signal}) is in '{shown(unit)}' in the database, not a unit {signal} can be in: map another signal, or give unit in the column map")
+    return replace(spec, unit=unit)
 
 
 def _source_column(path: Path, raw: RawTable, column_map: ColumnMap, signal: str, spec: ColumnSpec):

@@ -1,6 +1,7 @@
-"""Raw tables from log files: CSV, Parquet, MF4/MDF and folders of one-column signal files.
+"""Raw tables from log files: CSV, Parquet, MF4/MDF, folders of one-column signal files, CAN logs, ROS 2 bags and MCAP.
 
-A reader returns the source columns it was asked for, unconverted, as a :class:`RawTable`;
+A reader returns the source columns it was asked for, unconverted, as a :class:`RawTable`
+(CAN, ROS 2 and MCAP: each signal with its own timestamps, :attr:`RawTable.series`);
 :func:`vestim.io.logs.read_log` maps them to our schema.  Every problem is an
 :class:`~vestim.errors.InputError` with a one-line message that names the file (and, from
 :func:`numeric`, the column and the row).
@@ -15,6 +16,8 @@ from pathlib import Path
 import numpy as np
 
 from vestim.errors import InputError, shown
+from vestim.io.can import CAN_SUFFIXES
+from vestim.io.ros import MCAP_SUFFIXES, is_bag
 
 #: Bytes per block when streaming a CSV file: small blocks keep the reader's buffers (parsed ahead on
 #: several threads) small beside the columns; on the 1 h log 2 MB blocks peak at 700 MiB, 16 MB at 1,050
@@ -42,11 +45,26 @@ class RawTable:
     deferred_error: str | None = None
     #: The file's row (0 = the first data row) of these columns' first value: a part of a file (:func:`iter_table`).
     first_row: int = 0
+    #: CAN, ROS 2, MCAP: source name -> (times [s], values), each signal at its own times (:attr:`columns` is empty);
+    #: :func:`vestim.io.signals.align` puts them on one time base.  None: a table.
+    series: dict | None = None
+    #: CAN: source name -> the unit its database gives (used where the column map gives none).
+    units: dict | None = None
 
 
-def read_table(path: Path, wanted: set[str]) -> RawTable:
-    """The columns named in ``wanted`` of a log (by its suffix, :data:`LOG_FORMATS`; a folder of ``.txt`` signals)."""
-    return _read_folder(path, wanted) if path.is_dir() else log_format(path).read(path, wanted)
+def read_table(path: Path, wanted: set[str], settings=None) -> RawTable:
+    """The columns named in ``wanted`` of a log (by its suffix, :data:`LOG_FORMATS`; a folder of ``.txt`` signals, a ROS 2 bag).
+
+    ``settings`` is the column map's :class:`~vestim.io.columns.LogSettings` (a CAN log's database).
+    """
+    if is_bag(path):
+        return _read_ros(path, wanted, settings)
+    return _read_folder(path, wanted) if path.is_dir() else log_format(path).read(path, wanted, settings)
+
+
+def has_own_times(path: Path) -> bool:
+    """Whether a log's signals come each at its own times (CAN, ROS 2, MCAP): they are aligned, and the log is read whole."""
+    return is_bag(path) or (not path.is_dir() and log_format(path).own_times)
 
 
 def iter_table(path: Path, wanted: set[str], rows: int) -> Iterator[RawTable]:
@@ -56,7 +74,7 @@ def iter_table(path: Path, wanted: set[str], rows: int) -> Iterator[RawTable]:
     file's length; MF4/MDF files and folders of signals are read whole, then cut.  A file
     without data rows gives one empty part.
     """
-    found = None if path.is_dir() else log_format(path)
+    found = None if path.is_dir() else log_format(path)  # a log with signals at their own times is not read in parts (has_own_times)
     if found is not None and found.parts is not None:
         yield from _exactly(found.parts(path, wanted, rows), rows)
     else:
@@ -247,7 +265,7 @@ def _csv_header(path: Path) -> list[str]:
     return names
 
 
-def _read_csv(path: Path, wanted: set[str]) -> RawTable:
+def _read_csv(path: Path, wanted: set[str], settings=None) -> RawTable:
     import pyarrow as pa
 
     names = _csv_header(path)
@@ -289,7 +307,7 @@ def _csv_columns(reader, present: list[str], file_bytes: int) -> dict:
     return {name: buffer[:filled] if filled >= 0.9 * buffer.size else buffer[:filled].copy() for name, buffer in buffers.items()}
 
 
-def _read_parquet(path: Path, wanted: set[str]) -> RawTable:
+def _read_parquet(path: Path, wanted: set[str], settings=None) -> RawTable:
     import pyarrow as pa
     import pyarrow.parquet
 
@@ -306,7 +324,7 @@ def _read_parquet(path: Path, wanted: set[str]) -> RawTable:
     return RawTable(columns=columns, names=names)
 
 
-def _read_mdf(path: Path, wanted: set[str]) -> RawTable:
+def _read_mdf(path: Path, wanted: set[str], settings=None) -> RawTable:
     try:
         from asammdf import MDF
     except ImportError:
@@ -340,6 +358,20 @@ def _read_folder(path: Path, wanted: set[str]) -> RawTable:
     if len(lengths) > 1:
         raise InputError(f"{shown(path)}: the signal files have different lengths ({sorted(lengths)})")
     return RawTable(columns=columns, names=list(files))
+
+
+def _read_can(path: Path, wanted: set[str], settings=None) -> RawTable:
+    from vestim.io.can import read_can
+
+    series, units, names = read_can(path, wanted, None if settings is None else settings.dbc)
+    return RawTable(columns={}, names=names, series=series, units=units)
+
+
+def _read_ros(path: Path, wanted: set[str], settings=None) -> RawTable:
+    from vestim.io.ros import read_ros
+
+    series, topics = read_ros(path, wanted)
+    return RawTable(columns={}, names=topics, series=series)
 
 
 def numeric(path: Path, source_name: str, signal: str, values, first_row: int = 0) -> np.ndarray:
@@ -386,8 +418,9 @@ class LogFormat:
 
     name: str
     suffixes: tuple[str, ...]
-    read: Callable  # (path, wanted) -> RawTable
+    read: Callable  # (path, wanted, settings) -> RawTable
     parts: Callable | None  # (path, wanted, rows) -> Iterator[RawTable]; None: read whole, then cut
+    own_times: bool = False  # each signal at its own times (RawTable.series): aligned on one time base
 
 
 #: Every log format vestim reads (a file without a suffix is CSV; a folder of .txt signals is one log).
@@ -395,9 +428,12 @@ LOG_FORMATS = (
     LogFormat("CSV", (".csv", SIGNAL_SUFFIX), _read_csv, _iter_csv),
     LogFormat("Parquet", (".parquet", ".pq"), _read_parquet, _iter_parquet),
     LogFormat("MF4/MDF", (".mf4", ".mdf", ".dat"), _read_mdf, None),
+    LogFormat("CAN log with a DBC", CAN_SUFFIXES, _read_can, None, own_times=True),
+    LogFormat("MCAP", MCAP_SUFFIXES, _read_ros, None, own_times=True),
 )
 #: The suffixes a folder of logs is searched for: all but the signal files' and ``.dat`` (an MDF's, and many tools' own data).
-LOG_SUFFIXES = tuple(suffix for entry in LOG_FORMATS for suffix in entry.suffixes if suffix not in (SIGNAL_SUFFIX, ".dat"))
+#: ``.log`` is left out too: candump's suffix, and many programs' text logs.
+LOG_SUFFIXES = tuple(suffix for entry in LOG_FORMATS for suffix in entry.suffixes if suffix not in (SIGNAL_SUFFIX, ".dat", ".log"))
 
 
 def log_format(path: Path) -> LogFormat:
@@ -407,4 +443,4 @@ def log_format(path: Path) -> LogFormat:
         if suffix in entry.suffixes or (suffix == "" and entry is LOG_FORMATS[0]):
             return entry
     known = ", ".join(entry.name for entry in LOG_FORMATS)
-    raise InputError(f"{shown(path)}: unknown log format '{shown(suffix)}' ({known} or a folder of {SIGNAL_SUFFIX} signals)")
+    raise InputError(f"{shown(path)}: unknown log format '{shown(suffix)}' ({known}, a ROS 2 bag or a folder of {SIGNAL_SUFFIX} signals)")

@@ -41,6 +41,7 @@ Which curve an axle uses, most specific first:
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass, fields, replace
 from importlib import resources
 from pathlib import Path
@@ -158,24 +159,41 @@ DEFAULT_GAINS = ObserverGains(k_vx=10.0, k_vy=5.0, k_r=5.0, eta_force=400.0, eta
 
 #: Largest distance of the accelerometers from the CG in either axis [m] an [imu] table may give.
 IMU_OFFSET_LIMIT = 5.0
+#: Largest roll or pitch [rad] of an IMU's mounting (45 deg): beyond it its x, y axes barely see the road plane.
+IMU_TILT_LIMIT = math.pi / 4
+#: The keys of a vehicle file's ``[imu]`` table.
+IMU_KEYS = ("x", "y", "roll", "pitch", "yaw")
 
 
 @dataclass(frozen=True)
 class ImuMounting:
-    """Where the accelerometers sit relative to the CG, in ISO 8855 body axes (the vehicle file's ``[imu]``).
+    """Where the IMU sits relative to the CG, and how it is turned (ISO 8855 body axes; the vehicle file's ``[imu]``).
 
-    A log's ax, ay measured there are moved to the CG before estimating
-    (:func:`vestim.physics.mounting.acceleration_at_cg`).
+    A log's ax, ay and yaw rate measured in the IMU's axes are turned into the body's, gravity
+    taken out through the mounting (:func:`vestim.physics.mounting.imu_to_body`), then moved to
+    the CG (:func:`vestim.physics.mounting.acceleration_at_cg`).
     """
 
     x: float = 0.0  # m, forward of the CG
     y: float = 0.0  # m, left of the CG
+    roll: float = 0.0  # rad, about the body's x (Tait-Bryan z-y'-x'', as ISO 8855's vehicle angles)
+    pitch: float = 0.0  # rad, about y (positive: the IMU's x points down)
+    yaw: float = 0.0  # rad, about z (positive: the IMU's x points left of the body's)
 
     def __post_init__(self):
         for name in ("x", "y"):
             value = getattr(self, name)
             if not is_number(value) or abs(value) > IMU_OFFSET_LIMIT:
                 raise ParameterError(f"imu.{name} must be a number of metres within +-{IMU_OFFSET_LIMIT:g} of the CG, got {value!r}")
+        for name, limit in (("roll", IMU_TILT_LIMIT), ("pitch", IMU_TILT_LIMIT), ("yaw", math.pi)):
+            value = getattr(self, name)
+            if not is_number(value) or abs(value) > limit:
+                raise ParameterError(f"imu.{name} must be an angle in radians within +-{limit:.4g}, got {value!r}")
+
+    @property
+    def turned(self) -> bool:
+        """Whether the IMU's axes are not the body's."""
+        return self.roll != 0.0 or self.pitch != 0.0 or self.yaw != 0.0
 
 
 @dataclass(frozen=True)
@@ -303,7 +321,7 @@ def vehicle_from_dict(data: dict, source: str = "<dict>") -> VehicleFile:
 
     names = [item.name for item in fields(ObserverGains)]
     gains = _number_table(data, "observer", names, source, lambda values: DEFAULT_GAINS.replace(**values))
-    imu = _number_table(data, "imu", ("x", "y"), source, lambda values: ImuMounting(**values), " (the accelerometers' position x, y [m] relative to the CG)")
+    imu = _number_table(data, "imu", IMU_KEYS, source, lambda values: ImuMounting(**values), " (the IMU's position x, y [m] from the CG and its roll, pitch, yaw [rad])")
     friction = _number_table(data, "friction", [item.name for item in fields(FrictionAdaptation)], source, lambda values: FrictionAdaptation(**values))
     sensors = _number_table(data, "sensors", [item.name for item in fields(SensorNoise)], source, lambda values: SensorNoise(**values), " (noise standard deviations: ax, ay, yaw_rate, wheel_speed, steer)")
     tuning = _number_table(data, "filter", (*FILTER_KEYS, *SIGMA_POINT_KEYS), source, KalmanTuning.from_table)

@@ -20,7 +20,7 @@ from vestim.io.logs import PART_SAMPLES, Log, check_log, iter_log, read_log
 from vestim.layout import WHEELS
 from vestim.physics.free_rolling import free_rolling_wheel_speed
 from vestim.physics.prefilter import PREFILTER_CHANNELS, PrefilterRun, sample_rate
-from vestim.physics.mounting import YAW_ACCELERATION_WINDOW, acceleration_at_cg, yaw_acceleration
+from vestim.physics.mounting import YAW_ACCELERATION_WINDOW, acceleration_at_cg, imu_to_body, yaw_acceleration
 
 #: Neighbouring samples the yaw-acceleration fit of a part reads on each side, in fit windows (it needs half of one).
 MOUNTING_MARGIN_WINDOWS = 2
@@ -39,8 +39,10 @@ def load_log(path: str | Path, columns: ColumnMap | None = None, vehicle=None, i
         The source of the wheel radius (wheel speeds given as circumferential speed) and of
         the geometry of synthesized wheel speeds; needed only for those.
     imu : ImuMounting, optional
-        Where the log's accelerometers sit (a vehicle file's ``[imu]``): ax, ay are moved to
-        the CG (:func:`vestim.physics.mounting.acceleration_at_cg`).  None: measured at the CG.
+        Where the log's IMU sits and how it is turned (a vehicle file's ``[imu]``): ax, ay and
+        the yaw rate are turned into the body's axes, gravity taken out
+        (:func:`vestim.physics.mounting.imu_to_body`), and ax, ay moved to the CG
+        (:func:`vestim.physics.mounting.acceleration_at_cg`).  None: measured at the CG, in the body's axes.
     prefilter : Prefilter, optional
         A vehicle file's ``[prefilter]``: ax, ay and the yaw rate low-passed (after the move to
         the CG; :func:`prefiltered_log`).  None: used as they come.
@@ -50,7 +52,7 @@ def load_log(path: str | Path, columns: ColumnMap | None = None, vehicle=None, i
         log = _synthesize(log, columns, vehicle)
         check_log(log)
     if _moves(imu):
-        log = _part_by_part(log, lambda parts: _moved_to_cg(parts, imu), ("ax", "ay"))
+        log = _part_by_part(log, lambda parts: _moved_to_cg(parts, imu), ("ax", "ay", "yaw_rate"))
     return prefiltered_log(log, prefilter)
 
 
@@ -69,8 +71,8 @@ def _part_by_part(log: Log, transform, names) -> Log:
 
 
 def _moves(imu) -> bool:
-    """Whether an ``[imu]`` mounting moves the accelerations (None, or at the CG: no)."""
-    return imu is not None and (imu.x != 0.0 or imu.y != 0.0)
+    """Whether an ``[imu]`` mounting changes the signals (None, or at the CG in the body's axes: no)."""
+    return imu is not None and (imu.x != 0.0 or imu.y != 0.0 or imu.turned)
 
 
 def log_parts(path: str | Path, columns: ColumnMap | None = None, vehicle=None, imu=None, rows: int | None = None, prefilter=None) -> Iterator[Log]:
@@ -106,12 +108,19 @@ def _prefiltered(parts: Iterator[Log], prefilter) -> Iterator[Log]:
 
 
 def _moved_to_cg(parts: Iterator[Log], imu) -> Iterator[Log]:
-    """Parts with their ax, ay moved to the CG, each with its neighbours at hand (:func:`_part_at_cg`)."""
+    """Parts with their ax, ay, yaw rate in the body's axes (:func:`_in_body_axes`) and ax, ay moved to the CG, each with its neighbours at hand (:func:`_part_at_cg`)."""
+    parts = (_in_body_axes(part, imu) for part in parts) if imu.turned else parts
     previous, current = None, next(parts, None)
     while current is not None:
         following = next(parts, None)
         yield _part_at_cg(previous, current, following, imu)
         previous, current = current, following
+
+
+def _in_body_axes(part: Log, imu) -> Log:
+    """A part's ax, ay, yaw rate turned from the IMU's axes into the body's, gravity taken out (pointwise)."""
+    ax, ay, yaw_rate = imu_to_body(part.columns["ax"], part.columns["ay"], part.columns["yaw_rate"], imu.roll, imu.pitch, imu.yaw)
+    return replace(part, columns={**part.columns, "ax": ax, "ay": ay, "yaw_rate": yaw_rate})
 
 
 def cut_log(log: Log, rows: int | None = None) -> Iterator[Log]:
@@ -132,6 +141,8 @@ def _part_at_cg(previous: Log | None, current: Log, following: Log | None, imu) 
     near = t if t.size > 1 or previous is None else np.concatenate([previous.columns["t"][-1:], t])
     steps = np.diff(near)
     if not np.all(np.isfinite(t)) or steps.size == 0 or not np.all(steps > 0):
+        return current
+    if imu.x == 0.0 and imu.y == 0.0:
         return current
     margin = MOUNTING_MARGIN_WINDOWS * int(round(YAW_ACCELERATION_WINDOW / float(np.median(steps)))) + 2
     before = {} if previous is None else {name: previous.columns[name][-margin:] for name in ("t", "yaw_rate")}
