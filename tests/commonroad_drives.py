@@ -205,6 +205,19 @@ def fast_weave(parameters=None, grip=1.0):
     return _simulate(steer_rate, lambda t: 0.0, 9.0, 22.0, parameters, grip)
 
 
+def calibration_drive(parameters=None, grip=1.0):
+    """30 s of what a calibration drive does: steady, accelerating, braking, two lane changes and a weave, |a| within 4 m/s^2, from 15 m/s."""
+
+    def steer_rate(t):
+        return _lane_change_rate(t, 4.0, 3.0, 0.02) + _lane_change_rate(t, 17.0, 3.0, -0.02) + (0.05 * np.cos(np.pi * (t - 21.0)) if 21.0 <= t < 27.0 else 0.0)
+
+    def acceleration(t):
+        t = np.array(t)
+        return float(2.0 * _smooth_pulse(t, 8.0, 11.0) - 3.0 * _smooth_pulse(t, 12.5, 15.0) + 1.5 * _smooth_pulse(t, 23.0, 26.0) - 2.0 * _smooth_pulse(t, 27.0, 29.0))
+
+    return _simulate(steer_rate, acceleration, 30.0, 15.0, parameters, grip)
+
+
 #: The drives the tests cross-validate on (CommonRoad's vehicle 2 on a dry road).
 DRIVES = {"double-lane-change": double_lane_change, "braking-in-a-turn": braking_in_a_turn, "weave-accelerating": weave_accelerating}
 #: Every drive of the generalization benchmark (benchmarks/generalization.py), gentle to near the limit.

@@ -25,7 +25,7 @@ PYPROJECT = tomllib.loads((ROOT / "pyproject.toml").read_text())
 #: What the wheel must carry besides the modules: the files the code reads at run time.
 PACKAGE_DATA = ("vestim/data/default_vehicle.toml", "vestim/deploy/fmi2_wrapper.c", "vestim/deploy/fmi3_wrapper.c", "vestim/deploy/fmu_core.h",
                 "vestim/examples/vehicles/stanford_base.toml", "vestim/examples/vehicles/commonroad_vehicle2.toml",
-                "vestim/examples/columns/can.toml", "vestim/examples/scenarios/split_brake_turn.toml")  # fmt: skip
+                "vestim/examples/columns/can.toml", "vestim/examples/columns/can_dbc.toml", "vestim/examples/can/vestim_demo.dbc", "vestim/examples/can/drive.blf", "vestim/examples/scenarios/split_brake_turn.toml")  # fmt: skip
 
 
 def _run(*command, **kwargs):
@@ -115,7 +115,7 @@ def test_the_installed_wheel_runs_the_paper_study(installed):
     assert metrics["rmse"]["vx"] < 1e-3 and metrics["rmse"]["vy"] < 1e-3
     assert (folder / "paper" / "estimates.png").is_file()
     examples = _run(venv / "bin" / "vestim", "examples", folder / "examples")
-    assert examples.stdout.strip() == f"6 example files in {folder / 'examples'}"
+    assert examples.stdout.strip() == f"9 example files in {folder / 'examples'}"
 
 
 def test_a_read_only_install_caches_the_kernels_in_the_users_folder(installed):

@@ -10,12 +10,12 @@ ROOT = Path(__file__).resolve().parents[2]
 def test_every_example_of_the_repository_is_shipped_and_copied(tmp_path, capsys):
     code, out, err = run_cli(capsys, "examples", tmp_path / "mine")
     assert code == 0 and err == ""
-    expected = sorted(path.relative_to(ROOT / "examples") for path in (ROOT / "examples").glob("*/*.toml"))
+    expected = sorted(path.relative_to(ROOT / "examples") for suffix in ("toml", "dbc", "blf") for path in (ROOT / "examples").glob(f"*/*.{suffix}"))
     copied = sorted(path.relative_to(tmp_path / "mine") for path in (tmp_path / "mine").rglob("*") if path.is_file())
-    assert copied == expected and len(expected) == 6
+    assert copied == expected and len(expected) == 9
     for relative in expected:
         assert (tmp_path / "mine" / relative).read_bytes() == (ROOT / "examples" / relative).read_bytes()
-    assert out.strip() == f"6 example files in {tmp_path / 'mine'}"
+    assert out.strip() == f"9 example files in {tmp_path / 'mine'}"
 
 
 def test_a_file_that_exists_is_never_replaced(tmp_path, capsys):

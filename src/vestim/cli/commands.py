@@ -393,10 +393,11 @@ def report_command(output, out_path):
 
 
 from vestim.cli.export import export_group  # noqa: E402  (its own module: this one is full)
-from vestim.cli.real_data import calibrate_uncertainty_command, fit_tyre_command, tune_command, validate_command  # noqa: E402
+from vestim.cli.real_data import calibrate_command, calibrate_uncertainty_command, fit_tyre_command, tune_command, validate_command  # noqa: E402
 
 cli.add_command(export_group)
 cli.add_command(fit_tyre_command)
+cli.add_command(calibrate_command)
 cli.add_command(calibrate_uncertainty_command)
 cli.add_command(validate_command)
 cli.add_command(tune_command)

@@ -32,6 +32,30 @@ def fit_tyre_command(log, vehicle_path, out_path, plot_path, columns_path, until
     click.echo(fit_tyre_and_write(log, vehicle_path, out_path, plot_path, columns_path, until))
 
 
+@click.command("calibrate")
+@click.argument("log", type=click.Path(path_type=Path))
+@click.option("--vehicle", "vehicle_path", type=click.Path(path_type=Path), required=True, help="Vehicle file (TOML): its wheel radius, tracks and [imu] position.")
+@click.option("--out", "out_path", type=click.Path(dir_okay=False, path_type=Path), required=True, help="The vehicle file written with the measured [imu] roll, pitch, yaw.")
+@columns_option()
+def calibrate_command(log, vehicle_path, out_path, columns_path):
+    """Measure the IMU's mounting (roll, pitch, yaw) and the wheel speeds' delay from the drive itself.
+
+    Gravity at rest and at steady speed gives roll and pitch; braking and accelerating give the
+    yaw (ay against the wheel speed times the yaw rate, ax against the wheel speed's rate of
+    change); the wheels' yaw rate against the gyro's gives the wheel speeds' delay. Each with
+    its one-sigma uncertainty; the vehicle file is written with [imu] (docs/logs.md, "An IMU
+    that is not aligned"). The delay is printed: it belongs in the column map.
+
+    \b
+    Example:
+      vestim calibrate examples/can/drive.log --vehicle examples/vehicles/commonroad_vehicle2.toml \\
+          --columns examples/columns/can_dbc.toml --out calibrated.toml
+    """
+    from vestim.jobs.logs import calibrate_and_write
+
+    click.echo(calibrate_and_write(log, vehicle_path, out_path, columns_path))
+
+
 @click.command("calibrate-uncertainty")
 @click.argument("log", type=click.Path(path_type=Path))
 @click.option("--vehicle", "vehicle_path", type=click.Path(path_type=Path), required=True, help="Vehicle file (TOML) whose [uncertainty] is calibrated.")

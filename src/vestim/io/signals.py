@@ -105,13 +105,15 @@ def lag(t: np.ndarray, reference: np.ndarray, lagging: np.ndarray, largest: floa
     that long before.
     """
     step = float(np.median(np.diff(t)))
-    finite = np.isfinite(reference) & np.isfinite(lagging)
-    a = np.where(finite, reference - np.mean(reference[finite]), 0.0)
-    b = np.where(finite, lagging - np.mean(lagging[finite]), 0.0)
+    present_a, present_b = np.isfinite(reference), np.isfinite(lagging)
+    a = np.where(present_a, reference - np.mean(reference[present_a]), 0.0)
+    b = np.where(present_b, lagging - np.mean(lagging[present_b]), 0.0)
     shifts = np.arange(-int(round(largest / step)), int(round(largest / step)) + 1)
     scores = np.empty(shifts.size)
-    for index, shift in enumerate(shifts):  # b(t + shift) against a(t)
-        x, y = (a[: a.size - shift], b[shift:]) if shift >= 0 else (a[-shift:], b[: b.size + shift])
+    for index, shift in enumerate(shifts):  # b(t + shift) against a(t), over the pairs where both are present
+        cut = (slice(0, a.size - shift), slice(shift, None)) if shift >= 0 else (slice(-shift, None), slice(0, b.size + shift))
+        both = present_a[cut[0]] & present_b[cut[1]]
+        x, y = a[cut[0]] * both, b[cut[1]] * both
         norm = np.sqrt(np.dot(x, x) * np.dot(y, y))
         scores[index] = np.dot(x, y) / norm if norm > 0 else 0.0
     peak = int(np.argmax(scores))

@@ -1,6 +1,7 @@
 """`vestim examples`: the example files the package ships, copied into a folder of the user's.
 
-The vehicle files, column maps and scenario file of the repository's ``examples/`` folder are
+The vehicle files, column maps, scenario file and CAN example (a DBC and a drive recorded as
+its bus would) of the repository's ``examples/`` folder are
 installed with the package (as ``vestim.examples``), so that the commands of the docs work from
 a wheel as from a checkout once they are copied out.
 """
@@ -11,20 +12,22 @@ from importlib import resources
 from pathlib import Path
 
 from vestim.errors import InputError, shown
-from vestim.io.files import write_text
+from vestim.io.files import write_bytes
 
-#: The kinds of example file, each a folder of TOML files in ``vestim.examples``.
-EXAMPLE_FOLDERS = ("vehicles", "columns", "scenarios")
+#: The kinds of example file, each a folder of ``vestim.examples``.
+EXAMPLE_FOLDERS = ("vehicles", "columns", "scenarios", "can")
+#: The example files' suffixes (TOML files, the CAN database, the CAN log).
+EXAMPLE_SUFFIXES = (".toml", ".dbc", ".blf")
 
 
-def shipped_examples() -> dict[str, str]:
-    """Every example file the package ships: relative path (``vehicles/stanford_base.toml``) -> its text."""
+def shipped_examples() -> dict[str, bytes]:
+    """Every example file the package ships: relative path (``vehicles/stanford_base.toml``) -> its bytes."""
     root = resources.files("vestim.examples")
     examples = {}
     for folder in EXAMPLE_FOLDERS:
         for entry in sorted(root.joinpath(folder).iterdir(), key=lambda item: item.name):
-            if entry.name.endswith(".toml"):
-                examples[f"{folder}/{entry.name}"] = entry.read_text(encoding="utf-8")
+            if entry.name.endswith(EXAMPLE_SUFFIXES):
+                examples[f"{folder}/{entry.name}"] = entry.read_bytes()
     return examples
 
 
@@ -44,7 +47,7 @@ def copy_examples(out_dir: str | Path) -> list[Path]:
     present = [relative for relative in examples if (out_dir / relative).exists()]
     if present:
         raise InputError(f"{shown(out_dir / present[0])}: exists already (and {len(present) - 1} more); nothing written")
-    return [write_text(out_dir / relative, text) for relative, text in examples.items()]
+    return [write_bytes(out_dir / relative, data) for relative, data in examples.items()]
 
 
 __all__ = ["copy_examples", "shipped_examples"]

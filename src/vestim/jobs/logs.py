@@ -1,4 +1,4 @@
-"""The jobs on recorded drives: `vestim estimate`, `fit-tyre` and `validate`."""
+"""The jobs on recorded drives: `vestim estimate`, `fit-tyre`, `calibrate`, `calibrate-uncertainty`, `tune` and `validate`."""
 
 from __future__ import annotations
 
@@ -242,6 +242,21 @@ def fit_tyre_and_write(log_path: Path, vehicle_path: Path, out_path: Path | None
     return fit.summary() + f"\nfitted vehicle in {out_path}"
 
 
+def calibrate_and_write(log_path: Path, vehicle_path: Path, out_path: Path, columns_path: Path | None = None) -> str:
+    """`vestim calibrate`: measure the IMU's mounting and the wheel speeds' delay on a drive; write the vehicle file with the measured ``[imu]``."""
+    from vestim.analysis.mounting import calibrate_mounting
+
+    out_path = Path(out_path)
+    refuse_overwriting_inputs([out_path], [log_path, vehicle_path, columns_path])
+    vehicle_file = load_vehicle_file(vehicle_path)
+    column_map = None if columns_path is None else load_column_map(columns_path)
+    log = load_log(log_path, column_map, vehicle_file.vehicle)  # in the IMU's own axes, where it sits: the fit knows its lever arm
+    calibration = calibrate_mounting(log, vehicle_file.vehicle, vehicle_file.imu)
+    header = f"# vestim calibrate {shown(log_path)}, from {shown(vehicle_path)}\n" + "".join(f"# {line}\n" for line in calibration.summary().splitlines())
+    write_text(out_path, vehicle_file_to_toml(calibration.vehicle_file(vehicle_file), header))
+    return calibration.summary() + f"\nvehicle file with the measured [imu] in {out_path}"
+
+
 def calibrate_uncertainty_and_write(log_path: Path, vehicle_path: Path, out_path: Path, columns_path: Path | None = None, observer: str = SMO_NAME,
                                     until: float | None = None) -> str:  # fmt: skip
     """Calibrate the intervals of ``observer`` on a drive with a reference; write the vehicle file with the calibrated ``[uncertainty]``."""
@@ -309,4 +324,4 @@ def tune_and_write(log_path: Path, vehicle_path: Path, out_path: Path, columns_p
     return result.summary() + f"\ntuned vehicle file in {out_path}"
 
 
-__all__ = ["estimate_and_write", "estimate_log_file", "fit_tyre_and_write", "tune_and_write", "calibrate_uncertainty_and_write", "validate_and_write"]
+__all__ = ["calibrate_and_write", "calibrate_uncertainty_and_write", "estimate_and_write", "estimate_log_file", "fit_tyre_and_write", "tune_and_write", "validate_and_write"]
