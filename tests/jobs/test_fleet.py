@@ -55,7 +55,7 @@ def test_folders_are_searched_and_a_signal_folder_is_one_log(campaign, tmp_path)
 
 
 def test_a_folder_is_searched_for_every_format_a_log_is_read_in(campaign, tmp_path):
-    """The one list of formats (vestim.io.readers.LOG_FORMATS): .pq and .mf4 logs are found, .txt signals and .dat files are not logs of a folder."""
+    """The one list of formats (vestim.io.readers.LOG_FORMATS): .pq and .mf4 logs are found, .txt signals, .dat and .log files are not logs of a folder."""
     from vestim.io.readers import LOG_FORMATS, LOG_SUFFIXES, log_format
 
     frame = pd.read_csv(campaign / "logs" / "day0" / "drive0.csv")
@@ -64,9 +64,10 @@ def test_a_folder_is_searched_for_every_format_a_log_is_read_in(campaign, tmp_pa
     frame.to_parquet(folder / "a.pq")
     frame.to_parquet(folder / "b.parquet")
     (folder / "notes.dat").write_text("not a log")
+    (folder / "build.log").write_text("a program's log, not a candump")
     logs, fleet = find_logs([folder])
     assert fleet and [log.relative.as_posix() for log in logs] == ["a.pq", "b.parquet"]
-    assert set(LOG_SUFFIXES) == {suffix for entry in LOG_FORMATS for suffix in entry.suffixes} - {".txt", ".dat"}
+    assert set(LOG_SUFFIXES) == {suffix for entry in LOG_FORMATS for suffix in entry.suffixes} - {".txt", ".dat", ".log"}
     assert log_format(folder / "a.pq").name == "Parquet" and log_format(folder / "drive").name == "CSV"
 
 

@@ -126,10 +126,10 @@ BAD = {
     "steer in degrees": (lambda d: d.assign(steer=np.rad2deg(d["steer"])), "column 'steer'"),
     "steering-wheel angle": (lambda d: d.assign(steer=d["steer"] * 15.8), "steering-wheel angle"),
     "yaw rate in deg/s": (lambda d: d.assign(yaw_rate=np.rad2deg(d["yaw_rate"])), "deg/s"),
-    "wheel speeds in m/s": (lambda d: d.assign(**{f"omega_{w}": d[f"omega_{w}"] * 0.31 for w in ("fl", "fr", "rl", "rr")}), "look like m/s"),
-    "wheel speeds in km/h": (lambda d: d.assign(**{f"omega_{w}": d[f"omega_{w}"] * 0.31 * 3.6 for w in ("fl", "fr", "rl", "rr")}), "look like km/h"),
-    "wheel speeds in m/s, no reference": (lambda d: d.drop(columns=["vx", "vy"]).assign(**{f"omega_{w}": d[f"omega_{w}"] * 0.31 for w in ("fl", "fr", "rl", "rr")}), "look like m/s"),
-    "yaw rate with SAE sign": (lambda d: d.assign(yaw_rate=-d["yaw_rate"]), "opposite signs"),
+    "wheel speeds in m/s": (lambda d: d.assign(**{f"omega_{w}": d[f"omega_{w}"] * 0.31 for w in ("fl", "fr", "rl", "rr")}), "circumferential speeds in m/s given without a unit"),
+    "wheel speeds in km/h": (lambda d: d.assign(**{f"omega_{w}": d[f"omega_{w}"] * 0.31 * 3.6 for w in ("fl", "fr", "rl", "rr")}), "circumferential speeds in km/h given without a unit"),
+    "wheel speeds in m/s, no reference": (lambda d: d.drop(columns=["vx", "vy"]).assign(**{f"omega_{w}": d[f"omega_{w}"] * 0.31 for w in ("fl", "fr", "rl", "rr")}), "in m/s given without a unit"),
+    "yaw rate with SAE sign": (lambda d: d.assign(yaw_rate=-d["yaw_rate"]), "a sign-flipped yaw rate"),
     "too many gaps": (lambda d: d.assign(ax=d["ax"].where(d.index % 4 != 0)), "25.0% of the samples miss a measurement"),
 }
 
@@ -159,6 +159,12 @@ def test_a_wheel_radius_a_few_percent_off_is_a_warning_not_a_refusal(drive, file
     evidence = "the reference vx" if reference else "the integral of ax"
     assert len(warnings) == 1 and warnings[0].startswith("vestim: warning: ") and f"below {evidence}" in warnings[0], result.stderr
     assert "wheel_radius too small" in warnings[0] and out.is_file()
+    manifest = json.loads(out.with_name(out.stem + ".manifest.json").read_text())
+    assert manifest["settings"]["warnings"] == [warnings[0].removeprefix("vestim: warning: ")]  # where a reader of the output finds it
+    from vestim.report.build import build_report
+
+    page = build_report(out)
+    assert "<h2>Warnings</h2>" in page and "wheel_radius too small" in page
     out.unlink()
     _assert_refused(vestim("estimate", str(log), "--vehicle", str(vehicle), "--out", str(out), "--checks", "strict"), "disagree with the vehicle speed", out)
     silent = vestim("estimate", str(log), "--vehicle", str(vehicle), "--out", str(out), "--checks", "off")
@@ -170,7 +176,7 @@ def test_unit_mistakes_are_refused_whatever_the_checks_but_off(drive, files):
     log = _write(drive.assign(**{f"omega_{w}": drive[f"omega_{w}"] * 0.31 * 3.6 for w in ("fl", "fr", "rl", "rr")}), folder / "kmh.csv")
     out = folder / "kmh_estimate.csv"
     for checks in ("strict", "warn"):
-        _assert_refused(vestim("estimate", str(log), "--vehicle", str(vehicle), "--out", str(out), "--checks", checks), "look like km/h", out)
+        _assert_refused(vestim("estimate", str(log), "--vehicle", str(vehicle), "--out", str(out), "--checks", checks), "circumferential speeds in km/h given without a unit", out)
     assert vestim("estimate", str(log), "--vehicle", str(vehicle), "--out", str(out), "--checks", "off").returncode == 0
 
 

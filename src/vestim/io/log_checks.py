@@ -2,7 +2,7 @@
 
 The checks take a :class:`vestim.io.logs.Log` (its ``columns`` and ``source``; not imported
 here, which would be an import cycle with :mod:`vestim.io.logs`) and two numbers of the
-vehicle, ``wheel_radius`` and ``wheelbase``, read as attributes (any object that has them
+vehicle, ``wheel_radius``, ``wheelbase`` and ``track_rear``, read as attributes (any object that has them
 will do: vestim.io does not depend on the physics).
 Long logs are checked on :data:`CHECK_SAMPLES` to twice as many evenly spaced samples
 (:class:`CheckSample`, which gathers them a part of a log at a time).
@@ -35,6 +35,19 @@ def check_mode(mode: str) -> str:
     return mode
 #: Window [s] over which wheel-speed changes are compared with the integral of ax.
 WHEEL_CHECK_WINDOW = 0.5
+#: The longer window [s] of a drive that barely accelerates (changes of at least 0.3 m/s over it).
+GENTLE_CHECK_WINDOW = 3.0
+#: A kinematic check (:func:`check_kinematics`) concludes on at least this many seconds of the drive moving (else it says why it did not).
+KINEMATIC_MIN_SECONDS = 5.0
+#: ... and where the two signals it compares agree at least this well (their correlation, means removed).
+KINEMATIC_MIN_CORRELATION = 0.5
+#: A scale that is no unit mistake's is warned about only where the two agree this well in shape: wheels that slip
+#: (split friction, wheel spin) make the wheels' yaw rate a third of the gyro's on the `paper` drive, at a correlation of 0.66.
+KINEMATIC_SCALE_CORRELATION = 0.9
+#: Above this speed [m/s] the kinematic checks use a sample.
+MOVING_SPEED = 3.0
+#: A factor within this fraction of a unit mistake's is taken for it.
+FACTOR_TOLERANCE = 0.1
 #: Fewest usable samples for a consistency check; fewer and the check is skipped.
 CONSISTENCY_MIN_SAMPLES = 50
 #: The consistency checks look at about this many evenly spaced samples of a long log.
@@ -125,17 +138,17 @@ def _wheel_scale(sample: CheckSample, omega: np.ndarray, wheel_radius: float) ->
             return None, ""
         return float(np.median(omega[usable] * wheel_radius / speed[usable])), "the reference vx"
     integral = sample.columns["ax_integral"]
-    ends = np.searchsorted(t, t + WHEEL_CHECK_WINDOW)
-    inside = ends < t.size
-    starts, ends = np.flatnonzero(inside), ends[inside]
-    speed_change = integral[ends] - integral[starts]
-    with np.errstate(invalid="ignore", over="ignore"):
-        wheel_change = (omega[ends] - omega[starts]) * wheel_radius
-        usable = np.isfinite(speed_change) & np.isfinite(wheel_change) & (np.abs(speed_change) > 0.5)
-        if np.count_nonzero(usable) < CONSISTENCY_MIN_SAMPLES:
-            return None, ""
-        scale = float(np.sum(wheel_change[usable] * speed_change[usable]) / np.sum(speed_change[usable] ** 2))
-    return scale, "the integral of ax"
+    for window, least_change in ((WHEEL_CHECK_WINDOW, 0.5), (GENTLE_CHECK_WINDOW, 0.3)):  # a gentle drive: longer windows, smaller changes
+        ends = np.searchsorted(t, t + window)
+        inside = ends < t.size
+        starts, ends = np.flatnonzero(inside), ends[inside]
+        speed_change = integral[ends] - integral[starts]
+        with np.errstate(invalid="ignore", over="ignore"):
+            wheel_change = (omega[ends] - omega[starts]) * wheel_radius
+            usable = np.isfinite(speed_change) & np.isfinite(wheel_change) & (np.abs(speed_change) > least_change)
+            if np.count_nonzero(usable) >= CONSISTENCY_MIN_SAMPLES:
+                return float(np.sum(wheel_change[usable] * speed_change[usable]) / np.sum(speed_change[usable] ** 2)), "the integral of ax"
+    return None, ""
 
 
 def _refuse_signless_wheels(sample: CheckSample, wheel_radius: float) -> None:
@@ -143,6 +156,12 @@ def _refuse_signless_wheels(sample: CheckSample, wheel_radius: float) -> None:
 
     Or for wheel speeds about zero while the car moves (no signal, or wheels of opposite signs).
     """
+    scale, evidence = _wheel_scale(sample, _mean_wheel_speed(sample), wheel_radius)
+    if scale is not None and scale < -WHEEL_SCALE_TOLERANCE and evidence == "the integral of ax" and np.nanmedian(_mean_wheel_speed(sample)) > 0:
+        raise InputError(
+            f"{shown(sample.source)}: column 'ax' and the wheel speeds' change disagree in sign (factor {scale:.3f} from {evidence}): "
+            "a sign-flipped ax (sign = -1 in a column map), or every wheel speed's"
+        )
     for wheel in WHEELS:
         column = sample.columns[f"omega_{wheel}"]
         scale, evidence = _wheel_scale(sample, column, wheel_radius)
@@ -184,25 +203,133 @@ def check_wheel_speed_units(log, wheel_radius: float, mode: str = DEFAULT_CHECKS
         message = f"{shown(sample.source)}: the wheel-speed unit check cannot conclude (the scale from {evidence} is not finite); going on"
         warnings.warn(message, VestimWarning, stacklevel=2)
         return
-    candidates = {"m/s": wheel_radius, "km/h": 3.6 * wheel_radius, "mph": 2.23694 * wheel_radius, "rpm": 60 / (2 * math.pi), "deg/s": 180 / math.pi}
-    unit, expected = min(candidates.items(), key=lambda item: abs(math.log(scale / item[1])))
+    cause, expected = _named_factor(scale, wheel_unit_factors(wheel_radius))
     if abs(scale / expected - 1.0) <= WHEEL_SCALE_TOLERANCE:
-        raise InputError(
-            f"{shown(sample.source)}: columns 'omega_*' look like {unit}, not rad/s (wheel speed x radius / speed = {scale:.3f} from {evidence}); "
-            f"map them in a column map: unit = \"{unit}\""
-        )
+        raise InputError(f"{shown(sample.source)}: columns 'omega_*' are {scale:.3f} times the vehicle speed (wheel speed x radius / speed, from {evidence}): {cause}")
     if mode == "strict":
         raise InputError(
             f"{shown(sample.source)}: columns 'omega_*' disagree with the vehicle speed by a factor {scale:.3f} (from {evidence}): "
             "check their unit and the vehicle's wheel_radius"
         )
     direction, radius = ("below", "too small") if scale < 1.0 else ("above", "too large")
-    cause = "or an ax bias" if evidence == "the integral of ax" else "or the tyres' rolling radius differs from it"
+    if evidence == "the integral of ax":
+        cause = f"wheel_radius {radius} (for wheel speeds in rad/s), an ax offset, or an IMU mounted pitched (gravity in ax: vestim calibrate measures the mounting)"
+    else:
+        cause = f"wheel_radius {radius}, or the tyres' rolling radius differs from it"
     warnings.warn(
-        f"{shown(sample.source)}: wheel speeds x wheel_radius are {abs(scale - 1.0):.1%} {direction} {evidence} (factor {scale:.3f}): "
-        f"wheel_radius {radius}, {cause}; going on (--checks strict refuses this)",
+        f"{shown(sample.source)}: wheel speeds x wheel_radius are {abs(scale - 1.0):.1%} {direction} {evidence} (factor {scale:.3f}): {cause}; "
+        "going on (--checks strict refuses this)",
         VestimWarning, stacklevel=2,
     )  # fmt: skip
+
+
+def wheel_unit_factors(wheel_radius: float) -> dict:
+    """What makes wheel speeds read ``k`` times their true value (rad/s): cause -> ``k`` (a column map's unit mistakes)."""
+    mph, to_rpm = 0.44704, 60.0 / (2.0 * math.pi)
+    return {
+        'circumferential speeds in m/s given without a unit (unit = "m/s")': wheel_radius,
+        'circumferential speeds in km/h given without a unit (unit = "km/h")': 3.6 * wheel_radius,
+        'circumferential speeds in mph given without a unit (unit = "mph")': wheel_radius / mph,
+        'rpm given without a unit (unit = "rpm")': to_rpm, 'deg/s given without a unit (unit = "deg/s")': 180.0 / math.pi,
+        'speeds in m/s declared as km/h (unit = "m/s")': 1.0 / 3.6, 'speeds in km/h declared as m/s (unit = "km/h")': 3.6,
+        'speeds in m/s declared as mph (unit = "m/s")': mph, 'speeds in mph declared as m/s (unit = "mph")': 1.0 / mph,
+        'speeds in km/h declared as mph (unit = "km/h")': 3.6 * mph, 'speeds in mph declared as km/h (unit = "mph")': 1.0 / (3.6 * mph),
+        'rad/s declared as rpm (no unit, or unit = "rad/s")': 1.0 / to_rpm, 'rad/s declared as deg/s (no unit, or unit = "rad/s")': math.pi / 180.0,
+    }  # fmt: skip
+
+
+def _named_factor(factor: float, causes: dict) -> tuple[str, float]:
+    """The cause (of ``causes``: cause -> factor) whose factor is nearest ``factor`` (in ratio), and that factor."""
+    return min(causes.items(), key=lambda item: abs(math.log(abs(factor) / item[1])) if factor else math.inf)
+
+
+#: What makes a yaw rate read ``k`` times the wheels' (cause -> k).
+_YAW_FACTORS = {
+    'a yaw rate in deg/s read as rad/s (unit = "deg/s"), or wheel speeds in rad/s declared deg/s': 180.0 / math.pi,
+    'a yaw rate in rad/s declared deg/s (no unit, or unit = "rad/s"), or wheel speeds in deg/s given without a unit': math.pi / 180.0,
+}
+#: What makes ay read ``k`` times the wheel speed times the yaw rate (cause -> k).
+_LATERAL_FACTORS = {'an ay in g read as m/s^2 (unit = "g")': 1.0 / 9.80665, 'an ay in m/s^2 declared g (no unit, or unit = "m/s^2")': 9.80665}
+
+
+def _centred_fit(x: np.ndarray, y: np.ndarray) -> tuple[float, float]:
+    """``(slope, correlation)`` of ``y`` against ``x``, both with their means removed."""
+    x, y = x - x.mean(), y - y.mean()
+    sxx, syy, sxy = float(np.dot(x, x)), float(np.dot(y, y)), float(np.dot(x, y))
+    if sxx <= 0.0 or syy <= 0.0:
+        return math.nan, 0.0
+    return sxy / sxx, sxy / math.sqrt(sxx * syy)
+
+
+def check_kinematics(sample: CheckSample, vehicle, mode: str = DEFAULT_CHECKS) -> list[str]:
+    """Checks that hold on any drive with wheel speeds, however gentle; the checks that could not conclude, each with why.
+
+    - the yaw rate against the rear wheels' (``(omega_rr - omega_rl) R / track_rear``);
+    - ay against the wheel speed times the yaw rate;
+    - the steer against the yaw rate (the kinematic ``v delta / L``: its sign, and a gain far too
+      small for a road-wheel angle).
+
+    Each fits one signal against the other (means removed: offsets do not matter) over the
+    samples above :data:`MOVING_SPEED`; it concludes where there are at least
+    :data:`KINEMATIC_MIN_SECONDS` of them and the two agree (correlation at least
+    :data:`KINEMATIC_MIN_CORRELATION` in size).  A sign, or a factor that is a unit mistake's
+    (:data:`FACTOR_TOLERANCE`), is refused by name; another disagreement is warned about (refused
+    in ``strict``).  The returned lines are the checks that could not conclude.
+    """
+    source = shown(sample.source)
+    t = sample.columns["t"]
+    step = float(np.median(np.diff(t))) if t.size > 1 else math.nan
+    speed = _mean_wheel_speed(sample) * vehicle.wheel_radius
+    yaw_rate, ay, steer = (sample.columns[name] for name in ("yaw_rate", "ay", "steer"))
+    wheels_yaw = (sample.columns["omega_rr"] - sample.columns["omega_rl"]) * vehicle.wheel_radius / vehicle.track_rear
+    skipped = []
+
+    def fitted(name, x, y, why):
+        usable = np.isfinite(x) & np.isfinite(y) & (speed > MOVING_SPEED)
+        seconds = np.count_nonzero(usable) * step if math.isfinite(step) else 0.0
+        if seconds < KINEMATIC_MIN_SECONDS:
+            skipped.append(f"the check of {name} could not run: {seconds:.1f} s of the drive above {MOVING_SPEED:g} m/s (needs {KINEMATIC_MIN_SECONDS:g} s)")
+            return None
+        slope, correlation = _centred_fit(x[usable], y[usable])
+        if not abs(correlation) >= KINEMATIC_MIN_CORRELATION:
+            skipped.append(f"the check of {name} could not conclude: {why} (correlation {correlation:.2f} over {seconds:.0f} s; needs {KINEMATIC_MIN_CORRELATION:g})")
+            return None
+        return slope, correlation
+
+    def judge(found, what, causes, sign_message, tolerance):
+        slope, correlation = found
+        if slope < 0.0:
+            raise InputError(f"{source}: {sign_message} (factor {slope:.3g})")
+        cause, factor = _named_factor(slope, causes)
+        if abs(slope / factor - 1.0) <= FACTOR_TOLERANCE:
+            raise InputError(f"{source}: {what} is {slope:.3g} times what it should be: {cause}")
+        if abs(slope - 1.0) > tolerance and correlation >= KINEMATIC_SCALE_CORRELATION:
+            message = f"{source}: {what} is {slope:.3g} times what it should be"
+            if mode == "strict":
+                raise InputError(message)
+            warnings.warn(message + "; going on (--checks strict refuses this)", VestimWarning, stacklevel=4)
+
+    found = fitted("yaw_rate against the wheels' yaw rate", wheels_yaw, yaw_rate, "the car barely turns, or the yaw rate or the rear wheel speeds carry no signal")
+    if found is not None:
+        judge(found, "column 'yaw_rate' against the rear wheels' yaw rate (their speed difference over the track)", _YAW_FACTORS,
+              "column 'yaw_rate' turns the other way than the rear wheels (their speed difference over the track): a sign-flipped yaw rate "
+              "(sign = -1 in a column map), or the left and right wheel speeds swapped", 0.25)  # fmt: skip
+    found = fitted("ay against the wheel speed times the yaw rate", speed * yaw_rate, ay, "the car barely turns, or ay carries no signal")
+    if found is not None:
+        judge(found, "column 'ay' against the wheel speed times the yaw rate", _LATERAL_FACTORS,
+              "column 'ay' has the opposite sign of the wheel speed times the yaw rate: a sign-flipped ay (sign = -1 in a column map)", 0.3)  # fmt: skip
+    kinematic = speed * steer / vehicle.wheelbase
+    found = fitted("steer against the yaw rate", kinematic, yaw_rate, "the car barely steers, or steer carries no signal")
+    if found is not None:
+        slope = found[0]
+        if slope < 0.0:
+            raise InputError(f"{source}: columns 'steer' and 'yaw_rate' have opposite signs: one uses another axis convention (sign = -1 in a column map)")
+        if slope < STEER_GAIN_LOW:
+            raise InputError(
+                f"{source}: column 'steer' is {1 / slope:.0f} times the road-wheel angle the yaw rate implies: it looks like degrees or a "
+                "steering-wheel angle (map it in a column map: unit = \"deg\", steering_ratio)"
+            )
+    return skipped
 
 
 def check_consistency(log, vehicle, mode: str = DEFAULT_CHECKS) -> None:
@@ -213,14 +340,19 @@ def check_consistency(log, vehicle, mode: str = DEFAULT_CHECKS) -> None:
     - steer against the kinematic yaw rate ``v delta / L`` (degrees, or a steering-wheel angle,
       read far too large), and their signs.
 
+    - the kinematic checks of any drive, however gentle (:func:`check_kinematics`): a check that
+      cannot conclude says so in one warning, with why.
+
     ``log`` is a Log or its :class:`CheckSample`.  ``vehicle`` is used for its ``wheel_radius``
-    [m] and ``wheelbase`` [m] only.  The sign and deg/s checks refuse in ``strict`` and ``warn``
+    [m], ``wheelbase`` [m] and ``track_rear`` [m] only.  The sign and deg/s checks refuse in ``strict`` and ``warn``
     mode alike; ``off`` checks nothing.
     """
     if check_mode(mode) == "off":
         return
     sample = log if isinstance(log, CheckSample) else CheckSample.of(log)
     check_wheel_speed_units(sample, vehicle.wheel_radius, mode)
+    for line in check_kinematics(sample, vehicle, mode):
+        warnings.warn(f"{shown(sample.source)}: {line}", VestimWarning, stacklevel=2)
     omega = _mean_wheel_speed(sample)
     speed = sample.columns["vx"] if "vx" in sample.columns else omega * vehicle.wheel_radius
     yaw_rate, ay, steer = (sample.columns[name] for name in ("yaw_rate", "ay", "steer"))

@@ -82,7 +82,7 @@ NUMBER = "number"
 #: (any other setting is only shown as text).
 SETTING_TYPES = {
     "log": str, "columns": str, "observer": str, "sensors": str, "scenario": str, "source": str,
-    "truth_label": str, "replay": str, "fit_summary": str, "t_from": NUMBER, "split": NUMBER,
+    "truth_label": str, "replay": str, "fit_summary": str, "t_from": NUMBER, "split": NUMBER, "warnings": list,
 }  # fmt: skip
 #: The tables of headline errors in a job's metrics: quantity -> a number (or null).
 METRIC_TABLES = ("rmse", "max_abs_error")

@@ -67,6 +67,24 @@ def _vehicle_input(vehicle_file) -> Path | None:
     return None if vehicle_file.source.startswith("<") else Path(vehicle_file.source)
 
 
+@contextlib.contextmanager
+def recorded_warnings():
+    """The :class:`~vestim.errors.VestimWarning` lines said inside the block, as a list (for the manifest).
+
+    Every warning is said again as the block ends (to the CLI's stderr, or to whoever records
+    them around it), in its order; an exception inside the block goes out with them said first.
+    """
+    said = []
+    with warnings.catch_warnings(record=True) as caught:
+        warnings.simplefilter("always", VestimWarning)
+        try:
+            yield said
+        finally:
+            said.extend(shown(str(item.message).strip()) for item in caught if issubclass(item.category, VestimWarning))
+    for item in caught:
+        warnings.warn_explicit(item.message, item.category, item.filename, item.lineno)
+
+
 def _retire_manifest(output: Path) -> None:
     """Remove ``output``'s manifest before its files are replaced.
 
@@ -153,7 +171,7 @@ def estimate_log_file(
 
     # the output appears with the first estimated part (a log the scan refuses leaves no file, nor folder);
     # the labels as text: a dictionary column's memory grows with the rows
-    with table_writer(out_path, text_labels=True) as writer:
+    with recorded_warnings() as said, table_writer(out_path, text_labels=True) as writer:
         outcome = estimate_parts(
             open_parts, str(log_path), estimator, vehicle_file.vehicle, estimator.pick_options(vehicle_file.filter_tuning, vehicle_file.observer_gains),
             initial, max_missing, checks, friction, vehicle_file.friction, offset_tracking(offsets, vehicle_file),
@@ -164,7 +182,7 @@ def estimate_log_file(
     settings = dict(
         log=Path(log_path).resolve(), columns=None if columns_path is None else Path(columns_path).resolve(), observer=observer,
         sensors=None if sensors is None else sensors.name, initial=None if initial is None else list(initial), max_missing=max_missing, checks=checks,
-        friction=outcome.friction, offsets=offsets, safety_net=safety_net, max_beta_std=max_beta_std,
+        friction=outcome.friction, offsets=offsets, safety_net=safety_net, max_beta_std=max_beta_std, warnings=said,
     )  # fmt: skip
     reported = record_output(out_path, JOB_ESTIMATE, {"estimate": out_path.name}, vehicle_file, vehicle_file.gains, settings, outcome.metrics, command, report)
     return EstimateRecord(

@@ -241,10 +241,12 @@ def page_for(output, max_points: int) -> Page:
         "vehicle file": manifest.vehicle_source or "(none)",
         "output": str(output.folder),
     }
-    settings = {key: value for key, value in manifest.settings.items() if key not in ("fit_summary", "replay", "truth_label") and value is not None}
+    settings = {key: value for key, value in manifest.settings.items() if key not in ("fit_summary", "replay", "truth_label", "warnings") and value is not None}
     if settings:
         header["settings"] = ", ".join(f"{key} = {value}" for key, value in settings.items())
-    return Page(title=_title(manifest), header=header, sections=tuple(_SECTIONS[manifest.job](output, max_points)), vehicle_toml=manifest.vehicle_toml)
+    said = manifest.settings.get("warnings") or []
+    warned = (Section("Warnings", notes=tuple(shown(str(line)) for line in said)),) if said else ()  # what the job warned about, where a reader looks
+    return Page(title=_title(manifest), header=header, sections=(*warned, *_SECTIONS[manifest.job](output, max_points)), vehicle_toml=manifest.vehicle_toml)
 
 
 __all__ = ["page_for"]
