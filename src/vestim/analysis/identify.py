@@ -31,7 +31,10 @@ The effective rolling radius comes from the same samples where the wheels roll f
 (little longitudinal acceleration): the median over samples and wheels of the radius that
 makes the measured spin rate match the free-rolling one of the reference vx
 (:func:`vestim.physics.free_rolling.free_rolling_wheel_speed`).  It replaces the vehicle
-file's ``wheel_radius`` when the two differ by more than :data:`ROLLING_RADIUS_MIN_CHANGE`.
+file's ``wheel_radius`` when the two differ by more than :data:`ROLLING_RADIUS_MIN_CHANGE`; the
+fitted file then keeps the old radius as ``[wheel_speeds] radius``, the one wheel speeds given as
+circumferential speeds are read with (:class:`vestim.physics.params.WheelSpeedSensor`), so the
+fitted radius scales those as it scales wheel speeds in rad/s.
 """
 
 from __future__ import annotations
@@ -47,7 +50,7 @@ from vestim.errors import InputError, shown
 from vestim.layout import WHEELS
 from vestim.physics.free_rolling import free_rolling_wheel_speed
 from vestim.physics.mounting import yaw_acceleration as yaw_rate_derivative
-from vestim.physics.params import AxleTyres, Vehicle, VehicleFile
+from vestim.physics.params import AxleTyres, Vehicle, VehicleFile, WheelSpeedSensor
 from vestim.physics.prefilter import NOISY_FACTOR, Prefilter, chosen_prefilter, filtered_noise, sample_rate
 from vestim.physics.sensor_noise import SensorNoise, measure_sensor_noise
 from vestim.pipeline.sources import prefiltered_log
@@ -114,7 +117,11 @@ class TyreFit:
         sensors = self.sensors if base.sensors is None else base.sensors
         if base.sensors is not None and self.prefilter is not None:
             sensors = filtered_noise(base.sensors, self.prefilter, self.rate)
-        return replace(base, vehicle=self.vehicle, sensors=sensors, prefilter=self.prefilter if base.prefilter is None else base.prefilter)
+        # a fitted rolling radius leaves the radius circumferential wheel speeds are read with as it was: it scales them too
+        wheel_speeds = base.wheel_speeds
+        if self.vehicle.wheel_radius != base.vehicle.wheel_radius and wheel_speeds is None:
+            wheel_speeds = WheelSpeedSensor(radius=base.vehicle.wheel_radius)
+        return replace(base, vehicle=self.vehicle, sensors=sensors, prefilter=self.prefilter if base.prefilter is None else base.prefilter, wheel_speeds=wheel_speeds)
 
     def summary(self) -> str:
         v = self.vehicle

@@ -97,7 +97,7 @@ def _retire_manifest(output: Path) -> None:
 def _read(log_path: Path, columns_path: Path | None, vehicle_file, prefiltered: bool = True):
     """The log read with the vehicle file's ``[imu]``, and through its ``[prefilter]`` unless ``prefiltered`` is false (a fit measures the noise first)."""
     column_map = None if columns_path is None else load_column_map(columns_path)
-    return load_log(log_path, column_map, vehicle_file.vehicle, vehicle_file.imu, vehicle_file.prefilter if prefiltered else None)
+    return load_log(log_path, column_map, vehicle_file.vehicle, vehicle_file.imu, vehicle_file.prefilter if prefiltered else None, vehicle_file.speed_radius)
 
 
 @dataclass(frozen=True)
@@ -147,8 +147,8 @@ def estimate_log_file(
     column_map = None if columns_path is None else load_column_map(columns_path)
     prefilter = vehicle_file.prefilter
     if sensors is None:
-        raw_parts = lambda: log_parts(log_path, column_map, vehicle_file.vehicle, vehicle_file.imu)  # noqa: E731
-        open_parts = lambda: log_parts(log_path, column_map, vehicle_file.vehicle, vehicle_file.imu, prefilter=prefilter)  # noqa: E731
+        raw_parts = lambda: log_parts(log_path, column_map, vehicle_file.vehicle, vehicle_file.imu, speed_radius=vehicle_file.speed_radius)  # noqa: E731
+        open_parts = lambda: log_parts(log_path, column_map, vehicle_file.vehicle, vehicle_file.imu, prefilter=prefilter, speed_radius=vehicle_file.speed_radius)  # noqa: E731
     else:
         log = _read(log_path, columns_path, vehicle_file, prefiltered=False)
         noisy = Log(columns=sensors.apply(log.columns), source=log.source)
@@ -268,7 +268,7 @@ def calibrate_and_write(log_path: Path, vehicle_path: Path, out_path: Path, colu
     refuse_overwriting_inputs([out_path], [log_path, vehicle_path, columns_path])
     vehicle_file = load_vehicle_file(vehicle_path)
     column_map = None if columns_path is None else load_column_map(columns_path)
-    log = load_log(log_path, column_map, vehicle_file.vehicle)  # in the IMU's own axes, where it sits: the fit knows its lever arm
+    log = load_log(log_path, column_map, vehicle_file.vehicle, speed_radius=vehicle_file.speed_radius)  # in the IMU's own axes, where it sits: the fit knows its lever arm
     calibration = calibrate_mounting(log, vehicle_file.vehicle, vehicle_file.imu)
     header = f"# vestim calibrate {shown(log_path)}, from {shown(vehicle_path)}\n" + "".join(f"# {line}\n" for line in calibration.summary().splitlines())
     write_text(out_path, vehicle_file_to_toml(calibration.vehicle_file(vehicle_file), header))

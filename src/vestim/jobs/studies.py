@@ -87,7 +87,8 @@ def compare_and_write(
         if vehicle_path is None:
             raise InputError(f"'{source}' is not a scenario ({', '.join(SCENARIOS)}); comparing on a log needs a vehicle file")
         vehicle_file = load_vehicle_file(vehicle_path)
-        log = load_log(source, None if columns_path is None else load_column_map(columns_path), vehicle_file.vehicle, vehicle_file.imu)
+        log = load_log(source, None if columns_path is None else load_column_map(columns_path), vehicle_file.vehicle, vehicle_file.imu,
+                       speed_radius=vehicle_file.speed_radius)  # fmt: skip
         gains = vehicle_file.observer_gains
         data = log_data(log, vehicle_file.vehicle, vehicle_file.options(), sensors, initial=initial, checks=checks, prefilter=vehicle_file.prefilter)
         name = Path(source).stem

@@ -196,6 +196,28 @@ class ImuMounting:
         return self.roll != 0.0 or self.pitch != 0.0 or self.yaw != 0.0
 
 
+#: The radii [m] a ``[wheel_speeds]`` table may give.
+SPEED_RADIUS_LIMITS = (0.1, 1.5)
+
+
+@dataclass(frozen=True)
+class WheelSpeedSensor:
+    """How the log's wheel speeds were made (the vehicle file's ``[wheel_speeds]``).
+
+    A log whose wheel speeds are circumferential speeds (m/s, km/h, mph in its column map)
+    has them from the car's ESP, which multiplied each wheel's spin by a radius of its own;
+    vestim divides by the same radius to get the spin back, then the model multiplies by its
+    ``wheel_radius``.  So a fitted rolling radius (`vestim fit-tyre`) scales such wheel speeds
+    as it scales wheel speeds in rad/s, and estimate and validate read a log alike.
+    """
+
+    radius: float  # m, the radius the circumferential wheel speeds were computed with
+
+    def __post_init__(self):
+        if not is_number(self.radius) or not SPEED_RADIUS_LIMITS[0] <= self.radius <= SPEED_RADIUS_LIMITS[1]:
+            raise ParameterError(f"wheel_speeds.radius must be a radius of {SPEED_RADIUS_LIMITS[0]:g} to {SPEED_RADIUS_LIMITS[1]:g} m, got {self.radius!r}")
+
+
 @dataclass(frozen=True)
 class VehicleFile:
     """What a vehicle file holds: the vehicle and, if given, observer gains, noise levels, filter settings and the accelerometers' mounting."""
@@ -210,6 +232,12 @@ class VehicleFile:
     offsets: OffsetTracking | None = None  # the [offsets] table: how the sensor offsets are estimated (None: the defaults)
     prefilter: Prefilter | None = None  # the [prefilter] table: the low-pass on ax, ay, yaw rate (None: none)
     uncertainty: UncertaintyModel | None = None  # the [uncertainty] table: the error model of the *_std columns (None: its defaults)
+    wheel_speeds: WheelSpeedSensor | None = None  # the [wheel_speeds] table: the radius circumferential wheel speeds were made with (None: wheel_radius)
+
+    @property
+    def speed_radius(self) -> float:
+        """[m] What a log's circumferential wheel speeds are divided by to give the wheels' spin: ``[wheel_speeds] radius``, else ``wheel_radius``."""
+        return self.vehicle.wheel_radius if self.wheel_speeds is None else self.wheel_speeds.radius
 
     @property
     def observer_gains(self) -> ObserverGains:
@@ -264,7 +292,7 @@ def vehicle_from_dict(data: dict, source: str = "<dict>") -> VehicleFile:
     Raises :class:`~vestim.errors.ParameterError` with a one-line message naming
     ``source`` and the offending key.
     """
-    unknown = first_unknown(data, {"vehicle", "tyre", "observer", "imu", "friction", "sensors", "filter", "offsets", "prefilter", "uncertainty"})
+    unknown = first_unknown(data, {"vehicle", "tyre", "observer", "imu", "friction", "sensors", "filter", "offsets", "prefilter", "uncertainty", "wheel_speeds"})
     if unknown is not None:
         raise ParameterError(f"{source}: unknown table or key '{unknown}'")
     for table_name in ("vehicle", "tyre"):
@@ -328,8 +356,9 @@ def vehicle_from_dict(data: dict, source: str = "<dict>") -> VehicleFile:
     offsets = _number_table(data, "offsets", [item.name for item in fields(OffsetTracking)], source, lambda values: OffsetTracking(**values))
     prefilter = _number_table(data, "prefilter", ("cutoff",), source, lambda values: Prefilter(**values), " (the low-pass cutoff [Hz])")
     uncertainty = _number_table(data, "uncertainty", UNCERTAINTY_KEYS, source, lambda values: UncertaintyModel(**values), " (the file's one-sigma uncertainty and calibrated scales)")
+    wheel_speeds = _number_table(data, "wheel_speeds", ("radius",), source, lambda values: WheelSpeedSensor(**values), " (the radius [m] circumferential wheel speeds were made with)")
     return VehicleFile(vehicle=vehicle, gains=gains, source=source, imu=imu, friction=friction, sensors=sensors, filter=tuning, offsets=offsets, prefilter=prefilter,
-                       uncertainty=uncertainty)  # fmt: skip
+                       uncertainty=uncertainty, wheel_speeds=wheel_speeds)  # fmt: skip
 
 
 def _number_table(data: dict, name: str, keys, source: str, build, hint: str = "", prefix: str = ""):

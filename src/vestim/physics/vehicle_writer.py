@@ -24,7 +24,7 @@ def vehicle_file_to_toml(vehicle_file: VehicleFile, header: str = "") -> str:
 
     The tyres are written as B, C, D, E per axle (exactly, with ``repr``), and ``[tyre.combined]`` where the
     vehicle has combined slip; the optional tables
-    (``[observer]``, ``[sensors]``, ``[filter]``, ``[imu]``, ``[friction]``, ``[offsets]``, ``[prefilter]``, ``[uncertainty]``) only where the file has them.
+    (``[observer]``, ``[sensors]``, ``[filter]``, ``[imu]``, ``[friction]``, ``[offsets]``, ``[prefilter]``, ``[uncertainty]``, ``[wheel_speeds]``) only where the file has them.
     """
     vehicle = vehicle_file.vehicle
     parts = [header.rstrip() + "\n" if header else ""]
@@ -49,6 +49,7 @@ def vehicle_file_to_toml(vehicle_file: VehicleFile, header: str = "") -> str:
         "offsets": None if vehicle_file.offsets is None else _fields(vehicle_file.offsets),
         "prefilter": None if vehicle_file.prefilter is None else _fields(vehicle_file.prefilter),
         "uncertainty": None if vehicle_file.uncertainty is None else vehicle_file.uncertainty.to_table(),
+        "wheel_speeds": None if vehicle_file.wheel_speeds is None else _fields(vehicle_file.wheel_speeds),
     }
     parts.extend(_table(name, values) for name, values in optional.items() if values is not None)
     return "".join(parts)

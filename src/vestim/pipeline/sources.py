@@ -26,7 +26,7 @@ from vestim.physics.mounting import YAW_ACCELERATION_WINDOW, acceleration_at_cg,
 MOUNTING_MARGIN_WINDOWS = 2
 
 
-def load_log(path: str | Path, columns: ColumnMap | None = None, vehicle=None, imu=None, prefilter=None) -> Log:
+def load_log(path: str | Path, columns: ColumnMap | None = None, vehicle=None, imu=None, prefilter=None, speed_radius: float | None = None) -> Log:
     """Read a log file into our schema, with its synthesized wheel speeds, its accelerations at the CG, prefiltered; checked.
 
     Parameters
@@ -46,8 +46,11 @@ def load_log(path: str | Path, columns: ColumnMap | None = None, vehicle=None, i
     prefilter : Prefilter, optional
         A vehicle file's ``[prefilter]``: ax, ay and the yaw rate low-passed (after the move to
         the CG; :func:`prefiltered_log`).  None: used as they come.
+    speed_radius : float, optional
+        [m] What wheel speeds given as circumferential speeds are divided by (a vehicle file's
+        :attr:`~vestim.physics.params.VehicleFile.speed_radius`); default the vehicle's ``wheel_radius``.
     """
-    log = read_log(path, columns, wheel_radius=None if vehicle is None else vehicle.wheel_radius)
+    log = read_log(path, columns, wheel_radius=_speed_radius(vehicle, speed_radius))
     if log.synthesize:
         log = _synthesize(log, columns, vehicle)
         check_log(log)
@@ -75,7 +78,12 @@ def _moves(imu) -> bool:
     return imu is not None and (imu.x != 0.0 or imu.y != 0.0 or imu.turned)
 
 
-def log_parts(path: str | Path, columns: ColumnMap | None = None, vehicle=None, imu=None, rows: int | None = None, prefilter=None) -> Iterator[Log]:
+def _speed_radius(vehicle, speed_radius: float | None) -> float | None:
+    return speed_radius if speed_radius is not None else (None if vehicle is None else vehicle.wheel_radius)
+
+
+def log_parts(path: str | Path, columns: ColumnMap | None = None, vehicle=None, imu=None, rows: int | None = None, prefilter=None,
+              speed_radius: float | None = None) -> Iterator[Log]:  # fmt: skip
     """:func:`load_log`'s log a part of ``rows`` samples (default :data:`PART_SAMPLES`) at a time (:func:`vestim.io.logs.iter_log`), completed as there.
 
     The synthesized wheel speeds are computed part by part (they are pointwise); the
@@ -83,7 +91,7 @@ def log_parts(path: str | Path, columns: ColumnMap | None = None, vehicle=None, 
     parts are the whole log's, cut.  The parts are not checked (:func:`vestim.pipeline.log_stream.scan_log` does).
     """
     rows = PART_SAMPLES if rows is None else rows
-    parts = iter_log(path, columns, wheel_radius=None if vehicle is None else vehicle.wheel_radius, rows=rows)
+    parts = iter_log(path, columns, wheel_radius=_speed_radius(vehicle, speed_radius), rows=rows)
     parts = (_synthesize(part, columns, vehicle) if part.synthesize else part for part in parts)
     parts = _moved_to_cg(parts, imu) if _moves(imu) else parts
     yield from (parts if prefilter is None else _prefiltered(parts, prefilter))

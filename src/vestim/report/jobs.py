@@ -97,12 +97,12 @@ def _estimate_frame(output):
         frame = {"t": estimate["t"].to_numpy()}
     else:
         log_path, columns_path = readable
-        vehicle = imu = None
+        vehicle = imu = speed_radius = None
         if output.manifest.vehicle_toml:
             where = f"{shown(output.manifest_file)}: vehicle_toml"
             vehicle_file = vehicle_from_dict(parse_toml(output.manifest.vehicle_toml, where, ParameterError), where)
-            vehicle, imu = vehicle_file.vehicle, vehicle_file.imu
-        log = load_log(log_path, None if columns_path is None else load_column_map(columns_path), vehicle, imu)
+            vehicle, imu, speed_radius = vehicle_file.vehicle, vehicle_file.imu, vehicle_file.speed_radius
+        log = load_log(log_path, None if columns_path is None else load_column_map(columns_path), vehicle, imu, speed_radius=speed_radius)
         if len(log) != len(estimate):
             raise InputError(f"{shown(output.path('estimate'))}: damaged output ({len(estimate)} rows, its log {shown(log_path)} has {len(log)})")
         frame = {name: values for name, values in log.columns.items() if np.ndim(values) == 1}
