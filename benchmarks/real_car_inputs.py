@@ -148,27 +148,28 @@ def throughput(cache: Path, folder: Path, hours: float = 1.0) -> str:
         frames = len(block) * repeats
         out = folder / f"hour{suffix}.csv"
         out.unlink(missing_ok=True)
-        started = time.perf_counter()
-        subprocess.run([sys.executable, "-c", _MEASURE, str(path), str(folder / "car.toml"), str(can_drives.COLUMN_MAP), str(out)], check=True, capture_output=True, text=True)
-        wall = time.perf_counter() - started
-        peak = float((folder / "peak").read_text()) if (folder / "peak").exists() else float("nan")
+        out.with_name(out.stem + ".manifest.json").unlink(missing_ok=True)
+        wall, peak = _measured([sys.executable, "-m", "vestim", "estimate", str(path), "--vehicle", str(folder / "car.toml"), "--columns", str(can_drives.COLUMN_MAP), "--out", str(out)])
         lines.append(f"| {suffix} | {frames:,} | {path.stat().st_size / 1e6:.1f} | {frames / decoded:,.0f} | {wall:.1f} | {peak:.0f} |")
         del log
     return "\n".join(lines)
 
 
-#: `vestim estimate` in a child process that writes its peak resident memory [MiB] next to the output.
-_MEASURE = """
-import resource, sys
-from pathlib import Path
-from vestim.cli.main import main
-try:
-    main(["estimate", sys.argv[1], "--vehicle", sys.argv[2], "--columns", sys.argv[3], "--out", sys.argv[4]])
-except SystemExit as exiting:
-    if exiting.code:
-        raise
-(Path(sys.argv[4]).parent / "peak").write_text(str(resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024.0))
-"""
+def _measured(command: list) -> tuple[float, float]:
+    """The wall time [s] and peak resident memory [MiB] of ``command`` (from /usr/bin/time, else the resource module's children's peak)."""
+    import resource
+
+    time_tool = Path("/usr/bin/time")
+    started = time.perf_counter()
+    if time_tool.exists():
+        result = subprocess.run([str(time_tool), "-f", "%M", *command], capture_output=True, text=True)
+        peak_kib = float(result.stderr.strip().splitlines()[-1]) if result.returncode == 0 else math.nan
+    else:
+        result = subprocess.run(command, capture_output=True, text=True)
+        peak_kib = resource.getrusage(resource.RUSAGE_CHILDREN).ru_maxrss
+    if result.returncode != 0:
+        raise SystemExit(result.stderr)
+    return time.perf_counter() - started, peak_kib / 1024.0
 
 
 def main() -> None:

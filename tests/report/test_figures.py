@@ -65,3 +65,18 @@ def test_times_are_halved_in_size_only_where_that_moves_nothing_visible():
     assert display_times(np.arange(3000) * 1e-3).dtype == np.float32
     epoch = 1.7e9 + np.arange(3000) * 1e-3  # a log on an absolute clock
     assert display_times(epoch).dtype == np.float64
+
+
+def test_the_axes_follow_the_estimates_not_the_drifting_open_loop_integral():
+    """The open-loop integral drifts (a bias integrated): drawn, but the vx and vy panels' axes span the truth and the estimates."""
+    from vestim.estimators.references import OPEN_LOOP
+
+    frame = _wide()
+    frame[estimate_column(OPEN_LOOP, "vx_hat")] = frame["vx"] + 40.0 * frame["t"] ** 2 * 1e3
+    frame[estimate_column(OPEN_LOOP, "vy_hat")] = frame["vy"] - 30.0 * frame["t"]
+    figures = time_figures(series_from_wide(frame), 3000)
+    for figure, low, high in ((figures["estimates"], 20.0, 20.6), (figures["errors"], -0.02, 0.02)):
+        span = figure.layout.yaxis.range
+        assert span is not None and low - 0.1 <= span[0] and span[1] <= high + 0.1, span  # not the open loop's 10,000 m/s
+        assert any(trace.name == OPEN_LOOP for trace in figure.data)
+    assert time_figures(series_from_wide(_wide()), 3000)["estimates"].layout.yaxis.range is None  # without it, plotly's own

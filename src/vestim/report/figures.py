@@ -9,6 +9,7 @@ from __future__ import annotations
 
 import numpy as np
 
+from vestim.estimators.references import OPEN_LOOP
 from vestim.report.decimate import Buckets
 from vestim.report.series import EXTRA_GROUPS, Series
 
@@ -107,6 +108,24 @@ def _mark(figure, series: Series) -> None:
         figure.add_vline(x=t, line=dict(color="#555555", dash="dot", width=1), annotation_text=label, annotation_position="top left")
 
 
+#: Estimators whose traces do not set a panel's axis: the open-loop integral drifts far from the rest (a sensor bias
+#: integrated), and where it set the axes the estimates beside it were flat lines.  Drawn, clipped; zoom out to see it whole.
+AXIS_IGNORED = (OPEN_LOOP,)
+#: Room above and below the traces that set an axis, as a fraction of their span.
+AXIS_MARGIN = 0.05
+
+
+def _fit_axis(figure, row: int, traces: list) -> None:
+    """Set panel ``row``'s y-axis to the span of ``traces`` (arrays; NaN ignored), with :data:`AXIS_MARGIN`; none finite: plotly's own."""
+    finite = [values[np.isfinite(values)] for values in traces]
+    finite = [values for values in finite if values.size]
+    if not finite:
+        return
+    low, high = min(float(values.min()) for values in finite), max(float(values.max()) for values in finite)
+    room = AXIS_MARGIN * (high - low) if high > low else max(abs(high), 1e-3) * AXIS_MARGIN
+    figure.update_yaxes(range=[low - room, high + room], row=row, col=1)
+
+
 def estimates_figure(series: Series, buckets: Buckets):
     """vx, vy, sideslip and yaw rate: the truth (or reference) and every estimator that estimates each, with its +-2 sigma band where it has one."""
     panels = [p for p in STATE_PANELS if _truth_of(series, p) is not None or any(_state_of(series, n, p) is not None for n in series.estimators)]
@@ -116,6 +135,7 @@ def estimates_figure(series: Series, buckets: Buckets):
     colours, shown = _colours(series), set()
     for row, panel in enumerate(panels, start=1):
         truth = _truth_of(series, panel)
+        axis = [] if truth is None else [np.asarray(truth, dtype=float)]
         if truth is not None:
             figure.add_trace(_line(buckets, series.t, truth, series.truth_label, TRUTH_COLOUR, series.truth_label not in shown), row=row, col=1)
             shown.add(series.truth_label)
@@ -128,6 +148,10 @@ def estimates_figure(series: Series, buckets: Buckets):
                         figure.add_trace(trace, row=row, col=1)
                 figure.add_trace(_line(buckets, series.t, values, name, colours[name], name not in shown), row=row, col=1)
                 shown.add(name)
+                if name not in AXIS_IGNORED:
+                    axis.append(np.asarray(values, dtype=float))
+        if any(name in AXIS_IGNORED and _state_of(series, name, panel) is not None for name in series.estimators):
+            _fit_axis(figure, row, axis)
     _mark(figure, series)
     return figure
 
@@ -142,9 +166,15 @@ def errors_figure(series: Series, buckets: Buckets):
     colours, shown = _colours(series), set()
     for row, (panel, names) in enumerate(rows, start=1):
         truth = _truth_of(series, panel)
+        axis = []
         for name in names:
-            figure.add_trace(_line(buckets, series.t, _state_of(series, name, panel) - truth, name, colours[name], name not in shown), row=row, col=1)
+            error = _state_of(series, name, panel) - truth
+            figure.add_trace(_line(buckets, series.t, error, name, colours[name], name not in shown), row=row, col=1)
             shown.add(name)
+            if name not in AXIS_IGNORED:
+                axis.append(np.asarray(error, dtype=float))
+        if any(name in AXIS_IGNORED for name in names):
+            _fit_axis(figure, row, axis)
     _mark(figure, series)
     return figure
 
