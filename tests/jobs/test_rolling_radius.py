@@ -40,3 +40,23 @@ def test_a_fitted_radius_scales_circumferential_wheel_speeds(paper_log, tmp_path
         late = estimate["t"] >= 2.0
         errors[name] = float(np.sqrt(np.mean((estimate["vx_hat"] - frame["vx"])[late] ** 2)))
     assert errors["fitted"] < 0.5 * errors["base"], errors  # the fitted radius is used (it made no difference before)
+
+
+def test_estimate_with_the_fitted_file_is_validates_scoring_run(paper_log, tmp_path, capsys):
+    """m/s wheel speeds 3% low: validate fits the radius and scores; estimate with its fitted file gives the same estimate (the net off: validate scores the estimators alone)."""
+    vehicle_path = tmp_path / "car.toml"
+    vehicle_path.write_text(default_vehicle_text())
+    radius = load_vehicle_file(vehicle_path).vehicle.wheel_radius
+    frame = paper_log.iloc[::10].reset_index(drop=True).drop(columns=[f"mu_{w}" for w in ("fl", "fr", "rl", "rr")])
+    log = tmp_path / "drive.csv"
+    frame.assign(**{f"omega_{w}": frame[f"omega_{w}"] * radius * ESP_SCALE for w in ("fl", "fr", "rl", "rr")}).to_csv(log, index=False)
+    column_map = tmp_path / "map.toml"
+    column_map.write_text("".join(f'[columns.omega_{w}]\nname = "omega_{w}"\nunit = "m/s"\n' for w in ("fl", "fr", "rl", "rr")))
+    code, _, err = run_cli(capsys, "validate", log, "--vehicle", vehicle_path, "--columns", column_map, "--split", "8", "--trials", "0", "--out", tmp_path / "validation")
+    assert code == 0, err
+    code, _, err = run_cli(capsys, "estimate", log, "--vehicle", tmp_path / "validation" / "fitted_vehicle.toml", "--columns", column_map, "--out", tmp_path / "estimate.csv",
+                           "--safety-net", "off")  # fmt: skip
+    assert code == 0, err
+    scored, estimated = pd.read_parquet(tmp_path / "validation" / "estimates.parquet"), pd.read_csv(tmp_path / "estimate.csv")
+    for name in ("vx_hat", "vy_hat", "yaw_rate_hat"):
+        assert np.allclose(estimated[name], scored[f"smo.{name}"], rtol=1e-12, atol=1e-12), name
