@@ -18,12 +18,12 @@ CELL_TIMEOUT = 900
 
 
 def _printed(notebook) -> list[str]:
-    """Each code cell's printed text, with the measured costs (the ns_per_sample column, a report's size) left out."""
+    """Each code cell's printed text (stdout: its warnings on stderr arrive in another order from run to run), with the measured costs (the ns_per_sample column, a report's size) left out."""
     texts = []
     for cell in notebook.cells:
         if cell.cell_type != "code":
             continue
-        text = "".join(output.get("text", "") for output in cell.outputs if output.output_type == "stream")
+        text = "".join(output.get("text", "") for output in cell.outputs if output.output_type == "stream" and output.get("name") == "stdout")
         text = re.sub(r" [0-9.]+ \|$", " |", text, flags=re.M)  # a table row's last cell: its ns_per_sample
         text = re.sub(r"[0-9.]+ MB", "MB", text)
         texts.append(text)
@@ -50,7 +50,7 @@ def test_every_cell_runs_without_error(executed):
     assert errors == []
     out = folder / "getting-started-output"
     assert (out / "drive.csv").is_file() and (out / "compare" / "report.html").is_file() and (out / "compare" / "comparison.csv").is_file()
-    assert sorted(path.name for path in (out / "examples").iterdir()) == ["columns", "scenarios", "vehicles"]
+    assert sorted(path.name for path in (out / "examples").iterdir()) == ["can", "columns", "scenarios", "vehicles"]
     figures = [output for cell in fresh.cells if cell.cell_type == "code" for output in cell.outputs if "image/png" in output.get("data", {})]
     assert len(figures) == 3
 

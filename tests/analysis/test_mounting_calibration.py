@@ -11,7 +11,7 @@ from conftest import custom_scenario, run_cli
 
 from vestim.analysis.mounting import calibrate_mounting
 from vestim.io.columns import load_column_map
-from vestim.physics.params import load_vehicle_file
+from vestim.physics.params import ImuMounting, load_vehicle_file
 from vestim.layout import LOG_REQUIRED
 from vestim.physics.params import default_vehicle_text
 from vestim.pipeline.sources import load_log
@@ -79,3 +79,23 @@ def test_the_cli_writes_the_imu_table_and_refuses_a_short_drive(bus_log, drive, 
     out = tmp_path / "short.toml"
     code, _, stderr = run_cli(capsys, "calibrate", short, "--vehicle", VEHICLE, "--columns", COLUMN_MAP, "--out", out)
     assert code == 2 and "needs at least 10 s" in stderr and len(stderr.strip().splitlines()) == 1 and not out.exists()
+
+
+def test_the_checks_warn_of_wheel_speeds_late_against_the_gyro(bus_log, vehicle_path):
+    """The map without its delays: the wheel speeds come 40 ms late, and the checks say so (with them, nothing)."""
+    import warnings
+
+    from vestim.errors import VestimWarning
+    from vestim.io.log_checks import check_consistency
+
+    vehicle = load_vehicle_file(vehicle_path).vehicle
+    column_map = load_column_map(COLUMN_MAP)
+    undelayed = replace(column_map, specs={name: replace(spec, delay=0.0) for name, spec in column_map.specs.items()})
+    for columns, late in ((undelayed, True), (column_map, False)):
+        with warnings.catch_warnings(record=True) as caught:
+            warnings.simplefilter("always", VestimWarning)
+            check_consistency(load_log(bus_log, columns, vehicle, ImuMounting(**MOUNTING)), vehicle)
+        said = [str(item.message) for item in caught if "after the yaw rate" in str(item.message)]
+        assert bool(said) == late, said
+        if late:
+            assert "delay = 0.04" in said[0] or "delay = 0.03" in said[0] or "delay = 0.05" in said[0], said

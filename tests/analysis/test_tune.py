@@ -137,7 +137,7 @@ def test_bad_input_is_one_line(noisy_log):
 def test_a_log_estimate_refuses_is_refused(noisy_log):
     flipped = dict(noisy_log.columns)
     flipped["ay"] = -flipped["ay"]  # another axis convention: a sign mistake
-    with pytest.raises(InputError, match="opposite signs"):
+    with pytest.raises(InputError, match="opposite sign"):
         tune(Log(columns=flipped, source="flipped"), default_vehicle_file(), until=UNTIL, trials=1)
 
 

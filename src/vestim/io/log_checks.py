@@ -35,10 +35,13 @@ def check_mode(mode: str) -> str:
     return mode
 #: Window [s] over which wheel-speed changes are compared with the integral of ax.
 WHEEL_CHECK_WINDOW = 0.5
-#: The longer window [s] of a drive that barely accelerates (changes of at least 0.3 m/s over it).
+#: The longer window [s] of a drive that barely accelerates (changes of at least 0.3 m/s over it) ...
 GENTLE_CHECK_WINDOW = 3.0
+#: ... used only where the wheels' changes follow the integral's this well (their correlation): on the `low-speed-steer`
+#: drive (4 m/s, full lock) they do not, and the scale of 0.109 read as rad/s declared rpm.
+GENTLE_CHECK_CORRELATION = 0.9
 #: A kinematic check (:func:`check_kinematics`) concludes on at least this many seconds of the drive moving (else it says why it did not).
-KINEMATIC_MIN_SECONDS = 5.0
+KINEMATIC_MIN_SECONDS = 3.0
 #: ... and where the two signals it compares agree at least this well (their correlation, means removed).
 KINEMATIC_MIN_CORRELATION = 0.5
 #: A scale that is no unit mistake's is warned about only where the two agree this well in shape: wheels that slip
@@ -48,6 +51,25 @@ KINEMATIC_SCALE_CORRELATION = 0.9
 MOVING_SPEED = 3.0
 #: A factor within this fraction of a unit mistake's is taken for it.
 FACTOR_TOLERANCE = 0.1
+#: A sign or a unit mistake is refused where the two signals agree this well in shape (a correlation this large); below it, warned about.
+#: The notebook's braking in a turn on split friction gave the rear wheels' yaw rate against the gyro's -0.5 before the
+#: free-rolling samples were picked: slip read as a sign mistake.
+KINEMATIC_REFUSE_CORRELATION = 0.8
+#: The span [s] both signals of a kinematic check are smoothed over (the wheels' yaw rate is noisy: a few hundredths of a rad/s).
+KINEMATIC_SMOOTHING = 0.2
+#: The wheels roll nearly freely below this longitudinal acceleration [m/s^2] ...
+FREE_ROLLING_AX = 1.0
+#: ... and where every wheel is within this fraction of the median of the four (a turn at 1.5 m of track spreads them by about r b / v).
+WHEEL_SPREAD = 0.05
+#: Wheel speeds later than this [s] against the gyro are warned about.  The wheels' own dynamics make a lag too: up to 34 ms
+#: on the 42 CommonRoad drives of the generalization family and vestim's scenarios (braking in a turn on a wet road), 2-9 ms
+#: dry; a bus delay of 40 ms reads 42 ms (benchmarks/real_car_inputs.py).  A thin margin: a delay below it goes unsaid.
+LAG_WARNING = 0.035
+#: The largest lag [s] looked for.
+LAG_SEARCH = 0.3
+#: The lag is measured where the wheels roll more freely still (|ax| below this [m/s^2]): braking on a wet road, the wheels'
+#: slip makes their yaw rate lag the gyro's by 50 ms on vestim's `wet` scenario at |ax| < 1, 11 ms at |ax| < 0.5.
+LAG_FREE_ROLLING_AX = 0.5
 #: Fewest usable samples for a consistency check; fewer and the check is skipped.
 CONSISTENCY_MIN_SAMPLES = 50
 #: The consistency checks look at about this many evenly spaced samples of a long log.
@@ -138,7 +160,7 @@ def _wheel_scale(sample: CheckSample, omega: np.ndarray, wheel_radius: float) ->
             return None, ""
         return float(np.median(omega[usable] * wheel_radius / speed[usable])), "the reference vx"
     integral = sample.columns["ax_integral"]
-    for window, least_change in ((WHEEL_CHECK_WINDOW, 0.5), (GENTLE_CHECK_WINDOW, 0.3)):  # a gentle drive: longer windows, smaller changes
+    for window, least_change, agreement in ((WHEEL_CHECK_WINDOW, 0.5, None), (GENTLE_CHECK_WINDOW, 0.3, GENTLE_CHECK_CORRELATION)):  # a gentle drive: longer windows
         ends = np.searchsorted(t, t + window)
         inside = ends < t.size
         starts, ends = np.flatnonzero(inside), ends[inside]
@@ -147,7 +169,10 @@ def _wheel_scale(sample: CheckSample, omega: np.ndarray, wheel_radius: float) ->
             wheel_change = (omega[ends] - omega[starts]) * wheel_radius
             usable = np.isfinite(speed_change) & np.isfinite(wheel_change) & (np.abs(speed_change) > least_change)
             if np.count_nonzero(usable) >= CONSISTENCY_MIN_SAMPLES:
-                return float(np.sum(wheel_change[usable] * speed_change[usable]) / np.sum(speed_change[usable] ** 2)), "the integral of ax"
+                x, y = speed_change[usable], wheel_change[usable]
+                if agreement is not None and not abs(np.dot(x, y)) >= agreement * math.sqrt(np.dot(x, x) * np.dot(y, y)):
+                    return None, ""  # the longer windows' changes do not follow each other: nothing to conclude from
+                return float(np.dot(y, x) / np.dot(x, x)), "the integral of ax"
     return None, ""
 
 
@@ -264,31 +289,41 @@ def _centred_fit(x: np.ndarray, y: np.ndarray) -> tuple[float, float]:
 def check_kinematics(sample: CheckSample, vehicle, mode: str = DEFAULT_CHECKS) -> list[str]:
     """Checks that hold on any drive with wheel speeds, however gentle; the checks that could not conclude, each with why.
 
-    - the yaw rate against the rear wheels' (``(omega_rr - omega_rl) R / track_rear``);
-    - ay against the wheel speed times the yaw rate;
+    - the yaw rate against the wheels' (an axle's speed difference over its track: of the two
+      axles the one that agrees better, :func:`wheels_yaw_rate`), and how late the wheel speeds
+      come against the gyro (:data:`LAG_WARNING`);
+    - ay against the wheel speed times the yaw rate (its sign and the g / m/s^2 mistakes; a scale is warned about only
+      beyond a factor 2: ``ay = dvy/dt + vx r``, and a car that slides after braking on split friction made it 1.6);
     - the steer against the yaw rate (the kinematic ``v delta / L``: its sign, and a gain far too
       small for a road-wheel angle).
 
-    Each fits one signal against the other (means removed: offsets do not matter) over the
-    samples above :data:`MOVING_SPEED`; it concludes where there are at least
-    :data:`KINEMATIC_MIN_SECONDS` of them and the two agree (correlation at least
-    :data:`KINEMATIC_MIN_CORRELATION` in size).  A sign, or a factor that is a unit mistake's
-    (:data:`FACTOR_TOLERANCE`), is refused by name; another disagreement is warned about (refused
-    in ``strict``).  The returned lines are the checks that could not conclude.
+    Each fits one signal against the other, both smoothed over :data:`KINEMATIC_SMOOTHING` and
+    their means removed (offsets do not matter), over the samples above :data:`MOVING_SPEED`
+    where the wheels roll nearly freely (:func:`free_rolling`: slip, split friction and a driver
+    countersteering would read as a mistake); it concludes where there are at least
+    :data:`KINEMATIC_MIN_SECONDS` of them and the two agree (a correlation of at least
+    :data:`KINEMATIC_MIN_CORRELATION` in size).  A sign is refused by name where the correlation
+    is :data:`KINEMATIC_REFUSE_CORRELATION` or more in size (warned about below it), a factor that
+    is a unit mistake's (:data:`FACTOR_TOLERANCE`) likewise; a scale far off is warned about
+    (refused in ``strict``).  The returned lines are the checks that could not conclude.
     """
     source = shown(sample.source)
     t = sample.columns["t"]
     step = float(np.median(np.diff(t))) if t.size > 1 else math.nan
     speed = _mean_wheel_speed(sample) * vehicle.wheel_radius
-    yaw_rate, ay, steer = (sample.columns[name] for name in ("yaw_rate", "ay", "steer"))
-    wheels_yaw = (sample.columns["omega_rr"] - sample.columns["omega_rl"]) * vehicle.wheel_radius / vehicle.track_rear
+    usable_base = (speed > MOVING_SPEED) & free_rolling(sample, vehicle.wheel_radius)
+    points = max(1, int(round(KINEMATIC_SMOOTHING / step))) if math.isfinite(step) and step > 0 else 1
+    yaw_rate, ay, steer = (_smoothed(sample.columns[name], points) for name in ("yaw_rate", "ay", "steer"))
     skipped = []
 
     def fitted(name, x, y, why):
-        usable = np.isfinite(x) & np.isfinite(y) & (speed > MOVING_SPEED)
+        usable = np.isfinite(x) & np.isfinite(y) & usable_base
         seconds = np.count_nonzero(usable) * step if math.isfinite(step) else 0.0
         if seconds < KINEMATIC_MIN_SECONDS:
-            skipped.append(f"the check of {name} could not run: {seconds:.1f} s of the drive above {MOVING_SPEED:g} m/s (needs {KINEMATIC_MIN_SECONDS:g} s)")
+            skipped.append(
+                f"the check of {name} could not run: {seconds:.1f} s of the drive above {MOVING_SPEED:g} m/s with the wheels rolling freely "
+                f"(needs {KINEMATIC_MIN_SECONDS:g} s)"
+            )
             return None
         slope, correlation = _centred_fit(x[usable], y[usable])
         if not abs(correlation) >= KINEMATIC_MIN_CORRELATION:
@@ -296,40 +331,102 @@ def check_kinematics(sample: CheckSample, vehicle, mode: str = DEFAULT_CHECKS) -
             return None
         return slope, correlation
 
+    def said(message, refuse):
+        if refuse or mode == "strict":
+            raise InputError(f"{source}: {message}")
+        warnings.warn(f"{source}: {message}; going on (--checks strict refuses this)", VestimWarning, stacklevel=4)
+
     def judge(found, what, causes, sign_message, tolerance):
         slope, correlation = found
+        strong = abs(correlation) >= KINEMATIC_REFUSE_CORRELATION
         if slope < 0.0:
-            raise InputError(f"{source}: {sign_message} (factor {slope:.3g})")
+            return said(f"{sign_message} (factor {slope:.3g}, correlation {correlation:.2f})", strong)
         cause, factor = _named_factor(slope, causes)
         if abs(slope / factor - 1.0) <= FACTOR_TOLERANCE:
-            raise InputError(f"{source}: {what} is {slope:.3g} times what it should be: {cause}")
-        if abs(slope - 1.0) > tolerance and correlation >= KINEMATIC_SCALE_CORRELATION:
-            message = f"{source}: {what} is {slope:.3g} times what it should be"
-            if mode == "strict":
-                raise InputError(message)
-            warnings.warn(message + "; going on (--checks strict refuses this)", VestimWarning, stacklevel=4)
+            return said(f"{what} is {slope:.3g} times what it should be: {cause}", strong)
+        if abs(math.log(slope)) > math.log1p(tolerance) and correlation >= KINEMATIC_SCALE_CORRELATION:  # beyond 1 + tolerance either way
+            said(f"{what} is {slope:.3g} times what it should be", False)
 
-    found = fitted("yaw_rate against the wheels' yaw rate", wheels_yaw, yaw_rate, "the car barely turns, or the yaw rate or the rear wheel speeds carry no signal")
+    def agreement(wheel):  # how well an axle's yaw rate follows the gyro's, in shape
+        both = usable_base & np.isfinite(wheel) & np.isfinite(yaw_rate)
+        return abs(_centred_fit(wheel[both], yaw_rate[both])[1]) if np.count_nonzero(both) > 2 else 0.0
+
+    wheel_yaw, axle = max(((_smoothed(wheel, points), axle) for wheel, axle in wheels_yaw_rate(sample.columns, vehicle)), key=lambda item: agreement(item[0]))
+    found = fitted("yaw_rate against the wheels' yaw rate", wheel_yaw, yaw_rate, "the wheels' yaw rate does not follow the gyro's: the car barely turns, the wheels slip, or a signal carries none")
     if found is not None:
-        judge(found, "column 'yaw_rate' against the rear wheels' yaw rate (their speed difference over the track)", _YAW_FACTORS,
-              "column 'yaw_rate' turns the other way than the rear wheels (their speed difference over the track): a sign-flipped yaw rate "
+        judge(found, f"column 'yaw_rate' against the {axle} wheels' yaw rate (their speed difference over the track)", _YAW_FACTORS,
+              f"column 'yaw_rate' turns the other way than the {axle} wheels (their speed difference over the track): a sign-flipped yaw rate "
               "(sign = -1 in a column map), or the left and right wheel speeds swapped", 0.25)  # fmt: skip
+        if found[0] > 0.0 and found[1] >= KINEMATIC_SCALE_CORRELATION:
+            rolling = usable_base & free_rolling(sample, vehicle.wheel_radius, LAG_FREE_ROLLING_AX)
+            late = wheel_speed_lag(t, np.where(rolling, yaw_rate, np.nan), [(_smoothed(wheel, points), name) for wheel, name in wheels_yaw_rate(sample.columns, vehicle)])
+            if late is not None and abs(late[0]) > LAG_WARNING:
+                warnings.warn(
+                    f"{source}: the wheel speeds come {1e3 * late[0]:+.0f} ms after the yaw rate (the {late[1]} wheels' yaw rate against the gyro's): give their "
+                    f"delay in the column map (delay = {late[0]:.3f}); vestim calibrate measures it",
+                    VestimWarning, stacklevel=3,
+                )  # fmt: skip
     found = fitted("ay against the wheel speed times the yaw rate", speed * yaw_rate, ay, "the car barely turns, or ay carries no signal")
     if found is not None:
         judge(found, "column 'ay' against the wheel speed times the yaw rate", _LATERAL_FACTORS,
-              "column 'ay' has the opposite sign of the wheel speed times the yaw rate: a sign-flipped ay (sign = -1 in a column map)", 0.3)  # fmt: skip
-    kinematic = speed * steer / vehicle.wheelbase
-    found = fitted("steer against the yaw rate", kinematic, yaw_rate, "the car barely steers, or steer carries no signal")
+              "column 'ay' has the opposite sign of the wheel speed times the yaw rate: a sign-flipped ay (sign = -1 in a column map)", 1.0)  # fmt: skip
+    found = fitted("steer against the yaw rate", speed * steer / vehicle.wheelbase, yaw_rate, "the car barely steers, or steer carries no signal")
     if found is not None:
-        slope = found[0]
+        slope, correlation = found
         if slope < 0.0:
-            raise InputError(f"{source}: columns 'steer' and 'yaw_rate' have opposite signs: one uses another axis convention (sign = -1 in a column map)")
-        if slope < STEER_GAIN_LOW:
-            raise InputError(
-                f"{source}: column 'steer' is {1 / slope:.0f} times the road-wheel angle the yaw rate implies: it looks like degrees or a "
-                "steering-wheel angle (map it in a column map: unit = \"deg\", steering_ratio)"
-            )
+            said(f"columns 'steer' and 'yaw_rate' have opposite signs (correlation {correlation:.2f}): one uses another axis convention (sign = -1 in a column map)",
+                 abs(correlation) >= KINEMATIC_REFUSE_CORRELATION)  # fmt: skip
+        elif slope < STEER_GAIN_LOW:
+            said(
+                f"column 'steer' is {1 / slope:.0f} times the road-wheel angle the yaw rate implies: it looks like degrees or a "
+                "steering-wheel angle (map it in a column map: unit = \"deg\", steering_ratio)", abs(correlation) >= KINEMATIC_REFUSE_CORRELATION,
+            )  # fmt: skip
     return skipped
+
+
+def wheel_speed_lag(t: np.ndarray, gyro: np.ndarray, wheels: list, largest: float = LAG_SEARCH):
+    """``(lag [s], axle)``: how late the wheel speeds come against the gyro, or None where no axle's yaw rate follows the gyro's well.
+
+    Of the axles (``wheels``: :func:`wheels_yaw_rate`) whose yaw rate agrees with the gyro's at a
+    correlation of :data:`KINEMATIC_SCALE_CORRELATION` or more (at its lag), the smallest lag: a
+    delay of the bus is every wheel's, while a driven axle's slip adds a lag of its own (8.6 ms
+    on a CommonRoad drive, 60 ms on vestim's wet-road scenario, against 2 ms on the other axle).
+    """
+    from vestim.io.signals import lag
+
+    found = [(*lag(t, gyro, wheel, largest), axle) for wheel, axle in wheels]
+    agreeing = [(delay, axle) for delay, correlation, axle in found if correlation >= KINEMATIC_SCALE_CORRELATION]
+    return min(agreeing, key=lambda item: abs(item[0])) if agreeing else None
+
+
+def wheels_yaw_rate(columns: dict, vehicle) -> list:
+    """``[(front, "front"), (rear, "rear")]``: each axle's yaw rate [rad/s] from its wheel speeds, the speed difference over the track (the front's over its cosine of the steer)."""
+    radius = vehicle.wheel_radius
+    front = (columns["omega_fr"] - columns["omega_fl"]) * radius / (vehicle.track_front * np.cos(columns["steer"]))
+    rear = (columns["omega_rr"] - columns["omega_rl"]) * radius / vehicle.track_rear
+    return [(front, "front"), (rear, "rear")]
+
+
+def free_rolling(sample: CheckSample, wheel_radius: float, largest_ax: float | None = None) -> np.ndarray:
+    """The samples where the wheels roll nearly freely: the acceleration (of the integral of ax) below ``largest_ax`` (default :data:`FREE_ROLLING_AX`), every wheel within :data:`WHEEL_SPREAD` of the others' median."""
+    largest_ax = FREE_ROLLING_AX if largest_ax is None else largest_ax
+    t, integral = sample.columns["t"], sample.columns["ax_integral"]
+    acceleration = np.gradient(integral, t) if t.size > 2 else np.zeros(t.size)
+    wheels = np.vstack([sample.columns[f"omega_{wheel}"] for wheel in WHEELS])
+    with np.errstate(invalid="ignore", divide="ignore"), warnings.catch_warnings():
+        warnings.simplefilter("ignore", RuntimeWarning)
+        median = np.nanmedian(wheels, axis=0)
+        spread = np.nanmax(np.abs(wheels / median - 1.0), axis=0)
+    return (np.abs(acceleration) < largest_ax) & (spread < WHEEL_SPREAD)
+
+
+def _smoothed(values: np.ndarray, points: int) -> np.ndarray:
+    """A moving average over ``points`` samples (NaN where any is missing); the values themselves for one point."""
+    values = np.asarray(values, dtype=float)
+    if points <= 1 or values.size < points:
+        return values
+    window = np.ones(points) / points
+    return np.convolve(values, window, mode="same")
 
 
 def check_consistency(log, vehicle, mode: str = DEFAULT_CHECKS) -> None:
@@ -351,7 +448,12 @@ def check_consistency(log, vehicle, mode: str = DEFAULT_CHECKS) -> None:
         return
     sample = log if isinstance(log, CheckSample) else CheckSample.of(log)
     check_wheel_speed_units(sample, vehicle.wheel_radius, mode)
-    for line in check_kinematics(sample, vehicle, mode):
+    skipped = check_kinematics(sample, vehicle, mode)
+    not_run = [line for line in skipped if " could not run: " in line]
+    if len(not_run) > 1:  # the same reason for each: one line
+        skipped = ["the kinematic checks (yaw rate against the wheels, ay against speed times yaw rate, steer against yaw rate) could not run: "
+                   + not_run[0].split(" could not run: ", 1)[1]] + [line for line in skipped if line not in not_run]  # fmt: skip
+    for line in skipped:
         warnings.warn(f"{shown(sample.source)}: {line}", VestimWarning, stacklevel=2)
     omega = _mean_wheel_speed(sample)
     speed = sample.columns["vx"] if "vx" in sample.columns else omega * vehicle.wheel_radius
