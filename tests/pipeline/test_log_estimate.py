@@ -165,6 +165,12 @@ def test_a_wheel_radius_a_few_percent_off_is_a_warning_not_a_refusal(drive, file
 
     page = build_report(out)
     assert "<h2>Warnings</h2>" in page and "wheel_radius too small" in page
+    if reference:  # compare needs the reference; its manifest keeps the warnings too
+        compared = folder / "compare"
+        result = vestim("compare", str(log), "--vehicle", str(vehicle), "--out", str(compared))
+        assert result.returncode == 0, result.stderr
+        recorded = json.loads((compared / "manifest.json").read_text())["settings"]["warnings"]
+        assert any("wheel_radius too small" in line for line in recorded), recorded
     out.unlink()
     _assert_refused(vestim("estimate", str(log), "--vehicle", str(vehicle), "--out", str(out), "--checks", "strict"), "disagree with the vehicle speed", out)
     silent = vestim("estimate", str(log), "--vehicle", str(vehicle), "--out", str(out), "--checks", "off")

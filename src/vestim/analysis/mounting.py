@@ -17,9 +17,10 @@ down a long slope reads as pitch), and accelerometer offsets (a constant offset 
 this fit).
 
 The wheel speeds' delay against the IMU is the lag of the yaw rate the wheels give,
-``(omega_rr - omega_rl) R / track_rear`` (or the front axle's, whichever agrees better with the
-gyro), behind the gyro's (:func:`vestim.io.signals.lag`), beyond the delay the column map
-already takes back.  The steering's delay is not measured: it
+``(omega_rr - omega_rl) R / track_rear`` (or the front axle's), behind the gyro's, beyond the
+delay the column map already takes back: the rule of the checks' lag warning
+(:func:`vestim.io.log_checks.wheel_speed_lag`, on free-rolling samples, the smaller lag of the
+axles that follow the gyro).  The steering's delay is not measured: it
 lags the yaw rate by the car's own dynamics too.
 
 Each figure's uncertainty (one sigma) is the spread of the estimate over :data:`BLOCKS`
@@ -36,7 +37,9 @@ import numpy as np
 
 from vestim.constants import GRAVITY
 from vestim.errors import InputError, shown
-from vestim.io.signals import lag
+from vestim.io.log_checks import (
+    KINEMATIC_SMOOTHING, LAG_FREE_ROLLING_AX, MOVING_SPEED, CheckSample, free_rolling, smoothed, wheel_speed_lag, wheels_yaw_rate,
+)  # fmt: skip
 from vestim.physics.mounting import mounting_rotation, yaw_acceleration
 from vestim.physics.params import ImuMounting
 
@@ -149,7 +152,8 @@ def calibrate_mounting(log, vehicle, imu: ImuMounting | None = None) -> Mounting
     blocks = np.array_split(np.arange(data[0].size), BLOCKS)
     leave_one_out = np.array([_fit(tuple(np.delete(values, block) for values in data), fits_yaw)[0] for block in blocks])
     spread = np.sqrt((BLOCKS - 1) / BLOCKS * np.sum((leave_one_out - leave_one_out.mean(axis=0)) ** 2, axis=0))
-    delay, delay_std = _wheel_delay(t, log.columns, vehicle, step)
+    # free rolling judged on the wheels' own acceleration: the IMU's ax still carries the mounting's gravity here
+    delay, delay_std = _wheel_delay(replace(log, columns={**log.columns, "ax": reference_x}), vehicle, step)
     return MountingCalibration(
         roll=float(angles[0]), pitch=float(angles[1]), yaw=float(angles[2]) if fits_yaw else None,
         roll_std=float(spread[0]), pitch_std=float(spread[1]), yaw_std=float(spread[2]) if fits_yaw else None,
@@ -193,28 +197,37 @@ def _fit(data: tuple, fits_yaw: bool) -> tuple[np.ndarray, float]:
     return angles, float(np.sqrt(np.mean(solution.fun**2)))
 
 
-def _wheel_delay(t: np.ndarray, columns: dict, vehicle, step: float) -> tuple[float | None, float | None]:
-    """The lag [s] of the wheels' yaw rate behind the gyro's, and its jackknife spread; None where the drive barely turns.
+def _wheel_delay(log, vehicle, step: float) -> tuple[float | None, float | None]:
+    """The lag [s] of the wheels' yaw rate behind the gyro's and its jackknife spread; None where the drive does not show it.
 
-    Of the two axles, the one whose yaw rate agrees better with the gyro's (the higher peak
-    correlation): a driven axle's wheels also slip, and less alike, under the drive torque.
-    The front axle's speed difference is the yaw rate times its track times the cosine of the steer.
+    The rule of the checks' lag warning (:func:`vestim.io.log_checks.wheel_speed_lag`): on the
+    samples where the wheels roll freely (|ax| below :data:`~vestim.io.log_checks.LAG_FREE_ROLLING_AX`),
+    both signals smoothed alike, the smaller lag of the axles whose yaw rate follows the gyro's
+    (a delay of the bus is every wheel's; a driven axle's slip adds a lag of its own).
     """
-    gyro = columns["yaw_rate"]
+    sample = CheckSample.of(log)
+    gyro = log.columns["yaw_rate"]
     if float(np.nanstd(gyro)) < DELAY_EXCITATION:
         return None, None
-    front = (columns["omega_fr"] - columns["omega_fl"]) * vehicle.wheel_radius / (vehicle.track_front * np.cos(columns["steer"]))
-    rear = (columns["omega_rr"] - columns["omega_rl"]) * vehicle.wheel_radius / vehicle.track_rear
-    found = [(lag(t, gyro, wheels, LARGEST_DELAY), wheels) for wheels in (front, rear)]
-    (delay, _), wheels = max(found, key=lambda item: item[0][1])
+    points = max(1, int(round(KINEMATIC_SMOOTHING / step)))
+    rolling = free_rolling(sample, vehicle.wheel_radius, LAG_FREE_ROLLING_AX) & (sample.columns["omega_rl"] * vehicle.wheel_radius > MOVING_SPEED)
+    steady = np.where(rolling, smoothed(gyro, points), np.nan)
+    wheels = [(smoothed(wheel, points), axle) for wheel, axle in wheels_yaw_rate(log.columns, vehicle)]
+    found = wheel_speed_lag(log.columns["t"], steady, wheels, LARGEST_DELAY)
+    if found is None:
+        return None, None
     leave_one_out = []
-    for block in np.array_split(np.arange(t.size), BLOCKS):  # a block left out of the correlation, the rest keeping its times
-        left_out = gyro.copy()
+    for block in np.array_split(np.arange(gyro.size), BLOCKS):  # a block left out of the correlation, the rest keeping its times
+        left_out = steady.copy()
         left_out[block] = np.nan
-        leave_one_out.append(lag(t, left_out, wheels, LARGEST_DELAY)[0])
+        again = wheel_speed_lag(log.columns["t"], left_out, wheels, LARGEST_DELAY)
+        if again is not None:
+            leave_one_out.append(again[0])
+    if len(leave_one_out) < 2:  # no spread to state: not determined
+        return None, None
     leave_one_out = np.array(leave_one_out)
-    spread = float(np.sqrt((BLOCKS - 1) / BLOCKS * np.sum((leave_one_out - leave_one_out.mean()) ** 2)))
-    return float(delay), max(spread, 0.25 * step)
+    spread = float(np.sqrt((leave_one_out.size - 1) / leave_one_out.size * np.sum((leave_one_out - leave_one_out.mean()) ** 2)))
+    return float(found[0]), max(spread, 0.25 * step)
 
 
 __all__ = ["MountingCalibration", "calibrate_mounting"]

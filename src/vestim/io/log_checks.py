@@ -313,7 +313,7 @@ def check_kinematics(sample: CheckSample, vehicle, mode: str = DEFAULT_CHECKS) -
     speed = _mean_wheel_speed(sample) * vehicle.wheel_radius
     usable_base = (speed > MOVING_SPEED) & free_rolling(sample, vehicle.wheel_radius)
     points = max(1, int(round(KINEMATIC_SMOOTHING / step))) if math.isfinite(step) and step > 0 else 1
-    yaw_rate, ay, steer = (_smoothed(sample.columns[name], points) for name in ("yaw_rate", "ay", "steer"))
+    yaw_rate, ay, steer = (smoothed(sample.columns[name], points) for name in ("yaw_rate", "ay", "steer"))
     skipped = []
 
     def fitted(name, x, y, why):
@@ -351,7 +351,7 @@ def check_kinematics(sample: CheckSample, vehicle, mode: str = DEFAULT_CHECKS) -
         both = usable_base & np.isfinite(wheel) & np.isfinite(yaw_rate)
         return abs(_centred_fit(wheel[both], yaw_rate[both])[1]) if np.count_nonzero(both) > 2 else 0.0
 
-    wheel_yaw, axle = max(((_smoothed(wheel, points), axle) for wheel, axle in wheels_yaw_rate(sample.columns, vehicle)), key=lambda item: agreement(item[0]))
+    wheel_yaw, axle = max(((smoothed(wheel, points), axle) for wheel, axle in wheels_yaw_rate(sample.columns, vehicle)), key=lambda item: agreement(item[0]))
     found = fitted("yaw_rate against the wheels' yaw rate", wheel_yaw, yaw_rate, "the wheels' yaw rate does not follow the gyro's: the car barely turns, the wheels slip, or a signal carries none")
     if found is not None:
         judge(found, f"column 'yaw_rate' against the {axle} wheels' yaw rate (their speed difference over the track)", _YAW_FACTORS,
@@ -359,7 +359,7 @@ def check_kinematics(sample: CheckSample, vehicle, mode: str = DEFAULT_CHECKS) -
               "(sign = -1 in a column map), or the left and right wheel speeds swapped", 0.25)  # fmt: skip
         if found[0] > 0.0 and found[1] >= KINEMATIC_SCALE_CORRELATION:
             rolling = usable_base & free_rolling(sample, vehicle.wheel_radius, LAG_FREE_ROLLING_AX)
-            late = wheel_speed_lag(t, np.where(rolling, yaw_rate, np.nan), [(_smoothed(wheel, points), name) for wheel, name in wheels_yaw_rate(sample.columns, vehicle)])
+            late = wheel_speed_lag(t, np.where(rolling, yaw_rate, np.nan), [(smoothed(wheel, points), name) for wheel, name in wheels_yaw_rate(sample.columns, vehicle)])
             if late is not None and abs(late[0]) > LAG_WARNING:
                 warnings.warn(
                     f"{source}: the wheel speeds come {1e3 * late[0]:+.0f} ms after the yaw rate (the {late[1]} wheels' yaw rate against the gyro's): give their "
@@ -420,7 +420,7 @@ def free_rolling(sample: CheckSample, wheel_radius: float, largest_ax: float | N
     return (np.abs(acceleration) < largest_ax) & (spread < WHEEL_SPREAD)
 
 
-def _smoothed(values: np.ndarray, points: int) -> np.ndarray:
+def smoothed(values: np.ndarray, points: int) -> np.ndarray:
     """A moving average over ``points`` samples (NaN where any is missing); the values themselves for one point."""
     values = np.asarray(values, dtype=float)
     if points <= 1 or values.size < points:

@@ -7,7 +7,7 @@ import math
 import warnings
 from pathlib import Path
 
-from vestim.errors import InputError, VestimWarning
+from vestim.errors import InputError, VestimWarning, shown
 from vestim.estimators.friction import adaptation_for
 from vestim.estimators.offsets import OFFSET_MODES, OFFSETS_OFF
 from vestim.physics.offsets import DEFAULT_OFFSETS
@@ -75,6 +75,24 @@ def output_set(folder: Path):
             if before.get(name) != state:
                 (folder / name).unlink(missing_ok=True)
         raise
+
+
+@contextlib.contextmanager
+def recorded_warnings():
+    """The :class:`~vestim.errors.VestimWarning` lines said inside the block, as a list (for the manifest).
+
+    Every warning is said again as the block ends (to the CLI's stderr, or to whoever records
+    them around it), in its order; an exception inside the block goes out with them said first.
+    """
+    said = []
+    with warnings.catch_warnings(record=True) as caught:
+        warnings.simplefilter("always", VestimWarning)
+        try:
+            yield said
+        finally:
+            said.extend(shown(str(item.message).strip()) for item in caught if issubclass(item.category, VestimWarning))
+    for item in caught:
+        warnings.warn_explicit(item.message, item.category, item.filename, item.lineno)
 
 
 def record_output(output: Path, job: str, files: dict, vehicle_file: VehicleFile | None, gains=None, settings: dict | None = None,

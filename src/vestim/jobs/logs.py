@@ -28,7 +28,7 @@ from vestim.io.readers import release_arrow_memory
 from vestim.layout import ESTIMATE_FIELDS, per_wheel
 from vestim.estimators.offsets import OFFSETS_OFF
 from vestim.estimators.safety_net import SAFETY_NET_DEFAULT
-from vestim.jobs.common import RUNS_DIR, offset_tracking, offsets_summary, output_set, record_output
+from vestim.jobs.common import RUNS_DIR, offset_tracking, offsets_summary, output_set, record_output, recorded_warnings
 from vestim.physics.params import load_vehicle_file
 from vestim.physics.sensor_noise import ESP_SENSOR_NOISE, noisier_than_assumed
 from vestim.physics.vehicle_writer import vehicle_file_to_toml
@@ -65,24 +65,6 @@ def default_estimate_path(log_path: Path) -> Path:
 def _vehicle_input(vehicle_file) -> Path | None:
     """The vehicle file's path as an input the outputs may not replace (None for the default vehicle)."""
     return None if vehicle_file.source.startswith("<") else Path(vehicle_file.source)
-
-
-@contextlib.contextmanager
-def recorded_warnings():
-    """The :class:`~vestim.errors.VestimWarning` lines said inside the block, as a list (for the manifest).
-
-    Every warning is said again as the block ends (to the CLI's stderr, or to whoever records
-    them around it), in its order; an exception inside the block goes out with them said first.
-    """
-    said = []
-    with warnings.catch_warnings(record=True) as caught:
-        warnings.simplefilter("always", VestimWarning)
-        try:
-            yield said
-        finally:
-            said.extend(shown(str(item.message).strip()) for item in caught if issubclass(item.category, VestimWarning))
-    for item in caught:
-        warnings.warn_explicit(item.message, item.category, item.filename, item.lineno)
 
 
 def _retire_manifest(output: Path) -> None:
@@ -299,10 +281,11 @@ def validate_and_write(log_path: Path, vehicle_path: Path, split: float, out_dir
     written = [*VALIDATE_FILES.values(), *VALIDATE_OTHER_FILES, MANIFEST_NAME]
     refuse_overwriting_inputs([out_dir / name for name in written], [log_path, vehicle_path, columns_path])
     vehicle_file = load_vehicle_file(vehicle_path)
-    log = _read(log_path, columns_path, vehicle_file, prefiltered=False)  # validate prefilters it after the fit
     bar, progress = (contextlib.nullcontext(), None) if make_progress is None or trials == 0 else make_progress()
-    with bar:
-        result = validate(log, vehicle_file, split, checks, friction, trials, seed, progress, offset_tracking(offsets, vehicle_file))
+    with recorded_warnings() as said:
+        log = _read(log_path, columns_path, vehicle_file, prefiltered=False)  # validate prefilters it after the fit
+        with bar:
+            result = validate(log, vehicle_file, split, checks, friction, trials, seed, progress, offset_tracking(offsets, vehicle_file))
     with output_set(out_dir):  # its old manifest goes first; the set is whole, or none of it is new
         write_table(out_dir / VALIDATE_FILES["validation"], pd.DataFrame(result.rows))
         write_text(out_dir / VALIDATE_OTHER_FILES[0], result.to_markdown())
@@ -313,7 +296,7 @@ def validate_and_write(log_path: Path, vehicle_path: Path, split: float, out_dir
         write_table(out_dir / VALIDATE_FILES["estimates"], validation_estimates(result, log))
         settings = dict(
             log=Path(log_path).resolve(), columns=None if columns_path is None else Path(columns_path).resolve(), split=split, fit_summary=summary,
-            friction=friction, trials=trials, seed=seed, offsets=offsets,
+            friction=friction, trials=trials, seed=seed, offsets=offsets, warnings=said,
         )  # fmt: skip
         reported = record_output(out_dir, JOB_VALIDATE, VALIDATE_FILES, result.vehicle_file, result.vehicle_file.gains, settings, command=command, report=report)
     tuned = "".join(f"{name} settings chosen on the fit part: {options}\n" for name, options in result.tuned.items())

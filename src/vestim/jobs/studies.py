@@ -21,7 +21,7 @@ from vestim.io.columns import load_column_map
 from vestim.io.files import write_json, write_table, write_text
 from vestim.io.log_checks import DEFAULT_CHECKS
 from vestim.estimators.offsets import OFFSETS_OFF, remove_offsets
-from vestim.jobs.common import RUNS_DIR, friction_choice, offset_tracking, offsets_summary, output_set, record_output, scenario_vehicle_file, vehicle_and_gains, vehicle_file_or_default
+from vestim.jobs.common import RUNS_DIR, friction_choice, offset_tracking, offsets_summary, output_set, record_output, recorded_warnings, scenario_vehicle_file, vehicle_and_gains, vehicle_file_or_default
 from vestim.physics.params import load_vehicle_file
 from vestim.io.manifest import JOB_COMPARE, JOB_RELIABILITY, JOB_SWEEP, MANIFEST_NAME
 from vestim.pipeline.outputs import refuse_overwriting_inputs
@@ -77,33 +77,35 @@ def compare_and_write(
     the estimators with that friction only; by default with both (``smo`` and ``smo+mu`` ...).
     ``offsets`` ``estimate``: the sensor offsets are learnt and removed before every estimator.
     """
-    if source in SCENARIOS or source.endswith(".toml"):
-        scenario = get_scenario(source)
-        vehicle_file, gains = vehicle_and_gains(scenario, vehicle_path)
-        data = scenario_data(scenario, vehicle_file.vehicle, gains, sensors, dt=dt, initial=initial, tuning=vehicle_file.filter_tuning)
-        name = scenario.name + ("" if sensors is None else f"-{sensors.name}")
-        truth_label = "truth"
-    else:
-        if vehicle_path is None:
-            raise InputError(f"'{source}' is not a scenario ({', '.join(SCENARIOS)}); comparing on a log needs a vehicle file")
-        vehicle_file = load_vehicle_file(vehicle_path)
-        log = load_log(source, None if columns_path is None else load_column_map(columns_path), vehicle_file.vehicle, vehicle_file.imu,
-                       speed_radius=vehicle_file.speed_radius)  # fmt: skip
-        gains = vehicle_file.observer_gains
-        data = log_data(log, vehicle_file.vehicle, vehicle_file.options(), sensors, initial=initial, checks=checks, prefilter=vehicle_file.prefilter)
-        name = Path(source).stem
-        truth_label = "reference"
-    tracking = offset_tracking(offsets, vehicle_file)
-    removed = remove_offsets(data.vehicle, tracking, data.times, data.measurements)
-    modes = FRICTION_MODES if friction is None else (check_friction_mode(friction),)
-    data = dataclasses.replace(data, friction=modes, adaptation=adaptation_for(FRICTION_ESTIMATE_MODE, vehicle_file.friction))
-    comparison = run_comparison(data)
+    with recorded_warnings() as said:  # the manifest keeps what was warned about
+        if source in SCENARIOS or source.endswith(".toml"):
+            scenario = get_scenario(source)
+            vehicle_file, gains = vehicle_and_gains(scenario, vehicle_path)
+            data = scenario_data(scenario, vehicle_file.vehicle, gains, sensors, dt=dt, initial=initial, tuning=vehicle_file.filter_tuning)
+            name = scenario.name + ("" if sensors is None else f"-{sensors.name}")
+            truth_label = "truth"
+        else:
+            if vehicle_path is None:
+                raise InputError(f"'{source}' is not a scenario ({', '.join(SCENARIOS)}); comparing on a log needs a vehicle file")
+            vehicle_file = load_vehicle_file(vehicle_path)
+            log = load_log(source, None if columns_path is None else load_column_map(columns_path), vehicle_file.vehicle, vehicle_file.imu,
+                           speed_radius=vehicle_file.speed_radius)  # fmt: skip
+            gains = vehicle_file.observer_gains
+            data = log_data(log, vehicle_file.vehicle, vehicle_file.options(), sensors, initial=initial, checks=checks, prefilter=vehicle_file.prefilter)
+            name = Path(source).stem
+            truth_label = "reference"
+        tracking = offset_tracking(offsets, vehicle_file)
+        removed = remove_offsets(data.vehicle, tracking, data.times, data.measurements)
+        modes = FRICTION_MODES if friction is None else (check_friction_mode(friction),)
+        data = dataclasses.replace(data, friction=modes, adaptation=adaptation_for(FRICTION_ESTIMATE_MODE, vehicle_file.friction))
+        comparison = run_comparison(data)
     out_dir = RUNS_DIR / f"compare-{name}" if out_dir is None else Path(out_dir)
     source_file = None if source in SCENARIOS else Path(source)
     refuse_overwriting_inputs([out_dir / name for name in (*COMPARE_FILES.values(), MANIFEST_NAME)], [source_file, vehicle_path, columns_path])
     settings = dict(
         source=source, sensors=None if sensors is None else sensors.name, columns=columns_path, dt=dt,
         initial=initial if isinstance(initial, str) else list(initial), t_from=data.t_from, truth_label=truth_label, friction=list(modes), offsets=offsets,
+        warnings=said,
     )  # fmt: skip
     with output_set(out_dir):
         write_table(out_dir / "comparison.csv", comparison.to_pandas())
