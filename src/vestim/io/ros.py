@@ -93,6 +93,18 @@ def read_ros(path: Path, wanted: set) -> tuple[dict, list]:
     return _read_mcap(path, wanted)
 
 
+def _collected(messages, fields: dict, path: Path) -> dict:
+    """Source name -> (times [s], values) of ``messages`` (``(topic, decoded message, log time [ns])``, in the file's order) for each of ``fields``."""
+    collected = {name: ([], []) for name in fields}
+    for topic, decoded, log_time in messages:
+        time = _stamp(decoded, log_time)
+        for name, (wanted_topic, steps) in fields.items():
+            if wanted_topic == topic:
+                collected[name][0].append(time)
+                collected[name][1].append(_field(decoded, steps, name, path))
+    return {name: (np.asarray(times, dtype=float), np.asarray(values, dtype=float)) for name, (times, values) in collected.items() if times}
+
+
 def _read_mcap(path: Path, wanted: set) -> tuple[dict, list]:
     from mcap.exceptions import McapError
     from mcap.reader import make_reader
@@ -104,25 +116,20 @@ def _read_mcap(path: Path, wanted: set) -> tuple[dict, list]:
             channels = {} if summary is None else summary.channels
             topics = sorted({channel.topic for channel in channels.values()})
             fields = split_names(wanted, topics, path)
-            needed = {topic for topic, _ in fields.values()}
-            collected = {name: ([], []) for name in fields}
             decoders = {}
-            for schema, channel, message in reader.iter_messages(topics=sorted(needed)):
-                decoder = decoders.get(channel.id)
-                if decoder is None:
-                    decoder = decoders[channel.id] = _decoder(schema, channel, path)
-                decoded = decoder(message.data)
-                time = _stamp(decoded, message.log_time)
-                for name, (topic, steps) in fields.items():
-                    if topic == channel.topic:
-                        collected[name][0].append(time)
-                        collected[name][1].append(_field(decoded, steps, name, path))
+
+            def messages():
+                for schema, channel, message in reader.iter_messages(topics=sorted({topic for topic, _ in fields.values()})):
+                    if channel.id not in decoders:
+                        decoders[channel.id] = _decoder(schema, channel, path)
+                    yield channel.topic, decoders[channel.id](message.data), message.log_time
+
+            series = _collected(messages(), fields, path)
     except InputError:
         raise
     except (McapError, OSError, ValueError, KeyError, EOFError) as error:
         first = (str(error).splitlines() or [type(error).__name__])[0]
         raise InputError(f"{shown(path)}: not a readable MCAP file ({shown(first)})") from None
-    series = {name: (np.asarray(times, dtype=float), np.asarray(values, dtype=float)) for name, (times, values) in collected.items() if times}
     return series, topics
 
 
@@ -151,21 +158,16 @@ def _read_bag(path: Path, wanted: set) -> tuple[dict, list]:
             topics = sorted({connection.topic for connection in reader.connections})
             fields = split_names(wanted, topics, path)
             needed = {topic for topic, _ in fields.values()}
-            collected = {name: ([], []) for name in fields}
             connections = [connection for connection in reader.connections if connection.topic in needed]
-            for connection, log_time, data in reader.messages(connections=connections):
-                decoded = reader.deserialize(data, connection.msgtype)
-                time = _stamp(decoded, log_time)
-                for name, (topic, steps) in fields.items():
-                    if topic == connection.topic:
-                        collected[name][0].append(time)
-                        collected[name][1].append(_field(decoded, steps, name, path))
+            messages = (
+                (connection.topic, reader.deserialize(data, connection.msgtype), log_time) for connection, log_time, data in reader.messages(connections=connections)
+            )  # fmt: skip
+            series = _collected(messages, fields, path)
     except InputError:
         raise
     except (AnyReaderError, OSError, ValueError, KeyError) as error:
         first = (str(error).splitlines() or [type(error).__name__])[0]
         raise InputError(f"{shown(path)}: not a readable ROS 2 bag ({shown(first)})") from None
-    series = {name: (np.asarray(times, dtype=float), np.asarray(values, dtype=float)) for name, (times, values) in collected.items() if times}
     return series, topics
 
 
