@@ -129,7 +129,8 @@ def _simulate(steer_rate, acceleration, duration, speed, parameters=None, grip=1
     )
 
 
-def _smooth_pulse(t, start, end, ramp=0.3):
+def smooth_pulse(t, start, end, ramp=0.3):
+    """1 from ``start`` to ``end`` [s], 0 outside, with raised-cosine ramps of ``ramp`` s (a driver's pedal or wheel, not a step)."""
     rise = np.clip((t - start) / ramp, 0.0, 1.0)
     fall = np.clip((end - t) / ramp, 0.0, 1.0)
     return np.minimum(0.5 - 0.5 * np.cos(np.pi * rise), 0.5 - 0.5 * np.cos(np.pi * fall))
@@ -157,7 +158,7 @@ def braking_in_a_turn(parameters=None, grip=1.0):
     def steer_rate(t):
         return 0.06 if 0.5 <= t < 1.0 else 0.0
 
-    return _simulate(steer_rate, lambda t: -3.0 * float(_smooth_pulse(np.array(t), 3.0, 6.0)), 7.0, 20.0, parameters, grip)
+    return _simulate(steer_rate, lambda t: -3.0 * float(smooth_pulse(np.array(t), 3.0, 6.0)), 7.0, 20.0, parameters, grip)
 
 
 def weave_accelerating(parameters=None, grip=1.0):
@@ -193,7 +194,7 @@ def driving_in_a_turn(parameters=None, grip=1.0):
     def steer_rate(t):
         return 0.08 if 0.5 <= t < 1.0 else 0.0
 
-    return _simulate(steer_rate, lambda t: 2.0 * float(_smooth_pulse(np.array(t), 3.0, 7.0)), 7.5, 15.0, parameters, grip)
+    return _simulate(steer_rate, lambda t: 2.0 * float(smooth_pulse(np.array(t), 3.0, 7.0)), 7.5, 15.0, parameters, grip)
 
 
 def fast_weave(parameters=None, grip=1.0):
@@ -213,7 +214,7 @@ def calibration_drive(parameters=None, grip=1.0):
 
     def acceleration(t):
         t = np.array(t)
-        return float(2.0 * _smooth_pulse(t, 8.0, 11.0) - 3.0 * _smooth_pulse(t, 12.5, 15.0) + 1.5 * _smooth_pulse(t, 23.0, 26.0) - 2.0 * _smooth_pulse(t, 27.0, 29.0))
+        return float(2.0 * smooth_pulse(t, 8.0, 11.0) - 3.0 * smooth_pulse(t, 12.5, 15.0) + 1.5 * smooth_pulse(t, 23.0, 26.0) - 2.0 * smooth_pulse(t, 27.0, 29.0))
 
     return _simulate(steer_rate, acceleration, 30.0, 15.0, parameters, grip)
 

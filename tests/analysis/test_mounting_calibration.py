@@ -7,6 +7,7 @@ import numpy as np
 import pandas as pd
 import pytest
 from can_drives import COLUMN_MAP, MOUNTING, encode, write
+from commonroad_drives import smooth_pulse
 from conftest import custom_scenario, run_cli
 
 from vestim.analysis.mounting import calibrate_mounting
@@ -18,21 +19,15 @@ from vestim.pipeline.sources import load_log
 from vestim.simulation.loop import run_scenario
 
 
-def _pulse(t, start, end, ramp=0.5):
-    """1 from ``start`` to ``end``, with raised-cosine ramps of ``ramp`` s (a driver's pedal, not a step)."""
-    rise, fall = np.clip((t - start) / ramp, 0.0, 1.0), np.clip((end - t) / ramp, 0.0, 1.0)
-    return np.minimum(0.5 - 0.5 * np.cos(np.pi * rise), 0.5 - 0.5 * np.cos(np.pi * fall))
-
-
 @pytest.fixture(scope="module")
 def drive():
     """20 s of vestim's own plant (the default car) as a calibration drive goes: steady, accelerating, braking, lane changes, |a| within 3 m/s^2."""
 
     def steer(t):
-        return 0.02 * np.sin(2.0 * np.pi * (t - 4.0) / 3.0) * _pulse(t, 4.0, 7.0, 0.01) - 0.02 * np.sin(2.0 * np.pi * (t - 13.0) / 3.0) * _pulse(t, 13.0, 16.0, 0.01)
+        return 0.02 * np.sin(2.0 * np.pi * (t - 4.0) / 3.0) * smooth_pulse(t, 4.0, 7.0, 0.01) - 0.02 * np.sin(2.0 * np.pi * (t - 13.0) / 3.0) * smooth_pulse(t, 13.0, 16.0, 0.01)
 
     def torque(t):
-        drive, brake = 250.0 * _pulse(t, 8.0, 11.0), -250.0 * _pulse(t, 17.0, 19.0) - 200.0 * _pulse(t, 2.0, 3.5)
+        drive, brake = 250.0 * smooth_pulse(t, 8.0, 11.0, 0.5), -250.0 * smooth_pulse(t, 17.0, 19.0, 0.5) - 200.0 * smooth_pulse(t, 2.0, 3.5, 0.5)
         return np.column_stack([brake, brake, drive + brake, drive + brake])
 
     columns = run_scenario(custom_scenario("calibration", 20.0, steer=steer, torque=torque, truth_initial=(15.0, 0.0, 0.0)), dt=1e-4).columns

@@ -6,6 +6,7 @@ import warnings
 import numpy as np
 import pandas as pd
 import pytest
+from commonroad_drives import smooth_pulse
 from conftest import custom_scenario
 
 from vestim.errors import InputError, VestimWarning
@@ -19,21 +20,16 @@ from vestim.simulation.loop import run_scenario
 RATIO = 15.8
 
 
-def _pulse(t, start, end, ramp=1.0):
-    rise, fall = np.clip((t - start) / ramp, 0.0, 1.0), np.clip((end - t) / ramp, 0.0, 1.0)
-    return np.minimum(0.5 - 0.5 * np.cos(np.pi * rise), 0.5 - 0.5 * np.cos(np.pi * fall))
-
-
 @pytest.fixture(scope="module")
 def gentle():
     """25 s at 12-15 m/s: two slow lane changes and a slow weave (|ay| < 1 m/s^2), gentle accelerating and braking (|ax| < 0.8 m/s^2)."""
 
     def steer(t):
-        lane = 0.012 * np.sin(2.0 * np.pi * (t - 3.0) / 4.0) * _pulse(t, 3.0, 7.0, 0.01) - 0.012 * np.sin(2.0 * np.pi * (t - 12.0) / 4.0) * _pulse(t, 12.0, 16.0, 0.01)
-        return lane + 0.008 * np.sin(2.0 * np.pi * (t - 18.0) / 3.0) * _pulse(t, 18.0, 24.0, 0.01)
+        lane = 0.012 * np.sin(2.0 * np.pi * (t - 3.0) / 4.0) * smooth_pulse(t, 3.0, 7.0, 0.01) - 0.012 * np.sin(2.0 * np.pi * (t - 12.0) / 4.0) * smooth_pulse(t, 12.0, 16.0, 0.01)
+        return lane + 0.008 * np.sin(2.0 * np.pi * (t - 18.0) / 3.0) * smooth_pulse(t, 18.0, 24.0, 0.01)
 
     def torque(t):
-        drive, brake = 120.0 * _pulse(t, 8.0, 11.0), -90.0 * _pulse(t, 19.0, 23.0)
+        drive, brake = 120.0 * smooth_pulse(t, 8.0, 11.0, 1.0), -90.0 * smooth_pulse(t, 19.0, 23.0, 1.0)
         return np.column_stack([brake, brake, drive + brake, drive + brake])
 
     columns = run_scenario(custom_scenario("gentle", 25.0, steer=steer, torque=torque, truth_initial=(13.0, 0.0, 0.0)), dt=1e-4).columns
