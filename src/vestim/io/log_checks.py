@@ -311,9 +311,17 @@ def check_kinematics(sample: CheckSample, vehicle, mode: str = DEFAULT_CHECKS) -
     t = sample.columns["t"]
     step = float(np.median(np.diff(t))) if t.size > 1 else math.nan
     speed = _mean_wheel_speed(sample) * vehicle.wheel_radius
-    usable_base = (speed > MOVING_SPEED) & free_rolling(sample, vehicle.wheel_radius)
-    points = max(1, int(round(KINEMATIC_SMOOTHING / step))) if math.isfinite(step) and step > 0 else 1
+    acceleration, spread = _rolling_measures(sample)
+    usable_base = (speed > MOVING_SPEED) & (acceleration < FREE_ROLLING_AX) & (spread < WHEEL_SPREAD)
+    base_seconds = np.count_nonzero(usable_base) * step if math.isfinite(step) else 0.0
+    if base_seconds < KINEMATIC_MIN_SECONDS:  # the reason of all three: one line
+        return [
+            "the kinematic checks (yaw rate against the wheels, ay against speed times yaw rate, steer against yaw rate) could not run: "
+            f"{base_seconds:.1f} s of the drive above {MOVING_SPEED:g} m/s with the wheels rolling freely (needs {KINEMATIC_MIN_SECONDS:g} s)"
+        ]
+    points = max(1, int(round(KINEMATIC_SMOOTHING / step))) if step > 0 else 1
     yaw_rate, ay, steer = (smoothed(sample.columns[name], points) for name in ("yaw_rate", "ay", "steer"))
+    wheels = [(smoothed(wheel, points), axle) for wheel, axle in wheels_yaw_rate(sample.columns, vehicle)]
     skipped = []
 
     def fitted(name, x, y, why):
@@ -351,15 +359,15 @@ def check_kinematics(sample: CheckSample, vehicle, mode: str = DEFAULT_CHECKS) -
         both = usable_base & np.isfinite(wheel) & np.isfinite(yaw_rate)
         return abs(_centred_fit(wheel[both], yaw_rate[both])[1]) if np.count_nonzero(both) > 2 else 0.0
 
-    wheel_yaw, axle = max(((smoothed(wheel, points), axle) for wheel, axle in wheels_yaw_rate(sample.columns, vehicle)), key=lambda item: agreement(item[0]))
+    wheel_yaw, axle = max(wheels, key=lambda item: agreement(item[0]))
     found = fitted("yaw_rate against the wheels' yaw rate", wheel_yaw, yaw_rate, "the wheels' yaw rate does not follow the gyro's: the car barely turns, the wheels slip, or a signal carries none")
     if found is not None:
         judge(found, f"column 'yaw_rate' against the {axle} wheels' yaw rate (their speed difference over the track)", _YAW_FACTORS,
               f"column 'yaw_rate' turns the other way than the {axle} wheels (their speed difference over the track): a sign-flipped yaw rate "
               "(sign = -1 in a column map), or the left and right wheel speeds swapped", 0.25)  # fmt: skip
         if found[0] > 0.0 and found[1] >= KINEMATIC_SCALE_CORRELATION:
-            rolling = usable_base & free_rolling(sample, vehicle.wheel_radius, LAG_FREE_ROLLING_AX)
-            late = wheel_speed_lag(t, np.where(rolling, yaw_rate, np.nan), [(smoothed(wheel, points), name) for wheel, name in wheels_yaw_rate(sample.columns, vehicle)])
+            rolling = usable_base & (acceleration < LAG_FREE_ROLLING_AX)
+            late = wheel_speed_lag(t, np.where(rolling, yaw_rate, np.nan), wheels)
             if late is not None and abs(late[0]) > LAG_WARNING:
                 warnings.warn(
                     f"{source}: the wheel speeds come {1e3 * late[0]:+.0f} ms after the yaw rate (the {late[1]} wheels' yaw rate against the gyro's): give their "
@@ -409,15 +417,20 @@ def wheels_yaw_rate(columns: dict, vehicle) -> list:
 
 def free_rolling(sample: CheckSample, wheel_radius: float, largest_ax: float | None = None) -> np.ndarray:
     """The samples where the wheels roll nearly freely: the acceleration (of the integral of ax) below ``largest_ax`` (default :data:`FREE_ROLLING_AX`), every wheel within :data:`WHEEL_SPREAD` of the others' median."""
-    largest_ax = FREE_ROLLING_AX if largest_ax is None else largest_ax
+    acceleration, spread = _rolling_measures(sample)
+    return (acceleration < (FREE_ROLLING_AX if largest_ax is None else largest_ax)) & (spread < WHEEL_SPREAD)
+
+
+def _rolling_measures(sample: CheckSample) -> tuple[np.ndarray, np.ndarray]:
+    """``(|acceleration| [m/s^2], wheel spread [-])`` of each sample: of the integral of ax; the largest relative distance of a wheel from the four's median."""
     t, integral = sample.columns["t"], sample.columns["ax_integral"]
-    acceleration = np.gradient(integral, t) if t.size > 2 else np.zeros(t.size)
+    acceleration = np.abs(np.gradient(integral, t)) if t.size > 2 else np.zeros(t.size)
     wheels = np.vstack([sample.columns[f"omega_{wheel}"] for wheel in WHEELS])
     with np.errstate(invalid="ignore", divide="ignore"), warnings.catch_warnings():
         warnings.simplefilter("ignore", RuntimeWarning)
         median = np.nanmedian(wheels, axis=0)
         spread = np.nanmax(np.abs(wheels / median - 1.0), axis=0)
-    return (np.abs(acceleration) < largest_ax) & (spread < WHEEL_SPREAD)
+    return acceleration, spread
 
 
 def smoothed(values: np.ndarray, points: int) -> np.ndarray:
@@ -448,12 +461,7 @@ def check_consistency(log, vehicle, mode: str = DEFAULT_CHECKS) -> None:
         return
     sample = log if isinstance(log, CheckSample) else CheckSample.of(log)
     check_wheel_speed_units(sample, vehicle.wheel_radius, mode)
-    skipped = check_kinematics(sample, vehicle, mode)
-    not_run = [line for line in skipped if " could not run: " in line]
-    if len(not_run) > 1:  # the same reason for each: one line
-        skipped = ["the kinematic checks (yaw rate against the wheels, ay against speed times yaw rate, steer against yaw rate) could not run: "
-                   + not_run[0].split(" could not run: ", 1)[1]] + [line for line in skipped if line not in not_run]  # fmt: skip
-    for line in skipped:
+    for line in check_kinematics(sample, vehicle, mode):
         warnings.warn(f"{shown(sample.source)}: {line}", VestimWarning, stacklevel=2)
     omega = _mean_wheel_speed(sample)
     speed = sample.columns["vx"] if "vx" in sample.columns else omega * vehicle.wheel_radius
