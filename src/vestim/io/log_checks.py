@@ -55,6 +55,9 @@ FACTOR_TOLERANCE = 0.1
 #: The notebook's braking in a turn on split friction gave the rear wheels' yaw rate against the gyro's -0.5 before the
 #: free-rolling samples were picked: slip read as a sign mistake.
 KINEMATIC_REFUSE_CORRELATION = 0.8
+#: The yaw rate's scale against the wheels' is warned about beyond a factor 1 + this either way: on vestim's `wet` scenario
+#: (a correct log) the slipping rear wheels' yaw rate reads 1/0.753 of the gyro's, which a band of 1.25 called a mistake.
+YAW_SCALE_TOLERANCE = 0.5
 #: The span [s] both signals of a kinematic check are smoothed over (the wheels' yaw rate is noisy: a few hundredths of a rad/s).
 KINEMATIC_SMOOTHING = 0.2
 #: The wheels roll nearly freely below this longitudinal acceleration [m/s^2] ...
@@ -364,7 +367,7 @@ def check_kinematics(sample: CheckSample, vehicle, mode: str = DEFAULT_CHECKS) -
     if found is not None:
         judge(found, f"column 'yaw_rate' against the {axle} wheels' yaw rate (their speed difference over the track)", _YAW_FACTORS,
               f"column 'yaw_rate' turns the other way than the {axle} wheels (their speed difference over the track): a sign-flipped yaw rate "
-              "(sign = -1 in a column map), or the left and right wheel speeds swapped", 0.25)  # fmt: skip
+              "(sign = -1 in a column map), or the left and right wheel speeds swapped", YAW_SCALE_TOLERANCE)  # fmt: skip
         if found[0] > 0.0 and found[1] >= KINEMATIC_SCALE_CORRELATION:
             rolling = usable_base & (acceleration < LAG_FREE_ROLLING_AX)
             late = wheel_speed_lag(t, np.where(rolling, yaw_rate, np.nan), wheels)
