@@ -51,14 +51,18 @@ def build(folder: Path, formats, repeats: int = REPEATS) -> dict:
 
 
 def measure(log: Path, vehicle: Path, observer: str) -> tuple[float, float]:
-    command = [sys.executable, "-m", "vestim", "estimate", str(log), "--vehicle", str(vehicle), "--observer", observer,
-               "--out", str(log.with_suffix(".est.parquet"))]  # fmt: skip
+    return measured([sys.executable, "-m", "vestim", "estimate", str(log), "--vehicle", str(vehicle), "--observer", observer,
+                     "--out", str(log.with_suffix(".est.parquet"))])  # fmt: skip
+
+
+def measured(command: list) -> tuple[float, float]:
+    """The wall time [s] and peak resident memory [MiB] of ``command`` (from /usr/bin/time when present, else the resource module's children's peak)."""
     time_tool = Path("/usr/bin/time")
     started = time.perf_counter()
     if time_tool.exists():
         result = subprocess.run([str(time_tool), "-f", "%M", *command], capture_output=True, text=True)
         wall = time.perf_counter() - started
-        peak_kib = float(result.stderr.strip().splitlines()[-1])
+        peak_kib = float(result.stderr.strip().splitlines()[-1]) if result.returncode == 0 else float("nan")
     else:
         result = subprocess.run(command, capture_output=True, text=True)
         wall = time.perf_counter() - started

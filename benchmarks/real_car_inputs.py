@@ -22,7 +22,6 @@ from __future__ import annotations
 
 import argparse
 import math
-import subprocess
 import sys
 import tempfile
 import time
@@ -37,6 +36,7 @@ ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT / "tests"))
 
 import can_drives  # noqa: E402
+from large_log import measured  # noqa: E402  (this folder's: the wall time and peak memory of a command)
 import commonroad_drives  # noqa: E402
 
 from vestim.analysis.mounting import calibrate_mounting  # noqa: E402
@@ -149,27 +149,10 @@ def throughput(cache: Path, folder: Path, hours: float = 1.0) -> str:
         out = folder / f"hour{suffix}.csv"
         out.unlink(missing_ok=True)
         out.with_name(out.stem + ".manifest.json").unlink(missing_ok=True)
-        wall, peak = _measured([sys.executable, "-m", "vestim", "estimate", str(path), "--vehicle", str(folder / "car.toml"), "--columns", str(can_drives.COLUMN_MAP), "--out", str(out)])
+        wall, peak = measured([sys.executable, "-m", "vestim", "estimate", str(path), "--vehicle", str(folder / "car.toml"), "--columns", str(can_drives.COLUMN_MAP), "--out", str(out)])
         lines.append(f"| {suffix} | {frames:,} | {path.stat().st_size / 1e6:.1f} | {frames / decoded:,.0f} | {wall:.1f} | {peak:.0f} |")
         del log
     return "\n".join(lines)
-
-
-def _measured(command: list) -> tuple[float, float]:
-    """The wall time [s] and peak resident memory [MiB] of ``command`` (from /usr/bin/time, else the resource module's children's peak)."""
-    import resource
-
-    time_tool = Path("/usr/bin/time")
-    started = time.perf_counter()
-    if time_tool.exists():
-        result = subprocess.run([str(time_tool), "-f", "%M", *command], capture_output=True, text=True)
-        peak_kib = float(result.stderr.strip().splitlines()[-1]) if result.returncode == 0 else math.nan
-    else:
-        result = subprocess.run(command, capture_output=True, text=True)
-        peak_kib = resource.getrusage(resource.RUSAGE_CHILDREN).ru_maxrss
-    if result.returncode != 0:
-        raise SystemExit(result.stderr)
-    return time.perf_counter() - started, peak_kib / 1024.0
 
 
 def main() -> None:
