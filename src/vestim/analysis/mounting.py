@@ -151,7 +151,7 @@ def calibrate_mounting(log, vehicle, imu: ImuMounting | None = None) -> Mounting
     angles, residual = _fit(data, fits_yaw)
     blocks = np.array_split(np.arange(data[0].size), BLOCKS)
     leave_one_out = np.array([_fit(tuple(np.delete(values, block) for values in data), fits_yaw)[0] for block in blocks])
-    spread = np.sqrt((BLOCKS - 1) / BLOCKS * np.sum((leave_one_out - leave_one_out.mean(axis=0)) ** 2, axis=0))
+    spread = _jackknife_spread(leave_one_out)
     # free rolling judged on the wheels' own acceleration: the IMU's ax still carries the mounting's gravity here
     delay, delay_std = _wheel_delay(replace(log, columns={**log.columns, "ax": reference_x}), vehicle, step)
     return MountingCalibration(
@@ -165,6 +165,12 @@ def _reference_speed(columns: dict, wheel_radius: float, accelerating: np.ndarra
     """The car's speed [m/s] from its wheels: the slowest wheel while it accelerates, the fastest while it brakes (the wheel that slips least)."""
     speeds = np.vstack([columns[f"omega_{wheel}"] for wheel in ("fl", "fr", "rl", "rr")]) * wheel_radius
     return np.where(accelerating > 0.0, np.nanmin(speeds, axis=0), np.nanmax(speeds, axis=0))
+
+
+def _jackknife_spread(leave_one_out: np.ndarray) -> np.ndarray:
+    """The jackknife's standard error of an estimate from its leave-one-block-out values (one row per block left out)."""
+    count = leave_one_out.shape[0]
+    return np.sqrt((count - 1) / count * np.sum((leave_one_out - leave_one_out.mean(axis=0)) ** 2, axis=0))
 
 
 def _smooth(values: np.ndarray, points: int, step: float, derivative: bool = False) -> np.ndarray:
@@ -225,8 +231,7 @@ def _wheel_delay(log, vehicle, step: float) -> tuple[float | None, float | None]
             leave_one_out.append(again[0])
     if len(leave_one_out) < 2:  # no spread to state: not determined
         return None, None
-    leave_one_out = np.array(leave_one_out)
-    spread = float(np.sqrt((leave_one_out.size - 1) / leave_one_out.size * np.sum((leave_one_out - leave_one_out.mean()) ** 2)))
+    spread = float(_jackknife_spread(np.array(leave_one_out)))
     return float(found[0]), max(spread, 0.25 * step)
 
 
