@@ -107,8 +107,6 @@ def read_frames(path: Path, frame_ids: set) -> dict:
                 if frame_id in times and not frame.is_error_frame and not frame.is_remote_frame:
                     times[frame_id].append(frame.timestamp)
                     payloads[frame_id].append(bytes(frame.data))
-    except InputError:
-        raise
     except Exception as error:  # python-can raises many kinds on a broken file
         first = (str(error).splitlines() or [type(error).__name__])[0]
         raise InputError(f"{shown(path)}: not a readable CAN log ({shown(first)})") from None
@@ -168,7 +166,7 @@ def _word(payloads: np.ndarray, first_byte: int, last_byte: int, little: bool) -
 def read_can(path: Path, wanted: set, database_path: Path | None) -> tuple[dict, dict, list]:
     """``(series, units, names)`` of a CAN log: source name -> (times [s], values), source name -> the database's unit, every signal name of the database."""
     database = load_database(database_path, path)
-    signals = wanted_signals(database, {name for name in wanted if "." in name}, database_path)
+    signals = wanted_signals(database, wanted, database_path)  # the names the column map gives (vestim.io.logs asks for no others)
     frames = read_frames(path, {message.frame_id for message, _ in signals.values()})
     series, units = {}, {}
     for name, (message, signal) in signals.items():
